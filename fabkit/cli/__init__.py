@@ -1,0 +1,89 @@
+"""The ``fabkit`` command: one entry point, one module per subcommand.
+
+Each subcommand module defines ``register(subparsers)``, which adds its parser and sets
+``func`` to a ``run(args) -> int``. Exit status: 0 success, 1 a check failed, 2 bad input.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+import traceback
+
+from fabkit.errors import FabkitError
+
+# Subcommand modules, in the order --help lists them. A module missing from a partial
+# checkout is skipped rather than breaking the whole command.
+SUBCOMMANDS = ("stack", "build", "check", "verify", "models", "templates", "coupon",
+               "report", "bench")
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse with the project's rule for bad options: one line, exit status 2."""
+
+    def error(self, message: str) -> None:  # noqa: D401
+        self.exit(2, f"fabkit: error: {message} (see 'fabkit {self.prog.split()[-1]} --help')\n"
+                  if " " in self.prog else f"fabkit: error: {message} (see 'fabkit --help')\n")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = _Parser(
+        prog="fabkit",
+        description="Fold a shape into a tree of hinged thick panels that stacks into a few "
+        "compact piles, and build it as printable solids.",
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+        epilog="examples:\n  fabkit build                      # default model into out/\n"
+        "  fabkit stack mountain-34 --piles 2 --out out/m34\n"
+        "  fabkit verify out/m34/stacking.json\n",
+    )
+    parser.add_argument("--debug", action="store_true", help="show tracebacks of errors")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
+    for name in SUBCOMMANDS:
+        try:
+            module = importlib.import_module(f"fabkit.cli.{name}_cmd")
+        except ModuleNotFoundError as exc:
+            if exc.name == f"fabkit.cli.{name}_cmd":
+                continue
+            raise
+        module.register(sub)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    argv = list(sys.argv[1:] if argv is None else argv)
+    parser = build_parser()
+    if not argv:
+        argv = ["build"]  # no arguments: build the README's default model into out/
+    args = parser.parse_args(argv)
+    debug = bool(getattr(args, "debug", False)) or "--debug" in argv
+    if not getattr(args, "func", None):
+        parser.print_help()
+        return 2
+    try:
+        return int(args.func(args) or 0)
+    except FabkitError as exc:
+        if debug:
+            traceback.print_exc()
+        print(f"fabkit: error: {exc}", file=sys.stderr)
+        return exc.exit_code
+    except KeyboardInterrupt:
+        print("fabkit: interrupted; earlier results were left as they were", file=sys.stderr)
+        return 130
+    except (MemoryError, RecursionError) as exc:
+        if debug:
+            traceback.print_exc()
+        print(f"fabkit: error: out of resources ({type(exc).__name__}); try a smaller model",
+              file=sys.stderr)
+        return 2
+
+
+def add_common(p: argparse.ArgumentParser) -> None:
+    """Options every subcommand takes."""
+    p.add_argument("--json", action="store_true", help="print machine-readable JSON")
+    p.add_argument("--debug", action="store_true", help="show tracebacks of errors")
+    p.add_argument("--quiet", action="store_true", help="no progress output")
+
+
+if __name__ == "__main__":
+    sys.exit(main())

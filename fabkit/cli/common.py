@@ -1,0 +1,131 @@
+"""Shared pieces of the command line: atomic output folders, progress, JSON output.
+
+Only the CLI prints or touches the file system on the user's behalf; the core returns objects.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import signal
+import sys
+import tempfile
+import time
+from collections.abc import Iterator
+from contextlib import contextmanager
+from pathlib import Path
+
+from fabkit.errors import InputError
+from fabkit.progress import Progress
+
+
+@contextmanager
+def atomic_output_dir(out: Path) -> Iterator[Path]:
+    """Yield a temporary folder beside ``out``; on success it replaces ``out`` as a whole.
+
+    On any error, Ctrl-C or SIGTERM the temporary folder is removed and ``out`` keeps its
+    earlier results untouched.
+    """
+    out = Path(out).resolve()
+    if out.exists() and not out.is_dir():
+        raise InputError(f"{out}: exists and is not a folder; choose another --out")
+    out.parent.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.tmp-", dir=out.parent))
+    previous = signal.getsignal(signal.SIGTERM)
+
+    def _term(signum, frame):  # turn SIGTERM into an exception so cleanup runs
+        raise KeyboardInterrupt
+
+    try:
+        signal.signal(signal.SIGTERM, _term)
+    except ValueError:  # not the main thread
+        previous = None
+    try:
+        yield tmp
+        old = None
+        if out.exists():
+            old = out.parent / f".{out.name}.old-{os.getpid()}"
+            os.rename(out, old)
+        os.rename(tmp, out)
+        if old is not None:
+            shutil.rmtree(old, ignore_errors=True)
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+    finally:
+        if previous is not None:
+            signal.signal(signal.SIGTERM, previous)
+
+
+def write_json(path: Path, data: object) -> None:
+    """Write ``data`` as stable, sorted-key JSON (byte-identical for equal data)."""
+    Path(path).write_text(json.dumps(data, indent=1, sort_keys=True) + "\n")
+
+
+class TerminalProgress(Progress):
+    """Rich progress bars on a terminal, plain ``step ... done (s)`` lines otherwise."""
+
+    def __init__(self, enabled: bool = True, stream=None) -> None:
+        self.stream = stream or sys.stderr
+        self.enabled = enabled
+        self.tty = enabled and self.stream.isatty()
+        self._t0: dict[str, float] = {}
+        self._bar = None
+        self._tasks: dict[str, int] = {}
+        if self.tty:
+            from rich.console import Console
+            from rich.progress import BarColumn, Progress as RichProgress, TextColumn, TimeElapsedColumn
+
+            self._bar = RichProgress(TextColumn("{task.description:<18}"), BarColumn(),
+                                     TimeElapsedColumn(), console=Console(file=self.stream),
+                                     transient=False)
+
+    def start(self, name: str, total: float | None) -> None:
+        if not self.enabled:
+            return
+        self._t0[name] = time.perf_counter()
+        if self._bar is not None:
+            if not self._bar.live.is_started:
+                self._bar.start()
+            self._tasks[name] = self._bar.add_task(name, total=total)
+        else:
+            print(f"{name} ...", file=self.stream, flush=True)
+
+    def advance(self, name: str, amount: float) -> None:
+        if self._bar is not None and name in self._tasks:
+            self._bar.advance(self._tasks[name], amount)
+
+    def end(self, name: str) -> None:
+        if not self.enabled:
+            return
+        dt = time.perf_counter() - self._t0.pop(name, time.perf_counter())
+        if self._bar is not None and name in self._tasks:
+            task = self._tasks.pop(name)
+            self._bar.update(task, completed=self._bar.tasks[task].total or 1, total=self._bar.tasks[task].total or 1)
+            if not self._tasks:
+                self._bar.stop()
+        else:
+            print(f"{name} done ({dt:.2f} s)", file=self.stream, flush=True)
+
+
+def emit(args, human: str, data: dict) -> None:
+    """Print the command's result: ``data`` as JSON with ``--json``, else the human text."""
+    if getattr(args, "json", False):
+        print(json.dumps(data, indent=1, sort_keys=True, default=_jsonable))
+    else:
+        print(human)
+
+
+def _jsonable(o):
+    import numpy as np
+
+    if isinstance(o, np.integer):
+        return int(o)
+    if isinstance(o, np.floating):
+        return float(o)
+    if isinstance(o, np.ndarray):
+        return o.tolist()
+    if isinstance(o, Path):
+        return str(o)
+    raise TypeError(type(o).__name__)

@@ -1,0 +1,47 @@
+"""The dual graph G of a quad surface (paper Sec. 2.1).
+
+One node per panel, one edge per shared mesh edge. Edge attributes:
+
+- ``edge``: the shared mesh edge as a vertex pair (lo, hi);
+- ``sides``: {panel: side} -- the linkage side l of Sec. 2.3 for each end: side ``a`` of a
+  panel is its edge from ``faces[a]`` to ``faces[a + 1]`` (l = a * pi / 2);
+- ``dihedral``: the 3D-state fold angle of the hinge in degrees, 0 (coplanar), +90 (convex:
+  back sides approach, the mountain sense of q) or -90 (concave: the valley sense).
+"""
+
+from __future__ import annotations
+
+import networkx as nx
+import numpy as np
+
+from fabkit.surface.quad import QuadSurface
+
+
+def dual_graph(surface: QuadSurface) -> nx.Graph:
+    """Return G: nodes 0..F-1 (attribute ``center``), edges per shared mesh edge. Cost: O(F)."""
+    g = nx.Graph()
+    centers = surface.centers()
+    normals = surface.normals()
+    for fi in range(surface.n_faces):
+        g.add_node(fi, center=centers[fi])
+    for key, uses in surface.edge_faces().items():
+        if len(uses) != 2:
+            continue
+        (f0, a0), (f1, a1) = uses
+        g.add_edge(f0, f1, edge=key, sides={f0: a0, f1: a1},
+                   dihedral=_dihedral(normals[f0], centers[f0], normals[f1], centers[f1]))
+    return g
+
+
+def _dihedral(n0: np.ndarray, c0: np.ndarray, n1: np.ndarray, c1: np.ndarray) -> int:
+    if (n0 == n1).all():
+        return 0
+    # Convex when the other face's centre lies behind this face's front (back sides approach).
+    return 90 if float(np.dot(n0, c1 - c0)) < 0 else -90
+
+
+def connected_pieces(g: nx.Graph) -> list[list[int]]:
+    """Connected components of G as sorted node lists, largest first. Cost: O(F)."""
+    comps = [sorted(c) for c in nx.connected_components(g)]
+    comps.sort(key=lambda c: (-len(c), c[0]))
+    return comps

@@ -1,0 +1,244 @@
+"""Kinematics of stacking (paper Sec. 2.3, Eq. 1-6) and of the folded 3D state.
+
+Stacked state. A panel's pose is p = [x, y, z, o, f]: its cell (x, y), its level z, its
+orientation o (quarter turns) and its facing f (+1 front up). Vertex i of the panel sits at
+cell corner ``CORNERS[(o + f * i) % 4]`` -- the eight symmetries of the square. Corner edge j
+runs ``CORNERS[j] -> CORNERS[j + 1]`` and faces ``DIRECTIONS[j]``.
+
+3D state. Every hinge turns its child about the shared mesh edge, directed along the parent's
+boundary (parent vertex a -> a + 1); a positive angle folds the child towards the parent's back
+(the spec's sign: q = +pi mountain, q = -pi valley). The 3D angle of a hinge is the dual
+graph's ``dihedral``; the model itself is the configuration where every hinge is at its
+dihedral.
+"""
+
+from __future__ import annotations
+
+from collections import deque
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass
+
+import networkx as nx
+import numpy as np
+
+from fabkit.surface.quad import QuadSurface
+
+CORNERS = ((0, 0), (1, 0), (1, 1), (0, 1))
+DIRECTIONS = ((0, -1), (1, 0), (0, 1), (-1, 0))
+FOLD_ANGLE = {"valley": -np.pi, "mountain": np.pi, "side": 0.0}
+
+
+@dataclass(frozen=True)
+class Pose:
+    """Stacked-state pose p = [x, y, z, o, f] of one panel (Sec. 2.3)."""
+
+    x: int
+    y: int
+    z: int
+    o: int
+    f: int
+
+    def corner_index(self, vertex: int) -> int:
+        """Cell corner (0..3) that panel vertex ``vertex`` occupies."""
+        return (self.o + self.f * vertex) % 4
+
+    def side_direction(self, side: int) -> int:
+        """Corner edge j (index into DIRECTIONS) that panel side ``side`` lies on."""
+        k0 = self.corner_index(side)
+        return k0 if self.f > 0 else (k0 - 1) % 4
+
+    def corners(self) -> np.ndarray:
+        """(4, 3) integer positions of the panel's vertices, in face order."""
+        out = np.empty((4, 3), dtype=np.int64)
+        for i in range(4):
+            cx, cy = CORNERS[self.corner_index(i)]
+            out[i] = (self.x + cx, self.y + cy, self.z)
+        return out
+
+
+def child_pose(parent: Pose, parent_side: int, child_side: int, fold: str) -> Pose:
+    """Stacked pose of a child hinged on ``parent_side`` of the parent (Eq. 1-5).
+
+    With s = q / pi: Eq. 1-2 move the child one cell across the parent's side when s = 0
+    (side fold) and keep the cell when s = +-1; Eq. 3 changes the level by -s * f (valley
+    puts the child on the parent's front side: level + f); Eq. 5 flips the facing when s = +-1;
+    Eq. 4 is solved here in closed form by making the shared edge's two vertices coincide
+    (rule 4). Child vertex ``child_side + 1`` is parent vertex ``parent_side``.
+    """
+    k0 = parent.corner_index(parent_side)
+    j = parent.side_direction(parent_side)
+    if fold == "side":
+        dx, dy = DIRECTIONS[j]
+        f = parent.f
+        o = ((2 * j - 1 - k0) - f * (child_side + 1)) % 4
+        return Pose(parent.x + dx, parent.y + dy, parent.z, o, f)
+    if fold not in ("valley", "mountain"):
+        raise ValueError(f"unknown fold {fold!r}")
+    f = -parent.f
+    o = (k0 - f * (child_side + 1)) % 4
+    dz = parent.f if fold == "valley" else -parent.f
+    return Pose(parent.x, parent.y, parent.z + dz, o, f)
+
+
+def pose_from_square(corners: np.ndarray) -> Pose | None:
+    """Inverse of :meth:`Pose.corners`: the pose of a stacked square, or None if it is not one.
+
+    ``corners`` is (4, 3); it must be a horizontal unit square on the integer grid with its
+    corners in cyclic order (spec rule 1).
+    """
+    c = np.asarray(corners)
+    if c.shape != (4, 3) or len(set(c[:, 2].tolist())) != 1:
+        return None
+    x, y = int(c[:, 0].min()), int(c[:, 1].min())
+    z = int(c[0, 2])
+    lookup = {CORNERS[k]: k for k in range(4)}
+    try:
+        ks = [lookup[(int(p[0]) - x, int(p[1]) - y)] for p in c]
+    except KeyError:
+        return None
+    for f in (1, -1):
+        o = ks[0]
+        if all((o + f * i) % 4 == ks[i] for i in range(4)):
+            return Pose(x, y, z, o, f)
+    return None
+
+
+def tree_parents(n: int, root: int, edges: Iterable[tuple[int, int]]) -> list[int]:
+    """Parent of every panel when the undirected tree ``edges`` hangs from ``root`` (-1 there)."""
+    adj: list[list[int]] = [[] for _ in range(n)]
+    for u, v in edges:
+        adj[u].append(v)
+        adj[v].append(u)
+    parent = [-2] * n
+    parent[root] = -1
+    queue = deque([root])
+    while queue:
+        u = queue.popleft()
+        for v in adj[u]:
+            if parent[v] == -2:
+                parent[v] = u
+                queue.append(v)
+    return parent
+
+
+def bfs_order(root: int, children: Sequence[Sequence[int]]) -> list[int]:
+    """Panels in breadth-first order from ``root`` given each panel's children."""
+    order = [root]
+    i = 0
+    while i < len(order):
+        order.extend(children[order[i]])
+        i += 1
+    return order
+
+
+def stack_tree(
+    graph: nx.Graph, root: int, hinges: Sequence[tuple[int, int, str]], root_pose: Pose
+) -> list[Pose]:
+    """Poses of every panel from the tree ``hinges`` = (parent, child, fold) (Eq. 1-5).
+
+    Cost: O(n). Raises ValueError if a hinge joins panels that share no mesh edge.
+    """
+    n = graph.number_of_nodes()
+    children: list[list[tuple[int, str]]] = [[] for _ in range(n)]
+    for p, c, fold in hinges:
+        children[p].append((c, fold))
+    poses: list[Pose | None] = [None] * n
+    poses[root] = root_pose
+    queue = deque([root])
+    while queue:
+        p = queue.popleft()
+        for c, fold in children[p]:
+            if not graph.has_edge(p, c):
+                raise ValueError(f"panels {p} and {c} share no mesh edge")
+            sides = graph.edges[p, c]["sides"]
+            poses[c] = child_pose(poses[p], sides[p], sides[c], fold)
+            queue.append(c)
+    if any(p is None for p in poses):
+        raise ValueError("the hinges do not reach every panel from the root")
+    return poses  # type: ignore[return-value]
+
+
+def stacked_corners(poses: Sequence[Pose]) -> np.ndarray:
+    """(F, 4, 3) stacked vertex positions, in face order (the spec's ``stacked``)."""
+    return np.stack([p.corners() for p in poses]) if poses else np.zeros((0, 4, 3), np.int64)
+
+
+def folds_from_poses(poses: Sequence[Pose], edges: Iterable[tuple[int, int]]) -> list[str]:
+    """Back from poses to the stacked fold of each (parent, child) hinge (rule 5)."""
+    out = []
+    for p, c in edges:
+        pp, pc = poses[p], poses[c]
+        if pp.z == pc.z:
+            out.append("side")
+        else:
+            out.append("valley" if pc.z - pp.z == pp.f else "mountain")
+    return out
+
+
+def _rotations(points: np.ndarray, axes: np.ndarray, angles: np.ndarray) -> np.ndarray:
+    """(T, 4, 4) rotations by ``angles`` (T,) about the line through ``points`` along ``axes``."""
+    u = axes / np.linalg.norm(axes, axis=-1, keepdims=True)
+    c, s = np.cos(angles), np.sin(angles)
+    ux, uy, uz = u[..., 0], u[..., 1], u[..., 2]
+    r = np.empty(angles.shape + (3, 3))
+    r[..., 0, 0] = c + ux * ux * (1 - c)
+    r[..., 0, 1] = ux * uy * (1 - c) - uz * s
+    r[..., 0, 2] = ux * uz * (1 - c) + uy * s
+    r[..., 1, 0] = uy * ux * (1 - c) + uz * s
+    r[..., 1, 1] = c + uy * uy * (1 - c)
+    r[..., 1, 2] = uy * uz * (1 - c) - ux * s
+    r[..., 2, 0] = uz * ux * (1 - c) - uy * s
+    r[..., 2, 1] = uz * uy * (1 - c) + ux * s
+    r[..., 2, 2] = c + uz * uz * (1 - c)
+    m = np.zeros(angles.shape + (4, 4))
+    m[..., :3, :3] = r
+    m[..., :3, 3] = points - np.einsum("...ij,...j->...i", r, points)
+    m[..., 3, 3] = 1.0
+    return m
+
+
+def fold_out(
+    surface: QuadSurface,
+    graph: nx.Graph,
+    parent: Sequence[int],
+    offsets: np.ndarray,
+) -> np.ndarray:
+    """Rigid transforms of every panel when each hinge sits ``offsets`` away from its 3D angle.
+
+    ``parent[c]`` is c's parent (-1 at the root); ``offsets`` is (T, F) radians (the root's
+    column is ignored), T independent configurations. Returns (T, F, 4, 4) transforms of the
+    model's panels, the root fixed. Offsets of zero give identities (the 3D state); an offset
+    of q - dihedral puts a hinge at angle q. Cost: O(T * F).
+    """
+    n = surface.n_faces
+    offsets = np.atleast_2d(np.asarray(offsets, dtype=float))
+    t = offsets.shape[0]
+    children: list[list[int]] = [[] for _ in range(n)]
+    root = -1
+    for c, p in enumerate(parent):
+        if p < 0:
+            root = c
+        else:
+            children[p].append(c)
+    out = np.empty((t, n, 4, 4))
+    out[:, root] = np.eye(4)
+    v = surface.vertices.astype(float)
+    for p in bfs_order(root, children):
+        for c in children[p]:
+            a = graph.edges[p, c]["sides"][p]
+            f = surface.faces[p]
+            point, axis = v[f[a]], v[f[(a + 1) % 4]] - v[f[a]]
+            rot = _rotations(point, axis, offsets[:, c])
+            out[:, c] = out[:, p] @ rot
+    return out
+
+
+def hinge_offsets_to(
+    graph: nx.Graph, parent: Sequence[int], angles: dict[int, float]
+) -> np.ndarray:
+    """(F,) offsets from the 3D state that put each child's hinge at ``angles[child]`` radians."""
+    off = np.zeros(len(parent))
+    for c, p in enumerate(parent):
+        if p >= 0:
+            off[c] = angles[c] - np.deg2rad(graph.edges[p, c]["dihedral"])
+    return off

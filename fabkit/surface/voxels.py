@@ -1,0 +1,100 @@
+"""Voxel sets -> :class:`QuadSurface` (the exposed faces of the filled unit cubes).
+
+Repair rule for voxels that touch only along an edge or at a corner: the shared edge or corner
+is duplicated, so that each voxel keeps its own sheet of surface there (the surface becomes a
+2-manifold; the touching voxels are joined only where they share a face, if anywhere).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from fabkit.errors import InputError
+from fabkit.surface.quad import QuadSurface
+
+# (axis, sign) in a fixed order so that face numbering is deterministic.
+_DIRECTIONS = ((0, 1), (0, -1), (1, 1), (1, -1), (2, 1), (2, -1))
+
+
+def _find(parent: list[int], i: int) -> int:
+    while parent[i] != i:
+        parent[i] = parent[parent[i]]
+        i = parent[i]
+    return i
+
+
+def surface_from_voxels(voxels: np.ndarray, name: str = "voxels") -> QuadSurface:
+    """Return the surface of the union of unit cubes at integer positions ``voxels`` (N, 3).
+
+    Faces point outwards; duplicate voxels are ignored. Where voxels meet only along an edge or
+    at a corner, vertices are split per voxel sheet (the module's repair rule), and the surface
+    records a note. Cost: O(N) with hashing.
+    """
+    vox = np.asarray(voxels)
+    if vox.ndim != 2 or vox.shape[1] != 3 or len(vox) == 0:
+        raise InputError(f"{name}: no voxels given; list at least one 'x y z' voxel")
+    vox = np.unique(vox.astype(np.int64), axis=0)
+    filled = {tuple(v) for v in vox.tolist()}
+    corners: list[tuple[tuple[int, int, int], ...]] = []
+    owner: list[int] = []
+    for vi, v in enumerate(vox.tolist()):
+        for axis, sign in _DIRECTIONS:
+            nb = list(v)
+            nb[axis] += sign
+            if tuple(nb) in filled:
+                continue
+            b, c = (axis + 1) % 3, (axis + 2) % 3
+            base = list(v)
+            if sign > 0:
+                base[axis] += 1
+            p0 = tuple(base)
+            p1 = list(base)
+            p1[b] += 1
+            p3 = list(base)
+            p3[c] += 1
+            p2 = list(p1)
+            p2[c] += 1
+            quad = (p0, tuple(p1), tuple(p2), tuple(p3))
+            if sign < 0:
+                quad = (quad[0], quad[3], quad[2], quad[1])
+            corners.append(quad)
+            owner.append(vi)
+    # Union-find over face corners: corners of faces joined through a (paired) edge are one vertex.
+    parent = list(range(4 * len(corners)))
+    edges: dict[tuple, list[tuple[int, int]]] = {}
+    for fi, quad in enumerate(corners):
+        for a in range(4):
+            p, q = quad[a], quad[(a + 1) % 4]
+            edges.setdefault((p, q) if p < q else (q, p), []).append((fi, a))
+    split = False
+    for uses in edges.values():
+        if len(uses) == 2:
+            pairs = [(uses[0], uses[1])]
+        else:  # four faces: two voxels meet only along this edge; pair the faces of each voxel
+            split = True
+            by_owner: dict[int, list[tuple[int, int]]] = {}
+            for u in uses:
+                by_owner.setdefault(owner[u[0]], []).append(u)
+            pairs = [tuple(g) for g in by_owner.values() if len(g) == 2]
+        for (f, a), (g, b) in pairs:
+            # f runs p->q on side a (corners a, a+1); g runs q->p on side b (corners b, b+1)
+            for i, j in ((4 * f + a, 4 * g + (b + 1) % 4), (4 * f + (a + 1) % 4, 4 * g + b)):
+                ri, rj = _find(parent, i), _find(parent, j)
+                if ri != rj:
+                    parent[max(ri, rj)] = min(ri, rj)
+    index: dict[int, int] = {}
+    verts: list[tuple[int, int, int]] = []
+    faces = np.empty((len(corners), 4), dtype=np.int64)
+    by_point: dict[tuple, set[int]] = {}
+    for fi, quad in enumerate(corners):
+        for a in range(4):
+            r = _find(parent, 4 * fi + a)
+            if r not in index:
+                index[r] = len(verts)
+                verts.append(quad[a])
+            faces[fi, a] = index[r]
+            by_point.setdefault(quad[a], set()).add(index[r])
+    split = split or any(len(s) > 1 for s in by_point.values())
+    notes = ("voxels touching only along an edge or at a corner were separated there "
+             "(shared edge/corner duplicated)",) if split else ()
+    return QuadSurface(name=name, vertices=np.array(verts, dtype=np.int64), faces=faces, notes=notes)
