@@ -242,3 +242,145 @@ def hinge_offsets_to(
         if p >= 0:
             off[c] = angles[c] - np.deg2rad(graph.edges[p, c]["dihedral"])
     return off
+
+
+# --- Thick panels: the stacked state as physical placements and hinge axes ----------------
+#
+# A panel body is built in its local frame: vertex 0 at the origin, vertex 1 at (s, 0, 0),
+# vertex 3 at (0, s, 0), front towards +w; the slab occupies [0, s]^2 x [0, t]. In the stacked
+# state cell (x, y) spans [x P + e, x P + e + s] with P = s + 2e, so every hinge axis lies on a
+# cell boundary line, e beyond both panels' edges; level z spans [z p, z p + t], p = t + g.
+# A 180-degree hinge's axis sits mid-gap between its two levels; a side fold's axis mid-gap
+# above its level. Rotating about such an axis by 180 degrees maps one level onto the next,
+# and from the flat state by +-90 degrees clears the parent once e >= t + g/2
+# (../shared/notes/thick-panels.md).
+
+
+@dataclass(frozen=True)
+class Dimensions:
+    """Physical sizes of the stacked state: panel edge s, thickness t, gap g, hinge offset e."""
+
+    edge: float
+    thickness: float
+    gap: float
+    offset: float
+
+    @property
+    def pitch(self) -> float:
+        """Level spacing p = t + g."""
+        return self.thickness + self.gap
+
+    @property
+    def cell(self) -> float:
+        """Cell spacing P = s + 2e (also the panel spacing of the unfolded 3D state)."""
+        return self.edge + 2 * self.offset
+
+
+@dataclass(frozen=True)
+class HingeAxis:
+    """A hinge's axis in the stacked state and its two angles (spec sign, radians).
+
+    ``side`` is "front" or "back": the face of both panels beyond which the axis lies, at
+    local height t + g/2 (front) or -g/2 (back). ``direction`` runs along the parent's side
+    (parent vertex a -> a + 1); turning the child by +angle about it folds the child towards
+    the parent's back.
+    """
+
+    parent: int
+    child: int
+    parent_side: int
+    child_side: int
+    point: np.ndarray
+    direction: np.ndarray
+    side: str
+    stacked_angle: float
+    folded_angle: float
+
+
+def hinge_side(fold: str, parent_facing: int) -> str:
+    """Which face of the panels a hinge's axis lies beyond: valley front, mountain back,
+    side fold the face that is up in the stacked state."""
+    if fold == "valley":
+        return "front"
+    if fold == "mountain":
+        return "back"
+    return "front" if parent_facing > 0 else "back"
+
+
+def stacked_frame(pose: Pose, dims: Dimensions) -> np.ndarray:
+    """4x4 transform from a panel's local frame to its stacked-state placement."""
+    s, e, t = dims.edge, dims.offset, dims.thickness
+    c0 = np.array(CORNERS[pose.corner_index(0)], dtype=float)
+    c1 = np.array(CORNERS[pose.corner_index(1)], dtype=float)
+    c3 = np.array(CORNERS[pose.corner_index(3)], dtype=float)
+    m = np.eye(4)
+    m[:2, 0] = c1 - c0
+    m[:2, 1] = c3 - c0
+    m[2, 2] = float(pose.f)
+    m[0, 3] = pose.x * dims.cell + e + c0[0] * s
+    m[1, 3] = pose.y * dims.cell + e + c0[1] * s
+    m[2, 3] = pose.z * dims.pitch + (0.0 if pose.f > 0 else t)
+    return m
+
+
+def poses_of(stacked: np.ndarray) -> list[Pose]:
+    """Poses of every stacked square (rule 1); ValueError if one is not a stacked square."""
+    out = []
+    for i, sq in enumerate(np.asarray(stacked)):
+        p = pose_from_square(sq)
+        if p is None:
+            raise ValueError(f"panel {i} is not a stacked unit square")
+        out.append(p)
+    return out
+
+
+def hinge_axes(
+    graph: nx.Graph, poses: Sequence[Pose], hinges: Sequence[tuple[int, int, str]], dims: Dimensions
+) -> list[HingeAxis]:
+    """Axis of every hinge (parent, child, fold) in the stacked state, in hinge order."""
+    out = []
+    for p, c, fold in hinges:
+        sides = graph.edges[p, c]["sides"]
+        a, b = sides[p], sides[c]
+        pp, pc = poses[p], poses[c]
+        sq = pp.corners()
+        pa, pb = sq[a, :2].astype(float), sq[(a + 1) % 4, :2].astype(float)
+        # the shared edge lies on a cell boundary line: map it to the mm grid of cell lines
+        point = np.array([pa[0] * dims.cell, pa[1] * dims.cell, 0.0])
+        direction = np.array([pb[0] - pa[0], pb[1] - pa[1], 0.0])
+        if fold == "side":
+            point[2] = pp.z * dims.pitch + dims.thickness + dims.gap / 2
+        else:
+            point[2] = max(pp.z, pc.z) * dims.pitch - dims.gap / 2
+        out.append(HingeAxis(p, c, a, b, point, direction, hinge_side(fold, pp.f),
+                             float(FOLD_ANGLE[fold]),
+                             float(np.deg2rad(graph.edges[p, c]["dihedral"]))))
+    return out
+
+
+def unfold_frames(
+    frames: np.ndarray, axes: Sequence[HingeAxis], root: int, t: float
+) -> np.ndarray:
+    """Placements at fraction ``t`` of the straight unfolding (0 stacked, 1 the 3D state).
+
+    Every hinge turns by t * (folded_angle - stacked_angle) about its axis, the root fixed:
+    T_c(t) = T_p(t) T_p(0)^-1 R(axis, angle) T_c(0). ``frames`` are the stacked placements
+    (F, 4, 4). Cost: O(F).
+    """
+    n = len(frames)
+    by_parent: list[list[HingeAxis]] = [[] for _ in range(n)]
+    for h in axes:
+        by_parent[h.parent].append(h)
+    out = np.array(frames, dtype=float, copy=True)
+    inv = np.linalg.inv(frames)
+    order = [root]
+    i = 0
+    while i < len(order):
+        p = order[i]
+        i += 1
+        for h in by_parent[p]:
+            angle = t * (h.folded_angle - h.stacked_angle)
+            rot = _rotations(h.point, h.direction, np.array(angle))
+            out[h.child] = out[p] @ inv[p] @ rot @ frames[h.child]
+            order.append(h.child)
+    return out
