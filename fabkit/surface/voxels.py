@@ -23,10 +23,32 @@ def _find(parent: list[int], i: int) -> int:
     return i
 
 
+def fill_cavities(voxels: np.ndarray) -> tuple[np.ndarray, int]:
+    """Fill every empty cell not reachable from outside the bounding box (enclosed cavities).
+
+    Returns the voxels with cavities filled and the number of cells added. A cavity's surface
+    would be a separate piece that no hinge tree can reach. Cost: O(bounding-box volume).
+    """
+    lo = voxels.min(axis=0) - 1
+    shape = tuple((voxels.max(axis=0) - lo + 2).tolist())
+    grid = np.zeros(shape, dtype=bool)
+    idx = voxels - lo
+    grid[idx[:, 0], idx[:, 1], idx[:, 2]] = True
+    from scipy import ndimage
+
+    outside = ndimage.label(~grid)[0]
+    enclosed = (~grid) & (outside != outside[0, 0, 0])
+    added = int(enclosed.sum())
+    if not added:
+        return voxels, 0
+    return np.argwhere(grid | enclosed).astype(np.int64) + lo, added
+
+
 def surface_from_voxels(voxels: np.ndarray, name: str = "voxels") -> QuadSurface:
     """Return the surface of the union of unit cubes at integer positions ``voxels`` (N, 3).
 
-    Faces point outwards; duplicate voxels are ignored. Where voxels meet only along an edge or
+    Faces point outwards; duplicate voxels are ignored; enclosed cavities are filled (their
+    surfaces would be pieces no hinge can reach). Where voxels meet only along an edge or
     at a corner, vertices are split per voxel sheet (the module's repair rule), and the surface
     records a note. Cost: O(N) with hashing.
     """
@@ -34,6 +56,7 @@ def surface_from_voxels(voxels: np.ndarray, name: str = "voxels") -> QuadSurface
     if vox.ndim != 2 or vox.shape[1] != 3 or len(vox) == 0:
         raise InputError(f"{name}: no voxels given; list at least one 'x y z' voxel")
     vox = np.unique(vox.astype(np.int64), axis=0)
+    vox, filled_cells = fill_cavities(vox)
     filled = {tuple(v) for v in vox.tolist()}
     corners: list[tuple[tuple[int, int, int], ...]] = []
     owner: list[int] = []
@@ -97,4 +120,7 @@ def surface_from_voxels(voxels: np.ndarray, name: str = "voxels") -> QuadSurface
     split = split or any(len(s) > 1 for s in by_point.values())
     notes = ("voxels touching only along an edge or at a corner were separated there "
              "(shared edge/corner duplicated)",) if split else ()
-    return QuadSurface(name=name, vertices=np.array(verts, dtype=np.int64), faces=faces, notes=notes)
+    if filled_cells:
+        notes += (f"{filled_cells} enclosed empty voxel(s) filled (cavity surfaces are unreachable)",)
+    return QuadSurface(name=name, vertices=np.array(verts, dtype=np.int64), faces=faces,
+                       notes=notes)

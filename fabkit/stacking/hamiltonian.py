@@ -1,0 +1,188 @@
+"""Hamiltonian paths of the dual graph and Hamiltonian (one-pile) stacking (paper Sec. 2.5.1).
+
+The search is rotation-extension (Posa) with Warnsdorff's rule: extend the path's end to the
+free neighbour with the fewest free neighbours; when the end is stuck, rotate -- pick a
+neighbour of the end inside the path and reverse the tail after it -- preferring rotations that
+leave an end with free neighbours; restart from another panel when a budget of rotations is
+spent. ``../shared/notes/hamiltonian-search.md`` measured it at well under a second on voxel
+surfaces of 2500 panels. It never assumes a path exists: it says so when it finds none.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Sequence
+
+import networkx as nx
+import numpy as np
+
+from fabkit.errors import SolverFailed
+from fabkit.graph import dual_graph
+from fabkit.kinematics import Pose, child_pose
+from fabkit.progress import SILENT, Progress
+from fabkit.stacking.build import stacking_from_poses
+from fabkit.stacking.model import Stacking
+from fabkit.surface.quad import QuadSurface
+
+
+def _extend_rotate(
+    adj: dict[int, list[int]], start: int, rng: np.random.Generator, max_rotations: int
+) -> list[int] | None:
+    n = len(adj)
+    path = [start]
+    pos = {start: 0}
+    free_deg = {v: len(adj[v]) for v in adj}
+    for u in adj[start]:
+        free_deg[u] -= 1
+    rotations = 0
+
+    def take(v: int) -> None:
+        pos[v] = len(path)
+        path.append(v)
+        for u in adj[v]:
+            free_deg[u] -= 1
+
+    while len(path) < n:
+        end = path[-1]
+        free = [u for u in adj[end] if u not in pos]
+        if free:
+            best = min(free_deg[u] for u in free)
+            cands = [u for u in free if free_deg[u] == best]
+            take(cands[int(rng.integers(len(cands)))] if len(cands) > 1 else cands[0])
+            continue
+        if rotations >= max_rotations:
+            return None
+        rotations += 1
+        # rotation: end is adjacent to path[i]; new end becomes path[i + 1]
+        options = [pos[u] for u in adj[end] if pos[u] < len(path) - 2]
+        if not options:
+            if len(path) > 1 and rng.random() < 0.5:
+                path.reverse()
+                pos = {v: k for k, v in enumerate(path)}
+                continue
+            return None
+        good = [i for i in options if any(w not in pos for w in adj[path[i + 1]])]
+        pick = good if good else options
+        i = pick[int(rng.integers(len(pick)))]
+        if not good and rng.random() < 0.2:
+            path.reverse()
+            pos = {v: k for k, v in enumerate(path)}
+            continue
+        tail = path[i + 1:]
+        tail.reverse()
+        path[i + 1:] = tail
+        for k in range(i + 1, len(path)):
+            pos[path[k]] = k
+    return path
+
+
+def hamiltonian_path(
+    graph: nx.Graph,
+    nodes: Sequence[int] | None = None,
+    seed: int = 0,
+    time_limit: float = 10.0,
+    start: int | None = None,
+) -> list[int] | None:
+    """A Hamiltonian path of ``graph`` restricted to ``nodes`` (all nodes if None), or None.
+
+    Returns the path as a list of panels, or None when none was found within ``time_limit``
+    seconds. Deterministic for a seed (the time limit only cuts restarts short). Cost: about
+    O(n) per attempt on voxel surfaces; attempts restart from other panels.
+    """
+    node_list = sorted(graph.nodes) if nodes is None else sorted(nodes)
+    if not node_list:
+        return []
+    keep = set(node_list)
+    adj = {v: sorted(u for u in graph[v] if u in keep) for v in node_list}
+    if len(node_list) == 1:
+        return node_list[:]
+    rng = np.random.default_rng(seed)
+    deadline = time.perf_counter() + time_limit
+    # Low-degree panels must be path ends; start there when there are any.
+    by_degree = sorted(node_list, key=lambda v: (len(adj[v]), v))
+    attempt = 0
+    while True:
+        if start is not None and attempt == 0:
+            s = start
+        elif attempt < len(by_degree) and len(adj[by_degree[0]]) <= 1:
+            s = by_degree[attempt % len(by_degree)]
+        else:
+            s = node_list[int(rng.integers(len(node_list)))]
+        path = _extend_rotate(adj, s, rng, max_rotations=20 * len(node_list) + 100)
+        if path is not None:
+            return path
+        attempt += 1
+        if time.perf_counter() > deadline or attempt > 200:
+            return None
+
+
+def close_cycle(graph: nx.Graph, path: list[int], rng: np.random.Generator,
+                tries: int = 2000) -> list[int] | None:
+    """Turn a Hamiltonian path into a Hamiltonian cycle by Posa rotations of its end.
+
+    Returns the cycle as a path whose last panel is adjacent to its first, or None if ``tries``
+    rotations did not close it. Cost: O(tries * n).
+    """
+    if len(path) < 3:
+        return None
+    keep = set(path)
+    path = list(path)
+    start = path[0]
+    for _ in range(tries):
+        end = path[-1]
+        if graph.has_edge(end, start):
+            return path
+        pos = {v: k for k, v in enumerate(path)}
+        options = [pos[u] for u in graph[end] if u in keep and 0 < pos[u] < len(path) - 2]
+        closing = [i for i in options if graph.has_edge(path[i + 1], start)]
+        if closing:
+            i = closing[0]
+        elif options:
+            i = options[int(rng.integers(len(options)))]
+        else:
+            return None
+        path[i + 1:] = path[i + 1:][::-1]
+    return path if graph.has_edge(path[-1], start) else None
+
+
+def pile_poses(graph: nx.Graph, path: Sequence[int], bottom: Pose) -> list[tuple[int, Pose]]:
+    """Stack ``path`` into one pile from ``bottom`` up: each next panel one level higher.
+
+    The fold from a panel to the next is valley when the panel faces up (the next lies on its
+    front side) and mountain when it faces down (Sec. 2.2 rules 2-3). Returns (panel, pose).
+    """
+    out = [(path[0], bottom)]
+    cur = bottom
+    for p, c in zip(path, path[1:], strict=False):
+        sides = graph.edges[p, c]["sides"]
+        cur = child_pose(cur, sides[p], sides[c], "valley" if cur.f > 0 else "mountain")
+        out.append((c, cur))
+    return out
+
+
+def hamiltonian_stacking(
+    surface: QuadSurface,
+    graph: nx.Graph | None = None,
+    seed: int = 0,
+    time_limit: float = 10.0,
+    progress: Progress = SILENT,
+) -> Stacking:
+    """The baseline: one pile from a Hamiltonian path of G (Sec. 2.5.1), root at the tree centre.
+
+    Raises :class:`SolverFailed` naming the model and the time spent when no path is found.
+    Cost: one path search plus O(n).
+    """
+    g = dual_graph(surface) if graph is None else graph
+    t0 = time.perf_counter()
+    with progress.step("path search", total=None):
+        path = hamiltonian_path(g, seed=seed, time_limit=time_limit)
+    if path is None:
+        raise SolverFailed(
+            f"{surface.name}: no Hamiltonian path found in {time.perf_counter() - t0:.1f} s "
+            f"({surface.n_faces} panels); try another --seed or a longer --time-limit"
+        )
+    poses = [None] * surface.n_faces
+    for v, pose in pile_poses(g, path, Pose(0, 0, 0, 0, 1)):
+        poses[v] = pose
+    edges = list(zip(path, path[1:], strict=False))
+    return stacking_from_poses(surface, g, poses, edges)

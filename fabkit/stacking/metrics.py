@@ -1,0 +1,289 @@
+"""Figures of merit of a stacking (paper Sec. 2.3-2.4; spec ``fabkit.stacking/1``, "Figures of merit").
+
+One module that both the solver and :mod:`fabkit.stacking.verify` use, so that the numbers in a
+stacking file, in benchmarks and in ``fabkit verify`` mean the same thing.
+
+Definitions (n panels; a panel's *cell* is the (min x, min y) of its stacked square, its *level*
+the stacked z; *hinges of a panel* = its degree in the tree T_s):
+
+- ``panels`` = n; ``piles`` = k = number of distinct occupied cells;
+- ``pile_heights`` = number of panels in each pile, piles sorted by cell (x, then y);
+- ``max_height`` = max(pile_heights); ``ideal_height`` = ceil(n / k);
+- ``levels`` = highest level - lowest level + 1 (over all panels);
+- ``footprint`` = [W_s, D_s] = (max cell x - min cell x + 1, max cell y - min cell y + 1);
+- ``vr`` (Eq. 7) = (W_s * D_s * levels * tau) / (W_m * D_m * H_m);
+- ``cr`` (Eq. 8) = (W_s + D_s + levels * tau) / (W_m + D_m + H_m);
+  W_m, D_m, H_m = max(extent of the model's vertices along x, y, z, tau) (so a flat model has
+  H_m = tau), tau = panel thickness in panel units (default 0.05 as in the paper's Fig. 11);
+- ``hdn`` = number of panels with three or four hinges (high-degree nodes);
+- chain components = connected components of T_s after removing every panel with >= 3 hinges
+  (:func:`chain_components`); ``chains`` their number, ``avg_chain`` their mean size in panels,
+  ``avg_chain_norm`` = avg_chain / n (a single Hamiltonian pile scores 1.0), ``max_chain`` the
+  largest size;
+- ``tree_depth`` = the most hinges between the root and any panel (:func:`tree_depth`);
+- ``position_error`` = mean displacement of panel centres in the folded 3D state under hinge
+  noise N(0, 0.01 rad) (:func:`position_error`; Sec. 2.3, Fig. 3).
+
+All results are plain Python ints, floats and lists (JSON-ready); floats are rounded to
+:data:`DIGITS` significant digits (:func:`round_float`) so that reruns give identical files.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterable, Sequence
+
+import networkx as nx
+import numpy as np
+
+from fabkit.kinematics import _rotations
+from fabkit.stacking.model import Stacking
+from fabkit.surface.quad import QuadSurface
+
+DIGITS = 8
+"""Significant digits kept in float figures of merit."""
+TAU = 0.05
+"""Default panel thickness in panel units (paper Fig. 11)."""
+SIGMA = 0.01
+"""Standard deviation of the hinge-angle noise of ``position_error``, radians (paper Fig. 3)."""
+
+
+def round_float(x: float, digits: int = DIGITS) -> float:
+    """``x`` rounded to ``digits`` significant digits, as a plain float (stable across reruns)."""
+    x = float(x)
+    if not math.isfinite(x) or x == 0.0:
+        return 0.0 if x == 0.0 else x
+    return float(f"{x:.{digits}g}")
+
+
+def _degrees(n: int, edges: Sequence[tuple[int, int]]) -> list[int]:
+    deg = [0] * n
+    for u, v in edges:
+        deg[u] += 1
+        deg[v] += 1
+    return deg
+
+
+def chain_components(n: int, edges: Iterable[tuple[int, int]]) -> list[list[int]]:
+    """Chain components of the tree on panels 0..n-1 with undirected ``edges`` (Sec. 2.4).
+
+    Returns the connected components of the tree after removing every panel with three or more
+    hinges (tree degree >= 3), each as a sorted list of panels, the list ordered by smallest
+    panel. If no panel has three hinges, the whole tree is one chain. Removed panels belong to
+    no component. Cost: O(n) (union-find in pure Python; about 1 ms at n = 2000).
+    """
+    edges = list(edges)
+    deg = _degrees(n, edges)
+    parent = list(range(n))
+
+    def find(i: int) -> int:
+        while parent[i] != i:
+            parent[i] = parent[parent[i]]
+            i = parent[i]
+        return i
+
+    for u, v in edges:
+        if deg[u] < 3 and deg[v] < 3:
+            ru, rv = find(u), find(v)
+            if ru != rv:
+                parent[max(ru, rv)] = min(ru, rv)
+    groups: dict[int, list[int]] = {}
+    for i in range(n):
+        if deg[i] < 3:
+            groups.setdefault(find(i), []).append(i)
+    return sorted(groups.values(), key=lambda g: g[0])
+
+
+def tree_depth(n: int, root: int, edges: Iterable[tuple[int, int]]) -> int:
+    """The most hinges between ``root`` and any panel of the tree (0 for a single panel).
+
+    ``edges`` are the undirected tree edges on panels 0..n-1; panels not reachable from the
+    root are ignored. Cost: O(n) breadth-first search (well under 1 ms at n = 2000).
+    """
+    adj: list[list[int]] = [[] for _ in range(n)]
+    for u, v in edges:
+        adj[u].append(v)
+        adj[v].append(u)
+    depth = [-1] * n
+    depth[root] = 0
+    frontier = [root]
+    d = 0
+    while frontier:
+        nxt = []
+        for u in frontier:
+            for v in adj[u]:
+                if depth[v] < 0:
+                    depth[v] = d + 1
+                    nxt.append(v)
+        if nxt:
+            d += 1
+        frontier = nxt
+    return d
+
+
+def tree_metrics(n: int, root: int, edges: Iterable[tuple[int, int]]) -> dict:
+    """``hdn``, ``chains``, ``avg_chain``, ``avg_chain_norm``, ``max_chain``, ``tree_depth``.
+
+    See the module docstring for the definitions. Cost: O(n).
+    """
+    edges = list(edges)
+    deg = _degrees(n, edges)
+    comps = chain_components(n, edges)
+    sizes = [len(c) for c in comps]
+    avg = sum(sizes) / len(sizes) if sizes else 0.0
+    return {
+        "hdn": sum(1 for x in deg if x >= 3),
+        "chains": len(sizes),
+        "avg_chain": round_float(avg),
+        "avg_chain_norm": round_float(avg / n) if n else 0.0,
+        "max_chain": max(sizes) if sizes else 0,
+        "tree_depth": tree_depth(n, root, edges) if n else 0,
+    }
+
+
+def pile_metrics(cells: np.ndarray, levels: np.ndarray) -> dict:
+    """``panels``, ``piles``, ``pile_heights``, ``max_height``, ``ideal_height``, ``levels``,
+    ``footprint`` from the (n, 2) stacked cells and (n,) levels. Cost: O(n log n) (sorting)."""
+    cells = np.asarray(cells, dtype=np.int64).reshape(-1, 2)
+    levels = np.asarray(levels, dtype=np.int64).reshape(-1)
+    n = len(cells)
+    if n == 0:
+        return {"panels": 0, "piles": 0, "pile_heights": [], "max_height": 0,
+                "ideal_height": 0, "levels": 0, "footprint": [0, 0]}
+    _, counts = np.unique(cells, axis=0, return_counts=True)  # rows sorted by x, then y
+    k = len(counts)
+    ext = cells.max(axis=0) - cells.min(axis=0) + 1
+    return {
+        "panels": n,
+        "piles": k,
+        "pile_heights": [int(c) for c in counts],
+        "max_height": int(counts.max()),
+        "ideal_height": -(-n // k),
+        "levels": int(levels.max() - levels.min() + 1),
+        "footprint": [int(ext[0]), int(ext[1])],
+    }
+
+
+def compactness(footprint: Sequence[int], levels: int, extents: Sequence[float],
+                tau: float = TAU) -> dict:
+    """``vr`` (Eq. 7) and ``cr`` (Eq. 8) of a stacking.
+
+    ``footprint`` = [W_s, D_s], ``levels`` the stacked height in levels, ``extents`` the
+    model's (W, D, H) vertex extents; each model extent is raised to at least ``tau``.
+    Stacked height is levels * tau. Cost: O(1).
+    """
+    ws, ds = float(footprint[0]), float(footprint[1])
+    wm, dm, hm = (max(float(e), tau) for e in extents)
+    hs = levels * tau
+    return {
+        "vr": round_float(ws * ds * hs / (wm * dm * hm)),
+        "cr": round_float((ws + ds + hs) / (wm + dm + hm)),
+    }
+
+
+def _hinge_sides(faces: np.ndarray, parent: np.ndarray, kids: np.ndarray) -> np.ndarray:
+    """Side a of each parent that carries the hinge to its child (the graph's ``sides[p]``)."""
+    fp, fc = faces[parent[kids]], faces[kids]
+    in_child = (fp[:, :, None] == fc[:, None, :]).any(axis=2)  # (m, 4)
+    both = in_child & np.roll(in_child, -1, axis=1)  # side a: vertices a and a+1 in the child
+    if not both.any(axis=1).all():
+        bad = int(kids[np.flatnonzero(~both.any(axis=1))[0]])
+        raise ValueError(f"panel {bad} and its parent share no mesh edge")
+    return both.argmax(axis=1)
+
+
+def centre_displacements(surface: QuadSurface, parent: Sequence[int],
+                         offsets: np.ndarray) -> np.ndarray:
+    """(T, F) distance each panel centre moves when hinges sit ``offsets`` (T, F) radians away
+    from their 3D angles and the tree ``parent`` is folded out from its root.
+
+    Same transforms as :func:`fabkit.kinematics.fold_out` (child = parent @ rotation about the
+    parent's side a, directed faces[a] -> faces[a+1]), but composed by pointer jumping:
+    ceil(log2(depth + 1)) batched 4x4 products over all panels instead of one Python step per
+    panel. Cost: O(T * F * log depth) in numpy. Raises ValueError if ``parent`` has no single
+    root, has a cycle, or joins panels that share no mesh edge.
+    """
+    n = surface.n_faces
+    par = np.asarray(parent, dtype=np.int64).reshape(-1)
+    if len(par) != n or (par < 0).sum() != 1 or par.max(initial=-1) >= n:
+        raise ValueError("parent must give one root (-1) and a parent in range for every panel")
+    offsets = np.atleast_2d(np.asarray(offsets, dtype=float))
+    t = offsets.shape[0]
+    kids = np.flatnonzero(par >= 0)
+    faces = surface.faces
+    v = surface.vertices.astype(float)
+    a = _hinge_sides(faces, par, kids)
+    fp = faces[par[kids]]
+    rows = np.arange(len(kids))
+    point = v[fp[rows, a]]
+    axis = v[fp[rows, (a + 1) % 4]] - point
+    # Transform of panel i relative to its current ancestor anc[i]: x -> rot[i] @ x + shift[i].
+    rot = np.broadcast_to(np.eye(3), (n, t, 3, 3)).copy()
+    shift = np.zeros((n, t, 3))
+    if len(kids):
+        r4 = _rotations(point[:, None], axis[:, None], offsets[:, kids].T)  # (m, T, 4, 4)
+        rot[kids] = r4[..., :3, :3]
+        shift[kids] = r4[..., :3, 3]
+    anc = par.copy()
+    for _ in range(max(1, int(n).bit_length()) + 1):
+        idx = np.flatnonzero(anc >= 0)
+        if len(idx) == 0:
+            break
+        up = anc[idx]
+        r_up = rot[up]
+        shift[idx] = (r_up @ shift[idx][..., None])[..., 0] + shift[up]
+        rot[idx] = r_up @ rot[idx]
+        anc[idx] = anc[up]
+    else:
+        raise ValueError("parent has a cycle (not a tree hanging from its root)")
+    c = surface.centers()
+    moved = (rot @ c[:, None, :, None])[..., 0] + shift  # (F, T, 3)
+    return np.linalg.norm(moved - c[:, None, :], axis=2).T
+
+
+def position_error(surface: QuadSurface, graph: nx.Graph | None, parent: Sequence[int],
+                   trials: int = 16, seed: int = 0, sigma: float = SIGMA) -> float:
+    """Mean distance (panel units) panel centres move in the folded 3D state under hinge noise.
+
+    Every hinge angle gets independent N(0, ``sigma``) noise (offsets drawn as one (trials, F)
+    array from ``numpy.random.default_rng(seed)``, the root's column unused), the tree
+    ``parent`` (parent[c], -1 at the root) is folded out from the root as in
+    :func:`fabkit.kinematics.fold_out`, and the distances are averaged over all F panels (the
+    root contributes 0) and all trials (paper Sec. 2.3, Fig. 3). Deterministic for a seed.
+    ``graph`` (the dual graph) is accepted for the same call shape as ``fold_out`` and may be
+    None: the hinge sides are read from the faces. Returns a float rounded to DIGITS
+    significant digits. Cost: O(trials * F * log depth) numpy work, about 15 ms at F = 2000,
+    trials = 16 on one core (see :func:`centre_displacements`).
+    """
+    n = surface.n_faces
+    if n == 0 or trials <= 0:
+        return 0.0
+    rng = np.random.default_rng(seed)
+    offsets = rng.normal(0.0, sigma, size=(trials, n))
+    return round_float(float(centre_displacements(surface, parent, offsets).mean()))
+
+
+def compute_metrics(st: Stacking, tau: float = TAU, trials: int = 16, seed: int = 0) -> dict:
+    """All figures of merit of ``st`` under the spec's names (module docstring), JSON-ready.
+
+    ``tau`` is the panel thickness in panel units (Eq. 7-8); ``trials`` and ``seed`` drive
+    ``position_error``. Does not include ``seconds`` (wall time belongs beside the file).
+    Cost: O(n log n); about 20 ms at n = 2000 (dominated by ``position_error``).
+    """
+    edges = [(h.parent, h.child) for h in st.hinges]
+    out = pile_metrics(st.cells(), st.levels())
+    out.update(compactness(out["footprint"], out["levels"], st.surface.extents(), tau))
+    out.update(tree_metrics(st.n, st.root, edges))
+    out["position_error"] = position_error(st.surface, None, st.parent_array(), trials, seed)
+    return {k: out[k] for k in METRIC_NAMES}
+
+
+METRIC_NAMES = ("panels", "piles", "pile_heights", "max_height", "ideal_height", "levels",
+                "footprint", "vr", "cr", "hdn", "chains", "avg_chain", "avg_chain_norm",
+                "max_chain", "tree_depth", "position_error")
+"""The spec's figure-of-merit names in ``metrics``, in the order compute_metrics returns them."""
+
+EXACT_METRICS = ("panels", "piles", "pile_heights", "max_height", "ideal_height", "levels",
+                 "footprint", "hdn", "chains", "avg_chain", "avg_chain_norm", "max_chain",
+                 "tree_depth")
+"""Metrics fixed by the file data alone (no tau, trials or seed): verify recomputes these."""
