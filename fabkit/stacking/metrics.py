@@ -1,4 +1,4 @@
-"""Figures of merit of a stacking (paper Sec. 2.3-2.4; spec ``fabkit.stacking/1``, "Figures of merit").
+"""Figures of merit of a stacking (paper Sec. 2.3-2.4; spec "Figures of merit").
 
 One module that both the solver and :mod:`fabkit.stacking.verify` use, so that the numbers in a
 stacking file, in benchmarks and in ``fabkit verify`` mean the same thing.
@@ -36,7 +36,6 @@ from collections.abc import Iterable, Sequence
 import networkx as nx
 import numpy as np
 
-from fabkit.kinematics import _rotations
 from fabkit.stacking.model import Stacking
 from fabkit.surface.quad import QuadSurface
 
@@ -192,15 +191,66 @@ def _hinge_sides(faces: np.ndarray, parent: np.ndarray, kids: np.ndarray) -> np.
     return both.argmax(axis=1)
 
 
+def _axis_rotations(points: np.ndarray, axes: np.ndarray, angles: np.ndarray):
+    """Rotations by ``angles`` (m, T) about the lines through ``points`` (m, 3) along ``axes``
+    (m, 3): returns rot (m, T, 3, 3) and shift (m, T, 3) with x -> rot @ x + shift."""
+    u = axes / np.linalg.norm(axes, axis=1, keepdims=True)
+    c, s = np.cos(angles), np.sin(angles)
+    k = 1.0 - c
+    ux, uy, uz = (u[:, i, None] for i in range(3))
+    rot = np.empty(angles.shape + (3, 3))
+    rot[..., 0, 0] = c + ux * ux * k
+    rot[..., 0, 1] = ux * uy * k - uz * s
+    rot[..., 0, 2] = ux * uz * k + uy * s
+    rot[..., 1, 0] = uy * ux * k + uz * s
+    rot[..., 1, 1] = c + uy * uy * k
+    rot[..., 1, 2] = uy * uz * k - ux * s
+    rot[..., 2, 0] = uz * ux * k - uy * s
+    rot[..., 2, 1] = uz * uy * k + ux * s
+    rot[..., 2, 2] = c + uz * uz * k
+    shift = points[:, None, :] - (rot @ points[:, None, :, None])[..., 0]
+    return rot, shift
+
+
+def _tree_order(par: np.ndarray) -> tuple[list[int], list[int]]:
+    """Breadth-first order from the root and the depth of every panel; ValueError on a cycle."""
+    n = len(par)
+    children: list[list[int]] = [[] for _ in range(n)]
+    root = -1
+    for c, p in enumerate(par.tolist()):
+        if p < 0:
+            root = c
+        else:
+            children[p].append(c)
+    order = [root]
+    depth = [0] * n
+    i = 0
+    while i < len(order):
+        u = order[i]
+        du = depth[u] + 1
+        for v in children[u]:
+            depth[v] = du
+            order.append(v)
+        i += 1
+    if len(order) != n:
+        raise ValueError("parent has a cycle (not a tree hanging from its root)")
+    return order, depth
+
+
 def centre_displacements(surface: QuadSurface, parent: Sequence[int],
                          offsets: np.ndarray) -> np.ndarray:
     """(T, F) distance each panel centre moves when hinges sit ``offsets`` (T, F) radians away
     from their 3D angles and the tree ``parent`` is folded out from its root.
 
     Same transforms as :func:`fabkit.kinematics.fold_out` (child = parent @ rotation about the
-    parent's side a, directed faces[a] -> faces[a+1]), but composed by pointer jumping:
-    ceil(log2(depth + 1)) batched 4x4 products over all panels instead of one Python step per
-    panel. Cost: O(T * F * log depth) in numpy. Raises ValueError if ``parent`` has no single
+    parent's side a, directed faces[a] -> faces[a+1]; the root fixed), composed in
+    O(sqrt(depth)) batched numpy steps instead of one Python step per panel: with block length
+    B = ceil(sqrt(depth)), (1) every panel's transform relative to its anchor (the ancestor at
+    the last depth that is a multiple of B above it) is built depth-slice by depth-slice inside
+    all blocks at once (B steps), (2) the anchors at depths B, 2B, ... get world transforms
+    (depth / B steps), (3) all panels get anchor @ relative in one step. About 2 * T * F
+    3x3 compositions. Cost: O(T * F) numpy work + O(F) Python; about 20-30 ms at F = 2000,
+    T = 16 for a chain or a bushy tree alike. Raises ValueError if ``parent`` has no single
     root, has a cycle, or joins panels that share no mesh edge.
     """
     n = surface.n_faces
@@ -209,33 +259,54 @@ def centre_displacements(surface: QuadSurface, parent: Sequence[int],
         raise ValueError("parent must give one root (-1) and a parent in range for every panel")
     offsets = np.atleast_2d(np.asarray(offsets, dtype=float))
     t = offsets.shape[0]
+    order, depth_list = _tree_order(par)
     kids = np.flatnonzero(par >= 0)
     faces = surface.faces
     v = surface.vertices.astype(float)
-    a = _hinge_sides(faces, par, kids)
-    fp = faces[par[kids]]
-    rows = np.arange(len(kids))
-    point = v[fp[rows, a]]
-    axis = v[fp[rows, (a + 1) % 4]] - point
-    # Transform of panel i relative to its current ancestor anc[i]: x -> rot[i] @ x + shift[i].
+    # Each hinge as rot (F, T, 3, 3) and shift (F, T, 3) about the parent's side a.
     rot = np.broadcast_to(np.eye(3), (n, t, 3, 3)).copy()
     shift = np.zeros((n, t, 3))
     if len(kids):
-        r4 = _rotations(point[:, None], axis[:, None], offsets[:, kids].T)  # (m, T, 4, 4)
-        rot[kids] = r4[..., :3, :3]
-        shift[kids] = r4[..., :3, 3]
-    anc = par.copy()
-    for _ in range(max(1, int(n).bit_length()) + 1):
-        idx = np.flatnonzero(anc >= 0)
+        a = _hinge_sides(faces, par, kids)
+        fp = faces[par[kids]]
+        rows = np.arange(len(kids))
+        point = v[fp[rows, a]]
+        axis = v[fp[rows, (a + 1) % 4]] - point
+        rot[kids], shift[kids] = _axis_rotations(point, axis, offsets[:, kids].T)
+    depth = np.asarray(depth_list, dtype=np.int64)
+    dmax = int(depth.max(initial=0))
+    block = max(1, math.isqrt(max(dmax - 1, 0)) + 1)
+    # (1) relative to the anchor: panels at depth d with (d - 1) % B == j, parent at slice j - 1.
+    key = np.where(depth > 0, (depth - 1) % block, -1)
+    for j in range(1, block):
+        idx = np.flatnonzero(key == j)
         if len(idx) == 0:
             break
+        up = par[idx]
+        r_up = rot[up]
+        shift[idx] = (r_up @ shift[idx][..., None])[..., 0] + shift[up]
+        rot[idx] = r_up @ rot[idx]
+    # Anchor of each panel: its ancestor at depth B * floor((d - 1) / B).
+    anchor = [-1] * n
+    for u in order[1:]:
+        p = int(par[u])
+        anchor[u] = p if depth_list[p] % block == 0 else anchor[p]
+    anc = np.asarray(anchor, dtype=np.int64)
+    # (2) world transforms of the anchors at depth B, 2B, ... in order of depth.
+    for d in range(block, dmax + 1, block):
+        idx = np.flatnonzero(depth == d)
+        up = anc[idx]
+        if d > block:
+            r_up = rot[up]
+            shift[idx] = (r_up @ shift[idx][..., None])[..., 0] + shift[up]
+            rot[idx] = r_up @ rot[idx]
+    # (3) everything else: world = anchor's world @ relative (anchors at depth 0 are the root).
+    idx = np.flatnonzero((depth > 0) & (depth % block != 0) & (depth > block))
+    if len(idx):
         up = anc[idx]
         r_up = rot[up]
         shift[idx] = (r_up @ shift[idx][..., None])[..., 0] + shift[up]
         rot[idx] = r_up @ rot[idx]
-        anc[idx] = anc[up]
-    else:
-        raise ValueError("parent has a cycle (not a tree hanging from its root)")
     c = surface.centers()
     moved = (rot @ c[:, None, :, None])[..., 0] + shift  # (F, T, 3)
     return np.linalg.norm(moved - c[:, None, :], axis=2).T
@@ -252,7 +323,7 @@ def position_error(surface: QuadSurface, graph: nx.Graph | None, parent: Sequenc
     root contributes 0) and all trials (paper Sec. 2.3, Fig. 3). Deterministic for a seed.
     ``graph`` (the dual graph) is accepted for the same call shape as ``fold_out`` and may be
     None: the hinge sides are read from the faces. Returns a float rounded to DIGITS
-    significant digits. Cost: O(trials * F * log depth) numpy work, about 15 ms at F = 2000,
+    significant digits. Cost: O(trials * F) numpy work, about 20-30 ms at F = 2000,
     trials = 16 on one core (see :func:`centre_displacements`).
     """
     n = surface.n_faces
@@ -268,7 +339,7 @@ def compute_metrics(st: Stacking, tau: float = TAU, trials: int = 16, seed: int 
 
     ``tau`` is the panel thickness in panel units (Eq. 7-8); ``trials`` and ``seed`` drive
     ``position_error``. Does not include ``seconds`` (wall time belongs beside the file).
-    Cost: O(n log n); about 20 ms at n = 2000 (dominated by ``position_error``).
+    Cost: O(n log n); about 25-35 ms at n = 2000 (dominated by ``position_error``).
     """
     edges = [(h.parent, h.child) for h in st.hinges]
     out = pile_metrics(st.cells(), st.levels())
