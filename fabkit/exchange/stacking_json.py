@@ -1,0 +1,258 @@
+"""Read and write the stacking file ``fabkit.stacking/1`` (spec ``stacking-format.md``).
+
+Writing is byte-stable: the same :class:`~fabkit.stacking.model.Stacking` always gives the same
+text (fixed key order, one vertex / face / hinge / stacked square per line, metric floats
+rounded to :data:`fabkit.stacking.metrics.DIGITS` significant digits, ``seconds`` and any other
+wall-time entry left out). Reading checks the structure (fields present, of the right type and
+in range) and raises :class:`~fabkit.errors.InputError` naming the file and the field; the
+stacking rules themselves are checked by :mod:`fabkit.stacking.verify`.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+from fabkit.errors import InputError
+from fabkit.stacking.metrics import round_float
+from fabkit.stacking.model import Hinge, Stacking
+from fabkit.surface.quad import QuadSurface
+
+FORMAT = "fabkit.stacking/1"
+"""The format tag of the stacking file."""
+TIME_KEYS = ("seconds",)
+"""Metric names that vary between runs and therefore never go into the file (spec)."""
+
+
+def _plain(x):
+    """JSON-ready copy of ``x``: numpy scalars/arrays to Python, floats rounded, keys sorted."""
+    if isinstance(x, dict):
+        return {str(k): _plain(x[k]) for k in sorted(x, key=str)}
+    if isinstance(x, (list, tuple, np.ndarray)):
+        return [_plain(v) for v in (x.tolist() if isinstance(x, np.ndarray) else x)]
+    if isinstance(x, (bool, np.bool_)):
+        return bool(x)
+    if isinstance(x, (int, np.integer)):
+        return int(x)
+    if isinstance(x, (float, np.floating)):
+        return round_float(float(x))
+    return x
+
+
+def stacking_to_dict(st: Stacking) -> dict:
+    """The file's JSON object for ``st`` as plain Python data (keys in the spec's order).
+
+    ``metrics`` is included only when ``st.metrics`` is not empty, without ``seconds``; its
+    floats are rounded to DIGITS significant digits. Cost: O(n).
+    """
+    d: dict = {
+        "format": FORMAT,
+        "model": {
+            "name": str(st.surface.name),
+            "vertices": st.surface.vertices.tolist(),
+            "faces": st.surface.faces.tolist(),
+        },
+        "root": int(st.root),
+        "hinges": [{"parent": int(h.parent), "child": int(h.child), "fold": str(h.fold)}
+                   for h in st.hinges],
+        "stacked": np.asarray(st.stacked, dtype=np.int64).tolist(),
+    }
+    metrics = {k: v for k, v in st.metrics.items() if k not in TIME_KEYS}
+    if metrics:
+        d["metrics"] = _plain(metrics)
+    return d
+
+
+def _j(x) -> str:
+    return json.dumps(x, separators=(", ", ": "), sort_keys=True, allow_nan=False)
+
+
+def _rows(items: list, indent: str) -> str:
+    if not items:
+        return "[]"
+    inner = (",\n" + indent + " ").join(_j(x) for x in items)
+    return "[\n" + indent + " " + inner + "\n" + indent + "]"
+
+
+def dumps_stacking(st: Stacking) -> str:
+    """The stacking file text of ``st``: valid JSON, one entry per line, ending in a newline.
+
+    Byte-identical for equal stackings (see the module docstring). Cost: O(n).
+    """
+    d = stacking_to_dict(st)
+    m = d["model"]
+    lines = [
+        "{",
+        f' "format": {_j(d["format"])},',
+        ' "model": {',
+        f'  "name": {_j(m["name"])},',
+        f'  "vertices": {_rows(m["vertices"], "  ")},',
+        f'  "faces": {_rows(m["faces"], "  ")}',
+        " },",
+        f' "root": {_j(d["root"])},',
+        f' "hinges": {_rows(d["hinges"], " ")},',
+        f' "stacked": {_rows(d["stacked"], " ")}' + ("," if "metrics" in d else ""),
+    ]
+    if "metrics" in d:
+        items = [f"  {_j(k)}: {_j(v)}" for k, v in d["metrics"].items()]
+        lines.append(' "metrics": {\n' + ",\n".join(items) + "\n }")
+    lines.append("}")
+    return "\n".join(lines) + "\n"
+
+
+def write_stacking(st: Stacking, path: str | os.PathLike) -> Path:
+    """Write ``st`` to ``path`` (atomically: a temporary file beside it, then renamed).
+
+    Returns the path. Cost: O(n).
+    """
+    path = Path(path)
+    text = dumps_stacking(st)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent or ".")
+    try:
+        with os.fdopen(fd, "w", encoding="utf-8", newline="\n") as fh:
+            fh.write(text)
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+    return path
+
+
+def load_stacking_dict(path: str | os.PathLike) -> dict:
+    """The JSON object of the stacking file at ``path``.
+
+    Raises InputError (one line naming the file) if it cannot be read, is not JSON, is not a
+    JSON object, or its ``format`` is not ``fabkit.stacking/1``. Cost: O(file size).
+    """
+    try:
+        text = Path(path).read_text(encoding="utf-8")
+    except (OSError, UnicodeDecodeError) as exc:
+        reason = exc.strerror if isinstance(exc, OSError) and exc.strerror else str(exc)
+        raise InputError(f"{path}: cannot read the stacking file ({reason}); "
+                         "give the path of a stacking.json") from None
+    try:
+        d = json.loads(text)
+    except json.JSONDecodeError as exc:
+        raise InputError(f"{path}: not JSON ({exc.msg} at line {exc.lineno} column {exc.colno});"
+                         f" give a {FORMAT} file") from None
+    except RecursionError:
+        raise InputError(f"{path}: not JSON (nested too deeply); give a {FORMAT} file") from None
+    if not isinstance(d, dict):
+        raise InputError(f"{path}: not a JSON object (found {type(d).__name__}); "
+                         f"give a {FORMAT} file")
+    if d.get("format") != FORMAT:
+        found = "missing" if "format" not in d else repr(d.get("format"))[:60]
+        raise InputError(f"{path}: format is {found}, expected {FORMAT!r}; "
+                         "give a stacking file written by fabkit stack")
+    return d
+
+
+def _bad(name: str, field: str, what: str) -> InputError:
+    return InputError(f"{name}: field {field!r} {what}; fix or re-create the stacking file")
+
+
+MAX_COORD = 2**40
+"""Largest magnitude accepted for a whole number in the file (keeps int64 arithmetic safe)."""
+
+
+def is_whole_number(x) -> bool:
+    """Whole number in JSON: an int (not a bool) or a finite float with no fraction, of
+    magnitude at most MAX_COORD."""
+    if isinstance(x, bool):
+        return False
+    if isinstance(x, int):
+        return abs(x) <= MAX_COORD
+    return isinstance(x, float) and math.isfinite(x) and x == int(x) and abs(x) <= MAX_COORD
+
+
+def _whole_row(x, width: int) -> bool:
+    return isinstance(x, list) and len(x) == width and all(map(is_whole_number, x))
+
+
+def _int_rows(x, width: int, name: str, field: str, depth: int = 1) -> np.ndarray:
+    """Parse a list of rows of ``width`` whole numbers (``depth`` 2: rows of four such points).
+
+    Returns an int64 array of shape (len, width) or (len, 4, width); InputError otherwise."""
+    if not isinstance(x, list):
+        raise _bad(name, field, f"is {type(x).__name__}, expected a list")
+    rule = f"must be {width} whole numbers (|x| <= 2**40)"
+    for i, row in enumerate(x):
+        if depth == 1:
+            if not _whole_row(row, width):
+                raise _bad(name, f"{field}[{i}]", rule)
+            continue
+        if not (isinstance(row, list) and len(row) == 4):
+            raise _bad(name, f"{field}[{i}]", "must be a list of four points")
+        for j, p in enumerate(row):
+            if not _whole_row(p, width):
+                raise _bad(name, f"{field}[{i}][{j}]", rule)
+    shape = (len(x), width) if depth == 1 else (len(x), 4, width)
+    flat = [int(v) for row in x for v in (row if depth == 1 else (c for p in row for c in p))]
+    return np.asarray(flat, dtype=np.int64).reshape(shape)
+
+
+def stacking_from_dict(d: dict, name: str = "stacking") -> Stacking:
+    """A :class:`Stacking` from the file's JSON object ``d`` (``name``: the file, for messages).
+
+    Checks structure only: every field present and of the right type, whole numbers where the
+    spec says so, face/panel indices in range, one ``stacked`` entry per face; ``fold`` must be
+    a string (its value is a rule, left to verify). Raises InputError naming the field.
+    ``metrics`` is kept as given (minus ``seconds``). Cost: O(n).
+    """
+    if not isinstance(d, dict):
+        raise InputError(f"{name}: not a JSON object; give a {FORMAT} file")
+    for key in ("model", "root", "hinges", "stacked"):
+        if key not in d:
+            raise _bad(name, key, "is missing")
+    model = d["model"]
+    if not isinstance(model, dict):
+        raise _bad(name, "model", "is not an object")
+    for key in ("name", "vertices", "faces"):
+        if key not in model:
+            raise _bad(name, f"model.{key}", "is missing")
+    if not isinstance(model["name"], str):
+        raise _bad(name, "model.name", "is not a string")
+    vertices = _int_rows(model["vertices"], 3, name, "model.vertices")
+    faces = _int_rows(model["faces"], 4, name, "model.faces")
+    if faces.size and (faces.min() < 0 or faces.max() >= len(vertices)):
+        i = int(np.flatnonzero(((faces < 0) | (faces >= len(vertices))).any(axis=1))[0])
+        raise _bad(name, f"model.faces[{i}]", "refers to a vertex that does not exist")
+    n = len(faces)
+    root = d["root"]
+    if not is_whole_number(root) or not 0 <= int(root) < n:
+        raise _bad(name, "root", f"must be a panel id 0..{n - 1}, found {root!r}"[:120])
+    if not isinstance(d["hinges"], list):
+        raise _bad(name, "hinges", "is not a list")
+    hinges = []
+    for i, h in enumerate(d["hinges"]):
+        if not isinstance(h, dict):
+            raise _bad(name, f"hinges[{i}]", "is not an object")
+        for key in ("parent", "child"):
+            if key not in h:
+                raise _bad(name, f"hinges[{i}].{key}", "is missing")
+            if not is_whole_number(h[key]) or not 0 <= int(h[key]) < n:
+                raise _bad(name, f"hinges[{i}].{key}", f"must be a panel id 0..{n - 1}")
+        if not isinstance(h.get("fold"), str):
+            raise _bad(name, f"hinges[{i}].fold", "is missing or not a string")
+        hinges.append(Hinge(int(h["parent"]), int(h["child"]), h["fold"]))
+    stacked = _int_rows(d["stacked"], 3, name, "stacked", depth=2)
+    if len(stacked) != n:
+        raise _bad(name, "stacked", f"has {len(stacked)} entries for {n} faces")
+    metrics = d.get("metrics", {})
+    if not isinstance(metrics, dict):
+        raise _bad(name, "metrics", "is not an object")
+    surface = QuadSurface(name=model["name"], vertices=vertices.reshape(-1, 3),
+                          faces=faces.reshape(-1, 4))
+    return Stacking(surface=surface, root=int(root), hinges=tuple(hinges),
+                    stacked=stacked.reshape(-1, 4, 3),
+                    metrics={k: v for k, v in metrics.items() if k not in TIME_KEYS})
+
+
+def read_stacking(path: str | os.PathLike) -> Stacking:
+    """:func:`load_stacking_dict` then :func:`stacking_from_dict` (structure only, no rules)."""
+    return stacking_from_dict(load_stacking_dict(path), str(path))
