@@ -1,0 +1,1 @@
+"""manifold3d checks of fabricated assemblies (see fabkit.checks.solids and .run)."""

@@ -1,0 +1,347 @@
+"""The checks of an assembly (manifold3d), each returning a :class:`CheckResult`.
+
+- :func:`check_solids`: every body a valid closed manifold with positive volume.
+- :func:`check_stacked`: stacked state, no two bodies intersect (boolean volume <= VOLUME_TOL);
+  bodies not joined by a hinge keep the template's gap (min_gap), joined ones min(g, c_a).
+- :func:`check_hinges`: per hinge, the radial (pin shaft to knuckles) and axial (caps and
+  neighbouring knuckles) clearances, min/median/max against the template.
+- :func:`check_folded`: the 3D state (unfold_frames t = 1): no overlaps; also the mismatch of
+  panel centres against the ideal lattice (hinged and cut edges), measured and reported.
+- :func:`check_motion`: the straight unfolding sampled in steps: the first colliding pairs and
+  their angle, or none. A reported finding, not a failure (see docs in the result).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+from manifold3d import Error, Manifold
+
+from fabkit.checks.collide import (
+    GAP_TOL,
+    VOLUME_TOL,
+    PairMeter,
+    candidate_pairs,
+    measure_pairs,
+    world_aabbs,
+)
+from fabkit.fabrication.assembly import Assembly
+from fabkit.progress import SILENT, Progress
+
+WORST = 5
+
+
+@dataclass
+class CheckResult:
+    """Outcome of one check: what was measured, whether it holds, the worst offenders."""
+
+    name: str
+    ok: bool
+    measured: dict
+    worst: list = field(default_factory=list)
+    fails: bool = True  # False: a reported finding that does not fail `fabkit check`
+    seconds: float = 0.0
+
+    def line(self) -> str:
+        status = "ok" if self.ok else ("FAILED" if self.fails else "finding")
+        parts = [f"{k}={_fmt(v)}" for k, v in self.measured.items() if not isinstance(v, dict)]
+        s = f"{self.name:<15} {status:<7} " + ", ".join(parts) + f"  ({self.seconds:.2f} s)"
+        if self.worst and not self.ok:
+            s += "\n" + "\n".join(f"    {w}" for w in self.worst[:WORST])
+        return s
+
+    def to_dict(self) -> dict:
+        return {"name": self.name, "ok": self.ok, "fails": self.fails,
+                "measured": _plain(self.measured), "worst": list(self.worst),
+                "seconds": round(self.seconds, 3)}
+
+
+def _fmt(v) -> str:
+    if isinstance(v, float):
+        return f"{v:.4g}"
+    if isinstance(v, list):
+        return "[" + ", ".join(_fmt(x) for x in v) + "]"
+    return str(v)
+
+
+def _plain(x):
+    if isinstance(x, dict):
+        return {k: _plain(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [_plain(v) for v in x]
+    if isinstance(x, (np.floating, float)):
+        return round(float(x), 6)
+    if isinstance(x, np.integer):
+        return int(x)
+    return x
+
+
+def _local_boxes(asm: Assembly) -> np.ndarray:
+    cache: dict = {}
+    out = np.empty((len(asm.bodies), 6))
+    for i, b in enumerate(asm.bodies):
+        k = repr(b.part)
+        if k not in cache:
+            cache[k] = np.array(asm.part(b).bounding_box())
+        out[i] = cache[k]
+    return out
+
+
+def _keys(asm: Assembly) -> list:
+    return [b.part for b in asm.bodies]
+
+
+def _part_of(asm: Assembly):
+    def part(key):
+        return asm.builder.pin() if key == "pin" else asm.builder.panel(key)
+    return part
+
+
+# --- 1. valid solids -------------------------------------------------------------------------
+def check_solids(asm: Assembly) -> CheckResult:
+    """Every distinct part (panel kinds, the pin) a valid closed oriented manifold with positive
+    volume, and every placement a rigid motion (so every placed body is one too). Cost: O(B)."""
+    t0 = time.perf_counter()
+    seen: dict = {}
+    bad = []
+    for b in asm.bodies:
+        k = repr(b.part)
+        if k in seen:
+            continue
+        m = asm.part(b)
+        st, vol = m.status(), m.volume()
+        seen[k] = (b.name, vol, m.num_tri())
+        if st != Error.NoError or m.is_empty() or not vol > 0:
+            bad.append(f"{b.name}: status {st.name}, volume {vol:.4g} mm^3")
+    tr = asm.transforms()
+    dets = np.linalg.det(tr[:, :3, :3])
+    ortho = np.abs(np.einsum("bji,bjk->bik", tr[:, :3, :3], tr[:, :3, :3]) - np.eye(3)).max()
+    if np.abs(dets - 1).max() > 1e-9 or ortho > 1e-9:
+        bad.append("a placement is not a rigid motion")
+    vols = [v for _, v, _ in seen.values()]
+    return CheckResult("solids", not bad, {
+        "bodies": len(asm.bodies), "distinct_parts": len(seen),
+        "min_volume_mm3": float(min(vols)), "triangles": int(sum(
+            seen[repr(b.part)][2] for b in asm.bodies))}, bad,
+        seconds=time.perf_counter() - t0)
+
+
+# --- 2. stacked state ------------------------------------------------------------------------
+def pair_check(asm: Assembly, transforms: np.ndarray, need_gap: float, progress: Progress,
+               name: str, step: str):
+    """Broad + narrow phase over all bodies at ``transforms``: returns pairs, gaps, overlaps."""
+    boxes = world_aabbs(_local_boxes(asm), transforms)
+    pairs = candidate_pairs(boxes, need_gap)
+    meter = PairMeter(_part_of(asm), search=max(need_gap * 2, 0.5), touch=GAP_TOL)
+    with progress.step(step, total=len(pairs)) as advance:
+        gaps, vols = measure_pairs(meter, _keys(asm), transforms, pairs, advance)
+    return pairs, gaps, vols, meter
+
+
+def check_stacked(asm: Assembly, progress: Progress = SILENT) -> CheckResult:
+    """Stacked state: no intersections; non-joined bodies >= g apart, joined ones >= min(g, c_a).
+    Cost: broad phase O(B log B), one min_gap per distinct pair configuration."""
+    t0 = time.perf_counter()
+    tpl = asm.template
+    tr = asm.transforms()
+    pairs, gaps, vols, meter = pair_check(asm, tr, tpl.gap, progress, "stacked", "stacked pairs")
+    joined = np.array([(int(i), int(j)) in asm.joined for i, j in pairs.tolist()], bool) \
+        if len(pairs) else np.zeros(0, bool)
+    need_joined = min(tpl.gap, tpl.axial_clearance, tpl.radial_clearance)
+    worst = []
+    over = vols > VOLUME_TOL
+    short = (~joined & (gaps < tpl.gap - GAP_TOL)) | (joined & (gaps < need_joined - GAP_TOL))
+    bad = np.flatnonzero(over | short)
+    order = bad[np.lexsort((gaps[bad], -vols[bad]))]
+    for n in order[:20].tolist():
+        i, j = pairs[n]
+        what = (f"overlap {vols[n]:.4g} mm^3" if over[n] else
+                f"gap {gaps[n]:.4g} mm < {need_joined if joined[n] else tpl.gap} mm")
+        worst.append(f"{asm.bodies[i].name} x {asm.bodies[j].name}: {what}")
+    free = gaps[~joined]
+    measured = {
+        "pairs": int(len(pairs)), "distinct_configurations": meter.evaluated,
+        "booleans": meter.booleans, "overlapping": int(over.sum()),
+        "max_overlap_mm3": float(vols.max()) if len(vols) else 0.0,
+        "volume_tol_mm3": VOLUME_TOL,
+        "min_gap_unjoined_mm": float(free.min()) if len(free) else None,
+        "required_gap_mm": tpl.gap,
+        "min_gap_joined_mm": float(gaps[joined].min()) if joined.any() else None,
+        "too_close": int(short.sum()),
+    }
+    return CheckResult("stacked", len(bad) == 0, measured, worst,
+                       seconds=time.perf_counter() - t0)
+
+
+# --- 3. hinge clearances ---------------------------------------------------------------------
+def _hinge_box(asm: Assembly) -> Manifold:
+    """Box around the canonical hinge's knuckle zone (pin frame), to isolate the knuckles."""
+    tp = asm.template
+    r = tp.knuckle_radius + 0.01
+    return Manifold.cube((tp.hinge_length + 0.02, 2 * r, 2 * r)).translate((-0.01, -r, -r))
+
+
+def check_hinges(asm: Assembly, progress: Progress = SILENT) -> CheckResult:
+    """For every hinge: radial clearance = min_gap(pin shaft, each panel), axial clearance =
+    min(min_gap(caps, each panel), min_gap(parent knuckles, child knuckles) inside the hinge
+    zone). Reported min/median/max over hinges against c_r and c_a. Cost: O(H) min_gaps, with
+    the congruence cache (identical configurations measured once)."""
+    t0 = time.perf_counter()
+    tp = asm.template
+    shaft, caps = asm.builder.pin_parts()
+    zone = _hinge_box(asm)
+    tr = asm.transforms()
+    cache: dict = {}
+    radial, axial, worst = [], [], []
+    search = 2 * max(tp.radial_clearance, tp.axial_clearance) + 1.0
+    with progress.step("hinge clearance", total=len(asm.axes)) as advance:
+        for h, ax in enumerate(asm.axes):
+            bi = asm.pin_body(h)
+            tpin = tr[bi]
+            pa, ch = asm.bodies[ax.parent], asm.bodies[ax.child]
+            rel_p = np.linalg.solve(tpin, tr[ax.parent])
+            rel_c = np.linalg.solve(tpin, tr[ax.child])
+            key = (repr(pa.part), repr(ch.part),
+                   tuple(np.round(rel_p[:3], 6).ravel()), tuple(np.round(rel_c[:3], 6).ravel()))
+            got = cache.get(key)
+            if got is None:
+                mp = asm.part(pa).transform(np.ascontiguousarray(rel_p[:3, :4]))
+                mc = asm.part(ch).transform(np.ascontiguousarray(rel_c[:3, :4]))
+                r = min(shaft.min_gap(mp, search), shaft.min_gap(mc, search))
+                a_caps = min(caps.min_gap(mp, search), caps.min_gap(mc, search))
+                a_kn = (mp ^ zone).min_gap(mc ^ zone, search)
+                got = (float(r), float(min(a_caps, a_kn)))
+                cache[key] = got
+            radial.append(got[0])
+            axial.append(got[1])
+            if got[0] < tp.radial_clearance - GAP_TOL or got[1] < tp.axial_clearance - GAP_TOL:
+                worst.append(f"{asm.bodies[bi].name}: radial {got[0]:.4g} mm "
+                             f"(c_r {tp.radial_clearance}), axial {got[1]:.4g} mm "
+                             f"(c_a {tp.axial_clearance})")
+            advance(1)
+    radial_a, axial_a = np.array(radial), np.array(axial)
+
+    def stats(a):
+        return [float(a.min()), float(np.median(a)), float(a.max())] if len(a) else []
+
+    worst.sort()
+    return CheckResult("hinge clearance", not worst, {
+        "hinges": len(asm.axes), "distinct_configurations": len(cache),
+        "radial_min_median_max_mm": stats(radial_a), "radial_template_mm": tp.radial_clearance,
+        "axial_min_median_max_mm": stats(axial_a), "axial_template_mm": tp.axial_clearance,
+    }, worst, seconds=time.perf_counter() - t0)
+
+
+# --- 4. folded 3D state ----------------------------------------------------------------------
+def lattice_mismatch(asm: Assembly, frames: np.ndarray) -> dict:
+    """How far folded panel centres sit from the ideal lattice (the model scaled by P = s + 2e,
+    fixed to the root's placement), in mm: per panel, and per model edge the mismatch of the two
+    panels' relative position (hinged edges, and cut edges -- neighbours in the model that are
+    not hinged). Single-axis offset hinges put 90-degree corners p/2 off, front or back. O(F)."""
+    from fabkit.graph import dual_graph
+
+    st, tp = asm.stacking, asm.template
+    s, t, cell = tp.edge, tp.thickness, tp.edge + 2 * tp.offset
+    surf = st.surface
+    v = surf.vertices.astype(float)
+    f = surf.faces[st.root]
+    u1, u3 = v[f[1]] - v[f[0]], v[f[3]] - v[f[0]]
+    nrm = np.cross(u1, u3)
+    centres = surf.centers()
+    rel = (centres - centres[st.root]) * cell
+    local = np.stack([rel @ u1, rel @ u3, rel @ nrm], axis=1) + [s / 2, s / 2, t / 2]
+    ideal = (frames[st.root][:3, :3] @ local.T).T + frames[st.root][:3, 3]
+    actual = frames[:, :3, :3] @ np.array([s / 2, s / 2, t / 2]) + frames[:, :3, 3]
+    dev = np.linalg.norm(actual - ideal, axis=1)
+    g = dual_graph(surf)
+    hinged = {(min(a.parent, a.child), max(a.parent, a.child)) for a in asm.axes}
+    groups: dict[str, list[float]] = {}
+    for a, b, d in g.edges(data=True):
+        m = float(np.linalg.norm((actual[a] - actual[b]) - (ideal[a] - ideal[b])))
+        joined = "hinged" if (min(a, b), max(a, b)) in hinged else "cut"
+        kind = f"{joined}_{int(d['dihedral']):+d}"
+        groups.setdefault(kind, []).append(m)
+    out = {"panel_max_mm": float(dev.max()), "panel_mean_mm": float(dev.mean())}
+    for k, vals in sorted(groups.items()):
+        out[k] = {"edges": len(vals), "max_mm": float(max(vals)), "mean_mm": float(np.mean(vals))}
+    out["pitch_mm"] = tp.pitch
+    return out
+
+
+def overlap_check(asm: Assembly, frames: np.ndarray, progress: Progress, step: str):
+    tr = asm.transforms(frames=frames)
+    boxes = world_aabbs(_local_boxes(asm), tr)
+    pairs = candidate_pairs(boxes, 0.0)
+    meter = PairMeter(_part_of(asm), search=0.05, touch=GAP_TOL)
+    with progress.step(step, total=len(pairs)) as advance:
+        gaps, vols = measure_pairs(meter, _keys(asm), tr, pairs, advance)
+    return pairs, gaps, vols, meter
+
+
+def check_folded(asm: Assembly, progress: Progress = SILENT) -> CheckResult:
+    """The 3D state (every hinge at its dihedral, kinematics.unfold_frames t = 1): no two bodies
+    overlap (boolean volume > VOLUME_TOL), hinged or not. Cost: like check_stacked."""
+    t0 = time.perf_counter()
+    frames = asm.panel_frames(1.0)
+    pairs, gaps, vols, meter = overlap_check(asm, frames, progress, "folded pairs")
+    over = np.flatnonzero(vols > VOLUME_TOL)
+    order = over[np.argsort(-vols[over], kind="stable")]
+    worst = [f"{asm.bodies[pairs[n][0]].name} x {asm.bodies[pairs[n][1]].name}: overlap "
+             f"{vols[n]:.4g} mm^3" for n in order[:20].tolist()]
+    measured = {"pairs": int(len(pairs)), "distinct_configurations": meter.evaluated,
+                "overlapping": int(len(over)),
+                "max_overlap_mm3": float(vols.max()) if len(vols) else 0.0,
+                "touching": int((gaps <= GAP_TOL).sum()) - int(len(over)),
+                "lattice_mismatch": lattice_mismatch(asm, frames)}
+    return CheckResult("folded", not worst, measured, worst, seconds=time.perf_counter() - t0)
+
+
+# --- 5. motion -------------------------------------------------------------------------------
+def check_motion(asm: Assembly, steps: int = 12, progress: Progress = SILENT,
+                 time_budget: float = 60.0) -> CheckResult:
+    """The straight unfolding (every hinge turned together, fraction t of its angle change),
+    sampled at t = 1/steps ... (steps-1)/steps: the first step where bodies overlap, its pairs
+    and angle, or none. Reported as a finding (fails=False): single-axis offset hinges turned
+    together sweep whole subtrees through their piles, so this does not fail `fabkit check`."""
+    t0 = time.perf_counter()
+    first = None
+    done = 0
+    worst: list[str] = []
+    with progress.step("motion", total=steps - 1) as advance:
+        for k in range(1, steps):
+            t = k / steps
+            frames = asm.panel_frames(t)
+            pairs, gaps, vols, _ = overlap_check(asm, frames, SILENT, "motion pairs")
+            done = k
+            over = np.flatnonzero(vols > VOLUME_TOL)
+            advance(1)
+            if len(over):
+                order = over[np.argsort(-vols[over], kind="stable")]
+                first = t
+                for n in order[:20].tolist():
+                    i, j = (int(x) for x in pairs[n])
+                    worst.append(f"t={t:.3f}: {asm.bodies[i].name} x {asm.bodies[j].name} "
+                                 f"overlap {vols[n]:.4g} mm^3 (their hinges turned "
+                                 f"{_turn(asm, i, t):.0f} / {_turn(asm, j, t):.0f} deg)")
+                break
+            if time.perf_counter() - t0 > time_budget:
+                break
+    measured = {"steps": steps, "sampled_to_t": round(done / steps, 4),
+                "first_collision_t": first,
+                "collisions_at_first": len(worst)}
+    return CheckResult("motion", first is None, measured, worst, fails=False,
+                       seconds=time.perf_counter() - t0)
+
+
+def _turn(asm: Assembly, body: int, t: float) -> float:
+    b = asm.bodies[body]
+    if b.kind == "pin":
+        ax = asm.axes[b.index]
+    else:
+        ax = next((a for a in asm.axes if a.child == b.panel), None)
+        if ax is None:
+            return 0.0
+    return math.degrees(t * (ax.folded_angle - ax.stacked_angle))

@@ -1,0 +1,1 @@
+"""Fabrication: templates, parts (panels with hooks and knuckles, pins), assemblies."""

@@ -1,0 +1,130 @@
+"""The stacked state as an assembly of bodies: one per panel, one pin per hinge.
+
+:func:`build_assembly` maps a :class:`~fabkit.stacking.model.Stacking` to placed solids:
+panel i at ``kinematics.stacked_frame(pose_i)``, hinge h's pin in its parent's frame. The
+folded (3D) state and the straight unfolding are the same bodies moved by
+``kinematics.unfold_frames`` (every hinge turned by t * (3D angle - stacked angle)).
+
+Edge-half rule (chirality): a hinge occupies the LEFT half of its edge as seen from its parent
+looking outward across the edge, with the stacked state's +z up. Two hinges from opposite piles
+on one gap line at one height then never share a half; each cell corner hosts at most one
+hinge end of that cell.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import networkx as nx
+import numpy as np
+from manifold3d import Manifold
+
+from fabkit.fabrication.parts import PartBuilder, SideSpec
+from fabkit.fabrication.template import Template
+from fabkit.graph import dual_graph
+from fabkit.kinematics import HingeAxis, Pose, hinge_axes, poses_of, stacked_frame, unfold_frames
+from fabkit.progress import SILENT, Progress
+from fabkit.stacking.model import Stacking
+
+
+@dataclass
+class Body:
+    """One printed body. ``panel`` is the panel whose frame carries it (itself for a panel)."""
+
+    name: str
+    kind: str  # "panel" or "pin"
+    index: int  # panel id, or hinge index
+    panel: int
+    local: np.ndarray  # 4x4 from the part's frame to the carrying panel's local frame
+    part: object  # cache key of the part (PanelKind or "pin")
+
+
+@dataclass
+class Assembly:
+    """Placed bodies of one stacking built with one template."""
+
+    stacking: Stacking
+    template: Template
+    builder: PartBuilder
+    poses: list[Pose]
+    frames: np.ndarray  # (F, 4, 4) stacked placements of the panels
+    axes: list[HingeAxis]
+    bodies: list[Body]
+    panel_kinds: list[tuple]
+    piles: np.ndarray  # (F,) pile number of each panel (cells sorted by (x, y))
+    joined: set = field(default_factory=set)  # body index pairs (lo, hi) joined by a hinge
+
+    def part(self, b: Body) -> Manifold:
+        return self.builder.pin() if b.kind == "pin" else self.builder.panel(b.part)
+
+    def panel_frames(self, t: float = 0.0) -> np.ndarray:
+        """(F, 4, 4) panel placements at fraction t of the straight unfolding (0 stacked)."""
+        if t == 0.0:
+            return self.frames
+        return unfold_frames(self.frames, self.axes, self.stacking.root, t)
+
+    def transforms(self, t: float = 0.0, frames: np.ndarray | None = None) -> np.ndarray:
+        """(B, 4, 4) placement of every body at fraction t (or for the given panel frames)."""
+        fr = self.panel_frames(t) if frames is None else frames
+        loc = np.stack([b.local for b in self.bodies])
+        own = np.array([b.panel for b in self.bodies])
+        return fr[own] @ loc
+
+    def world(self, t: float = 0.0, frames: np.ndarray | None = None) -> list[Manifold]:
+        """Every body as a placed Manifold (lazy transforms; cheap)."""
+        tr = self.transforms(t, frames)
+        return [self.part(b).transform(np.ascontiguousarray(m[:3, :4]))
+                for b, m in zip(self.bodies, tr, strict=True)]
+
+    def pin_body(self, h: int) -> int:
+        return self.stacking.n + h
+
+
+def _side_specs(st: Stacking, graph: nx.Graph, poses: list[Pose], axes: list[HingeAxis]):
+    n = st.n
+    kinds: list[list[SideSpec | None]] = [[None] * 4 for _ in range(n)]
+    parent_spec = []
+    for ax in axes:
+        half = 1 if poses[ax.parent].f > 0 else 0  # world-left seen from the parent
+        ps = SideSpec("parent", ax.side, half)
+        cs = SideSpec("child", ax.side, 1 - half)
+        for panel, side, spec in ((ax.parent, ax.parent_side, ps), (ax.child, ax.child_side, cs)):
+            if kinds[panel][side] is not None:
+                raise ValueError(f"panel {panel} carries two hinges on side {side}")
+            kinds[panel][side] = spec
+        parent_spec.append(ps)
+    return [tuple(k) for k in kinds], parent_spec
+
+
+def build_assembly(st: Stacking, tpl: Template, progress: Progress = SILENT,
+                   builder: PartBuilder | None = None) -> Assembly:
+    """Build the bodies of ``st`` in the stacked state. Cost: one boolean per distinct panel
+    kind (cached, at most a few dozen) plus O(F) transforms."""
+    graph = dual_graph(st.surface)
+    poses = poses_of(st.stacked)
+    dims = tpl.dimensions()
+    hinges = [(h.parent, h.child, h.fold) for h in st.hinges]
+    axes = hinge_axes(graph, poses, hinges, dims)
+    frames = np.stack([stacked_frame(p, dims) for p in poses])
+    kinds, pspecs = _side_specs(st, graph, poses, axes)
+    pb = builder or PartBuilder(tpl)
+    bodies: list[Body] = []
+    with progress.step("panel parts", total=len(set(kinds))) as advance:
+        for k in sorted(set(kinds), key=repr):
+            pb.panel(k)
+            advance(1)
+    for i in range(st.n):
+        bodies.append(Body(f"panel-{i:04d}", "panel", i, i, np.eye(4), kinds[i]))
+    joined = set()
+    for h, (ax, spec) in enumerate(zip(axes, pspecs, strict=True)):
+        bi = st.n + h
+        bodies.append(Body(f"hinge-{ax.parent:04d}-{ax.child:04d}", "pin", h, ax.parent,
+                           pb.pin_local(ax.parent_side, spec), "pin"))
+        joined.add((min(ax.parent, ax.child), max(ax.parent, ax.child)))
+        joined.add((ax.parent, bi))
+        joined.add((ax.child, bi))
+    cells = st.cells()
+    uniq = sorted({(int(x), int(y)) for x, y in cells.tolist()})
+    pile_of = {c: i for i, c in enumerate(uniq)}
+    piles = np.array([pile_of[(int(x), int(y))] for x, y in cells.tolist()], dtype=np.int64)
+    return Assembly(st, tpl, pb, poses, frames, axes, bodies, kinds, piles, joined)

@@ -1,0 +1,90 @@
+"""Where the fabrication step gets its stacking from (the one place with the fallback).
+
+:func:`make_stacking` calls the k-pile solver ``fabkit.stacking.solver.solve``; if that module
+is not there, the one-pile baseline ``fabkit.stacking.hamiltonian.hamiltonian_stacking``; if
+neither, :func:`path_stacking` below (a small DFS, for tests and small models only).
+"""
+
+from __future__ import annotations
+
+import importlib
+
+import networkx as nx
+import numpy as np
+
+from fabkit.errors import SolverFailed
+from fabkit.graph import dual_graph
+from fabkit.kinematics import Pose, child_pose, stack_tree, stacked_corners
+from fabkit.progress import SILENT, Progress
+from fabkit.stacking.model import Hinge, Stacking
+from fabkit.surface.quad import QuadSurface
+
+
+def _optional(module: str, name: str):
+    try:
+        mod = importlib.import_module(module)
+    except ModuleNotFoundError as exc:
+        if exc.name == module:
+            return None
+        raise
+    return getattr(mod, name, None)
+
+
+def make_stacking(surface: QuadSurface, piles: int = 2, seed: int = 0,
+                  time_limit: float = 30.0, progress: Progress = SILENT) -> Stacking:
+    """A stacking of ``surface`` in ``piles`` piles from the best stacker available."""
+    solve = _optional("fabkit.stacking.solver", "solve")
+    if solve is not None:
+        return solve(surface, piles=piles, seed=seed, grid=None, time_limit=time_limit,
+                     progress=progress)
+    ham = _optional("fabkit.stacking.hamiltonian", "hamiltonian_stacking")
+    if ham is not None:
+        return ham(surface, seed=seed)
+    return path_stacking(surface, seed=seed)
+
+
+def hamiltonian_path_dfs(graph: nx.Graph, seed: int = 0, limit: int = 200_000) -> list[int]:
+    """A Hamiltonian path of ``graph`` by DFS with Warnsdorff ordering (small graphs only)."""
+    n = graph.number_of_nodes()
+    rng = np.random.default_rng(seed)
+    adj = {u: sorted(graph.neighbors(u)) for u in graph.nodes}
+    steps = 0
+    for start in rng.permutation(n).tolist():
+        path, seen = [start], {start}
+        stack = [iter(sorted(adj[start], key=lambda v: len(adj[v])))]
+        while stack:
+            if len(path) == n:
+                return path
+            steps += 1
+            if steps > limit:
+                break
+            nxt = next(stack[-1], None)
+            if nxt is None:
+                stack.pop()
+                seen.discard(path.pop())
+                continue
+            if nxt in seen:
+                continue
+            path.append(nxt)
+            seen.add(nxt)
+            free = [v for v in adj[nxt] if v not in seen]
+            stack.append(iter(sorted(free, key=lambda v: sum(w not in seen for w in adj[v]))))
+    raise SolverFailed(f"no Hamiltonian path found within {limit} steps; try another seed")
+
+
+def path_stacking(surface: QuadSurface, seed: int = 0, path: list[int] | None = None) -> Stacking:
+    """One pile along a Hamiltonian path: each next panel one level up (valley when the
+    parent faces up, else mountain); root = first panel at Pose(0, 0, 0, 0, 1). Cost: O(n)
+    after the path search."""
+    g = dual_graph(surface)
+    path = path or hamiltonian_path_dfs(g, seed)
+    poses = {path[0]: Pose(0, 0, 0, 0, 1)}
+    hinges = []
+    for a, b in zip(path, path[1:], strict=False):
+        fold = "valley" if poses[a].f > 0 else "mountain"
+        sides = g.edges[a, b]["sides"]
+        poses[b] = child_pose(poses[a], sides[a], sides[b], fold)
+        hinges.append((a, b, fold))
+    all_poses = stack_tree(g, path[0], hinges, poses[path[0]])
+    return Stacking(surface, path[0], tuple(Hinge(p, c, f) for p, c, f in hinges),
+                    stacked_corners(all_poses))

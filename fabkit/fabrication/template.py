@@ -1,0 +1,312 @@
+"""Fabrication templates: one TOML file per process in ``templates/`` (``fabkit.templates``).
+
+A template fixes the physical sizes of the stacked state (panel edge s, thickness t, gap g,
+hinge offset e, so pitch p = t + g and cell P = s + 2e; kinematics.Dimensions) and of the one
+hinge part every edge uses (pin radius r_p, knuckle radius r_k, radial clearance c_r, axial
+clearance c_a). :func:`load_template` reads a template, applies ``--set`` overrides and refuses
+one that cannot be built, naming the field (:class:`~fabkit.errors.InputError`).
+"""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from dataclasses import dataclass, field
+from importlib import resources
+from pathlib import Path
+
+from fabkit.errors import InputError
+from fabkit.kinematics import Dimensions
+
+SECTIONS = ("template", "process", "panel", "hinge")
+
+
+@dataclass(frozen=True)
+class Template:
+    """A validated fabrication template; ``fields`` holds the raw section -> key -> value."""
+
+    name: str
+    fields: dict = field(compare=False, repr=False)
+
+    def get(self, key: str):
+        sec, _, k = key.partition(".")
+        return self.fields[sec][k]
+
+    # --- panel -------------------------------------------------------------------------
+    @property
+    def edge(self) -> float:
+        return float(self.get("panel.edge"))
+
+    @property
+    def thickness(self) -> float:
+        return float(self.get("panel.thickness"))
+
+    @property
+    def gap(self) -> float:
+        return float(self.get("panel.gap"))
+
+    @property
+    def pitch(self) -> float:
+        """p = t + g."""
+        return self.thickness + self.gap
+
+    @property
+    def offset(self) -> float:
+        """e: hinge axis distance beyond each panel edge; pile gap / 2, derived t + 1.5 g."""
+        pg = float(self.get("panel.pile_gap"))
+        return pg / 2 if pg > 0 else self.thickness + 1.5 * self.gap
+
+    @property
+    def pile_gap(self) -> float:
+        return 2 * self.offset
+
+    def dimensions(self) -> Dimensions:
+        return Dimensions(self.edge, self.thickness, self.gap, self.offset)
+
+    # --- hinge -------------------------------------------------------------------------
+    @property
+    def pin_radius(self) -> float:
+        return float(self.get("hinge.pin_diameter")) / 2
+
+    @property
+    def radial_clearance(self) -> float:
+        return float(self.get("hinge.radial_clearance"))
+
+    @property
+    def axial_clearance(self) -> float:
+        return float(self.get("hinge.axial_clearance"))
+
+    @property
+    def bore_radius(self) -> float:
+        """r_p + c_r (the bore polygon is circumscribed about this circle)."""
+        return self.pin_radius + self.radial_clearance
+
+    @property
+    def knuckle_radius(self) -> float:
+        """r_k, given or derived as (p - c_a - 0.1) / 2 (hinges one pitch apart clear)."""
+        d = float(self.get("hinge.knuckle_diameter"))
+        return d / 2 if d > 0 else (self.pitch - self.axial_clearance - 0.1) / 2
+
+    @property
+    def knuckles(self) -> int:
+        return int(self.get("hinge.knuckles"))
+
+    @property
+    def knuckle_length(self) -> float:
+        return float(self.get("hinge.knuckle_length"))
+
+    @property
+    def cap_length(self) -> float:
+        return float(self.get("hinge.cap_length"))
+
+    @property
+    def segments(self) -> int:
+        return int(self.get("hinge.segments"))
+
+    @property
+    def hinge_length(self) -> float:
+        """Axial length of the whole hinge: caps, knuckles and the clearances between them."""
+        n, ca = self.knuckles, self.axial_clearance
+        return 2 * (self.cap_length + ca) + n * self.knuckle_length + (n - 1) * ca
+
+    @property
+    def mid_gap(self) -> float:
+        """Gap kept between the two half-edge hinges of one edge line."""
+        return max(self.gap, self.axial_clearance, float(self.get("process.min_gap")))
+
+    @property
+    def tab_thickness(self) -> float:
+        """Thickness of the hook (tab) that carries a knuckle from the panel to the axis."""
+        return min(self.thickness, self.knuckle_radius - self.gap / 2 - 0.4)
+
+    @property
+    def lightened(self) -> bool:
+        return bool(self.get("panel.lightened"))
+
+    def summary(self) -> dict:
+        """Derived numbers of the design (mm), for run summaries and checks.json."""
+        return {
+            "edge": self.edge, "thickness": self.thickness, "gap": self.gap,
+            "pitch": round(self.pitch, 6), "offset_e": round(self.offset, 6),
+            "pile_gap": round(self.pile_gap, 6), "cell": round(self.edge + 2 * self.offset, 6),
+            "pin_radius": self.pin_radius, "bore_radius": round(self.bore_radius, 6),
+            "knuckle_radius": round(self.knuckle_radius, 6),
+            "radial_clearance": self.radial_clearance, "axial_clearance": self.axial_clearance,
+            "hinge_length": round(self.hinge_length, 6), "knuckles": self.knuckles,
+        }
+
+
+def _root():
+    """The template folder: package data ``fabkit.templates``, else the source tree's folder.
+
+    The fallback covers an editable install whose finder does not map ``fabkit.templates``
+    (pyproject's package-dir entry needs the package listed to take effect).
+    """
+    try:
+        return resources.files("fabkit.templates")
+    except ModuleNotFoundError:
+        return Path(__file__).resolve().parents[2] / "templates"
+
+
+def template_names() -> list[str]:
+    """Names of the shipped templates (file stems in ``fabkit.templates``), sorted."""
+    root = _root()
+    return sorted(p.name[:-5] for p in root.iterdir() if p.name.endswith(".toml"))
+
+
+def _raw(name: str) -> tuple[dict, str]:
+    root = _root()
+    f = root / f"{name}.toml"
+    if not f.is_file():
+        raise InputError(f"--template {name}: no such template; choose one of "
+                         f"{', '.join(template_names())} (see 'fabkit templates')")
+    text = f.read_text()
+    try:
+        return tomllib.loads(text), text
+    except tomllib.TOMLDecodeError as exc:  # a broken shipped file is a bug, say where
+        raise InputError(f"template {name}: {exc}; fix the TOML file") from None
+
+
+def template_text(name: str) -> str:
+    """The template's TOML source with its field comments (for ``fabkit templates``)."""
+    return _raw(name)[1]
+
+
+def _parse_value(text: str):
+    try:
+        return tomllib.loads(f"v = {text}")["v"]
+    except tomllib.TOMLDecodeError:
+        return text  # a bare word: a string
+
+
+def apply_overrides(data: dict, overrides: list[str]) -> dict:
+    """Apply ``key=value`` strings; key ``section.field``, or a field name unique over sections."""
+    out = {k: dict(v) for k, v in data.items()}
+    for item in overrides:
+        key, sep, value = item.partition("=")
+        key = key.strip()
+        if not sep or not key:
+            raise InputError(f"--set {item}: expected key=value, e.g. --set hinge.pin_diameter=2.6")
+        if "." in key:
+            sec, _, k = key.partition(".")
+            if sec not in out or k not in out[sec]:
+                raise InputError(f"--set {key}: no such template field; see 'fabkit templates'")
+        else:
+            hits = [s for s in SECTIONS if key in out.get(s, {})]
+            if len(hits) != 1:
+                raise InputError(f"--set {key}: " + ("no such template field" if not hits else
+                                 f"ambiguous, write {' or '.join(h + '.' + key for h in hits)}")
+                                 + "; see 'fabkit templates'")
+            sec, k = hits[0], key
+        old = out[sec][k]
+        new = _parse_value(value.strip())
+        if isinstance(old, bool):
+            if not isinstance(new, bool):
+                raise InputError(f"--set {sec}.{k}={value}: expected true or false")
+        elif isinstance(old, (int, float)):
+            if isinstance(new, bool) or not isinstance(new, (int, float)):
+                raise InputError(f"--set {sec}.{k}={value}: expected a number")
+            if isinstance(old, int) and not isinstance(new, int):
+                if float(new).is_integer():
+                    new = int(new)
+                else:
+                    raise InputError(f"--set {sec}.{k}={value}: expected a whole number")
+        out[sec][k] = new
+    return out
+
+
+def load_template(name: str = "fdm-pla", overrides: list[str] | None = None,
+                  validate: bool = True) -> Template:
+    """Read template ``name``, apply ``overrides`` (``key=value``) and validate it.
+
+    ``validate=False`` skips the buildability rules (tests use it to build deliberately wrong
+    products and see the checks fail). Raises InputError naming the first offending field.
+    """
+    data, _ = _raw(name)
+    for sec in SECTIONS:
+        if sec not in data:
+            raise InputError(f"template {name}: section [{sec}] missing; fix the TOML file")
+    data = apply_overrides(data, list(overrides or []))
+    tpl = Template(name=str(data["template"].get("name", name)), fields=data)
+    if validate:
+        validate_template(tpl)
+    return tpl
+
+
+def _refuse(tpl: Template, key: str, what: str) -> InputError:
+    return InputError(f"template {tpl.name}: {key} = {tpl.get(key)}: {what}")
+
+
+def validate_template(tpl: Template) -> None:
+    """Refuse a template that cannot be built; the message names the field. Cost: O(1).
+
+    Rules: positive sizes; gap and clearances at least what the process holds; walls at least
+    the process minimum and two nozzle widths; the pin at least the process minimum; the
+    knuckle (pin + clearance + walls) fits one pitch (r_k <= p/2 - c_a/2) and stays clear of the
+    neighbouring pile (r_k <= e - min_gap); e >= t + g/2 (the +-90 degree corners clear); the
+    hinge fits half an edge; an odd knuckle count >= 3 (the parent holds both ends).
+    """
+    for key in ("panel.edge", "panel.thickness", "panel.gap", "hinge.pin_diameter",
+                "hinge.knuckle_length", "hinge.cap_length"):
+        v = tpl.get(key)
+        if not isinstance(v, (int, float)) or isinstance(v, bool) or not v > 0:
+            raise _refuse(tpl, key, "must be a positive number of mm")
+    for key in ("panel.pile_gap", "hinge.knuckle_diameter", "panel.frame_width",
+                "panel.rib_width", "process.nozzle"):
+        v = tpl.get(key)
+        if not isinstance(v, (int, float)) or isinstance(v, bool) or v < 0 or not math.isfinite(v):
+            raise _refuse(tpl, key, "must be a number >= 0 (0 = derived / none)")
+    proc = tpl.fields["process"]
+    if tpl.gap < proc["min_gap"]:
+        raise _refuse(tpl, "panel.gap", f"below the {proc['min_gap']} mm this process keeps open"
+                      "; raise it")
+    for key in ("hinge.radial_clearance", "hinge.axial_clearance"):
+        if tpl.get(key) < proc["min_clearance"]:
+            raise _refuse(tpl, key, f"below the {proc['min_clearance']} mm clearance this "
+                          "process holds (the hinge would fuse); raise it")
+    min_wall = max(float(proc["min_wall"]), 2 * float(proc["nozzle"]))
+    if tpl.get("hinge.wall") < min_wall:
+        raise _refuse(tpl, "hinge.wall", f"thinner than the {min_wall} mm minimum wall "
+                      "(process.min_wall, two nozzle widths); raise it")
+    if tpl.get("hinge.pin_diameter") < proc["min_pin_diameter"]:
+        raise _refuse(tpl, "hinge.pin_diameter", f"below the {proc['min_pin_diameter']} mm "
+                      "this process prints reliably; raise it")
+    n = tpl.get("hinge.knuckles")
+    if not isinstance(n, int) or n < 3 or n % 2 == 0:
+        raise _refuse(tpl, "hinge.knuckles", "must be an odd whole number >= 3")
+    if tpl.segments < 12:
+        raise _refuse(tpl, "hinge.segments", "must be at least 12")
+    rk, ca = tpl.knuckle_radius, tpl.axial_clearance
+    need = tpl.bore_radius + tpl.get("hinge.wall")
+    limit = tpl.pitch / 2 - ca / 2
+    if need > limit + 1e-9:
+        raise _refuse(tpl, "hinge.pin_diameter",
+                      f"pin + clearance + walls need a knuckle of radius {need:.3g} mm but the "
+                      f"thickness allows {limit:.3g} mm (p/2 - c_a/2, p = t + g = "
+                      f"{tpl.pitch:.3g}); use a thinner pin or thicker panels")
+    if rk > limit + 1e-9:
+        raise _refuse(tpl, "hinge.knuckle_diameter",
+                      f"radius {rk:.3g} mm exceeds p/2 - c_a/2 = {limit:.3g} mm")
+    if rk < need - 1e-9:
+        raise _refuse(tpl, "hinge.knuckle_diameter",
+                      f"radius {rk:.3g} mm leaves walls under {tpl.get('hinge.wall')} mm "
+                      "around the bore; raise it or use a thinner pin")
+    e = tpl.offset
+    if e < tpl.thickness + tpl.gap / 2 + 1e-9:
+        raise _refuse(tpl, "panel.pile_gap", f"e = {e:.3g} mm is below t + g/2 = "
+                      f"{tpl.thickness + tpl.gap / 2:.3g} mm (90-degree corners would collide)")
+    if rk > e - proc["min_gap"] + 1e-9:
+        raise _refuse(tpl, "panel.pile_gap", f"knuckles of radius {rk:.3g} mm would come "
+                      f"within {proc['min_gap']} mm of the neighbouring pile (e = {e:.3g})")
+    if tpl.tab_thickness < min_wall:
+        raise _refuse(tpl, "panel.thickness", f"the hook that carries a knuckle would be "
+                      f"{tpl.tab_thickness:.3g} mm thick, under the {min_wall} mm minimum wall")
+    room = tpl.edge / 2 - tpl.mid_gap
+    if tpl.hinge_length > room + 1e-9:
+        raise _refuse(tpl, "hinge.knuckle_length", f"the hinge is {tpl.hinge_length:.3g} mm "
+                      f"long but half an edge holds {room:.3g} mm; use fewer or shorter knuckles")
+    if tpl.lightened:
+        fw = tpl.get("panel.frame_width")
+        if not min_wall <= fw < tpl.edge / 2:
+            raise _refuse(tpl, "panel.frame_width", f"must be between {min_wall} mm and half "
+                          "the edge")
