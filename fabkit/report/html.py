@@ -245,7 +245,8 @@ def _files(folder: Path, extra: list[str]) -> str:
     items = []
     for name in names:
         p = folder / name
-        size = _size(p.stat().st_size) if p.exists() else ""
+        # the page's own size changes as it is rewritten: left out, for identical bytes
+        size = _size(p.stat().st_size) if p.exists() and name != "report.html" else ""
         items.append(f'<li><a href="{html.escape(name)}">{html.escape(name)}</a> '
                      f'<span class="hint">{size}</span></li>')
     return '<ul class="files">' + "".join(items) + "</ul>"

@@ -1,0 +1,235 @@
+"""Pictures and report.html of a run folder (fabkit.report, ``fabkit report``)."""
+
+from __future__ import annotations
+
+import json
+import re
+import time
+
+import numpy as np
+import pytest
+import trimesh
+from matplotlib.image import imread
+
+from fabkit.cli import main
+from fabkit.errors import InputError
+from fabkit.graph import dual_graph
+from fabkit.kinematics import _rotations, hinge_axes, poses_of, stacked_frame, unfold_frames
+from fabkit.report import render_pictures, render_solids, viewer_data, write_report
+from fabkit.report.html import normalise_checks
+from fabkit.report.pictures import palette, pile_index
+from fabkit.report.viewer import DISPLAY, panel_centres
+
+try:
+    from test_report_helpers import mountain_stackings, write_run
+except ImportError:  # tests imported as a package
+    from tests.test_report_helpers import mountain_stackings, write_run
+
+
+@pytest.fixture(scope="module")
+def stackings():
+    return mountain_stackings()
+
+
+def _orange_pixels(path) -> int:
+    img = imread(path)[..., :3]
+    r, g, b = img[..., 0], img[..., 1], img[..., 2]
+    return int(((r > 0.55) & (g > 0.3) & (g < 0.65) & (b < 0.3)).sum())
+
+
+def test_pictures_written_and_piles_coloured(stackings, tmp_path):
+    one, two = stackings
+    p1 = render_pictures(one, tmp_path / "one")
+    p2 = render_pictures(two, tmp_path / "two")
+    assert [p.name for p in p2] == ["model.png", "stacked.png", "tree.png"]
+    for p in p1 + p2:
+        img = imread(p)
+        assert img.shape[0] > 300 and img.shape[1] > 300
+        assert len(np.unique(img.reshape(-1, img.shape[2])[::7], axis=0)) > 50  # not blank
+    # pile 2 is orange: present with two piles, absent with one pile
+    assert _orange_pixels(tmp_path / "two" / "model.png") > 2000
+    assert _orange_pixels(tmp_path / "two" / "stacked.png") > 2000
+    assert _orange_pixels(tmp_path / "one" / "model.png") < 50
+    # an explicit pile_of recolours: everything one pile
+    render_pictures(two, tmp_path / "same", pile_of=np.zeros(two.n, dtype=int))
+    assert _orange_pixels(tmp_path / "same" / "model.png") < 50
+
+
+def test_pictures_are_deterministic(stackings, tmp_path):
+    a = render_pictures(stackings[1], tmp_path / "a")
+    b = render_pictures(stackings[1], tmp_path / "b")
+    for x, y in zip(a, b, strict=True):
+        assert x.read_bytes() == y.read_bytes()
+
+
+def test_pile_index_follows_pile_heights(stackings):
+    two = stackings[1]
+    piles, cells = pile_index(two)
+    assert np.bincount(piles).tolist() == two.metrics["pile_heights"]
+    assert cells.tolist() == sorted(cells.tolist())
+    assert len({tuple(c) for c in palette(40).round(3)}) == 40
+
+
+def _big_stacking():
+    from fabkit.stacking.hamiltonian import hamiltonian_stacking
+    from fabkit.surface import surface_from_voxels
+
+    vox = [(x, y, z) for x in range(22) for y in range(22) for z in range(7)]
+    vox += [(x, y, 7) for x in range(5, 16) for y in range(5, 16)]
+    return hamiltonian_stacking(surface_from_voxels(np.array(vox), "block"), time_limit=30)
+
+
+def test_pictures_fast_at_2000_panels(tmp_path):
+    from fabkit.report.pictures import render_model, render_stacked, render_tree
+
+    st = _big_stacking()
+    assert st.n > 1600
+    for fn in (render_model, render_stacked, render_tree):
+        t0 = time.perf_counter()
+        fn(st, tmp_path / f"{fn.__name__}.png")
+        assert time.perf_counter() - t0 < 3.0, fn.__name__
+
+
+def test_render_solids(tmp_path):
+    boxes = [trimesh.creation.box(extents=(1, 1, 0.1)).apply_translation((0, 0, 0.2 * i))
+             for i in range(5)]
+    folded = [trimesh.creation.box(extents=(1, 0.1, 1)).apply_translation((i, 0, 0))
+              for i in range(5)]
+    paths = render_solids(boxes, folded, tmp_path, name="five")
+    assert [p.name for p in paths] == ["solids-stacked.png", "solids-folded.png"]
+    for p in paths:
+        assert len(np.unique(imread(p).reshape(-1, 4)[::5], axis=0)) > 20
+    assert render_solids([], folded, tmp_path / "f") == [tmp_path / "f" / "solids-folded.png"]
+    # many triangles: drawn as bounding boxes, still quick
+    spheres = [trimesh.creation.icosphere(subdivisions=4).apply_translation((2 * i, 0, 0))
+               for i in range(30)]
+    t0 = time.perf_counter()
+    render_solids(spheres, [], tmp_path / "s")
+    assert time.perf_counter() - t0 < 3.0
+
+
+def _compose(data: dict, t: float) -> np.ndarray:
+    """The viewer's per-frame composition, in numpy, from the embedded data only."""
+    frames = np.array(data["frames"], dtype=float).reshape(-1, 4, 4)
+    out = frames.copy()
+    inv = np.linalg.inv(frames)
+    by_parent: dict[int, list[dict]] = {}
+    for h in data["hinges"]:
+        by_parent.setdefault(h["parent"], []).append(h)
+    order = [data["root"]]
+    for p in order:
+        for h in by_parent.get(p, []):
+            rot = _rotations(np.array(h["point"]), np.array(h["direction"]),
+                             np.array(t * (h["folded"] - h["stacked"])))
+            out[h["child"]] = out[p] @ inv[p] @ rot @ frames[h["child"]]
+            order.append(h["child"])
+    return out
+
+
+def test_viewer_data_reproduces_unfold_frames(stackings):
+    two = stackings[1]
+    data = json.loads(json.dumps(viewer_data(two)))
+    graph = dual_graph(two.surface)
+    poses = poses_of(two.stacked)
+    frames = np.stack([stacked_frame(p, DISPLAY) for p in poses])
+    axes = hinge_axes(graph, poses, [(h.parent, h.child, h.fold) for h in two.hinges], DISPLAY)
+    for t in (0.0, 0.3, 1.0):
+        assert np.allclose(_compose(data, t), unfold_frames(frames, axes, two.root, t), atol=1e-5)
+    # the 3D state at t = 1 has every panel at its model position up to one rigid motion
+    c1 = panel_centres(two, 1.0)
+    model = two.surface.centers() * DISPLAY.cell
+    d = np.linalg.norm(c1[:, None] - c1[None], axis=2)
+    dm = np.linalg.norm(model[:, None] - model[None], axis=2)
+    # thick panels meet at corners with their offset hinges: distances agree to a few
+    # offsets; the stacked state (t = 0) is far from the model
+    slack = 2 * (DISPLAY.offset + DISPLAY.gap + DISPLAY.thickness)
+    assert np.abs(d - dm).max() < slack
+    c0 = panel_centres(two, 0.0)
+    assert np.abs(np.linalg.norm(c0[:, None] - c0[None], axis=2) - dm).max() > 5 * slack
+    up = np.array(data["upright"]).reshape(3, 3)
+    assert np.allclose(up @ up.T, np.eye(3), atol=1e-6) and np.isclose(np.linalg.det(up), 1)
+
+
+def test_viewer_data_negative_wrong_angle_breaks_composition(stackings):
+    two = stackings[1]
+    data = json.loads(json.dumps(viewer_data(two)))
+    good = _compose(data, 1.0)
+    data["hinges"][5]["folded"] += 0.5
+    assert not np.allclose(_compose(data, 1.0), good, atol=1e-3)
+
+
+def test_write_report_build_folder(stackings, tmp_path):
+    one, two = stackings
+    folder = write_run(tmp_path / "run", two, baseline=one, build=True)
+    page = write_report(folder)
+    text = page.read_text()
+    assert page.name == "report.html"
+    for name in ("model.png", "stacked.png", "tree.png"):
+        assert (folder / name).is_file() and f'src="{name}"' in text
+    # figures of merit against the Hamiltonian baseline
+    merit = text[text.index('id="merit"'):text.index('id="piles"')]
+    assert "Hamiltonian one pile" in merit and "<code>vr</code>" in merit
+    assert "better" in merit  # two piles of 17 beat one pile of 34 on max_height
+    # checks, template, every file linked
+    checks = text[text.index('id="checks"'):text.index('id="template"')]
+    assert "FAIL" in checks and "min_gap" in checks and "1 of 2 checks passed" in checks
+    assert "thickness_mm = 3.0" in text
+    for f in folder.iterdir():
+        assert f'href="{f.name}"' in text, f.name
+    # offline: three.js inlined, nothing fetched from the network
+    assert '"three":"data:text/javascript;base64,' in text
+    assert not re.search(r'(src|href)="(https?:)?//', text)
+    data = text[text.index('id="fabkit-data">') + 17:]
+    data = json.loads(data[:data.index("</script>")])
+    assert len(data["frames"]) == two.n and len(data["hinges"]) == two.n - 1
+    # same folder -> same bytes
+    before = {p.name: p.read_bytes() for p in folder.iterdir()}
+    write_report(folder)
+    assert {p.name: p.read_bytes() for p in folder.iterdir()} == before
+
+
+def test_write_report_tolerates_missing_optional_files(stackings, tmp_path):
+    one, _ = stackings
+    folder = write_run(tmp_path / "bare", one)
+    (folder / "run.json").unlink()
+    text = write_report(folder).read_text()
+    assert "No checks.json" in text and "No template.toml" in text
+    assert "No baseline" in text
+    (folder / "run.json").write_text("{ not json")
+    assert "No baseline" in write_report(folder, pictures=False).read_text()
+
+
+def test_write_report_draws_solids_from_stl(stackings, tmp_path):
+    folder = write_run(tmp_path / "stl", stackings[1], build=True)
+    trimesh.creation.box(extents=(2, 1, 0.3)).export(folder / "stacked.stl")
+    text = write_report(folder).read_text()
+    assert (folder / "solids-stacked.png").is_file() and 'src="solids-stacked.png"' in text
+    assert not (folder / "solids-folded.png").exists()
+
+
+def test_write_report_without_stacking(tmp_path):
+    with pytest.raises(InputError, match="no stacking.json"):
+        write_report(tmp_path)
+
+
+def test_normalise_checks_shapes():
+    assert normalise_checks({"a": True, "b": False}) == [
+        {"name": "a", "ok": True, "detail": ""}, {"name": "b", "ok": False, "detail": ""}]
+    got = normalise_checks([{"check": "gap", "status": "FAIL", "value": {"mm": 0.1}}])
+    assert got == [{"name": "gap", "ok": False, "detail": '{"mm": 0.1}'}]
+    assert normalise_checks({"checks": [{"name": "x", "passed": True}]})[0]["ok"] is True
+
+
+def test_cli_report(stackings, tmp_path, capsys):
+    folder = write_run(tmp_path / "cli", stackings[1], baseline=stackings[0])
+    assert main(["report", str(folder), "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["report"].endswith("report.html") and "model.png" in out["pictures"]
+    assert main(["report", str(tmp_path / "nothing")]) == 2
+    assert "no such folder" in capsys.readouterr().err
+    (tmp_path / "empty").mkdir()
+    assert main(["report", str(tmp_path / "empty")]) == 2
+    assert "no stacking.json" in capsys.readouterr().err
+    with pytest.raises(SystemExit):
+        main(["report", "--help"])
+    assert "fabkit report out/m34" in capsys.readouterr().out
