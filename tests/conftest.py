@@ -1,0 +1,71 @@
+"""Shared test fixtures: small input files written into ``tmp_path``."""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from fabkit.surface.voxels import surface_from_voxels
+
+
+def obj_text(vertices: Sequence[Sequence[float]], faces: Sequence[Sequence[int]],
+             relative: bool = False) -> str:
+    """OBJ text for ``vertices`` and 0-based ``faces``.
+
+    ``relative=True`` writes every face's own corners right before it and refers to them with
+    negative (relative) indices, as some exporters do.
+    """
+    out = ["# written by the fabkit tests"]
+    if relative:
+        for f in faces:
+            out += [f"v {' '.join(repr(float(c)) for c in vertices[i])}" for i in f]
+            out.append("f " + " ".join(str(-len(f) + k) for k in range(len(f))))
+    else:
+        out += [f"v {' '.join(repr(float(c)) for c in v)}" for v in vertices]
+        out += ["f " + " ".join(str(i + 1) for i in f) for f in faces]
+    return "\n".join(out) + "\n"
+
+
+def voxel_quads(voxels: Sequence[Sequence[int]]) -> tuple[np.ndarray, np.ndarray]:
+    """(vertices, faces) of the outward surface of integer ``voxels``."""
+    s = surface_from_voxels(np.array(voxels), "t")
+    return s.vertices.copy(), s.faces.copy()
+
+
+def terrain_quads(heights: Sequence[Sequence[int]]) -> tuple[np.ndarray, np.ndarray]:
+    """An open terrain: the columns' surface without the bottom faces (front up)."""
+    vox = [(x, y, z) for x, row in enumerate(heights) for y, h in enumerate(row)
+           for z in range(h)]
+    v, f = voxel_quads(vox)
+    n = np.cross(v[f[:, 1]] - v[f[:, 0]], v[f[:, 3]] - v[f[:, 0]])
+    keep = n[:, 2] >= 0
+    return v, f[keep]
+
+
+@pytest.fixture
+def write(tmp_path: Path) -> Callable[[str, str | bytes], Path]:
+    """``write(name, content)`` writes text or bytes to ``tmp_path / name`` and returns it."""
+
+    def _write(name: str, content: str | bytes) -> Path:
+        path = tmp_path / name
+        if isinstance(content, bytes):
+            path.write_bytes(content)
+        else:
+            path.write_text(content)
+        return path
+
+    return _write
+
+
+@pytest.fixture
+def write_obj(write) -> Callable[..., Path]:
+    """``write_obj(name, vertices, faces, relative=False, scale=1, shift=(0,0,0))``."""
+
+    def _write_obj(name, vertices, faces, relative=False, scale=1.0, shift=(0.0, 0.0, 0.0)):
+        v = np.asarray(vertices, dtype=float) * scale + np.asarray(shift, dtype=float)
+        return write(name, obj_text(v.tolist(), np.asarray(faces).tolist(), relative))
+
+    return _write_obj
