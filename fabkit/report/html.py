@@ -304,7 +304,7 @@ def build_html(folder: RunFolder, pictures_html: str, files_html: str) -> str:
     seconds = run.get("seconds")
     sub = [f"{st.n} panels"]
     if isinstance(m.get("piles"), int):
-        sub.append(f"{m['piles']} piles")
+        sub.append(f"{m['piles']} pile{'s' * (m['piles'] != 1)}")
     if isinstance(seconds, int | float):
         sub.append(f"solved in {seconds:.2f} s")
     template = (f"<pre>{html.escape(folder.template)}</pre>" if folder.template is not None
