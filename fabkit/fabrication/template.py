@@ -310,3 +310,16 @@ def validate_template(tpl: Template) -> None:
         if not min_wall <= fw < tpl.edge / 2:
             raise _refuse(tpl, "panel.frame_width", f"must be between {min_wall} mm and half "
                           "the edge")
+
+
+def template_from_fields(fields: dict, validate: bool = True, where: str = "template") -> Template:
+    """A template from already-resolved fields (e.g. a run folder's template.json)."""
+    try:
+        data = {sec: dict(fields[sec]) for sec in SECTIONS}
+        tpl = Template(name=str(data["template"].get("name", "template")), fields=data)
+        if validate:
+            validate_template(tpl)
+    except (KeyError, TypeError, AttributeError) as exc:
+        raise InputError(f"{where}: not a fabkit template (missing {exc}); rebuild the run "
+                         "folder with 'fabkit build'") from None
+    return tpl

@@ -1,0 +1,49 @@
+"""Bill of materials: every part with its pile, level and hinges (CSV, deterministic)."""
+
+from __future__ import annotations
+
+import csv
+import math
+from pathlib import Path
+
+from fabkit.fabrication.assembly import Assembly
+
+COLUMNS = ("part", "kind", "pile", "level", "facing", "cell_x", "cell_y", "fold",
+           "angle_3d_deg", "hinges")
+
+
+def bom_rows(asm: Assembly) -> list[dict]:
+    """One row per body: panels (with the hinges they carry, own role) then hinges."""
+    st = asm.stacking
+    cells = st.cells()
+    folds = {(h.parent, h.child): h.fold for h in st.hinges}
+    carried: dict[int, list[str]] = {i: [] for i in range(st.n)}
+    for h, ax in enumerate(asm.axes):
+        name = asm.bodies[asm.pin_body(h)].name
+        carried[ax.parent].append(f"{name} (parent)")
+        carried[ax.child].append(f"{name} (child)")
+    rows = []
+    for b in asm.bodies:
+        p = asm.poses[b.panel]
+        row = {"part": b.name, "pile": int(asm.piles[b.panel]), "level": p.z,
+               "cell_x": int(cells[b.panel][0]), "cell_y": int(cells[b.panel][1])}
+        if b.kind == "panel":
+            row.update(kind="panel", facing=p.f, fold="", angle_3d_deg="",
+                       hinges="; ".join(carried[b.panel]))
+        else:
+            ax = asm.axes[b.index]
+            row.update(kind="hinge", facing="", fold=folds[(ax.parent, ax.child)],
+                       angle_3d_deg=round(math.degrees(ax.folded_angle)),
+                       hinges=f"panel-{ax.parent:04d} (parent); panel-{ax.child:04d} (child)")
+        rows.append(row)
+    return rows
+
+
+def write_bom(path: Path, asm: Assembly) -> int:
+    """Write bom.csv; returns the number of rows. Level/pile of a hinge are its parent's."""
+    rows = bom_rows(asm)
+    with open(path, "w", newline="") as fh:
+        w = csv.DictWriter(fh, fieldnames=COLUMNS, lineterminator="\n")
+        w.writeheader()
+        w.writerows(rows)
+    return len(rows)
