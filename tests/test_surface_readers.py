@@ -167,9 +167,11 @@ def test_obj_with_triangles_is_voxelized(write):
 def test_built_in_names_and_name_override(tmp_path):
     assert load_surface("mountain-34").n_faces == 34
     assert load_surface("mountain-34", name="m").name == "m"
+    assert load_surface("Mountain-34").name == "mountain-34"
     path = tmp_path / "x.txt"
     path.write_text("0 0 0\n")
     assert load_surface(pathlib.Path(path), name="cube").name == "cube"
+    assert any("ignored" in n for n in load_surface(path, pitch=3.0).notes)
 
 
 # ----------------------------------------------------------------------------- refusals
@@ -349,6 +351,15 @@ def test_huge_coordinates_and_too_many_panels(write, write_obj, tmp_path):
     mesh.export(path)
     refused(path, str(MAX_PANELS), pitch=0.6)
     refused(path, "200", pitch=0.1)
+
+
+def test_sparse_voxels_far_apart_are_refused_cheaply(write):
+    refused(write("far.txt", "0 0 0\n90000 90000 90000\n"), "2 disconnected pieces")
+    stairs, p = [], [0, 0, 0]
+    for i in range(3 * 330):  # one face-connected staircase spanning 330^3 cells
+        stairs.append(tuple(p))
+        p[i % 3] += 1
+    refused(write("stairs.txt", "\n".join(" ".join(map(str, v)) for v in stairs)), "span", "cells")
 
 
 def test_bad_options(tmp_path):

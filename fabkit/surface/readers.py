@@ -88,9 +88,10 @@ def load_surface(
 ) -> QuadSurface:
     """Return the validated surface of a built-in model name or an input file.
 
-    ``source``: a model name (a ``str`` naming a built-in model wins over a file of that name)
-    or a path; its extension picks the reader (module docstring). ``pitch`` / ``resolution``
-    apply to triangle meshes only (at most one of them). ``name`` overrides the surface name
+    ``source``: a model name (a ``str`` naming a built-in model, in any case, wins over a
+    file of that name) or a path; its extension picks the reader (module docstring).
+    ``pitch`` / ``resolution`` apply to triangle meshes only (at most one of them; for other
+    inputs they are ignored with a note). ``name`` overrides the surface name
     (default: the model name or the file's stem). Cost: O(file size) reading plus O(F)
     checks; voxelizing a triangle mesh costs O(triangles + voxels).
     Raises :class:`InputError` with one line naming the file and what to do.
@@ -98,8 +99,8 @@ def load_surface(
     _check_options(pitch, resolution)
     from fabkit.surface.models import MODELS, model
 
-    if isinstance(source, str) and source in MODELS:
-        surface = model(source)
+    if isinstance(source, str) and source.lower() in MODELS:
+        surface = model(source.lower())
         if name:
             surface = QuadSurface(name, surface.vertices, surface.faces, surface.notes)
         return _finish(surface, source)
@@ -140,6 +141,12 @@ def load_surface(
     else:
         verts, tris = _load_triangles(data, suffix, label)
         surface = _triangle_surface(verts, tris, nm, label, pitch, resolution)
+    if (pitch is not None or resolution is not None) and not any(
+            n.startswith("triangle mesh voxelized") for n in surface.notes):
+        note = ("--pitch/--resolution ignored: the file is read as panels or voxels, "
+                "not voxelized")
+        surface = QuadSurface(surface.name, surface.vertices, surface.faces,
+                              surface.notes + (note,))
     return _finish(surface, label)
 
 
@@ -262,30 +269,74 @@ def _voxels_from_npy(data: bytes, label: str) -> np.ndarray:
     return vox
 
 
-def exposed_face_count(voxels: np.ndarray) -> int:
-    """Number of faces the surface of ``voxels`` (N, 3), |coords| <= MAX_COORD, will have.
-
-    Cost: O(N log N) in numpy, so that oversized inputs are refused before the O(N) Python
-    surface extraction.
-    """
+def _voxel_keys(voxels: np.ndarray) -> tuple[np.ndarray, int]:
     base = 2 * MAX_COORD + 3
     v = np.asarray(voxels, dtype=np.int64) + MAX_COORD + 1
-    keys = np.unique((v[:, 0] * base + v[:, 1]) * base + v[:, 2])
-    total = 0
+    return (v[:, 0] * base + v[:, 1]) * base + v[:, 2], base
+
+
+def voxel_pieces(voxels: np.ndarray) -> list[tuple[int, int]]:
+    """Face-connected pieces of distinct ``voxels`` (N, 3), |coords| <= MAX_COORD.
+
+    Returns (voxels, exposed faces) per piece, most faces first. Voxels that touch only along
+    an edge or at a corner are in different pieces (their surfaces are split there), so this
+    is the pieces of the surface before it is built. Cost: O(N log N) in numpy/scipy.
+    """
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+
+    keys, base = _voxel_keys(voxels)
+    order = np.argsort(keys)
+    keys = keys[order]
+    n = len(keys)
+    rows, cols = [], []
+    exposed = np.zeros(n, dtype=np.int64)
     for step in (1, base, base * base):
         for sign in (1, -1):
-            total += int((~np.isin(keys + sign * step, keys, assume_unique=False)).sum())
-    return total
+            pos = np.searchsorted(keys, keys + sign * step)
+            hit = pos < n
+            hit[hit] = keys[pos[hit]] == keys[hit] + sign * step
+            exposed += ~hit
+            rows.append(np.flatnonzero(hit))
+            cols.append(pos[hit])
+    r, c = np.concatenate(rows), np.concatenate(cols)
+    graph = coo_matrix((np.ones(len(r), dtype=np.int8), (r, c)), shape=(n, n))
+    k, labels = connected_components(graph, directed=False)
+    sizes = np.bincount(labels, minlength=k)
+    faces = np.bincount(labels, weights=exposed, minlength=k).astype(np.int64)
+    return sorted(zip(sizes.tolist(), faces.tolist(), strict=True), key=lambda p: (-p[1], -p[0]))
+
+
+def exposed_face_count(voxels: np.ndarray) -> int:
+    """Number of faces of the surface of distinct ``voxels`` (N, 3), cavities not filled.
+
+    Cost: O(N log N) in numpy.
+    """
+    return sum(f for _, f in voxel_pieces(voxels))
+
+
+MAX_BOX_CELLS = 32 * 2**20
+"""Largest bounding box (in voxels) of a voxel model (cavity filling costs its volume)."""
 
 
 def _surface_of_voxels(vox: np.ndarray, nm: str, label: str,
                        notes: tuple[str, ...] = ()) -> QuadSurface:
     if len(vox) == 0:
         raise InputError(f"{label}: no voxels; give a model with filled voxels")
-    n = exposed_face_count(vox)
+    vox = np.unique(np.asarray(vox, dtype=np.int64), axis=0)
+    pieces = voxel_pieces(vox)
+    n = sum(f for _, f in pieces)
     if n > MAX_PANELS:
         raise InputError(f"{label}: the surface would have {n} panels, more than the limit of "
                          f"{MAX_PANELS}; give a coarser model")
+    if len(pieces) > 1:
+        advice = ("keep one piece, or try a smaller --pitch / larger --resolution" if notes else
+                  "keep one piece (voxels touching only along an edge or corner do not join)")
+        _refuse_pieces([[0] * f for _, f in pieces], label, advice)
+    box = vox.max(axis=0) - vox.min(axis=0) + 1
+    if int(np.prod(box)) > MAX_BOX_CELLS:
+        raise InputError(f"{label}: the voxels span {box[0]} x {box[1]} x {box[2]}, more than "
+                         f"the limit of {MAX_BOX_CELLS} cells; give a more compact model")
     s = surface_from_voxels(vox, nm)
     return QuadSurface(s.name, s.vertices, s.faces, s.notes + notes)
 
