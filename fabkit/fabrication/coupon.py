@@ -1,0 +1,111 @@
+"""Clearance coupon: the template's hinge at a range of clearances, on one printable strip.
+
+One base strip carries n samples along its front edge; each sample is the product's hinge in
+its side-fold (bridge) position -- tabs from the leaves' top faces to an axis g/2 above them and
+e beyond each leaf -- with radial and axial clearance both set to that sample's value. Each flap
+carries its clearance in hundredths of a millimetre as embossed seven-segment digits; the
+sample at the template's own value has a notch in the strip in front of it.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from manifold3d import Manifold, OpType
+
+from fabkit.errors import InputError
+from fabkit.fabrication.parts import box, cylinder_x
+from fabkit.fabrication.template import Template
+
+#  seven segments: a (top), b (top right), c (bottom right), d (bottom), e, f, g (middle)
+_DIGITS = {"0": "abcdef", "1": "bc", "2": "abdeg", "3": "abcdg", "4": "bcfg", "5": "acdfg",
+           "6": "acdefg", "7": "abc", "8": "abcdefg", "9": "abcdfg"}
+
+
+@dataclass
+class CouponBody:
+    name: str
+    solid: Manifold
+
+
+def seven_segment(text: str, x0: float, y0: float, z0: float, height: float = 6.0,
+                  width: float = 3.6, stroke: float = 0.8, relief: float = 0.6) -> list[Manifold]:
+    """Boxes spelling ``text`` (digits) with the lower-left corner at (x0, y0), on z0."""
+    out = []
+    h2 = height / 2
+    seg = {"a": (0, height - stroke, width, stroke), "d": (0, 0, width, stroke),
+           "g": (0, h2 - stroke / 2, width, stroke), "f": (0, h2, stroke, h2),
+           "e": (0, 0, stroke, h2), "b": (width - stroke, h2, stroke, h2),
+           "c": (width - stroke, 0, stroke, h2)}
+    for i, ch in enumerate(text):
+        dx = x0 + i * (width + 1.2)
+        for s in _DIGITS[ch]:
+            x, y, w, h = seg[s]
+            out.append(box((dx + x, y0 + y, z0), (dx + x + w, y0 + y + h, z0 + relief)))
+    return out
+
+
+def clearances(tpl: Template, count: int = 7, step: float = 0.05) -> list[float]:
+    """count clearances centred on the template's radial clearance, spaced step, all > 0."""
+    c = tpl.radial_clearance
+    vals = [round(c + (i - count // 2) * step, 4) for i in range(count)]
+    vals = [v for v in vals if v > 0.0]
+    if not vals:
+        raise InputError("--step: every clearance of the coupon would be <= 0; use a smaller step")
+    return vals
+
+
+def build_coupon(tpl: Template, values: list[float], depth: float = 16.0) -> list[CouponBody]:
+    """The strip, one flap and one pin per clearance in ``values`` (mm). Cost: O(n) booleans."""
+    t, g, e = tpl.thickness, tpl.gap, tpl.offset
+    rp, nseg, n = tpl.pin_radius, tpl.segments, tpl.knuckles
+    kl, cap = tpl.knuckle_length, tpl.cap_length
+    wall = float(tpl.get("hinge.wall"))
+    rk = max(tpl.knuckle_radius, rp + max(values) + wall)
+    h = t + g / 2
+    at = min(t, rk - g / 2 - 0.4)
+    ov = 2.0
+    margin = 3.0
+    x = margin
+    strip_adds, strip_bores = [], []
+    bodies: list[CouponBody] = []
+    notch_x = None
+    for c in values:
+        length = 2 * (cap + c) + n * kl + (n - 1) * c
+        flap_adds, flap_bores = [], []
+        k0 = x + cap + c
+        for k in range(n):
+            l0, l1 = k0 + k * (kl + c), k0 + k * (kl + c) + kl
+            ring = cylinder_x(l0, l1, rk, 0.0, h, nseg)
+            if k % 2 == 0:
+                strip_adds += [ring, box((l0, -e - ov, t - at), (l1, 0.0, t))]
+            else:
+                flap_adds += [ring, box((l0, 0.0, t - at), (l1, e + ov, t))]
+        rb = (rp + c) / math.cos(math.pi / nseg)
+        bore = cylinder_x(x - 0.5, x + length + 0.5, rb, 0.0, h, nseg)
+        strip_bores.append(bore)
+        flap_bores.append(bore)
+        label = f"{round(c * 100):02d}"
+        flap = box((x, e, 0.0), (x + length, e + depth, t))
+        digits = seven_segment(label, x + 1.0, e + depth - 8.0, t,
+                               width=min(3.6, (length - 2 - 1.2 * (len(label) - 1)) / len(label)))
+        body = Manifold.batch_boolean([flap, *flap_adds, *digits], OpType.Add)
+        body = body - Manifold.batch_boolean(flap_bores, OpType.Add)
+        bodies.append(CouponBody(f"flap-c{label}", body))
+        shaft = cylinder_x(x + cap / 2, x + length - cap / 2, rp, 0.0, h, nseg)
+        caps = [cylinder_x(x, x + cap, rk, 0.0, h, nseg),
+                cylinder_x(x + length - cap, x + length, rk, 0.0, h, nseg)]
+        bodies.append(CouponBody(f"pin-c{label}",
+                                 Manifold.batch_boolean([shaft, *caps], OpType.Add)))
+        if abs(c - tpl.radial_clearance) < 1e-9:
+            notch_x = x + length / 2
+        x += length + margin
+    strip = box((0.0, -e - depth, 0.0), (x, -e, t))
+    body = Manifold.batch_boolean([strip, *strip_adds], OpType.Add)
+    cuts = [Manifold.batch_boolean(strip_bores, OpType.Add)]
+    if notch_x is not None:
+        cuts.append(box((notch_x - 1.0, -e - depth - 1, t - 1.0), (notch_x + 1.0, -e - depth + 3,
+                                                                   t + 1)))
+    body = body - Manifold.batch_boolean(cuts, OpType.Add)
+    return [CouponBody("strip", body), *bodies]
