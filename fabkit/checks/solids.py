@@ -4,7 +4,8 @@
 - :func:`check_stacked`: stacked state, no two bodies intersect (boolean volume <= VOLUME_TOL);
   bodies not joined by a hinge keep the template's gap (min_gap), joined ones min(g, c_a).
 - :func:`check_hinges`: per hinge, the radial (pin shaft to knuckles) and axial (caps and
-  neighbouring knuckles) clearances, min/median/max against the template.
+  neighbouring knuckles) clearances, min/median/max against the template (and never below
+  the process's min_clearance, which catches a hand-edited zero clearance).
 - :func:`check_folded`: the 3D state (unfold_frames t = 1): no overlaps; also the mismatch of
   panel centres against the ideal lattice (hinged and cut edges), measured and reported.
 - :func:`check_motion`: the straight unfolding sampled in steps: the first colliding pairs and
@@ -150,7 +151,8 @@ def check_stacked(asm: Assembly, progress: Progress = SILENT) -> CheckResult:
     pairs, gaps, vols, meter = pair_check(asm, tr, tpl.gap, progress, "stacked", "stacked pairs")
     joined = np.array([(int(i), int(j)) in asm.joined for i, j in pairs.tolist()], bool) \
         if len(pairs) else np.zeros(0, bool)
-    need_joined = min(tpl.gap, tpl.axial_clearance, tpl.radial_clearance)
+    floor = float(tpl.get("process.min_clearance"))
+    need_joined = max(min(tpl.gap, tpl.axial_clearance, tpl.radial_clearance), floor)
     worst = []
     over = vols > VOLUME_TOL
     short = (~joined & (gaps < tpl.gap - GAP_TOL)) | (joined & (gaps < need_joined - GAP_TOL))
@@ -197,6 +199,8 @@ def check_hinges(asm: Assembly, progress: Progress = SILENT) -> CheckResult:
     cache: dict = {}
     radial, axial, worst = [], [], []
     search = 2 * max(tp.radial_clearance, tp.axial_clearance) + 1.0
+    floor = float(tp.get("process.min_clearance"))
+    need_r, need_a = max(tp.radial_clearance, floor), max(tp.axial_clearance, floor)
     with progress.step("hinge clearance", total=len(asm.axes)) as advance:
         for h, ax in enumerate(asm.axes):
             bi = asm.pin_body(h)
@@ -217,10 +221,9 @@ def check_hinges(asm: Assembly, progress: Progress = SILENT) -> CheckResult:
                 cache[key] = got
             radial.append(got[0])
             axial.append(got[1])
-            if got[0] < tp.radial_clearance - GAP_TOL or got[1] < tp.axial_clearance - GAP_TOL:
-                worst.append(f"{asm.bodies[bi].name}: radial {got[0]:.4g} mm "
-                             f"(c_r {tp.radial_clearance}), axial {got[1]:.4g} mm "
-                             f"(c_a {tp.axial_clearance})")
+            if got[0] < need_r - GAP_TOL or got[1] < need_a - GAP_TOL:
+                worst.append(f"{asm.bodies[bi].name}: radial {got[0]:.4g} mm (needs "
+                             f"{need_r:g}), axial {got[1]:.4g} mm (needs {need_a:g})")
             advance(1)
     radial_a, axial_a = np.array(radial), np.array(axial)
 
@@ -232,6 +235,7 @@ def check_hinges(asm: Assembly, progress: Progress = SILENT) -> CheckResult:
         "hinges": len(asm.axes), "distinct_configurations": len(cache),
         "radial_min_median_max_mm": stats(radial_a), "radial_template_mm": tp.radial_clearance,
         "axial_min_median_max_mm": stats(axial_a), "axial_template_mm": tp.axial_clearance,
+        "process_min_clearance_mm": floor,
     }, worst, seconds=time.perf_counter() - t0)
 
 

@@ -8,6 +8,7 @@ pile coloured. Cost: one OCC boolean per distinct part plus O(bodies) for the wr
 
 from __future__ import annotations
 
+import copy
 import math
 from pathlib import Path
 
@@ -141,7 +142,9 @@ def step_assembly(asm: Assembly, transforms: np.ndarray, parts: StepParts,
     by_pile: dict[int, list] = {}
     for b, m in zip(asm.bodies, transforms, strict=True):
         pile = int(asm.piles[b.panel])
-        shape = parts.get(b.part).moved(location(m))
+        # a deep copy per body: XCAF names a shared shape once, so shared copies would lose
+        # their own part names
+        shape = copy.deepcopy(parts.get(b.part)).moved(location(m))
         shape.label = b.name
         rgb = HINGE_COLOUR if b.kind == "pin" else PILE_COLOURS[pile % len(PILE_COLOURS)]
         shape.color = Color(*rgb)

@@ -88,3 +88,20 @@ def path_stacking(surface: QuadSurface, seed: int = 0, path: list[int] | None = 
     all_poses = stack_tree(g, path[0], hinges, poses[path[0]])
     return Stacking(surface, path[0], tuple(Hinge(p, c, f) for p, c, f in hinges),
                     stacked_corners(all_poses))
+
+
+def strip_stacking(length: int = 2, fold: str = "side") -> Stacking:
+    """An open flat strip of ``length`` panels (front up) in one chain of ``fold`` hinges:
+    "side" puts every panel in its own pile (bridges only), else one pile. For tests/demos."""
+    verts = [(x, y, 0) for y in (0, 1) for x in range(length + 1)]
+    faces = [(x, x + 1, length + 2 + x, length + 1 + x) for x in range(length)]
+    surface = QuadSurface(f"strip-{length}", np.array(verts), np.array(faces))
+    g = dual_graph(surface)
+    hinges = []
+    pose = Pose(0, 0, 0, 0, 1)
+    for a in range(length - 1):
+        f = fold if fold == "side" else ("valley" if (a % 2 == 0) else "mountain")
+        hinges.append((a, a + 1, f))
+    poses = stack_tree(g, 0, hinges, pose)
+    return Stacking(surface, 0, tuple(Hinge(p, c, f) for p, c, f in hinges),
+                    stacked_corners(poses))

@@ -1,0 +1,104 @@
+"""manifold3d checks: they hold on a good product and fail on wrong ones."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from fabkit.checks.collide import candidate_pairs
+from fabkit.checks.run import checks_dict, failed, run_checks
+from fabkit.checks.solids import check_folded, check_hinges, check_motion, check_stacked
+from fabkit.fabrication.assembly import build_assembly
+from fabkit.fabrication.source import path_stacking, strip_stacking
+from fabkit.fabrication.template import load_template
+from fabkit.stacking.model import Stacking
+from fabkit.surface.voxels import surface_from_voxels
+
+L3 = [(0, 0, 0), (1, 0, 0), (0, 1, 0)]
+
+
+@pytest.fixture(scope="module")
+def tpl():
+    return load_template("fdm-pla")
+
+
+@pytest.fixture()
+def l14(tpl):
+    return build_assembly(path_stacking(surface_from_voxels(np.array(L3), "l-14")), tpl)
+
+
+def test_good_product_passes_every_check(l14):
+    results = run_checks(l14, motion_steps=6)
+    assert not failed(results), [r.line() for r in results]
+    names = [r.name for r in results]
+    assert names == ["solids", "stacked", "hinge clearance", "folded", "motion"]
+    hinge = results[2].measured
+    assert hinge["radial_min_median_max_mm"][0] >= 0.3 - 1e-4
+    assert hinge["axial_min_median_max_mm"][0] == pytest.approx(0.3, abs=1e-4)
+    st = results[1].measured
+    assert st["overlapping"] == 0 and st["min_gap_joined_mm"] >= 0.3 - 1e-4
+    d = checks_dict(results, l14)
+    assert d["ok"] and d["checks"][0]["name"] == "solids"
+
+
+def test_bridges_between_three_piles_pass(tpl):
+    asm = build_assembly(strip_stacking(3, "side"), tpl)
+    results = run_checks(asm, motion_steps=4)
+    assert not failed(results)
+    assert results[4].ok  # flat strip: nothing turns, nothing collides
+
+
+def test_pin_moved_into_its_neighbouring_knuckle_fails(l14):
+    b = l14.bodies[l14.pin_body(0)]
+    shift = np.eye(4)
+    shift[0, 3] = l14.template.knuckle_length / 2  # along the pin axis, into the knuckles
+    b.local = b.local @ shift
+    r = check_stacked(l14)
+    assert not r.ok and r.measured["overlapping"] >= 1
+    assert any(b.name in w for w in r.worst)
+    assert not check_hinges(l14).ok
+
+
+def test_panel_moved_into_the_gap_fails(l14):
+    below = int(np.argsort([p.z for p in l14.poses])[-3])  # two levels down: not hinged to top
+    l14.frames[below, 2, 3] += l14.template.pitch + l14.template.gap / 2
+    r = check_stacked(l14)
+    assert not r.ok
+    assert r.measured["too_close"] + r.measured["overlapping"] >= 1
+    assert r.worst and "panel" in r.worst[0]
+
+
+@pytest.mark.parametrize("field", ["hinge.radial_clearance=0", "hinge.axial_clearance=0"])
+def test_zero_clearance_fails(field):
+    tpl0 = load_template("fdm-pla", [field], validate=False)
+    asm = build_assembly(path_stacking(surface_from_voxels(np.array(L3), "l-14")), tpl0)
+    results = run_checks(asm, motion=False, folded=False)
+    bad = {r.name for r in failed(results)}
+    assert "hinge clearance" in bad or "stacked" in bad
+    h = results[2]
+    assert not h.ok and h.worst
+
+
+def test_two_panels_on_one_level_fail(tpl):
+    st = strip_stacking(3, "side")
+    stacked = st.stacked.copy()
+    stacked[2] = stacked[0]  # panel 2 now lies on panel 0: same cell, same level
+    bad = Stacking(st.surface, st.root, st.hinges, stacked)
+    asm = build_assembly(bad, tpl)
+    r = check_stacked(asm)
+    assert not r.ok and r.measured["overlapping"] >= 1
+    assert any("panel-0000 x panel-0002" in w for w in r.worst)
+
+
+def test_folded_state_and_motion_are_measured(l14):
+    f = check_folded(l14)
+    assert f.ok and "lattice_mismatch" in f.measured
+    m = check_motion(l14, steps=6)
+    assert m.fails is False and m.measured["steps"] == 6
+
+
+def test_broad_phase_finds_exactly_the_touching_boxes():
+    boxes = np.array([[0, 0, 0, 1, 1, 1], [1.05, 0, 0, 2, 1, 1], [5, 5, 5, 6, 6, 6],
+                      [0.5, 0.5, 0.5, 0.7, 0.7, 0.7]], float)
+    assert candidate_pairs(boxes, 0.0).tolist() == [[0, 3]]
+    assert candidate_pairs(boxes, 0.1).tolist() == [[0, 1], [0, 3]]

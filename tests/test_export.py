@@ -1,0 +1,137 @@
+"""Exports: STL bodies watertight, 3MF one named object per body, STEP reads back, BOM."""
+
+from __future__ import annotations
+
+import csv
+import json
+import xml.etree.ElementTree as ET
+import zipfile
+
+import numpy as np
+import pytest
+import trimesh
+
+from fabkit.cli import main
+from fabkit.export.run import export_all
+from fabkit.fabrication.assembly import build_assembly
+from fabkit.fabrication.source import path_stacking, strip_stacking
+from fabkit.fabrication.template import load_template
+from fabkit.surface.voxels import surface_from_voxels
+
+NS = "{http://schemas.microsoft.com/3dmanufacturing/core/2015/02}"
+
+
+@pytest.fixture(scope="module")
+def strip_out(tmp_path_factory):
+    tpl = load_template("fdm-pla")
+    asm = build_assembly(strip_stacking(3, "valley"), tpl)
+    out = tmp_path_factory.mktemp("strip")
+    written = export_all(asm, out, step=True)
+    return asm, out, written
+
+
+def test_stl_bodies_are_watertight(strip_out):
+    asm, out, written = strip_out
+    for name in ("stacked.stl", "folded.stl"):
+        m = trimesh.load(out / name)
+        bodies = m.split(only_watertight=False)
+        assert len(bodies) == len(asm.bodies)
+        assert all(b.is_watertight and b.volume > 0 for b in bodies)
+
+
+def test_3mf_one_named_object_per_body(strip_out):
+    asm, out, _ = strip_out
+    with zipfile.ZipFile(out / "stacked.3mf") as z:
+        root = ET.fromstring(z.read("3D/3dmodel.model"))
+    items = root.find(NS + "build").findall(NS + "item")
+    objs = {o.get("id"): o.get("name") for o in root.iter(NS + "object")}
+    names = [objs[i.get("objectid")] for i in items]
+    assert names == [b.name for b in asm.bodies]
+    scene = trimesh.load(out / "stacked.3mf")
+    assert len(scene.graph.nodes_geometry) == len(asm.bodies)
+
+
+def test_step_reads_back_with_the_same_solids(strip_out):
+    import build123d as bd
+
+    asm, out, _ = strip_out
+    for name in ("stacked.step", "folded.step"):
+        c = bd.import_step(str(out / name))
+        assert len(c.solids()) == len(asm.bodies)
+    labels = {ch.label for pile in c.children for ch in pile.children}
+    assert {b.name for b in asm.bodies} <= labels
+
+
+def test_bom_lists_every_part(strip_out):
+    asm, out, _ = strip_out
+    rows = list(csv.DictReader(open(out / "bom.csv")))
+    assert [r["part"] for r in rows] == [b.name for b in asm.bodies]
+    hinge = next(r for r in rows if r["kind"] == "hinge")
+    assert hinge["fold"] in ("valley", "mountain") and "parent" in hinge["hinges"]
+
+
+def test_exports_are_deterministic(tmp_path):
+    tpl = load_template("fdm-pla")
+    asm = build_assembly(strip_stacking(2, "side"), tpl)
+    a, b = tmp_path / "a", tmp_path / "b"
+    a.mkdir()
+    b.mkdir()
+    export_all(asm, a, step=False)
+    export_all(asm, b, step=False)
+    for f in ("stacked.stl", "stacked.3mf", "folded.stl", "bom.csv", "template.json"):
+        assert (a / f).read_bytes() == (b / f).read_bytes(), f
+
+
+def test_cli_build_then_check(tmp_path, capsys):
+    out = tmp_path / "run"
+    rc = main(["build", "l-14", "--piles", "1", "--out", str(out), "--no-step", "--quiet",
+               "--motion-steps", "4"])
+    assert rc == 0, capsys.readouterr()
+    for f in ("stacked.stl", "stacked.3mf", "folded.stl", "bom.csv", "checks.json",
+              "stacking.json", "template.json"):
+        assert (out / f).is_file(), f
+    data = json.loads((out / "checks.json").read_text())
+    assert data["ok"] and len(data["checks"]) == 5
+    assert main(["check", str(out), "--quiet", "--no-motion"]) == 0
+    text = capsys.readouterr().out
+    assert "hinge clearance" in text and "OK" in text
+
+
+def test_cli_check_fails_on_a_broken_template(tmp_path, capsys):
+    out = tmp_path / "run"
+    assert main(["build", "l-14", "--piles", "1", "--out", str(out), "--no-step", "--quiet",
+                 "--no-motion"]) == 0
+    fields = json.loads((out / "template.json").read_text())
+    fields["hinge"]["axial_clearance"] = 0.0
+    (out / "template.json").write_text(json.dumps(fields))
+    assert main(["check", str(out), "--quiet", "--no-motion"]) == 1
+    assert "FAILED" in capsys.readouterr().out
+
+
+def test_cli_refuses_bad_template_before_writing(tmp_path, capsys):
+    out = tmp_path / "run"
+    assert main(["build", "l-14", "--out", str(out), "--set", "hinge.pin_diameter=9"]) == 2
+    assert "hinge.pin_diameter" in capsys.readouterr().err
+    assert not out.exists()
+
+
+def test_cli_templates_and_coupon(tmp_path, capsys):
+    assert main(["templates"]) == 0
+    text = capsys.readouterr().out
+    assert "fdm-pla" in text and "sls-nylon" in text and "radial_clearance" in text
+    out = tmp_path / "coupon"
+    assert main(["coupon", "--template", "fdm-pla", "--out", str(out), "--quiet"]) == 0
+    m = trimesh.load(out / "coupon.stl")
+    parts = m.split(only_watertight=False)
+    assert all(p.is_watertight for p in parts) and len(parts) >= 1 + 2 * 7
+    meas = json.loads((out / "coupon.json").read_text())["measured_pin_gap_mm"]
+    assert meas["30"] == pytest.approx(0.3, abs=1e-3) and meas["15"] == pytest.approx(0.15,
+                                                                                       abs=1e-3)
+
+
+def test_mountain_voxels_fixture_exports(tmp_path):
+    vox = [(x, y, 0) for x in range(3) for y in range(3)] + [(1, 1, 1)]
+    asm = build_assembly(path_stacking(surface_from_voxels(np.array(vox), "m34")),
+                         load_template("sls-nylon"))
+    w = export_all(asm, tmp_path, step=False, folded=False)
+    assert w["stacked.3mf"] == 67 and w["bom.csv"] == 67
