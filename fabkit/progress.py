@@ -11,7 +11,7 @@ from contextlib import contextmanager
 
 
 class Progress:
-    """Receiver of step events. Subclass and override :meth:`start`, :meth:`advance`, :meth:`end`."""
+    """Receiver of step events; subclasses override :meth:`start`, :meth:`advance`, :meth:`end`."""
 
     def start(self, name: str, total: float | None) -> None:  # noqa: D401 - hook
         pass

@@ -75,7 +75,8 @@ class TerminalProgress(Progress):
         self._tasks: dict[str, int] = {}
         if self.tty:
             from rich.console import Console
-            from rich.progress import BarColumn, Progress as RichProgress, TextColumn, TimeElapsedColumn
+            from rich.progress import BarColumn, TextColumn, TimeElapsedColumn
+            from rich.progress import Progress as RichProgress
 
             self._bar = RichProgress(TextColumn("{task.description:<18}"), BarColumn(),
                                      TimeElapsedColumn(), console=Console(file=self.stream),
@@ -102,7 +103,8 @@ class TerminalProgress(Progress):
         dt = time.perf_counter() - self._t0.pop(name, time.perf_counter())
         if self._bar is not None and name in self._tasks:
             task = self._tasks.pop(name)
-            self._bar.update(task, completed=self._bar.tasks[task].total or 1, total=self._bar.tasks[task].total or 1)
+            total = self._bar.tasks[task].total or 1
+            self._bar.update(task, completed=total, total=total)
             if not self._tasks:
                 self._bar.stop()
         else:

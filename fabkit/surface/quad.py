@@ -32,7 +32,8 @@ class QuadSurface:
     notes: tuple[str, ...] = field(default=())
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "vertices", np.asarray(self.vertices, dtype=np.int64).reshape(-1, 3))
+        verts = np.asarray(self.vertices, dtype=np.int64).reshape(-1, 3)
+        object.__setattr__(self, "vertices", verts)
         object.__setattr__(self, "faces", np.asarray(self.faces, dtype=np.int64).reshape(-1, 4))
 
     @property
@@ -60,7 +61,7 @@ class QuadSurface:
         return (self.vertices.max(axis=0) - self.vertices.min(axis=0)).astype(float)
 
     def edge_faces(self) -> dict[tuple[int, int], list[tuple[int, int]]]:
-        """Map undirected edge (lo, hi) -> list of (face, side); side a runs faces[a]->faces[a+1]."""
+        """Map edge (lo, hi) -> list of (face, side); side a runs faces[a] -> faces[a + 1]."""
         out: dict[tuple[int, int], list[tuple[int, int]]] = {}
         for fi, f in enumerate(self.faces.tolist()):
             for a in range(4):
@@ -98,7 +99,8 @@ def validate(surface: QuadSurface) -> None:
     for (u, v), uses in surface.edge_faces().items():
         if len(uses) > 2:
             raise InputError(
-                f"{surface.name}: edge {surface.vertices[u].tolist()}-{surface.vertices[v].tolist()} "
+                f"{surface.name}: edge {surface.vertices[u].tolist()}-"
+                f"{surface.vertices[v].tolist()} "
                 f"is shared by {len(uses)} faces (not a 2-manifold); separate the pieces there"
             )
         if len(uses) == 2:

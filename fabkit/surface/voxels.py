@@ -121,6 +121,7 @@ def surface_from_voxels(voxels: np.ndarray, name: str = "voxels") -> QuadSurface
     notes = ("voxels touching only along an edge or at a corner were separated there "
              "(shared edge/corner duplicated)",) if split else ()
     if filled_cells:
-        notes += (f"{filled_cells} enclosed empty voxel(s) filled (cavity surfaces are unreachable)",)
+        notes += (f"{filled_cells} enclosed empty voxel(s) filled "
+                  "(cavity surfaces are unreachable)",)
     return QuadSurface(name=name, vertices=np.array(verts, dtype=np.int64), faces=faces,
                        notes=notes)

@@ -1,0 +1,58 @@
+"""Usable hinges H of a stacked state (paper Sec. 2.2 rules as a local test per mesh edge).
+
+Once every panel's pose is fixed, a mesh edge is a usable hinge exactly when its two panels
+keep rules 4 and 5 on their own (``../shared/notes/stacking-observations.md`` 1), so any
+spanning tree of H is a valid stackable unfolding T_s.
+"""
+
+from __future__ import annotations
+
+from collections import deque
+from collections.abc import Sequence
+
+import networkx as nx
+
+from fabkit.kinematics import Pose, child_pose
+
+
+def hinge_fits(graph: nx.Graph, poses: Sequence[Pose], u: int, w: int) -> bool:
+    """True when mesh neighbours u, w can be hinged in their stacked poses (rules 4-5)."""
+    pu, pw = poses[u], poses[w]
+    sides = graph.edges[u, w]["sides"]
+    if pu.z == pw.z:
+        fold = "side"
+    elif pw.z - pu.z == pu.f:
+        fold = "valley"
+    elif pw.z - pu.z == -pu.f:
+        fold = "mountain"
+    else:
+        return False
+    return child_pose(pu, sides[u], sides[w], fold) == pw
+
+
+def usable_hinges(graph: nx.Graph, poses: Sequence[Pose]) -> list[tuple[int, int]]:
+    """Every mesh edge (u < w) that is a usable hinge in ``poses``. Cost: O(|E|)."""
+    return [(u, w) if u < w else (w, u) for u, w in graph.edges if hinge_fits(graph, poses, u, w)]
+
+
+def bfs_tree(n: int, edges: Sequence[tuple[int, int]], root: int) -> list[tuple[int, int]] | None:
+    """Breadth-first spanning tree of ``edges`` from ``root`` (least depth for that root),
+    or None when the edges do not connect all n panels. Children are taken in sorted order."""
+    adj: list[list[int]] = [[] for _ in range(n)]
+    for u, v in edges:
+        adj[u].append(v)
+        adj[v].append(u)
+    for a in adj:
+        a.sort()
+    seen = [False] * n
+    seen[root] = True
+    out = []
+    queue = deque([root])
+    while queue:
+        u = queue.popleft()
+        for v in adj[u]:
+            if not seen[v]:
+                seen[v] = True
+                out.append((u, v))
+                queue.append(v)
+    return out if len(out) == n - 1 else None

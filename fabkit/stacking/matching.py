@@ -1,0 +1,80 @@
+"""Geometric matching, bridges and the tree T_s (paper Sec. 4.4, Eq. 13).
+
+The piles' paths fix every panel's cell and level; what is left is each panel's orientation
+in its cell, and which edges become hinges. A tree is grown breadth-first from a reference
+panel: a pile edge (the next panel of the path, one level up or down) can always be folded and
+carries the orientation along; a topological match (Eq. 11) to a panel at the same level of a
+grid-adjacent pile becomes a bridge -- a side fold -- exactly when the placed panel's shared
+side faces that pile (f_geo_match = 1). The bridged panel's pile segment then takes the
+orientation the bridge gives it: this is the paper's "break P_i and rotate the segment", done
+implicitly, and the pile edges not taken are its E_break. The result is a valid stacked state
+whose usable hinges H (fabkit.stacking.hinges) usually hold many more bridges than the grown
+tree; the final T_s is a breadth-first tree of H from its centre.
+"""
+
+from __future__ import annotations
+
+from collections import deque
+from collections.abc import Sequence
+
+import networkx as nx
+
+from fabkit.kinematics import DIRECTIONS, Pose, child_pose
+
+
+def grow_tree(
+    graph: nx.Graph,
+    paths: Sequence[Sequence[int]],
+    cells: Sequence[tuple[int, int]],
+    root: int,
+    root_orientation: int = 0,
+) -> tuple[list[Pose | None], list[tuple[int, int]]]:
+    """Grow a tree of foldable hinges from ``root``; returns (poses, edges).
+
+    Panels that no bridge could reach keep pose None (the caller then tries another root or
+    partition: a forest is never returned as a tree). Cost: O(n + matches).
+    """
+    n = graph.number_of_nodes()
+    pile_of = [0] * n
+    level_of = [0] * n
+    for i, path in enumerate(paths):
+        for x, v in enumerate(path):
+            pile_of[v], level_of[v] = i, x
+    where = {c: i for i, c in enumerate(cells)}
+    dir_index = {d: j for j, d in enumerate(DIRECTIONS)}
+    side_cands: list[list[tuple[int, int]]] = [[] for _ in range(n)]
+    for i, (x, y) in enumerate(cells):
+        for (dx, dy), j in ((d, where.get((x + d[0], y + d[1]))) for d in DIRECTIONS):
+            if j is None:
+                continue
+            pi, pj = paths[i], paths[j]
+            for lvl in range(min(len(pi), len(pj))):
+                if graph.has_edge(pi[lvl], pj[lvl]):
+                    side_cands[pi[lvl]].append((pj[lvl], dir_index[(dx, dy)]))
+    poses: list[Pose | None] = [None] * n
+    cx, cy = cells[pile_of[root]]
+    z = level_of[root]
+    poses[root] = Pose(cx, cy, z, root_orientation % 4, 1 if z % 2 == 0 else -1)
+    edges: list[tuple[int, int]] = []
+    queue = deque([root])
+    while queue:
+        u = queue.popleft()
+        pu = poses[u]
+        for w, d in side_cands[u]:
+            if poses[w] is None:
+                sides = graph.edges[u, w]["sides"]
+                if pu.side_direction(sides[u]) == d:
+                    poses[w] = child_pose(pu, sides[u], sides[w], "side")
+                    edges.append((u, w))
+                    queue.append(w)
+        path = paths[pile_of[u]]
+        x = level_of[u]
+        for nx_ in (x - 1, x + 1):
+            if 0 <= nx_ < len(path) and poses[path[nx_]] is None and graph.has_edge(u, path[nx_]):
+                w = path[nx_]
+                sides = graph.edges[u, w]["sides"]
+                fold = "valley" if nx_ - x == pu.f else "mountain"
+                poses[w] = child_pose(pu, sides[u], sides[w], fold)
+                edges.append((u, w))
+                queue.append(w)
+    return poses, edges

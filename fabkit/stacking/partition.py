@@ -1,0 +1,156 @@
+"""Balanced partition of G into k parts, each with a Hamiltonian path (paper Sec. 4.1).
+
+The paper used generalized Fiduccia-Mattheyses and then searched a Hamiltonian path in each
+part, which may fail. Here the parts are k consecutive arcs of one Hamiltonian path (a cycle
+when the search can close it) of the whole of G: every part then has a Hamiltonian path by
+construction (Sec. 4.5 condition 1 for paths), the sizes are within one of n/k, and the arcs of
+a Warnsdorff path are bands with long shared boundaries -- many chances for matches (notes,
+observation 4). Among the cut offsets of a cycle the one with the most inner edges is taken.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import networkx as nx
+import numpy as np
+
+from fabkit.errors import SolverFailed
+from fabkit.stacking.hamiltonian import close_cycle, hamiltonian_path
+
+
+@dataclass(frozen=True)
+class Partition:
+    """k parts of G. ``arcs[i]`` is a Hamiltonian path of part i; ``cyclic`` when the arcs come
+    from a Hamiltonian cycle of G; ``cycles[i]`` when arc i is itself a cycle of its part."""
+
+    arcs: tuple[tuple[int, ...], ...]
+    cyclic: bool
+    cycles: tuple[bool, ...] = ()
+
+    @property
+    def k(self) -> int:
+        return len(self.arcs)
+
+    def part_of(self, n: int) -> list[int]:
+        out = [-1] * n
+        for i, arc in enumerate(self.arcs):
+            for v in arc:
+                out[v] = i
+        return out
+
+
+def part_sizes(n: int, k: int) -> list[int]:
+    """Sizes within one of n / k, larger parts first."""
+    return [n // k + (1 if i < n % k else 0) for i in range(k)]
+
+
+def inner_edges(graph: nx.Graph, part_of: list[int]) -> int:
+    """Number of edges of G inside parts (|E| minus the cut)."""
+    return sum(1 for u, v in graph.edges if part_of[u] == part_of[v])
+
+
+def balanced_partition(
+    graph: nx.Graph, k: int, seed: int = 0, time_limit: float = 10.0, offsets: int = 16
+) -> Partition:
+    """Cut one Hamiltonian path (or cycle) of G into k arcs of balanced sizes.
+
+    Returns a :class:`Partition`; raises :class:`SolverFailed` when no Hamiltonian path of G
+    is found within ``time_limit``. Cost: one path search + O(offsets * |E|).
+    """
+    n = graph.number_of_nodes()
+    if not 1 <= k <= n:
+        raise ValueError(f"k must be between 1 and {n}")
+    path = hamiltonian_path(graph, seed=seed, time_limit=time_limit)
+    if path is None:
+        raise SolverFailed(f"no Hamiltonian path of the model found in {time_limit:.0f} s")
+    rng = np.random.default_rng(seed)
+    cycle = close_cycle(graph, path, rng, tries=4 * n) if n >= 4 else None
+    sizes = part_sizes(n, k)
+    bounds = np.cumsum([0] + sizes)
+
+    def cut_at(seq: list[int]) -> tuple[tuple[int, ...], ...]:
+        return tuple(tuple(seq[bounds[i]:bounds[i + 1]]) for i in range(k))
+
+    if cycle is None:
+        return Partition(cut_at(path), cyclic=False)
+    best, best_score = None, -1
+    for off in sorted({int(o) for o in np.linspace(0, n, num=min(offsets, n), endpoint=False)}):
+        arcs = cut_at(cycle[off:] + cycle[:off])
+        part_of = Partition(arcs, True).part_of(n)
+        score = inner_edges(graph, part_of)
+        if score > best_score:
+            best, best_score = arcs, score
+    return Partition(best, cyclic=True)
+
+
+SLAB_AXES = ((1, 0, 0), (0, 1, 0), (0, 0, 1), (1, 1, 0), (1, -1, 0), (1, 0, 1), (0, 1, 1),
+             (1, 0, -1), (0, 1, -1))
+
+
+def slab_partition(
+    graph: nx.Graph,
+    centers: np.ndarray,
+    k: int,
+    seed: int = 0,
+    time_limit: float = 10.0,
+) -> Partition | None:
+    """Cut the surface into k slabs of balanced sizes across its longest directions.
+
+    Panels are ordered by their centre's height along an axis (ties by angle about the axis,
+    so each cut runs as one arc through a slice) and cut into consecutive chunks: on a closed
+    surface every slab is a band, whose Hamiltonian cycle runs round it, and neighbouring
+    bands share a whole boundary loop -- where the matches of Eq. 12 are found. Axes whose
+    slabs are not connected or have a panel with fewer than two neighbours in its slab are
+    passed over; of the rest the one with the most inner edges is taken, and each slab gets a
+    Hamiltonian cycle when the search closes one (else a path). Returns None if no axis gives
+    k connected slabs with Hamiltonian paths. Cost: O(axes * (n log n + |E|)) + path searches.
+    """
+    n = len(centers)
+    sizes = part_sizes(n, k)
+    bounds = np.cumsum([0] + sizes)
+    mid = centers.mean(axis=0)
+    extent = np.ptp(centers, axis=0)
+    options = []
+    for axis in SLAB_AXES:
+        a = np.asarray(axis, dtype=float)
+        a /= np.linalg.norm(a)
+        h = centers @ a
+        # angle about the axis for the tie-break: two directions orthogonal to it
+        b = np.cross(a, [0.0, 0.0, 1.0] if abs(a[2]) < 0.9 else [1.0, 0.0, 0.0])
+        b /= np.linalg.norm(b)
+        c = np.cross(a, b)
+        ang = np.arctan2((centers - mid) @ c, (centers - mid) @ b)
+        order = np.lexsort((ang, np.round(h, 6)))
+        part_of = np.empty(n, dtype=np.int64)
+        for i in range(k):
+            part_of[order[bounds[i]:bounds[i + 1]]] = i
+        pl = part_of.tolist()
+        ok = True
+        for i in range(k):
+            nodes = order[bounds[i]:bounds[i + 1]].tolist()
+            sub = graph.subgraph(nodes)
+            if not nx.is_connected(sub) or (len(nodes) > 2 and min(d for _, d in sub.degree()) < 2):
+                ok = False
+                break
+        if ok:
+            span = float(np.ptp(h))
+            options.append((inner_edges(graph, pl), span, axis, order))
+    del extent
+    options.sort(key=lambda o: (-o[0], -o[1]))
+    rng = np.random.default_rng(seed)
+    for _, _, _, order in options[:4]:
+        arcs, cyclic = [], True
+        for i in range(k):
+            nodes = order[bounds[i]:bounds[i + 1]].tolist()
+            path = hamiltonian_path(graph, nodes=nodes, seed=seed,
+                                    time_limit=time_limit / (2 * k))
+            if path is None:
+                break
+            cyc = close_cycle(graph.subgraph(nodes), path, rng, tries=8 * len(nodes) + 50)
+            cyclic &= cyc is not None
+            arcs.append(tuple(cyc if cyc is not None else path))
+        else:
+            return Partition(tuple(arcs), cyclic=cyclic, cycles=tuple(
+                len(a) > 2 and graph.has_edge(a[0], a[-1]) for a in arcs))
+    return None

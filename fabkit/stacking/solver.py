@@ -1,0 +1,243 @@
+"""Tree stacking: the pipeline of paper Sec. 4, and the one-pile baseline for k = 1.
+
+partition (4.1) -> pile placement (4.2) -> path optimisation (4.3) -> geometric matching and
+bridges (4.4) -> T_s as a breadth-first tree of the usable hinges from its centre (the
+reference node v_r). Attempts with other seeds run until one connects every pile or the time
+budget ends; a forest is never returned.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import networkx as nx
+
+from fabkit.errors import InputError, SolverFailed
+from fabkit.graph import dual_graph
+from fabkit.kinematics import Pose
+from fabkit.progress import SILENT, Progress
+from fabkit.stacking.build import choose_root, stacking_from_poses
+from fabkit.stacking.guarantee import cycle_stacking
+from fabkit.stacking.hamiltonian import hamiltonian_stacking
+from fabkit.stacking.hinges import bfs_tree, usable_hinges
+from fabkit.stacking.lockstep import lockstep_paths
+from fabkit.stacking.matching import grow_tree
+from fabkit.stacking.metrics import chain_components, tree_depth
+from fabkit.stacking.model import Stacking
+from fabkit.stacking.partition import Partition, balanced_partition, slab_partition
+from fabkit.stacking.pathopt import count_matches, zipper_paths
+from fabkit.stacking.placement import (
+    default_grid,
+    hyper_weights,
+    place_piles,
+    ranked_placements,
+)
+from fabkit.surface.quad import QuadSurface
+
+
+@dataclass
+class Attempt:
+    """What one attempt of the pipeline produced (kept for the run summary)."""
+
+    seed: int
+    matches: int
+    connected: bool
+    depth: int
+    method: str = ""
+
+
+def _depths(n: int, edges: list[tuple[int, int]], root: int) -> list[int]:
+    from fabkit.stacking.build import _bfs_depths
+
+    adj: list[list[int]] = [[] for _ in range(n)]
+    for u, v in edges:
+        adj[u].append(v)
+        adj[v].append(u)
+    return _bfs_depths(adj, root)
+
+
+def best_tree(
+    n: int, hinges: list[tuple[int, int]], start: int
+) -> tuple[list[tuple[int, int]], int]:
+    """Breadth-first tree of the usable hinges from their centre; returns (edges, root).
+
+    The centre is found by re-rooting at the tree centre until it stops moving (at most 4
+    rounds). Cost: O(n) per round.
+    """
+    root = start
+    tree = bfs_tree(n, hinges, root)
+    for _ in range(4):
+        c = choose_root(n, tree)
+        if c == root:
+            break
+        cand = bfs_tree(n, hinges, c)
+        if max(_depths(n, cand, c)) > max(_depths(n, tree, root)):
+            break
+        root, tree = c, cand
+    return tree, root
+
+
+def _quality(n: int, tree: list[tuple[int, int]], root: int) -> tuple[float, int]:
+    """Rank of a tree: avg_chain_norm plus normalised depth (both drive position error)."""
+    chains = chain_components(n, tree)
+    avg = sum(len(c) for c in chains) / len(chains) / n if chains else 0.0
+    depth = tree_depth(n, root, tree)
+    return (round(avg + depth / n, 9), depth)
+
+
+def _candidates(g: nx.Graph, centers, piles: int, grid: tuple[int, int], seed: int):
+    """The pipeline's variants, cheapest and best first; each yields (method, poses|None,
+    paths, cells). All are deterministic for a seed."""
+    n = g.number_of_nodes()
+    for name, part in (("slab", slab_partition(g, centers, piles, seed=seed)),
+                       ("arc", _arc_partition(g, piles, seed))):
+        if part is None:
+            continue
+        cells = place_piles(hyper_weights(g, part.part_of(n), piles), grid, seed=seed)
+        paths = zipper_paths(g, part.arcs, cells, seed=seed)
+        yield f"{name}+zipper", None, paths, cells
+        cycles = list(part.cycles) if part.cycles else [False] * piles
+        # Pile sides that face a neighbour depend on each pile's path: when no rotation of the
+        # best placement lets every pile hang on a bridge, the next placements are tried.
+        weights = hyper_weights(g, part.part_of(n), piles)
+        placements = [cells]
+        if grid[0] * grid[1] <= 9:
+            placements += [c for c in ranked_placements(weights, grid, 6) if c != cells]
+        for cells_p in placements:
+            hits = 0
+            for o in range(4):
+                r = cycle_stacking(g, [list(a) for a in part.arcs], cycles, cells_p, o)
+                if r is not None:
+                    hits += 1
+                    yield f"{name}+cycle-cut", r[0], r[1], cells_p
+            if hits:
+                break
+    cells = [(x, y) for y in range(grid[1]) for x in range(grid[0])][:piles]
+    paths = lockstep_paths(g, cells, seed=seed)
+    if paths is not None:
+        yield "lockstep", None, paths, cells
+
+
+def _arc_partition(g: nx.Graph, piles: int, seed: int) -> Partition | None:
+    try:
+        return balanced_partition(g, piles, seed=seed, time_limit=5.0)
+    except SolverFailed:
+        return None
+
+
+def solve_tree_stacking(
+    surface: QuadSurface,
+    piles: int,
+    graph: nx.Graph | None = None,
+    grid: tuple[int, int] | None = None,
+    seed: int = 0,
+    time_limit: float = 60.0,
+    progress: Progress = SILENT,
+    attempts_log: list[Attempt] | None = None,
+    rounds: int = 2,
+) -> Stacking:
+    """A k-pile tree stacking T_s, Q_s of ``surface`` (Sec. 4); k = 1 is Hamiltonian stacking.
+
+    Runs ``rounds`` seeds of every pipeline variant (see :func:`_candidates`): partition by
+    slabs or by arcs of a Hamiltonian cycle, piles by the lockstep zipper or by the cycle cut
+    of Sec. 4.5, geometric matching by tree growth; each connected stacked state gives T_s as
+    the breadth-first tree of its usable hinges, and the best by avg_chain_norm + depth / n
+    wins. When no variant connects on the compact grid (and the user gave none), the k x 1
+    row is tried, where slab boundaries face their neighbours. Raises InputError for
+    impossible options and SolverFailed, naming what was tried, when nothing connects.
+    Deterministic for a seed unless ``time_limit`` cuts the rounds short.
+    """
+    g = dual_graph(surface) if graph is None else graph
+    n = surface.n_faces
+    if piles < 1 or piles > n:
+        raise InputError(f"--piles {piles}: must be between 1 and the number of panels ({n})")
+    if piles == 1:
+        return hamiltonian_stacking(surface, g, seed=seed, time_limit=time_limit,
+                                    progress=progress)
+    t0 = time.perf_counter()
+    tried: list[Attempt] = [] if attempts_log is None else attempts_log
+    grids = [grid] if grid else [default_grid(piles)]
+    if not grid and grids[0] != (piles, 1):
+        grids.append((piles, 1))
+    centers = surface.centers()
+    best = None
+    with progress.step("tree stacking", total=rounds * len(grids)) as advance:
+        for gr in grids:
+            for r in range(rounds):
+                s = seed + 7919 * r
+                for method, poses, paths, cells in _candidates(g, centers, piles, gr, s):
+                    found = _match(g, paths, cells, n) if poses is None else _tree_of(g, poses)
+                    if found is None:
+                        tried.append(Attempt(s, count_matches(g, paths, cells), False, -1, method))
+                        continue
+                    poses, tree, root = found
+                    q = _quality(n, tree, root)
+                    tried.append(Attempt(s, count_matches(g, paths, cells), True, q[1], method))
+                    if best is None or q < best[0]:
+                        best = (q, poses, tree, root)
+                advance(1)
+                if time.perf_counter() - t0 > time_limit:
+                    break
+            if best is not None or time.perf_counter() - t0 > time_limit:
+                break
+    if best is None:
+        raise SolverFailed(
+            f"{surface.name}: no variant joined all {piles} piles into one tree "
+            f"({len(tried)} attempts on grids {grids} in {time.perf_counter() - t0:.1f} s); "
+            "try --grid with another shape, fewer --piles, or another --seed"
+        )
+    _, poses, tree, root = best
+    return stacking_from_poses(surface, g, poses, tree, root=root)
+
+
+def _tree_of(g: nx.Graph, poses):
+    """T_s of a complete stacked state: breadth-first tree of its usable hinges, or None."""
+    n = g.number_of_nodes()
+    hinges = usable_hinges(g, poses)
+    start = choose_root(n, hinges) if len(hinges) == n - 1 else 0
+    if bfs_tree(n, hinges, start) is None:
+        return None
+    tree, root = best_tree(n, hinges, start)
+    return poses, tree, root
+
+
+def _match(g: nx.Graph, paths, cells, n: int):
+    """Grow trees from a few reference panels and orientations; the shallowest connected one."""
+    best = None
+    # reference panels: the middle level of each pile, and a quarter and three quarters up
+    refs = []
+    for path in paths:
+        for q in (0.5, 0.25, 0.75):
+            refs.append(path[min(len(path) - 1, int(q * len(path)))])
+    for r in refs:
+        for o in range(4):
+            poses, edges = grow_tree(g, paths, cells, r, o)
+            if any(p is None for p in poses):
+                continue
+            tree, root = best_tree(n, usable_hinges(g, poses), r)
+            depth = max(_depths(n, tree, root))
+            key = (depth, sum(_depths(n, tree, root)))
+            if best is None or key < best[0]:
+                best = (key, poses, tree, root)
+        if best is not None and len(refs) > 6 and r == refs[5]:
+            break
+    if best is None:
+        return None
+    return best[1], best[2], best[3]
+
+
+def solve(
+    surface: QuadSurface,
+    piles: int = 2,
+    grid: tuple[int, int] | None = None,
+    seed: int = 0,
+    time_limit: float = 60.0,
+    progress: Progress = SILENT,
+) -> Stacking:
+    """The library entry point: stack ``surface`` into ``piles`` piles (see solve_tree_stacking)."""
+    return solve_tree_stacking(surface, piles, grid=grid, seed=seed, time_limit=time_limit,
+                               progress=progress)
+
+
+__all__ = ["Attempt", "Pose", "best_tree", "solve", "solve_tree_stacking"]
