@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import csv
 import json
+import re
 import xml.etree.ElementTree as ET
 import zipfile
 
@@ -58,8 +59,9 @@ def test_step_reads_back_with_the_same_solids(strip_out):
     for name in ("stacked.step", "folded.step"):
         c = bd.import_step(str(out / name))
         assert len(c.solids()) == len(asm.bodies)
-    labels = {ch.label for pile in c.children for ch in pile.children}
-    assert {b.name for b in asm.bodies} <= labels
+    text = (out / "stacked.step").read_text()
+    occurrences = set(re.findall(r"NEXT_ASSEMBLY_USAGE_OCCURRENCE\('[^']*','([^']*)'", text))
+    assert {b.name for b in asm.bodies} | {"pile-0"} <= occurrences
 
 
 def test_bom_lists_every_part(strip_out):

@@ -2,13 +2,14 @@
 
 Every distinct part (panel kind, pin) is built once with exact boxes and cylinders, mirroring
 fabkit.fabrication.parts (bores here are true circles of radius r_p + c_r), and every body is a
-located copy of it, named like the mesh bodies. The assembly is model -> pile-N -> bodies, each
-pile coloured. Cost: one OCC boolean per distinct part plus O(bodies) for the writer.
+located instance of it, named like the mesh bodies in its assembly occurrence (NAUO); bodies of
+one kind share one PRODUCT (whose name is that of one of them). The assembly is
+model -> pile-N -> bodies, each pile coloured. Cost: one OCC boolean per distinct part plus
+O(bodies) for the writer.
 """
 
 from __future__ import annotations
 
-import copy
 import math
 from pathlib import Path
 
@@ -142,9 +143,10 @@ def step_assembly(asm: Assembly, transforms: np.ndarray, parts: StepParts,
     by_pile: dict[int, list] = {}
     for b, m in zip(asm.bodies, transforms, strict=True):
         pile = int(asm.piles[b.panel])
-        # a deep copy per body: XCAF names a shared shape once, so shared copies would lose
-        # their own part names
-        shape = copy.deepcopy(parts.get(b.part)).moved(location(m))
+        # located copies share their part's B-rep: the STEP file holds each distinct part once
+        # (one PRODUCT per part kind) and names every body in its assembly occurrence
+        # (NEXT_ASSEMBLY_USAGE_OCCURRENCE). Unique copies would cost ~25x file size and memory.
+        shape = parts.get(b.part).moved(location(m))
         shape.label = b.name
         rgb = HINGE_COLOUR if b.kind == "pin" else PILE_COLOURS[pile % len(PILE_COLOURS)]
         shape.color = Color(*rgb)
