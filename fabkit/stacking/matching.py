@@ -78,3 +78,99 @@ def grow_tree(
                 edges.append((u, w))
                 queue.append(w)
     return poses, edges
+
+
+def segments_of(graph: nx.Graph, path: Sequence[int]) -> list[tuple[int, int]]:
+    """Maximal runs [start, end) of a pile path whose consecutive panels share a mesh edge."""
+    out, a = [], 0
+    for x in range(1, len(path) + 1):
+        if x == len(path) or not graph.has_edge(path[x - 1], path[x]):
+            out.append((a, x))
+            a = x
+    return out
+
+
+def rotate_pose(p: Pose, r: int) -> Pose:
+    """The pose turned by r quarter turns about the vertical through its cell centre."""
+    return Pose(p.x, p.y, p.z, (p.o + r) % 4, p.f)
+
+
+def assign_rotations(
+    graph: nx.Graph,
+    paths: Sequence[Sequence[int]],
+    cells: Sequence[tuple[int, int]],
+) -> list[Pose] | None:
+    """Turn every pile segment so that the most matches become bridges, one tree overall.
+
+    A pile segment folds rigidly, so its panels' poses are fixed up to one quarter-turn r of
+    the whole segment about its cell's vertical axis (notes, observation 3). A topological
+    match u-w (Eq. 11) is a usable side fold for exactly one pair (r_u, r_w) of its segments'
+    turns (f_geo_match, Sec. 4.4). Pairs of segments are taken by how many matches a turn pair
+    makes usable, largest first, and merged with union-find when consistent with the turns
+    already fixed (a greedy maximum-weight consistent spanning structure). Returns the poses,
+    or None when the segments cannot all be joined. Cost: O(n + matches log matches).
+    """
+    n = graph.number_of_nodes()
+    seg_of = [0] * n
+    canon: list[Pose | None] = [None] * n
+    nseg = 0
+    for i, path in enumerate(paths):
+        cx, cy = cells[i]
+        for a, b in segments_of(graph, path):
+            z = a
+            p = Pose(cx, cy, z, 0, 1 if z % 2 == 0 else -1)
+            canon[path[a]] = p
+            seg_of[path[a]] = nseg
+            for x in range(a + 1, b):
+                u, w = path[x - 1], path[x]
+                sides = graph.edges[u, w]["sides"]
+                p = child_pose(p, sides[u], sides[w], "valley" if p.f == 1 else "mountain")
+                canon[w] = p
+                seg_of[w] = nseg
+            nseg += 1
+    where = {c: i for i, c in enumerate(cells)}
+    dir_index = {d: j for j, d in enumerate(DIRECTIONS)}
+    bins: dict[tuple[int, int, int, int], int] = {}
+    for i, (x, y) in enumerate(cells):
+        for d in DIRECTIONS:
+            j = where.get((x + d[0], y + d[1]))
+            if j is None or j < i:
+                continue
+            pi, pj = paths[i], paths[j]
+            for lvl in range(min(len(pi), len(pj))):
+                u, w = pi[lvl], pj[lvl]
+                if not graph.has_edge(u, w):
+                    continue
+                sides = graph.edges[u, w]["sides"]
+                cu = canon[u]
+                # r_u such that u's shared side faces w's cell, then the r_w that w's pose needs
+                ru = (dir_index[d] - cu.side_direction(sides[u])) % 4
+                target = child_pose(rotate_pose(cu, ru), sides[u], sides[w], "side")
+                rw = (target.o - canon[w].o) % 4
+                if rotate_pose(canon[w], rw) != target:
+                    continue
+                key = (seg_of[u], ru, seg_of[w], rw)
+                bins[key] = bins.get(key, 0) + 1
+    rot = [-1] * nseg
+    parent = list(range(nseg))
+
+    def find(a: int) -> int:
+        while parent[a] != a:
+            parent[a] = parent[parent[a]]
+            a = parent[a]
+        return a
+
+    # Bigger bins first (ties by segment ids: deterministic). A segment joined by a bridge has
+    # its turn fixed for good, because a bridge pins the absolute turns of both its segments;
+    # only a segment still alone may take the turn a bin asks for.
+    for (sa, ra, sb, rb), _ in sorted(bins.items(), key=lambda t: (-t[1], t[0])):
+        if rot[sa] not in (-1, ra) or rot[sb] not in (-1, rb):
+            continue
+        fa, fb = find(sa), find(sb)
+        if fa == fb:
+            continue
+        rot[sa], rot[sb] = ra, rb
+        parent[fa] = fb
+    if len({find(s) for s in range(nseg)}) != 1:
+        return None
+    return [rotate_pose(canon[v], max(rot[seg_of[v]], 0)) for v in range(n)]

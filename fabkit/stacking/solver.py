@@ -17,9 +17,10 @@ from fabkit.errors import InputError, SolverFailed
 from fabkit.graph import dual_graph
 from fabkit.kinematics import Pose
 from fabkit.progress import SILENT, Progress
+from fabkit.stacking.accordion import accordion_poses
 from fabkit.stacking.build import choose_root, stacking_from_poses
 from fabkit.stacking.guarantee import cycle_stacking
-from fabkit.stacking.hamiltonian import hamiltonian_stacking
+from fabkit.stacking.hamiltonian import hamiltonian_path, hamiltonian_stacking
 from fabkit.stacking.hinges import bfs_tree, usable_hinges
 from fabkit.stacking.lockstep import lockstep_paths
 from fabkit.stacking.matching import grow_tree
@@ -117,6 +118,11 @@ def _candidates(g: nx.Graph, centers, piles: int, grid: tuple[int, int], seed: i
     paths = lockstep_paths(g, cells, seed=seed)
     if paths is not None:
         yield "lockstep", None, paths, cells
+    path = hamiltonian_path(g, seed=seed, time_limit=5.0)
+    if path is not None:
+        poses = accordion_poses(g, path, piles, grid)
+        if poses is not None:
+            yield "accordion", poses, None, None
 
 
 def _arc_partition(g: nx.Graph, piles: int, seed: int) -> Partition | None:
@@ -168,12 +174,13 @@ def solve_tree_stacking(
                 s = seed + 7919 * r
                 for method, poses, paths, cells in _candidates(g, centers, piles, gr, s):
                     found = _match(g, paths, cells, n) if poses is None else _tree_of(g, poses)
+                    matches = count_matches(g, paths, cells) if paths is not None else 0
                     if found is None:
-                        tried.append(Attempt(s, count_matches(g, paths, cells), False, -1, method))
+                        tried.append(Attempt(s, matches, False, -1, method))
                         continue
                     poses, tree, root = found
                     q = _quality(n, tree, root)
-                    tried.append(Attempt(s, count_matches(g, paths, cells), True, q[1], method))
+                    tried.append(Attempt(s, matches, True, q[1], method))
                     if best is None or q < best[0]:
                         best = (q, poses, tree, root)
                 advance(1)
