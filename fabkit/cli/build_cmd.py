@@ -12,9 +12,10 @@ from pathlib import Path
 
 from fabkit.cli import add_common
 from fabkit.cli.common import TerminalProgress, atomic_output_dir, emit, write_json
+from fabkit.cli.stack_cmd import DEFAULT_MODEL, add_stack_options, check_stack_options
+from fabkit.cli.stackrun import summary_lines
 from fabkit.errors import InputError
 
-DEFAULT_MODEL = "mountain-34"
 DEFAULT_TEMPLATE = "fdm-pla"
 
 
@@ -34,9 +35,7 @@ def register(subparsers) -> None:
         "  fabkit build shape.obj --piles 4 --set hinge.radial_clearance=0.35 --out out/shape\n"
         "  fabkit build l-14 --piles 1 --template sls-nylon --no-step\n",
     )
-    p.add_argument("input", metavar="INPUT", nargs="?", default=DEFAULT_MODEL,
-                   help=f"built-in model name or input file (default {DEFAULT_MODEL})")
-    p.add_argument("--piles", "-k", type=int, default=2, help="number of piles k (default 2)")
+    add_stack_options(p)
     p.add_argument("--template", "-t", default=DEFAULT_TEMPLATE,
                    help=f"fabrication template (default {DEFAULT_TEMPLATE}; see 'fabkit "
                    "templates')")
@@ -44,13 +43,7 @@ def register(subparsers) -> None:
     p.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
                    help="override a template field, e.g. --set hinge.pin_diameter=2.6 "
                    "(repeatable)")
-    p.add_argument("--seed", type=int, default=0, help="solver seed (default 0)")
-    p.add_argument("--time-limit", type=float, default=30.0,
-                   help="solver time budget in seconds (default 30)")
-    p.add_argument("--pitch", type=float, default=None,
-                   help="voxel pitch for triangle-mesh input (model units per panel)")
-    p.add_argument("--resolution", type=int, default=None,
-                   help="voxels along the longest side for triangle-mesh input")
+    p.add_argument("--no-report", action="store_true", help="skip pictures and report.html")
     p.add_argument("--motion-steps", type=int, default=12,
                    help="samples of the straight unfolding for the motion check (default 12)")
     p.add_argument("--no-step", action="store_true", help="skip the STEP exports (faster)")
@@ -61,15 +54,13 @@ def register(subparsers) -> None:
 
 def run(args) -> int:
     from fabkit.checks.run import checks_dict, failed, run_checks
-    from fabkit.exchange.stacking_json import write_stacking
+    from fabkit.cli.stackrun import stack_surface, write_stack_outputs
     from fabkit.export.run import export_all
     from fabkit.fabrication.assembly import build_assembly
-    from fabkit.fabrication.source import make_stacking
     from fabkit.fabrication.template import load_template
     from fabkit.surface.readers import load_surface
 
-    if args.piles < 1:
-        raise InputError(f"--piles {args.piles}: must be at least 1")
+    check_stack_options(args)
     if args.motion_steps < 2:
         raise InputError(f"--motion-steps {args.motion_steps}: must be at least 2")
     tpl = load_template(args.template, args.overrides)  # refuse before any work
@@ -77,9 +68,11 @@ def run(args) -> int:
     timings: dict[str, float] = {}
     t0 = time.perf_counter()
     surface = load_surface(args.input, pitch=args.pitch, resolution=args.resolution)
-    with progress.step("stack"):
-        st = make_stacking(surface, piles=args.piles, seed=args.seed,
-                           time_limit=args.time_limit, progress=progress)
+    if args.piles > surface.n_faces:
+        raise InputError(f"--piles {args.piles}: more piles than the model's "
+                         f"{surface.n_faces} panels; use at most {surface.n_faces}")
+    st, info = stack_surface(surface, args.piles, args.grid, args.seed, args.time_limit,
+                             progress)
     timings["stack"] = time.perf_counter() - t0
     t = time.perf_counter()
     with progress.step("build"):
@@ -91,29 +84,56 @@ def run(args) -> int:
     timings["checks"] = time.perf_counter() - t
     with atomic_output_dir(Path(args.out)) as tmp:
         t = time.perf_counter()
-        write_stacking(st, tmp / "stacking.json")
         written = export_all(asm, tmp, progress, step=not args.no_step)
         timings["export"] = time.perf_counter() - t
         data = checks_dict(results, asm)
         write_json(tmp / "checks.json", data)
+        if not args.no_report:
+            t = time.perf_counter()
+            with progress.step("pictures"):
+                _solid_pictures(asm, tmp)
+            timings["pictures"] = time.perf_counter() - t
         timings["total"] = time.perf_counter() - t0
-        run_info = {"input": str(args.input), "piles": args.piles, "seed": args.seed,
-                    "template": args.template, "overrides": list(args.overrides),
-                    "seconds": {k: round(v, 3) for k, v in timings.items()},
-                    "files": written, "notes": list(surface.notes)}
-        write_json(tmp / "run.json", run_info)
+        info = dict(info, template=args.template, overrides=list(args.overrides),
+                    timings={k: round(v, 3) for k, v in timings.items()},
+                    exports=written)
+        files = write_stack_outputs(tmp, st, info, pictures=not args.no_report)
     bad = failed(results)
     lines = [f"{surface.name}: {st.n} panels, {len(st.hinges)} hinges, "
              f"{len(set(asm.piles.tolist()))} piles; template {tpl.name} "
              f"(panel {tpl.edge:g} x {tpl.edge:g} x {tpl.thickness:g} mm, gap {tpl.gap:g}, "
              f"pile gap {tpl.pile_gap:.3g}, pin {2 * tpl.pin_radius:g}, knuckle "
              f"{2 * tpl.knuckle_radius:.3g} mm); {asm.builder.kinds_built} panel kinds"]
+    lines += summary_lines(st, info)[1:]
     lines += [r.line() for r in results]
-    lines.append(f"wrote {Path(args.out)}/: " + ", ".join(sorted(written)) +
-                 ", checks.json, stacking.json, run.json")
+    lines.append(f"wrote {Path(args.out)}/: " + ", ".join(sorted(set(written) | set(files)))
+                 + ", checks.json")
     lines.append("time: " + ", ".join(f"{k} {v:.2f} s" for k, v in timings.items()))
     lines.append("OK" if not bad else "FAILED: " + ", ".join(r.name for r in bad))
-    emit(args, "\n".join(lines), {"ok": not bad, "checks": data, "run": run_info,
+    emit(args, "\n".join(lines), {"ok": not bad, "checks": data, "run": info,
                                   "out": str(Path(args.out))})
     return 1 if bad else 0
 
+
+def _solid_pictures(asm, folder: Path) -> None:
+    """solids-stacked.png and solids-folded.png from the built bodies, coloured by pile."""
+    import trimesh
+
+    from fabkit.export.meshes import MeshCache
+    from fabkit.report import render_solids
+    from fabkit.report.pictures import palette
+
+    cache = MeshCache(lambda k: asm.builder.pin() if k == "pin" else asm.builder.panel(k))
+    keys = [b.part for b in asm.bodies]
+
+    def meshes(transforms):
+        out = []
+        for key, m in zip(keys, transforms, strict=True):
+            v, tri = cache.get(key)
+            out.append(trimesh.Trimesh(v @ m[:3, :3].T + m[:3, 3], tri, process=False))
+        return out
+
+    piles = [int(asm.piles[b.panel]) for b in asm.bodies]
+    colours = palette(max(piles) + 1)
+    render_solids(meshes(asm.transforms()), meshes(asm.transforms(1.0)), folder,
+                  colors=[colours[p] for p in piles])

@@ -113,6 +113,9 @@ def write_stacking(st: Stacking, path: str | os.PathLike) -> Path:
     path = Path(path)
     text = dumps_stacking(st)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent or ".")
+    mask = os.umask(0)
+    os.umask(mask)
+    os.fchmod(fd, 0o666 & ~mask)  # mkstemp makes the file private (0600)
     try:
         with os.fdopen(fd, "w", encoding="utf-8", newline="\n") as fh:
             fh.write(text)

@@ -1,13 +1,10 @@
-"""Where the fabrication step gets its stacking from (the one place with the fallback).
+"""Small hand-made stackings for the fabrication tests: a DFS one-pile stacking and a strip.
 
-:func:`make_stacking` calls the k-pile solver ``fabkit.stacking.solver.solve``; if that module
-is not there, the one-pile baseline ``fabkit.stacking.hamiltonian.hamiltonian_stacking``; if
-neither, :func:`path_stacking` below (a small DFS, for tests and small models only).
+``fabkit build`` takes its stacking from the solver (fabkit.cli.stackrun); these build
+deterministic stackings without it, so the fabrication tests do not depend on the solver.
 """
 
 from __future__ import annotations
-
-import importlib
 
 import networkx as nx
 import numpy as np
@@ -15,32 +12,8 @@ import numpy as np
 from fabkit.errors import SolverFailed
 from fabkit.graph import dual_graph
 from fabkit.kinematics import Pose, child_pose, stack_tree, stacked_corners
-from fabkit.progress import SILENT, Progress
 from fabkit.stacking.model import Hinge, Stacking
 from fabkit.surface.quad import QuadSurface
-
-
-def _optional(module: str, name: str):
-    try:
-        mod = importlib.import_module(module)
-    except ModuleNotFoundError as exc:
-        if exc.name == module:
-            return None
-        raise
-    return getattr(mod, name, None)
-
-
-def make_stacking(surface: QuadSurface, piles: int = 2, seed: int = 0,
-                  time_limit: float = 30.0, progress: Progress = SILENT) -> Stacking:
-    """A stacking of ``surface`` in ``piles`` piles from the best stacker available."""
-    solve = _optional("fabkit.stacking.solver", "solve")
-    if solve is not None:
-        return solve(surface, piles=piles, seed=seed, grid=None, time_limit=time_limit,
-                     progress=progress)
-    ham = _optional("fabkit.stacking.hamiltonian", "hamiltonian_stacking")
-    if ham is not None:
-        return ham(surface, seed=seed)
-    return path_stacking(surface, seed=seed)
 
 
 def hamiltonian_path_dfs(graph: nx.Graph, seed: int = 0, limit: int = 200_000) -> list[int]:

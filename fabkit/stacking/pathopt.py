@@ -285,12 +285,9 @@ def _guided_walk(graph, nodes, part_of, i, guide, mirror, rng, depth=None):
         target = mirror.get(g_x) if g_x is not None else None
         last = x == h - 1
 
-        def ok(u: int) -> bool:
-            return last or free_deg[u] > 0
-
-        pick = [u for u in free if u == target and ok(u)]
+        pick = [u for u in free if u == target and (last or free_deg[u] > 0)]
         if not pick and g_x is not None:
-            pick = [u for u in free if graph.has_edge(u, g_x) and ok(u)]
+            pick = [u for u in free if graph.has_edge(u, g_x) and (last or free_deg[u] > 0)]
         if not pick and depth is not None and guide is None:
             lone = [u for u in free if free_deg[u] == 0]
             if lone:
