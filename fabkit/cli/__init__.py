@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import os
 import sys
 import traceback
 
@@ -67,6 +68,19 @@ def main(argv: list[str] | None = None) -> int:
             traceback.print_exc()
         print(f"fabkit: error: {exc}", file=sys.stderr)
         return exc.exit_code
+    except BrokenPipeError:  # the reader of the output went away ('fabkit models | head')
+        try:  # keep the interpreter's final flush from raising again
+            os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        except (OSError, ValueError):
+            pass
+        return 141
+    except OSError as exc:  # the file system failed us (disk full, folder removed, ...)
+        if debug:
+            traceback.print_exc()
+        where = f"{exc.filename}: " if exc.filename else ""
+        print(f"fabkit: error: {where}{exc.strerror or exc}; check the disk and the path",
+              file=sys.stderr)
+        return 1
     except KeyboardInterrupt:
         print("fabkit: interrupted; earlier results were left as they were", file=sys.stderr)
         return 130

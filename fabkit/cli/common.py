@@ -28,7 +28,9 @@ def check_output_dir(out: Path) -> Path:
 
     A run replaces its output folder as a whole, so ``out`` must not be a file, the current
     folder or a folder holding it, or a non-empty folder without an earlier fabkit result
-    (none of RESULT_FILES in it): replacing those would delete the user's files. Cost: O(1).
+    (none of RESULT_FILES in it): replacing those would delete the user's files. The nearest
+    existing folder on the way to ``out`` must let a folder be made in it (tried with an
+    empty folder, removed at once). Cost: O(depth of the path).
     """
     shown = str(out) or "''"
     out = Path(out).resolve()
@@ -43,6 +45,16 @@ def check_output_dir(out: Path) -> Path:
         raise InputError(f"--out {shown}: folder holds files that are not a fabkit result "
                          f"(no {' or '.join(RESULT_FILES)}); a run replaces the folder as a "
                          "whole, so choose an empty or new folder")
+    base = out.parent
+    while not base.exists() and base != base.parent:
+        base = base.parent
+    if not base.is_dir():
+        raise InputError(f"--out {shown}: {base} is a file, not a folder; choose another --out")
+    try:  # can the folder be made there? (leaves nothing behind)
+        os.rmdir(tempfile.mkdtemp(prefix=f".{out.name}.probe-", dir=base))
+    except OSError as exc:
+        raise InputError(f"--out {shown}: cannot create a folder in {base} "
+                         f"({exc.strerror or exc}); choose a writable place") from None
     return out
 
 

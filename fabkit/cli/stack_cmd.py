@@ -6,7 +6,7 @@ import argparse
 from pathlib import Path
 
 from fabkit.cli import add_common
-from fabkit.cli.common import TerminalProgress, atomic_output_dir, emit
+from fabkit.cli.common import TerminalProgress, atomic_output_dir, check_output_dir, emit
 from fabkit.cli.stackrun import stack_surface, summary_lines, write_stack_outputs
 from fabkit.errors import InputError
 
@@ -41,6 +41,15 @@ def check_stack_options(args) -> None:
         raise InputError(f"--pitch {args.pitch}: must be a positive length in mm")
     if args.resolution is not None and args.resolution < 1:
         raise InputError(f"--resolution {args.resolution}: must be at least 1")
+    if args.seed < 0:
+        raise InputError(f"--seed {args.seed}: must be a whole number >= 0")
+    if args.grid:
+        from fabkit.stacking.placement import parse_grid
+
+        w, d = parse_grid(args.grid, args.piles)
+        if max(w, d) > args.piles:  # k piles use at most k rows and k columns
+            raise InputError(f"--grid {args.grid}: a side longer than the {args.piles} piles "
+                             "leaves rows no pile can use; give sides of at most --piles")
 
 
 def register(subparsers) -> None:
@@ -75,6 +84,8 @@ def run(args) -> int:
     from fabkit.surface.readers import load_surface
 
     check_stack_options(args)
+    if not args.check:
+        check_output_dir(Path(args.out))  # refuse a bad --out before the work, not after
     progress = TerminalProgress(enabled=not (args.quiet or args.json))
     surface = load_surface(args.input, pitch=args.pitch, resolution=args.resolution)
     if args.piles > surface.n_faces:

@@ -418,8 +418,12 @@ def _quad_surface(verts: list[list[float]], faces_in: list[list[int]], lines: li
         return f"the face on line {lines[f]}"
 
     c = V[F]
-    d = np.roll(c, -1, axis=1) - c  # (F, 4, 3) edge vectors
-    length = np.linalg.norm(d, axis=2)
+    with np.errstate(over="ignore", invalid="ignore"):
+        d = np.roll(c, -1, axis=1) - c  # (F, 4, 3) edge vectors
+        length = np.linalg.norm(d, axis=2)
+    if not np.isfinite(length).all():  # e.g. corners at 1e300: the edge lengths overflow
+        raise InputError(f"{label}: the coordinates are too large to handle (edge lengths "
+                         "overflow); check the file's units")
     if (length <= 0).any():
         f = int(np.flatnonzero((length <= 0).any(axis=1))[0])
         raise InputError(f"{label}: {where(f)} repeats a corner {_fmt(c[f][0])}; "
@@ -531,7 +535,10 @@ def _load_triangles(data: bytes, suffix: str, label: str) -> tuple[np.ndarray, n
     try:
         with warnings.catch_warnings(), np.errstate(all="ignore"):
             warnings.simplefilter("ignore")  # NaN casts etc. in odd files: checked below
-            mesh = trimesh.load(io.BytesIO(data), file_type=suffix[1:], force="mesh")
+            # process=False: trimesh's vertex merging overflows on huge coordinates (1e308)
+            # and silently changes the mesh; the mesh is merged later, in panel units.
+            mesh = trimesh.load(io.BytesIO(data), file_type=suffix[1:], force="mesh",
+                                process=False)
             verts = np.asarray(mesh.vertices, dtype=float).reshape(-1, 3)
             tris = np.asarray(getattr(mesh, "faces", np.empty((0, 3))), dtype=np.int64)
     except Exception as exc:  # noqa: BLE001 - any failure of the parser is bad input
