@@ -81,6 +81,9 @@ FIGURES = (
     ("seconds", "Running time of the solve (s)", "Fig. 17", "bench-seconds.png", True),
 )
 
+STATUSES = ("ok", "refused", "crash", "invalid", "bad input")
+"""Run outcomes: verified tree, SolverFailed, exception, verify violations, input not valid."""
+
 RUN_FIELDS = ("panels", "max_height", "ideal_height", "vr", "cr", "hdn", "avg_chain_norm",
               "tree_depth", "position_error")
 
@@ -211,7 +214,9 @@ def _surface(task: tuple):
 
 
 def execute(task: tuple, time_limit: float = TIME_LIMIT) -> dict:
-    """Run one task of :func:`plan`; an error building the input is recorded as a crash."""
+    """Run one task of :func:`plan`; an error building the input is recorded as a crash, an
+    input surface that breaks the spec's model rules (``validate``) as ``bad input`` (not
+    solved: ``verify`` would reject any stacking of it)."""
     group = task[0]
     extra = {"group": group}
     if group == "poly":
@@ -222,6 +227,14 @@ def execute(task: tuple, time_limit: float = TIME_LIMIT) -> dict:
         name = task[1] if group == "model" else f"poly{task[1]}-s{task[2]}"
         return {**extra, "name": name, "panels": 0, "k": task[-1], "status": "crash",
                 "reason": f"input: {type(exc).__name__}: {_one_line(exc)}", "seconds": 0.0}
+    from fabkit.errors import InputError
+    from fabkit.surface import validate
+
+    try:
+        validate(surface)  # the spec's model rules; a broken input is not the solver's doing
+    except InputError as exc:
+        return {**extra, "name": surface.name, "panels": int(surface.n_faces), "k": task[-1],
+                "status": "bad input", "reason": _one_line(exc), "seconds": 0.0}
     return {**extra, **run_one(surface, task[-1], time_limit)}
 
 
@@ -345,17 +358,17 @@ def evaluate_targets(models: list[dict], polys: list[dict]) -> list[tuple[str, s
     """The issue's targets (a)-(e) as (target, measured, verdict) rows."""
     rows: list[tuple[str, str, str]] = []
     tree_runs = [r for r in models if r["k"] >= 2] + polys
-    by = {s: [r for r in tree_runs if r["status"] == s]
-          for s in ("ok", "refused", "crash", "invalid")}
+    by = {s: [r for r in tree_runs if r["status"] == s] for s in STATUSES}
     n_models = len({r["name"] for r in models})
     n_polys = len({r["name"] for r in polys})
-    ok = not by["crash"] and not by["invalid"]
+    ok = not by["crash"] and not by["invalid"] and not by["bad input"]
     rows.append((
         "(a) every model and random polycube up to 2000 faces at k = 2..6: one verified tree "
         "or a refusal",
         f"{len(tree_runs)} runs ({n_models} models, {n_polys} polycubes): "
         f"{len(by['ok'])} verified trees, {len(by['refused'])} refusals, "
-        f"{len(by['crash'])} crashes, {len(by['invalid'])} invalid",
+        f"{len(by['crash'])} crashes, {len(by['invalid'])} invalid stackings, "
+        f"{len(by['bad input'])} on input surfaces that break the model rules",
         "met" if ok else "NOT met",
     ))
     over = [r for r in models + polys if r["status"] == "ok"
@@ -458,7 +471,7 @@ def render_markdown(results: list[dict], info: dict, quick: bool, wall: float,
                 [list(t) for t in evaluate_targets(models, polys)], align="lll")
     L += ["", "## Figures of merit per model (rows = models, columns = piles)", "",
           "A cell says `refused` where the solver raised SolverFailed (see *Refusals*), "
-          "`crash` or `invalid` where a run failed (see *Failures*).", ""]
+          "`crash`, `invalid` or `bad input` where a run failed (see *Failures*).", ""]
     for key, title, fig, png, _log in FIGURES:
         L += [f"### {title} ({fig})", ""]
         rows = [[n] + [_cell(_find(models, n, k), key) for k in piles] for n in names]
@@ -484,8 +497,8 @@ def render_markdown(results: list[dict], info: dict, quick: bool, wall: float,
           "Voxels grown from (0, 0, 0) by random face-neighbour steps "
           "(`numpy.random.default_rng(seed)`), stopped at about the target number of faces; "
           f"{len(set(r.get('seed') for r in polys))} seeds per size. A cell: connected / "
-          "refused (median seconds of all runs); crashes and invalid runs are counted "
-          "after a `+`.", ""]
+          "refused (median seconds of the solves); failed runs (crash, invalid, bad input; "
+          "see *Failures*) are counted after a `+`.", ""]
     sizes = sorted({r["size"] for r in polys})
     tree_piles = sorted({r["k"] for r in polys})
     rows = []
@@ -498,8 +511,9 @@ def render_markdown(results: list[dict], info: dict, quick: bool, wall: float,
             ok = sum(r["status"] == "ok" for r in rk)
             ref = sum(r["status"] == "refused" for r in rk)
             bad = len(rk) - ok - ref
-            med = statistics.median(r["seconds"] for r in rk) if rk else 0.0
-            row.append(f"{ok} / {ref}" + (f" +{bad}" if bad else "") + f" ({med:.2f} s)")
+            solved = [r["seconds"] for r in rk if r["status"] in ("ok", "refused", "invalid")]
+            med = f" ({statistics.median(solved):.2f} s)" if solved else ""
+            row.append(f"{ok} / {ref}" + (f" +{bad}" if bad else "") + med)
         rows.append(row)
     L += _table(["faces (target)", "faces (actual)"] + [f"{k} piles" for k in tree_piles], rows)
 
@@ -511,8 +525,8 @@ def render_markdown(results: list[dict], info: dict, quick: bool, wall: float,
               f"{r['reason']}" for r in refused]
     else:
         L += ["None."]
-    L += ["", "## Failures (crashes and invalid stackings)", ""]
-    failed = [r for r in results if r["status"] in ("crash", "invalid")]
+    L += ["", "## Failures (crashes, invalid stackings, bad input surfaces)", ""]
+    failed = [r for r in results if r["status"] in ("crash", "invalid", "bad input")]
     if failed:
         L += [f"- **{r['status']}** {r['name']} ({r['panels']} faces) k={r['k']}: {r['reason']}"
               for r in failed]
@@ -654,8 +668,7 @@ def run(args: argparse.Namespace, log: Callable[[str], None] | None = None) -> d
     tmp = out / ".benchmarks.md.tmp"
     tmp.write_text(md)
     os.replace(tmp, out / "benchmarks.md")
-    counts = {s: sum(r["status"] == s for r in results)
-              for s in ("ok", "refused", "crash", "invalid")}
+    counts = {s: sum(r["status"] == s for r in results) for s in STATUSES}
     return {"markdown": str(out / "benchmarks.md"), "plots": [str(out / p) for p in plots],
             "runs": len(results), "seconds": round(wall, 1), **counts,
             "targets": [list(t) for t in evaluate_targets(
@@ -668,7 +681,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     summary = run(args, log=lambda s: print(s, file=sys.stderr, flush=True))
     print(f"wrote {summary['markdown']} ({summary['runs']} runs in {summary['seconds']} s: "
           f"{summary['ok']} ok, {summary['refused']} refused, {summary['crash']} crashes, "
-          f"{summary['invalid']} invalid)")
+          f"{summary['invalid']} invalid, {summary['bad input']} bad input)")
     for t, m, v in summary["targets"]:
         print(f"  {v:8s} {t}: {m}")
     return 0

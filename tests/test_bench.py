@@ -14,6 +14,7 @@ from fabkit.cli.bench_cmd import SCRIPT, load_bench
 from fabkit.errors import SolverFailed
 from fabkit.stacking.model import Stacking
 from fabkit.stacking.solver import solve_tree_stacking
+from fabkit.surface.quad import QuadSurface
 from fabkit.surface.readers import load_surface
 
 pytestmark = pytest.mark.skipif(not SCRIPT.is_file(), reason="bench/ is in the checkout only")
@@ -124,6 +125,21 @@ def test_targets_fail_on_wrong_products(bench):
     rows = bench.evaluate_targets(bad, [])
     assert [v for _, _, v in rows] == ["NOT met"] * 6
     assert "m k=2" in rows[1][1] and "m k=2 (0.3 vs 0.2)" in rows[3][1]
+
+
+def test_bad_input_surface_is_recorded_not_solved(bench, monkeypatch):
+    # four faces on the edge (0,0,0)-(1,0,0): breaks the model rule, verify would reject it
+    v = np.array([(0, 0, 0), (1, 0, 0), (1, 0, 1), (0, 0, 1), (1, 0, -1), (0, 0, -1),
+                  (1, 1, 0), (0, 1, 0), (1, -1, 0), (0, -1, 0)])
+    f = np.array([(0, 1, 2, 3), (1, 0, 5, 4), (0, 1, 6, 7), (1, 0, 9, 8)])
+    broken = QuadSurface("fan", v, f)
+    monkeypatch.setattr(bench, "_surface", lambda task: broken)
+    calls = []
+    monkeypatch.setattr(bench, "run_one", lambda *a, **kw: calls.append(a))
+    (r,) = bench.run_all([("poly", 100, 0, 2)])
+    assert r["status"] == "bad input" and "4 faces" in r["reason"] and not calls
+    rows = bench.evaluate_targets([], [r])
+    assert rows[0][2] == "NOT met" and "1 on input surfaces" in rows[0][1]
 
 
 def test_a_crash_is_recorded_not_fatal(bench, monkeypatch):

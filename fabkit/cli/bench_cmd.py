@@ -72,7 +72,7 @@ def run(args: argparse.Namespace) -> int:
     summary = bench.run(args, log=log)
     human = [f"wrote {summary['markdown']} ({summary['runs']} runs in {summary['seconds']} s: "
              f"{summary['ok']} ok, {summary['refused']} refused, {summary['crash']} crashes, "
-             f"{summary['invalid']} invalid)"]
+             f"{summary['invalid']} invalid, {summary['bad input']} bad input)"]
     human += [f"  {v:8s} {t}: {m}" for t, m, v in summary["targets"]]
     emit(args, "\n".join(human), summary)
     return 0
