@@ -79,6 +79,7 @@ def cycle_stacking(
     cycles: Sequence[bool],
     cells: Sequence[tuple[int, int]],
     root_orientation: int = 0,
+    max_bridges: int = 24,
 ) -> tuple[list[Pose], list[list[int]], list[tuple[int, int]]] | None:
     """Place piles one by one, each hung on its best bridge (see the module docstring).
 
@@ -117,6 +118,7 @@ def cycle_stacking(
             h = len(cyc)
             where = {v: t for t, v in enumerate(cyc)}
             placed_nbrs = [j for j in nb[i] if j in placed]
+            cands = []
             for j in parents:
                 d = (cells[i][0] - cells[j][0], cells[i][1] - cells[j][1])
                 for u in paths[j]:
@@ -127,22 +129,29 @@ def cycle_stacking(
                         su = graph.edges[u, w]["sides"]
                         if pu.side_direction(su[u]) != dir_index[d] or level[u] >= h:
                             continue
-                        pw = child_pose(pu, su[u], su[w], "side")
-                        lu = level[u]
-                        for step in (1, -1):
-                            # cut the cycle so that w sits at u's level; a path that is not a
-                            # cycle is cut the same way and its second segment needs a bridge
-                            path = [cyc[(where[w] + step * (t - lu)) % h] for t in range(h)]
-                            pp = _segment_poses(graph, path, lu, pw)
-                            if pp is None:
-                                pp = _attach_rest(graph, path, lu, pw, cells[i], placed_nbrs,
-                                                  paths, poses, cells, dir_index)
-                                if pp is None:
-                                    continue
-                            score = _matches(graph, path, pp, placed_nbrs, paths, poses)
-                            key = (score, -i, -u, -w, step)
-                            if best is None or key > best[0]:
-                                best = (key, i, path, pp, (u, w))
+                        cands.append((u, w, su))
+            # Each candidate costs a pile folding: keep at most max_bridges of them, spread
+            # evenly over the list (deterministic), which is ordered by the parent's levels.
+            if len(cands) > max_bridges:
+                step_b = len(cands) / max_bridges
+                cands = [cands[int(t * step_b)] for t in range(max_bridges)]
+            for u, w, su in cands:
+                pw = child_pose(poses[u], su[u], su[w], "side")
+                lu = level[u]
+                for step in (1, -1):
+                    # cut the cycle so that w sits at u's level; a path that is not a
+                    # cycle is cut the same way and its second segment needs a bridge
+                    path = [cyc[(where[w] + step * (t - lu)) % h] for t in range(h)]
+                    pp = _segment_poses(graph, path, lu, pw)
+                    if pp is None:
+                        pp = _attach_rest(graph, path, lu, pw, cells[i], placed_nbrs,
+                                          paths, poses, cells, dir_index)
+                        if pp is None:
+                            continue
+                    score = _matches(graph, path, pp, placed_nbrs, paths, poses)
+                    key = (score, -i, -u, -w, step)
+                    if best is None or key > best[0]:
+                        best = (key, i, path, pp, (u, w))
         if best is None:
             return None
         _, i, path, pp, bridge = best

@@ -128,11 +128,11 @@ def close_cycle(graph: nx.Graph, path: list[int], rng: np.random.Generator,
     keep = set(path)
     path = list(path)
     start = path[0]
+    pos = {v: k for k, v in enumerate(path)}
     for _ in range(tries):
         end = path[-1]
         if graph.has_edge(end, start):
             return path
-        pos = {v: k for k, v in enumerate(path)}
         options = [pos[u] for u in graph[end] if u in keep and 0 < pos[u] < len(path) - 2]
         closing = [i for i in options if graph.has_edge(path[i + 1], start)]
         if closing:
@@ -142,6 +142,8 @@ def close_cycle(graph: nx.Graph, path: list[int], rng: np.random.Generator,
         else:
             return None
         path[i + 1:] = path[i + 1:][::-1]
+        for t in range(i + 1, len(path)):
+            pos[path[t]] = t
     return path if graph.has_edge(path[-1], start) else None
 
 

@@ -174,3 +174,149 @@ def assign_rotations(
     if len({find(s) for s in range(nseg)}) != 1:
         return None
     return [rotate_pose(canon[v], max(rot[seg_of[v]], 0)) for v in range(n)]
+
+
+def canonical_poses(graph: nx.Graph, paths: Sequence[Sequence[int]]) -> list[Pose] | None:
+    """Poses of single-segment piles, each pile in cell (0, 0) with its bottom unturned.
+
+    None when some pile path has two consecutive panels that share no mesh edge.
+    """
+    n = graph.number_of_nodes()
+    out: list[Pose | None] = [None] * n
+    for path in paths:
+        p = Pose(0, 0, 0, 0, 1)
+        out[path[0]] = p
+        for u, w in zip(path, path[1:], strict=False):
+            if not graph.has_edge(u, w):
+                return None
+            sides = graph.edges[u, w]["sides"]
+            p = child_pose(p, sides[u], sides[w], "valley" if p.f == 1 else "mountain")
+            out[w] = p
+    return out  # type: ignore[return-value]
+
+
+def geometric_placement(
+    graph: nx.Graph,
+    paths: Sequence[Sequence[int]],
+    grid: tuple[int, int],
+    max_leaves: int = 20000,
+) -> list[Pose] | None:
+    """Place and turn whole piles so that the most matches become bridges (Eq. 10 + 13).
+
+    The paper places piles first (by cut weights, Eq. 10) and then fixes orientations. But a
+    match u-w at level x becomes a side fold only if u's shared side faces w's pile: in pile
+    i's own frame each match has a class (the direction D its side faces, the quarter turn
+    dr of pile j relative to pile i). Choosing a class for a pair of piles fixes where pile j
+    stands next to pile i and how it is turned, so the placement follows the matches: a
+    depth-first search over the piles, each joined to an already placed pile through one of
+    that pair's largest classes, keeps the footprint within ``grid`` (either way round) and
+    maximises the matches whose classes agree with the placement. Returns the poses, or None.
+    Cost: O(matches) to count classes plus the search (at most ``max_leaves`` leaves).
+    """
+    canon = canonical_poses(graph, paths)
+    if canon is None:
+        return None
+    k = len(paths)
+    h = [len(p) for p in paths]
+    classes: dict[tuple[int, int], dict[tuple[int, int], int]] = {}
+    for i in range(k):
+        for j in range(k):
+            if i == j:
+                continue
+            pi, pj = paths[i], paths[j]
+            cnt: dict[tuple[int, int], int] = {}
+            for x in range(min(h[i], h[j])):
+                u, w = pi[x], pj[x]
+                if not graph.has_edge(u, w):
+                    continue
+                sides = graph.edges[u, w]["sides"]
+                cu = canon[u]
+                d0 = cu.side_direction(sides[u])
+                target = child_pose(cu, sides[u], sides[w], "side")
+                dr = (target.o - canon[w].o) % 4
+                if rotate_pose(canon[w], dr) != Pose(canon[w].x + 0, canon[w].y, canon[w].z,
+                                                      target.o, target.f):
+                    continue
+                cnt[(d0, dr)] = cnt.get((d0, dr), 0) + 1
+            if cnt:
+                classes[(i, j)] = cnt
+    if not classes:
+        return None
+    top = {key: sorted(c.items(), key=lambda t: (-t[1], t[0]))[:3] for key, c in classes.items()}
+    w_max, d_max = max(grid), min(grid)
+    best: list = [None, -1]
+    leaves = [0]
+
+    def fits(cells: list) -> bool:
+        xs = [c[0] for c in cells if c is not None]
+        ys = [c[1] for c in cells if c is not None]
+        a, b = max(xs) - min(xs) + 1, max(ys) - min(ys) + 1
+        return max(a, b) <= w_max and min(a, b) <= d_max
+
+    def score(cells, rot) -> int:
+        total = 0
+        for (i, j), cnt in classes.items():
+            if i < j and cells[i] is not None and cells[j] is not None:
+                dx, dy = cells[j][0] - cells[i][0], cells[j][1] - cells[i][1]
+                if abs(dx) + abs(dy) != 1:
+                    continue
+                d = DIRECTIONS.index((dx, dy))
+                total += cnt.get(((d - rot[i]) % 4, (rot[j] - rot[i]) % 4), 0)
+        return total
+
+    def search(cells: list, rot: list, placed: list[int]) -> None:
+        if leaves[0] >= max_leaves:
+            return
+        if len(placed) == k:
+            leaves[0] += 1
+            sc = score(cells, rot)
+            if sc > best[1]:
+                best[0], best[1] = (list(cells), list(rot)), sc
+            return
+        # the next pile: the unplaced one with the most matches to the placed ones
+        cand = []
+        for j in range(k):
+            if cells[j] is not None:
+                continue
+            opts = []
+            for i in placed:
+                for (d0, dr), c in top.get((i, j), []):
+                    d = (d0 + rot[i]) % 4
+                    cell = (cells[i][0] + DIRECTIONS[d][0], cells[i][1] + DIRECTIONS[d][1])
+                    opts.append((c, cell, (rot[i] + dr) % 4))
+            if opts:
+                cand.append((sum(o[0] for o in opts), j, opts))
+        if not cand:
+            return
+        cand.sort(key=lambda t: (-t[0], t[1]))
+        _, j, opts = cand[0]
+        occupied = {c for c in cells if c is not None}
+        for _, cell, r in sorted(opts, key=lambda t: (-t[0], t[1], t[2])):
+            if cell in occupied:
+                continue
+            cells[j], rot[j] = cell, r
+            if fits(cells):
+                search(cells, rot, placed + [j])
+            cells[j], rot[j] = None, 0
+
+    start = max(range(k), key=lambda i: (sum(sum(c.values()) for (a, _), c in classes.items()
+                                             if a == i), -i))
+    cells0: list = [None] * k
+    cells0[start] = (0, 0)
+    search(cells0, [0] * k, [start])
+    if best[0] is None:
+        return None
+    cells, rot = best[0]
+    x0 = min(c[0] for c in cells)
+    y0 = min(c[1] for c in cells)
+    out: list[Pose | None] = [None] * graph.number_of_nodes()
+    for i, path in enumerate(paths):
+        cx, cy = cells[i][0] - x0, cells[i][1] - y0
+        for v in path:
+            p = _turn_about_cell(canon[v], rot[i])
+            out[v] = Pose(cx, cy, p.z, p.o, p.f)
+    return out  # type: ignore[return-value]
+
+
+def _turn_about_cell(p: Pose, r: int) -> Pose:
+    return Pose(p.x, p.y, p.z, (p.o + r) % 4, p.f)

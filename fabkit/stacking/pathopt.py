@@ -48,11 +48,17 @@ def zipper_paths(
     cells: Sequence[tuple[int, int]],
     seed: int = 0,
     max_rotations: int | None = None,
+    period: int = 0,
 ) -> list[list[int]]:
     """One Hamiltonian path per part, built level by level to maximise Eq. 12 matches.
 
     ``arcs[i]`` is part i (a known Hamiltonian path of it, kept as the fallback when the
     zipper gets stuck past ``max_rotations``). Returns the paths, bottom first.
+
+    With ``period`` > 0 the pile tree's edges are coloured by depth parity and only one
+    colour is active at a time, switching every ``period`` levels: a pile with two neighbours
+    then walks along its boundary with one of them, in step with that neighbour's walk (a
+    ladder of matches), and later along the other -- instead of being pulled both ways.
     Cost: O(n * deg) plus O(h) per rotation.
     """
     k = len(arcs)
@@ -77,21 +83,52 @@ def zipper_paths(
         for u in adj_in[v]:
             free_deg[u] -= 1
 
-    def matches(i: int, v: int, x: int) -> int:
-        return sum(1 for j in nb[i] if len(paths[j]) > x and graph.has_edge(v, paths[j][x]))
-
     # Piles in breadth-first order over the grid from the pile with the most neighbours.
     start = max(range(k), key=lambda i: (len(nb[i]), -i))
     order, seen = [start], {start}
+    depth = {start: 0}
     for i in order:
         for j in nb[i]:
             if j not in seen:
                 seen.add(j)
+                depth[j] = depth[i] + 1
                 order.append(j)
     order += [i for i in range(k) if i not in seen]
+    colour = {}
+    for i in range(k):
+        for j in nb[i]:
+            colour[(i, j)] = max(depth.get(i, 0), depth.get(j, 0)) % 2
 
-    for i in order:  # level 0: match an already started neighbour, else a Warnsdorff start
-        cand = sorted(arcs[i], key=lambda v: (-matches(i, v, 0), len(adj_in[v]), -near[v], v))
+    def active(i: int, j: int, x: int) -> bool:
+        return period <= 0 or colour[(i, j)] == (x // period) % 2
+
+    near_by_phase = [
+        {v: sum(1 for u in graph[v] if part_of[u] in nb[part_of[v]]
+                and (period <= 0 or colour[(part_of[v], part_of[u])] == ph)) for v in part_of}
+        for ph in (0, 1)]
+
+    def matches(i: int, v: int, x: int) -> int:
+        return sum(1 for j in nb[i] if active(i, j, x) and len(paths[j]) > x
+                   and graph.has_edge(v, paths[j][x]))
+
+    def potential(i: int, v: int, x: int) -> int:
+        """Neighbouring walks still to move at level x that could then step next to v."""
+        total = 0
+        for j in nb[i]:
+            if active(i, j, x) and len(paths[j]) == x and x < heights[j]:
+                end = paths[j][-1]
+                if any(u not in pos[j] and graph.has_edge(u, v) for u in adj_in[end]):
+                    total += 1
+        return total
+
+    # Level 0: match an already started neighbour; the first pile starts on its boundary
+    # with the next pile, so that the walks begin side by side.
+    for i in order:
+        nxt = [j for j in order if j in nb[i] and not paths[j]]
+        cand = sorted(arcs[i], key=lambda v: (
+            -matches(i, v, 0),
+            -sum(1 for u in graph[v] if nxt and part_of[u] == nxt[0]),
+            len(adj_in[v]), -near[v], v))
         take(i, cand[0])
 
     rotations = [0] * k
@@ -104,15 +141,16 @@ def zipper_paths(
                 free = [u for u in adj_in[end] if u not in pos[i]]
                 if free:
                     last = len(paths[i]) == heights[i] - 1
-                    scored = [(matches(i, u, x), u) for u in free]
+                    scored = [((matches(i, u, x), potential(i, u, x)), u) for u in free]
                     best_m = max(m for m, _ in scored)
                     pick = [u for m, u in scored if m == best_m and (last or free_deg[u] > 0)]
-                    if best_m == 0 or not pick:
+                    if best_m == (0, 0) or not pick:
                         pick = free
                     lo = min(free_deg[u] for u in pick)
                     pick = [u for u in pick if free_deg[u] == lo]
-                    hi = max(near[u] for u in pick)
-                    pick = [u for u in pick if near[u] == hi]
+                    near_x = near_by_phase[(x // period) % 2] if period > 0 else near
+                    hi = max(near_x[u] for u in pick)
+                    pick = [u for u in pick if near_x[u] == hi]
                     take(i, pick[int(rng.integers(len(pick)))] if len(pick) > 1 else pick[0])
                     break
                 rotations[i] += 1

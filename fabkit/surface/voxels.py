@@ -1,8 +1,11 @@
 """Voxel sets -> :class:`QuadSurface` (the exposed faces of the filled unit cubes).
 
-Repair rule for voxels that touch only along an edge or at a corner: the shared edge or corner
+Repair rules. Voxels that touch only along an edge or at a corner: the shared edge or corner
 is duplicated, so that each voxel keeps its own sheet of surface there (the surface becomes a
-2-manifold; the touching voxels are joined only where they share a face, if anywhere).
+2-manifold; the touching voxels are joined only where they share a face, if anywhere). Where
+the two sheets are joined around the edge's ends through other voxels, duplicating cannot
+separate them; then the lowest empty voxel of the four around that edge is filled. Enclosed
+cavities are filled.
 """
 
 from __future__ import annotations
@@ -56,7 +59,60 @@ def surface_from_voxels(voxels: np.ndarray, name: str = "voxels") -> QuadSurface
     if vox.ndim != 2 or vox.shape[1] != 3 or len(vox) == 0:
         raise InputError(f"{name}: no voxels given; list at least one 'x y z' voxel")
     vox = np.unique(vox.astype(np.int64), axis=0)
+    box = np.prod((vox.max(axis=0) - vox.min(axis=0) + 3).astype(float))
+    if box > MAX_BOX_CELLS:
+        raise InputError(f"{name}: the voxels span {box:.3g} cells (limit {MAX_BOX_CELLS:.3g}); "
+                         "give a more compact model or a coarser --pitch")
     vox, filled_cells = fill_cavities(vox)
+    quadrants = 0
+    while True:
+        surface, bad = _surface(vox, name)
+        if not bad:
+            break
+        # The surface meets itself along these edges through other voxels, so splitting the
+        # edge cannot separate it: fill one empty quadrant around each such edge instead.
+        add = {_empty_quadrant(p, q, vox) for p, q in bad}
+        quadrants += len(add)
+        vox = np.unique(np.vstack([vox, np.array(sorted(add), dtype=np.int64)]), axis=0)
+        vox, extra = fill_cavities(vox)
+        filled_cells += extra
+    notes = surface.notes
+    if quadrants:
+        notes += (f"{quadrants} voxel(s) added where the surface met itself along an edge "
+                  "(non-manifold edges that splitting cannot separate)",)
+    if filled_cells:
+        notes += (f"{filled_cells} enclosed empty voxel(s) filled "
+                  "(cavity surfaces are unreachable)",)
+    return QuadSurface(name=name, vertices=surface.vertices, faces=surface.faces, notes=notes)
+
+
+MAX_BOX_CELLS = 2 ** 26
+"""Largest bounding box (cells) a voxel set may span; cavity filling allocates it."""
+
+
+def _empty_quadrant(p: tuple, q: tuple, vox: np.ndarray) -> tuple[int, int, int]:
+    """The lowest empty voxel of the four around the unit edge p-q."""
+    filled = {tuple(v) for v in vox.tolist()} if len(vox) < 64 else None
+    axis = next(a for a in range(3) if p[a] != q[a])
+    lo = min(p, q)
+    b, c = (axis + 1) % 3, (axis + 2) % 3
+    out = []
+    for db in (-1, 0):
+        for dc in (-1, 0):
+            v = list(lo)
+            v[b] += db
+            v[c] += dc
+            out.append(tuple(v))
+    look = filled if filled is not None else _as_set(vox)
+    return min(v for v in out if v not in look)
+
+
+def _as_set(vox: np.ndarray) -> set:
+    return {tuple(v) for v in vox.tolist()}
+
+
+def _surface(vox: np.ndarray, name: str) -> tuple[QuadSurface, list[tuple[tuple, tuple]]]:
+    """Faces of ``vox`` with the edge/corner split rule; also the edges still on > 2 faces."""
     filled = {tuple(v) for v in vox.tolist()}
     corners: list[tuple[tuple[int, int, int], ...]] = []
     owner: list[int] = []
@@ -120,8 +176,8 @@ def surface_from_voxels(voxels: np.ndarray, name: str = "voxels") -> QuadSurface
     split = split or any(len(s) > 1 for s in by_point.values())
     notes = ("voxels touching only along an edge or at a corner were separated there "
              "(shared edge/corner duplicated)",) if split else ()
-    if filled_cells:
-        notes += (f"{filled_cells} enclosed empty voxel(s) filled "
-                  "(cavity surfaces are unreachable)",)
-    return QuadSurface(name=name, vertices=np.array(verts, dtype=np.int64), faces=faces,
-                       notes=notes)
+    surface = QuadSurface(name=name, vertices=np.array(verts, dtype=np.int64), faces=faces,
+                          notes=notes)
+    bad = [(surface.vertices[u].tolist(), surface.vertices[v].tolist())
+           for (u, v), uses in surface.edge_faces().items() if len(uses) > 2]
+    return surface, [(tuple(a), tuple(b)) for a, b in bad]
