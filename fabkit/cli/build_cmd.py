@@ -73,6 +73,7 @@ def run(args) -> int:
                          f"{surface.n_faces} panels; use at most {surface.n_faces}")
     st, info = stack_surface(surface, args.piles, args.grid, args.seed, args.time_limit,
                              progress)
+    info["command"] = "build"
     timings["stack"] = time.perf_counter() - t0
     t = time.perf_counter()
     with progress.step("build"):

@@ -103,6 +103,7 @@ def run(args) -> int:
         return 0 if rep.guaranteed else 1
     st, info = stack_surface(surface, args.piles, args.grid, args.seed, args.time_limit,
                              progress, tree_file=args.tree)
+    info["command"] = "stack"
     with atomic_output_dir(Path(args.out)) as tmp:
         files = write_stack_outputs(tmp, st, info, pictures=not args.no_report)
     lines = summary_lines(st, info) + [f"wrote {args.out}/: " + ", ".join(files)]

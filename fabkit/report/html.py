@@ -44,11 +44,11 @@ METRICS = (
     ("footprint", "footprint W_s x D_s, in cells", 0),
     ("vr", "volume ratio, Eq. 7 (stacked / model box)", -1),
     ("cr", "compactness ratio, Eq. 8", -1),
-    ("hdn", "high-degree nodes (3 or 4 hinges)", -1),
-    ("chains", "chain components", -1),
-    ("avg_chain", "mean chain size, in panels", 1),
-    ("avg_chain_norm", "mean chain size / n (one Hamiltonian pile: 1.0)", 1),
-    ("max_chain", "largest chain, in panels", 1),
+    ("hdn", "high-degree nodes (3 or 4 hinges)", 1),
+    ("chains", "chain components", 0),
+    ("avg_chain", "mean chain size, in panels", -1),
+    ("avg_chain_norm", "mean chain size / n (one Hamiltonian pile: 1.0)", -1),
+    ("max_chain", "largest chain, in panels", -1),
     ("tree_depth", "tree depth: most hinges from the root", -1),
     ("position_error", "position error under 0.01 rad hinge noise, panel units", -1),
     ("seconds", "wall time of the solve, s", -1),
@@ -297,7 +297,8 @@ def build_html(folder: RunFolder, pictures_html: str, files_html: str) -> str:
     three = base64.b64encode(THREE.read_bytes()).decode("ascii")
     importmap = _script_json({"imports": {"three": f"data:text/javascript;base64,{three}"}})
     options = run.get("options")
-    opts = (" ".join(f"--{k} {v}" for k, v in sorted(options.items()))
+    opts = (" ".join(f"--{k.replace('_', '-')} {v}" for k, v in sorted(options.items())
+                     if v is not None)
             if isinstance(options, dict) else str(options or ""))
     cmd = " ".join(x for x in ("fabkit", str(run.get("command") or ""),
                                str(run.get("input") or ""), opts) if x)
