@@ -369,7 +369,8 @@ def evaluate_targets(models: list[dict], polys: list[dict]) -> list[tuple[str, s
         f"{len(by['ok'])} verified trees, {len(by['refused'])} refusals, "
         f"{len(by['crash'])} crashes, {len(by['invalid'])} invalid stackings, "
         f"{len(by['bad input'])} on input surfaces that break the model rules",
-        "met" if ok else "NOT met",
+        "met" if ok else "NOT met" + (" (only bad input surfaces)" if not by["crash"]
+                                      and not by["invalid"] else ""),
     ))
     over = [r for r in models + polys if r["status"] == "ok"
             and r["max_height"] > math.ceil(r["panels"] / r["k"]) + 1]
@@ -649,13 +650,18 @@ def run(args: argparse.Namespace, log: Callable[[str], None] | None = None) -> d
     if args.from_results:
         saved = json.loads(Path(args.from_results).read_text())
         results, wall = saved["results"], saved["wall"]
+        memory = tuple(saved.get("memory_mib", peak_memory_mib()))
+        info = saved.get("machine", machine_info())
     else:
         tasks = plan(args.quick)
         results = run_all(tasks, jobs=max(1, args.jobs), time_limit=args.time_limit, log=log)
         wall = time.perf_counter() - t0
+        memory, info = peak_memory_mib(), machine_info()
         if args.save_results:
             Path(args.save_results).write_text(json.dumps(
-                {"wall": wall, "results": results}, indent=1, sort_keys=True) + "\n")
+                {"wall": wall, "memory_mib": memory, "machine": info, "results": results},
+                indent=1,
+                sort_keys=True) + "\n")
     plots: list[str] = []
     if not args.no_plots:
         try:
@@ -663,7 +669,7 @@ def run(args: argparse.Namespace, log: Callable[[str], None] | None = None) -> d
         except Exception as exc:  # noqa: BLE001 - the tables matter more than the pictures
             if log:
                 log(f"plots failed: {type(exc).__name__}: {exc}")
-    md = render_markdown(results, machine_info(), args.quick, wall, peak_memory_mib(),
+    md = render_markdown(results, info, args.quick, wall, memory,
                          args.time_limit, max(1, args.jobs), plots)
     tmp = out / ".benchmarks.md.tmp"
     tmp.write_text(md)

@@ -139,7 +139,7 @@ def test_bad_input_surface_is_recorded_not_solved(bench, monkeypatch):
     (r,) = bench.run_all([("poly", 100, 0, 2)])
     assert r["status"] == "bad input" and "4 faces" in r["reason"] and not calls
     rows = bench.evaluate_targets([], [r])
-    assert rows[0][2] == "NOT met" and "1 on input surfaces" in rows[0][1]
+    assert rows[0][2].startswith("NOT met") and "1 on input surfaces" in rows[0][1]
 
 
 def test_a_crash_is_recorded_not_fatal(bench, monkeypatch):
