@@ -290,6 +290,22 @@ CASES: list[Case] = [
     Case("out-unwritable", "--out where no folder can be made (/proc)",
          ("stack", "l-14", "--out", "/proc/fabkit-test/run"), names="/proc/fabkit-test/run",
          linux_only=True),
+    Case("tree-bad-panel", "--tree naming a panel the model does not have",
+         S("l-14", "--tree", "in/tree.json"),
+         {"tree.json": '{"root": 0, "hinges": [{"parent": 0, "child": 99}]}'},
+         names="in/tree.json"),
+    # --- other commands reading files
+    Case("verify-garbage", "verify of binary garbage", ("verify", "in/s.json"),
+         {"s.json": _rng_bytes(300, 8)}, names="in/s.json"),
+    Case("verify-empty", "verify of an empty file", ("verify", "in/s.json"), {"s.json": ""},
+         names="in/s.json"),
+    Case("verify-folder", "verify of a folder", ("verify", "in"), names="in"),
+    Case("verify-list", "verify of a JSON list", ("verify", "in/s.json"),
+         {"s.json": "[1, 2]"}, names="in/s.json"),
+    Case("check-not-a-run", "check of a folder that is not a build", ("check", "in"),
+         names="in/stacking.json"),
+    Case("report-missing", "report of a missing folder", ("report", "in/none"),
+         names="in/none"),
     # --- build: templates and its options
     Case("template-unknown", "unknown template name", B("l-14", "--template", "fdm-abs"),
          names="--template fdm-abs"),
@@ -467,6 +483,16 @@ def test_broken_pipe_is_quiet(tmp_path):
     err = p.stderr.read().decode()
     p.wait(timeout=60)
     assert "Traceback" not in err and "Exception ignored" not in err, err
+
+
+def test_one_panel_model_with_report(tmp_path, capsys):
+    """The smallest input there is: one square, one pile, with pictures and report."""
+    path = tmp_path / "one.obj"
+    path.write_text(SQUARE + "f 1 2 3 4\n")
+    code = main(["stack", str(path), "--piles", "1", "--out", str(tmp_path / "o"), "--quiet"])
+    assert code == 0, capsys.readouterr().err
+    assert (tmp_path / "o" / "report.html").is_file()
+    assert main(["verify", str(tmp_path / "o" / "stacking.json"), "--quiet"]) == 0
 
 
 def test_huge_but_finite_triangle_mesh_is_read_scale_free(tmp_path):
