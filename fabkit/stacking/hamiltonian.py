@@ -82,11 +82,12 @@ def hamiltonian_path(
     seed: int = 0,
     time_limit: float = 10.0,
     start: int | None = None,
+    max_attempts: int = 200,
 ) -> list[int] | None:
     """A Hamiltonian path of ``graph`` restricted to ``nodes`` (all nodes if None), or None.
 
     Returns the path as a list of panels, or None when none was found within ``time_limit``
-    seconds. Deterministic for a seed (the time limit only cuts restarts short). Cost: about
+    seconds or ``max_attempts`` restarts. Deterministic for a seed (the time limit only cuts restarts short). Cost: about
     O(n) per attempt on voxel surfaces; attempts restart from other panels.
     """
     node_list = sorted(graph.nodes) if nodes is None else sorted(nodes)
@@ -112,7 +113,7 @@ def hamiltonian_path(
         if path is not None:
             return path
         attempt += 1
-        if time.perf_counter() > deadline or attempt > 200:
+        if time.perf_counter() > deadline or attempt >= max_attempts:
             return None
 
 

@@ -15,7 +15,7 @@ import networkx as nx
 
 from fabkit.errors import InputError, SolverFailed
 from fabkit.graph import dual_graph
-from fabkit.kinematics import Pose
+from fabkit.kinematics import Pose, tree_parents
 from fabkit.progress import SILENT, Progress
 from fabkit.stacking.accordion import accordion_poses
 from fabkit.stacking.build import choose_root, stacking_from_poses
@@ -24,9 +24,9 @@ from fabkit.stacking.hamiltonian import hamiltonian_path, hamiltonian_stacking
 from fabkit.stacking.hinges import bfs_tree, usable_hinges
 from fabkit.stacking.lockstep import lockstep_paths
 from fabkit.stacking.matching import grow_tree
-from fabkit.stacking.metrics import chain_components, tree_depth
+from fabkit.stacking.metrics import chain_components, position_error, tree_depth
 from fabkit.stacking.model import Stacking
-from fabkit.stacking.partition import Partition, balanced_partition, slab_partition
+from fabkit.stacking.partition import balanced_partition, slab_partition
 from fabkit.stacking.pathopt import count_matches, zipper_paths
 from fabkit.stacking.placement import (
     default_grid,
@@ -79,20 +79,28 @@ def best_tree(
     return tree, root
 
 
-def _quality(n: int, tree: list[tuple[int, int]], root: int) -> tuple[float, int]:
-    """Rank of a tree: avg_chain_norm plus normalised depth (both drive position error)."""
+def _quality(surface: QuadSurface, g: nx.Graph, tree: list[tuple[int, int]],
+             root: int) -> tuple[float, int]:
+    """Rank of a tree (lower is better) and its depth.
+
+    The folding accuracy the issue asks for: position_error (8 seeded trials) scaled by
+    1 + avg_chain_norm, so that of two equally accurate trees the one with shorter chains wins.
+    Cost: O(n) (position_error is vectorised over trials).
+    """
+    n = surface.n_faces
     chains = chain_components(n, tree)
     avg = sum(len(c) for c in chains) / len(chains) / n if chains else 0.0
-    depth = tree_depth(n, root, tree)
-    return (round(avg + depth / n, 9), depth)
+    pe = position_error(surface, g, tree_parents(n, root, tree), trials=8, seed=0)
+    return (round(pe * (1.0 + avg), 9), tree_depth(n, root, tree))
 
 
 def _candidates(g: nx.Graph, centers, piles: int, grid: tuple[int, int], seed: int):
     """The pipeline's variants, cheapest and best first; each yields (method, poses|None,
     paths, cells). All are deterministic for a seed."""
     n = g.number_of_nodes()
-    for name, part in (("slab", slab_partition(g, centers, piles, seed=seed)),
-                       ("arc", _arc_partition(g, piles, seed))):
+    path = hamiltonian_path(g, seed=seed, time_limit=5.0)
+    arc = balanced_partition(g, piles, seed=seed, path=path) if path is not None else None
+    for name, part in (("slab", slab_partition(g, centers, piles, seed=seed)), ("arc", arc)):
         if part is None:
             continue
         cells = place_piles(hyper_weights(g, part.part_of(n), piles), grid, seed=seed)
@@ -118,18 +126,10 @@ def _candidates(g: nx.Graph, centers, piles: int, grid: tuple[int, int], seed: i
     paths = lockstep_paths(g, cells, seed=seed)
     if paths is not None:
         yield "lockstep", None, paths, cells
-    path = hamiltonian_path(g, seed=seed, time_limit=5.0)
     if path is not None:
         poses = accordion_poses(g, path, piles, grid)
         if poses is not None:
             yield "accordion", poses, None, None
-
-
-def _arc_partition(g: nx.Graph, piles: int, seed: int) -> Partition | None:
-    try:
-        return balanced_partition(g, piles, seed=seed, time_limit=5.0)
-    except SolverFailed:
-        return None
 
 
 def solve_tree_stacking(
@@ -141,16 +141,17 @@ def solve_tree_stacking(
     time_limit: float = 60.0,
     progress: Progress = SILENT,
     attempts_log: list[Attempt] | None = None,
-    rounds: int = 2,
+    rounds: int | None = None,
 ) -> Stacking:
     """A k-pile tree stacking T_s, Q_s of ``surface`` (Sec. 4); k = 1 is Hamiltonian stacking.
 
     Runs ``rounds`` seeds of every pipeline variant (see :func:`_candidates`): partition by
-    slabs or by arcs of a Hamiltonian cycle, piles by the lockstep zipper or by the cycle cut
-    of Sec. 4.5, geometric matching by tree growth; each connected stacked state gives T_s as
-    the breadth-first tree of its usable hinges, and the best by avg_chain_norm + depth / n
-    wins. When no variant connects on the compact grid (and the user gave none), the k x 1
-    row is tried, where slab boundaries face their neighbours. Raises InputError for
+    slabs or by arcs of a Hamiltonian cycle, piles by the lockstep zipper, the cycle cut of
+    Sec. 4.5 or the accordion fold of one Hamiltonian path; geometric matching by tree growth;
+    each connected stacked state gives T_s as the breadth-first tree of its usable hinges, and
+    the best by position error and chain length wins (:func:`_quality`). ``rounds`` defaults
+    to a fixed work budget: 4000 / n seeds, between 2 and 12. When no variant connects on
+    the compact grid (and the user gave none), the k x 1 row is tried. Raises InputError for
     impossible options and SolverFailed, naming what was tried, when nothing connects.
     Deterministic for a seed unless ``time_limit`` cuts the rounds short.
     """
@@ -162,6 +163,8 @@ def solve_tree_stacking(
         return hamiltonian_stacking(surface, g, seed=seed, time_limit=time_limit,
                                     progress=progress)
     t0 = time.perf_counter()
+    if rounds is None:
+        rounds = min(12, max(2, 4000 // n))
     tried: list[Attempt] = [] if attempts_log is None else attempts_log
     grids = [grid] if grid else [default_grid(piles)]
     if not grid and grids[0] != (piles, 1):
@@ -179,7 +182,7 @@ def solve_tree_stacking(
                         tried.append(Attempt(s, matches, False, -1, method))
                         continue
                     poses, tree, root = found
-                    q = _quality(n, tree, root)
+                    q = _quality(surface, g, tree, root)
                     tried.append(Attempt(s, matches, True, q[1], method))
                     if best is None or q < best[0]:
                         best = (q, poses, tree, root)
