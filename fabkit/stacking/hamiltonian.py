@@ -87,8 +87,9 @@ def hamiltonian_path(
     """A Hamiltonian path of ``graph`` restricted to ``nodes`` (all nodes if None), or None.
 
     Returns the path as a list of panels, or None when none was found within ``time_limit``
-    seconds or ``max_attempts`` restarts. Deterministic for a seed (the time limit only cuts restarts short). Cost: about
-    O(n) per attempt on voxel surfaces; attempts restart from other panels.
+    seconds or ``max_attempts`` restarts. Deterministic for a seed (the time limit only cuts
+    restarts short). Cost: about O(n) per attempt on voxel surfaces; attempts restart from
+    other panels.
     """
     node_list = sorted(graph.nodes) if nodes is None else sorted(nodes)
     if not node_list:
