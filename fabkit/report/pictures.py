@@ -127,7 +127,7 @@ def render_model(stacking: Stacking, path: Path, pile_of: np.ndarray | None = No
     colors = pal[piles]
     closed = _is_closed(stacking)
     panel, a, b = _hinge_halves(stacking, graph)
-    side = np.repeat([h.fold == "side" for h in stacking.hinges], 2)
+    side = np.repeat(np.array([h.fold == "side" for h in stacking.hinges], dtype=bool), 2)
     n = stacking.n
     width = 1.4 if n <= 200 else (0.9 if n <= 800 else 0.6)
     fig, axes = new_figure(12, 6.4, ncols=2)
@@ -260,8 +260,8 @@ def render_tree(stacking: Stacking, path: Path, graph=None) -> Path:
     tint[has] = 0.72 + 0.28 * pal[chain[has]]
     closed = _is_closed(stacking)
     panel, a, b = _hinge_halves(stacking, graph)
-    hp = np.repeat([h.parent for h in stacking.hinges], 2)
-    hc = np.repeat([h.child for h in stacking.hinges], 2)
+    hp = np.repeat(np.array([h.parent for h in stacking.hinges], dtype=np.int64), 2)
+    hc = np.repeat(np.array([h.child for h in stacking.hinges], dtype=np.int64), 2)
     same = (chain[hp] == chain[hc]) & (chain[hp] >= 0)
     ecol = np.tile(np.array([0.25, 0.25, 0.25, 1.0]), (len(panel), 1))
     if same.any():
