@@ -26,7 +26,8 @@ from fabkit.surface.quad import QuadSurface
 
 
 def _extend_rotate(
-    adj: dict[int, list[int]], start: int, rng: np.random.Generator, max_rotations: int
+    adj: dict[int, list[int]], start: int, rng: np.random.Generator, max_rotations: int,
+    deadline: float = float("inf"),
 ) -> list[int] | None:
     n = len(adj)
     path = [start]
@@ -53,6 +54,8 @@ def _extend_rotate(
         if rotations >= max_rotations:
             return None
         rotations += 1
+        if rotations % 64 == 0 and time.perf_counter() > deadline:
+            return None
         # rotation: end is adjacent to path[i]; new end becomes path[i + 1]
         options = [pos[u] for u in adj[end] if pos[u] < len(path) - 2]
         if not options:
@@ -110,7 +113,8 @@ def hamiltonian_path(
             s = by_degree[attempt % len(by_degree)]
         else:
             s = node_list[int(rng.integers(len(node_list)))]
-        path = _extend_rotate(adj, s, rng, max_rotations=20 * len(node_list) + 100)
+        path = _extend_rotate(adj, s, rng, max_rotations=20 * len(node_list) + 100,
+                              deadline=deadline)
         if path is not None:
             return path
         attempt += 1

@@ -94,14 +94,27 @@ def _quality(surface: QuadSurface, g: nx.Graph, tree: list[tuple[int, int]],
     return (round(pe * (1.0 + avg), 9), tree_depth(n, root, tree))
 
 
-def _candidates(g: nx.Graph, centers, piles: int, grid: tuple[int, int], seed: int):
-    """The pipeline's variants, cheapest and best first; each yields (method, poses|None,
-    paths, cells). All are deterministic for a seed."""
+def _candidates(g: nx.Graph, centers, piles: int, grid: tuple[int, int], seed: int,
+                deadline: float = float("inf")):
+    """The pipeline's variants; each yields (method, poses|None, paths, cells).
+
+    The accordion fold of one Hamiltonian path comes first: it is quick and almost always
+    joins the piles, so a short ``deadline`` (perf_counter time) still leaves a valid result;
+    the variants after it are tried while time remains. Deterministic for a seed when the
+    deadline is not reached.
+    """
     n = g.number_of_nodes()
-    path = hamiltonian_path(g, seed=seed, time_limit=5.0)
+    path = hamiltonian_path(g, seed=seed,
+                            time_limit=max(0.05, min(5.0, deadline - time.perf_counter())))
+    if path is not None:
+        poses = accordion_poses(g, path, piles, grid)
+        if poses is not None:
+            yield "accordion", poses, None, None
+    if time.perf_counter() > deadline:
+        return
     arc = balanced_partition(g, piles, seed=seed, path=path) if path is not None else None
     for name, part in (("slab", slab_partition(g, centers, piles, seed=seed)), ("arc", arc)):
-        if part is None:
+        if part is None or time.perf_counter() > deadline:
             continue
         cells = place_piles(hyper_weights(g, part.part_of(n), piles), grid, seed=seed)
         paths = zipper_paths(g, part.arcs, cells, seed=seed)
@@ -116,20 +129,20 @@ def _candidates(g: nx.Graph, centers, piles: int, grid: tuple[int, int], seed: i
         for cells_p in placements:
             hits = 0
             for o in range(4):
+                if time.perf_counter() > deadline:
+                    return
                 r = cycle_stacking(g, [list(a) for a in part.arcs], cycles, cells_p, o)
                 if r is not None:
                     hits += 1
                     yield f"{name}+cycle-cut", r[0], r[1], cells_p
             if hits:
                 break
+    if time.perf_counter() > deadline:
+        return
     cells = [(x, y) for y in range(grid[1]) for x in range(grid[0])][:piles]
     paths = lockstep_paths(g, cells, seed=seed)
     if paths is not None:
         yield "lockstep", None, paths, cells
-    if path is not None:
-        poses = accordion_poses(g, path, piles, grid)
-        if poses is not None:
-            yield "accordion", poses, None, None
 
 
 def solve_tree_stacking(
@@ -153,6 +166,7 @@ def solve_tree_stacking(
     to a fixed work budget: 4000 / n seeds, between 2 and 12. When no variant connects on
     the compact grid (and the user gave none), the k x 1 row is tried. Raises InputError for
     impossible options and SolverFailed, naming what was tried, when nothing connects.
+    ``time_limit`` is honoured between variants: the best tree found by then is returned.
     Deterministic for a seed unless ``time_limit`` cuts the rounds short.
     """
     g = dual_graph(surface) if graph is None else graph
@@ -175,7 +189,8 @@ def solve_tree_stacking(
         for gr in grids:
             for r in range(rounds):
                 s = seed + 7919 * r
-                for method, poses, paths, cells in _candidates(g, centers, piles, gr, s):
+                for method, poses, paths, cells in _candidates(g, centers, piles, gr, s,
+                                                               deadline=t0 + time_limit):
                     found = _match(g, paths, cells, n) if poses is None else _tree_of(g, poses)
                     matches = count_matches(g, paths, cells) if paths is not None else 0
                     if found is None:
@@ -186,6 +201,8 @@ def solve_tree_stacking(
                     tried.append(Attempt(s, matches, True, q[1], method))
                     if best is None or q < best[0]:
                         best = (q, poses, tree, root)
+                    if time.perf_counter() - t0 > time_limit:
+                        break
                 advance(1)
                 if time.perf_counter() - t0 > time_limit:
                     break
