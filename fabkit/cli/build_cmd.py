@@ -11,8 +11,19 @@ import time
 from pathlib import Path
 
 from fabkit.cli import add_common
-from fabkit.cli.common import TerminalProgress, atomic_output_dir, emit, write_json
-from fabkit.cli.stack_cmd import DEFAULT_MODEL, add_stack_options, check_stack_options
+from fabkit.cli.common import (
+    TerminalProgress,
+    atomic_output_dir,
+    check_output_dir,
+    emit,
+    write_json,
+)
+from fabkit.cli.stack_cmd import (
+    DEFAULT_MODEL,
+    add_stack_options,
+    check_input_outside_out,
+    check_stack_options,
+)
 from fabkit.cli.stackrun import summary_lines
 from fabkit.errors import InputError
 
@@ -61,6 +72,8 @@ def run(args) -> int:
     from fabkit.surface.readers import load_surface
 
     check_stack_options(args)
+    check_output_dir(Path(args.out))  # refuse a bad --out before the work, not after
+    check_input_outside_out(args)
     if args.motion_steps < 2:
         raise InputError(f"--motion-steps {args.motion_steps}: must be at least 2")
     tpl = load_template(args.template, args.overrides)  # refuse before any work

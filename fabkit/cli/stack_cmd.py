@@ -31,6 +31,15 @@ def add_stack_options(p: argparse.ArgumentParser, default_piles: int = 2) -> Non
                    help="panels along the longest side of a triangle mesh (default 12)")
 
 
+def check_input_outside_out(args) -> None:
+    """Refuse an input file inside --out: a successful run replaces that folder as a whole."""
+    src = Path(str(args.input))
+    out = Path(args.out).resolve()
+    if src.exists() and (src.resolve() == out or out in src.resolve().parents):
+        raise InputError(f"{args.input}: the input lies inside --out {args.out}, which the run "
+                         "replaces as a whole; move the input or choose another --out")
+
+
 def check_stack_options(args) -> None:
     """Refuse impossible options before any work (exit 2)."""
     if args.piles < 1:
@@ -86,6 +95,7 @@ def run(args) -> int:
     check_stack_options(args)
     if not args.check:
         check_output_dir(Path(args.out))  # refuse a bad --out before the work, not after
+        check_input_outside_out(args)
     progress = TerminalProgress(enabled=not (args.quiet or args.json))
     surface = load_surface(args.input, pitch=args.pitch, resolution=args.resolution)
     if args.piles > surface.n_faces:
