@@ -1,0 +1,178 @@
+"""Tree stacking end to end: every small built-in model and k, the guarantee check, the
+baseline, refusals, and the command line on inputs made here (issue 2 'Done when')."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+import trimesh
+
+from fabkit.cli import main
+from fabkit.errors import InputError, SolverFailed
+from fabkit.exchange.stacking_json import dumps_stacking
+from fabkit.graph import dual_graph
+from fabkit.stacking.accordion import accordion_poses
+from fabkit.stacking.guarantee import check_guarantee
+from fabkit.stacking.hamiltonian import hamiltonian_path, hamiltonian_stacking
+from fabkit.stacking.metrics import compute_metrics
+from fabkit.stacking.partition import balanced_partition, slab_partition
+from fabkit.stacking.solver import solve_tree_stacking
+from fabkit.stacking.verify import verify_stacking
+from fabkit.surface.models import model
+from fabkit.surface.quad import QuadSurface
+
+
+@pytest.mark.parametrize("name", ["l-14", "donut-32", "mountain-34", "panel-81", "table-154"])
+@pytest.mark.parametrize("k", [1, 2, 3, 4])
+def test_every_small_model_stacks_into_one_verified_tree(name, k):
+    s = model(name)
+    st = solve_tree_stacking(s, k, seed=0, time_limit=30)
+    assert verify_stacking(st) == []
+    m = compute_metrics(st)
+    assert m["piles"] == k
+    assert m["max_height"] <= -(-s.n_faces // k) + 1
+    if k > 1:  # a tree beats the chain
+        base = compute_metrics(hamiltonian_stacking(s))
+        assert m["position_error"] < base["position_error"]
+
+
+def test_same_seed_same_bytes_other_seed_still_valid():
+    s = model("table-154")
+    a = dumps_stacking(solve_tree_stacking(s, 3, seed=4))
+    b = dumps_stacking(solve_tree_stacking(s, 3, seed=4))
+    assert a == b
+    assert verify_stacking(solve_tree_stacking(s, 3, seed=5)) == []
+
+
+def test_hamiltonian_path_and_baseline():
+    s = model("fish-852")
+    g = dual_graph(s)
+    path = hamiltonian_path(g, seed=1)
+    assert sorted(path) == list(range(s.n_faces))
+    assert all(g.has_edge(a, b) for a, b in zip(path, path[1:], strict=False))
+    st = hamiltonian_stacking(s, g)
+    m = compute_metrics(st)
+    assert m["piles"] == 1 and m["avg_chain_norm"] == 1.0 and verify_stacking(st) == []
+
+
+def plus_panel() -> QuadSurface:
+    """Five flat faces in a plus: the dual graph is a star with four leaves (no path)."""
+    cells = [(1, 1), (0, 1), (2, 1), (1, 0), (1, 2)]
+    verts, faces, index = [], [], {}
+    for x, y in cells:
+        quad = []
+        for p in ((x, y), (x + 1, y), (x + 1, y + 1), (x, y + 1)):
+            if p not in index:
+                index[p] = len(verts)
+                verts.append((p[0], p[1], 0))
+            quad.append(index[p])
+        faces.append(quad)
+    return QuadSurface("plus-5", np.array(verts), np.array(faces))
+
+
+def test_no_hamiltonian_path_is_said_clearly():
+    with pytest.raises(SolverFailed, match="plus-5: no Hamiltonian path found"):
+        hamiltonian_stacking(plus_panel(), time_limit=1)
+
+
+def test_piles_out_of_range_are_refused():
+    s = model("l-14")
+    for k in (0, -1, 15):
+        with pytest.raises(InputError, match="--piles"):
+            solve_tree_stacking(s, k)
+
+
+def test_partitions_are_balanced_with_hamiltonian_parts():
+    s = model("table-1964")
+    g = dual_graph(s)
+    for part in (balanced_partition(g, 5, seed=0), slab_partition(g, s.centers(), 4)):
+        sizes = [len(a) for a in part.arcs]
+        assert max(sizes) - min(sizes) <= 1 and sum(sizes) == s.n_faces
+        for arc in part.arcs:
+            assert all(g.has_edge(a, b) for a, b in zip(arc, arc[1:], strict=False))
+
+
+def test_accordion_heights_and_grid():
+    s = model("tower-462")
+    g = dual_graph(s)
+    path = hamiltonian_path(g, seed=0)
+    poses = accordion_poses(g, path, 4, (2, 2))
+    assert poses is not None
+    cells = {(p.x, p.y) for p in poses}
+    assert len(cells) == 4 and all(0 <= x < 2 and 0 <= y < 2 for x, y in cells)
+
+
+def test_guarantee_check_answers_both_ways():
+    yes = check_guarantee(model("mountain-34"), 2)
+    assert yes.guaranteed and yes.bridges == 1
+    no = check_guarantee(plus_panel(), 2)  # no part of a star has a Hamiltonian cycle or path
+    assert not no.guaranteed and no.reason
+
+
+def test_cli_check_exit_codes(capsys):
+    assert main(["stack", "mountain-34", "--piles", "2", "--check"]) == 0
+    assert "GUARANTEED" in capsys.readouterr().out
+
+
+@pytest.fixture
+def inputs(tmp_path):
+    """A ring with a hole (voxel text), an open terrain (quad OBJ), a voxelized torus (STL)."""
+    ring = tmp_path / "ring.txt"
+    ring.write_text("".join(f"{x} {y} 0\n" for x in range(4) for y in range(4)
+                            if not (x in (1, 2) and y in (1, 2))))
+    heights = [[1, 2, 2, 1], [1, 3, 2, 1], [1, 1, 2, 2]]
+    verts, faces, index = [], [], {}
+
+    def vid(p):
+        if p not in index:
+            index[p] = len(verts) + 1
+            verts.append(p)
+        return index[p]
+
+    for y, row in enumerate(heights):  # tops and the vertical walls between columns
+        for x, h in enumerate(row):
+            faces.append([vid((x, y, h)), vid((x + 1, y, h)), vid((x + 1, y + 1, h)),
+                          vid((x, y + 1, h))])
+            if x + 1 < len(row) and row[x + 1] != h:
+                lo, hi = sorted((h, row[x + 1]))
+                for z in range(lo, hi):
+                    q = [vid((x + 1, y, z)), vid((x + 1, y + 1, z)), vid((x + 1, y + 1, z + 1)),
+                         vid((x + 1, y, z + 1))]
+                    faces.append(q if row[x + 1] > h else q[::-1])
+            if y + 1 < len(heights) and heights[y + 1][x] != h:
+                lo, hi = sorted((h, heights[y + 1][x]))
+                for z in range(lo, hi):
+                    q = [vid((x, y + 1, z)), vid((x, y + 1, z + 1)), vid((x + 1, y + 1, z + 1)),
+                         vid((x + 1, y + 1, z))]
+                    faces.append(q if heights[y + 1][x] > h else q[::-1])
+    terrain = tmp_path / "terrain.obj"
+    terrain.write_text("".join(f"v {x} {y} {z}\n" for x, y, z in verts)
+                       + "".join("f " + " ".join(map(str, f)) + "\n" for f in faces))
+    torus = tmp_path / "torus.stl"
+    trimesh.creation.torus(major_radius=10, minor_radius=4).export(torus)
+    return {"ring": ring, "terrain": terrain, "torus": torus}
+
+
+@pytest.mark.parametrize("which", ["ring", "terrain", "torus"])
+def test_cli_stack_then_verify_on_inputs_made_here(inputs, which, tmp_path, capsys):
+    out = tmp_path / f"out-{which}"
+    assert main(["stack", str(inputs[which]), "--piles", "2", "--out", str(out),
+                 "--no-report", "--quiet"]) == 0
+    capsys.readouterr()
+    assert main(["verify", str(out / "stacking.json"), "--json"]) == 0
+    data = json.loads(capsys.readouterr().out)
+    assert data["broken"] == [] and data["metrics"]["piles"] == 2
+    run = json.loads((out / "run.json").read_text())
+    assert run["metrics"]["piles"] == 2 and run["baseline"]["piles"] == 1
+
+
+def test_cli_every_built_in_model_one_pile(tmp_path, capsys):
+    for name in ("l-14", "donut-32", "mountain-34", "panel-81", "table-154", "tower-462",
+                 "fish-852", "table-1964"):
+        out = tmp_path / name
+        assert main(["stack", name, "--piles", "1", "--out", str(out), "--no-report",
+                     "--quiet"]) == 0, name
+        assert main(["verify", str(out / "stacking.json"), "--quiet"]) == 0, name
+    capsys.readouterr()
