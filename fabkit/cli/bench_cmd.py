@@ -19,7 +19,16 @@ from fabkit.cli import add_common
 from fabkit.cli.common import emit
 from fabkit.errors import InputError
 
-SCRIPT = Path(fabkit.__file__).resolve().parent.parent / "bench" / "run_bench.py"
+def _find_script() -> Path:
+    """bench/run_bench.py beside the package (editable install) or in the current folder
+    (a source checkout with a plain install, as CI runs it)."""
+    for base in (Path(fabkit.__file__).resolve().parent.parent, Path.cwd()):
+        if (base / "bench" / "run_bench.py").is_file():
+            return base / "bench" / "run_bench.py"
+    return Path(fabkit.__file__).resolve().parent.parent / "bench" / "run_bench.py"
+
+
+SCRIPT = _find_script()
 """Where the benchmark lives in a source checkout."""
 
 EPILOG = """\
