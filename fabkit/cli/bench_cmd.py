@@ -19,6 +19,7 @@ from fabkit.cli import add_common
 from fabkit.cli.common import emit
 from fabkit.errors import InputError
 
+
 def _find_script() -> Path:
     """bench/run_bench.py beside the package (editable install) or in the current folder
     (a source checkout with a plain install, as CI runs it)."""
