@@ -102,21 +102,72 @@ def test_side_fold_two_piles_by_hand(tpl):
 
 def test_each_hinge_on_the_parents_left_half(mountain):
     """World-left half seen from the parent looking outward (z up): the hinge centre lies to
-    the left of the outward direction."""
+    the left of the outward direction, centred between the corner keep-out and the middle."""
     asm = mountain
+    tp = asm.template
     tr = asm.transforms()
+    centre_from_mid = tp.edge / 2 - (tp.corner_keepout + tp.edge / 2 - tp.mid_gap / 2) / 2
     for h, ax in enumerate(asm.axes):
         pin = tr[asm.pin_body(h)]
-        centre = pin[:3, :3] @ np.array([asm.template.hinge_length / 2, 0, 0]) + pin[:3, 3]
+        centre = pin[:3, :3] @ np.array([tp.hinge_length / 2, 0, 0]) + pin[:3, 3]
         cell = asm.poses[ax.parent]
-        P = asm.template.edge + 2 * asm.template.offset
+        P = tp.edge + 2 * tp.offset
         cell_centre = np.array([(cell.x + 0.5) * P, (cell.y + 0.5) * P])
         mid = ax.point[:2] + ax.direction[:2] * P / 2
         out = (mid - cell_centre) / np.linalg.norm(mid - cell_centre)
         left = np.array([-out[1], out[0]])
-        assert (centre[:2] - mid) @ left > tpl_quarter(asm) - 1e-6
+        assert (centre[:2] - mid) @ left == pytest.approx(centre_from_mid, abs=1e-9)
 
 
-def tpl_quarter(asm) -> float:
-    """The hinge centre sits a quarter edge from the edge's middle, on the left."""
-    return asm.template.edge / 4
+@pytest.mark.parametrize("name", ["fdm-pla", "sls-nylon"])
+def test_hinges_keep_out_of_the_panel_corners(name):
+    """No hinge body (pin, caps, knuckles, hooks) comes within the corner keep-out
+    K = e + r_k + mid_gap of a panel corner along its edge, nor within mid_gap / 2 of the
+    edge's middle; and the shipped templates fit their knuckles in between."""
+    tp = load_template(name)
+    pb = PartBuilder(tp)
+    s, e, K = tp.edge, tp.offset, tp.corner_keepout
+    assert K >= tp.offset + tp.knuckle_radius + tp.mid_gap - 1e-12
+    assert tp.hinge_length <= tp.hinge_room + 1e-9
+    for half in (0, 1):
+        lo, hi = pb.span_start(half), pb.span_start(half) + tp.hinge_length
+        if half == 0:
+            assert lo >= K - 1e-9 and hi <= s / 2 - tp.mid_gap / 2 + 1e-9
+        else:
+            assert hi <= s - K + 1e-9 and lo >= s / 2 + tp.mid_gap / 2 - 1e-9
+    # the panel body: beyond side 0 (n < 0 in the local frame, y < 0) nothing within K of
+    # either corner, on a panel whose four sides all carry a hinge on their half 0
+    from fabkit.fabrication.parts import SideSpec, box
+
+    kind = tuple(SideSpec("parent" if a % 2 else "child", "front", 0) for a in range(4))
+    body = pb.panel(kind)
+    reach = e + tp.knuckle_radius + 1
+    for x0, x1 in ((-reach, K), (s - K, s + reach)):
+        zone = box((x0, -reach, -reach), (x1, -1e-6, tp.thickness + reach))
+        assert (body ^ zone).volume() < 1e-9
+    outside = box((-reach, -reach, -reach), (s + reach, -1e-6, tp.thickness + reach))
+    assert (body ^ outside).volume() > 0  # the hinge is there, between the keep-outs
+
+
+def test_pins_of_two_edges_meeting_at_a_vertex_clear_each_other(tpl):
+    """The folded state leaves branches that meet at one mesh vertex a few p/2 off the ideal
+    lattice; the hinges of two edges meeting there can then have coplanar, perpendicular axes
+    crossing near the panel corner (the solver's donut-32 k = 2: g/2 beyond it, where the
+    hinges centred at a quarter edge overlapped by 2.6 mm^3). With the corner keep-out the
+    two pins clear by at least mid_gap wherever the axes cross, from e beyond the corner to
+    e inside it."""
+    from fabkit.fabrication.parts import cylinder_x
+
+    pb = PartBuilder(tpl)
+    pin = pb.pin()
+    d0 = pb.span_start(0)  # the near end's distance from its panel corner (both halves)
+    assert tpl.edge - pb.span_start(1) - tpl.hinge_length == pytest.approx(d0)
+    for cross in (-tpl.offset, -tpl.gap / 2, 0.0, tpl.offset):
+        a = pin.translate((d0 - cross, 0, 0))
+        b = pin.rotate((0, 0, 90)).translate((0, d0 - cross, 0))
+        assert a.min_gap(b, 5.0) >= tpl.mid_gap - 1e-6, cross
+    # the hazard is real: caps of radius r_k that start within r_k of the crossing overlap
+    rk = tpl.knuckle_radius
+    cap_a = cylinder_x(rk - 1, rk + 1, rk, 0, 0, 32)
+    cap_b = cap_a.rotate((0, 0, 90))
+    assert (cap_a ^ cap_b).volume() > 0.1

@@ -19,6 +19,27 @@ def test_shipped_templates_load_and_validate():
         assert d["offset_e"] >= d["thickness"] + d["gap"] / 2
 
 
+def test_corner_keepout_is_derived_and_the_hinge_fits_beside_it():
+    for n in template_names():
+        tpl = load_template(n)
+        d = tpl.summary()
+        assert d["corner_keepout"] == pytest.approx(
+            d["offset_e"] + d["knuckle_radius"] + tpl.mid_gap)
+        assert d["hinge_start"] >= d["corner_keepout"] - 1e-9
+        assert d["hinge_end"] <= d["edge"] / 2 - tpl.mid_gap / 2 + 1e-9
+        assert d["hinge_end"] - d["hinge_start"] == pytest.approx(d["hinge_length"])
+    # the keep-out follows e and r_k: a wider pile gap moves the hinge away from the corner
+    wide = load_template("fdm-pla", ["panel.pile_gap=14"])
+    assert wide.corner_keepout == pytest.approx(load_template("fdm-pla").corner_keepout + 0.3)
+
+
+def test_keepout_refusal_names_the_field_and_the_room():
+    with pytest.raises(InputError) as exc:
+        load_template("fdm-pla", ["hinge.knuckles=5"])
+    msg = str(exc.value)
+    assert "hinge.knuckle_length" in msg and "keep-out" in msg and "hinge.knuckles" in msg
+
+
 def test_fdm_defaults_match_the_paper_print():
     tpl = load_template("fdm-pla")
     assert (tpl.edge, tpl.thickness, tpl.gap) == (50.0, 6.25, 0.3)
@@ -41,6 +62,8 @@ def test_set_overrides_dotted_and_bare():
     (["panel.gap=0.1"], "panel.gap"),
     (["hinge.knuckles=4"], "hinge.knuckles"),
     (["hinge.knuckle_length=9"], "hinge.knuckle_length"),     # hinge longer than half an edge
+    (["hinge.knuckles=5"], "hinge.knuckle_length"),           # five do not fit past the keep-out
+    (["panel.edge=40"], "hinge.knuckle_length"),              # no room between keep-out and middle
     (["panel.pile_gap=10"], "panel.pile_gap"),                # e < t + g/2
     (["panel.edge=10", "panel.thickness=0.2"], "hinge.pin_diameter"),  # the paper's fish
     (["panel.edge=-1"], "panel.edge"),

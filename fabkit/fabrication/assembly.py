@@ -8,7 +8,9 @@ folded (3D) state and the straight unfolding are the same bodies moved by
 Edge-half rule (chirality): a hinge occupies the LEFT half of its edge as seen from its parent
 looking outward across the edge, with the stacked state's +z up. Two hinges from opposite piles
 on one gap line at one height then never share a half; each cell corner hosts at most one
-hinge end of that cell.
+hinge end of that cell. Within the half, every hinge keeps the template's corner keep-out
+(e + r_k + mid_gap) from the panel corner, so hinges of two edges meeting at one mesh vertex
+stay apart in the folded state too (parts.PartBuilder.span_start).
 """
 
 from __future__ import annotations

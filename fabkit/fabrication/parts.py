@@ -8,6 +8,10 @@ Panel local frame (kinematics): vertex 0 at the origin, vertex 1 at (s, 0, 0), v
 Each hinged side carries a :class:`SideSpec`: the panel's role (parent or child), the face the
 axis lies beyond (front: w = t + g/2, back: w = -g/2; always e outward from the edge) and the
 half of the edge the hinge occupies (1: the half towards vertex a + 1, 0: towards vertex a).
+Within its half the hinge keeps the template's corner keep-out K = e + r_k + mid_gap from the
+panel corner (Template.corner_keepout) and mid_gap / 2 from the edge's middle, centred in
+between: in the folded state the hinges of two edges that meet at one mesh vertex can have
+perpendicular axes crossing near that corner, and K keeps their pins and knuckles apart.
 
 The hinge (the same part on every edge, whatever its stacked fold or 3D angle):
 ``cap | c_a | knuckle 0 | c_a | knuckle 1 | ... | knuckle N-1 | c_a | cap`` along the axis,
@@ -89,9 +93,9 @@ class PartBuilder:
         return self.t + self.g / 2 if face == "front" else -self.g / 2
 
     def span_start(self, half: int) -> float:
-        """lambda of the hinge's start (its first cap) on a side, for the given half."""
-        centre = 0.75 * self.s if half == 1 else 0.25 * self.s
-        return centre - self.tpl.hinge_length / 2
+        """lambda of the hinge's start (its first cap) on a side, for the given half: clear of
+        the corner keep-out (Template.span_start)."""
+        return self.tpl.span_start(half)
 
     def knuckle_ranges(self, half: int) -> list[tuple[float, float]]:
         tp = self.tpl

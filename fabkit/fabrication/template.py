@@ -111,8 +111,36 @@ class Template:
 
     @property
     def mid_gap(self) -> float:
-        """Gap kept between the two half-edge hinges of one edge line."""
+        """Gap kept between the two half-edge hinges of one edge line (and, as the clearance
+        term of :attr:`corner_keepout`, between a hinge and one crossing it near a corner)."""
         return max(self.gap, self.axial_clearance, float(self.get("process.min_gap")))
+
+    @property
+    def corner_keepout(self) -> float:
+        """Distance K = e + r_k + mid_gap from each panel corner, along the edge, that no hinge
+        body (pin, caps, knuckles, hooks) enters.
+
+        In the folded state the single-axis offset hinges leave the branches that meet at a
+        mesh vertex (convex, concave or flat) up to a few p/2 off the ideal lattice, and the
+        hinges of two edges meeting at that vertex can then have coplanar, perpendicular axes
+        that cross near the panel corner (measured: g/2 beyond it). A pin of radius r_k that
+        starts K from the corner clears a perpendicular one whose axis crosses anywhere up to e
+        inside the corner by mid_gap. Cost: O(1).
+        """
+        return self.offset + self.knuckle_radius + self.mid_gap
+
+    @property
+    def hinge_room(self) -> float:
+        """Axial room for a hinge on its half edge: from the corner keep-out to mid_gap / 2
+        before the edge's middle."""
+        return self.edge / 2 - self.mid_gap / 2 - self.corner_keepout
+
+    def span_start(self, half: int) -> float:
+        """Edge coordinate (lambda from vertex a) of the hinge's first cap on a side, for the
+        given half (1: towards vertex a + 1). The hinge is centred in the room between the
+        corner keep-out and the edge's middle; the two halves are mirror images."""
+        lo = self.corner_keepout + (self.hinge_room - self.hinge_length) / 2
+        return lo if half == 0 else self.edge - lo - self.hinge_length
 
     @property
     def tab_thickness(self) -> float:
@@ -124,7 +152,8 @@ class Template:
         return bool(self.get("panel.lightened"))
 
     def summary(self) -> dict:
-        """Derived numbers of the design (mm), for run summaries and checks.json."""
+        """Derived numbers of the design (mm), for run summaries and checks.json; hinge_start /
+        hinge_end: the hinge's span along an edge from the nearer panel corner."""
         return {
             "edge": self.edge, "thickness": self.thickness, "gap": self.gap,
             "pitch": round(self.pitch, 6), "offset_e": round(self.offset, 6),
@@ -133,6 +162,9 @@ class Template:
             "knuckle_radius": round(self.knuckle_radius, 6),
             "radial_clearance": self.radial_clearance, "axial_clearance": self.axial_clearance,
             "hinge_length": round(self.hinge_length, 6), "knuckles": self.knuckles,
+            "corner_keepout": round(self.corner_keepout, 6),
+            "hinge_start": round(self.span_start(0), 6),
+            "hinge_end": round(self.span_start(0) + self.hinge_length, 6),
         }
 
 
@@ -244,7 +276,9 @@ def validate_template(tpl: Template) -> None:
     the process minimum and two nozzle widths; the pin at least the process minimum; the
     knuckle (pin + clearance + walls) fits one pitch (r_k <= p/2 - c_a/2) and stays clear of the
     neighbouring pile (r_k <= e - min_gap); e >= t + g/2 (the +-90 degree corners clear); the
-    hinge fits half an edge; an odd knuckle count >= 3 (the parent holds both ends).
+    hinge fits its half edge between the corner keep-out e + r_k + mid_gap and the edge's
+    middle (:attr:`Template.corner_keepout`); an odd knuckle count >= 3 (the parent holds both
+    ends).
     """
     for key in ("panel.edge", "panel.thickness", "panel.gap", "hinge.pin_diameter",
                 "hinge.knuckle_length", "hinge.cap_length"):
@@ -301,10 +335,13 @@ def validate_template(tpl: Template) -> None:
     if tpl.tab_thickness < min_wall:
         raise _refuse(tpl, "panel.thickness", f"the hook that carries a knuckle would be "
                       f"{tpl.tab_thickness:.3g} mm thick, under the {min_wall} mm minimum wall")
-    room = tpl.edge / 2 - tpl.mid_gap
+    room = tpl.hinge_room
     if tpl.hinge_length > room + 1e-9:
-        raise _refuse(tpl, "hinge.knuckle_length", f"the hinge is {tpl.hinge_length:.3g} mm "
-                      f"long but half an edge holds {room:.3g} mm; use fewer or shorter knuckles")
+        raise _refuse(tpl, "hinge.knuckle_length", f"the hinge ({tpl.knuckles} knuckles, caps "
+                      f"and clearances) is {tpl.hinge_length:.3g} mm long but its half edge holds "
+                      f"{max(room, 0.0):.3g} mm between the {tpl.corner_keepout:.3g} mm corner "
+                      "keep-out (e + r_k + gap) and the middle; use fewer (hinge.knuckles) or "
+                      "shorter knuckles, or larger panels")
     if tpl.lightened:
         fw = tpl.get("panel.frame_width")
         if not min_wall <= fw < tpl.edge / 2:
