@@ -97,6 +97,19 @@ def test_folded_state_and_motion_are_measured(l14):
     assert m.fails is False and m.measured["steps"] == 6
 
 
+def test_pin_moved_into_its_knuckles_fails_the_folded_check(l14):
+    """The folded check fails when a hinge body reaches into another body in the 3D state:
+    here a pin slid along its axis into its own knuckles (they move with it when folding)."""
+    h = 0
+    b = l14.bodies[l14.pin_body(h)]
+    shift = np.eye(4)
+    shift[0, 3] = l14.template.knuckle_length / 2
+    b.local = b.local @ shift
+    r = check_folded(l14)
+    assert not r.ok and r.measured["overlapping"] >= 1
+    assert any(b.name in w for w in r.worst)
+
+
 def test_broad_phase_finds_exactly_the_touching_boxes():
     boxes = np.array([[0, 0, 0, 1, 1, 1], [1.05, 0, 0, 2, 1, 1], [5, 5, 5, 6, 6, 6],
                       [0.5, 0.5, 0.5, 0.7, 0.7, 0.7]], float)
