@@ -20,6 +20,9 @@ from fabkit.kinematics import Dimensions
 
 SECTIONS = ("template", "process", "panel", "hinge")
 
+MAX_LENGTH_MM = 10_000.0
+"""Largest panel or hinge size a template may ask for (10 m; anything past it is a typo)."""
+
 
 @dataclass(frozen=True)
 class Template:
@@ -283,8 +286,9 @@ def validate_template(tpl: Template) -> None:
     for key in ("panel.edge", "panel.thickness", "panel.gap", "hinge.pin_diameter",
                 "hinge.knuckle_length", "hinge.cap_length"):
         v = tpl.get(key)
-        if not isinstance(v, (int, float)) or isinstance(v, bool) or not v > 0:
-            raise _refuse(tpl, key, "must be a positive number of mm")
+        if (not isinstance(v, (int, float)) or isinstance(v, bool) or not v > 0
+                or not math.isfinite(v) or v > MAX_LENGTH_MM):
+            raise _refuse(tpl, key, f"must be a positive number of mm up to {MAX_LENGTH_MM:g}")
     for key in ("panel.pile_gap", "hinge.knuckle_diameter", "panel.frame_width",
                 "panel.rib_width", "process.nozzle"):
         v = tpl.get(key)
