@@ -126,25 +126,33 @@ def write_stacking(st: Stacking, path: str | os.PathLike) -> Path:
     return path
 
 
+def read_json(path: str | os.PathLike, what: str, give: str) -> object:
+    """The parsed JSON of the file at ``path``; InputError (one line) if it cannot be read.
+
+    ``what`` names the file in messages ("the stacking file"), ``give`` says what to give
+    instead ("the path of a stacking.json"). Cost: O(file size).
+    """
+    try:
+        text = Path(path).read_text(encoding="utf-8")
+    except (OSError, UnicodeDecodeError) as exc:
+        reason = exc.strerror if isinstance(exc, OSError) and exc.strerror else str(exc)
+        raise InputError(f"{path}: cannot read {what} ({reason}); give {give}") from None
+    try:
+        return json.loads(text)
+    except json.JSONDecodeError as exc:
+        raise InputError(f"{path}: not JSON ({exc.msg} at line {exc.lineno} column {exc.colno});"
+                         f" give {give}") from None
+    except RecursionError:
+        raise InputError(f"{path}: not JSON (nested too deeply); give {give}") from None
+
+
 def load_stacking_dict(path: str | os.PathLike) -> dict:
     """The JSON object of the stacking file at ``path``.
 
     Raises InputError (one line naming the file) if it cannot be read, is not JSON, is not a
     JSON object, or its ``format`` is not ``fabkit.stacking/1``. Cost: O(file size).
     """
-    try:
-        text = Path(path).read_text(encoding="utf-8")
-    except (OSError, UnicodeDecodeError) as exc:
-        reason = exc.strerror if isinstance(exc, OSError) and exc.strerror else str(exc)
-        raise InputError(f"{path}: cannot read the stacking file ({reason}); "
-                         "give the path of a stacking.json") from None
-    try:
-        d = json.loads(text)
-    except json.JSONDecodeError as exc:
-        raise InputError(f"{path}: not JSON ({exc.msg} at line {exc.lineno} column {exc.colno});"
-                         f" give a {FORMAT} file") from None
-    except RecursionError:
-        raise InputError(f"{path}: not JSON (nested too deeply); give a {FORMAT} file") from None
+    d = read_json(path, "the stacking file", f"a {FORMAT} file")
     if not isinstance(d, dict):
         raise InputError(f"{path}: not a JSON object (found {type(d).__name__}); "
                          f"give a {FORMAT} file")

@@ -16,7 +16,6 @@ no walk can reach; the caller then tries another seed or the arc partition.
 
 from __future__ import annotations
 
-from collections import deque
 from collections.abc import Sequence
 
 import networkx as nx
@@ -183,15 +182,3 @@ def lockstep_paths(
         return None
     return paths
 
-
-def reachable_unclaimed(graph: nx.Graph, owner: Sequence[int], v: int) -> int:
-    """Size of the unclaimed region around v (diagnostics)."""
-    seen = {v}
-    q = deque([v])
-    while q:
-        u = q.popleft()
-        for w in graph[u]:
-            if owner[w] < 0 and w not in seen:
-                seen.add(w)
-                q.append(w)
-    return len(seen)

@@ -38,6 +38,7 @@ import numpy as np
 
 from fabkit.stacking.model import Stacking
 from fabkit.surface.quad import QuadSurface
+from fabkit.unionfind import DisjointSets
 
 DIGITS = 8
 """Significant digits kept in float figures of merit."""
@@ -73,23 +74,14 @@ def chain_components(n: int, edges: Iterable[tuple[int, int]]) -> list[list[int]
     """
     edges = list(edges)
     deg = _degrees(n, edges)
-    parent = list(range(n))
-
-    def find(i: int) -> int:
-        while parent[i] != i:
-            parent[i] = parent[parent[i]]
-            i = parent[i]
-        return i
-
+    sets = DisjointSets(n)
     for u, v in edges:
         if deg[u] < 3 and deg[v] < 3:
-            ru, rv = find(u), find(v)
-            if ru != rv:
-                parent[max(ru, rv)] = min(ru, rv)
+            sets.union(u, v)
     groups: dict[int, list[int]] = {}
     for i in range(n):
         if deg[i] < 3:
-            groups.setdefault(find(i), []).append(i)
+            groups.setdefault(sets.find(i), []).append(i)
     return sorted(groups.values(), key=lambda g: g[0])
 
 

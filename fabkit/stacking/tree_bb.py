@@ -50,16 +50,15 @@ when the limit is reached (the statistics say whether optimality was proven).
 
 from __future__ import annotations
 
-import json
 import math
 import os
 import time
 from collections.abc import Mapping
-from pathlib import Path
 
 import networkx as nx
 
 from fabkit.errors import InputError, SolverFailed
+from fabkit.exchange.stacking_json import read_json
 from fabkit.graph import dual_graph
 from fabkit.kinematics import Pose, bfs_order, child_pose
 from fabkit.progress import SILENT, Progress
@@ -99,20 +98,7 @@ def load_tree(
         name, d = "tree", tree_file
     else:
         name = str(tree_file)
-        try:
-            text = Path(tree_file).read_text(encoding="utf-8")
-        except (OSError, UnicodeDecodeError) as exc:
-            reason = exc.strerror if isinstance(exc, OSError) and exc.strerror else str(exc)
-            raise InputError(f"{name}: cannot read the tree file ({reason}); "
-                             "give the path of a JSON tree file") from None
-        try:
-            d = json.loads(text)
-        except json.JSONDecodeError as exc:
-            raise InputError(f"{name}: not JSON ({exc.msg} at line {exc.lineno} column "
-                             f"{exc.colno}); give a JSON tree file") from None
-        except RecursionError:
-            raise InputError(f"{name}: not JSON (nested too deeply); "
-                             "give a JSON tree file") from None
+        d = read_json(tree_file, "the tree file", "a JSON tree file")
 
     def bad(what: str) -> InputError:
         return InputError(f"{name}: {what}; give a spanning tree of the model's dual graph as "

@@ -24,6 +24,7 @@ from collections import deque
 import numpy as np
 
 from fabkit.errors import InputError
+from fabkit.unionfind import DisjointSets
 
 EdgeMap = dict[tuple[int, int], list[tuple[int, int]]]
 
@@ -40,24 +41,13 @@ def edge_map(faces: np.ndarray) -> EdgeMap:
 
 def face_pieces(n_faces: int, edges: EdgeMap) -> list[list[int]]:
     """Faces grouped by edge-connectivity, as sorted lists, largest first. Cost: O(F)."""
-    parent = list(range(n_faces))
-
-    def find(i: int) -> int:
-        while parent[i] != i:
-            parent[i] = parent[parent[i]]
-            i = parent[i]
-        return i
-
+    sets = DisjointSets(n_faces)
     for uses in edges.values():
-        r0 = find(uses[0][0])
         for f, _ in uses[1:]:
-            r = find(f)
-            if r != r0:
-                parent[max(r, r0)] = min(r, r0)
-                r0 = min(r, r0)
+            sets.union(uses[0][0], f)
     groups: dict[int, list[int]] = {}
     for f in range(n_faces):
-        groups.setdefault(find(f), []).append(f)
+        groups.setdefault(sets.find(f), []).append(f)
     pieces = sorted(groups.values(), key=lambda g: (-len(g), g[0]))
     return pieces
 

@@ -14,16 +14,10 @@ import numpy as np
 
 from fabkit.errors import InputError
 from fabkit.surface.quad import QuadSurface
+from fabkit.unionfind import DisjointSets
 
 # (axis, sign) in a fixed order so that face numbering is deterministic.
 _DIRECTIONS = ((0, 1), (0, -1), (1, 1), (1, -1), (2, 1), (2, -1))
-
-
-def _find(parent: list[int], i: int) -> int:
-    while parent[i] != i:
-        parent[i] = parent[parent[i]]
-        i = parent[i]
-    return i
 
 
 def fill_cavities(voxels: np.ndarray) -> tuple[np.ndarray, int]:
@@ -139,7 +133,7 @@ def _surface(vox: np.ndarray, name: str) -> tuple[QuadSurface, list[tuple[tuple,
             corners.append(quad)
             owner.append(vi)
     # Union-find over face corners: corners of faces joined through a (paired) edge are one vertex.
-    parent = list(range(4 * len(corners)))
+    sets = DisjointSets(4 * len(corners))
     edges: dict[tuple, list[tuple[int, int]]] = {}
     for fi, quad in enumerate(corners):
         for a in range(4):
@@ -158,16 +152,14 @@ def _surface(vox: np.ndarray, name: str) -> tuple[QuadSurface, list[tuple[tuple,
         for (f, a), (g, b) in pairs:
             # f runs p->q on side a (corners a, a+1); g runs q->p on side b (corners b, b+1)
             for i, j in ((4 * f + a, 4 * g + (b + 1) % 4), (4 * f + (a + 1) % 4, 4 * g + b)):
-                ri, rj = _find(parent, i), _find(parent, j)
-                if ri != rj:
-                    parent[max(ri, rj)] = min(ri, rj)
+                sets.union(i, j)
     index: dict[int, int] = {}
     verts: list[tuple[int, int, int]] = []
     faces = np.empty((len(corners), 4), dtype=np.int64)
     by_point: dict[tuple, set[int]] = {}
     for fi, quad in enumerate(corners):
         for a in range(4):
-            r = _find(parent, 4 * fi + a)
+            r = sets.find(4 * fi + a)
             if r not in index:
                 index[r] = len(verts)
                 verts.append(quad[a])
