@@ -14,9 +14,9 @@ What it runs:
   ``SolverFailed`` (and ``InputError`` for an impossible k) is a *refusal*; any other
   exception is a *crash*; a stacking with violations is *invalid*. None of them stops the
   benchmark.
-- random polycubes: voxels grown from (0, 0, 0) by random face-neighbour steps
-  (``numpy.random.default_rng(seed)``, seeds 0..4) until the surface has about 250, 500, 1000
-  and 2000 faces, at k = 2..6.
+- random polycubes: voxels grown from (0, 0, 0) by Eden growth (a random face neighbour of a
+  random voxel of the polycube, ``numpy.random.default_rng(seed)``, seeds 0..4) until the
+  surface has about 250, 500, 1000 and 2000 faces, at k = 2..6.
 
 It writes ``<out>/benchmarks.md`` (tables in the layout of the paper's figures, the per-run
 table, the refusals, the targets of the tree-stacking issue with the measured figure next to
@@ -93,26 +93,32 @@ RUN_FIELDS = ("panels", "max_height", "ideal_height", "vr", "cr", "hdn", "avg_ch
 
 
 def random_polycube_voxels(target_faces: int, seed: int) -> np.ndarray:
-    """Voxels (N, 3) of a random walk of face-neighbour steps from (0, 0, 0).
+    """Voxels (N, 3) of a random polycube grown from (0, 0, 0) (Eden growth).
 
-    Each step moves to a random face neighbour of the current voxel (``default_rng(seed)``)
-    and adds it; the walk stops once the exposed faces (6 per voxel minus 2 per shared face)
-    reach ``target_faces``. Enclosed cavities, filled later by ``surface_from_voxels``, may
+    Each step picks a random voxel already in the polycube and a random face direction
+    (``default_rng(seed)``) and adds that neighbour if it is empty, until the exposed faces
+    (6 per voxel minus 2 per shared face) reach ``target_faces``: compact random blobs. (A
+    random *walk* instead grows one-voxel-thin branching tubes, whose surfaces often have no
+    Hamiltonian path at all -- LKH finds none on several at 500 faces -- so neither the
+    baseline nor the per-pile paths exist there; the closing notes of the tree-stacking issue
+    give those measurements.) Enclosed cavities, filled later by ``surface_from_voxels``, may
     make the final surface a little smaller. Cost: O(steps).
     """
     rng = np.random.default_rng(seed)
     steps = np.array([(1, 0, 0), (-1, 0, 0), (0, 1, 0), (0, -1, 0), (0, 0, 1), (0, 0, -1)])
-    cur = (0, 0, 0)
-    filled = {cur}
+    grown = [(0, 0, 0)]
+    filled = {grown[0]}
     faces = 6
     while faces < target_faces:
+        base = grown[int(rng.integers(len(grown)))]
         d = steps[int(rng.integers(6))]
-        cur = (cur[0] + int(d[0]), cur[1] + int(d[1]), cur[2] + int(d[2]))
+        cur = (base[0] + int(d[0]), base[1] + int(d[1]), base[2] + int(d[2]))
         if cur in filled:
             continue
         shared = sum((cur[0] + int(s[0]), cur[1] + int(s[1]), cur[2] + int(s[2])) in filled
                      for s in steps)
         filled.add(cur)
+        grown.append(cur)
         faces += 6 - 2 * shared
     return np.array(sorted(filled), dtype=np.int64)
 
@@ -495,8 +501,9 @@ def render_markdown(results: list[dict], info: dict, quick: bool, wall: float,
     L += _table(["model"] + [_col_name(k) for k in piles], rows)
 
     L += ["", "## Random polycubes", "",
-          "Voxels grown from (0, 0, 0) by random face-neighbour steps "
-          "(`numpy.random.default_rng(seed)`), stopped at about the target number of faces; "
+          "Voxels grown from (0, 0, 0) by Eden growth (a random face neighbour of a random "
+          "voxel of the polycube, `numpy.random.default_rng(seed)`), stopped at about the "
+          "target number of faces; "
           f"{len(set(r.get('seed') for r in polys))} seeds per size. A cell: connected / "
           "refused (median seconds of the solves); failed runs (crash, invalid, bad input; "
           "see *Failures*) are counted after a `+`.", ""]

@@ -79,7 +79,7 @@ def cycle_stacking(
     cycles: Sequence[bool],
     cells: Sequence[tuple[int, int]],
     root_orientation: int = 0,
-    max_bridges: int = 24,
+    max_bridges: int | None = None,
 ) -> tuple[list[Pose], list[list[int]], list[tuple[int, int]]] | None:
     """Place piles one by one, each hung on its best bridge (see the module docstring).
 
@@ -132,9 +132,10 @@ def cycle_stacking(
                         cands.append((u, w, su))
             # Each candidate costs a pile folding: keep at most max_bridges of them, spread
             # evenly over the list (deterministic), which is ordered by the parent's levels.
-            if len(cands) > max_bridges:
-                step_b = len(cands) / max_bridges
-                cands = [cands[int(t * step_b)] for t in range(max_bridges)]
+            cap = max_bridges or max(24, 20000 // h)  # a fixed work budget per pile
+            if len(cands) > cap:
+                step_b = len(cands) / cap
+                cands = [cands[int(t * step_b)] for t in range(cap)]
             for u, w, su in cands:
                 pw = child_pose(poses[u], su[u], su[w], "side")
                 lu = level[u]

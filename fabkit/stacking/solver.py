@@ -95,17 +95,20 @@ def _quality(surface: QuadSurface, g: nx.Graph, tree: list[tuple[int, int]],
 
 
 def _candidates(g: nx.Graph, centers, piles: int, grid: tuple[int, int], seed: int,
-                deadline: float = float("inf")):
+                deadline: float = float("inf"), path_time: float = 5.0, found: list | None = None):
     """The pipeline's variants; each yields (method, poses|None, paths, cells).
 
     The accordion fold of one Hamiltonian path comes first: it is quick and almost always
     joins the piles, so a short ``deadline`` (perf_counter time) still leaves a valid result;
-    the variants after it are tried while time remains. Deterministic for a seed when the
-    deadline is not reached.
+    the variants after it are tried while time remains. ``path_time`` bounds the search for
+    the global Hamiltonian path; whether it found one is appended to ``found``. Deterministic
+    for a seed when the deadline is not reached.
     """
     n = g.number_of_nodes()
     path = hamiltonian_path(g, seed=seed,
-                            time_limit=max(0.05, min(5.0, deadline - time.perf_counter())))
+                            time_limit=max(0.05, min(path_time, deadline - time.perf_counter())))
+    if found is not None:
+        found.append(path is not None)
     if path is not None:
         poses = accordion_poses(g, path, piles, grid)
         if poses is not None:
@@ -185,12 +188,18 @@ def solve_tree_stacking(
         grids.append((piles, 1))
     centers = surface.centers()
     best = None
+    paths_found: list[bool] = []
     with progress.step("tree stacking", total=rounds * len(grids)) as advance:
         for gr in grids:
             for r in range(rounds):
                 s = seed + 7919 * r
+                # once a search for the global path has failed, later rounds try it briefly:
+                # surfaces without one (thin branching tubes) would spend 5 s a round on it
+                path_time = 5.0 if all(paths_found) else 0.5
                 for method, poses, paths, cells in _candidates(g, centers, piles, gr, s,
-                                                               deadline=t0 + time_limit):
+                                                               deadline=t0 + time_limit,
+                                                               path_time=path_time,
+                                                               found=paths_found):
                     found = _match(g, paths, cells, n) if poses is None else _tree_of(g, poses)
                     matches = count_matches(g, paths, cells) if paths is not None else 0
                     if found is None:
