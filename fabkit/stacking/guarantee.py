@@ -132,7 +132,7 @@ def cycle_stacking(
                         cands.append((u, w, su))
             # Each candidate costs a pile folding: keep at most max_bridges of them, spread
             # evenly over the list (deterministic), which is ordered by the parent's levels.
-            cap = max_bridges or max(24, 20000 // h)  # a fixed work budget per pile
+            cap = max_bridges or max(30, 6000 // h)  # a fixed work budget per pile
             if len(cands) > cap:
                 step_b = len(cands) / cap
                 cands = [cands[int(t * step_b)] for t in range(cap)]
