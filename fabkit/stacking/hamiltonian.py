@@ -65,37 +65,18 @@ def _extend_rotate(
                 continue
             return None
         good = [i for i in options if any(w not in pos for w in adj[path[i + 1]])]
-        if good:
-            i = good[int(rng.integers(len(good)))]
-        else:
-            # No rotation frees the end: steer it towards the unvisited panels (breadth-first
-            # distance from them), so that a stranded region is reached in few rotations.
-            if rng.random() < 0.1:
-                path.reverse()
-                pos = {v: k for k, v in enumerate(path)}
-                continue
-            dist = _distance_to_unvisited(adj, pos)
-            best = min(dist.get(path[i + 1], n) for i in options)
-            near = [i for i in options if dist.get(path[i + 1], n) == best]
-            i = near[int(rng.integers(len(near)))]
+        pick = good if good else options
+        i = pick[int(rng.integers(len(pick)))]
+        if not good and rng.random() < 0.2:
+            path.reverse()
+            pos = {v: k for k, v in enumerate(path)}
+            continue
         tail = path[i + 1:]
         tail.reverse()
         path[i + 1:] = tail
         for k in range(i + 1, len(path)):
             pos[path[k]] = k
     return path
-
-
-def _distance_to_unvisited(adj: dict[int, list[int]], pos: dict[int, int]) -> dict[int, int]:
-    """Breadth-first distance of every panel from the panels not yet on the path. O(n)."""
-    frontier = [v for v in adj if v not in pos]
-    dist = {v: 0 for v in frontier}
-    for v in frontier:
-        for u in adj[v]:
-            if u not in dist:
-                dist[u] = dist[v] + 1
-                frontier.append(u)
-    return dist
 
 
 def hamiltonian_path(
