@@ -22,7 +22,7 @@ import networkx as nx
 import numpy as np
 
 from fabkit.stacking.partition import part_sizes
-from fabkit.stacking.pathopt import grid_neighbours
+from fabkit.stacking.pathopt import grid_neighbours, grid_order
 
 
 def lockstep_paths(
@@ -58,14 +58,7 @@ def lockstep_paths(
 
     # starts: walker 0 at a seed panel, the others on panels next to their grid neighbours' starts
     s0 = int(rng.integers(n)) if start is None else start
-    order = [0]
-    seen = {0}
-    for i in order:
-        for j in nb[i]:
-            if j not in seen:
-                seen.add(j)
-                order.append(j)
-    order += [i for i in range(k) if i not in seen]
+    order = grid_order(nb, 0)
     claim(order[0], s0)
     for i in order[1:]:
         placed = [paths[j][0] for j in nb[i] if paths[j]]

@@ -28,6 +28,17 @@ def grid_neighbours(cells: Sequence[tuple[int, int]]) -> list[list[int]]:
     return out
 
 
+def grid_order(nb: Sequence[Sequence[int]], start: int) -> list[int]:
+    """Piles in breadth-first order over the grid from ``start``; unreachable ones last."""
+    order, seen = [start], {start}
+    for i in order:
+        for j in nb[i]:
+            if j not in seen:
+                seen.add(j)
+                order.append(j)
+    return order + [i for i in range(len(nb)) if i not in seen]
+
+
 def count_matches(graph: nx.Graph, paths: Sequence[Sequence[int]],
                   cells: Sequence[tuple[int, int]]) -> int:
     """Sum over grid-adjacent pile pairs of sum_x f_match(x) (Eq. 11). Cost: O(k * h)."""
@@ -78,14 +89,7 @@ def zipper_paths(
             free_deg[u] -= 1
 
     # Piles in breadth-first order over the grid from the pile with the most neighbours.
-    start = max(range(k), key=lambda i: (len(nb[i]), -i))
-    order, seen = [start], {start}
-    for i in order:
-        for j in nb[i]:
-            if j not in seen:
-                seen.add(j)
-                order.append(j)
-    order += [i for i in range(k) if i not in seen]
+    order = grid_order(nb, max(range(k), key=lambda i: (len(nb[i]), -i)))
     def matches(i: int, v: int, x: int) -> int:
         return sum(1 for j in nb[i] if len(paths[j]) > x and graph.has_edge(v, paths[j][x]))
 
