@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import argparse
 import time
+from dataclasses import replace
 from pathlib import Path
 
 from fabkit.cli import add_common
@@ -26,6 +27,7 @@ from fabkit.cli.stack_cmd import (
 )
 from fabkit.cli.stackrun import summary_lines
 from fabkit.errors import InputError
+from fabkit.stacking.metrics import compute_metrics
 
 DEFAULT_TEMPLATE = "fdm-pla"
 
@@ -84,13 +86,18 @@ def run(args) -> int:
     if args.piles > surface.n_faces:
         raise InputError(f"--piles {args.piles}: more piles than the model's "
                          f"{surface.n_faces} panels; use at most {surface.n_faces}")
+    alternatives: list = []
     st, info = stack_surface(surface, args.piles, args.grid, args.seed, args.time_limit,
-                             progress)
+                             progress, alternatives=alternatives)
     info["command"] = "build"
     timings["stack"] = time.perf_counter() - t0
     t = time.perf_counter()
     with progress.step("build"):
         asm = build_assembly(st, tpl, progress)
+        st, asm, info["stacking_rank"] = _first_that_folds(st, asm, alternatives, tpl, progress)
+        if info["stacking_rank"] > 1:
+            info["metrics"] = compute_metrics(st)
+            st = replace(st, metrics=info["metrics"])
     timings["build"] = time.perf_counter() - t
     t = time.perf_counter()
     results = run_checks(asm, progress, motion_steps=args.motion_steps,
@@ -127,6 +134,27 @@ def run(args) -> int:
     emit(args, "\n".join(lines), {"ok": not bad, "checks": data, "run": info,
                                   "out": str(Path(args.out))})
     return 1 if bad else 0
+
+
+def _first_that_folds(st, asm, alternatives, tpl, progress):
+    """The solver's best stacking whose solids also pass the folded 3D-state check.
+
+    Single-axis thick hinges put 90-degree corners about p/2 off the ideal lattice, so two
+    panels across a cut edge can meet in the folded state (README, "Templates"); another of
+    the solver's top stackings often has no such pair. Returns (stacking, assembly, rank),
+    rank 1 = the solver's best; if none folds cleanly, the best is kept (the check then
+    reports its pairs). Cost: one assembly and folded check per stacking tried.
+    """
+    from fabkit.checks.solids import check_folded
+    from fabkit.fabrication.assembly import build_assembly
+
+    if check_folded(asm).ok:
+        return st, asm, 1
+    for rank, alt in enumerate(alternatives, start=2):
+        alt_asm = build_assembly(alt, tpl, progress)
+        if check_folded(alt_asm).ok:
+            return alt, alt_asm, rank
+    return st, asm, 1
 
 
 def _solid_pictures(asm, folder: Path) -> None:

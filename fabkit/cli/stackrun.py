@@ -34,8 +34,11 @@ def stack_surface(
     time_limit: float,
     progress: Progress,
     tree_file: str | None = None,
+    alternatives: list[Stacking] | None = None,
 ) -> tuple[Stacking, dict]:
-    """Solve and measure; returns the stacking (metrics filled in) and the run record."""
+    """Solve and measure; returns the stacking (metrics filled in) and the run record.
+
+    ``alternatives`` receives the solver's next-best stackings (see solve_tree_stacking)."""
     grid_wd = parse_grid(grid, piles) if grid else None
     g = dual_graph(surface)
     t0 = time.perf_counter()
@@ -46,7 +49,8 @@ def stack_surface(
                               progress=progress)
     else:
         st = solve_tree_stacking(surface, piles, graph=g, grid=grid_wd, seed=seed,
-                                 time_limit=time_limit, progress=progress)
+                                 time_limit=time_limit, progress=progress,
+                                 alternatives=alternatives)
     seconds = time.perf_counter() - t0
     with progress.step("figures of merit"):
         st = replace(st, metrics=compute_metrics(st))

@@ -158,6 +158,8 @@ def solve_tree_stacking(
     progress: Progress = SILENT,
     attempts_log: list[Attempt] | None = None,
     rounds: int | None = None,
+    alternatives: list[Stacking] | None = None,
+    keep: int = 4,
 ) -> Stacking:
     """A k-pile tree stacking T_s, Q_s of ``surface`` (Sec. 4); k = 1 is Hamiltonian stacking.
 
@@ -169,6 +171,8 @@ def solve_tree_stacking(
     to a fixed work budget: 4000 / n seeds, between 2 and 12. When no variant connects on
     the compact grid (and the user gave none), the k x 1 row is tried. Raises InputError for
     impossible options and SolverFailed, naming what was tried, when nothing connects.
+    ``alternatives``, when given, receives the next ``keep - 1`` best stackings in rank order
+    (``fabkit build`` falls back to them when the best one fails a solid check).
     ``time_limit`` is honoured between variants: the best tree found by then is returned.
     Deterministic for a seed unless ``time_limit`` cuts the rounds short.
     """
@@ -188,6 +192,7 @@ def solve_tree_stacking(
         grids.append((piles, 1))
     centers = surface.centers()
     best = None
+    ranked: list[tuple] = []  # (quality, order, poses, tree, root) of every connected attempt
     paths_found: list[bool] = []
     with progress.step("tree stacking", total=rounds * len(grids)) as advance:
         for gr in grids:
@@ -208,6 +213,7 @@ def solve_tree_stacking(
                     poses, tree, root = found
                     q = _quality(surface, g, tree, root)
                     tried.append(Attempt(s, matches, True, q[1], method))
+                    ranked.append((q, len(ranked), poses, tree, root))
                     if best is None or q < best[0]:
                         best = (q, poses, tree, root)
                     if time.perf_counter() - t0 > time_limit:
@@ -224,6 +230,14 @@ def solve_tree_stacking(
             "try --grid with another shape, fewer --piles, or another --seed"
         )
     _, poses, tree, root = best
+    if alternatives is not None:
+        seen = {best[0]}
+        for q, _, p2, t2, r2 in sorted(ranked, key=lambda t: (t[0], t[1])):
+            if len(alternatives) >= keep - 1:
+                break
+            if q not in seen:
+                seen.add(q)
+                alternatives.append(stacking_from_poses(surface, g, p2, t2, root=r2))
     return stacking_from_poses(surface, g, poses, tree, root=root)
 
 
