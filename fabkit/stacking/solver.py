@@ -15,7 +15,7 @@ import networkx as nx
 
 from fabkit.errors import InputError, SolverFailed
 from fabkit.graph import dual_graph
-from fabkit.kinematics import Pose, tree_parents
+from fabkit.kinematics import tree_parents
 from fabkit.progress import SILENT, Progress
 from fabkit.stacking.accordion import accordion_poses
 from fabkit.stacking.build import choose_root, stacking_from_poses
@@ -68,14 +68,16 @@ def best_tree(
     """
     root = start
     tree = bfs_tree(n, hinges, root)
+    depth = tree_depth(n, root, tree)
     for _ in range(4):
         c = choose_root(n, tree)
         if c == root:
             break
         cand = bfs_tree(n, hinges, c)
-        if max(_depths(n, cand, c)) > max(_depths(n, tree, root)):
+        cand_depth = tree_depth(n, c, cand)
+        if cand_depth > depth:
             break
-        root, tree = c, cand
+        root, tree, depth = c, cand, cand_depth
     return tree, root
 
 
@@ -266,10 +268,11 @@ def _match(g: nx.Graph, paths, cells, n: int):
             if any(p is None for p in poses):
                 continue
             tree, root = best_tree(n, usable_hinges(g, poses), r)
-            depth = max(_depths(n, tree, root))
-            key = (depth, sum(_depths(n, tree, root)))
+            depths = _depths(n, tree, root)
+            key = (max(depths), sum(depths))
             if best is None or key < best[0]:
                 best = (key, poses, tree, root)
+        # the first two piles' reference panels usually suffice; the rest only if none connected
         if best is not None and len(refs) > 6 and r == refs[5]:
             break
     if best is None:
@@ -290,4 +293,4 @@ def solve(
                                progress=progress)
 
 
-__all__ = ["Attempt", "Pose", "best_tree", "solve", "solve_tree_stacking"]
+__all__ = ["Attempt", "best_tree", "solve", "solve_tree_stacking"]
