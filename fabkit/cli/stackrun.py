@@ -15,6 +15,7 @@ from fabkit.errors import FabkitError
 from fabkit.exchange.stacking_json import write_stacking
 from fabkit.graph import dual_graph
 from fabkit.progress import Progress
+from fabkit.stacking.budget import TimeLimit
 from fabkit.stacking.hamiltonian import hamiltonian_stacking
 from fabkit.stacking.metrics import compute_metrics
 from fabkit.stacking.model import Stacking
@@ -42,32 +43,38 @@ def stack_surface(
     grid_wd = parse_grid(grid, piles) if grid else None
     g = dual_graph(surface)
     t0 = time.perf_counter()
+    # the solver counts work; the time limit only cuts it short, and the record says so
+    limit = TimeLimit(time_limit)
     if tree_file:
         from fabkit.stacking.tree_bb import stack_given_tree
 
-        st = stack_given_tree(surface, tree_file, graph=g, time_limit=time_limit,
+        st = stack_given_tree(surface, tree_file, graph=g, time_limit=limit,
                               progress=progress)
     else:
         st = solve_tree_stacking(surface, piles, graph=g, grid=grid_wd, seed=seed,
-                                 time_limit=time_limit, progress=progress,
+                                 time_limit=limit, progress=progress,
                                  alternatives=alternatives)
     seconds = time.perf_counter() - t0
     with progress.step("figures of merit"):
         st = replace(st, metrics=compute_metrics(st))
     baseline = None
+    cut_baseline = False
     if piles > 1 or tree_file:
+        base_limit = TimeLimit(time_limit)
         try:
             with progress.step("baseline"):
-                base = hamiltonian_stacking(surface, g, seed=seed, time_limit=time_limit)
+                base = hamiltonian_stacking(surface, g, seed=seed, time_limit=base_limit)
                 baseline = compute_metrics(base)
         except FabkitError:
             baseline = None
+        cut_baseline = base_limit.hit
     run = {
         "fabkit": __version__,
         "input": surface.name,
         "options": {"piles": piles, "grid": grid, "seed": seed, "time_limit": time_limit,
                     "tree": tree_file},
         "seconds": round(seconds, 3),
+        "time_limit_hit": limit.hit or cut_baseline,
         "metrics": st.metrics,
         "baseline": baseline,
         "notes": list(surface.notes),
@@ -105,6 +112,10 @@ def summary_lines(st: Stacking, run: dict) -> list[str]:
         f"tree_depth {m['tree_depth']}, position_error {m['position_error']:.4f}",
         f"vr {m['vr']:.4f}, cr {m['cr']:.4f}, seconds {run['seconds']:.2f}",
     ]
+    if run.get("time_limit_hit"):
+        lines.append(f"time limit of {run['options']['time_limit']:g} s hit: the solver was cut "
+                     "short, so this stacking may differ from an uncut run (give a longer "
+                     "--time-limit for the full, machine-independent answer)")
     if b:
         lines.append(
             f"Hamiltonian baseline: avg_chain_norm {b['avg_chain_norm']:.4f}, tree_depth "

@@ -47,7 +47,7 @@ def pile_poses_from(graph: nx.Graph, path: Sequence[int], x0: int, pose0: Pose) 
 
 
 def part_cycles(graph: nx.Graph, arcs: Sequence[Sequence[int]], seed: int = 0,
-                time_limit: float = 2.0) -> list[list[int] | None]:
+                max_attempts: int = 20) -> list[list[int] | None]:
     """A Hamiltonian cycle of each part (as a path whose ends are adjacent), or None."""
     rng = np.random.default_rng(seed)
     out = []
@@ -55,7 +55,7 @@ def part_cycles(graph: nx.Graph, arcs: Sequence[Sequence[int]], seed: int = 0,
         sub = graph.subgraph(arc)
         path = list(arc)
         if not all(sub.has_edge(a, b) for a, b in zip(path, path[1:], strict=False)):
-            path = hamiltonian_path(graph, nodes=arc, seed=seed, time_limit=time_limit)
+            path = hamiltonian_path(graph, nodes=arc, seed=seed, max_attempts=max_attempts)
         cyc = close_cycle(sub, path, rng, tries=8 * len(arc) + 50) if path else None
         out.append(cyc)
     return out
@@ -254,7 +254,7 @@ def check_guarantee(surface, k: int, grid: tuple[int, int] | None = None,
     for name in ("slab", "arc"):
         try:
             part = (slab_partition(g, surface.centers(), k, seed=seed) if name == "slab"
-                    else balanced_partition(g, k, seed=seed, time_limit=5.0))
+                    else balanced_partition(g, k, seed=seed))
         except Exception:  # no Hamiltonian path of the whole surface
             part = None
         if part is None:

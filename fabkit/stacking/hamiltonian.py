@@ -10,7 +10,6 @@ surfaces of 2500 panels. It never assumes a path exists: it says so when it find
 
 from __future__ import annotations
 
-import time
 from collections.abc import Sequence
 
 import networkx as nx
@@ -20,6 +19,7 @@ from fabkit.errors import SolverFailed
 from fabkit.graph import dual_graph
 from fabkit.kinematics import Pose, child_pose
 from fabkit.progress import SILENT, Progress
+from fabkit.stacking.budget import NEVER, TimeLimit, as_limit
 from fabkit.stacking.build import stacking_from_poses
 from fabkit.stacking.model import Stacking
 from fabkit.surface.quad import QuadSurface
@@ -27,7 +27,7 @@ from fabkit.surface.quad import QuadSurface
 
 def _extend_rotate(
     adj: dict[int, list[int]], start: int, rng: np.random.Generator, max_rotations: int,
-    deadline: float = float("inf"),
+    limit: TimeLimit = NEVER,
 ) -> list[int] | None:
     n = len(adj)
     path = [start]
@@ -54,7 +54,7 @@ def _extend_rotate(
         if rotations >= max_rotations:
             return None
         rotations += 1
-        if rotations % 64 == 0 and time.perf_counter() > deadline:
+        if rotations % 64 == 0 and limit.expired():
             return None
         # rotation: end is adjacent to path[i]; new end becomes path[i + 1]
         options = [pos[u] for u in adj[end] if pos[u] < len(path) - 2]
@@ -83,16 +83,16 @@ def hamiltonian_path(
     graph: nx.Graph,
     nodes: Sequence[int] | None = None,
     seed: int = 0,
-    time_limit: float = 10.0,
     start: int | None = None,
     max_attempts: int = 200,
+    limit: TimeLimit = NEVER,
 ) -> list[int] | None:
     """A Hamiltonian path of ``graph`` restricted to ``nodes`` (all nodes if None), or None.
 
-    Returns the path as a list of panels, or None when none was found within ``time_limit``
-    seconds or ``max_attempts`` restarts. Deterministic for a seed (the time limit only cuts
-    restarts short). Cost: about O(n) per attempt on voxel surfaces; attempts restart from
-    other panels.
+    Returns the path as a list of panels, or None when none was found within ``max_attempts``
+    restarts of at most 20 n + 100 rotations each -- a work budget, so the answer is the same
+    on any machine -- or when ``limit`` (the user's time limit) cut the search short.
+    Deterministic for a seed. Cost: about O(n) per attempt on voxel surfaces.
     """
     node_list = sorted(graph.nodes) if nodes is None else sorted(nodes)
     if not node_list:
@@ -102,7 +102,6 @@ def hamiltonian_path(
     if len(node_list) == 1:
         return node_list[:]
     rng = np.random.default_rng(seed)
-    deadline = time.perf_counter() + time_limit
     # Low-degree panels must be path ends; start there when there are any.
     by_degree = sorted(node_list, key=lambda v: (len(adj[v]), v))
     attempt = 0
@@ -114,11 +113,11 @@ def hamiltonian_path(
         else:
             s = node_list[int(rng.integers(len(node_list)))]
         path = _extend_rotate(adj, s, rng, max_rotations=20 * len(node_list) + 100,
-                              deadline=deadline)
+                              limit=limit)
         if path is not None:
             return path
         attempt += 1
-        if time.perf_counter() > deadline or attempt >= max_attempts:
+        if attempt >= max_attempts or limit.expired():
             return None
 
 
@@ -172,23 +171,26 @@ def hamiltonian_stacking(
     surface: QuadSurface,
     graph: nx.Graph | None = None,
     seed: int = 0,
-    time_limit: float = 10.0,
+    time_limit: TimeLimit | float | None = None,
     progress: Progress = SILENT,
+    max_attempts: int = 200,
 ) -> Stacking:
     """The baseline: one pile from a Hamiltonian path of G (Sec. 2.5.1), root at the tree centre.
 
-    Raises :class:`SolverFailed` naming the model and the time spent when no path is found.
-    Cost: one path search plus O(n).
+    ``time_limit`` (seconds or a :class:`TimeLimit`) only cuts the search short. Raises
+    :class:`SolverFailed` naming the model and the work done when no path is found within
+    ``max_attempts`` restarts. Cost: one path search plus O(n).
     """
     g = dual_graph(surface) if graph is None else graph
-    t0 = time.perf_counter()
+    limit = as_limit(time_limit)
     with progress.step("path search", total=None):
-        path = hamiltonian_path(g, seed=seed, time_limit=time_limit)
+        path = hamiltonian_path(g, seed=seed, max_attempts=max_attempts, limit=limit)
     if path is None:
+        why = (f"the time limit of {limit.seconds:g} s cut the search short; give a longer "
+               "--time-limit or another --seed") if limit.hit else (
+               f"{max_attempts} restarts; try another --seed")
         raise SolverFailed(
-            f"{surface.name}: no Hamiltonian path found in {time.perf_counter() - t0:.1f} s "
-            f"({surface.n_faces} panels); try another --seed or a longer --time-limit"
-        )
+            f"{surface.name}: no Hamiltonian path found ({surface.n_faces} panels): {why}")
     poses = [None] * surface.n_faces
     for v, pose in pile_poses(g, path, Pose(0, 0, 0, 0, 1)):
         poses[v] = pose

@@ -51,22 +51,22 @@ def inner_edges(graph: nx.Graph, part_of: list[int]) -> int:
 
 
 def balanced_partition(
-    graph: nx.Graph, k: int, seed: int = 0, time_limit: float = 10.0, offsets: int = 16,
-    path: list[int] | None = None,
+    graph: nx.Graph, k: int, seed: int = 0, offsets: int = 16,
+    path: list[int] | None = None, max_attempts: int = 40,
 ) -> Partition:
     """Cut one Hamiltonian path (or cycle) of G into k arcs of balanced sizes.
 
-    ``path`` is a Hamiltonian path of G already found (else one is searched). Returns a
-    :class:`Partition`; raises :class:`SolverFailed` when no Hamiltonian path of G is found
-    within ``time_limit``. Cost: one path search + O(offsets * |E|).
+    ``path`` is a Hamiltonian path of G already found (else one is searched, at most
+    ``max_attempts`` restarts). Returns a :class:`Partition`; raises :class:`SolverFailed`
+    when no Hamiltonian path of G is found. Cost: one path search + O(offsets * |E|).
     """
     n = graph.number_of_nodes()
     if not 1 <= k <= n:
         raise ValueError(f"k must be between 1 and {n}")
     if path is None:
-        path = hamiltonian_path(graph, seed=seed, time_limit=time_limit)
+        path = hamiltonian_path(graph, seed=seed, max_attempts=max_attempts)
     if path is None:
-        raise SolverFailed(f"no Hamiltonian path of the model found in {time_limit:.0f} s")
+        raise SolverFailed(f"no Hamiltonian path of the model found in {max_attempts} restarts")
     rng = np.random.default_rng(seed)
     cycle = close_cycle(graph, path, rng, tries=4 * n) if n >= 4 else None
     sizes = part_sizes(n, k)
@@ -96,7 +96,6 @@ def slab_partition(
     centers: np.ndarray,
     k: int,
     seed: int = 0,
-    time_limit: float = 10.0,
 ) -> Partition | None:
     """Cut the surface into k slabs of balanced sizes across its longest directions.
 
@@ -146,8 +145,7 @@ def slab_partition(
         arcs, cyclic = [], True
         for i in range(k):
             nodes = order[bounds[i]:bounds[i + 1]].tolist()
-            path = hamiltonian_path(graph, nodes=nodes, seed=seed,
-                                    time_limit=time_limit / (2 * k), max_attempts=12)
+            path = hamiltonian_path(graph, nodes=nodes, seed=seed, max_attempts=12)
             if path is None:
                 break
             cyc = close_cycle(graph.subgraph(nodes), path, rng, tries=8 * len(nodes) + 50)

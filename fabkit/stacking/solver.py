@@ -2,13 +2,13 @@
 
 partition (4.1) -> pile placement (4.2) -> path optimisation (4.3) -> geometric matching and
 bridges (4.4) -> T_s as a breadth-first tree of the usable hinges from its centre (the
-reference node v_r). Attempts with other seeds run until one connects every pile or the time
-budget ends; a forest is never returned.
+reference node v_r). A fixed number of rounds with other seeds runs (a work budget, so the
+answer is the same on any machine, :mod:`fabkit.stacking.budget`); the user's time limit only
+cuts the rounds short and says so. A forest is never returned.
 """
 
 from __future__ import annotations
 
-import time
 from dataclasses import dataclass
 
 import networkx as nx
@@ -18,6 +18,7 @@ from fabkit.graph import dual_graph
 from fabkit.kinematics import tree_parents
 from fabkit.progress import SILENT, Progress
 from fabkit.stacking.accordion import accordion_poses
+from fabkit.stacking.budget import NEVER, TimeLimit, as_limit
 from fabkit.stacking.build import choose_root, stacking_from_poses
 from fabkit.stacking.guarantee import cycle_stacking
 from fabkit.stacking.hamiltonian import hamiltonian_path, hamiltonian_stacking
@@ -96,30 +97,36 @@ def _quality(surface: QuadSurface, g: nx.Graph, tree: list[tuple[int, int]],
     return (round(pe * (1.0 + avg), 9), tree_depth(n, root, tree))
 
 
+PATH_ATTEMPTS = (12, 1)
+"""Restarts of the global Hamiltonian path search per round: while every search so far found
+one, and once one failed (thin branching surfaces often have none; each restart costs at most
+20 n + 100 rotations)."""
+
+
 def _candidates(g: nx.Graph, centers, piles: int, grid: tuple[int, int], seed: int,
-                deadline: float = float("inf"), path_time: float = 5.0, found: list | None = None):
+                limit: TimeLimit = NEVER, path_attempts: int = PATH_ATTEMPTS[0],
+                found: list | None = None):
     """The pipeline's variants; each yields (method, poses|None, paths, cells).
 
     The accordion fold of one Hamiltonian path comes first: it is quick and almost always
-    joins the piles, so a short ``deadline`` (perf_counter time) still leaves a valid result;
-    the variants after it are tried while time remains. ``path_time`` bounds the search for
+    joins the piles, so a short time ``limit`` still leaves a valid result; the variants after
+    it are tried unless the limit cut the run short. ``path_attempts`` bounds the search for
     the global Hamiltonian path; whether it found one is appended to ``found``. Deterministic
-    for a seed when the deadline is not reached.
+    for a seed unless the limit is hit.
     """
     n = g.number_of_nodes()
-    path = hamiltonian_path(g, seed=seed,
-                            time_limit=max(0.05, min(path_time, deadline - time.perf_counter())))
+    path = hamiltonian_path(g, seed=seed, max_attempts=path_attempts, limit=limit)
     if found is not None:
         found.append(path is not None)
     if path is not None:
         poses = accordion_poses(g, path, piles, grid)
         if poses is not None:
             yield "accordion", poses, None, None
-    if time.perf_counter() > deadline:
+    if limit.expired():
         return
     arc = balanced_partition(g, piles, seed=seed, path=path) if path is not None else None
     for name, part in (("slab", slab_partition(g, centers, piles, seed=seed)), ("arc", arc)):
-        if part is None or time.perf_counter() > deadline:
+        if part is None or limit.expired():
             continue
         cells = place_piles(hyper_weights(g, part.part_of(n), piles), grid, seed=seed)
         paths = zipper_paths(g, part.arcs, cells, seed=seed)
@@ -134,7 +141,7 @@ def _candidates(g: nx.Graph, centers, piles: int, grid: tuple[int, int], seed: i
         for cells_p in placements:
             hits = 0
             for o in range(4):
-                if time.perf_counter() > deadline:
+                if limit.expired():
                     return
                 r = cycle_stacking(g, [list(a) for a in part.arcs], cycles, cells_p, o)
                 if r is not None:
@@ -142,7 +149,7 @@ def _candidates(g: nx.Graph, centers, piles: int, grid: tuple[int, int], seed: i
                     yield f"{name}+cycle-cut", r[0], r[1], cells_p
             if hits:
                 break
-    if time.perf_counter() > deadline:
+    if limit.expired():
         return
     cells = [(x, y) for y in range(grid[1]) for x in range(grid[0])][:piles]
     paths = lockstep_paths(g, cells, seed=seed)
@@ -156,7 +163,7 @@ def solve_tree_stacking(
     graph: nx.Graph | None = None,
     grid: tuple[int, int] | None = None,
     seed: int = 0,
-    time_limit: float = 60.0,
+    time_limit: TimeLimit | float | None = 60.0,
     progress: Progress = SILENT,
     attempts_log: list[Attempt] | None = None,
     rounds: int | None = None,
@@ -175,17 +182,19 @@ def solve_tree_stacking(
     impossible options and SolverFailed, naming what was tried, when nothing connects.
     ``alternatives``, when given, receives the next ``keep - 1`` best stackings in rank order
     (``fabkit build`` falls back to them when the best one fails a solid check).
-    ``time_limit`` is honoured between variants: the best tree found by then is returned.
-    Deterministic for a seed unless ``time_limit`` cuts the rounds short.
+    ``time_limit`` (seconds, or a :class:`~fabkit.stacking.budget.TimeLimit` whose ``hit`` the
+    caller reads afterwards) only cuts the run short, between variants: the best tree found by
+    then is returned. Every other stop counts work, so the stacking is byte-identical for a
+    seed on any machine unless the limit is hit.
     """
     g = dual_graph(surface) if graph is None else graph
     n = surface.n_faces
     if piles < 1 or piles > n:
         raise InputError(f"--piles {piles}: must be between 1 and the number of panels ({n})")
+    limit = as_limit(time_limit)
     if piles == 1:
-        return hamiltonian_stacking(surface, g, seed=seed, time_limit=time_limit,
+        return hamiltonian_stacking(surface, g, seed=seed, time_limit=limit,
                                     progress=progress)
-    t0 = time.perf_counter()
     if rounds is None:
         rounds = min(12, max(2, 4000 // n))
     tried: list[Attempt] = [] if attempts_log is None else attempts_log
@@ -201,11 +210,11 @@ def solve_tree_stacking(
             for r in range(rounds):
                 s = seed + 7919 * r
                 # once a search for the global path has failed, later rounds try it briefly:
-                # surfaces without one (thin branching tubes) would spend 5 s a round on it
-                path_time = 5.0 if all(paths_found) else 0.5
+                # surfaces without one (thin branching tubes) would spend seconds a round on it
+                attempts = PATH_ATTEMPTS[0] if all(paths_found) else PATH_ATTEMPTS[1]
                 for method, poses, paths, cells in _candidates(g, centers, piles, gr, s,
-                                                               deadline=t0 + time_limit,
-                                                               path_time=path_time,
+                                                               limit=limit,
+                                                               path_attempts=attempts,
                                                                found=paths_found):
                     found = _match(g, paths, cells, n) if poses is None else _tree_of(g, poses)
                     matches = count_matches(g, paths, cells) if paths is not None else 0
@@ -218,17 +227,19 @@ def solve_tree_stacking(
                     ranked.append((q, len(ranked), poses, tree, root))
                     if best is None or q < best[0]:
                         best = (q, poses, tree, root)
-                    if time.perf_counter() - t0 > time_limit:
+                    if limit.expired():
                         break
                 advance(1)
-                if time.perf_counter() - t0 > time_limit:
+                if limit.expired():
                     break
-            if best is not None or time.perf_counter() - t0 > time_limit:
+            if best is not None or limit.expired():
                 break
     if best is None:
+        cut = (f"; the time limit of {limit.seconds:g} s cut the run short, give a longer "
+               "--time-limit" if limit.hit else "")
         raise SolverFailed(
             f"{surface.name}: no variant joined all {piles} piles into one tree "
-            f"({len(tried)} attempts on grids {grids} in {time.perf_counter() - t0:.1f} s); "
+            f"({len(tried)} attempts on grids {grids}){cut}; "
             "try --grid with another shape, fewer --piles, or another --seed"
         )
     _, poses, tree, root = best
@@ -285,7 +296,7 @@ def solve(
     piles: int = 2,
     grid: tuple[int, int] | None = None,
     seed: int = 0,
-    time_limit: float = 60.0,
+    time_limit: TimeLimit | float | None = 60.0,
     progress: Progress = SILENT,
 ) -> Stacking:
     """The library entry point: stack ``surface`` into ``piles`` piles (see solve_tree_stacking)."""

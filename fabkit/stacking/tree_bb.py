@@ -62,6 +62,7 @@ from fabkit.exchange.stacking_json import read_json
 from fabkit.graph import dual_graph
 from fabkit.kinematics import Pose, bfs_order, child_pose
 from fabkit.progress import SILENT, Progress
+from fabkit.stacking.budget import TimeLimit, as_limit
 from fabkit.stacking.build import choose_root, stacking_from_poses
 from fabkit.stacking.model import Stacking
 from fabkit.surface.quad import QuadSurface
@@ -69,6 +70,10 @@ from fabkit.surface.quad import QuadSurface
 FOLD_NAMES = ("valley", "mountain", "side")
 _VALLEY, _MOUNTAIN, _SIDE = 0, 1, 2
 _CHECK_EVERY = 2048
+
+NODE_BUDGET = 1_000_000
+"""Search nodes of the branch and bound when the caller gives no ``node_limit``: a work
+budget, so the stacking of a given tree is the same on any machine."""
 """Nodes between two looks at the clock (and progress updates)."""
 
 
@@ -237,7 +242,7 @@ class _Search:
         self.upper = eq9_bound(n, edges)
         self.lower = degree_lower_bound(n, edges)
 
-    def run(self, max_piles: int, deadline: float, node_limit: int | None,
+    def run(self, max_piles: int, limit: TimeLimit, node_limit: int | None,
             progress_advance, stats: dict) -> list[tuple] | None:
         """Best poses (x, y, z, o, f) in order positions with piles <= max_piles, or None.
 
@@ -317,8 +322,7 @@ class _Search:
             if nodes >= next_check:
                 next_check += every
                 progress_advance(every)
-                if time.perf_counter() > deadline or (node_limit is not None
-                                                      and nodes >= node_limit):
+                if (node_limit is not None and nodes >= node_limit) or limit.expired():
                     timed_out = True
                     stop = True
                     continue
@@ -401,17 +405,20 @@ def stack_given_tree(
     surface: QuadSurface,
     tree_file: str | os.PathLike | Mapping,
     graph: nx.Graph | None = None,
-    time_limit: float = 60.0,
+    time_limit: TimeLimit | float | None = 60.0,
     progress: Progress = SILENT,
     stats: dict | None = None,
-    node_limit: int | None = None,
+    node_limit: int | None = NODE_BUDGET,
 ) -> Stacking:
     """The most compact stacking of the given tree: fewest piles, then fewest levels (Sec. 3.1).
 
     ``tree_file`` is read by :func:`load_tree` (its root, else the tree centre of
     :func:`~fabkit.stacking.build.choose_root`). Branch and bound as in the module docstring,
-    starting from the Eq. 9 bound. When ``time_limit`` seconds (or ``node_limit`` search nodes)
-    run out, returns the best stacking found so far (always a valid one); raises
+    starting from the Eq. 9 bound. When ``node_limit`` search nodes (a work budget: the same
+    answer on any machine) or the ``time_limit`` (seconds or a
+    :class:`~fabkit.stacking.budget.TimeLimit`; it only cuts the search short, and then
+    ``time_limit_hit`` in ``stats`` says so) run out, returns the best stacking found so far
+    (always a valid one); raises
     :class:`SolverFailed` only when none was found. If ``stats`` is a dict it receives the
     search statistics: ``nodes`` (placements tried), ``pruned`` (cut by the bound), ``dead``
     (cut by a collision forced ahead), ``collisions`` (branches that put two panels in one
@@ -432,13 +439,14 @@ def stack_given_tree(
     st = {"nodes": 0, "pruned": 0, "dead": 0, "collisions": 0, "leaves": 0, "improvements": 0,
           "eq9_bound": search.upper, "lower_bound": search.lower, "eq9_held": True,
           "timed_out": False, "first_leaf_nodes": -1}
-    deadline = t0 + time_limit
+    limit = as_limit(time_limit)
     with progress.step("tree branch and bound", total=None) as advance:
-        best = search.run(search.upper, deadline, node_limit, advance, st)
+        best = search.run(search.upper, limit, node_limit, advance, st)
         if best is None and not st["timed_out"]:
             st["eq9_held"] = False  # no stacking within Eq. 9 on this grid: search on
             left = None if node_limit is None else max(1, node_limit - st["nodes"])
-            best = search.run(n, deadline, left, advance, st)
+            best = search.run(n, limit, left, advance, st)
+    st["time_limit_hit"] = limit.hit
     seconds = time.perf_counter() - t0
     st["seconds"] = round(seconds, 3)
     if best is None:
