@@ -1,4 +1,4 @@
-"""Exports: STL bodies watertight, 3MF one named object per body, STEP reads back, BOM."""
+"""Exports: STL bodies watertight, 3MF one object with a named part per body, STEP, BOM."""
 
 from __future__ import annotations
 
@@ -13,6 +13,7 @@ import pytest
 import trimesh
 
 from fabkit.cli import main
+from fabkit.export.meshes import read_3mf_bodies
 from fabkit.export.run import export_all
 from fabkit.fabrication.assembly import build_assembly
 from fabkit.fabrication.source import path_stacking, strip_stacking
@@ -40,16 +41,15 @@ def test_stl_bodies_are_watertight(strip_out):
         assert all(b.is_watertight and b.volume > 0 for b in bodies)
 
 
-def test_3mf_one_named_object_per_body(strip_out):
+def test_3mf_one_object_a_named_part_per_body(strip_out):
     asm, out, _ = strip_out
     with zipfile.ZipFile(out / "stacked.3mf") as z:
         root = ET.fromstring(z.read("3D/3dmodel.model"))
     items = root.find(NS + "build").findall(NS + "item")
-    objs = {o.get("id"): o.get("name") for o in root.iter(NS + "object")}
-    names = [objs[i.get("objectid")] for i in items]
-    assert names == [b.name for b in asm.bodies]
-    scene = trimesh.load(out / "stacked.3mf")
-    assert len(scene.graph.nodes_geometry) == len(asm.bodies)
+    assert len(items) == 1
+    assert list(read_3mf_bodies(out / "stacked.3mf")) == [b.name for b in asm.bodies]
+    whole = trimesh.load(out / "stacked.3mf", force="mesh")  # a plain 3MF reader: one mesh
+    assert whole.volume == pytest.approx(sum(asm.part(b).volume() for b in asm.bodies), rel=1e-4)
 
 
 def test_step_reads_back_with_the_same_solids(strip_out):

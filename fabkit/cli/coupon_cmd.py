@@ -61,7 +61,7 @@ def run(args) -> int:
     eye = np.repeat(np.eye(4)[None], len(names), axis=0)
     with atomic_output_dir(Path(args.out)) as tmp:
         tris = write_stl(tmp / "coupon.stl", names, eye, cache, header="fabkit coupon")
-        write_3mf(tmp / "coupon.3mf", names, names, eye, cache, instanced=False)
+        write_3mf(tmp / "coupon.3mf", names, names, eye, cache, object_name="coupon")
         write_json(tmp / "coupon.json", {"template": tpl.name, "clearances_mm": values,
                                          "measured_pin_gap_mm": measured})
     lines = [f"coupon of {tpl.name}: {len(values)} samples, clearances "

@@ -1,4 +1,4 @@
-"""Mesh exports of an assembly: binary STL (all bodies) and 3MF (one named object per body).
+"""Mesh exports of an assembly: binary STL (all bodies) and 3MF (one object, a named part per body).
 
 Each distinct part's triangle mesh is taken from manifold3d once and placed per body with its
 rigid transform, so the cost is O(triangles written). Output bytes are deterministic (fixed
@@ -76,10 +76,15 @@ def write_stl(path: Path, keys: Sequence, transforms: np.ndarray, cache: MeshCac
     return total
 
 
-def _mesh_xml(v: np.ndarray, t: np.ndarray) -> str:
-    verts = "".join(f'<vertex x="{x:.6g}" y="{y:.6g}" z="{z:.6g}"/>' for x, y, z in v.tolist())
-    tris = "".join(f'<triangle v1="{a}" v2="{b}" v3="{c}"/>' for a, b, c in t.tolist())
-    return f"<mesh><vertices>{verts}</vertices><triangles>{tris}</triangles></mesh>"
+def _vertices_xml(v: np.ndarray) -> str:
+    return "".join(f'<vertex x="{x:.6g}" y="{y:.6g}" z="{z:.6g}"/>' for x, y, z in v.tolist())
+
+
+def _triangles_xml(t: np.ndarray, colour: np.ndarray | None = None) -> str:
+    if colour is None:
+        return "".join(f'<triangle v1="{a}" v2="{b}" v3="{c}"/>' for a, b, c in t.tolist())
+    return "".join(f'<triangle v1="{a}" v2="{b}" v3="{c}" pid="1" p1="{k}"/>'
+                   for (a, b, c), k in zip(t.tolist(), colour.tolist(), strict=True))
 
 
 def _xml_attr(s: str) -> str:
@@ -87,53 +92,63 @@ def _xml_attr(s: str) -> str:
             .replace(">", "&gt;"))
 
 
+SLIC3R_CONFIG = "Metadata/Slic3r_PE_model.config"
+"""PrusaSlicer's per-object metadata inside a 3MF: the named volumes (parts) of each object
+as ranges of its triangles. PrusaSlicer, SuperSlicer and PrusaSlicer-derived slicers read it."""
+
+
 def write_3mf(path: Path, names: Sequence[str], keys: Sequence, transforms: np.ndarray,
               cache: MeshCache, colours: Sequence[str] | None = None, unit: str = "millimeter",
-              instanced: bool = True) -> int:
-    """3MF with one named object per body; returns the number of objects.
+              object_name: str = "stack") -> int:
+    """3MF holding every body as a named part of ONE object; returns the number of parts.
 
-    ``instanced``: each distinct part's mesh is stored once and every body is an object whose
-    single component references it with the body's transform (3MF core spec components), so
-    the file stays small for large models; else every body carries its own placed mesh.
-    ``colours``: optional "#RRGGBB" per body (a basematerials group, one entry per colour).
+    Why one object: a slicer must get the assembly as printed. PrusaSlicer 2.5 turns every
+    3MF object, and every component of a component object, into an object of its own and
+    drops each onto the bed (measured: a 67-body stack of 111 mm sliced 12.65 mm tall). So
+    the file has one mesh object ``object_name`` whose mesh is every body placed by its
+    transform (world coordinates, as printed), the bodies' triangles consecutive in body
+    order, and PrusaSlicer's ``Metadata/Slic3r_PE_model.config`` naming each triangle range
+    as a part (``panel-NNNN``, ``hinge-AAAA-BBBB``), so the slicer shows one object with
+    named parts in place. Any 3MF reader gets the whole stack in world coordinates; a
+    reader of the config (:func:`read_3mf_bodies`) gets every body by its name.
+    ``colours``: optional "#RRGGBB" per body, written as a core-spec basematerials group
+    (one entry per distinct colour, sorted) and a property on every triangle.
+    Cost: O(triangles written); output bytes deterministic.
     """
-    objs, items = [], []
     mat_xml, pid_of = "", {}
     if colours is not None:
         uniq = sorted(set(colours))
         pid_of = {c: i for i, c in enumerate(uniq)}
         mat_xml = '<basematerials id="1">' + "".join(
             f'<base name="{c}" displaycolor="{c}"/>' for c in uniq) + "</basematerials>"
-    next_id = 2
-    part_id: dict[str, int] = {}
-    if instanced:
-        for key in keys:
-            k = repr(key)
-            if k not in part_id:
-                v, t = cache.get(key)
-                part_id[k] = next_id
-                objs.append(f'<object id="{next_id}" type="model" name="part-{len(part_id)}">'
-                            f"{_mesh_xml(v, t)}</object>")
-                next_id += 1
+    verts, tris, volumes = [], [], []
+    nv = nt = 0
     for i, (name, key, m) in enumerate(zip(names, keys, transforms, strict=True)):
-        mat = f' pid="1" pindex="{pid_of[colours[i]]}"' if colours is not None else ""
-        if instanced:
-            r = m[:3, :3]
-            tr = " ".join(f"{x:.9g}" for x in [*r[:, 0], *r[:, 1], *r[:, 2], *m[:3, 3]])
-            body = (f'<components><component objectid="{part_id[repr(key)]}" '
-                    f'transform="{tr}"/></components>')
-        else:
-            v, t = cache.get(key)
-            body = _mesh_xml(_placed(v, m), t)
-        objs.append(f'<object id="{next_id}" type="model" name="{_xml_attr(name)}"{mat}>'
-                    f"{body}</object>")
-        items.append(f'<item objectid="{next_id}"/>')
-        next_id += 1
+        v, t = cache.get(key)
+        colour = None if colours is None else np.full(len(t), pid_of[colours[i]])
+        verts.append(_vertices_xml(_placed(v, m)))
+        tris.append(_triangles_xml(t + nv, colour))
+        volumes.append((name, nt, nt + len(t) - 1))
+        nv += len(v)
+        nt += len(t)
+    obj_id = 2
+    mat = ' pid="1" pindex="0"' if colours is not None else ""
+    obj = (f'<object id="{obj_id}" type="model" name="{_xml_attr(object_name)}"{mat}><mesh>'
+           f'<vertices>{"".join(verts)}</vertices><triangles>{"".join(tris)}</triangles>'
+           "</mesh></object>")
     model = ('<?xml version="1.0" encoding="UTF-8"?>\n'
              f'<model unit="{unit}" xml:lang="en-US" '
              'xmlns="http://schemas.microsoft.com/3dmanufacturing/core/2015/02">'
-             f"<resources>{mat_xml}{''.join(objs)}</resources>"
-             f"<build>{''.join(items)}</build></model>")
+             f"<resources>{mat_xml}{obj}</resources>"
+             f'<build><item objectid="{obj_id}"/></build></model>')
+    config = ('<?xml version="1.0" encoding="UTF-8"?>\n<config>\n'
+              f' <object id="{obj_id}" instances_count="1">\n'
+              f'  <metadata type="object" key="name" value="{_xml_attr(object_name)}"/>\n'
+              + "".join(f'  <volume firstid="{a}" lastid="{b}">\n'
+                        f'   <metadata type="volume" key="name" value="{_xml_attr(n)}"/>\n'
+                        '   <metadata type="volume" key="volume_type" value="ModelPart"/>\n'
+                        "  </volume>\n" for n, a, b in volumes)
+              + " </object>\n</config>\n")
     content_types = (
         '<?xml version="1.0" encoding="UTF-8"?>\n'
         '<Types xmlns="http://schemas.openxmlformats.org/package/2006/content-types">'
@@ -148,8 +163,33 @@ def write_3mf(path: Path, names: Sequence[str], keys: Sequence, transforms: np.n
             "</Relationships>")
     with zipfile.ZipFile(path, "w", compression=zipfile.ZIP_DEFLATED) as z:
         for name, data in (("[Content_Types].xml", content_types), ("_rels/.rels", rels),
-                           ("3D/3dmodel.model", model)):
+                           ("3D/3dmodel.model", model), (SLIC3R_CONFIG, config)):
             info = zipfile.ZipInfo(name, date_time=_ZIP_TIME)
             info.compress_type = zipfile.ZIP_DEFLATED
             z.writestr(info, data)
-    return len(items)
+    return len(volumes)
+
+
+def read_3mf_bodies(path: Path) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+    """{part name: (vertices, triangles)} of a 3MF written by :func:`write_3mf`, in world
+    coordinates (the build item's object mesh split by the PrusaSlicer config's triangle
+    ranges); each body's vertices are only those its triangles use. Cost: O(file size)."""
+    import xml.etree.ElementTree as ET
+
+    ns = "{http://schemas.microsoft.com/3dmanufacturing/core/2015/02}"
+    with zipfile.ZipFile(path) as z:
+        root = ET.fromstring(z.read("3D/3dmodel.model"))
+        config = ET.fromstring(z.read(SLIC3R_CONFIG))
+    item = root.find(f"{ns}build/{ns}item").get("objectid")
+    obj = next(o for o in root.iter(f"{ns}object") if o.get("id") == item)
+    v = np.array([[float(e.get(k)) for k in "xyz"] for e in obj.iter(f"{ns}vertex")])
+    t = np.array([[int(e.get(k)) for k in ("v1", "v2", "v3")]
+                  for e in obj.iter(f"{ns}triangle")], dtype=np.int64)
+    cobj = next(o for o in config.iter("object") if o.get("id") == item)
+    out = {}
+    for vol in cobj.iter("volume"):
+        name = next(m.get("value") for m in vol.iter("metadata") if m.get("key") == "name")
+        tt = t[int(vol.get("firstid")):int(vol.get("lastid")) + 1]
+        used, inv = np.unique(tt, return_inverse=True)
+        out[name] = (v[used], inv.reshape(-1, 3))
+    return out

@@ -7,6 +7,7 @@ from pathlib import Path
 
 from fabkit.export.bom import write_bom
 from fabkit.export.meshes import MeshCache, is_closed, write_3mf, write_stl
+from fabkit.export.orient import folded_placement
 from fabkit.export.step import StepParts, pile_colour_hex, write_step
 from fabkit.fabrication.assembly import Assembly
 from fabkit.progress import SILENT, Progress
@@ -19,9 +20,10 @@ def write_template(path: Path, asm: Assembly) -> None:
 
 def export_all(asm: Assembly, out: Path, progress: Progress = SILENT, step: bool = True,
                folded: bool = True) -> dict:
-    """stacked.stl/.3mf/.step, folded.stl/.step, bom.csv, template.json; returns
+    """stacked.stl/.3mf/.step, folded.stl/.3mf/.step, bom.csv, template.json; returns
     {file: count} (triangles, objects, solids, rows). Raises RuntimeError if a part mesh is
-    not closed (a bug)."""
+    not closed (a bug). The folded files stand in the input's own orientation, on the bed
+    (export.orient.folded_placement)."""
     out = Path(out)
     keys = [b.part for b in asm.bodies]
     names = [b.name for b in asm.bodies]
@@ -39,7 +41,7 @@ def export_all(asm: Assembly, out: Path, progress: Progress = SILENT, step: bool
                                            colours)
         advance(1)
         if folded:
-            fold = asm.transforms(1.0)
+            fold = folded_placement(asm, cache)  # the input's orientation, on the bed
             written["folded.stl"] = write_stl(out / "folded.stl", keys, fold, cache)
             advance(1)
             written["folded.3mf"] = write_3mf(out / "folded.3mf", names, keys, fold, cache,
@@ -59,7 +61,7 @@ def export_all(asm: Assembly, out: Path, progress: Progress = SILENT, step: bool
             written["stacked.step"] = write_step(out / "stacked.step", asm, stacked, parts, label)
             advance(1)
             if folded:
-                written["folded.step"] = write_step(out / "folded.step", asm,
-                                                    asm.transforms(1.0), parts, label)
+                written["folded.step"] = write_step(out / "folded.step", asm, fold, parts,
+                                                    label)
                 advance(1)
     return written
