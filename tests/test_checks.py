@@ -31,7 +31,8 @@ def test_good_product_passes_every_check(l14):
     results = run_checks(l14, motion_steps=6)
     assert not failed(results), [r.line() for r in results]
     names = [r.name for r in results]
-    assert names == ["solids", "stacked", "hinge clearance", "folded", "motion"]
+    assert names == ["solids", "stacked", "hinge clearance", "folded", "shape", "printable",
+                     "motion"]
     hinge = results[2].measured
     assert hinge["radial_min_median_max_mm"][0] >= 0.3 - 1e-4
     assert hinge["axial_min_median_max_mm"][0] == pytest.approx(0.3, abs=1e-4)
@@ -45,7 +46,7 @@ def test_bridges_between_three_piles_pass(tpl):
     asm = build_assembly(strip_stacking(3, "side"), tpl)
     results = run_checks(asm, motion_steps=4)
     assert not failed(results)
-    assert results[4].ok  # flat strip: nothing turns, nothing collides
+    assert results[-1].ok  # flat strip: nothing turns, nothing collides
 
 
 def test_pin_moved_into_its_neighbouring_knuckle_fails(l14):

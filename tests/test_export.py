@@ -93,7 +93,7 @@ def test_cli_build_then_check(tmp_path, capsys):
               "stacking.json", "template.json"):
         assert (out / f).is_file(), f
     data = json.loads((out / "checks.json").read_text())
-    assert data["ok"] and len(data["checks"]) == 5
+    assert data["ok"] and len(data["checks"]) == 7
     assert main(["check", str(out), "--quiet", "--no-motion"]) == 0
     text = capsys.readouterr().out
     assert "hinge clearance" in text and "OK" in text
