@@ -226,7 +226,7 @@ def find_islands(asm: Assembly, progress: Progress = SILENT) -> tuple[list[Islan
             rels = sl.relative(i, js)
             for j2, rel in zip(js.tolist(), rels, strict=True):
                 off = int(sl.first[j2] - sl.first[i])
-                ck = (sl.keys[i], sl.keys[j2], off, _rel_key(rel))
+                ck = (sl.keys[i], sl.keys[j2], off, i == j2, _rel_key(rel))
                 got = pair_cache.get(ck)
                 if got is None:
                     evaluated += 1
