@@ -1,0 +1,373 @@
+"""Replay ``unfold.json`` against the two 3MF files of a build folder (unfold-format.md).
+
+Only the files are used, as the spec says anyone can: ``unfold.json``, ``stacked.3mf``
+(every body as printed) and ``folded.3mf`` (the shape). :func:`replay` checks, in order:
+
+1. complete: every body of stacked.3mf listed once with a panel as carrier (a panel carries
+   itself), the same bodies in folded.3mf, every hinge's parent and child panels, the hinges
+   one tree rooted at ``root``, frame 0 all zeros, every step's frames in range;
+2. small steps: between consecutive frames no point of any body moves more than 2 mm (the
+   bound from each body's box corners; where it exceeds 2 mm, the body's vertices exactly);
+3. no collision: in every frame no two bodies intersect by more than 1 mm^3 (manifold3d
+   boolean). Frame 0 tests every pair (broad phase); a later frame only the pairs whose
+   relative placement changed (bodies grouped by their motion since the previous frame);
+4. the end is the shape: the last frame puts every body where folded.3mf has it within
+   0.05 mm. folded.3mf may stand the shape elsewhere (turned upright, on the bed): the one
+   rigid motion taking the plan's root body onto its folded.3mf copy is applied first, and
+   reported.
+
+3MF forms read (build-folder.md): one named object per body (a mesh, or components placed by
+their transforms), one object whose components reference named objects, and one mesh object
+whose named parts are triangle ranges of PrusaSlicer's ``Metadata/Slic3r_PE_model.config``.
+"""
+
+from __future__ import annotations
+
+import time
+import xml.etree.ElementTree as ET
+import zipfile
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+from manifold3d import Manifold, Mesh
+
+from fabkit.checks.collide import candidate_pairs as sweep_pairs
+from fabkit.checks.collide import world_aabbs
+from fabkit.checks.solids import CheckResult
+from fabkit.errors import InputError
+from fabkit.motion.collide import BodySet, candidate_pairs
+from fabkit.motion.plan import Plan
+from fabkit.motion.tree import HingeTree
+
+MAX_STEP_MM = 2.0
+MAX_OVERLAP_MM3 = 1.0
+END_TOL_MM = 0.05
+WORST = 20
+
+_NS = "{http://schemas.microsoft.com/3dmanufacturing/core/2015/02}"
+_SLIC3R = "Metadata/Slic3r_PE_model.config"
+
+
+@dataclass
+class MeshBody:
+    """One body of a 3MF file in world coordinates."""
+
+    vertices: np.ndarray  # (V, 3)
+    triangles: np.ndarray  # (T, 3)
+
+
+def _transform(attr: str | None) -> np.ndarray:
+    m = np.eye(4)
+    if attr:
+        v = [float(x) for x in attr.split()]
+        if len(v) != 12:
+            raise ValueError(f"transform {attr!r} has {len(v)} numbers, not 12")
+        m[:3, :3] = np.array(v[:9]).reshape(3, 3).T
+        m[:3, 3] = v[9:]
+    return m
+
+
+def read_3mf_bodies(path: str | Path) -> dict[str, MeshBody]:
+    """{body name: mesh in world coordinates} of a 3MF in any of the forms of build-folder.md.
+
+    InputError if the file cannot be read or names a body twice. Cost: O(file size)."""
+    p = Path(path)
+    try:
+        with zipfile.ZipFile(p) as z:
+            model = ET.fromstring(z.read("3D/3dmodel.model"))
+            config = ET.fromstring(z.read(_SLIC3R)) if _SLIC3R in z.namelist() else None
+        return _bodies(model, config)
+    except (OSError, KeyError, zipfile.BadZipFile, ET.ParseError, ValueError, StopIteration,
+            TypeError) as exc:
+        raise InputError(f"{p}: cannot be read as a 3MF of named bodies ({exc}); rebuild "
+                         "the folder") from None
+
+
+def _bodies(model: ET.Element, config: ET.Element | None) -> dict[str, MeshBody]:
+    objects = {o.get("id"): o for o in model.iter(f"{_NS}object")}
+    ranges: dict[str, list[tuple[str, int, int]]] = {}
+    if config is not None:
+        for o in config.iter("object"):
+            vols = []
+            for vol in o.iter("volume"):
+                name = next(m.get("value") for m in vol.iter("metadata")
+                            if m.get("key") == "name")
+                vols.append((name, int(vol.get("firstid")), int(vol.get("lastid"))))
+            ranges[o.get("id")] = vols
+    out: dict[str, MeshBody] = {}
+
+    def add(name: str | None, v: np.ndarray, t: np.ndarray) -> None:
+        if not name:
+            raise ValueError("a body has no name")
+        if name in out:
+            raise ValueError(f"body {name!r} appears twice")
+        out[name] = MeshBody(v, t)
+
+    def mesh_of(obj: ET.Element) -> tuple[np.ndarray, np.ndarray] | None:
+        mesh = obj.find(f"{_NS}mesh")
+        if mesh is None:
+            return None
+        v = np.array([[float(e.get(k)) for k in "xyz"] for e in mesh.iter(f"{_NS}vertex")],
+                     dtype=float).reshape(-1, 3)
+        t = np.array([[int(e.get(k)) for k in ("v1", "v2", "v3")]
+                      for e in mesh.iter(f"{_NS}triangle")], dtype=np.int64).reshape(-1, 3)
+        return v, t
+
+    def placed(obj: ET.Element, m: np.ndarray) -> list[tuple[np.ndarray, np.ndarray]]:
+        got = mesh_of(obj)
+        if got is not None:
+            v, t = got
+            return [(v @ m[:3, :3].T + m[:3, 3], t)]
+        parts = []
+        for c in obj.iter(f"{_NS}component"):
+            parts += placed(objects[c.get("objectid")], m @ _transform(c.get("transform")))
+        return parts
+
+    def merged(parts):
+        vs, ts, n = [], [], 0
+        for v, t in parts:
+            vs.append(v)
+            ts.append(t + n)
+            n += len(v)
+        return np.concatenate(vs), np.concatenate(ts)
+
+    for item in model.iter(f"{_NS}item"):
+        oid = item.get("objectid")
+        obj = objects[oid]
+        m = _transform(item.get("transform"))
+        got = mesh_of(obj)
+        if got is not None and oid in ranges:
+            v, t = got
+            v = v @ m[:3, :3].T + m[:3, 3]
+            for name, a, b in ranges[oid]:
+                tt = t[a:b + 1]
+                used, inv = np.unique(tt, return_inverse=True)
+                add(name, v[used], inv.reshape(-1, 3))
+            continue
+        comps = list(obj.findall(f"{_NS}components/{_NS}component"))
+        if got is None and len(comps) > 1:  # one stack object: each component a named body
+            for c in comps:
+                ref = objects[c.get("objectid")]
+                add(ref.get("name"), *merged(placed(ref, m @ _transform(c.get("transform")))))
+            continue
+        add(obj.get("name"), *merged(placed(obj, m)))
+    return out
+
+
+@dataclass
+class Folder:
+    """What the replay reads: the plan and both states' bodies."""
+
+    plan: Plan
+    stacked: dict[str, MeshBody]
+    folded: dict[str, MeshBody]
+
+
+def read_folder(d: str | Path) -> Folder:
+    """unfold.json, stacked.3mf and folded.3mf of a build folder; InputError if one is missing
+    or unreadable."""
+    from fabkit.exchange.unfold_json import read_unfold
+
+    d = Path(d)
+    for name in ("unfold.json", "stacked.3mf", "folded.3mf"):
+        if not (d / name).is_file():
+            raise InputError(f"{d / name}: not found; give a folder written by 'fabkit build'")
+    return Folder(read_unfold(d / "unfold.json"), read_3mf_bodies(d / "stacked.3mf"),
+                  read_3mf_bodies(d / "folded.3mf"))
+
+
+def _complete(f: Folder) -> tuple[list[str], HingeTree | None, dict]:
+    plan = f.plan
+    bad: list[str] = []
+    names = [n for n, _ in plan.bodies]
+    seen: set[str] = set()
+    for n in names:
+        if n in seen:
+            bad.append(f"body {n} listed twice")
+        seen.add(n)
+    for n in sorted(set(f.stacked) - seen):
+        bad.append(f"body {n} of stacked.3mf is not in unfold.json")
+    for n in sorted(seen - set(f.stacked)):
+        bad.append(f"body {n} of unfold.json is not in stacked.3mf")
+    for n in sorted(set(f.stacked) ^ set(f.folded)):
+        bad.append(f"body {n} is in one of stacked.3mf and folded.3mf only")
+    carrier = dict(plan.bodies)
+    panels = sorted(n for n, c in plan.bodies if n == c)
+    index = {n: i for i, n in enumerate(panels)}
+    for n, c in plan.bodies:
+        if c not in index:
+            bad.append(f"body {n}: its carrier {c} is not a panel (a panel carries itself)")
+    if plan.root not in index:
+        bad.append(f"root {plan.root} is not a panel")
+    hnames = [h.name for h in plan.hinges]
+    if len(set(hnames)) != len(hnames):
+        bad.append("a hinge name appears twice")
+    for h in plan.hinges:
+        for role, n in (("parent", h.parent), ("child", h.child)):
+            if n not in index:
+                bad.append(f"hinge {h.name}: its {role} {n} is not a panel")
+    tree = None
+    if not bad:
+        try:
+            tree = HingeTree.build(len(panels), index[plan.root],
+                                   [index[h.parent] for h in plan.hinges],
+                                   [index[h.child] for h in plan.hinges],
+                                   np.array([h.axis[0] for h in plan.hinges]).reshape(-1, 3),
+                                   np.array([np.subtract(h.axis[1], h.axis[0])
+                                             for h in plan.hinges]).reshape(-1, 3))
+        except ValueError as exc:
+            bad.append(f"the hinges are not one tree rooted at {plan.root}: {exc}")
+    if len(plan.frames) and np.abs(plan.frames[0]).max(initial=0.0) != 0.0:
+        bad.append("frame 0 is not all zeros")
+    carrier_index = {n: index.get(carrier[n], -1) for n in names}
+    return bad, tree, carrier_index
+
+
+def _manifold(b: MeshBody) -> Manifold:
+    return Manifold(Mesh(vert_properties=np.ascontiguousarray(b.vertices, dtype=np.float32),
+                         tri_verts=np.ascontiguousarray(b.triangles, dtype=np.uint32)))
+
+
+def _kabsch(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """4x4 rigid motion taking points a onto b (least squares, proper rotation)."""
+    ca, cb = a.mean(axis=0), b.mean(axis=0)
+    u, _, vt = np.linalg.svd((a - ca).T @ (b - cb))
+    d = np.sign(np.linalg.det(vt.T @ u.T)) or 1.0
+    r = vt.T @ np.diag([1.0, 1.0, d]) @ u.T
+    m = np.eye(4)
+    m[:3, :3] = r
+    m[:3, 3] = cb - r @ ca
+    return m
+
+
+def replay(f: Folder) -> CheckResult:
+    """Check the plan of ``f`` (see the module docstring); "unfold" in checks.json. Cost: one
+    boolean per changed near pair per frame (cached by relative placement) and O(bodies) per
+    frame for the step bound."""
+    t0 = time.perf_counter()
+    plan = f.plan
+    worst, tree, cidx = _complete(f)
+    measured: dict = {"frames": plan.n_frames, "steps": len(plan.steps),
+                      "hinges": len(plan.hinges), "bodies": len(plan.bodies)}
+    if worst:
+        measured["complete"] = False
+        return CheckResult("unfold", False, measured, worst[:WORST],
+                           seconds=time.perf_counter() - t0)
+    measured["complete"] = True
+    names = [n for n, _ in plan.bodies]
+    carrier = np.array([cidx[n] for n in names], dtype=np.int64)
+    mesh = [f.stacked[n] for n in names]
+    solids = [_manifold(b) for b in mesh]
+    box = np.array([np.concatenate([b.vertices.min(axis=0), b.vertices.max(axis=0)])
+                    for b in mesh])
+    lo, hi = box[:, :3], box[:, 3:]
+    corners = np.stack([np.where(np.array([i & 1, i & 2, i & 4], bool), hi, lo)
+                        for i in range(8)], axis=1)  # (B, 8, 3)
+    bodies = BodySet(list(range(len(names))), lambda k: solids[k], box)
+    rad = np.radians(plan.frames)
+    # 3. collisions: frame 0 all pairs; then pairs across motion groups
+    cache: dict = {}
+    stats = {"booleans": 0, "pairs_tested": 0}
+    overlaps: list[tuple[float, int, int, int]] = []
+
+    def volume(a: int, b: int, ma: np.ndarray, mb: np.ndarray) -> float:
+        rel = np.linalg.solve(ma, mb)
+        key = (a, b, tuple(np.round(rel[:3], 6).ravel().tolist()))
+        got = cache.get(key)
+        if got is None:
+            stats["booleans"] += 1
+            got = float((solids[a].transform(np.ascontiguousarray(ma[:3, :4]))
+                         ^ solids[b].transform(np.ascontiguousarray(mb[:3, :4]))).volume())
+            cache[key] = got
+        return got
+
+    eye = np.tile(np.eye(4), (len(names), 1, 1))
+    first = sweep_pairs(world_aabbs(box, eye), 0.0)
+    for a, b in first.tolist():
+        stats["pairs_tested"] += 1
+        v = volume(a, b, eye[a], eye[b])
+        if v > MAX_OVERLAP_MM3:
+            overlaps.append((v, 0, a, b))
+    max_step = 0.0
+    jumps: list[tuple[float, int, int]] = []
+    prev = tree.motions(rad[0])[carrier]
+    for k in range(1, plan.n_frames):
+        cur = tree.motions(rad[k])[carrier]
+        # 2. step size: bound from box corners, exact vertices where the bound is over 2 mm
+        d = cur - prev
+        disp = np.linalg.norm(np.einsum("bij,bkj->bki", d[:, :3, :3], corners)
+                              + d[:, None, :3, 3], axis=-1).max(axis=1)
+        over = np.flatnonzero(disp > MAX_STEP_MM)
+        for b in over.tolist():
+            v = mesh[b].vertices
+            disp[b] = float(np.linalg.norm(v @ d[b, :3, :3].T + d[b, :3, 3], axis=1).max())
+        step = float(disp.max()) if len(disp) else 0.0
+        max_step = max(max_step, step)
+        if step > MAX_STEP_MM:
+            jumps.append((step, k, int(np.argmax(disp))))
+        # 3. groups of bodies that moved together since the previous frame
+        delta = cur @ np.linalg.inv(prev)
+        keys = np.round(delta[:, :3, :].reshape(len(names), -1), 6)
+        _, group = np.unique(keys, axis=0, return_inverse=True)
+        group = group.ravel()
+        if group.max(initial=0) > 0:
+            for g in range(int(group.max())):
+                ia = np.flatnonzero(group == g)
+                ib = np.flatnonzero(group > g)
+                pa, pb = candidate_pairs(bodies, cur[ia], ia, cur[ib], ib)
+                for x, y in zip(ia[pa].tolist(), ib[pb].tolist(), strict=True):
+                    a, b = min(x, y), max(x, y)
+                    stats["pairs_tested"] += 1
+                    v = volume(a, b, cur[a], cur[b])
+                    if v > MAX_OVERLAP_MM3:
+                        overlaps.append((v, k, a, b))
+        prev = cur
+    # 4. the end against folded.3mf, after the one rigid motion of the root body
+    end = prev
+    root_i = next(i for i, n in enumerate(names) if n == plan.root)
+    rv = mesh[root_i].vertices
+    fv = f.folded[plan.root].vertices
+    dev = np.zeros(len(names))
+    align = np.eye(4)
+    if len(fv) == len(rv):
+        align = _kabsch(rv @ end[root_i, :3, :3].T + end[root_i, :3, 3], fv)
+    for i, n in enumerate(names):
+        m = align @ end[i]
+        got = mesh[i].vertices @ m[:3, :3].T + m[:3, 3]
+        want = f.folded[n].vertices
+        if len(got) == len(want):
+            dev[i] = float(np.linalg.norm(got - want, axis=1).max())
+        else:
+            from scipy.spatial import cKDTree
+
+            dev[i] = max(float(cKDTree(want).query(got)[0].max()),
+                         float(cKDTree(got).query(want)[0].max()))
+    turn = float(np.degrees(np.arccos(np.clip((np.trace(align[:3, :3]) - 1) / 2, -1, 1))))
+    worst = []
+    for step, k, b in sorted(jumps, key=lambda x: (-x[0], x[1]))[:WORST // 2]:
+        worst.append(f"frame {k - 1} -> {k}: {names[b]} moves {step:.3g} mm "
+                     f"(more than {MAX_STEP_MM:g})")
+    for v, k, a, b in sorted(overlaps, key=lambda x: (-x[0], x[1]))[:WORST // 2]:
+        worst.append(f"frame {k}: {names[a]} x {names[b]} overlap {v:.4g} mm^3")
+    off = np.flatnonzero(dev > END_TOL_MM)
+    for i in off[np.argsort(-dev[off], kind="stable")][:WORST // 2].tolist():
+        worst.append(f"last frame: {names[i]} is {dev[i]:.3g} mm from folded.3mf")
+    measured.update({
+        "max_step_mm": round(max_step, 4), "step_limit_mm": MAX_STEP_MM,
+        "frames_over_step": len(jumps),
+        "colliding_frames": len({k for _, k, _, _ in overlaps}),
+        "max_overlap_mm3": round(max((v for v, *_ in overlaps), default=0.0), 4),
+        "overlap_limit_mm3": MAX_OVERLAP_MM3,
+        "end_max_mm": round(float(dev.max(initial=0.0)), 4), "end_limit_mm": END_TOL_MM,
+        "folded_turned_deg": round(turn, 3),
+        "folded_moved_mm": round(float(np.linalg.norm(align[:3, 3])), 3),
+        "pairs_tested": stats["pairs_tested"], "booleans": stats["booleans"],
+    })
+    ok = not jumps and not overlaps and not len(off)
+    return CheckResult("unfold", ok, measured, worst, seconds=time.perf_counter() - t0)
+
+
+def replay_folder(d: str | Path) -> CheckResult:
+    """:func:`replay` of the build folder ``d`` (reads the three files)."""
+    return replay(read_folder(d))

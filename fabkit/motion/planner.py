@@ -1,0 +1,345 @@
+"""A collision-free unfolding of a built stack: which hinges turn, in which order, how far.
+
+Design (paper Sec. 5.3 used a discrete-domain sampling-based planner [XL15]: Xi and Lien,
+"Continuous unfolding of polyhedra - a motion planning approach", IROS 2015, which restricts
+every link's angle to a discrete set and searches that lattice). Here the lattice is the same
+idea, searched greedily in the order of the tree:
+
+- **Configuration**: one angle per hinge, turned from the stacked state (0) towards its 3D
+  angle ``folded - stacked`` (a multiple of 90 degrees). Angles only grow in magnitude
+  (monotone: a hinge never closes again), so every accepted move is progress and the search
+  ends.
+- **Moves**: one hinge turns while everything else stays; its subtree (the child panel, the
+  panels hanging from it, their pins) turns rigidly about the hinge's axis as it is at that
+  moment (carried by the parent). A move goes either all the way to the hinge's 3D angle, or,
+  when that collides, to the last 45-degree waypoint before the first collision ("parking": a
+  panel standing at 90 degrees is out of the pile's way), to be finished later.
+- **Order**: hinges are tried root first (breadth-first in the tree): a subtree still folded
+  is compact, so it sweeps a small volume; the first move that is free is taken, and after
+  every accepted move the list is tried again from the start. If this greedy order gets stuck,
+  the leaves-first order is tried with its own work budget.
+- **Frames**: a move of angle A whose moving bodies reach at most R mm from its axis is cut
+  into steps of 90 / 2^m degrees with the smallest m such that the step moves no point more
+  than 1.9 mm (R from the corners of each body's box, a bound on every point: the spec's
+  limit is 2 mm). The angles of every frame are multiples of 90 / 2^m, so the same hinge
+  kind at the same angle is the same configuration anywhere in the model and the collision
+  cache (motion.collide.Narrow) measures it once.
+- **Collisions**: every frame of a move is tested, coarse to fine (every 2^j-th frame first,
+  so a colliding move is usually rejected after a few tests), moving x static only: an
+  annulus test about the axis for the whole move, then bounding spheres and oriented boxes per
+  frame, then the exact manifold3d intersection volume (> 0.9 mm^3 is a collision; the replay
+  check fails above 1 mm^3), which is what ``fabkit check`` replays.
+- **Budget**: work counts frame tests and booleans, never seconds: same input, same plan.
+
+Why not the alternatives (measured on mountain-34 k=2, fdm-pla, 67 bodies):
+- all hinges together (the old straight unfolding): first collision at t = 0.083;
+- FCL (python-fcl 0.7) mesh-mesh collide on the near pairs that dominate (panel faces 0.3 mm
+  apart in a pile, knuckles 0.3 mm around their pin) took 320-1400 us a pair against
+  560-1100 us for the manifold3d boolean, with no volume: not worth a second engine;
+- OMPL over all hinge angles: 33 to 460 dimensions with a collision test of ~1 ms per pair;
+  the tree order gives the structure a sampler would have to discover.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from fabkit.fabrication.assembly import Assembly
+from fabkit.motion.collide import BodySet, Narrow, candidate_pairs, local_boxes
+from fabkit.motion.plan import Blocker, Plan, PlanHinge, PlanStep
+from fabkit.motion.tree import HingeTree, rotation
+from fabkit.progress import SILENT, Progress
+
+STEP_MM = 1.9
+"""Largest displacement of any point between two frames (the spec allows 2 mm)."""
+PLAN_VOLUME = 0.9
+"""mm^3: an intersection above this is a collision for the planner (the replay fails > 1)."""
+WAYPOINT = math.pi / 4
+"""Parking angles are multiples of 45 degrees."""
+DEFAULT_BUDGET = 400_000
+"""Work units (frame tests + booleans) per search order."""
+
+
+class MotionBlocked(Exception):
+    """No plan within the budget: ``blockers`` say which hinges could not turn and where."""
+
+    def __init__(self, blockers: list[Blocker], done: int, total: int, plan: Plan) -> None:
+        self.blockers = blockers
+        self.done = done
+        self.total = total
+        self.partial = plan
+        super().__init__(f"{total - done} of {total} hinges could not be opened")
+
+
+@dataclass
+class _Hit:
+    frame: int  # 1-based frame of the move where the collision is
+    angle: float  # radians turned from the stacked state there
+    a: int
+    b: int
+    volume: float
+
+
+@dataclass
+class _Search:
+    q: np.ndarray
+    rows: list[np.ndarray] = field(default_factory=list)
+    steps: list[tuple[int, float, float, int, int]] = field(default_factory=list)
+    work: int = 0
+
+
+class Scene:
+    """The bodies of an assembly, their carriers and the hinge tree, at a configuration q."""
+
+    def __init__(self, asm: Assembly) -> None:
+        self.asm = asm
+        keys = [b.part for b in asm.bodies]
+
+        def part(key):
+            return asm.builder.pin() if key == "pin" else asm.builder.panel(key)
+
+        self.bodies = BodySet(keys, part, local_boxes(keys, part))
+        self.narrow = Narrow(self.bodies)
+        self.t0 = asm.transforms()
+        self.carrier = np.array([b.panel for b in asm.bodies], dtype=np.int64)
+        ax = asm.axes
+        self.tree = HingeTree.build(asm.stacking.n, asm.stacking.root, [a.parent for a in ax],
+                                    [a.child for a in ax], np.stack([a.point for a in ax]),
+                                    np.stack([a.direction for a in ax]))
+        # the 3D angle turned from the stacked one: a multiple of 90 degrees by construction
+        self.final = np.array([math.radians(90 * round(math.degrees(
+            a.folded_angle - a.stacked_angle) / 90)) for a in ax])
+        inside = np.zeros((len(ax), asm.stacking.n), bool)
+        self.subtrees = self.tree.subtree_panels()
+        for h, panels in enumerate(self.subtrees):
+            inside[h, panels] = True
+        self.moving = [np.flatnonzero(inside[h][self.carrier]) for h in range(len(ax))]
+        self.static = [np.flatnonzero(~inside[h][self.carrier]) for h in range(len(ax))]
+        lo, hi = self.bodies.box[:, :3], self.bodies.box[:, 3:]
+        self.corners = np.stack([np.where(np.array([i & 1, i & 2, i & 4], bool), hi, lo)
+                                 for i in range(8)], axis=1)  # (B, 8, 3) local box corners
+
+    def world(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(panel motions (F,4,4), body placements (B,4,4)) at configuration q."""
+        m = self.tree.motions(q)
+        return m, m[self.carrier] @ self.t0
+
+    def sweep(self, q: np.ndarray, h: int, target: float, sequential: bool,
+              search: _Search) -> tuple[list[float], _Hit | None]:
+        """Turn hinge h from q[h] to ``target``: the frame angles and the first collision found
+        (coarse to fine, or in order when ``sequential``), None if every frame is free."""
+        m, w = self.world(q)
+        p = int(self.tree.parent[h])
+        point = m[p, :3, :3] @ self.tree.point[h] + m[p, :3, 3]
+        direc = m[p, :3, :3] @ self.tree.direction[h]
+        u = direc / np.linalg.norm(direc)
+        mov, sta = self.moving[h], self.static[h]
+        # R: farthest corner of a moving body's box from the axis
+        wc = np.einsum("bij,bkj->bki", w[mov, :3, :3], self.corners[mov]) + w[mov, None, :3, 3]
+        rel = wc - point
+        radial = np.linalg.norm(rel - (rel @ u)[..., None] * u, axis=-1)
+        r_max = float(radial.max())
+        a = float(q[h])
+        span = target - a
+        level = 0
+        while (math.pi / 2) / 2 ** level * r_max > STEP_MM:
+            level += 1
+        step = (math.pi / 2) / 2 ** level
+        n = max(1, int(round(abs(span) / step)))
+        sign = 1.0 if span > 0 else -1.0
+        angles = [a + sign * k * step for k in range(1, n + 1)]
+        angles[-1] = target
+        # broad phase for the whole move: static bodies outside the swept annulus never meet
+        cen = np.einsum("bij,bj->bi", w[:, :3, :3], self.bodies.centre) + w[:, :3, 3]
+        rad = self.bodies.radius
+        relc = cen - point
+        axial = relc @ u
+        radc = np.linalg.norm(relc - axial[:, None] * u, axis=1)
+        lo_a, hi_a = (axial[mov] - rad[mov]).min(), (axial[mov] + rad[mov]).max()
+        lo_r, hi_r = (radc[mov] - rad[mov]).min(), (radc[mov] + rad[mov]).max()
+        keep = ((axial[sta] + rad[sta] >= lo_a) & (axial[sta] - rad[sta] <= hi_a)
+                & (radc[sta] + rad[sta] >= lo_r) & (radc[sta] - rad[sta] <= hi_r))
+        sta = sta[keep]
+        ks = list(range(1, n + 1))
+        if not sequential:
+            ks.sort(key=lambda k: (-(k & -k).bit_length(), k))
+        w_mov, w_sta = w[mov], w[sta]
+        for k in ks:
+            g = rotation(point, direc, angles[k - 1] - a)
+            wm = g @ w_mov
+            search.work += 1
+            ia, ib = candidate_pairs(self.bodies, wm, mov, w_sta, sta)
+            before = self.narrow.booleans
+            hit = None
+            for x, y in zip(ia.tolist(), ib.tolist(), strict=True):
+                v = self.narrow.volume(int(mov[x]), int(sta[y]), wm[x], w_sta[y])
+                if v > PLAN_VOLUME and (hit is None or v > hit.volume):
+                    hit = _Hit(k, angles[k - 1], int(mov[x]), int(sta[y]), v)
+            search.work += self.narrow.booleans - before
+            if hit is not None:
+                return angles, hit
+        return angles, None
+
+
+def _order(scene: Scene, name: str) -> list[int]:
+    bfs = list(scene.tree.order)
+    return bfs if name == "root first" else bfs[::-1]
+
+
+def _search(scene: Scene, order: list[int], budget: int, progress_cb) -> tuple[_Search, dict]:
+    s = _Search(np.zeros(len(scene.final)))
+    s.rows.append(s.q.copy())
+    pending = [h for h in order if abs(scene.final[h]) > 1e-12]
+    blocked: dict[int, _Hit] = {}
+    while pending and s.work < budget:
+        moved = False
+        for h in pending:
+            angles, hit = scene.sweep(s.q, h, float(scene.final[h]), False, s)
+            if hit is None:
+                _commit(s, h, angles)
+                pending.remove(h)
+                blocked.pop(h, None)
+                moved = True
+                break
+            blocked[h] = hit
+            if s.work >= budget:
+                break
+        if moved:
+            progress_cb(len(scene.final) - len(pending))
+            continue
+        for h in pending:  # park: advance to the last free waypoint before the first collision
+            if s.work >= budget:
+                break
+            angles, hit = scene.sweep(s.q, h, float(scene.final[h]), True, s)
+            assert hit is not None
+            blocked[h] = hit
+            a0 = float(s.q[h])
+            reach = abs(hit.angle - a0)
+            free = [k for k in range(hit.frame - 1)
+                    if abs(angles[k] - a0) < reach and _on_waypoint(angles[k])]
+            if free:
+                _commit(s, h, angles[:free[-1] + 1])
+                moved = True
+                break
+        if not moved:
+            break
+    return s, {"pending": pending, "blocked": blocked}
+
+
+def _on_waypoint(angle: float) -> bool:
+    r = angle / WAYPOINT
+    return abs(r - round(r)) < 1e-9 and abs(angle) > 1e-12
+
+
+def _commit(s: _Search, h: int, angles: list[float]) -> None:
+    start = len(s.rows)
+    a0 = float(s.q[h])
+    for ang in angles:
+        s.q[h] = ang
+        s.rows.append(s.q.copy())
+    s.steps.append((h, a0, float(s.q[h]), start, len(s.rows) - 1))
+
+
+def plan_unfolding(asm: Assembly, budget: int = DEFAULT_BUDGET,
+                   progress: Progress = SILENT) -> Plan:
+    """A collision-free unfolding of ``asm`` from the stacked state to the 3D state.
+
+    Returns a :class:`Plan` (frames in degrees, steps in words). Raises
+    :class:`MotionBlocked` with the blocking hinges when neither order finds one within
+    ``budget`` work units each. Cost: about (frames x candidate pairs) booleans, each
+    0.1-1 ms; the congruence cache removes repeated configurations.
+    """
+    scene = Scene(asm)
+    best = None
+    tried = {}
+    for name in ("root first", "leaves first"):
+        with progress.step(f"motion plan ({name})", total=len(scene.final)) as advance:
+            done = [0]
+
+            def cb(k, advance=advance, done=done):
+                advance(k - done[0])
+                done[0] = k
+
+            s, info = _search(scene, _order(scene, name), budget, cb)
+        tried[name] = {"work": s.work, "open": len(scene.final) - len(info["pending"])}
+        if not info["pending"]:
+            plan = _to_plan(scene, s)
+            plan.stats.update({"order": name, "work": s.work, "tried": tried,
+                               "booleans": scene.narrow.booleans})
+            return plan
+        if best is None or len(info["pending"]) < len(best[1]["pending"]):
+            best = (s, info)
+    s, info = best
+    blockers = [_blocker(scene, s, h, info["blocked"].get(h)) for h in info["pending"]]
+    plan = _to_plan(scene, s)
+    plan.stats.update({"order": None, "work": s.work, "tried": tried})
+    raise MotionBlocked(blockers, len(scene.final) - len(info["pending"]), len(scene.final),
+                        plan)
+
+
+def _blocker(scene: Scene, s: _Search, h: int, hit: _Hit | None) -> Blocker:
+    names = [b.name for b in scene.asm.bodies]
+    hn = hinge_name(scene.asm, h)
+    target = math.degrees(scene.final[h])
+    if hit is None:
+        return Blocker(hn, math.degrees(s.q[h]), target, ("?", "?"), 0.0)
+    return Blocker(hn, math.degrees(hit.angle), target, (names[hit.a], names[hit.b]),
+                   hit.volume)
+
+
+def hinge_name(asm: Assembly, h: int) -> str:
+    """``hinge-PPPP-CCCC`` from the two panel names (build-folder.md)."""
+    ax = asm.axes[h]
+    p, c = asm.bodies[ax.parent].name, asm.bodies[ax.child].name
+    return f"hinge-{p.split('-', 1)[1]}-{c.split('-', 1)[1]}"
+
+
+def _to_plan(scene: Scene, s: _Search) -> Plan:
+    asm = scene.asm
+    names = [b.name for b in asm.bodies]
+    hinges = []
+    for h, ax in enumerate(asm.axes):
+        p0 = [round(float(x), 6) for x in ax.point]
+        p1 = [round(float(x), 6) for x in np.asarray(ax.point) + np.asarray(ax.direction)]
+        hinges.append(PlanHinge(hinge_name(asm, h), names[ax.parent], names[ax.child],
+                                (tuple(p0), tuple(p1))))
+    steps = [PlanStep(_describe(scene, h, a0, a1), start, end)
+             for h, a0, a1, start, end in s.steps]
+    frames = np.degrees(np.array(s.rows))
+    bodies = [(b.name, names[b.panel]) for b in asm.bodies]
+    return Plan(names[asm.stacking.root], bodies, hinges, steps, frames,
+                {"frames": len(frames), "steps": len(steps)})
+
+
+def _describe(scene: Scene, h: int, a0: float, a1: float) -> str:
+    """The instruction of one move, in words: what turns, about which hinge, how far."""
+    asm = scene.asm
+    ax = asm.axes[h]
+    piles = asm.piles
+    pp, pc = int(piles[ax.parent]) + 1, int(piles[ax.child]) + 1
+    sub = scene.subtrees[h]
+    turned = abs(math.degrees(a1 - a0))
+    moving_piles = sorted({int(piles[i]) + 1 for i in sub.tolist()})
+    whole = [k for k in moving_piles
+             if int((piles[sub] == k - 1).sum()) == int((piles == k - 1).sum())]
+    name = hinge_name(asm, h)
+    child = asm.bodies[ax.child].name
+    if len(sub) == 1:
+        what = child
+    else:
+        what = f"{child} with the {len(sub) - 1} panel{'s' if len(sub) > 2 else ''} on it"
+    if whole and pc != pp and pc in whole:
+        head = f"Lift pile {pc} off pile {pp}: turn {what} about {name}"
+    else:
+        head = f"Open {name} (pile {pc}, level {asm.poses[ax.child].z}): turn {what}"
+    done = abs(a1 - scene.final[h]) < 1e-9
+    if done:
+        dihedral = round(math.degrees(ax.folded_angle))
+        end = ("until the two panels lie flat" if dihedral == 0 else
+               "until the two panels stand at a right angle")
+        return f"{head} by {turned:.0f} degrees, {end}"
+    return (f"{head} by {turned:.0f} degrees, part way, out of the way "
+            f"({abs(math.degrees(scene.final[h] - a1)):.0f} degrees remain for later)")

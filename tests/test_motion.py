@@ -1,0 +1,207 @@
+"""Motion planning (fabkit.motion), unfold.json (exchange.unfold_json) and its replay check
+(checks.replay): a plan that holds replays clean; a plan with a jump, one through a panel,
+one that ends off the shape and a file missing a body fail."""
+
+from __future__ import annotations
+
+import json
+import math
+import shutil
+
+import numpy as np
+import pytest
+
+from fabkit.checks.replay import read_folder, replay, replay_folder
+from fabkit.errors import InputError
+from fabkit.exchange.unfold_json import dumps_unfold, plan_from_dict, read_unfold, write_unfold
+from fabkit.export.run import export_all
+from fabkit.fabrication.assembly import build_assembly
+from fabkit.fabrication.source import strip_stacking
+from fabkit.fabrication.template import load_template
+from fabkit.motion import MotionBlocked, plan_unfolding
+from fabkit.motion.planner import Scene
+from fabkit.motion.tree import HingeTree
+
+
+@pytest.fixture(scope="module")
+def built(tmp_path_factory):
+    """A 3-panel accordion (one pile, two 180-degree folds): assembly, plan, build folder."""
+    asm = build_assembly(strip_stacking(3, "valley"), load_template("fdm-pla"))
+    plan = plan_unfolding(asm)
+    d = tmp_path_factory.mktemp("accordion")
+    export_all(asm, d, step=False)
+    write_unfold(plan, d / "unfold.json")
+    return asm, plan, d
+
+
+def _edit(src, tmp_path, change):
+    d = tmp_path / "edited"
+    shutil.copytree(src, d)
+    data = json.loads((d / "unfold.json").read_text())
+    change(data)
+    (d / "unfold.json").write_text(json.dumps(data))
+    return d
+
+
+def test_tree_kinematics_is_the_assemblys_unfolding(built):
+    asm, _, _ = built
+    scene = Scene(asm)
+    m = scene.tree.motions(scene.final)
+    assert np.allclose(m @ asm.frames, asm.panel_frames(1.0), atol=1e-9)
+
+
+def test_plan_goes_from_the_stack_to_the_shape_in_small_steps(built):
+    asm, plan, _ = built
+    assert np.all(plan.frames[0] == 0)
+    final = [90 * round(math.degrees(a.folded_angle - a.stacked_angle) / 90) for a in asm.axes]
+    assert np.allclose(plan.frames[-1], final)
+    # steps cover the frames in order, each one hinge turning
+    assert plan.steps[0].start == 1 and plan.steps[-1].end == plan.n_frames - 1
+    for a, b in zip(plan.steps, plan.steps[1:], strict=False):
+        assert b.start == a.end + 1
+    assert all("hinge-" in s.text and "degrees" in s.text for s in plan.steps)
+    names = {b.name for b in asm.bodies}
+    assert {n for n, _ in plan.bodies} == names
+
+
+def test_file_round_trip_is_byte_stable(built, tmp_path):
+    _, plan, d = built
+    text = (d / "unfold.json").read_text()
+    again = read_unfold(d / "unfold.json")
+    assert dumps_unfold(again) == text
+    assert json.loads(text)["format"] == "fabkit.unfold/1"
+
+
+def test_good_plan_replays_clean(built):
+    _, _, d = built
+    r = replay_folder(d)
+    assert r.ok, r.line()
+    assert r.measured["max_step_mm"] <= 2.0
+    assert r.measured["end_max_mm"] <= 0.05
+
+
+def test_plan_with_a_jump_fails(built, tmp_path):
+    _, _, d = built
+
+    def jump(data):
+        data["frames"] = data["frames"][:2] + data["frames"][-1:]
+        data["steps"] = [{"text": "all at once", "frames": [1, 2]}]
+    r = replay_folder(_edit(d, tmp_path, jump))
+    assert not r.ok and r.measured["frames_over_step"] >= 1
+    assert any("moves" in w for w in r.worst)
+
+
+def test_plan_through_a_panel_fails(built, tmp_path):
+    _, _, d = built
+
+    def wrong_way(data):  # first turn hinge 0 the wrong way, into its parent, and back
+        n = len(data["hinges"])
+        out = [[-1.0 * k if j == 0 else 0.0 for j in range(n)] for k in range(1, 21)]
+        back = out[::-1][1:] + [[0.0] * n]
+        data["frames"] = data["frames"][:1] + out + back + data["frames"][1:]
+        for s in data["steps"]:
+            s["frames"] = [s["frames"][0] + 40, s["frames"][1] + 40]
+    r = replay_folder(_edit(d, tmp_path, wrong_way))
+    assert not r.ok and r.measured["colliding_frames"] >= 1, r.line()
+    assert r.measured["frames_over_step"] == 0 and r.measured["end_max_mm"] <= 0.05
+    assert any("overlap" in w for w in r.worst)
+
+
+def test_plan_that_ends_off_the_shape_fails(built, tmp_path):
+    _, _, d = built
+
+    def stop_early(data):
+        data["frames"] = data["frames"][:-10]
+        data["steps"][-1]["frames"][1] = len(data["frames"]) - 1
+    r = replay_folder(_edit(d, tmp_path, stop_early))
+    assert not r.ok and r.measured["end_max_mm"] > 0.05
+    assert any("from folded.3mf" in w for w in r.worst)
+
+
+def test_file_missing_a_body_fails(built, tmp_path):
+    _, _, d = built
+    r = replay_folder(_edit(d, tmp_path, lambda data: data["bodies"].pop(1)))
+    assert not r.ok and r.measured["complete"] is False
+    assert any("is not in unfold.json" in w for w in r.worst)
+
+
+def test_hinges_that_are_not_a_tree_fail(built, tmp_path):
+    _, _, d = built
+
+    def loop(data):
+        data["hinges"][1]["child"] = data["root"]
+    r = replay_folder(_edit(d, tmp_path, loop))
+    assert not r.ok and any("tree" in w for w in r.worst)
+
+
+@pytest.mark.parametrize("change, field", [
+    (lambda d: d.update(format="fabkit.unfold/2"), "format"),
+    (lambda d: d["frames"][1].pop(), "frames[1]"),
+    (lambda d: d["hinges"][0].update(axis=[[0, 0, 0], [0, 0, 0]]), "hinges[0].axis"),
+    (lambda d: d["steps"][0].update(frames=[0, 10 ** 6]), "steps[0].frames"),
+    (lambda d: d["bodies"][0].pop("carrier"), "bodies[0].carrier"),
+])
+def test_reader_names_the_bad_field(built, change, field):
+    _, _, d = built
+    data = json.loads((d / "unfold.json").read_text())
+    change(data)
+    with pytest.raises(InputError, match=field.replace("[", r"\[").replace("]", r"\]")):
+        plan_from_dict(data, "unfold.json")
+
+
+def test_replay_reads_one_named_object_per_body_too(built, tmp_path):
+    """The older 3MF form (a named object per body, placed by components) replays the same."""
+    from fabkit.export.meshes import MeshCache
+
+    asm, plan, d = built
+    f = read_folder(d)
+    cache = MeshCache(lambda k: asm.builder.pin() if k == "pin" else asm.builder.panel(k))
+    tr = asm.transforms()
+    ns = "http://schemas.microsoft.com/3dmanufacturing/core/2015/02"
+    objs, items = [], []
+    for i, (b, m) in enumerate(zip(asm.bodies, tr, strict=True)):
+        v, t = cache.get(b.part)
+        vx = "".join(f'<vertex x="{x!r}" y="{y!r}" z="{z!r}"/>' for x, y, z in v.tolist())
+        tx = "".join(f'<triangle v1="{a}" v2="{b_}" v3="{c}"/>' for a, b_, c in t.tolist())
+        objs.append(f'<object id="{2 * i + 1}" type="model"><mesh><vertices>{vx}</vertices>'
+                    f'<triangles>{tx}</triangles></mesh></object>')
+        r = m[:3, :3]
+        tt = " ".join(repr(float(x)) for x in [*r[:, 0], *r[:, 1], *r[:, 2], *m[:3, 3]])
+        objs.append(f'<object id="{2 * i + 2}" type="model" name="{b.name}"><components>'
+                    f'<component objectid="{2 * i + 1}" transform="{tt}"/></components></object>')
+        items.append(f'<item objectid="{2 * i + 2}"/>')
+    import zipfile
+    path = tmp_path / "stacked.3mf"
+    with zipfile.ZipFile(path, "w") as z:
+        z.writestr("3D/3dmodel.model", f'<model unit="millimeter" xmlns="{ns}"><resources>'
+                   f'{"".join(objs)}</resources><build>{"".join(items)}</build></model>')
+    from fabkit.checks.replay import read_3mf_bodies
+    other = read_3mf_bodies(path)
+    assert set(other) == set(f.stacked)
+    for n, b in f.stacked.items():
+        assert np.allclose(other[n].vertices, b.vertices, atol=1e-3)
+    f.stacked = other
+    assert replay(f).ok
+
+
+def test_blocked_plan_names_the_hinge_and_the_pair(built):
+    """A panel bolted onto the stack (a body that is not part of any hinge's motion) blocks
+    every turn; the planner says which hinge and which bodies."""
+    asm, _, _ = built
+    tree = HingeTree.build(1, 0, [], [], np.zeros((0, 3)), np.zeros((0, 3)))
+    assert tree.motions(np.zeros(0)).shape == (1, 4, 4)
+    st = strip_stacking(3, "valley")
+    asm2 = build_assembly(st, load_template("fdm-pla"))
+    # put a copy of panel 2 on top of panel 1's level, riding on the root: it is in the way
+    from dataclasses import replace
+    top = asm2.bodies[2]
+    lift = np.eye(4)
+    lift[2, 3] = asm2.template.pitch
+    blocker = replace(top, name="panel-0009", panel=0, local=np.linalg.inv(asm2.frames[0])
+                      @ asm2.frames[2] @ lift)
+    asm2.bodies.append(blocker)
+    with pytest.raises(MotionBlocked) as e:
+        plan_unfolding(asm2, budget=20_000)
+    lines = [b.line() for b in e.value.blockers]
+    assert lines and all("blocked at" in x for x in lines)
+    assert any("panel-0009" in x for x in lines)
