@@ -30,7 +30,7 @@ from fabkit.stacking.model import Stacking
 from fabkit.stacking.partition import balanced_partition, slab_partition
 from fabkit.stacking.pathopt import count_matches, zipper_paths
 from fabkit.stacking.placement import (
-    default_grid,
+    grids_to_try,
     hyper_weights,
     place_piles,
     ranked_placements,
@@ -198,9 +198,7 @@ def solve_tree_stacking(
     if rounds is None:
         rounds = min(12, max(2, 4000 // n))
     tried: list[Attempt] = [] if attempts_log is None else attempts_log
-    grids = [grid] if grid else [default_grid(piles)]
-    if not grid and grids[0] != (piles, 1):
-        grids.append((piles, 1))
+    grids = [grid] if grid else grids_to_try(piles)
     centers = surface.centers()
     best = None
     ranked: list[tuple] = []  # (quality, order, poses, tree, root) of every connected attempt
