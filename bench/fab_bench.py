@@ -1,72 +1,243 @@
-"""Fabrication benchmark: `fabkit build` on two cases -> docs/fabrication-benchmarks.md.
+"""Fabrication benchmark: `fabkit build` per model -> docs/fabrication-benchmarks.md.
 
-Runs each case as a separate process (so peak memory is that run's alone), once without STEP
-(build + all checks + STL + 3MF) and once with everything, and reads the step timings from
-the run folder's run.json. Usage: python bench/fab_bench.py [--out docs]
+Runs each case as a separate process (so peak memory is that run's alone) with
+``--no-step`` (build + all checks + STL + 3MF), and the target cases once more with the STEP
+exports too; reads the step timings from the run folder's run.json and what every check
+measured, and its seconds, from checks.json: the shape fit residual and worst cut edge, the
+printable islands, the folded overlaps. ``--raster`` also times rasterised layer support
+(numpy/scipy on a 0.2 mm grid) against the CrossSection one the printable check uses.
+
+Usage: python bench/fab_bench.py [--out docs] [--quick] [--raster]
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import os
 import platform
-import resource
 import subprocess
 import sys
 import tempfile
 import time
 from pathlib import Path
 
-CASES = (("mountain-34", 2, "fdm-pla"), ("table-1964", 6, "fdm-pla"))
+CASES = (("mountain-34", 2, "fdm-pla", True), ("table-154", 4, "fdm-pla", False),
+         ("tower-462", 3, "fdm-pla", False), ("table-1964", 6, "fdm-pla", True),
+         ("mountain-34", 2, "sls-nylon", False))
+"""(model, piles, template, also with STEP)."""
+QUICK = (("mountain-34", 2, "fdm-pla", False),)
+CHECK_ORDER = ("solids", "stacked", "hinge clearance", "folded", "shape", "printable", "motion")
 
 
 def run(model: str, k: int, template: str, step: bool, folder: Path) -> dict:
+    """One `fabkit build` process: exit code, wall seconds, peak MiB, run.json, checks.json."""
     argv = [sys.executable, "-m", "fabkit", "build", model, "--piles", str(k), "--template",
             template, "--out", str(folder), "--quiet", "--no-report"] + ([] if step else
                                                                           ["--no-step"])
-    before = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss
     t0 = time.perf_counter()
-    proc = subprocess.run(argv, capture_output=True, text=True)
-    wall = time.perf_counter() - t0
-    peak = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss
-    info = json.loads((folder / "run.json").read_text()) if (folder / "run.json").is_file() else {}
-    return {"exit": proc.returncode, "wall": wall, "peak_mib": max(peak, before) / 1024,
-            "timings": info.get("timings", {}), "ok_line": proc.stdout.strip().splitlines()[-1]
-            if proc.stdout.strip() else proc.stderr.strip()[-200:]}
+    with tempfile.TemporaryFile("w+") as out_f, tempfile.TemporaryFile("w+") as err_f:
+        proc = subprocess.Popen(argv, stdout=out_f, stderr=err_f, text=True)
+        _, status, usage = os.wait4(proc.pid, 0)  # this child's own peak resident set
+        proc.returncode = os.waitstatus_to_exitcode(status)
+        wall = time.perf_counter() - t0
+        out_f.seek(0)
+        err_f.seek(0)
+        out, err = out_f.read(), err_f.read()
+    peak = usage.ru_maxrss  # KiB on Linux
+    info = _json(folder / "run.json")
+    checks = _json(folder / "checks.json")
+    last = out.strip().splitlines()[-1] if out.strip() else err.strip()[-200:]
+    return {"exit": proc.returncode, "wall": wall, "peak_mib": peak / 1024,
+            "timings": info.get("timings", {}), "checks": checks, "ok_line": last}
+
+
+def _json(path: Path) -> dict:
+    return json.loads(path.read_text()) if path.is_file() else {}
+
+
+def _by_name(checks: dict) -> dict:
+    return {c["name"]: c for c in checks.get("checks", [])}
+
+
+def _status(c: dict | None) -> str:
+    if c is None:
+        return "-"
+    if "status" in c:
+        return str(c["status"])
+    return "ok" if c.get("ok") else ("failed" if c.get("fails", True) else "finding")
+
+
+def quality_row(model: str, k: int, tpl: str, r: dict) -> str:
+    """Markdown row: what the shape, printable and folded checks measured."""
+    c = _by_name(r["checks"])
+    sh = c.get("shape", {}).get("measured", {})
+    pr = c.get("printable", {}).get("measured", {})
+    fo = c.get("folded", {}).get("measured", {})
+    feats = ", ".join(f"{v} {k_}" for k_, v in pr.get("islands_by_feature", {}).items()) or "-"
+
+    def f(d, key, fmt="{:.2f}"):
+        v = d.get(key)
+        return fmt.format(v) if isinstance(v, (int, float)) else "-"
+
+    return (f"| {model} | {k} | {tpl} | {f(sh, 'residual_max_mm')} | {f(sh, 'residual_rms_mm')}"
+            f" | {f(sh, 'normal_max_deg')} | {f(sh, 'cut_edge_max_mm')} | "
+            f"{f(sh, 'cut_edges_over_tol', '{:d}')} / {f(sh, 'cut_edges', '{:d}')} | "
+            f"{_status(c.get('shape'))} | {f(pr, 'islands', '{:d}')} ({feats}) | "
+            f"{f(pr, 'air_max_mm', '{:.1f}')} | {_status(c.get('printable'))} | "
+            f"{f(fo, 'overlapping', '{:d}')} | {_status(c.get('folded'))} |")
+
+
+def timing_row(model: str, k: int, tpl: str, step: bool, r: dict) -> str:
+    t = r["timings"]
+    c = _by_name(r["checks"])
+    per = " | ".join(f"{c[n]['seconds']:.2f}" if n in c else "-" for n in CHECK_ORDER)
+    return (f"| {model} | {k} | {tpl} | {'yes' if step else 'no'} | "
+            + " | ".join(f"{t.get(x, float('nan')):.2f}"
+                         for x in ("stack", "build", "checks", "export", "total"))
+            + f" | {per} | {r['wall']:.1f} | {r['peak_mib']:.0f} | {r['ok_line']} |")
+
+
+def raster_compare(model: str, k: int, template: str) -> list[str]:
+    """Seconds of the printable check's own-layer support (every distinct slice: its regions
+    and whether each rests on the layer below within 45 degrees) with CrossSection booleans,
+    and the same on a 0.2 mm raster (PIL polygon fill, scipy label and dilation). Lines of
+    markdown."""
+    import numpy as np
+    from PIL import Image, ImageDraw
+    from scipy import ndimage
+
+    from fabkit.checks import printable
+    from fabkit.exchange.stacking_json import read_stacking
+    from fabkit.fabrication.assembly import build_assembly
+    from fabkit.fabrication.template import load_template
+
+    with tempfile.TemporaryDirectory() as tmp:
+        subprocess.run([sys.executable, "-m", "fabkit", "stack", model, "--piles", str(k),
+                        "--out", tmp, "--quiet"], check=True, capture_output=True)
+        st = read_stacking(Path(tmp) / "stacking.json")
+    asm = build_assembly(st, load_template(template))
+    h = printable.layer_height(asm)
+    sl = printable._Slicer(asm, h, asm.transforms())
+    keys = {}
+    for i in range(len(asm.bodies)):
+        keys.setdefault(sl.keys[i], i)
+    t0 = time.perf_counter()
+    layers = {}
+    for key, i in keys.items():
+        part = asm.part(asm.bodies[i])
+        _, f, base, n = key
+        layers[key] = [part.slice(base + f * j * h) for j in range(n)]
+    t_slice = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    n_cs = 0
+    for secs in layers.values():
+        below = None
+        for sec in secs:
+            cs = [c for c in sec.decompose() if c.area() > printable.AREA_TOL]
+            n_cs += sum(below is not None and sl._rests(c, below) for c in cs)
+            below = None if sec.is_empty() else sec
+    t_cs = time.perf_counter() - t0
+    px = 0.2
+    t0 = time.perf_counter()
+    n_r = 0
+    grow = np.ones((3, 3), bool)
+    for secs in layers.values():
+        below = None
+        for sec in secs:
+            if sec.is_empty():
+                below = None
+                continue
+            x0, y0, x1, y1 = sec.bounds()
+            ox, oy = x0 - 2 * px, y0 - 2 * px
+            w, hgt = int((x1 - x0) / px) + 5, int((y1 - y0) / px) + 5
+            img = Image.new("1", (w, hgt), 0)
+            draw = ImageDraw.Draw(img)
+            for poly in sec.to_polygons():  # outer contours and holes: even-odd by XOR
+                layer = Image.new("1", (w, hgt), 0)
+                ImageDraw.Draw(layer).polygon([((x - ox) / px, (y - oy) / px)
+                                               for x, y in poly], fill=1)
+                img = Image.fromarray(np.asarray(img) ^ np.asarray(layer))
+            del draw
+            grid = np.asarray(img, bool)
+            lab, n = ndimage.label(grid)
+            if below is not None:
+                bgrid, box = below
+                g = np.zeros_like(grid)
+                # place the layer below on this grid (same part frame, shifted origin)
+                dx, dy = int(round((box[0] - ox) / px)), int(round((box[1] - oy) / px))
+                ys, xs = np.nonzero(ndimage.binary_dilation(bgrid, grow))
+                xs, ys = xs + dx, ys + dy
+                keep = (xs >= 0) & (xs < w) & (ys >= 0) & (ys < hgt)
+                g[ys[keep], xs[keep]] = True
+                n_r += len(np.unique(lab[g & grid]))
+            below = (grid, (ox, oy))
+    t_r = time.perf_counter() - t0
+    return [f"Printable check, own-layer support of {model} k={k} ({template}): "
+            f"{len(layers)} distinct slice keys, {sum(map(len, layers.values()))} slices "
+            f"({t_slice:.2f} s to slice). CrossSection booleans: {t_cs:.2f} s "
+            f"({n_cs} regions resting on their layer below); 0.2 mm raster (PIL + scipy): "
+            f"{t_r:.2f} s ({n_r}). The check uses CrossSections"
+            + (" (faster here)." if t_cs <= t_r else " (exact; the raster was faster here).")]
 
 
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--out", default=str(Path(__file__).resolve().parent.parent / "docs"))
+    ap.add_argument("--quick", action="store_true", help="mountain-34 k=2 only (a smoke run)")
+    ap.add_argument("--raster", action="store_true",
+                    help="also time rasterised layer support on table-1964 k=6")
     args = ap.parse_args()
+    cases = QUICK if args.quick else CASES
     rows = []
     with tempfile.TemporaryDirectory() as tmp:
-        for model, k, tpl in CASES:
-            for step in (False, True):
-                r = run(model, k, tpl, step, Path(tmp) / f"{model}-{k}-{step}")
+        for model, k, tpl, with_step in cases:
+            for step in (False, True) if with_step else (False,):
+                r = run(model, k, tpl, step, Path(tmp) / f"{model}-{k}-{tpl}-{step}")
                 rows.append((model, k, tpl, step, r))
-                print(model, k, "with STEP" if step else "no STEP", f"{r['wall']:.1f} s",
-                      r["ok_line"], flush=True)
+                print(model, k, tpl, "with STEP" if step else "no STEP", f"{r['wall']:.1f} s",
+                      f"{r['peak_mib']:.0f} MiB", r["ok_line"], flush=True)
+    load = os.getloadavg()
     lines = ["# Fabrication benchmark", "",
              "Written by `bench/fab_bench.py`: `fabkit build` as a separate process per run "
-             "(`--no-report`), once with `--no-step` (build + all checks + STL + 3MF) and once "
-             "with the STEP exports too. Seconds from the run folder's `run.json`; peak memory "
-             "is the largest resident set of the build processes so far.", "",
-             f"Machine: {platform.machine()}, Python {platform.python_version()}, "
-             f"{time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}.", "",
-             "| model | piles | template | STEP | stack s | build s | checks s | export s | "
-             "total s | wall s (with start-up) | peak MiB | result |",
-             "|---|---:|---|---|---:|---:|---:|---:|---:|---:|---:|---|"]
+             "(`--no-report`), with `--no-step` (build + all checks + STL + 3MF) and, for the "
+             "target cases, once more with the STEP exports. Seconds from the run folder's "
+             "`run.json` and `checks.json`; peak memory is each build process's own largest "
+             "resident set.", "",
+             f"Machine: {platform.machine()}, {os.cpu_count()} cores, Python "
+             f"{platform.python_version()}, {time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}"
+             f"; load average {load[0]:.1f} / {load[1]:.1f} / {load[2]:.1f} when it finished "
+             "(the machine is shared: timings under load are upper bounds).", "",
+             "## What the checks measured", "",
+             "Shape (folded panels fitted to the scaled model; tolerance 0.5 mm, 0.5 deg), "
+             "printable (islands of the stacked state at the template's layer height: regions "
+             "that rest on nothing; air = mm of air under the worst one) and folded (overlapping "
+             "pairs in the 3D state). Status as in checks.json (`finding` = reported, does not "
+             "fail the build).", "",
+             "| model | piles | template | fit residual max mm | RMS mm | normals deg | worst "
+             "cut edge mm | cut edges > 0.5 mm | shape | islands | air mm | printable | folded "
+             "overlaps | folded |",
+             "|---|---:|---|---:|---:|---:|---:|---:|---|---|---:|---|---:|---|"]
+    seen = set()
+    for model, k, tpl, _step, r in rows:
+        if (model, k, tpl) not in seen:
+            seen.add((model, k, tpl))
+            lines.append(quality_row(model, k, tpl, r))
+    lines += ["", "## Time and memory", "",
+              "Per-check seconds in order: " + ", ".join(CHECK_ORDER) + ".", "",
+              "| model | piles | template | STEP | stack s | build s | checks s | export s | "
+              "total s | " + " | ".join(f"{n} s" for n in CHECK_ORDER)
+              + " | wall s (with start-up) | peak MiB | result |",
+              "|---|---:|---|---|" + "---:|" * (5 + len(CHECK_ORDER)) + "---:|---:|---|"]
     for model, k, tpl, step, r in rows:
-        t = r["timings"]
-        lines.append(f"| {model} | {k} | {tpl} | {'yes' if step else 'no'} | "
-                     + " | ".join(f"{t.get(x, float('nan')):.2f}"
-                                  for x in ("stack", "build", "checks", "export", "total"))
-                     + f" | {r['wall']:.1f} | {r['peak_mib']:.0f} | {r['ok_line']} |")
-    lines += ["", "Targets (fabrication issue): mountain-34 in 2 piles under 15 s for build, "
-              "check and export; ~2000 panels at k = 6: build + all stacked-state checks + STL "
-              "and 3MF under 60 s, STEP under 120 s, peak memory under 4 GiB. `checks` above "
-              "includes the folded-state and motion checks as well as the stacked-state ones.", ""]
+        lines.append(timing_row(model, k, tpl, step, r))
+    lines += ["", "Targets (issues 9.6 and the fabrication issue): mountain-34 in 2 piles "
+              "under 15 s wall for build, check and export; ~2000 panels (table-1964) at k = 6: "
+              "build + all checks + STL and 3MF under 60 s, STEP under 120 s, peak memory under "
+              "4 GiB.", ""]
+    if args.raster:
+        lines += ["## Printable check: CrossSection or raster", ""]
+        lines += raster_compare("table-1964", 6, "fdm-pla") + [""]
     out = Path(args.out) / "fabrication-benchmarks.md"
     out.write_text("\n".join(lines))
     print("wrote", out)
