@@ -27,6 +27,7 @@ from fabkit.cli.stack_cmd import (
 )
 from fabkit.cli.stackrun import summary_lines
 from fabkit.errors import InputError
+from fabkit.stacking.exactness import exactness
 from fabkit.stacking.metrics import compute_metrics
 
 DEFAULT_TEMPLATE = "fdm-pla"
@@ -97,6 +98,7 @@ def run(args) -> int:
         st, asm, info["stacking_rank"] = _first_that_folds(st, asm, alternatives, tpl, progress)
         if info["stacking_rank"] > 1:
             info["metrics"] = compute_metrics(st)
+            info["exact"] = exactness(st).as_dict()
             st = replace(st, metrics=info["metrics"])
     timings["build"] = time.perf_counter() - t
     t = time.perf_counter()

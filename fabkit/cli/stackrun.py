@@ -16,6 +16,7 @@ from fabkit.exchange.stacking_json import write_stacking
 from fabkit.graph import dual_graph
 from fabkit.progress import Progress
 from fabkit.stacking.budget import TimeLimit
+from fabkit.stacking.exactness import exactness
 from fabkit.stacking.hamiltonian import hamiltonian_stacking
 from fabkit.stacking.metrics import compute_metrics
 from fabkit.stacking.model import Stacking
@@ -76,6 +77,7 @@ def stack_surface(
         "seconds": round(seconds, 3),
         "time_limit_hit": limit.hit or cut_baseline,
         "metrics": st.metrics,
+        "exact": exactness(st, g).as_dict(),
         "baseline": baseline,
         "notes": list(surface.notes),
     }

@@ -12,6 +12,7 @@ from fabkit.cli import add_common
 from fabkit.cli.common import emit
 from fabkit.errors import InputError
 from fabkit.exchange.stacking_json import load_stacking_dict, stacking_from_dict
+from fabkit.stacking.exactness import exactness
 from fabkit.stacking.metrics import METRIC_NAMES, TAU, compute_metrics
 from fabkit.stacking.verify import verify_dict
 
@@ -68,6 +69,8 @@ def run(args) -> int:
     width = max(len(k) for k in METRIC_NAMES)
     lines = [f"{args.file}: OK ({st.n} panels, model {st.surface.name!r}; rules 1-5 hold)"]
     lines += [f"  {k:<{width}}  {_fmt(m[k])}" for k in METRIC_NAMES]
+    ex = exactness(st)  # information only: the format's rules say nothing about thickness
+    lines.append(f"  {ex.line()}")
     emit(args, "\n".join(lines), {"file": str(args.file), "ok": True, "broken": [],
-                                  "violations": [], "metrics": m})
+                                  "violations": [], "metrics": m, "exact": ex.as_dict()})
     return 0

@@ -20,6 +20,7 @@ from collections.abc import Sequence
 import networkx as nx
 
 from fabkit.kinematics import DIRECTIONS, Pose, child_pose
+from fabkit.stacking.exactness import step_allowed
 
 
 def grow_tree(
@@ -28,11 +29,14 @@ def grow_tree(
     cells: Sequence[tuple[int, int]],
     root: int,
     root_orientation: int = 0,
+    parity: int | None = None,
 ) -> tuple[list[Pose | None], list[tuple[int, int]]]:
     """Grow a tree of foldable hinges from ``root``; returns (poses, edges).
 
     Panels that no bridge could reach keep pose None (the caller then tries another root or
-    partition: a forest is never returned as a tree). Cost: O(n + matches).
+    partition: a forest is never returned as a tree). With ``parity`` r, a pile edge across a
+    90-degree corner is folded only across a gap whose lower level has parity r (an exact
+    stacking, fabkit.stacking.exactness); the others are left to bridges. Cost: O(n + matches).
     """
     n = graph.number_of_nodes()
     pile_of = [0] * n
@@ -72,6 +76,8 @@ def grow_tree(
         for nx_ in (x - 1, x + 1):
             if 0 <= nx_ < len(path) and poses[path[nx_]] is None and graph.has_edge(u, path[nx_]):
                 w = path[nx_]
+                if parity is not None and not step_allowed(graph, u, w, min(x, nx_), parity):
+                    continue
                 sides = graph.edges[u, w]["sides"]
                 fold = "valley" if nx_ - x == pu.f else "mountain"
                 poses[w] = child_pose(pu, sides[u], sides[w], fold)

@@ -12,6 +12,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import networkx as nx
+import numpy as np
 
 from fabkit.errors import InputError, SolverFailed
 from fabkit.graph import dual_graph
@@ -20,9 +21,11 @@ from fabkit.progress import SILENT, Progress
 from fabkit.stacking.accordion import accordion_poses
 from fabkit.stacking.budget import NEVER, TimeLimit, as_limit
 from fabkit.stacking.build import choose_root, stacking_from_poses
+from fabkit.stacking.exactness import exact_hinges
 from fabkit.stacking.guarantee import cycle_stacking
 from fabkit.stacking.hamiltonian import hamiltonian_path, hamiltonian_stacking
 from fabkit.stacking.hinges import bfs_tree, usable_hinges
+from fabkit.stacking.ladder import ladder_poses
 from fabkit.stacking.lockstep import lockstep_paths
 from fabkit.stacking.matching import grow_tree
 from fabkit.stacking.metrics import chain_components, position_error, tree_depth
@@ -35,7 +38,12 @@ from fabkit.stacking.placement import (
     place_piles,
     ranked_placements,
 )
+from fabkit.stacking.sidestep import exact_one_pile
 from fabkit.surface.quad import QuadSurface
+
+LADDER_STARTS = 4
+"""Exact ladder runs per seed (start panel, gap parity r and root turn vary; each run has
+the fixed work budget of :func:`fabkit.stacking.ladder.ladder_poses`)."""
 
 
 @dataclass
@@ -105,8 +113,11 @@ one, and once one failed (thin branching surfaces often have none; each restart 
 
 def _candidates(g: nx.Graph, centers, piles: int, grid: tuple[int, int], seed: int,
                 limit: TimeLimit = NEVER, path_attempts: int = PATH_ATTEMPTS[0],
-                found: list | None = None):
+                found: list | None = None, exact: bool = False):
     """The pipeline's variants; each yields (method, poses|None, paths, cells).
+
+    With ``exact``, the exact ladder (fabkit.stacking.ladder) comes first: LADDER_STARTS runs
+    over start panels, gap parities r and root turns, each within a fixed work budget.
 
     The accordion fold of one Hamiltonian path comes first: it is quick and almost always
     joins the piles, so a short time ``limit`` still leaves a valid result; the variants after
@@ -115,6 +126,18 @@ def _candidates(g: nx.Graph, centers, piles: int, grid: tuple[int, int], seed: i
     for a seed unless the limit is hit.
     """
     n = g.number_of_nodes()
+    if exact:
+        cells = [(x, y) for y in range(grid[1]) for x in range(grid[0])][:piles]
+        rng = np.random.default_rng(seed)
+        hits = 0
+        for a in range(LADDER_STARTS):
+            poses = ladder_poses(g, cells, -(-n // piles) + 1, a % 2, seed=seed + a,
+                                 start=int(rng.integers(n)), orientation=(a // 2) % 4)
+            if poses is not None:
+                hits += 1
+                yield "ladder", poses, None, None
+        if hits or limit.expired():
+            return  # the variants below rarely connect exactly (docs/benchmarks.md)
     path = hamiltonian_path(g, seed=seed, max_attempts=path_attempts, limit=limit)
     if found is not None:
         found.append(path is not None)
@@ -169,6 +192,7 @@ def solve_tree_stacking(
     rounds: int | None = None,
     alternatives: list[Stacking] | None = None,
     keep: int = 4,
+    exact: bool = False,
 ) -> Stacking:
     """A k-pile tree stacking T_s, Q_s of ``surface`` (Sec. 4); k = 1 is Hamiltonian stacking.
 
@@ -186,6 +210,10 @@ def solve_tree_stacking(
     caller reads afterwards) only cuts the run short, between variants: the best tree found by
     then is returned. Every other stop counts work, so the stacking is byte-identical for a
     seed on any machine unless the limit is hit.
+    With ``exact`` every stacking returned is exact (fabkit.stacking.exactness): the exact
+    ladder (fabkit.stacking.ladder) runs first, every tree is chosen from H_exact(r) of its
+    construction's stacked state, for both r, and a construction whose H_exact(r) connects for
+    neither r is not used; k = 1 is the exact one-pile walk (fabkit.stacking.sidestep).
     """
     g = dual_graph(surface) if graph is None else graph
     n = surface.n_faces
@@ -193,6 +221,8 @@ def solve_tree_stacking(
         raise InputError(f"--piles {piles}: must be between 1 and the number of panels ({n})")
     limit = as_limit(time_limit)
     if piles == 1:
+        if exact:
+            return exact_one_pile(surface, g, seed=seed)
         return hamiltonian_stacking(surface, g, seed=seed, time_limit=limit,
                                     progress=progress)
     if rounds is None:
@@ -213,8 +243,9 @@ def solve_tree_stacking(
                 for method, poses, paths, cells in _candidates(g, centers, piles, gr, s,
                                                                limit=limit,
                                                                path_attempts=attempts,
-                                                               found=paths_found):
-                    found = _match(g, paths, cells, n) if poses is None else _tree_of(g, poses)
+                                                               found=paths_found, exact=exact):
+                    found = (_match(g, paths, cells, n, exact) if poses is None
+                             else _tree_of(g, poses, exact))
                     matches = count_matches(g, paths, cells) if paths is not None else 0
                     if found is None:
                         tried.append(Attempt(s, matches, False, -1, method))
@@ -236,8 +267,8 @@ def solve_tree_stacking(
         cut = (f"; the time limit of {limit.seconds:g} s cut the run short, give a longer "
                "--time-limit" if limit.hit else "")
         raise SolverFailed(
-            f"{surface.name}: no variant joined all {piles} piles into one tree "
-            f"({len(tried)} attempts on grids {grids}){cut}; "
+            f"{surface.name}: no variant joined all {piles} piles into one "
+            f"{'exact ' if exact else ''}tree ({len(tried)} attempts on grids {grids}){cut}; "
             "try --grid with another shape, fewer --piles, or another --seed"
         )
     _, poses, tree, root = best
@@ -252,19 +283,31 @@ def solve_tree_stacking(
     return stacking_from_poses(surface, g, poses, tree, root=root)
 
 
-def _tree_of(g: nx.Graph, poses):
-    """T_s of a complete stacked state: breadth-first tree of its usable hinges, or None."""
+def _tree_of(g: nx.Graph, poses, exact: bool = False):
+    """T_s of a complete stacked state: breadth-first tree of its usable hinges, or None.
+
+    With ``exact``, of H_exact(0) and H_exact(1) the one whose tree is shallowest."""
     n = g.number_of_nodes()
-    hinges = usable_hinges(g, poses)
-    start = choose_root(n, hinges) if len(hinges) == n - 1 else 0
-    if bfs_tree(n, hinges, start) is None:
+    usable = usable_hinges(g, poses)
+    best = None
+    for hinges in ([exact_hinges(g, poses, usable, r) for r in (0, 1)] if exact else [usable]):
+        start = choose_root(n, hinges) if len(hinges) == n - 1 else 0
+        if bfs_tree(n, hinges, start) is None:
+            continue
+        tree, root = best_tree(n, hinges, start)
+        depths = _depths(n, tree, root)
+        key = (max(depths), sum(depths))
+        if best is None or key < best[0]:
+            best = (key, tree, root)
+    if best is None:
         return None
-    tree, root = best_tree(n, hinges, start)
-    return poses, tree, root
+    return poses, best[1], best[2]
 
 
-def _match(g: nx.Graph, paths, cells, n: int):
-    """Grow trees from a few reference panels and orientations; the shallowest connected one."""
+def _match(g: nx.Graph, paths, cells, n: int, exact: bool = False):
+    """Grow trees from a few reference panels and orientations; the shallowest connected one.
+
+    With ``exact``, trees are grown for both gap parities r and chosen from H_exact(r)."""
     best = None
     # reference panels: the middle level of each pile, and a quarter and three quarters up
     refs = []
@@ -272,11 +315,14 @@ def _match(g: nx.Graph, paths, cells, n: int):
         for q in (0.5, 0.25, 0.75):
             refs.append(path[min(len(path) - 1, int(q * len(path)))])
     for r in refs:
-        for o in range(4):
-            poses, edges = grow_tree(g, paths, cells, r, o)
+        for o, parity in [(o, p) for o in range(4) for p in ((0, 1) if exact else (None,))]:
+            poses, edges = grow_tree(g, paths, cells, r, o, parity)
             if any(p is None for p in poses):
                 continue
-            tree, root = best_tree(n, usable_hinges(g, poses), r)
+            hinges = usable_hinges(g, poses)
+            if parity is not None:
+                hinges = exact_hinges(g, poses, hinges, parity)
+            tree, root = best_tree(n, hinges, r)
             depths = _depths(n, tree, root)
             key = (max(depths), sum(depths))
             if best is None or key < best[0]:
@@ -296,10 +342,11 @@ def solve(
     seed: int = 0,
     time_limit: TimeLimit | float | None = 60.0,
     progress: Progress = SILENT,
+    exact: bool = False,
 ) -> Stacking:
     """The library entry point: stack ``surface`` into ``piles`` piles (see solve_tree_stacking)."""
     return solve_tree_stacking(surface, piles, grid=grid, seed=seed, time_limit=time_limit,
-                               progress=progress)
+                               progress=progress, exact=exact)
 
 
 __all__ = ["Attempt", "best_tree", "solve", "solve_tree_stacking"]

@@ -1,0 +1,239 @@
+"""Exact piles built level by level: rails up the piles, rungs (side folds) between them.
+
+An exact stacking (fabkit.stacking.exactness) may fold a 90-degree model corner by 180 degrees
+only across level gaps (z, z + 1) with z of parity r; at the other gaps a pile must continue
+over a flat edge. Facets of one panel (all four edges at corners) can therefore never sit
+inside a pile run: they are entered or left by side folds. So the piles are grown together,
+one level at a time (like fabkit.stacking.lockstep), with poses fixed as they go: at level z
+every pile takes one unclaimed panel, hung either
+
+- on its own panel at z - 1 by a valley/mountain fold (a rail step; across a corner only when
+  (z - 1) % 2 == r), or
+- on a panel already placed at level z in a grid-adjacent pile, across that panel's side that
+  faces this pile (a rung: a side fold, free at any edge kind; its direction is forced by the
+  pose, paper Sec. 2.3 Eq. 1-2).
+
+Level 0 is a net of side folds from a start panel. Within a level the most constrained pile
+goes first; a panel is chosen by (a panel left with no other free neighbour first, then
+Warnsdorff's rule: fewest unclaimed neighbours; before a wrong-parity gap, one with a flat
+unclaimed neighbour to continue over; then most same-level neighbours in adjacent piles, the
+matches of Eq. 11). A pile that can take no panel ends there (no holes: piles stand on level
+0 and are gap-free). Every placed panel hangs on a placed one, so a run that claims every
+panel is one exact tree; the final tree is then chosen from all of H_exact(r).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import networkx as nx
+import numpy as np
+
+from fabkit.kinematics import DIRECTIONS, Pose, child_pose
+from fabkit.stacking.pathopt import grid_neighbours
+
+
+def ladder_poses(
+    graph: nx.Graph,
+    cells: Sequence[tuple[int, int]],
+    height: int,
+    r: int,
+    seed: int = 0,
+    start: int | None = None,
+    orientation: int = 0,
+    max_nodes: int | None = None,
+    beam: int = 3,
+) -> list[Pose] | None:
+    """Poses of an exact k-pile stacking grown level by level, or None when none was found.
+
+    ``cells`` are the k pile cells, ``height`` the most panels per pile, ``r`` the gap parity
+    at which corners may be folded by 180 degrees. A depth-first search with backtracking over
+    the choice of each pile's panel (or its end) at each level, within ``max_nodes`` panels
+    placed (default 20 n + 2000): deterministic for the arguments, never timed.
+    Cost: O(max_nodes * deg * k).
+    """
+    n = graph.number_of_nodes()
+    k = len(cells)
+    rng = np.random.default_rng(seed)
+    adj = [sorted(graph[v]) for v in range(n)]
+    flat = [[u for u in adj[v] if graph.edges[v, u]["dihedral"] == 0] for v in range(n)]
+    sides = {}
+    for u, w, d in graph.edges(data=True):
+        s = d["sides"]
+        sides[(u, w)] = (s[u], s[w])
+        sides[(w, u)] = (s[w], s[u])
+    where = {c: i for i, c in enumerate(cells)}
+    nb = grid_neighbours(cells)
+    ideal = -(-n // k)
+    budget = [20 * n + 2000 if max_nodes is None else max_nodes]
+    udeg = [len(a) for a in adj]
+    uflat = [len(f) for f in flat]
+    claimed = [False] * n
+    poses: list[Pose | None] = [None] * n
+    tops: list[int | None] = [None] * k
+    heights = [0] * k
+    ended = [False] * k
+    level_panel: list[int | None] = [None] * k
+    left = [n]
+    noise = rng.random(n)
+
+    def claim(i: int, v: int, p: Pose) -> int | None:
+        old = tops[i]
+        claimed[v] = True
+        poses[v] = p
+        tops[i] = v
+        heights[i] += 1
+        level_panel[i] = v
+        left[0] -= 1
+        for u in adj[v]:
+            udeg[u] -= 1
+        for u in flat[v]:
+            uflat[u] -= 1
+        return old
+
+    def unclaim(i: int, v: int, old: int | None) -> None:
+        claimed[v] = False
+        poses[v] = None
+        tops[i] = old
+        heights[i] -= 1
+        level_panel[i] = None
+        left[0] += 1
+        for u in adj[v]:
+            udeg[u] += 1
+        for u in flat[v]:
+            uflat[u] += 1
+
+    def options(i: int, z: int) -> list[tuple[int, Pose]]:
+        out = []
+        t = tops[i]
+        if t is not None and z > 0:
+            pt = poses[t]
+            for w in (adj[t] if (z - 1) % 2 == r else flat[t]):
+                if not claimed[w]:
+                    sq, sw = sides[(t, w)]
+                    out.append((w, child_pose(pt, sq, sw, "valley" if pt.f > 0 else "mountain")))
+        for j in nb[i]:
+            q = level_panel[j]
+            if q is None:
+                continue
+            pq = poses[q]
+            for w in adj[q]:
+                if claimed[w]:
+                    continue
+                sq, sw = sides[(q, w)]
+                dx, dy = DIRECTIONS[pq.side_direction(sq)]
+                if where.get((pq.x + dx, pq.y + dy)) == i:
+                    out.append((w, child_pose(pq, sq, sw, "side")))
+        return out
+
+    def ranked(i: int, z: int, opts: list[tuple[int, Pose]]) -> list:
+        wrong_next = z % 2 != r  # the gap (z, z + 1): climb over a flat edge only
+
+        def key(o):
+            w = o[0]
+            climb = uflat[w] > 0 if wrong_next else udeg[w] > 0
+            matches = sum(1 for j in nb[i] if level_panel[j] is not None
+                          and graph.has_edge(w, level_panel[j]))
+            return (udeg[w] > 0, not climb, udeg[w], -matches, noise[w])
+
+        out = sorted(opts, key=key)
+        seen, uniq = set(), []
+        for o in out:
+            if o[0] not in seen:
+                seen.add(o[0])
+                uniq.append(o)
+        return uniq
+
+    def capacity() -> int:
+        return sum(height - heights[i] for i in range(k) if not ended[i])
+
+    def next_choice(z: int):
+        """(z, pile, alternatives) of the next decision, advancing levels; None when done."""
+        while True:
+            pending = [i for i in range(k) if not ended[i] and level_panel[i] is None
+                       and heights[i] < height]
+            if left[0] == 0:
+                return None
+            if not pending:
+                if all(level_panel[i] is None for i in range(k)):
+                    return "dead"
+                return ("level", z)
+            best = None
+            for i in pending:
+                opts = ranked(i, z, options(i, z))
+                # a pile with no panel now may get a rung once its neighbours are placed
+                key = (not opts, len(opts), i)
+                if best is None or key < best[0]:
+                    best = (key, i, opts)
+            _, i, opts = best
+            alts: list = list(opts[:beam])
+            if z > 0 and (heights[i] >= ideal - 1 or not opts):
+                alts.append(None)  # end this pile here
+            if not alts:
+                return "dead"  # every pile needs a panel on level 0
+            return (z, i, alts)
+
+    # level 0 starts from the start panel in pile 0's cell
+    s0 = int(rng.integers(n)) if start is None else start
+    claim(0, s0, Pose(cells[0][0], cells[0][1], 0, orientation % 4, 1))
+    z = 0
+    # frames: [z, pile, alternatives, next index, undo record, saved level panels]
+    stack: list[list] = []
+    pending_choice = next_choice(z)
+    while True:
+        if pending_choice is None:
+            return poses  # type: ignore[return-value]
+        if pending_choice == "dead" or (isinstance(pending_choice, tuple)
+                                        and pending_choice[0] == "level"):
+            if pending_choice != "dead":
+                # next level: remember this level's panels for the undo
+                stack.append(["level", z, list(level_panel)])
+                for i in range(k):
+                    level_panel[i] = None
+                z += 1
+                pending_choice = next_choice(z)
+                continue
+            # dead end: undo to the last frame with an alternative left
+            pending_choice = None
+            while stack:
+                fr = stack[-1]
+                if fr[0] == "level":
+                    stack.pop()
+                    z = fr[1]
+                    level_panel[:] = fr[2]
+                    continue
+                zz, i, alts, idx, undo = fr
+                if undo is not None:
+                    kind, v, old = undo
+                    if kind == "claim":
+                        unclaim(i, v, old)
+                    else:
+                        ended[i] = False
+                    fr[4] = None
+                if idx < len(alts) and budget[0] > 0:
+                    pending_choice = (zz, i, alts)
+                    break
+                stack.pop()
+            if pending_choice is None:
+                return None
+            # re-enter the frame below with its next alternative
+            zz, i, alts = pending_choice
+            fr = stack[-1]
+            idx = fr[3]
+        else:
+            zz, i, alts = pending_choice
+            stack.append([zz, i, alts, 0, None])
+            fr = stack[-1]
+            idx = 0
+        alt = alts[idx]
+        fr[3] = idx + 1
+        budget[0] -= 1
+        if alt is None:
+            ended[i] = True
+            fr[4] = ("end", i, None)
+            ok = capacity() >= left[0]
+        else:
+            w, p = alt
+            fr[4] = ("claim", w, claim(i, w, p))
+            ok = capacity() >= left[0]
+        pending_choice = next_choice(zz) if ok else "dead"

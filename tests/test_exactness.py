@@ -1,0 +1,112 @@
+"""Exactness of the thick folded shape: the parity theorem, H_exact, the exact constructions."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import replace
+
+import pytest
+
+from fabkit.cli import main
+from fabkit.errors import SolverFailed
+from fabkit.graph import dual_graph
+from fabkit.kinematics import poses_of
+from fabkit.stacking.exactness import exact_hinges, exactness
+from fabkit.stacking.hinges import bfs_tree, usable_hinges
+from fabkit.stacking.metrics import compute_metrics
+from fabkit.stacking.model import Hinge
+from fabkit.stacking.solver import solve_tree_stacking
+from fabkit.stacking.verify import verify_stacking
+from fabkit.surface.models import model
+
+
+@pytest.mark.parametrize("name,k", [("l-14", 2), ("mountain-34", 3), ("donut-32", 2)])
+def test_parity_theorem_on_solver_stackings(name, k):
+    """f = sigma (-1)^z for one sigma, and a 180-degree hinge is a valley iff its lower panel
+    faces up -- so all-valley across corners is one gap parity."""
+    s = model(name)
+    st = solve_tree_stacking(s, k, seed=0)
+    poses = poses_of(st.stacked)
+    assert len({p.f * (-1) ** p.z for p in poses}) == 1
+    for h in st.hinges:
+        a, b = poses[h.parent], poses[h.child]
+        if h.fold != "side":
+            lower = a if a.z < b.z else b
+            assert (h.fold == "valley") == (lower.f == 1)
+
+
+def test_exactness_reports_mixed_and_exact_trees():
+    s = model("mountain-34")
+    g = dual_graph(s)
+    mixed = solve_tree_stacking(s, 2, graph=g, seed=0)
+    ex = exactness(mixed, g)
+    assert not ex.exact and ex.valley > 0 and ex.mountain > 0
+    assert len(ex.wrong) == min(ex.valley, ex.mountain)
+    exact = solve_tree_stacking(s, 2, graph=g, seed=0, exact=True)
+    ex2 = exactness(exact, g)
+    assert ex2.exact and ex2.wrong == ()
+    assert ex2.axis_face == ("back" if ex2.mountain else "front")
+    # negative: relabel one 90-degree 180-degree hinge's fold -> the tree mixes (verify also
+    # fails it: a relabelled fold breaks rule 5)
+    i, h = next((i, h) for i, h in enumerate(exact.hinges)
+                if h.fold != "side" and g.edges[h.parent, h.child]["dihedral"] != 0)
+    other = "mountain" if h.fold == "valley" else "valley"
+    hs = list(exact.hinges)
+    hs[i] = Hinge(h.parent, h.child, other)
+    tampered = replace(exact, hinges=tuple(hs))
+    assert not exactness(tampered, g).exact
+    assert verify_stacking(tampered)
+
+
+def test_exact_hinges_drop_wrong_parity_corners():
+    s = model("mountain-34")
+    g = dual_graph(s)
+    st = solve_tree_stacking(s, 2, graph=g, seed=0)
+    poses = poses_of(st.stacked)
+    usable = usable_hinges(g, poses)
+    for r in (0, 1):
+        kept = exact_hinges(g, poses, usable, r)
+        assert set(kept) <= set(usable)
+        for u, w in set(usable) - set(kept):
+            assert g.edges[u, w]["dihedral"] != 0 and min(poses[u].z, poses[w].z) % 2 != r
+    # this stacking mixes, so neither H_exact(r) is one tree
+    assert all(bfs_tree(s.n_faces, exact_hinges(g, poses, usable, r), 0) is None
+               for r in (0, 1))
+
+
+SMALL = [("l-14", 2), ("mountain-34", 3), ("donut-32", 4)]
+SWEEP = [(m, k) for m in ("l-14", "donut-32", "mountain-34") for k in range(2, 7)
+         if (m, k) not in SMALL]
+
+
+@pytest.mark.parametrize("name,k", SMALL + [pytest.param(m, k, marks=pytest.mark.slow)
+                                            for m, k in SWEEP])
+def test_exact_solver_small_models(name, k):
+    s = model(name)
+    st = solve_tree_stacking(s, k, seed=0, exact=True)
+    assert exactness(st).exact
+    assert verify_stacking(st) == []
+    m = compute_metrics(st)
+    assert m["piles"] == k
+    assert m["max_height"] <= math.ceil(s.n_faces / k) + 1
+    # piles stand on level 0 without holes
+    levels: dict = {}
+    for p in poses_of(st.stacked):
+        levels.setdefault((p.x, p.y), set()).add(p.z)
+    assert all(zs == set(range(len(zs))) for zs in levels.values())
+
+
+def test_exact_one_pile_refused_with_reason():
+    with pytest.raises(SolverFailed, match=r"no exact stacking in 1 pile: .*10 facets.*--piles 2"):
+        solve_tree_stacking(model("mountain-34"), 1, exact=True)
+    st = solve_tree_stacking(model("panel-81"), 1, exact=True)  # flat: every hinge is exact
+    assert exactness(st).exact and verify_stacking(st) == []
+
+
+def test_verify_prints_exactness(tmp_path, capsys):
+    assert main(["stack", "mountain-34", "--piles", "2", "--out", str(tmp_path / "m"),
+                 "--no-report"]) == 0
+    f = tmp_path / "m" / "stacking.json"
+    capsys.readouterr()
+    assert main(["verify", str(f)]) == 0
+    assert "exact: " in capsys.readouterr().out
