@@ -436,9 +436,11 @@ def test_random_single_tamper(data):
     vs = verify_dict(d)
     valid = oracle_valid(d)
     assert (vs == []) == valid, (path, kind, vs[:3])
-    if valid:
+    if valid and path[0] != "hinges":
         # The only tampers that can keep a file valid here are the free ones: the model's name,
         # a whole-number float for an int, a vertex that no face uses. All others are caught.
+        # (A hinge re-hung on another neighbour whose fold also fits is a valid other tree --
+        # on the flat 'net' a side fold's parent can move -- so there the oracle alone judges.)
         assert normalised(d) == normalised(BASES[base]), (path, kind)
 
 
