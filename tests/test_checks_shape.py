@@ -111,3 +111,17 @@ def test_the_fit_recovers_a_known_similarity():
     r, lam, delta, t = fit_similarity(m, n, c, n @ q.T)
     assert lam == pytest.approx(61.0) and delta == pytest.approx(-2.5)
     assert np.allclose(r, q) and np.allclose(t, [4.0, -7.0, 2.0])
+
+
+def test_run_checks_reports_shape_failures_as_the_staging_says(tpl, monkeypatch):
+    """checks/run.py ENFORCED: a failed shape check fails the build once enforced, and is a
+    finding (measured in full, not failing) before."""
+    from fabkit.checks import run
+
+    asm = build_assembly(read_stacking(DATA / "mountain-34-k2-mixed.stacking.json"), tpl)
+    for enforced in (False, True):
+        monkeypatch.setitem(run.ENFORCED, "shape", enforced)
+        results = run.run_checks(asm, motion=False, folded=False)
+        shape = next(r for r in results if r.name == "shape")
+        assert not shape.ok and shape.fails is enforced
+        assert (shape in run.failed(results)) is enforced
