@@ -234,7 +234,7 @@ def find_islands(asm: Assembly, progress: Progress = SILENT) -> tuple[list[Islan
                     pair_cache[ck] = got
                 supported.update((i, j, c) for j, c in got)
             advance(1)
-    air_cache: dict[tuple, int] = {}
+    air_cache: dict[tuple, int | bool] = {}
     islands = []
     with progress.step("printable islands"):
         for i, regions in sorted(cand.items()):
@@ -298,7 +298,16 @@ def _air(sl: _Slicer, i: int, j: int, c: int, cache: dict) -> tuple[float | None
         if n >= AIR_SCAN_BODIES:
             return None, (layer - 1 - top) * h
         first = int(sl.first[b])
-        ck = (sl.keys[i], j, c, sl.keys[b], first - layer, _rel_key(rels[n]))
+        rk = _rel_key(rels[n])
+        # under the region at all (its footprint; the height does not matter), then where
+        sk = (sl.keys[i], j, c, sl.keys[b], rk)
+        under = cache.get(sk)
+        if under is None:
+            under = (comp ^ sl.key(b).shadow.transform(rels[n])).area() > AREA_TOL
+            cache[sk] = under
+        if not under:
+            continue
+        ck = (sl.keys[i], j, c, sl.keys[b], first - layer, rk)
         hit = cache.get(ck)
         if hit is None:
             hit = _highest_under(comp, sl.key(b), rels[n], top - first)
@@ -311,8 +320,6 @@ def _air(sl: _Slicer, i: int, j: int, c: int, cache: dict) -> tuple[float | None
 
 def _highest_under(comp: CrossSection, kb: _Key, rel: np.ndarray, top: int) -> int:
     """The highest of body b's layers 0..top whose material lies under ``comp`` (-1: none)."""
-    if top < 0 or (comp ^ kb.shadow.transform(rel)).area() <= AREA_TOL:
-        return -1
     for lb in range(min(top, len(kb.layers) - 1), -1, -1):
         sec = kb.layers[lb]
         if not sec.is_empty() and (comp ^ sec.transform(rel)).area() > AREA_TOL:
