@@ -128,3 +128,66 @@ def test_broken_page_is_reported(report, tmp_path):
     shot = screenshot(broken.as_uri(), tmp_path / "broken.png")
     region = shot[260:700, 80:1180]
     assert len(np.unique((region.reshape(-1, 3) * 255).round(), axis=0)) <= 2
+
+
+@pytest.fixture(scope="module")
+def planned(tmp_path_factory):
+    """A build folder with an unfolding plan (unfold.json) of a 3-panel accordion."""
+    from dataclasses import replace
+
+    from fabkit.exchange.unfold_json import write_unfold
+    from fabkit.fabrication.assembly import build_assembly
+    from fabkit.fabrication.source import strip_stacking
+    from fabkit.fabrication.template import load_template
+    from fabkit.motion import plan_unfolding
+    from fabkit.stacking.metrics import compute_metrics
+
+    st = strip_stacking(3, "valley")
+    st = replace(st, metrics=compute_metrics(st))
+    plan = plan_unfolding(build_assembly(st, load_template("fdm-pla")))
+    folder = write_run(tmp_path_factory.mktemp("planned") / "run", st, build=True)
+    write_unfold(plan, folder / "unfold.json")
+    return st, plan, write_report(folder)
+
+
+def test_viewer_plays_the_plan_step_by_step(planned):
+    from fabkit.report.viewer import plan_centres
+
+    st, plan, page = planned
+    assert len(plan.steps) >= 2
+    for k, step in enumerate(plan.steps, start=1):
+        state = page_state(page.as_uri() + f"#step={k}&probe")
+        _assert_clean(state)
+        assert state["data-step"] == str(k)
+        probe = np.array(json.loads(state["data-probe"]))
+        assert np.allclose(probe, plan_centres(st, plan, step.end), atol=1e-3)
+    # halfway through the page's time is not the straight unfolding's halfway state
+    state = page_state(page.as_uri() + "#t=0.5&probe")
+    probe = np.array(json.loads(state["data-probe"]))
+    assert not np.allclose(probe, panel_centres(st, 0.5), atol=1e-2)
+
+
+def test_step_text_and_guide_pictures_are_shown(planned):
+    _, plan, page = planned
+    dom = _chromium(["--dump-dom", page.as_uri() + "#step=1"])
+    parser = _HtmlAttrs()
+    parser.feed(dom)
+    assert parser.attrs.get("data-guide") == str(len(plan.steps))
+    assert f"Step 1 of {len(plan.steps)}: {plan.steps[0].text}" in dom
+    import re
+
+    pics = len(re.findall(r'<img class="guide-pic" data-step="\d+"', dom))
+    drawn = len(re.findall(r'<img class="guide-pic" data-step="\d+"[^>]*src="data:image/png;'
+                           r'base64,[A-Za-z0-9+/]{200}', dom))
+    assert pics == len(plan.steps) and drawn == pics
+    for s in plan.steps:
+        assert s.text in dom
+
+
+def test_page_without_a_plan_says_so(report):
+    _, page = report
+    text = page.read_text()
+    assert "no unfold.json" in text and '<img class="guide-pic" data-step="1"' not in text
+    state = page_state(page.as_uri() + "#t=0.5")
+    _assert_clean(state)
+    assert "data-guide" not in state

@@ -64,6 +64,7 @@ class RunFolder:
     run: dict = field(default_factory=dict)
     checks: list[dict] | None = None
     template: str | None = None
+    plan: object | None = None  # fabkit.motion.plan.Plan from unfold.json, when there is one
 
 
 def _read_json(path: Path) -> object | None:
@@ -134,7 +135,41 @@ def load_run(run_dir: Path | str, stacking: Stacking | None = None) -> RunFolder
     tpl = folder / "template.toml"
     return RunFolder(path=folder, stacking=stacking, run=run if isinstance(run, dict) else {},
                      checks=normalise_checks(checks) if checks is not None else None,
-                     template=tpl.read_text() if tpl.is_file() else None)
+                     template=tpl.read_text() if tpl.is_file() else None,
+                     plan=_read_plan(folder / "unfold.json"))
+
+
+def _read_plan(path: Path):
+    """The plan of ``unfold.json``, or None when there is none or it cannot be read (the
+    replay check reports a bad file; the page then shows the straight unfolding)."""
+    if not path.is_file():
+        return None
+    from fabkit.exchange.unfold_json import read_unfold
+
+    try:
+        return read_unfold(path)
+    except InputError:
+        return None
+
+
+def _guide(folder: RunFolder) -> str:
+    """The unfolding guide: the plan's numbered steps, each with a picture of the state after
+    it (drawn by the viewer), or why there is none."""
+    plan = folder.plan
+    if plan is None:
+        motion = folder.run.get("motion") if isinstance(folder.run, dict) else None
+        why = (motion.get("note") if isinstance(motion, dict) and motion.get("note") else
+               "This folder has no unfold.json, so there is no unfolding plan to follow.")
+        return f'<p class="hint">{html.escape(str(why))}</p>'
+    items = "".join(
+        f'<li><a href="#step={k}"><img class="guide-pic" data-step="{k}" width="240" '
+        f'height="170" alt="the state after step {k}"></a><span><b>Step {k}.</b> '
+        f"{html.escape(s.text)}"
+        f' <span class="frames">(frames {s.start}-{s.end})</span></span></li>'
+        for k, s in enumerate(plan.steps, start=1))
+    return (f"<p>{len(plan.steps)} steps, {plan.n_frames} frames (unfold.json); the root "
+            f"{html.escape(plan.root)} stays where it is, hold it down. Click a picture to "
+            f'show that state above.</p><ol id="guide">{items}</ol>')
 
 
 def _metrics_of(folder: RunFolder) -> dict:
@@ -294,6 +329,13 @@ def build_html(folder: RunFolder, pictures_html: str, files_html: str) -> str:
     base = run.get("baseline") if isinstance(run.get("baseline"), dict) else None
     name = st.surface.name
     vdata = viewer_data(st)
+    if folder.plan is not None:
+        from fabkit.report.viewer import plan_view
+
+        try:
+            vdata["plan"] = plan_view(folder.plan, st)
+        except (KeyError, ValueError, IndexError):
+            folder.plan = None  # a plan of another stacking: show the straight unfolding
     three = base64.b64encode(THREE.read_bytes()).decode("ascii")
     importmap = _script_json({"imports": {"three": f"data:text/javascript;base64,{three}"}})
     options = run.get("options")
@@ -328,6 +370,8 @@ def build_html(folder: RunFolder, pictures_html: str, files_html: str) -> str:
         checks=_checks_table(folder.checks),
         template=template,
         files=files_html,
+        guide=_guide(folder),
+        hint=(VIEW_HINT_PLAN if folder.plan is not None else VIEW_HINT_STRAIGHT),
         importmap=importmap,
         data=_script_json(vdata),
         viewer=VIEWER.read_text(),
@@ -357,6 +401,11 @@ def write_report(run_dir: Path | str, stacking: Stacking | None = None,
     tmp.replace(out)
     return out
 
+
+VIEW_HINT_PLAN = ("The motion is the unfolding plan of unfold.json: one hinge turns at a "
+                  "time, in the order of the guide below (the root panel stays put).")
+VIEW_HINT_STRAIGHT = ("Every hinge turns at the same rate from its stacked angle to its angle "
+                      "in the shape (the root panel stays put); this is not a plan to follow.")
 
 HEAD_JS = """
 window.__fabkitErrors = [];
@@ -397,6 +446,13 @@ nav a { margin-right:14px; color:#2f5fa7; text-decoration:none; }
 main { padding:8px 28px 40px; max-width:1240px; }
 section { margin:22px 0; }
 h2 { font-size:18px; margin:0 0 8px; border-bottom:1px solid var(--line); padding-bottom:4px; }
+#fold-step { min-height:1.5em; margin:6px 2px; font-weight:600; }
+#guide { list-style:decimal; padding-left:28px; display:grid;
+         grid-template-columns:repeat(auto-fill, minmax(260px, 1fr)); gap:12px; }
+#guide li { background:var(--panel); border:1px solid var(--line); border-radius:6px;
+            padding:6px; font-size:13px; }
+#guide img { display:block; width:240px; height:170px; background:#f4f5f7; border-radius:4px; }
+#guide .frames { color:var(--mute); }
 .viewer { background:var(--panel); border:1px solid var(--line); border-radius:8px; padding:10px; }
 #fold-canvas { width:100%; height:520px; display:block; border-radius:6px; background:#f4f5f7;
                touch-action:none; cursor:grab; }
@@ -447,7 +503,8 @@ PAGE = """<!DOCTYPE html>
 <h1>{name}</h1>
 <div class="sub">{sub}</div>
 <div><code>{cmd}</code></div>
-<nav><a href="#viewer">fold viewer</a><a href="#merit">figures of merit</a>
+<nav><a href="#viewer">fold viewer</a><a href="#guide-section">unfolding guide</a>
+<a href="#merit">figures of merit</a>
 <a href="#piles">piles</a><a href="#pictures">pictures</a><a href="#checks">checks</a>
 <a href="#template">template</a><a href="#files">files</a></nav>
 </header>
@@ -463,12 +520,13 @@ PAGE = """<!DOCTYPE html>
 <span class="end">3D shape</span>
 <span id="fold-value">0.00</span>
 </div>
+<div id="fold-step" aria-live="polite"></div>
 <div class="hint">Drag to turn, wheel to zoom, double-click to reset. Colours are piles; the
-lighter face of a panel is its front. Every hinge turns at the same rate from its stacked angle
-to its angle in the shape (the root panel stays put).</div>
+lighter face of a panel is its front. {hint}</div>
 <div id="fold-message"></div>
 </div>
 </section>
+<section id="guide-section"><h2>Unfolding guide</h2>{guide}</section>
 <section id="merit"><h2>Figures of merit</h2>{metrics}</section>
 <section id="piles"><h2>Pile heights</h2>{piles}</section>
 <section id="pictures"><h2>Pictures</h2>{pictures}</section>

@@ -1,9 +1,12 @@
 // fabkit fold viewer: folds the structure between the stacked state (t = 0) and the 3D state
-// (t = 1) with the straight unfolding of fabkit.kinematics.unfold_frames:
-//   T_c(t) = T_p(t) T_p(0)^-1 R(axis, t * (folded - stacked)) T_c(0), breadth-first from the root.
+// (t = 1). With an unfolding plan (unfold.json, data.plan) t runs through the plan's frames and
+// each hinge turns by the plan's angle q_h (the tree kinematics of fabkit.unfold/1); without
+// one, the straight unfolding of fabkit.kinematics.unfold_frames (q_h = t * (folded - stacked)):
+//   T_c(t) = T_p(t) T_p(0)^-1 R(axis, q_h) T_c(0), breadth-first from the root.
 // Data (computed in Python, embedded as JSON in #fabkit-data): row-major 4x4 stacked frames of
 // every panel, each hinge's axis point, direction and angles, the panel box and colours.
 // URL hash: #t=0.5 sets the slider; #input=0.5 sets it as a user would (an "input" event);
+// #step=3 shows the state after step 3 of the plan;
 // "&probe" writes the panel centres at the current t into data-probe (for tests).
 import * as THREE from "three";
 
@@ -14,6 +17,7 @@ const slider = document.getElementById("fold-slider");
 const label = document.getElementById("fold-value");
 const play = document.getElementById("fold-play");
 const n = data.frames.length;
+const stepText = document.getElementById("fold-step");
 
 function matrixOf(rowMajor) {
   const m = new THREE.Matrix4();
@@ -24,13 +28,39 @@ function matrixOf(rowMajor) {
 const frames0 = data.frames.map(matrixOf);
 const inverse0 = frames0.map((m) => m.clone().invert());
 const byParent = Array.from({ length: n }, () => []);
-for (const h of data.hinges) {
+data.hinges.forEach((h, index) => {
   byParent[h.parent].push({
+    index,
     child: h.child,
     point: new THREE.Vector3(...h.point),
     axis: new THREE.Vector3(...h.direction).normalize(),
     delta: h.folded - h.stacked,
   });
+});
+
+// The unfolding plan (unfold.json, thinned): t in [0, 1] runs through its frames; every
+// hinge turns as the plan says, step by step. Without a plan, all hinges turn together.
+const plan = data.plan || null;
+const angles = new Float64Array(data.hinges.length);
+function anglesAt(t) {
+  if (!plan) {
+    for (const list of byParent) for (const h of list) angles[h.index] = t * h.delta;
+    return angles;
+  }
+  const last = plan.frames.length - 1;
+  const u = t * last;
+  const i = Math.min(last, Math.floor(u));
+  const j = Math.min(last, i + 1);
+  const w = u - i;
+  const a = plan.frames[i], b = plan.frames[j];
+  plan.columns.forEach((h, c) => { angles[h] = a[c] + (b[c] - a[c]) * w; });
+  return angles;
+}
+function stepAt(t) {
+  if (!plan || !plan.steps.length) return -1;
+  const u = t * (plan.frames.length - 1);
+  for (let k = 0; k < plan.steps.length; k++) if (u <= plan.steps[k].end + 1e-9) return k;
+  return plan.steps.length - 1;
 }
 
 const current = frames0.map((m) => m.clone());
@@ -47,12 +77,13 @@ function rotationAbout(point, axis, angle, out) {
 
 const rot = new THREE.Matrix4();
 export function framesAt(t) {
+  const ang = anglesAt(t);
   current[data.root].copy(frames0[data.root]);
   const order = [data.root];
   for (let i = 0; i < order.length; i++) {
     const p = order[i];
     for (const h of byParent[p]) {
-      rotationAbout(h.point, h.axis, t * h.delta, rot);
+      rotationAbout(h.point, h.axis, ang[h.index], rot);
       // T_c(t) = T_p(t) T_p(0)^-1 R T_c(0)
       current[h.child].copy(current[p]).multiply(inverse0[p]).multiply(rot).multiply(frames0[h.child]);
       order.push(h.child);
@@ -170,6 +201,12 @@ function setT(value) {
   slider.value = String(t);
   label.textContent = t.toFixed(2);
   root.setAttribute("data-t", t.toFixed(4));
+  const k = stepAt(t);
+  if (stepText) {
+    stepText.textContent = k < 0 ? "" : (t <= 0 ? "Stacked, as printed. " : "") +
+      `Step ${k + 1} of ${plan.steps.length}: ${plan.steps[k].text}`;
+    root.setAttribute("data-step", String(k + 1));
+  }
   root.setAttribute("data-set-count", String(Number(root.getAttribute("data-set-count") || 0) + 1));
   draw();
   if (probing) writeProbe();
@@ -245,10 +282,19 @@ function writeProbe() {
   root.setAttribute("data-probe", JSON.stringify(out));
 }
 
+// t at the end of step k (1-based), the state its guide picture shows
+function stepEndT(k) {
+  return plan.steps[k - 1].end / Math.max(1, plan.frames.length - 1);
+}
+
 function applyHash() {
   const params = new URLSearchParams(location.hash.replace(/^#/, ""));
   probing = params.has("probe");
-  if (params.has("input")) {
+  if (params.has("step") && plan) {
+    root.setAttribute("data-last-call", "hash");
+    const k = Math.min(plan.steps.length, Math.max(1, Number(params.get("step")) || 1));
+    setT(stepEndT(k));
+  } else if (params.has("input")) {
     slider.value = params.get("input");
     slider.dispatchEvent(new Event("input", { bubbles: true }));
   } else if (params.has("t")) {
@@ -260,8 +306,44 @@ function applyHash() {
 }
 window.addEventListener("hashchange", applyHash);
 
+// The unfolding guide: a small picture of the state after every step, drawn once with a
+// second renderer into each <img class="guide-pic" data-step="k">.
+function drawGuide() {
+  const pics = document.querySelectorAll("img.guide-pic");
+  if (!plan || !pics.length) return;
+  const small = document.createElement("canvas");
+  small.width = 240;
+  small.height = 170;
+  const r2 = new THREE.WebGLRenderer({ canvas: small, antialias: true, preserveDrawingBuffer: true });
+  const cam = camera.clone();
+  cam.aspect = small.width / small.height;
+  cam.updateProjectionMatrix();
+  const keep = t;
+  let drawn = 0;
+  for (const img of pics) {
+    const k = Number(img.getAttribute("data-step"));
+    const tk = stepEndT(k);
+    const fr = framesAt(tk);
+    for (let i = 0; i < n; i++) mesh.setMatrixAt(i, fr[i]);
+    mesh.instanceMatrix.needsUpdate = true;
+    world.quaternion.slerpQuaternions(identityQ, uprightQ, tk);
+    fit(fr);
+    const ce = Math.cos(view.elev);
+    cam.position.set(target.x + view.dist * ce * Math.cos(view.azim),
+      target.y + view.dist * ce * Math.sin(view.azim), target.z + view.dist * Math.sin(view.elev));
+    cam.lookAt(target);
+    r2.render(scene, cam);
+    img.src = small.toDataURL("image/png");
+    drawn++;
+  }
+  r2.dispose();
+  root.setAttribute("data-guide", String(drawn));
+  setT(keep);
+}
+
 resize();
 setT(0);
+drawGuide();
 applyHash();
 const r = canvas.getBoundingClientRect();
 root.setAttribute("data-canvas-rect",

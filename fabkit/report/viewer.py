@@ -81,3 +81,56 @@ def panel_centres(stacking: Stacking, t: float, dims: Dimensions = DISPLAY) -> n
     fr = unfold_frames(frames, axes, stacking.root, t)
     c = np.array([dims.edge / 2, dims.edge / 2, dims.thickness / 2, 1.0])
     return (fr @ c)[:, :3]
+
+
+MAX_VIEW_FRAMES = 600
+"""Frames of the plan embedded in the page at most (the viewer interpolates between them;
+unfold.json beside it holds every frame)."""
+
+
+def _panel_index(name: str) -> int:
+    return int(name.split("-", 1)[1])
+
+
+def plan_view(plan, stacking: Stacking) -> dict:
+    """The unfolding plan as the viewer plays it: ``columns`` (the viewer's hinge index of
+    each plan column), ``frames`` (radians, at most MAX_VIEW_FRAMES rows: every step's first
+    and last frame kept, others evenly thinned), ``steps`` (text, first and last row in these
+    frames). ``plan`` is a :class:`fabkit.motion.plan.Plan`. Cost: O(frames x hinges)."""
+    order = {(int(h.parent), int(h.child)): i for i, h in enumerate(stacking.hinges)}
+    columns = [order[(_panel_index(h.parent), _panel_index(h.child))] for h in plan.hinges]
+    n = plan.n_frames
+    keep = {0, n - 1}
+    for s in plan.steps:
+        keep.update((s.start, s.end))
+    rest = max(0, MAX_VIEW_FRAMES - len(keep))
+    if n > len(keep):
+        keep.update(np.linspace(0, n - 1, min(n, rest + 2)).round().astype(int).tolist())
+    rows = sorted(keep)
+    where = {f: i for i, f in enumerate(rows)}
+    frames = np.radians(np.asarray(plan.frames)[rows])
+    # a step is shown from the state before it (the row before its first frame) to its end
+    steps = [{"text": s.text, "start": max(0, where[s.start] - 1), "end": where[s.end]}
+             for s in plan.steps]
+    return {"columns": columns, "frames": [[_r(x, 6) for x in row] for row in frames.tolist()],
+            "steps": steps}
+
+
+def plan_centres(stacking: Stacking, plan, frame: int, dims: Dimensions = DISPLAY) -> np.ndarray:
+    """(F, 3) centres of the display panels at frame ``frame`` of ``plan`` (for tests): the
+    viewer's kinematics with the plan's angles."""
+    from fabkit.motion.tree import HingeTree
+
+    graph = dual_graph(stacking.surface)
+    poses = poses_of(stacking.stacked)
+    frames = np.stack([stacked_frame(p, dims) for p in poses])
+    axes = hinge_axes(graph, poses, [(h.parent, h.child, h.fold) for h in stacking.hinges], dims)
+    view = plan_view(plan, stacking)
+    angles = np.zeros(len(axes))
+    angles[view["columns"]] = np.radians(np.asarray(plan.frames)[frame])
+    tree = HingeTree.build(stacking.n, stacking.root, [a.parent for a in axes],
+                           [a.child for a in axes], np.stack([a.point for a in axes]),
+                           np.stack([a.direction for a in axes]))
+    fr = tree.motions(angles) @ frames
+    c = np.array([dims.edge / 2, dims.edge / 2, dims.thickness / 2, 1.0])
+    return (fr @ c)[:, :3]
