@@ -61,7 +61,7 @@ def test_step_reads_back_with_the_same_solids(strip_out):
         assert len(c.solids()) == len(asm.bodies)
     text = (out / "stacked.step").read_text()
     occurrences = set(re.findall(r"NEXT_ASSEMBLY_USAGE_OCCURRENCE\('[^']*','([^']*)'", text))
-    assert {b.name for b in asm.bodies} | {"pile-0"} <= occurrences
+    assert {b.name for b in asm.bodies} | {"pile-1"} <= occurrences  # piles count from 1
 
 
 def test_bom_lists_every_part(strip_out):

@@ -137,15 +137,16 @@ def test_hinges_keep_out_of_the_panel_corners(name):
             assert hi <= s - K + 1e-9 and lo >= s / 2 + tp.mid_gap / 2 - 1e-9
     # the panel body: beyond side 0 (n < 0 in the local frame, y < 0) nothing within K of
     # either corner, on a panel whose four sides all carry a hinge on their half 0
-    from fabkit.fabrication.parts import SideSpec, box
+    from fabkit.fabrication.csg import box, to_manifold
+    from fabkit.fabrication.parts import SideSpec
 
     kind = tuple(SideSpec("parent" if a % 2 else "child", "front", 0) for a in range(4))
     body = pb.panel(kind)
     reach = e + tp.knuckle_radius + 1
     for x0, x1 in ((-reach, K), (s - K, s + reach)):
-        zone = box((x0, -reach, -reach), (x1, -1e-6, tp.thickness + reach))
+        zone = to_manifold(box((x0, -reach, -reach), (x1, -1e-6, tp.thickness + reach)))
         assert (body ^ zone).volume() < 1e-9
-    outside = box((-reach, -reach, -reach), (s + reach, -1e-6, tp.thickness + reach))
+    outside = to_manifold(box((-reach, -reach, -reach), (s + reach, -1e-6, tp.thickness + reach)))
     assert (body ^ outside).volume() > 0  # the hinge is there, between the keep-outs
 
 
@@ -156,7 +157,7 @@ def test_pins_of_two_edges_meeting_at_a_vertex_clear_each_other(tpl):
     hinges centred at a quarter edge overlapped by 2.6 mm^3). With the corner keep-out the
     two pins clear by at least mid_gap wherever the axes cross, from e beyond the corner to
     e inside it."""
-    from fabkit.fabrication.parts import cylinder_x
+    from fabkit.fabrication.csg import cylinder_x, to_manifold
 
     pb = PartBuilder(tpl)
     pin = pb.pin()
@@ -168,6 +169,6 @@ def test_pins_of_two_edges_meeting_at_a_vertex_clear_each_other(tpl):
         assert a.min_gap(b, 5.0) >= tpl.mid_gap - 1e-6, cross
     # the hazard is real: caps of radius r_k that start within r_k of the crossing overlap
     rk = tpl.knuckle_radius
-    cap_a = cylinder_x(rk - 1, rk + 1, rk, 0, 0, 32)
+    cap_a = to_manifold(cylinder_x(rk - 1, rk + 1, rk, 0, 0, 32))
     cap_b = cap_a.rotate((0, 0, 90))
     assert (cap_a ^ cap_b).volume() > 0.1

@@ -1,7 +1,8 @@
-"""STEP export: the same parts as exact B-rep solids (build123d / OpenCascade).
+"""STEP export: the same parts as B-rep solids (build123d / OpenCascade).
 
-Every distinct part (panel kind, pin) is built once with exact boxes and cylinders, mirroring
-fabkit.fabrication.parts (bores here are true circles of radius r_p + c_r), and every body is a
+Every distinct part (panel kind, pin) is evaluated once from its one description
+(fabkit.fabrication.csg, via fabkit.fabrication.brep.to_solid), so the STEP solids are the
+solids the checks measured and the STL/3MF carry; this module only serialises. Every body is a
 located instance of it, named like the mesh bodies in its assembly occurrence (NAUO); bodies of
 one kind share one PRODUCT (whose name is that of one of them). The assembly is
 model -> pile-N -> bodies, each pile coloured. Cost: one OCC boolean per distinct part plus
@@ -10,15 +11,17 @@ O(bodies) for the writer.
 
 from __future__ import annotations
 
-import math
+import hashlib
+import io
+import re
 from pathlib import Path
 
 import numpy as np
-from build123d import Color, Compound, Location, Plane, Solid, export_step
-from OCP.gp import gp_Trsf
+from build123d import Color, Compound, Solid, export_step
 
 from fabkit.fabrication.assembly import Assembly
-from fabkit.fabrication.parts import PanelKind, PartBuilder, SideSpec, side_frame
+from fabkit.fabrication.brep import location, to_solid
+from fabkit.fabrication.parts import PartBuilder
 
 # colour per pile (RGB 0..1), cycled; hinges are drawn grey
 PILE_COLOURS = ((0.89, 0.40, 0.16), (0.18, 0.49, 0.80), (0.30, 0.69, 0.29), (0.60, 0.31, 0.64),
@@ -31,115 +34,23 @@ def pile_colour_hex(pile: int) -> str:
     return "#{:02X}{:02X}{:02X}".format(*(round(255 * c) for c in (r, g, b)))
 
 
-def location(m: np.ndarray) -> Location:
-    """build123d Location of a rigid 4x4 transform."""
-    t = gp_Trsf()
-    m = np.asarray(m, float)
-    t.SetValues(*m[0, :4].tolist(), *m[1, :4].tolist(), *m[2, :4].tolist())
-    return Location(t)
-
-
-def _box(lo, hi) -> Solid:
-    lo, hi = np.asarray(lo, float), np.asarray(hi, float)
-    return Solid.make_box(*(hi - lo).tolist(), Plane(origin=tuple(lo.tolist())))
-
-
-def _cyl(start, direction, r: float, length: float) -> Solid:
-    d = np.asarray(direction, float)
-    x = np.cross(d, [0, 0, 1.0]) if abs(d[2]) < 0.9 else np.array([1.0, 0, 0])
-    return Solid.make_cylinder(r, length, Plane(origin=tuple(np.asarray(start, float).tolist()),
-                                                x_dir=tuple(x.tolist()),
-                                                z_dir=tuple(d.tolist())))
-
-
 class StepParts:
-    """Exact solids of one template's parts, cached by the same keys as PartBuilder."""
+    """Exact solids of one template's parts, evaluated from the builder's descriptions
+    (:meth:`PartBuilder.describe`, the same ones the meshes come from) and cached per key."""
 
     def __init__(self, pb: PartBuilder) -> None:
         self.pb = pb
-        self.tpl = pb.tpl
-        self._cache: dict[str, Solid] = {}
-
-    def _edge_box(self, side: int, lo, hi) -> Solid:
-        f = side_frame(side, self.pb.s)
-        c = np.array([[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1])
-                      for z in (lo[2], hi[2])])
-        w = c @ f[:3, :3].T + f[:3, 3]
-        return _box(w.min(axis=0), w.max(axis=0))
-
-    def _edge_cyl(self, side: int, l0: float, l1: float, r: float, n: float, w: float) -> Solid:
-        f = side_frame(side, self.pb.s)
-        start = f[:3, :3] @ np.array([l0, n, w]) + f[:3, 3]
-        return _cyl(start, f[:3, 0], r, l1 - l0)
-
-    def slab(self) -> Solid:
-        tp, s, t = self.tpl, self.pb.s, self.pb.t
-        slab = _box((0, 0, 0), (s, s, t))
-        if not tp.lightened:
-            return slab
-        fw, rw = float(tp.get("panel.frame_width")), float(tp.get("panel.rib_width"))
-        pocket = _box((fw, fw, -1), (s - fw, s - fw, t + 1))
-        if rw > 0:
-            length = s * math.sqrt(2)
-            for ang in (45, -45):
-                rib = _box((-length / 2, -rw / 2, -2), (length / 2, rw / 2, t + 2))
-                rib = rib.moved(Location((s / 2, s / 2, 0), (0, 0, ang)))
-                pocket = pocket - rib
-        return slab - pocket
-
-    def _side(self, side: int, spec: SideSpec):
-        pb, tp = self.pb, self.tpl
-        e, t = pb.e, pb.t
-        h = pb.axis_height(spec.face)
-        at = tp.tab_thickness
-        ov = min(2.0, float(tp.get("panel.frame_width")) / 2) if tp.lightened else 2.0
-        w0, w1 = (t - at, t) if spec.face == "front" else (0.0, at)
-        own = 0 if spec.role == "parent" else 1
-        adds = []
-        for k, (l0, l1) in enumerate(pb.knuckle_ranges(spec.half)):
-            if k % 2 == own:
-                adds.append(self._edge_cyl(side, l0, l1, tp.knuckle_radius, e, h))
-                adds.append(self._edge_box(side, (l0, -ov, w0), (l1, e, w1)))
-        l0 = pb.span_start(spec.half)
-        bore = self._edge_cyl(side, l0 - 0.5, l0 + tp.hinge_length + 0.5, tp.bore_radius, e, h)
-        return adds, bore
-
-    def panel(self, kind: PanelKind) -> Solid:
-        k = repr(kind)
-        if k not in self._cache:
-            body = self.slab()
-            bores = []
-            adds = []
-            for side, spec in enumerate(kind):
-                if spec is not None:
-                    a, b = self._side(side, spec)
-                    adds += a
-                    bores.append(b)
-            if adds:
-                body = body.fuse(*adds)
-            if bores:
-                body = body.cut(*bores)
-            solids = body.solids()
-            self._cache[k] = solids[0] if len(solids) == 1 else body
-        return self._cache[k]
-
-    def pin(self) -> Solid:
-        if "pin" not in self._cache:
-            tp = self.tpl
-            length, cap = tp.hinge_length, tp.cap_length
-            shaft = _cyl((cap * 0.5, 0, 0), (1, 0, 0), tp.pin_radius, length - cap)
-            c0 = _cyl((0, 0, 0), (1, 0, 0), tp.knuckle_radius, cap)
-            c1 = _cyl((length - cap, 0, 0), (1, 0, 0), tp.knuckle_radius, cap)
-            self._cache["pin"] = shaft.fuse(c0, c1).solids()[0]
-        return self._cache["pin"]
+        self._cache: dict = {}
 
     def get(self, key) -> Solid:
-        return self.pin() if key == "pin" else self.panel(key)
+        if key not in self._cache:
+            self._cache[key] = to_solid(self.pb.describe(key))
+        return self._cache[key]
 
 
 def step_assembly(asm: Assembly, transforms: np.ndarray, parts: StepParts,
                   label: str) -> Compound:
-    """model -> pile-N -> named bodies (located copies of the cached exact parts)."""
+    """model -> pile-N (N from 1) -> named bodies (located copies of the cached parts)."""
     by_pile: dict[int, list] = {}
     for b, m in zip(asm.bodies, transforms, strict=True):
         pile = int(asm.piles[b.panel])
@@ -153,17 +64,126 @@ def step_assembly(asm: Assembly, transforms: np.ndarray, parts: StepParts,
         by_pile.setdefault(pile, []).append(shape)
     piles = []
     for pile in sorted(by_pile):
-        c = Compound(children=by_pile[pile], label=f"pile-{pile}",
+        c = Compound(children=by_pile[pile], label=f"pile-{pile + 1}",  # piles count from 1
                      color=Color(*PILE_COLOURS[pile % len(PILE_COLOURS)]))
         piles.append(c)
     return Compound(children=piles, label=label)
 
 
+# a reference #N outside quoted strings (a string such as 'Context #1' is text)
+_REF = re.compile(r"'(?:[^']|'')*'|#(\d+)")
+_NAUO = re.compile(r"^(NEXT_ASSEMBLY_USAGE_OCCURRENCE\(')[^']*(')")
+# a presentation representation's styled items are a set: ('name', (items), context)
+_STYLE_SET = re.compile(r"^(MECHANICAL_DESIGN_GEOMETRIC_PRESENTATION_REPRESENTATION\('[^']*',\()"
+                        r"([^)]*)\),#(\d+)\)$")
+
+
+def _refs(b: str) -> list[int]:
+    return [int(m.group(1)) for m in _REF.finditer(b) if m.group(1)]
+
+
+def _sub_refs(b: str, f) -> str:
+    """``b`` with every reference #N replaced by f(N) (quoted strings untouched)."""
+    return _REF.sub(lambda m: f(int(m.group(1))) if m.group(1) else m.group(0), b)
+
+
+def _dense(sigs: list) -> list[int]:
+    """Each signature's rank among the distinct signatures (a deterministic relabelling)."""
+    rank = {x: r for r, x in enumerate(sorted(set(sigs)))}
+    return [rank[x] for x in sigs]
+
+
+def canonical_step(text: str) -> str:
+    """The same STEP file with its entities numbered in one canonical order.
+
+    OpenCascade's writer numbers the style section (and the shape representations written
+    with it) in hash-map order, which changes from run to run, and numbers assembly
+    occurrences from a process-wide counter. Here every entity gets a content key: a hash of
+    its text with each reference replaced by the key of the entity referred to (occurrence
+    ids blanked, the styled-item sets of presentation representations sorted), refined by
+    the keys of the entities that refer to it until no two entities that differ in their
+    place in the graph share a key (colour refinement). Roots are ordered by key and
+    entities renumbered depth-first from them; occurrence ids are then 1, 2, ... in that
+    order. Equal files up to numbering give equal bytes. Cost: O(entities x rounds)."""
+    head, rest = text.split("\nDATA;\n", 1)
+    data, tail = rest.split("\nENDSEC;\nEND-ISO-10303-21;", 1)
+    body: dict[int, str] = {}
+    for chunk in re.split(r"\n(?=#\d+ = )", data.strip()):
+        num, _, ent = chunk.partition(" = ")
+        body[int(num[1:])] = re.sub(r"\n\s*", "", ent).rstrip(";")
+    kids = {i: _refs(b) for i, b in body.items()}
+    is_set: set[int] = set()
+    key: dict[int, str] = {}
+    for start in body:  # iterative post-order: every referent keyed before its referrer
+        stack = [start]
+        while stack:
+            i = stack[-1]
+            if i in key:
+                stack.pop()
+                continue
+            todo = [c for c in kids[i] if c not in key]
+            if todo:
+                stack.extend(todo)
+                continue
+            stack.pop()
+            b = _NAUO.sub(r"\1\2", body[i])
+            m = _STYLE_SET.match(b)
+            if m:
+                items = sorted(_refs(m.group(2)), key=key.__getitem__)
+                kids[i] = [*items, int(m.group(3))]
+                body[i] = m.group(1) + ",".join(f"#{c}" for c in items) + f"),#{m.group(3)})"
+                b = body[i]
+                is_set.add(i)
+            key[i] = hashlib.sha1(_sub_refs(b, lambda c: "@" + key[c]).encode()).hexdigest()[:20]
+    ids = list(body)
+    index = {i: n for n, i in enumerate(ids)}
+    down = [[index[c] for c in kids[i]] for i in ids]
+    up: list[list[tuple[int, int]]] = [[] for _ in ids]
+    for n, i in enumerate(ids):
+        for pos, c in enumerate(down[n]):
+            up[c].append((n, -1 if i in is_set else pos))
+    colour = _dense([key[i] for i in ids])
+    distinct = len(set(colour))
+    while True:  # refine by referrers and referents until the partition is stable
+        colour = _dense([(colour[n], tuple(colour[c] for c in down[n]),
+                          tuple(sorted((colour[p], pos) for p, pos in up[n])))
+                         for n in range(len(ids))])
+        if len(set(colour)) == distinct:
+            break
+        distinct = len(set(colour))
+    col = {i: colour[index[i]] for i in ids}
+    for i in is_set:
+        items = sorted(kids[i][:-1], key=col.__getitem__)
+        kids[i] = [*items, kids[i][-1]]
+        m = _STYLE_SET.match(body[i])
+        body[i] = m.group(1) + ",".join(f"#{c}" for c in items) + f"),#{m.group(3)})"
+    referred = {c for cs in kids.values() for c in cs}
+    new: dict[int, int] = {}
+    for root in sorted((i for i in ids if i not in referred), key=col.__getitem__):
+        stack = [root]
+        while stack:  # depth-first pre-order
+            i = stack.pop()
+            if i not in new:
+                new[i] = len(new) + 1
+                stack.extend(reversed(kids[i]))
+    out, occurrence = [], 0
+    for i in sorted(body, key=new.__getitem__):
+        b = _sub_refs(body[i], lambda c: f"#{new[c]}")
+        if _NAUO.match(b):
+            occurrence += 1
+            b = _NAUO.sub(rf"\g<1>{occurrence}\2", b)
+        out.append(f"#{new[i]} = {b};")
+    return head + "\nDATA;\n" + "\n".join(out) + "\nENDSEC;\nEND-ISO-10303-21;" + tail
+
+
 def write_step(path: Path, asm: Assembly, transforms: np.ndarray, parts: StepParts,
                label: str) -> int:
-    """Write the assembly as STEP (AP214 via build123d, fixed timestamp); returns the solids."""
+    """Write the assembly as STEP (AP214 via build123d, fixed timestamp, entities in canonical
+    order: byte-identical on repeat runs); returns the number of solids."""
     comp = step_assembly(asm, transforms, parts, label)
-    export_step(comp, str(path), timestamp="2020-01-01T00:00:00")
+    buf = io.BytesIO()
+    export_step(comp, buf, timestamp="2020-01-01T00:00:00")
+    Path(path).write_text(canonical_step(buf.getvalue().decode()))
     return len(asm.bodies)
 
 

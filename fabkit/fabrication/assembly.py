@@ -57,7 +57,7 @@ class Assembly:
     joined: set = field(default_factory=set)  # body index pairs (lo, hi) joined by a hinge
 
     def part(self, b: Body) -> Manifold:
-        return self.builder.pin() if b.kind == "pin" else self.builder.panel(b.part)
+        return self.builder.part(b.part)
 
     def panel_frames(self, t: float = 0.0) -> np.ndarray:
         """(F, 4, 4) panel placements at fraction t of the straight unfolding (0 stacked)."""

@@ -9,13 +9,12 @@ sample at the template's own value has a notch in the strip in front of it.
 
 from __future__ import annotations
 
-import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
-from manifold3d import Manifold, OpType
+from manifold3d import Manifold
 
 from fabkit.errors import InputError
-from fabkit.fabrication.parts import box, cylinder_x
+from fabkit.fabrication.csg import Node, box, cylinder_x, difference, to_manifold, union
 from fabkit.fabrication.template import Template
 
 #  seven segments: a (top), b (top right), c (bottom right), d (bottom), e, f, g (middle)
@@ -25,12 +24,18 @@ _DIGITS = {"0": "abcdef", "1": "bc", "2": "abdeg", "3": "abcdg", "4": "bcfg", "5
 
 @dataclass
 class CouponBody:
+    """One coupon body: its name and its one description (``solid`` is its mesh)."""
+
     name: str
-    solid: Manifold
+    node: Node
+    solid: Manifold = field(init=False, repr=False)
+
+    def __post_init__(self) -> None:
+        self.solid = to_manifold(self.node)
 
 
 def seven_segment(text: str, x0: float, y0: float, z0: float, height: float = 6.0,
-                  width: float = 3.6, stroke: float = 0.8, relief: float = 0.6) -> list[Manifold]:
+                  width: float = 3.6, stroke: float = 0.8, relief: float = 0.6) -> list[Node]:
     """Boxes spelling ``text`` (digits) with the lower-left corner at (x0, y0), on z0."""
     out = []
     h2 = height / 2
@@ -82,30 +87,26 @@ def build_coupon(tpl: Template, values: list[float], depth: float = 16.0) -> lis
                 strip_adds += [ring, box((l0, -e - ov, t - at), (l1, 0.0, t))]
             else:
                 flap_adds += [ring, box((l0, 0.0, t - at), (l1, e + ov, t))]
-        rb = (rp + c) / math.cos(math.pi / nseg)
-        bore = cylinder_x(x - 0.5, x + length + 0.5, rb, 0.0, h, nseg)
+        bore = cylinder_x(x - 0.5, x + length + 0.5, rp + c, 0.0, h, nseg, circumscribed=True)
         strip_bores.append(bore)
         flap_bores.append(bore)
         label = f"{round(c * 100):02d}"
         flap = box((x, e, 0.0), (x + length, e + depth, t))
         digits = seven_segment(label, x + 1.0, e + depth - 8.0, t,
                                width=min(3.6, (length - 2 - 1.2 * (len(label) - 1)) / len(label)))
-        body = Manifold.batch_boolean([flap, *flap_adds, *digits], OpType.Add)
-        body = body - Manifold.batch_boolean(flap_bores, OpType.Add)
+        body = difference(union(flap, *flap_adds, *digits), *flap_bores)
         bodies.append(CouponBody(f"flap-c{label}", body))
         shaft = cylinder_x(x + cap / 2, x + length - cap / 2, rp, 0.0, h, nseg)
         caps = [cylinder_x(x, x + cap, rk, 0.0, h, nseg),
                 cylinder_x(x + length - cap, x + length, rk, 0.0, h, nseg)]
-        bodies.append(CouponBody(f"pin-c{label}",
-                                 Manifold.batch_boolean([shaft, *caps], OpType.Add)))
+        bodies.append(CouponBody(f"pin-c{label}", union(shaft, *caps)))
         if abs(c - tpl.radial_clearance) < 1e-9:
             notch_x = x + length / 2
         x += length + margin
     strip = box((0.0, -e - depth, 0.0), (x, -e, t))
-    body = Manifold.batch_boolean([strip, *strip_adds], OpType.Add)
-    cuts = [Manifold.batch_boolean(strip_bores, OpType.Add)]
+    cuts = list(strip_bores)
     if notch_x is not None:
         cuts.append(box((notch_x - 1.0, -e - depth - 1, t - 1.0), (notch_x + 1.0, -e - depth + 3,
                                                                    t + 1)))
-    body = body - Manifold.batch_boolean(cuts, OpType.Add)
+    body = difference(union(strip, *strip_adds), *cuts)
     return [CouponBody("strip", body), *bodies]

@@ -1,7 +1,9 @@
 """Solid parts: lightened panels with hooks and knuckles, and the one pin part of every hinge.
 
-Every part is a manifold3d ``Manifold`` in its own local frame, built once per distinct kind
-and placed by rigid transforms (kinematics.stacked_frame / unfold_frames).
+Every part kind is described once (:mod:`fabkit.fabrication.csg`) in its own local frame; the
+manifold3d mesh (checks, STL, 3MF) and the build123d solid (STEP) are both evaluated from that
+description, built once per distinct kind and placed by rigid transforms
+(kinematics.stacked_frame / unfold_frames).
 
 Panel local frame (kinematics): vertex 0 at the origin, vertex 1 at (s, 0, 0), vertex 3 at
 (0, s, 0), front towards +w; the slab is [0, s]^2 x [0, t]. Side a runs vertex a -> a + 1.
@@ -24,15 +26,14 @@ inscribed in theirs, so the printed clearance is never below the nominal one.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
-from manifold3d import Manifold, OpType
+from manifold3d import Manifold
 
+from fabkit.fabrication import csg
+from fabkit.fabrication.csg import Node
 from fabkit.fabrication.template import Template
-
-ROLES = ("parent", "child")
 
 
 @dataclass(frozen=True)
@@ -45,23 +46,7 @@ class SideSpec:
 
 
 PanelKind = tuple  # (SideSpec | None,) * 4
-
-
-def _m34(m: np.ndarray) -> np.ndarray:
-    return np.ascontiguousarray(np.asarray(m, dtype=float)[:3, :4])
-
-
-def box(lo, hi) -> Manifold:
-    """Axis-aligned box [lo, hi]."""
-    lo, hi = np.asarray(lo, float), np.asarray(hi, float)
-    return Manifold.cube(tuple(hi - lo)).translate(tuple(lo))
-
-
-def cylinder_x(x0: float, x1: float, r: float, y: float, z: float, segments: int) -> Manifold:
-    """Cylinder of radius r along +x from x0 to x1, axis through (y, z) (inscribed polygon)."""
-    c = Manifold.cylinder(x1 - x0, r, r, segments)
-    m = np.array([[0.0, 0, 1, x0], [1, 0, 0, y], [0, 1, 0, z]])
-    return c.transform(m)
+PIN = "pin"  # the part key of the hinge's pin
 
 
 def side_frame(side: int, s: float) -> np.ndarray:
@@ -78,15 +63,15 @@ def side_frame(side: int, s: float) -> np.ndarray:
 
 
 class PartBuilder:
-    """Builds and caches the parts of one template. Cost: one boolean per new kind."""
+    """Describes (:meth:`describe`) and meshes (:meth:`part`) the parts of one template, caching
+    both per part key (a PanelKind or PIN). Cost: one boolean per new kind."""
 
     def __init__(self, tpl: Template) -> None:
         self.tpl = tpl
         self.s, self.t, self.g, self.e = tpl.edge, tpl.thickness, tpl.gap, tpl.offset
         self.nseg = tpl.segments
-        self._kinds: dict[PanelKind, Manifold] = {}
-        self._pin: Manifold | None = None
-        self._pin_parts: tuple[Manifold, Manifold] | None = None
+        self._nodes: dict = {}
+        self._meshes: dict = {}
 
     # --- layout along an edge --------------------------------------------------------------
     def axis_height(self, face: str) -> float:
@@ -116,24 +101,24 @@ class PartBuilder:
                                           self.axis_height(spec.face)]) + f[:3, 3]
         return m
 
-    # --- parts -----------------------------------------------------------------------------
-    def slab(self) -> Manifold:
+    # --- descriptions ----------------------------------------------------------------------
+    def slab(self) -> Node:
+        """The panel slab [0, s]^2 x [0, t], a frame with two diagonal ribs when lightened."""
         s, t, tp = self.s, self.t, self.tpl
-        slab = box((0, 0, 0), (s, s, t))
+        slab = csg.box((0, 0, 0), (s, s, t))
         if not tp.lightened:
             return slab
         fw, rw = float(tp.get("panel.frame_width")), float(tp.get("panel.rib_width"))
-        pocket = box((fw, fw, -1), (s - fw, s - fw, t + 1))
+        pocket = csg.box((fw, fw, -1), (s - fw, s - fw, t + 1))
         if rw > 0:
-            length = s * math.sqrt(2)
-            rib = box((-length / 2, -rw / 2, -2), (length / 2, rw / 2, t + 2))
-            ribs = Manifold.batch_boolean(
-                [rib.rotate((0, 0, 45)), rib.rotate((0, 0, -45))], OpType.Add
-            ).translate((s / 2, s / 2, 0))
-            pocket = pocket - ribs
-        return slab - pocket
+            length = s * 2 ** 0.5
+            rib = csg.box((s / 2 - length / 2, s / 2 - rw / 2, -2),
+                          (s / 2 + length / 2, s / 2 + rw / 2, t + 2))
+            pocket = csg.difference(pocket, *(csg.moved(rib, csg.rotation_z(a, (s / 2, s / 2)))
+                                              for a in (45, -45)))
+        return csg.difference(slab, pocket)
 
-    def side_solids(self, side: int, spec: SideSpec) -> tuple[list[Manifold], Manifold]:
+    def side_parts(self, side: int, spec: SideSpec) -> tuple[list[Node], Node]:
         """(hooks + knuckles to add, bore to subtract) of one hinged side, in the local frame."""
         tp = self.tpl
         e, t = self.e, self.t
@@ -142,55 +127,69 @@ class PartBuilder:
         ov = min(2.0, float(tp.get("panel.frame_width")) / 2) if tp.lightened else 2.0
         w0, w1 = (t - at, t) if spec.face == "front" else (0.0, at)
         own = 0 if spec.role == "parent" else 1
-        adds = []
+        adds: list[Node] = []
         for k, (l0, l1) in enumerate(self.knuckle_ranges(spec.half)):
             if k % 2 != own:
                 continue
-            adds.append(cylinder_x(l0, l1, rk, e, h, self.nseg))
-            adds.append(box((l0, -ov, w0), (l1, e, w1)))
+            adds.append(csg.cylinder_x(l0, l1, rk, e, h, self.nseg))
+            adds.append(csg.box((l0, -ov, w0), (l1, e, w1)))
         l0 = self.span_start(spec.half)
-        rb = tp.bore_radius / math.cos(math.pi / self.nseg)
-        bore = cylinder_x(l0 - 0.5, l0 + tp.hinge_length + 0.5, rb, e, h, self.nseg)
-        f = _m34(side_frame(side, self.s))
-        return [a.transform(f) for a in adds], bore.transform(f)
+        bore = csg.cylinder_x(l0 - 0.5, l0 + tp.hinge_length + 0.5, tp.bore_radius, e, h,
+                              self.nseg, circumscribed=True)
+        f = side_frame(side, self.s)
+        return [csg.moved(a, f) for a in adds], csg.moved(bore, f)
 
-    def panel(self, kind: PanelKind) -> Manifold:
-        """The panel body of ``kind`` (slab or frame, hooks, knuckles, bores), cached."""
-        got = self._kinds.get(kind)
-        if got is not None:
-            return got
+    def panel_node(self, kind: PanelKind) -> Node:
+        """Description of the panel body of ``kind``: slab or frame, hooks, knuckles, bores."""
         adds, bores = [self.slab()], []
         for side, spec in enumerate(kind):
             if spec is None:
                 continue
-            a, b = self.side_solids(side, spec)
+            a, b = self.side_parts(side, spec)
             adds += a
             bores.append(b)
-        body = Manifold.batch_boolean(adds, OpType.Add)
-        if bores:
-            body = body - Manifold.batch_boolean(bores, OpType.Add)
-        self._kinds[kind] = body
-        return body
+        return csg.difference(csg.union(*adds), *bores)
 
-    def pin_parts(self) -> tuple[Manifold, Manifold]:
+    def pin_nodes(self) -> tuple[Node, Node]:
         """(shaft, caps) of the canonical pin, along +x from 0 to the hinge length."""
-        if self._pin_parts is None:
-            tp = self.tpl
-            length, cap = tp.hinge_length, tp.cap_length
-            shaft = cylinder_x(cap * 0.5, length - cap * 0.5, tp.pin_radius, 0, 0, self.nseg)
-            caps = Manifold.batch_boolean(
-                [cylinder_x(0, cap, tp.knuckle_radius, 0, 0, self.nseg),
-                 cylinder_x(length - cap, length, tp.knuckle_radius, 0, 0, self.nseg)],
-                OpType.Add)
-            self._pin_parts = (shaft, caps)
-        return self._pin_parts
+        tp = self.tpl
+        length, cap, rk = tp.hinge_length, tp.cap_length, tp.knuckle_radius
+        shaft = csg.cylinder_x(cap * 0.5, length - cap * 0.5, tp.pin_radius, 0, 0, self.nseg)
+        caps = csg.union(csg.cylinder_x(0, cap, rk, 0, 0, self.nseg),
+                         csg.cylinder_x(length - cap, length, rk, 0, 0, self.nseg))
+        return shaft, caps
+
+    def describe(self, key) -> Node:
+        """The one description of part ``key`` (a PanelKind or PIN), cached."""
+        got = self._nodes.get(key)
+        if got is None:
+            got = csg.union(*self.pin_nodes()) if key == PIN else self.panel_node(key)
+            self._nodes[key] = got
+        return got
+
+    # --- meshes ----------------------------------------------------------------------------
+    def part(self, key) -> Manifold:
+        """The manifold3d mesh of part ``key`` (evaluated from :meth:`describe`), cached."""
+        got = self._meshes.get(key)
+        if got is None:
+            got = csg.to_manifold(self.describe(key))
+            self._meshes[key] = got
+        return got
+
+    def panel(self, kind: PanelKind) -> Manifold:
+        """The panel body of ``kind``, cached."""
+        return self.part(kind)
 
     def pin(self) -> Manifold:
         """The canonical pin body (shaft + both caps), cached."""
-        if self._pin is None:
-            self._pin = Manifold.batch_boolean(list(self.pin_parts()), OpType.Add)
-        return self._pin
+        return self.part(PIN)
+
+    def pin_parts(self) -> tuple[Manifold, Manifold]:
+        """(shaft, caps) of the canonical pin as meshes (the hinge check measures each)."""
+        if "pin_parts" not in self._meshes:
+            self._meshes["pin_parts"] = tuple(csg.to_manifold(n) for n in self.pin_nodes())
+        return self._meshes["pin_parts"]
 
     @property
     def kinds_built(self) -> int:
-        return len(self._kinds)
+        return sum(1 for k in self._meshes if isinstance(k, tuple))

@@ -1,0 +1,150 @@
+"""One description of every part: a small constructive solid geometry (CSG) tree.
+
+Every part kind (panel kinds, the hinge's bodies, coupon bodies) is described ONCE as a tree of
+frozen dataclasses -- boxes, prisms (a polygon extruded along its local z), rigid placements,
+unions and differences. Two small evaluators turn a description into a solid:
+:func:`to_manifold` (manifold3d meshes: checks, STL, 3MF) here, and
+:func:`fabkit.fabrication.brep.to_solid` (build123d B-rep: STEP). Both evaluate the same
+polygons, so the STEP solid and the checked mesh are the same solid (compared in
+tests/test_geometry_once.py); writers only serialise.
+
+Descriptions are hashable (frozen, tuples only), so they are also the natural cache key.
+To add a feature to a part (for example a debossed label on a panel) add a node to its
+description: ``Difference(body, (label_prisms,))``.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from manifold3d import CrossSection, Manifold, OpType
+
+Vec3 = tuple[float, float, float]
+
+
+@dataclass(frozen=True)
+class Box:
+    """Axis-aligned box [lo, hi]."""
+
+    lo: Vec3
+    hi: Vec3
+
+
+@dataclass(frozen=True)
+class Prism:
+    """The simple polygon ``outline`` (counter-clockwise (u, v) points) in the plane w = z0,
+    extruded along +w to w = z1."""
+
+    outline: tuple[tuple[float, float], ...]
+    z0: float
+    z1: float
+
+
+@dataclass(frozen=True)
+class Moved:
+    """``node`` placed by the rigid transform ``matrix`` (3x4, row-major, 12 floats)."""
+
+    node: Node
+    matrix: tuple[float, ...]
+
+
+@dataclass(frozen=True)
+class Union:
+    """Union of ``parts``."""
+
+    parts: tuple[Node, ...]
+
+
+@dataclass(frozen=True)
+class Difference:
+    """``base`` minus the union of ``cuts``."""
+
+    base: Node
+    cuts: tuple[Node, ...]
+
+
+Node = Box | Prism | Moved | Union | Difference
+
+
+def _f(x) -> float:
+    # round to 1e-9 mm so equal geometry gives equal (hashable) descriptions
+    return round(float(x), 9) + 0.0
+
+
+def box(lo, hi) -> Box:
+    """Box [lo, hi] (three coordinates each)."""
+    return Box(tuple(_f(v) for v in lo), tuple(_f(v) for v in hi))
+
+
+def moved(node: Node, m) -> Moved:
+    """``node`` placed by the 4x4 (or 3x4) rigid transform ``m``."""
+    a = np.asarray(m, dtype=float)[:3, :4]
+    return Moved(node, tuple(_f(v) for v in a.ravel()))
+
+
+def union(*parts: Node) -> Node:
+    """Union of ``parts`` (one part stays itself)."""
+    return parts[0] if len(parts) == 1 else Union(tuple(parts))
+
+
+def difference(base: Node, *cuts: Node) -> Node:
+    """``base`` minus ``cuts`` (no cuts: ``base``)."""
+    return Difference(base, tuple(cuts)) if cuts else base
+
+
+def regular_polygon(r: float, segments: int, circumscribed: bool = False) -> tuple:
+    """Vertices at angles 2 pi i / n of a regular n-gon inscribed in the circle of radius r
+    (or circumscribed about it: every edge tangent to the circle)."""
+    rr = r / math.cos(math.pi / segments) if circumscribed else r
+    return tuple((_f(rr * math.cos(2 * math.pi * i / segments)),
+                  _f(rr * math.sin(2 * math.pi * i / segments))) for i in range(segments))
+
+
+def prism_x(outline, x0: float, x1: float, y: float, z: float) -> Moved:
+    """A prism along +x from x0 to x1 whose outline (u, v) is drawn in the (y, z) plane around
+    (y, z): u along +y, v along +z."""
+    m = np.array([[0.0, 0, 1, x0], [1, 0, 0, y], [0, 1, 0, z]])
+    return moved(Prism(tuple(outline), 0.0, _f(x1 - x0)), m)
+
+
+def cylinder_x(x0: float, x1: float, r: float, y: float, z: float, segments: int,
+               circumscribed: bool = False) -> Moved:
+    """Cylinder of radius r along +x from x0 to x1 through (y, z), as an n-gon prism
+    (inscribed in the circle, or circumscribed about it)."""
+    return prism_x(regular_polygon(r, segments, circumscribed), x0, x1, y, z)
+
+
+def rotation_z(degrees: float, about=(0.0, 0.0)) -> np.ndarray:
+    """4x4 rotation by ``degrees`` about the vertical line through ``about``."""
+    c, s = math.cos(math.radians(degrees)), math.sin(math.radians(degrees))
+    m = np.eye(4)
+    m[:2, :2] = [[c, -s], [s, c]]
+    m[:2, 3] = np.asarray(about, float) - m[:2, :2] @ np.asarray(about, float)
+    return m
+
+
+# --- evaluator 1: manifold3d ---------------------------------------------------------------
+def to_manifold(node: Node) -> Manifold:
+    """The manifold3d solid of ``node``. Cost: one batched boolean per Union/Difference."""
+    if isinstance(node, Box):
+        lo, hi = np.asarray(node.lo), np.asarray(node.hi)
+        return Manifold.cube(tuple((hi - lo).tolist())).translate(tuple(lo.tolist()))
+    if isinstance(node, Prism):
+        cs = CrossSection([list(node.outline)])
+        return Manifold.extrude(cs, node.z1 - node.z0).translate((0.0, 0.0, node.z0))
+    if isinstance(node, Moved):
+        m = np.asarray(node.matrix, dtype=float).reshape(3, 4)
+        return to_manifold(node.node).transform(np.ascontiguousarray(m))
+    if isinstance(node, Union):
+        return Manifold.batch_boolean([to_manifold(p) for p in node.parts], OpType.Add)
+    if isinstance(node, Difference):
+        cut = Manifold.batch_boolean([to_manifold(c) for c in node.cuts], OpType.Add)
+        return to_manifold(node.base) - cut
+    raise TypeError(f"not a CSG node: {type(node).__name__}")
+
+
+__all__ = ["Box", "Difference", "Moved", "Node", "Prism", "Union", "box", "cylinder_x",
+           "difference", "moved", "prism_x", "regular_polygon", "rotation_z", "to_manifold",
+           "union"]
