@@ -6,10 +6,15 @@ import numpy as np
 import pytest
 
 from fabkit.checks.printable import check_printable, find_islands
+from fabkit.fabrication import csg
 from fabkit.fabrication.assembly import Body, build_assembly
-from fabkit.fabrication.parts import box
 from fabkit.fabrication.source import strip_stacking
 from fabkit.fabrication.template import load_template
+
+
+def box(lo, hi):
+    """A manifold box [lo, hi] (parts are described with fabkit.fabrication.csg)."""
+    return csg.to_manifold(csg.box(lo, hi))
 
 
 def _shift(x: float = 0.0, y: float = 0.0, z: float = 0.0) -> np.ndarray:
@@ -26,7 +31,7 @@ def bodies_at(template: str, placed: list[tuple[object, np.ndarray]], parts: dic
     asm = build_assembly(strip_stacking(1), tpl)
     kind = asm.bodies[0].part
     for key, m in (parts or {}).items():
-        asm.builder._kinds[key] = m  # a hand-made part, built like a panel kind
+        asm.builder._meshes[key] = m  # a hand-made part, cached like a panel kind
     asm.bodies = [Body(f"panel-{i:04d}", "panel", i, 0, local, kind if key is None else key)
                   for i, (key, local) in enumerate(placed)]
     return asm
