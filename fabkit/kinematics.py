@@ -251,8 +251,9 @@ def hinge_offsets_to(
 # state cell (x, y) spans [x P + e, x P + e + s] with P = s + 2e, so every hinge axis lies on a
 # cell boundary line, e beyond both panels' edges; level z spans [z p, z p + t], p = t + g.
 # A 180-degree hinge's axis sits mid-gap between its two levels; a side fold's axis mid-gap
-# above its level. Rotating about such an axis by 180 degrees maps one level onto the next,
-# and from the flat state by +-90 degrees clears the parent once e >= t + g/2
+# above or below its level, beyond the stacking's axis face (axis_face). Rotating about such
+# an axis by 180 degrees maps one level onto the next, and from the flat state by +-90 degrees
+# clears the parent once e >= t + g/2
 # (../shared/notes/thick-panels.md).
 
 
@@ -297,13 +298,34 @@ class HingeAxis:
     folded_angle: float
 
 
-def hinge_side(fold: str, parent_facing: int) -> str:
-    """Which face of the panels a hinge's axis lies beyond: valley front, mountain back,
-    side fold the face that is up in the stacked state."""
+def axis_face(graph: nx.Graph, hinges: Sequence[tuple[int, int, str]]) -> str:
+    """The stacking's axis face: "front" or "back", the face beyond which its 90-degree
+    hinges' axes lie (EXACTNESS.md 1, 4; the offset-panel technique of thick origami).
+
+    It is the fold of the tree's 180-degree hinges whose model dihedral is +-90 degrees
+    (valley: front, mountain: back); none: front. A stacking that mixes both is not exact
+    (its cut edges miss by about a pitch, the shape check measures it); it gets the face of
+    the majority, front on a tie. Cost: O(hinges).
+    """
+    votes = {"valley": 0, "mountain": 0}
+    for p, c, fold in hinges:
+        if fold in votes and abs(graph.edges[p, c]["dihedral"]) == 90:
+            votes[fold] += 1
+    return "back" if votes["mountain"] > votes["valley"] else "front"
+
+
+def hinge_side(fold: str, face: str, dihedral: float = 90.0, parent_facing: int = 1) -> str:
+    """Which face of the panels a hinge's axis lies beyond: a valley fold's on the front, a
+    mountain fold's on the back (mid-gap between the two stacked panels); a side fold across a
+    90-degree model edge on the stacking's axis ``face`` (see :func:`axis_face`), a flat side
+    fold (exact on either face) on the face that is up in the stack (its hinge then prints on
+    top of its panels instead of hanging under them)."""
     if fold == "valley":
         return "front"
     if fold == "mountain":
         return "back"
+    if abs(dihedral) == 90:
+        return face
     return "front" if parent_facing > 0 else "back"
 
 
@@ -335,9 +357,19 @@ def poses_of(stacked: np.ndarray) -> list[Pose]:
 
 
 def hinge_axes(
-    graph: nx.Graph, poses: Sequence[Pose], hinges: Sequence[tuple[int, int, str]], dims: Dimensions
+    graph: nx.Graph, poses: Sequence[Pose], hinges: Sequence[tuple[int, int, str]],
+    dims: Dimensions, face: str | None = None,
 ) -> list[HingeAxis]:
-    """Axis of every hinge (parent, child, fold) in the stacked state, in hinge order."""
+    """Axis of every hinge (parent, child, fold) in the stacked state, in hinge order.
+
+    180-degree folds: mid-gap between the two levels. Side folds: g/2 beyond the face that
+    :func:`hinge_side` gives (for 90-degree edges the axis face ``face``, default
+    :func:`axis_face` of the hinges), above their level when that face is up (facing f > 0
+    and front, or f < 0 and back), else below. With every
+    90-degree hinge on one face the folded state is the model scaled by P, every panel offset
+    to one side of the surface (EXACTNESS.md 1). Cost: O(hinges).
+    """
+    face = face or axis_face(graph, hinges)
     out = []
     for p, c, fold in hinges:
         sides = graph.edges[p, c]["sides"]
@@ -348,11 +380,14 @@ def hinge_axes(
         # the shared edge lies on a cell boundary line: map it to the mm grid of cell lines
         point = np.array([pa[0] * dims.cell, pa[1] * dims.cell, 0.0])
         direction = np.array([pb[0] - pa[0], pb[1] - pa[1], 0.0])
-        if fold == "side":
+        side = hinge_side(fold, face, graph.edges[p, c]["dihedral"], pp.f)
+        if fold != "side":
+            point[2] = max(pp.z, pc.z) * dims.pitch - dims.gap / 2
+        elif (side == "front") == (pp.f > 0):  # the axis face is up
             point[2] = pp.z * dims.pitch + dims.thickness + dims.gap / 2
         else:
-            point[2] = max(pp.z, pc.z) * dims.pitch - dims.gap / 2
-        out.append(HingeAxis(p, c, a, b, point, direction, hinge_side(fold, pp.f),
+            point[2] = pp.z * dims.pitch - dims.gap / 2
+        out.append(HingeAxis(p, c, a, b, point, direction, side,
                              float(FOLD_ANGLE[fold]),
                              float(np.deg2rad(graph.edges[p, c]["dihedral"]))))
     return out
