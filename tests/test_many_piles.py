@@ -98,3 +98,17 @@ def test_ball_in_many_piles_is_one_verified_tree(k):
     assert verify_stacking(st) == []
     m = compute_metrics(st)
     assert m["piles"] == k and m["max_height"] <= -(-s.n_faces // k) + 1
+
+
+def test_choose_piles_fits_the_height_limit_with_the_fewest_piles():
+    from fabkit.errors import InputError
+    from fabkit.stacking.partition import choose_piles
+
+    for n, levels in [(822, 36), (822, 70), (2526, 80), (852, 20), (34, 3)]:
+        k = choose_piles(n, levels)
+        assert -(-n // k) + 1 <= levels  # fits
+        assert k == 1 or -(-n // (k - 1)) + 1 > levels or k - 1 == 1 and n > levels  # fewest
+    assert choose_piles(852, 852) == 1 and choose_piles(model("fish-852"), 72) == 12
+    for bad in (1, 13):
+        with pytest.raises(InputError, match="--max-height"):
+            choose_piles(852, bad)

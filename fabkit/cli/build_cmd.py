@@ -24,6 +24,7 @@ from fabkit.cli.stack_cmd import (
     add_stack_options,
     check_input_outside_out,
     check_stack_options,
+    workers_of,
 )
 from fabkit.cli.stackrun import summary_lines
 from fabkit.errors import InputError
@@ -89,7 +90,7 @@ def run(args) -> int:
                          f"{surface.n_faces} panels; use at most {surface.n_faces}")
     alternatives: list = []
     st, info = stack_surface(surface, args.piles, args.grid, args.seed, args.time_limit,
-                             progress, alternatives=alternatives)
+                             progress, alternatives=alternatives, workers=workers_of(args))
     info["command"] = "build"
     timings["stack"] = time.perf_counter() - t0
     t = time.perf_counter()

@@ -24,11 +24,23 @@ def add_stack_options(p: argparse.ArgumentParser, default_piles: int = 2) -> Non
                    "(default: the most compact footprint for k)")
     p.add_argument("--seed", type=int, default=0, help="random seed (same seed, same files)")
     p.add_argument("--time-limit", type=float, default=60.0, metavar="S",
-                   help="solver time budget in seconds (default 60)")
+                   help="cut the solver short after S seconds (default 60); the result then "
+                   "says so, since budgets otherwise count work and give the same answer on "
+                   "any machine")
+    p.add_argument("--workers", type=int, default=None, metavar="N",
+                   help="processes for the solver's independent rounds (default: every core; "
+                   "the result is the same for any N)")
     p.add_argument("--pitch", type=float, metavar="MM",
                    help="panel edge for voxelizing a triangle mesh")
     p.add_argument("--resolution", type=int, metavar="N",
                    help="panels along the longest side of a triangle mesh (default 12)")
+
+
+def workers_of(args) -> int:
+    """--workers, or every core this process may use."""
+    from fabkit.parallel import default_workers
+
+    return args.workers if args.workers is not None else default_workers()
 
 
 def check_input_outside_out(args) -> None:
@@ -44,6 +56,8 @@ def check_stack_options(args) -> None:
     """Refuse impossible options before any work (exit 2)."""
     if args.piles < 1:
         raise InputError(f"--piles {args.piles}: must be at least 1")
+    if args.workers is not None and args.workers < 1:
+        raise InputError(f"--workers {args.workers}: must be at least 1")
     if not args.time_limit > 0:
         raise InputError(f"--time-limit {args.time_limit}: must be a positive number of seconds")
     if args.pitch is not None and not args.pitch > 0:
@@ -112,7 +126,7 @@ def run(args) -> int:
         emit(args, human, {"model": surface.name, "piles": args.piles, **rep.__dict__})
         return 0 if rep.guaranteed else 1
     st, info = stack_surface(surface, args.piles, args.grid, args.seed, args.time_limit,
-                             progress, tree_file=args.tree)
+                             progress, tree_file=args.tree, workers=workers_of(args))
     info["command"] = "stack"
     with atomic_output_dir(Path(args.out)) as tmp:
         files = write_stack_outputs(tmp, st, info, pictures=not args.no_report)

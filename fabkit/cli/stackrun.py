@@ -37,10 +37,12 @@ def stack_surface(
     progress: Progress,
     tree_file: str | None = None,
     alternatives: list[Stacking] | None = None,
+    workers: int = 1,
 ) -> tuple[Stacking, dict]:
     """Solve and measure; returns the stacking (metrics filled in) and the run record.
 
-    ``alternatives`` receives the solver's next-best stackings (see solve_tree_stacking)."""
+    ``alternatives`` receives the solver's next-best stackings (see solve_tree_stacking);
+    ``workers`` processes run the solver's rounds (the result does not depend on it)."""
     grid_wd = parse_grid(grid, piles) if grid else None
     g = dual_graph(surface)
     t0 = time.perf_counter()
@@ -54,7 +56,7 @@ def stack_surface(
     else:
         st = solve_tree_stacking(surface, piles, graph=g, grid=grid_wd, seed=seed,
                                  time_limit=limit, progress=progress,
-                                 alternatives=alternatives)
+                                 alternatives=alternatives, workers=workers)
     seconds = time.perf_counter() - t0
     with progress.step("figures of merit"):
         st = replace(st, metrics=compute_metrics(st))

@@ -15,8 +15,9 @@ from dataclasses import dataclass
 import networkx as nx
 import numpy as np
 
-from fabkit.errors import SolverFailed
+from fabkit.errors import InputError, SolverFailed
 from fabkit.stacking.hamiltonian import close_cycle, hamiltonian_path
+from fabkit.surface.quad import QuadSurface
 
 
 @dataclass(frozen=True)
@@ -43,6 +44,31 @@ class Partition:
 def part_sizes(n: int, k: int) -> list[int]:
     """Sizes within one of n / k, larger parts first."""
     return [n // k + (1 if i < n % k else 0) for i in range(k)]
+
+
+MAX_PILES = 64
+"""Most piles the solver is built and measured for (issue 12.1)."""
+
+
+def choose_piles(surface: QuadSurface | int, max_levels: int) -> int:
+    """The fewest piles k whose stacking fits ``max_levels`` levels (``--piles auto``).
+
+    A k-pile stacking has its piles within ceil(n/k) + 1 levels (one pile: n), so k is the
+    least k >= 1 with that bound <= ``max_levels``; ``surface`` is a QuadSurface or its panel
+    count n. Raises InputError (naming the limit and what to do) when max_levels < 2 on a
+    model of more than one panel, or when it would need more than MAX_PILES piles. Cost: O(1).
+    """
+    n = surface if isinstance(surface, int) else surface.n_faces
+    if max_levels >= n:
+        return 1
+    if max_levels < 2:
+        raise InputError(f"--max-height {max_levels}: a stacking of {n} panels in several "
+                         "piles needs at least 2 levels; give a larger height")
+    k = -(-n // (max_levels - 1))  # ceil(n / k) <= max_levels - 1
+    if k > MAX_PILES or k > n:
+        raise InputError(f"--max-height {max_levels}: {n} panels need {k} piles to fit, more "
+                         f"than the {MAX_PILES} the solver supports; give a larger height")
+    return k
 
 
 def inner_edges(graph: nx.Graph, part_of: list[int]) -> int:

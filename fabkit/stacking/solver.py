@@ -17,6 +17,7 @@ import numpy as np
 from fabkit.errors import InputError, SolverFailed
 from fabkit.graph import dual_graph
 from fabkit.kinematics import tree_parents
+from fabkit.parallel import ordered_map
 from fabkit.progress import SILENT, Progress
 from fabkit.stacking.accordion import accordion_poses
 from fabkit.stacking.budget import NEVER, TimeLimit, as_limit
@@ -105,15 +106,16 @@ def _quality(surface: QuadSurface, g: nx.Graph, tree: list[tuple[int, int]],
     return (round(pe * (1.0 + avg), 9), tree_depth(n, root, tree))
 
 
-PATH_ATTEMPTS = (12, 1)
-"""Restarts of the global Hamiltonian path search per round: while every search so far found
-one, and once one failed (thin branching surfaces often have none; each restart costs at most
-20 n + 100 rotations)."""
+PATH_ATTEMPTS = (12, 2)
+"""Restarts of the global Hamiltonian path search in the first round and in each later one
+(each restart costs at most 20 n + 100 rotations; on every built-in model and voxel ball the
+first restart finds a path, and thin branching surfaces often have none, so later rounds try
+briefly). Fixed per round, so that rounds are independent and can run in parallel."""
 
 
 def _candidates(g: nx.Graph, centers, piles: int, grid: tuple[int, int], seed: int,
                 limit: TimeLimit = NEVER, path_attempts: int = PATH_ATTEMPTS[0],
-                found: list | None = None, exact: bool = False):
+                exact: bool = False):
     """The pipeline's variants; each yields (method, poses|None, paths, cells).
 
     With ``exact``, the exact ladder (fabkit.stacking.ladder) comes first: LADDER_STARTS runs
@@ -122,8 +124,7 @@ def _candidates(g: nx.Graph, centers, piles: int, grid: tuple[int, int], seed: i
     The accordion fold of one Hamiltonian path comes first: it is quick and almost always
     joins the piles, so a short time ``limit`` still leaves a valid result; the variants after
     it are tried unless the limit cut the run short. ``path_attempts`` bounds the search for
-    the global Hamiltonian path; whether it found one is appended to ``found``. Deterministic
-    for a seed unless the limit is hit.
+    the global Hamiltonian path. Deterministic for a seed unless the limit is hit.
     """
     n = g.number_of_nodes()
     if exact:
@@ -139,8 +140,6 @@ def _candidates(g: nx.Graph, centers, piles: int, grid: tuple[int, int], seed: i
         if hits or limit.expired():
             return  # the variants below rarely connect exactly (docs/benchmarks.md)
     path = hamiltonian_path(g, seed=seed, max_attempts=path_attempts, limit=limit)
-    if found is not None:
-        found.append(path is not None)
     if path is not None:
         poses = accordion_poses(g, path, piles, grid)
         if poses is not None:
@@ -193,6 +192,7 @@ def solve_tree_stacking(
     alternatives: list[Stacking] | None = None,
     keep: int = 4,
     exact: bool = False,
+    workers: int = 1,
 ) -> Stacking:
     """A k-pile tree stacking T_s, Q_s of ``surface`` (Sec. 4); k = 1 is Hamiltonian stacking.
 
@@ -202,12 +202,15 @@ def solve_tree_stacking(
     each connected stacked state gives T_s as the breadth-first tree of its usable hinges, and
     the best by position error and chain length wins (:func:`_quality`). ``rounds`` defaults
     to a fixed work budget: 4000 / n seeds, between 2 and 12. When no variant connects on
-    the compact grid (and the user gave none), the k x 1 row is tried. Raises InputError for
+    the compact grid (and the user gave none), the grids of
+    :func:`~fabkit.stacking.placement.grids_to_try` are tried in turn. Raises InputError for
     impossible options and SolverFailed, naming what was tried, when nothing connects.
     ``alternatives``, when given, receives the next ``keep - 1`` best stackings in rank order
     (``fabkit build`` falls back to them when the best one fails a solid check).
-    ``time_limit`` (seconds, or a :class:`~fabkit.stacking.budget.TimeLimit` whose ``hit`` the
-    caller reads afterwards) only cuts the run short, between variants: the best tree found by
+    ``workers`` processes run the rounds (fabkit.parallel); the stacking is the same for any
+    number of workers. ``time_limit`` (seconds, or a
+    :class:`~fabkit.stacking.budget.TimeLimit` whose ``hit`` the caller reads afterwards)
+    only cuts the run short, between variants: the best tree found by
     then is returned. Every other stop counts work, so the stacking is byte-identical for a
     seed on any machine unless the limit is hit.
     With ``exact`` every stacking returned is exact (fabkit.stacking.exactness): the exact
@@ -232,35 +235,24 @@ def solve_tree_stacking(
     centers = surface.centers()
     best = None
     ranked: list[tuple] = []  # (quality, order, poses, tree, root) of every connected attempt
-    paths_found: list[bool] = []
+    shared = (surface, g, centers, piles, exact)
     with progress.step("tree stacking", total=rounds * len(grids)) as advance:
         for gr in grids:
-            for r in range(rounds):
-                s = seed + 7919 * r
-                # once a search for the global path has failed, later rounds try it briefly:
-                # surfaces without one (thin branching tubes) would spend seconds a round on it
-                attempts = PATH_ATTEMPTS[0] if all(paths_found) else PATH_ATTEMPTS[1]
-                for method, poses, paths, cells in _candidates(g, centers, piles, gr, s,
-                                                               limit=limit,
-                                                               path_attempts=attempts,
-                                                               found=paths_found, exact=exact):
-                    found = (_match(g, paths, cells, n, exact) if poses is None
-                             else _tree_of(g, poses, exact))
-                    matches = count_matches(g, paths, cells) if paths is not None else 0
-                    if found is None:
-                        tried.append(Attempt(s, matches, False, -1, method))
+            # the rounds are independent (own seed, fixed budgets): run them on every core
+            # and merge them in round order, so the result does not depend on ``workers``
+            tasks = [(gr, seed + 7919 * r, PATH_ATTEMPTS[0 if r == 0 else 1], limit)
+                     for r in range(rounds)]
+            for entries, hit in ordered_map(_round, tasks, workers, shared,
+                                            on_result=lambda _: advance(1)):
+                limit.hit = limit.hit or hit
+                for attempt, res in entries:
+                    tried.append(attempt)
+                    if res is None:
                         continue
-                    poses, tree, root = found
-                    q = _quality(surface, g, tree, root)
-                    tried.append(Attempt(s, matches, True, q[1], method))
+                    q, poses, tree, root = res
                     ranked.append((q, len(ranked), poses, tree, root))
                     if best is None or q < best[0]:
                         best = (q, poses, tree, root)
-                    if limit.expired():
-                        break
-                advance(1)
-                if limit.expired():
-                    break
             if best is not None or limit.expired():
                 break
     if best is None:
@@ -281,6 +273,33 @@ def solve_tree_stacking(
                 seen.add(q)
                 alternatives.append(stacking_from_poses(surface, g, p2, t2, root=r2))
     return stacking_from_poses(surface, g, poses, tree, root=root)
+
+
+def _round(shared, task) -> tuple[list[tuple[Attempt, tuple | None]], bool]:
+    """One round of every variant with one seed (run in a worker process).
+
+    Returns ([(attempt, (quality, poses, tree, root) or None)] in the variants' order, whether
+    the time limit cut it short)."""
+    surface, g, centers, piles, exact = shared
+    grid, s, attempts, limit = task
+    n = surface.n_faces
+    out: list[tuple[Attempt, tuple | None]] = []
+    if limit.expired():
+        return out, True
+    for method, poses, paths, cells in _candidates(g, centers, piles, grid, s, limit=limit,
+                                                   path_attempts=attempts, exact=exact):
+        found = (_match(g, paths, cells, n, exact) if poses is None
+                 else _tree_of(g, poses, exact))
+        matches = count_matches(g, paths, cells) if paths is not None else 0
+        if found is None:
+            out.append((Attempt(s, matches, False, -1, method), None))
+            continue
+        poses, tree, root = found
+        q = _quality(surface, g, tree, root)
+        out.append((Attempt(s, matches, True, q[1], method), (q, poses, tree, root)))
+        if limit.expired():
+            break
+    return out, limit.hit
 
 
 def _tree_of(g: nx.Graph, poses, exact: bool = False):
@@ -343,10 +362,11 @@ def solve(
     time_limit: TimeLimit | float | None = 60.0,
     progress: Progress = SILENT,
     exact: bool = False,
+    workers: int = 1,
 ) -> Stacking:
     """The library entry point: stack ``surface`` into ``piles`` piles (see solve_tree_stacking)."""
     return solve_tree_stacking(surface, piles, grid=grid, seed=seed, time_limit=time_limit,
-                               progress=progress, exact=exact)
+                               progress=progress, exact=exact, workers=workers)
 
 
 __all__ = ["Attempt", "best_tree", "solve", "solve_tree_stacking"]

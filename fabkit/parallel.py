@@ -1,0 +1,62 @@
+"""Independent pieces of work on every core, with results in a fixed order (issue 12.4).
+
+:func:`ordered_map` runs ``fn(shared, item)`` for every item in worker processes (standard
+library ``concurrent.futures``) and returns the results in the items' order, so whatever the
+number of workers, the caller merges the same list the same way: the result never depends on
+``workers``. ``shared`` (the surface, its dual graph) is sent to each worker once.
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Callable, Sequence
+from concurrent.futures import ProcessPoolExecutor
+from typing import Any
+
+_SHARED: Any = None
+
+
+def default_workers() -> int:
+    """The number of cores this process may run on (at least 1)."""
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except AttributeError:  # not on Linux
+        return max(1, os.cpu_count() or 1)
+
+
+def _init(shared: Any) -> None:
+    global _SHARED
+    _SHARED = shared
+
+
+def _call(fn: Callable, item: Any) -> Any:
+    return fn(_SHARED, item)
+
+
+def ordered_map(fn: Callable[[Any, Any], Any], items: Sequence[Any], workers: int = 1,
+                shared: Any = None, on_result: Callable[[Any], None] | None = None) -> list:
+    """``[fn(shared, item) for item in items]``, computed by up to ``workers`` processes.
+
+    ``fn`` must be a module-level function (it is sent to the workers by name); results come
+    back in the items' order and ``on_result`` (progress) is called on each in that order.
+    One worker, or one item, runs in this process. Cost: the work, plus a process start and
+    one copy of ``shared`` per worker.
+    """
+    workers = max(1, min(workers, len(items)))
+    out = []
+    if workers == 1:
+        for item in items:
+            out.append(fn(shared, item))
+            if on_result is not None:
+                on_result(out[-1])
+        return out
+    with ProcessPoolExecutor(max_workers=workers, initializer=_init,
+                             initargs=(shared,)) as pool:
+        for res in pool.map(_call, [fn] * len(items), items):
+            out.append(res)
+            if on_result is not None:
+                on_result(res)
+    return out
+
+
+__all__ = ["default_workers", "ordered_map"]

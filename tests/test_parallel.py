@@ -1,0 +1,54 @@
+"""Every core (issue 12.4): rounds run in worker processes, merged in a fixed order, so the
+stacking does not depend on the number of workers."""
+
+from __future__ import annotations
+
+from fabkit.exchange.stacking_json import dumps_stacking
+from fabkit.parallel import default_workers, ordered_map
+from fabkit.stacking.solver import solve_tree_stacking
+from fabkit.surface.models import model
+
+
+def _square_plus(shared, x):
+    return x * x + shared
+
+
+def test_ordered_map_keeps_the_items_order_for_any_worker_count():
+    seen = []
+    for w in (1, 2, 3):
+        got = ordered_map(_square_plus, list(range(7)), workers=w, shared=10,
+                          on_result=seen.append)
+        assert got == [x * x + 10 for x in range(7)]
+    assert seen == [x * x + 10 for x in range(7)] * 3
+    assert default_workers() >= 1
+
+
+def test_one_and_two_workers_give_identical_stacking_bytes():
+    """table-154 in 4 piles (12 rounds) and mountain-34 in 3: byte-identical stacking.json
+    with 1 and 2 workers; another seed (the negative control) gives other bytes."""
+    for name, k in (("table-154", 4), ("mountain-34", 3)):
+        s = model(name)
+        one = dumps_stacking(solve_tree_stacking(s, k, seed=2, workers=1))
+        two = dumps_stacking(solve_tree_stacking(s, k, seed=2, workers=2))
+        assert one == two
+    other = dumps_stacking(solve_tree_stacking(model("table-154"), 4, seed=5, workers=2))
+    assert other != dumps_stacking(solve_tree_stacking(model("table-154"), 4, seed=2))
+
+
+def test_cli_workers_option_same_files_and_refuses_zero(tmp_path, capsys):
+    """`fabkit stack --workers 1` and `--workers 2` write the same stacking.json; 0 is bad
+    input (exit 2, one line)."""
+    from fabkit.cli import main
+
+    outs = []
+    for w in (1, 2):
+        out = tmp_path / f"w{w}"
+        assert main(["stack", "table-154", "--piles", "4", "--workers", str(w), "--out",
+                     str(out), "--no-report", "--quiet"]) == 0
+        outs.append((out / "stacking.json").read_bytes())
+    assert outs[0] == outs[1]
+    capsys.readouterr()
+    assert main(["stack", "table-154", "--workers", "0", "--out", str(tmp_path / "z")]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "--workers 0" in err
+    assert not (tmp_path / "z").exists()
