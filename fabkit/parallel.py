@@ -1,16 +1,19 @@
 """Independent pieces of work on every core, with results in a fixed order (issue 12.4).
 
 :func:`ordered_map` runs ``fn(shared, item)`` for every item in worker processes (standard
-library ``concurrent.futures``) and returns the results in the items' order, so whatever the
+library ``multiprocessing``) and returns the results in the items' order, so whatever the
 number of workers, the caller merges the same list the same way: the result never depends on
 ``workers``. ``shared`` (the surface, its dual graph) is sent to each worker once.
 """
 
 from __future__ import annotations
 
+import multiprocessing
 import os
+import signal
+import sys
 from collections.abc import Callable, Sequence
-from concurrent.futures import ProcessPoolExecutor
+from functools import partial
 from typing import Any
 
 _SHARED: Any = None
@@ -27,6 +30,13 @@ def default_workers() -> int:
 def _init(shared: Any) -> None:
     global _SHARED
     _SHARED = shared
+    # a worker ends when it is told to; Ctrl-C and SIGTERM are the parent's to handle (it
+    # then terminates the workers), not the handlers a forked worker inherited
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    # an error of ``fn`` travels back to the parent as its exception; what a worker could
+    # still print itself is the pool's own noise when the parent stops it mid-answer
+    sys.stderr = open(os.devnull, "w")  # noqa: SIM115 - lives as long as the worker
 
 
 def _call(fn: Callable, item: Any) -> Any:
@@ -50,12 +60,19 @@ def ordered_map(fn: Callable[[Any, Any], Any], items: Sequence[Any], workers: in
             if on_result is not None:
                 on_result(out[-1])
         return out
-    with ProcessPoolExecutor(max_workers=workers, initializer=_init,
-                             initargs=(shared,)) as pool:
-        for res in pool.map(_call, [fn] * len(items), items):
+    pool = multiprocessing.get_context().Pool(workers, initializer=_init, initargs=(shared,))
+    try:
+        for res in pool.imap(partial(_call, fn), items):
             out.append(res)
             if on_result is not None:
                 on_result(res)
+    except BaseException:
+        pool.terminate()  # interrupted (or failed): stop the workers now, not after their work
+        raise
+    else:
+        pool.close()
+    finally:
+        pool.join()
     return out
 
 
