@@ -125,3 +125,16 @@ def test_run_checks_reports_shape_failures_as_the_staging_says(tpl, monkeypatch)
         shape = next(r for r in results if r.name == "shape")
         assert not shape.ok and shape.fails is enforced
         assert (shape in run.failed(results)) is enforced
+
+
+def test_the_fit_of_a_flat_model_turned_in_its_plane():
+    """All normals equal (a flat model): the in-plane turn comes from the centres alone, and
+    a start far from it must not collapse the scale (panel-81 at k=2 once fitted lambda 0)."""
+    m = np.array([(x + 0.5, y + 0.5, 0.0) for x in range(9) for y in range(9)])
+    n = np.tile([0.0, 0.0, 1.0], (len(m), 1))
+    q = np.array([[0.0, 1, 0], [-1, 0, 0], [0, 0, 1]])
+    c = (63.4 * m) @ q.T + [10.0, 20.0, 134.125]
+    for kw in ({"scale": 63.4}, {"prior": (63.4, 0.0)}):
+        r, lam, _, t = fit_similarity(m, n, c, n @ q.T, **kw)
+        fitted = (lam * m) @ r.T + t
+        assert lam == pytest.approx(63.4) and np.abs(fitted - c).max() < 1e-9

@@ -50,19 +50,22 @@ def fit_similarity(m: np.ndarray, n: np.ndarray, c: np.ndarray, nu: np.ndarray,
     """Least-squares (R, lambda, delta, T) with c_i ~ R (lambda m_i + delta n_i) + T.
 
     ``m``, ``n``: (F, 3) model face centres and unit normals; ``c``, ``nu``: (F, 3) observed
-    centres and unit normals; ``scale`` fixes lambda (None: fitted). R starts from the normals
-    (Kabsch), then alternates the linear solve for (lambda, delta) given R with the Kabsch
-    rotation of the centred centres (and the normals, weighted by lambda) given them; T
+    centres and unit normals; ``scale`` fixes lambda (None: fitted). Starting from ``prior``,
+    alternates the Kabsch rotation of the centred centres (and the normals, weighted by
+    lambda) given (lambda, delta) with the linear solve for (lambda, delta) given R; T
     follows. Where the data cannot tell lambda from delta (a box: face centres lie along their
     normals) or delta from T (a flat model), the solution nearest ``prior`` = (lambda, delta)
     is taken. Cost: O(F) per iteration.
     """
     mc, nc, cc = m - m.mean(0), n - n.mean(0), c - c.mean(0)
-    r = _rotation(nu.T @ n)  # maps model normals onto panel normals
     x0 = np.array([prior[0] if scale is None else scale, prior[1]], float)
-    lam, delta = x0
+    lam, delta = float(x0[0]), float(x0[1])
+    r = np.eye(3)
     for _ in range(iterations):
-        local = (cc @ r).ravel()  # R^T c~, row by row
+        # rotation first, from the current (lambda, delta): a wrong R must not pull lambda to 0
+        q = lam * mc + delta * nc
+        r_new = _rotation(cc.T @ q + abs(lam) * (nu.T @ n))
+        local = (cc @ r_new).ravel()  # R^T c~, row by row
         if scale is None:
             a = np.stack([mc.ravel(), nc.ravel()], axis=1)
             dx, *_ = np.linalg.lstsq(a, local - a @ x0, rcond=None)
@@ -73,8 +76,6 @@ def fit_similarity(m: np.ndarray, n: np.ndarray, c: np.ndarray, nu: np.ndarray,
             lam_new = scale
             delta_new = (float(a @ (local - scale * mc.ravel())) / den if den > 1e-12
                          else x0[1])
-        q = lam_new * mc + delta_new * nc
-        r_new = _rotation(cc.T @ q + abs(lam_new) * (nu.T @ n))
         done = (abs(lam_new - lam) < 1e-12 and abs(delta_new - delta) < 1e-12
                 and np.abs(r_new - r).max() < 1e-12)
         lam, delta, r = float(lam_new), float(delta_new), r_new
