@@ -1,7 +1,7 @@
 """Atomic runs: an interrupted or failed run leaves the earlier result exactly as it was.
 
 ``fabkit stack`` writes into a temporary folder beside ``--out`` and swaps it in only when
-everything succeeded (``fabkit.cli.common.atomic_output_dir``). Killed from outside (SIGTERM,
+everything succeeded (``fabkit.export.folder.atomic_output_dir``). Killed from outside (SIGTERM,
 Ctrl-C = SIGINT) in the middle of the solver or while writing, failing in the solver or while
 writing: ``--out`` keeps its earlier result byte for byte and no temporary folder remains.
 """
@@ -19,8 +19,9 @@ from pathlib import Path
 
 import pytest
 
-from fabkit.cli import common, main
+from fabkit.cli import main
 from fabkit.errors import SolverFailed
+from fabkit.export import folder as common
 
 BIG = ("table-1964", "--piles", "6")  # several seconds of solver work: time to kill it
 
@@ -110,18 +111,18 @@ def test_sigterm_while_writing_keeps_old_or_gives_complete_new(run_dir):
 
 def test_sigterm_inside_the_output_block(run_dir, monkeypatch, capsys):
     """SIGTERM delivered while files are half written (in-process, deterministic)."""
-    from fabkit.cli import stack_cmd
+    from fabkit.export import run
 
     before, siblings = _snapshot(run_dir), _siblings(run_dir)
-    real = stack_cmd.write_stack_outputs
+    real = run.STACK_WRITERS[0]
 
-    def half_then_sigterm(folder, *a, **kw):
+    def half_then_sigterm(job, folder, opts):
         (folder / "stacking.json").write_text("{half")
         os.kill(os.getpid(), signal.SIGTERM)
         time.sleep(5)  # the handler raises before this ends
-        return real(folder, *a, **kw)
+        return real(job, folder, opts)
 
-    monkeypatch.setattr(stack_cmd, "write_stack_outputs", half_then_sigterm)
+    monkeypatch.setattr(run, "STACK_WRITERS", [half_then_sigterm, *run.STACK_WRITERS[1:]])
     handler = signal.getsignal(signal.SIGTERM)
     assert main(["stack", "l-14", "--piles", "1", "--out", str(run_dir), "--quiet"]) == 130
     assert signal.getsignal(signal.SIGTERM) == handler, "SIGTERM handler not restored"
@@ -165,7 +166,7 @@ def test_solver_failure_keeps_the_earlier_result(run_dir, capsys):
 
 def test_failure_while_writing_keeps_the_earlier_result(run_dir, monkeypatch, capsys):
     """The disk fills up while writing: one line, exit status 1, earlier result kept."""
-    from fabkit.cli import stackrun
+    from fabkit.exchange import stacking_json
 
     before, siblings = _snapshot(run_dir), _siblings(run_dir)
 
@@ -173,7 +174,7 @@ def test_failure_while_writing_keeps_the_earlier_result(run_dir, monkeypatch, ca
         Path(path).write_text("{")
         raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC), str(path))
 
-    monkeypatch.setattr(stackrun, "write_stacking", full)
+    monkeypatch.setattr(stacking_json, "write_stacking", full)
     code = main(["stack", "l-14", "--piles", "1", "--out", str(run_dir), "--quiet"])
     err = capsys.readouterr().err
     assert code == 1 and err.count("\n") == 1 and "No space left" in err, err

@@ -96,7 +96,7 @@ def test_cli_build_then_check(tmp_path, capsys):
     assert data["ok"] and len(data["checks"]) == 7
     assert main(["check", str(out), "--quiet", "--no-motion"]) == 0
     text = capsys.readouterr().out
-    assert "hinge clearance" in text and "OK" in text
+    assert "hinge clearance" in text and text.rstrip().endswith("\nok")
 
 
 def test_cli_check_fails_on_a_broken_template(tmp_path, capsys):
@@ -107,7 +107,7 @@ def test_cli_check_fails_on_a_broken_template(tmp_path, capsys):
     fields["hinge"]["axial_clearance"] = 0.0
     (out / "template.json").write_text(json.dumps(fields))
     assert main(["check", str(out), "--quiet", "--no-motion"]) == 1
-    assert "FAILED" in capsys.readouterr().out
+    assert "hinge clearance" in capsys.readouterr().out.splitlines()[-1]
 
 
 def test_cli_refuses_bad_template_before_writing(tmp_path, capsys):
@@ -135,5 +135,5 @@ def test_mountain_voxels_fixture_exports(tmp_path):
     vox = [(x, y, 0) for x in range(3) for y in range(3)] + [(1, 1, 1)]
     asm = build_assembly(path_stacking(surface_from_voxels(np.array(vox), "m34")),
                          load_template("sls-nylon"))
-    w = export_all(asm, tmp_path, step=False, folded=False)
+    w = export_all(asm, tmp_path, step=False)
     assert w["stacked.3mf"] == 67 and w["bom.csv"] == 67

@@ -1,6 +1,16 @@
-"""All checks of an assembly in one call, and their JSON form (checks.json)."""
+"""Every check of an assembly in one call, its report, and its JSON form (checks.json).
+
+``CHECKS`` is the one list of the checks a build runs, in order; each entry takes the assembly
+and the :class:`CheckOptions` and returns a :class:`CheckResult` (or None when the options
+skip it). A new check is one function appended here (docs/DEVELOPING.md, "Extending a build").
+Status vocabulary, the same in the command output, checks.json and the report: ``ok``,
+``finding`` (reported, does not fail the build), ``failed``.
+"""
 
 from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, field
 
 from fabkit.checks.printable import check_printable
 from fabkit.checks.shape import check_shape
@@ -34,29 +44,127 @@ def _staged(result: CheckResult) -> CheckResult:
     return result
 
 
+@dataclass(frozen=True)
+class CheckOptions:
+    """What the checks may vary: progress, the motion sampling, which checks to skip.
+    Add a field here when a new check needs an option (with a default)."""
+
+    progress: Progress = SILENT
+    motion_steps: int = 12
+    motion: bool = True
+    folded: bool = True
+    extra: dict = field(default_factory=dict)  # e.g. a plan or a printer, by the check's name
+
+
+Check = Callable[[Assembly, "CheckOptions"], "CheckResult | None"]
+
+
+def _solids(asm: Assembly, o: CheckOptions) -> CheckResult:
+    return check_solids(asm)
+
+
+def _stacked(asm: Assembly, o: CheckOptions) -> CheckResult:
+    return check_stacked(asm, o.progress)
+
+
+def _hinges(asm: Assembly, o: CheckOptions) -> CheckResult:
+    return check_hinges(asm, o.progress)
+
+
+def _folded(asm: Assembly, o: CheckOptions) -> CheckResult | None:
+    return check_folded(asm, o.progress) if o.folded else None
+
+
+def _shape(asm: Assembly, o: CheckOptions) -> CheckResult:
+    return _staged(check_shape(asm))
+
+
+def _printable(asm: Assembly, o: CheckOptions) -> CheckResult:
+    return _staged(check_printable(asm, o.progress))
+
+
+def _motion(asm: Assembly, o: CheckOptions) -> CheckResult | None:
+    return check_motion(asm, steps=o.motion_steps, progress=o.progress) if o.motion else None
+
+
+CHECKS: list[Check] = [_solids, _stacked, _hinges, _folded, _shape, _printable, _motion]
+"""The checks of a build, in the order they run and are listed: solids, stacked, hinge
+clearance, folded, shape, printable, motion. Append a function ``(asm, options) ->
+CheckResult | None`` (None: skipped by the options)."""
+
+
+@dataclass
+class ChecksReport:
+    """The results of every check of one assembly; ``ok`` when none has status ``failed``."""
+
+    results: list[CheckResult]
+    model: str
+    template: str
+    design: dict
+
+    @property
+    def failed(self) -> list[CheckResult]:
+        return [r for r in self.results if r.status == "failed"]
+
+    @property
+    def findings(self) -> list[CheckResult]:
+        return [r for r in self.results if r.status == "finding"]
+
+    @property
+    def ok(self) -> bool:
+        return not self.failed
+
+    @property
+    def status(self) -> str:
+        """``failed`` if a check failed, else ``finding`` if one reported a finding, else ok."""
+        return "failed" if self.failed else ("finding" if self.findings else "ok")
+
+    def by_name(self) -> dict[str, CheckResult]:
+        return {r.name: r for r in self.results}
+
+    def lines(self) -> list[str]:
+        """One line per check (worst pairs below a failure) and the verdict line."""
+        out = [r.line() for r in self.results]
+        if self.failed:
+            out.append("failed: " + ", ".join(r.name for r in self.failed))
+        elif self.findings:
+            out.append("ok (finding: " + ", ".join(r.name for r in self.findings) + ")")
+        else:
+            out.append("ok")
+        return out
+
+    def to_dict(self) -> dict:
+        """checks.json (``fabkit.checks/1``): a ``status`` per check and for the whole."""
+        return {"format": "fabkit.checks/1", "model": self.model, "template": self.template,
+                "design": self.design, "ok": self.ok, "status": self.status,
+                "checks": [r.to_dict() for r in self.results],
+                "notes": [MOTION_NOTE] + [STAGED_NOTE.format(name=k)
+                                          for k, v in ENFORCED.items() if not v]}
+
+
+def run_report(asm: Assembly, options: CheckOptions = CheckOptions()) -> ChecksReport:
+    """Run every check of :data:`CHECKS`; returns their report. Cost: the checks' (seconds)."""
+    results = [r for r in (check(asm, options) for check in CHECKS) if r is not None]
+    return ChecksReport(results, asm.stacking.surface.name, asm.template.name,
+                        asm.template.summary())
+
+
 def run_checks(asm: Assembly, progress: Progress = SILENT, motion_steps: int = 12,
                motion: bool = True, folded: bool = True) -> list[CheckResult]:
-    """solids, stacked, hinge clearance, folded, shape, printable, motion (in that order)."""
-    out = [check_solids(asm), check_stacked(asm, progress), check_hinges(asm, progress)]
-    if folded:
-        out.append(check_folded(asm, progress))
-    out.append(_staged(check_shape(asm)))
-    out.append(_staged(check_printable(asm, progress)))
-    if motion:
-        out.append(check_motion(asm, steps=motion_steps, progress=progress))
-    return out
+    """The results of :func:`run_report` as a list (in the order of :data:`CHECKS`)."""
+    return run_report(asm, CheckOptions(progress, motion_steps, motion, folded)).results
 
 
 def failed(results: list[CheckResult]) -> list[CheckResult]:
-    return [r for r in results if not r.ok and r.fails]
+    """The results with status ``failed`` (findings do not fail)."""
+    return [r for r in results if r.status == "failed"]
 
 
 def checks_dict(results: list[CheckResult], asm: Assembly) -> dict:
-    return {"format": "fabkit.checks/1", "model": asm.stacking.surface.name,
-            "template": asm.template.name, "design": asm.template.summary(),
-            "ok": not failed(results), "checks": [r.to_dict() for r in results],
-            "notes": [MOTION_NOTE] + [STAGED_NOTE.format(name=k) for k, v in ENFORCED.items()
-                                      if not v]}
+    """checks.json of ``results`` (see :meth:`ChecksReport.to_dict`)."""
+    return ChecksReport(results, asm.stacking.surface.name, asm.template.name,
+                        asm.template.summary()).to_dict()
 
 
-__all__ = ["CheckResult", "checks_dict", "failed", "run_checks"]
+__all__ = ["CHECKS", "CheckOptions", "CheckResult", "ChecksReport", "checks_dict", "failed",
+           "run_checks", "run_report"]

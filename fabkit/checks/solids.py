@@ -46,16 +46,21 @@ class CheckResult:
     fails: bool = True  # False: a reported finding that does not fail `fabkit check`
     seconds: float = 0.0
 
+    @property
+    def status(self) -> str:
+        """``ok``, ``finding`` (reported, does not fail the build) or ``failed``: the one
+        status vocabulary of the command output, checks.json and the report."""
+        return "ok" if self.ok else ("failed" if self.fails else "finding")
+
     def line(self) -> str:
-        status = "ok" if self.ok else ("FAILED" if self.fails else "finding")
         parts = [f"{k}={_fmt(v)}" for k, v in self.measured.items() if not isinstance(v, dict)]
-        s = f"{self.name:<15} {status:<7} " + ", ".join(parts) + f"  ({self.seconds:.2f} s)"
+        s = f"{self.name:<15} {self.status:<7} " + ", ".join(parts) + f"  ({self.seconds:.2f} s)"
         if self.worst and not self.ok:
             s += "\n" + "\n".join(f"    {w}" for w in self.worst[:WORST])
         return s
 
     def to_dict(self) -> dict:
-        return {"name": self.name, "ok": self.ok, "fails": self.fails,
+        return {"name": self.name, "status": self.status,
                 "measured": _plain(self.measured), "worst": list(self.worst),
                 "seconds": round(self.seconds, 3)}
 

@@ -1,7 +1,12 @@
-"""The ``fabkit`` command: one entry point, one module per subcommand.
+"""The ``fabkit`` command: one entry point, one module per subcommand, a thin layer over
+``fabkit.pipeline`` (no pipeline decision lives here: the commands parse, call, print).
 
 Each subcommand module defines ``register(subparsers)``, which adds its parser and sets
 ``func`` to a ``run(args) -> int``. Exit status: 0 success, 1 a check failed, 2 bad input.
+Subcommand modules import only light modules at load time and refuse bad options before
+importing the heavy ones (build123d, manifold3d, trimesh, matplotlib), so that ``--help``,
+``--version`` and refusals answer at once (tests/test_cli_start.py measures the imports).
+The global options ``--quiet``, ``--json``, ``--debug`` work before or after the subcommand.
 """
 
 from __future__ import annotations
@@ -38,7 +43,10 @@ def build_parser() -> argparse.ArgumentParser:
         "  fabkit stack mountain-34 --piles 2 --out out/m34\n"
         "  fabkit verify out/m34/stacking.json\n",
     )
-    parser.add_argument("--debug", action="store_true", help="show tracebacks of errors")
+    from fabkit import __version__
+
+    parser.add_argument("--version", action="version", version=f"fabkit {__version__}")
+    add_common(parser, top=True)
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
     for name in SUBCOMMANDS:
         try:
@@ -56,13 +64,15 @@ def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     if not argv:
         argv = ["build"]  # no arguments: build the README's default model into out/
-    args = parser.parse_args(argv)
+    args, rest = parser.parse_known_args(argv)
+    if not getattr(args, "takes_rest", False):
+        args, rest = parser.parse_args(argv), []  # unknown options refused here (exit 2)
+    if not getattr(args, "func", None):  # only global options: build the default model
+        args, rest = parser.parse_args([*argv, "build"]), []
     debug = bool(getattr(args, "debug", False)) or "--debug" in argv
-    if not getattr(args, "func", None):
-        parser.print_help()
-        return 2
     try:
-        return int(args.func(args) or 0)
+        call = args.func(args, rest) if getattr(args, "takes_rest", False) else args.func(args)
+        return int(call or 0)
     except FabkitError as exc:
         if debug:
             traceback.print_exc()
@@ -92,11 +102,15 @@ def main(argv: list[str] | None = None) -> int:
         return 2
 
 
-def add_common(p: argparse.ArgumentParser) -> None:
-    """Options every subcommand takes."""
-    p.add_argument("--json", action="store_true", help="print machine-readable JSON")
-    p.add_argument("--debug", action="store_true", help="show tracebacks of errors")
-    p.add_argument("--quiet", action="store_true", help="no progress output")
+def add_common(p: argparse.ArgumentParser, top: bool = False) -> None:
+    """The global options, on the main parser (``top``) and on every subcommand; a
+    subcommand's copy has no default, so the option counts wherever it is given."""
+    default = False if top else argparse.SUPPRESS
+    p.add_argument("--json", action="store_true", default=default,
+                   help="print machine-readable JSON")
+    p.add_argument("--debug", action="store_true", default=default,
+                   help="show tracebacks of errors")
+    p.add_argument("--quiet", action="store_true", default=default, help="no progress output")
 
 
 if __name__ == "__main__":

@@ -56,28 +56,37 @@ def load_bench():
     return module
 
 
+DESCRIPTION = ("Solve every built-in model at k = 1 (Hamiltonian) and 2..6 piles and random "
+               "polycubes of about 250-2000 faces at k = 2..6; verify each stacking and write "
+               "benchmarks.md (tables like the paper's Figs. 12-15 and 17, the refusals and the "
+               "targets) and bench-*.png.")
+
+
 def register(subparsers) -> None:
-    p = subparsers.add_parser(
-        "bench",
-        help="run the tree-stacking benchmark (source checkout only)",
-        description="Solve every built-in model at k = 1 (Hamiltonian) and 2..6 piles and "
-        "random polycubes of about 250-2000 faces at k = 2..6; verify each stacking and write "
-        "benchmarks.md (tables like the paper's Figs. 12-15 and 17, the refusals and the "
-        "targets) and bench-*.png.",
-        epilog=EPILOG,
-        formatter_class=argparse.RawDescriptionHelpFormatter,
-    )
-    try:
-        load_bench().build_parser(p)
-    except InputError:
-        p.add_argument("--quick", action="store_true", help="(needs the source checkout)")
-        p.add_argument("--out", type=Path, default=Path("docs"), help="(needs the checkout)")
+    """The bench parser takes its options from bench/run_bench.py only when ``fabkit bench``
+    runs (``main`` passes the rest of the command line to :func:`run`): every other command
+    starts without reading the script, and ``fabkit bench --help`` lists exactly the options
+    the script has (none invented when there is no checkout)."""
+    p = subparsers.add_parser("bench", add_help=False,
+                              help="run the tree-stacking benchmark (source checkout only)",
+                              description=DESCRIPTION)
+    p.set_defaults(func=run, takes_rest=True)
+
+
+def bench_parser() -> argparse.ArgumentParser:
+    """The full ``fabkit bench`` parser: the script's options and the global ones."""
+    from fabkit.cli import _Parser
+
+    p = _Parser(prog="fabkit bench", description=DESCRIPTION, epilog=EPILOG,
+                formatter_class=argparse.RawDescriptionHelpFormatter)
+    load_bench().build_parser(p)
     add_common(p)
-    p.set_defaults(func=run)
+    return p
 
 
-def run(args: argparse.Namespace) -> int:
+def run(args: argparse.Namespace, rest: list[str] | None = None) -> int:
     bench = load_bench()
+    args = bench_parser().parse_args(list(rest or []), namespace=args)
     log = None if args.quiet else (lambda s: print(s, file=sys.stderr, flush=True))
     summary = bench.run(args, log=log)
     human = [f"wrote {summary['markdown']} ({summary['runs']} runs in {summary['seconds']} s: "

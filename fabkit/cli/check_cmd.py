@@ -50,17 +50,16 @@ def _write_atomic(path: Path, text: str) -> None:
 
 
 def run(args) -> int:
-    from fabkit.checks.run import checks_dict, failed, run_checks
-    from fabkit.exchange.stacking_json import read_stacking
-    from fabkit.fabrication.assembly import build_assembly
-    from fabkit.fabrication.template import template_from_fields
-
     d = Path(args.dir)
     for name in ("stacking.json", "template.json"):
         if not (d / name).is_file():
             raise InputError(f"{d / name}: not found; give a folder written by 'fabkit build'")
     if args.motion_steps < 2:
         raise InputError(f"--motion-steps {args.motion_steps}: must be at least 2")
+    from fabkit.checks.run import CheckOptions, run_report
+    from fabkit.exchange.stacking_json import read_stacking
+    from fabkit.fabrication.assembly import build_assembly
+    from fabkit.fabrication.template import template_from_fields
     st = read_stacking(d / "stacking.json")
     try:
         fields = json.loads((d / "template.json").read_text())
@@ -73,13 +72,11 @@ def run(args) -> int:
         asm = build_assembly(st, tpl, progress)
     except ValueError as exc:
         raise InputError(f"{d / 'stacking.json'}: {exc}; run 'fabkit verify' on it") from None
-    results = run_checks(asm, progress, motion_steps=args.motion_steps,
-                         motion=not args.no_motion)
-    data = checks_dict(results, asm)
+    report = run_report(asm, CheckOptions(progress=progress, motion_steps=args.motion_steps,
+                                          motion=not args.no_motion))
+    data = report.to_dict()
     _write_atomic(d / "checks.json", json.dumps(data, indent=1, sort_keys=True) + "\n")
-    bad = failed(results)
     lines = [f"{d}: {st.n} panels, {len(st.hinges)} hinges, template {tpl.name}"]
-    lines += [r.line() for r in results]
-    lines.append("OK" if not bad else "FAILED: " + ", ".join(r.name for r in bad))
+    lines += report.lines()
     emit(args, "\n".join(lines), data)
-    return 1 if bad else 0
+    return 0 if report.ok else 1

@@ -5,11 +5,10 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-import numpy as np
-
 from fabkit.cli import add_common
-from fabkit.cli.common import atomic_output_dir, emit, write_json
+from fabkit.cli.common import emit
 from fabkit.errors import InputError
+from fabkit.export.folder import atomic_output_dir, write_json
 
 
 def register(subparsers) -> None:
@@ -37,6 +36,8 @@ def register(subparsers) -> None:
 
 
 def run(args) -> int:
+    import numpy as np
+
     from fabkit.export.meshes import MeshCache, write_3mf, write_stl
     from fabkit.fabrication.coupon import build_coupon, clearances
     from fabkit.fabrication.template import load_template

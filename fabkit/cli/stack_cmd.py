@@ -6,11 +6,9 @@ import argparse
 from pathlib import Path
 
 from fabkit.cli import add_common
-from fabkit.cli.common import TerminalProgress, atomic_output_dir, check_output_dir, emit
-from fabkit.cli.stackrun import stack_surface, summary_lines, write_stack_outputs
+from fabkit.cli.common import TerminalProgress, emit
 from fabkit.errors import InputError
-
-DEFAULT_MODEL = "mountain-34"
+from fabkit.pipeline import DEFAULT_MODEL, DEFAULT_TIME_LIMIT
 
 
 def add_stack_options(p: argparse.ArgumentParser, default_piles: int = 2) -> None:
@@ -23,10 +21,10 @@ def add_stack_options(p: argparse.ArgumentParser, default_piles: int = 2) -> Non
     p.add_argument("--grid", metavar="WxD", help="pile grid, e.g. 2x2 or 3x1 "
                    "(default: the most compact footprint for k)")
     p.add_argument("--seed", type=int, default=0, help="random seed (same seed, same files)")
-    p.add_argument("--time-limit", type=float, default=60.0, metavar="S",
-                   help="cut the solver short after S seconds (default 60); the result then "
-                   "says so, since budgets otherwise count work and give the same answer on "
-                   "any machine")
+    p.add_argument("--time-limit", type=float, default=DEFAULT_TIME_LIMIT, metavar="S",
+                   help=f"cut the solver short after S seconds (default {DEFAULT_TIME_LIMIT:g}); "
+                   "the result then says so, since budgets otherwise count work and give the "
+                   "same answer on any machine")
     p.add_argument("--workers", type=int, default=None, metavar="N",
                    help="processes for the solver's independent rounds (default: every core; "
                    "the result is the same for any N)")
@@ -34,13 +32,6 @@ def add_stack_options(p: argparse.ArgumentParser, default_piles: int = 2) -> Non
                    help="panel edge for voxelizing a triangle mesh")
     p.add_argument("--resolution", type=int, metavar="N",
                    help="panels along the longest side of a triangle mesh (default 12)")
-
-
-def workers_of(args) -> int:
-    """--workers, or every core this process may use."""
-    from fabkit.parallel import default_workers
-
-    return args.workers if args.workers is not None else default_workers()
 
 
 def check_input_outside_out(args) -> None:
@@ -53,26 +44,11 @@ def check_input_outside_out(args) -> None:
 
 
 def check_stack_options(args) -> None:
-    """Refuse impossible options before any work (exit 2)."""
-    if args.piles < 1:
-        raise InputError(f"--piles {args.piles}: must be at least 1")
-    if args.workers is not None and args.workers < 1:
-        raise InputError(f"--workers {args.workers}: must be at least 1")
-    if not args.time_limit > 0:
-        raise InputError(f"--time-limit {args.time_limit}: must be a positive number of seconds")
-    if args.pitch is not None and not args.pitch > 0:
-        raise InputError(f"--pitch {args.pitch}: must be a positive length in mm")
-    if args.resolution is not None and args.resolution < 1:
-        raise InputError(f"--resolution {args.resolution}: must be at least 1")
-    if args.seed < 0:
-        raise InputError(f"--seed {args.seed}: must be a whole number >= 0")
-    if args.grid:
-        from fabkit.stacking.placement import parse_grid
+    """Refuse impossible options before any work (exit 2): fabkit.pipeline's rules."""
+    from fabkit.pipeline import check_stack_options as check
 
-        w, d = parse_grid(args.grid, args.piles)
-        if max(w, d) > args.piles:  # k piles use at most k rows and k columns
-            raise InputError(f"--grid {args.grid}: a side longer than the {args.piles} piles "
-                             "leaves rows no pile can use; give sides of at most --piles")
+    check(args.piles, args.seed, args.grid, args.time_limit, args.pitch, args.resolution,
+          args.workers)
 
 
 def register(subparsers) -> None:
@@ -104,32 +80,33 @@ def register(subparsers) -> None:
 
 
 def run(args) -> int:
-    from fabkit.surface.readers import load_surface
+    from fabkit.export.folder import check_output_dir
+    from fabkit.pipeline import load, stack
 
     check_stack_options(args)
     if not args.check:
         check_output_dir(Path(args.out))  # refuse a bad --out before the work, not after
         check_input_outside_out(args)
     progress = TerminalProgress(enabled=not (args.quiet or args.json))
-    surface = load_surface(args.input, pitch=args.pitch, resolution=args.resolution)
-    if args.piles > surface.n_faces:
-        raise InputError(f"--piles {args.piles}: more piles than the model's "
-                         f"{surface.n_faces} panels; use at most {surface.n_faces}")
+    surface = load(args.input, pitch=args.pitch, resolution=args.resolution)
     if args.check:
+        from fabkit.pipeline import parse_grid
         from fabkit.stacking.guarantee import check_guarantee
-        from fabkit.stacking.placement import parse_grid
 
+        if args.piles > surface.n_faces:
+            raise InputError(f"--piles {args.piles}: more piles than the model's "
+                             f"{surface.n_faces} panels; use at most {surface.n_faces}")
         grid = parse_grid(args.grid, args.piles) if args.grid else None
         rep = check_guarantee(surface, args.piles, grid=grid, seed=args.seed)
         human = (f"{surface.name}, k = {args.piles}: one connected tree is "
                  f"{'GUARANTEED' if rep.guaranteed else 'NOT guaranteed'} ({rep.reason})")
         emit(args, human, {"model": surface.name, "piles": args.piles, **rep.__dict__})
         return 0 if rep.guaranteed else 1
-    st, info = stack_surface(surface, args.piles, args.grid, args.seed, args.time_limit,
-                             progress, tree_file=args.tree, workers=workers_of(args))
-    info["command"] = "stack"
-    with atomic_output_dir(Path(args.out)) as tmp:
-        files = write_stack_outputs(tmp, st, info, pictures=not args.no_report)
-    lines = summary_lines(st, info) + [f"wrote {args.out}/: " + ", ".join(files)]
-    emit(args, "\n".join(lines), {"out": str(args.out), "files": files, **info})
+    result = stack(surface, args.piles, seed=args.seed, grid=args.grid,
+                   time_limit=args.time_limit, progress=progress, tree=args.tree,
+                   workers=args.workers)
+    files = result.export(args.out, report=not args.no_report, progress=progress)
+    lines = result.summary_lines() + [f"wrote {args.out}/: " + ", ".join(files)]
+    emit(args, "\n".join(lines), {"out": str(args.out), "files": files,
+                                  **result.record(args.out, report=not args.no_report)})
     return 0

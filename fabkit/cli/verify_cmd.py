@@ -11,10 +11,9 @@ import argparse
 from fabkit.cli import add_common
 from fabkit.cli.common import emit
 from fabkit.errors import InputError
-from fabkit.exchange.stacking_json import load_stacking_dict, stacking_from_dict
-from fabkit.stacking.exactness import exactness
-from fabkit.stacking.metrics import METRIC_NAMES, TAU, compute_metrics
-from fabkit.stacking.verify import verify_dict
+
+TAU = 0.05
+"""Default --tau, the spec's thickness in panel units (tests check it equals metrics.TAU)."""
 
 SHOWN = 10
 """Broken rules printed in full; the rest are counted."""
@@ -52,6 +51,11 @@ def _fmt(v) -> str:
 def run(args) -> int:
     if not args.tau > 0:
         raise InputError(f"--tau {args.tau}: must be a positive thickness; try --tau 0.05")
+    from fabkit.exchange.stacking_json import load_stacking_dict, stacking_from_dict
+    from fabkit.stacking.exactness import exactness
+    from fabkit.stacking.metrics import METRIC_NAMES, compute_metrics
+    from fabkit.stacking.verify import verify_dict
+
     d = load_stacking_dict(args.file)
     violations = verify_dict(d)
     if violations:

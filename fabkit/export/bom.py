@@ -1,4 +1,5 @@
-"""Bill of materials: every part with its pile, level and hinges (CSV, deterministic)."""
+"""Bill of materials: every part with its pile (numbered from 1), level and hinges (CSV,
+deterministic)."""
 
 from __future__ import annotations
 
@@ -7,6 +8,7 @@ import math
 from pathlib import Path
 
 from fabkit.fabrication.assembly import Assembly
+from fabkit.piles import pile_number
 
 COLUMNS = ("part", "kind", "pile", "level", "facing", "cell_x", "cell_y", "fold",
            "angle_3d_deg", "hinges")
@@ -25,7 +27,7 @@ def bom_rows(asm: Assembly) -> list[dict]:
     rows = []
     for b in asm.bodies:
         p = asm.poses[b.panel]
-        row = {"part": b.name, "pile": int(asm.piles[b.panel]), "level": p.z,
+        row = {"part": b.name, "pile": pile_number(asm.piles[b.panel]), "level": p.z,
                "cell_x": int(cells[b.panel][0]), "cell_y": int(cells[b.panel][1])}
         if b.kind == "panel":
             row.update(kind="panel", facing=p.f, fold="", angle_3d_deg="",

@@ -1,67 +1,250 @@
-"""Every export of one assembly into a run folder (the CLI passes a temporary folder)."""
+"""The run folder: every file of a stack or build run, written by one list of writers.
+
+``BUILD_WRITERS`` (``fabkit build``, spec ``build-folder.md``) and ``STACK_WRITERS``
+(``fabkit stack``) are the lists :func:`export_folder` runs in order into a temporary folder
+that replaces the run folder only when all of them succeeded. A writer is a function
+``(job, folder, options) -> {file name: count}`` (count: triangles, objects, solids or rows;
+None when there is nothing to count); ``job`` is a :class:`fabkit.pipeline.Build` (build
+writers) or a :class:`fabkit.pipeline.StackResult`. A new file of the build folder is one
+writer inserted before ``write_run_json`` (docs/DEVELOPING.md, "Extending a build").
+"""
 
 from __future__ import annotations
 
-import json
+import os
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
-from fabkit.export.bom import write_bom
-from fabkit.export.meshes import MeshCache, is_closed, write_3mf, write_stl
-from fabkit.export.orient import folded_placement
-from fabkit.export.step import StepParts, pile_colour_hex, write_step
+from fabkit.export.folder import atomic_output_dir, write_json
 from fabkit.fabrication.assembly import Assembly
+from fabkit.piles import pile_hex
 from fabkit.progress import SILENT, Progress
 
 
-def write_template(path: Path, asm: Assembly) -> None:
-    """The resolved template fields (after --set), so `fabkit check DIR` rebuilds the same."""
-    Path(path).write_text(json.dumps(asm.template.fields, indent=1, sort_keys=True) + "\n")
+@dataclass(frozen=True)
+class ExportOptions:
+    """``step``: write the STEP files; ``report``: pictures and report.html; ``out``: the
+    folder the run is written to (for the rerunnable command line in run.json)."""
+
+    step: bool = True
+    report: bool = True
+    progress: Progress = SILENT
+    out: Path | None = None
+    folded: bool = True  # False: only the stacked-state files (tests that slice the stack)
+
+
+Writer = Callable[[Any, Path, ExportOptions], dict]
+
+
+def body_colours(asm: Assembly) -> list[str]:
+    """"#RRGGBB" of every body: its pile's colour (a hinge body: its parent panel's pile)."""
+    return [pile_hex(int(asm.piles[b.panel])) for b in asm.bodies]
+
+
+def _cache(asm: Assembly):
+    from fabkit.export.meshes import MeshCache
+
+    return MeshCache(lambda k: asm.builder.pin() if k == "pin" else asm.builder.panel(k))
+
+
+def write_meshes(build, out: Path, opts: ExportOptions) -> dict:
+    """stacked.stl/.3mf and folded.stl/.3mf; {file: triangles or parts}. The folded files
+    stand in the input's own orientation, on the bed (export.orient.folded_placement).
+    Raises RuntimeError if a part mesh is not closed (a bug)."""
+    from fabkit.export.meshes import is_closed, write_3mf, write_stl
+    from fabkit.export.orient import folded_placement
+
+    asm = build.assembly
+    keys = [b.part for b in asm.bodies]
+    names = [b.name for b in asm.bodies]
+    colours = body_colours(asm)
+    cache = _cache(asm)
+    written: dict = {}
+    states = [("stacked", asm.transforms())]
+    if opts.folded:
+        states.append(("folded", folded_placement(asm, cache)))  # input's orientation, on bed
+    with opts.progress.step("mesh exports", total=2 * len(states)) as advance:
+        for state, tr in states:
+            written[f"{state}.stl"] = write_stl(out / f"{state}.stl", keys, tr, cache)
+            advance(1)
+            bad = [k for k, (_, t) in cache.meshes.items() if not is_closed(t)]
+            if bad:
+                raise RuntimeError(f"part mesh not closed: {bad[0]}")
+            written[f"{state}.3mf"] = write_3mf(out / f"{state}.3mf", names, keys, tr, cache,
+                                                colours)
+            advance(1)
+    return written
+
+
+def write_bom_csv(build, out: Path, opts: ExportOptions) -> dict:
+    """bom.csv, one row per body; {file: rows}."""
+    from fabkit.export.bom import write_bom
+
+    return {"bom.csv": write_bom(out / "bom.csv", build.assembly)}
+
+
+def write_template_json(build, out: Path, opts: ExportOptions) -> dict:
+    """template.json: the template as used (overrides applied), so `fabkit check` rebuilds
+    the same bodies."""
+    write_json(out / "template.json", build.template.fields)
+    return {"template.json": None}
+
+
+def write_step_files(build, out: Path, opts: ExportOptions) -> dict:
+    """stacked.step and folded.step (when ``opts.step``); {file: solids}."""
+    if not opts.step:
+        return {}
+    from fabkit.export.orient import folded_placement
+    from fabkit.export.step import StepParts, write_step
+
+    asm = build.assembly
+    keys = [b.part for b in asm.bodies]
+    parts = StepParts(asm.builder)
+    label = asm.stacking.surface.name
+    distinct = {repr(k): k for k in reversed(keys)}
+    with opts.progress.step("STEP parts", total=len(distinct)) as advance:
+        for k in sorted(distinct):
+            parts.get(distinct[k])
+            advance(1)
+    written = {}
+    states = [("stacked", asm.transforms())]
+    if opts.folded:
+        states.append(("folded", folded_placement(asm, _cache(asm))))
+    with opts.progress.step("STEP export", total=len(states)) as advance:
+        for state, tr in states:
+            written[f"{state}.step"] = write_step(out / f"{state}.step", asm, tr, parts, label)
+            advance(1)
+    return written
+
+
+def write_checks_json(build, out: Path, opts: ExportOptions) -> dict:
+    """checks.json: the build's check report (``status`` per check)."""
+    write_json(out / "checks.json", build.checks.to_dict())
+    return {"checks.json": len(build.checks.results)}
+
+
+def write_solid_pictures(build, out: Path, opts: ExportOptions) -> dict:
+    """solids-stacked.png and solids-folded.png (when ``opts.report``), coloured by pile."""
+    if not opts.report:
+        return {}
+    import trimesh
+
+    from fabkit.piles import pile_rgb
+    from fabkit.report import render_solids
+
+    asm = build.assembly
+    cache = _cache(asm)
+    keys = [b.part for b in asm.bodies]
+
+    def meshes(transforms):
+        out_meshes = []
+        for key, m in zip(keys, transforms, strict=True):
+            v, tri = cache.get(key)
+            out_meshes.append(trimesh.Trimesh(v @ m[:3, :3].T + m[:3, 3], tri, process=False))
+        return out_meshes
+
+    colours = [pile_rgb(int(asm.piles[b.panel])) for b in asm.bodies]
+    with opts.progress.step("pictures"):
+        paths = render_solids(meshes(asm.transforms()), meshes(asm.transforms(1.0)), out,
+                              colors=colours)
+    return {Path(p).name: None for p in paths}
+
+
+def write_stacking_json(job, out: Path, opts: ExportOptions) -> dict:
+    """stacking.json (``fabkit.stacking/1``)."""
+    from fabkit.exchange.stacking_json import write_stacking
+
+    write_stacking(job.stacking, out / "stacking.json")
+    return {"stacking.json": job.stacking.n}
+
+
+def write_stack_pictures(job, out: Path, opts: ExportOptions) -> dict:
+    """model.png, stacked.png, tree.png (when ``opts.report``)."""
+    if not opts.report:
+        return {}
+    from fabkit.report import render_pictures
+
+    return {Path(p).name: None for p in render_pictures(job.stacking, out)}
+
+
+def write_run_json(job, out: Path, opts: ExportOptions) -> dict:
+    """run.json: the job's record (command line, options, figures, timings) and the list of
+    every file of the folder (including report.html, written after it)."""
+    files = sorted({p for p in os.listdir(out)} | {"run.json"}
+                   | ({"report.html"} if opts.report else set()))
+    rec = job.record(opts.out, **({"step": opts.step} if hasattr(job, "assembly") else {}),
+                     report=opts.report)
+    rec["files"] = files
+    exports = getattr(job, "exports", None)
+    if exports:
+        rec["exports"] = exports
+    write_json(out / "run.json", rec)
+    return {"run.json": None}
+
+
+def write_report_html(job, out: Path, opts: ExportOptions) -> dict:
+    """report.html (when ``opts.report``); reads the folder's other files."""
+    if not opts.report:
+        return {}
+    from fabkit.report import write_report
+
+    write_report(out, stacking=job.stacking, pictures=False)
+    return {"report.html": None}
+
+
+BUILD_WRITERS: list[Writer] = [write_meshes, write_bom_csv, write_template_json,
+                               write_step_files, write_checks_json, write_solid_pictures,
+                               write_stacking_json, write_stack_pictures, write_run_json,
+                               write_report_html]
+"""The files of a build folder, in the order written (run.json and report.html last: they
+list and show the others)."""
+
+STACK_WRITERS: list[Writer] = [write_stacking_json, write_stack_pictures, write_run_json,
+                               write_report_html]
+"""The files of a ``fabkit stack`` folder."""
+
+
+def export_folder(job, out: Path, writers: list[Writer], opts: ExportOptions) -> list[str]:
+    """Run ``writers`` into a temporary folder that replaces ``out`` as a whole on success
+    (``fabkit.export.folder.atomic_output_dir``); returns the sorted names of every file
+    written. ``job.exports`` receives {file: count}; a Build's ``timings`` get ``export`` and
+    ``total``. Raises InputError for a bad ``out`` (nothing written)."""
+    from dataclasses import replace
+
+    opts = replace(opts, out=Path(out))
+    t0 = time.perf_counter()
+    exports: dict = {}
+    with atomic_output_dir(Path(out)) as tmp:
+        for writer in writers:
+            if writer is write_run_json:
+                timings = getattr(job, "timings", None)
+                if timings is not None:
+                    timings["export"] = time.perf_counter() - t0
+                    timings["total"] = sum(v for k, v in timings.items() if k != "total")
+                job.exports = {k: v for k, v in sorted(exports.items()) if v is not None}
+            exports.update(writer(job, tmp, opts))
+        files = sorted(os.listdir(tmp))
+    return files
 
 
 def export_all(asm: Assembly, out: Path, progress: Progress = SILENT, step: bool = True,
                folded: bool = True) -> dict:
-    """stacked.stl/.3mf/.step, folded.stl/.3mf/.step, bom.csv, template.json; returns
-    {file: count} (triangles, objects, solids, rows). Raises RuntimeError if a part mesh is
-    not closed (a bug). The folded files stand in the input's own orientation, on the bed
-    (export.orient.folded_placement)."""
-    out = Path(out)
-    keys = [b.part for b in asm.bodies]
-    names = [b.name for b in asm.bodies]
-    colours = [pile_colour_hex(int(asm.piles[b.panel])) for b in asm.bodies]
-    cache = MeshCache(lambda k: asm.builder.pin() if k == "pin" else asm.builder.panel(k))
-    stacked = asm.transforms()
+    """The assembly's own files (STL, 3MF, BOM, template.json, STEP; ``folded``: also the
+    folded state's) into the existing folder ``out``, without checks, pictures or run
+    record; returns {file: count}."""
+    from types import SimpleNamespace
+
+    job = SimpleNamespace(assembly=asm, template=asm.template)
+    opts = ExportOptions(step=step, report=False, progress=progress, out=Path(out),
+                         folded=folded)
     written: dict = {}
-    with progress.step("mesh exports", total=4 if folded else 2) as advance:
-        written["stacked.stl"] = write_stl(out / "stacked.stl", keys, stacked, cache)
-        advance(1)
-        bad = [k for k, (_, t) in cache.meshes.items() if not is_closed(t)]
-        if bad:
-            raise RuntimeError(f"part mesh not closed: {bad[0]}")
-        written["stacked.3mf"] = write_3mf(out / "stacked.3mf", names, keys, stacked, cache,
-                                           colours)
-        advance(1)
-        if folded:
-            fold = folded_placement(asm, cache)  # the input's orientation, on the bed
-            written["folded.stl"] = write_stl(out / "folded.stl", keys, fold, cache)
-            advance(1)
-            written["folded.3mf"] = write_3mf(out / "folded.3mf", names, keys, fold, cache,
-                                              colours)
-            advance(1)
-    written["bom.csv"] = write_bom(out / "bom.csv", asm)
-    write_template(out / "template.json", asm)
-    if step:
-        parts = StepParts(asm.builder)
-        label = asm.stacking.surface.name
-        with progress.step("STEP parts", total=len(set(map(repr, keys)))) as advance:
-            for k in sorted(set(map(repr, keys))):
-                key = next(x for x in keys if repr(x) == k)
-                parts.get(key)
-                advance(1)
-        with progress.step("STEP export", total=2 if folded else 1) as advance:
-            written["stacked.step"] = write_step(out / "stacked.step", asm, stacked, parts, label)
-            advance(1)
-            if folded:
-                written["folded.step"] = write_step(out / "folded.step", asm, fold, parts,
-                                                    label)
-                advance(1)
+    for writer in (write_meshes, write_bom_csv, write_template_json, write_step_files):
+        written.update(writer(job, Path(out), opts))
     return written
+
+
+__all__ = ["BUILD_WRITERS", "STACK_WRITERS", "ExportOptions", "Writer", "body_colours",
+           "export_all", "export_folder"]

@@ -22,16 +22,7 @@ from build123d import Color, Compound, Solid, export_step
 from fabkit.fabrication.assembly import Assembly
 from fabkit.fabrication.brep import location, to_solid
 from fabkit.fabrication.parts import PartBuilder
-
-# colour per pile (RGB 0..1), cycled; hinges are drawn grey
-PILE_COLOURS = ((0.89, 0.40, 0.16), (0.18, 0.49, 0.80), (0.30, 0.69, 0.29), (0.60, 0.31, 0.64),
-                (0.97, 0.75, 0.15), (0.35, 0.75, 0.80), (0.85, 0.33, 0.55), (0.55, 0.45, 0.30))
-HINGE_COLOUR = (0.55, 0.55, 0.58)
-
-
-def pile_colour_hex(pile: int) -> str:
-    r, g, b = PILE_COLOURS[pile % len(PILE_COLOURS)]
-    return "#{:02X}{:02X}{:02X}".format(*(round(255 * c) for c in (r, g, b)))
+from fabkit.piles import pile_number, pile_rgb
 
 
 class StepParts:
@@ -50,7 +41,8 @@ class StepParts:
 
 def step_assembly(asm: Assembly, transforms: np.ndarray, parts: StepParts,
                   label: str) -> Compound:
-    """model -> pile-N (N from 1) -> named bodies (located copies of the cached parts)."""
+    """model -> pile-N (N from 1) -> named bodies (located copies of the cached parts), every
+    body in its pile's colour (fabkit.piles, the same as in 3MF, pictures and report)."""
     by_pile: dict[int, list] = {}
     for b, m in zip(asm.bodies, transforms, strict=True):
         pile = int(asm.piles[b.panel])
@@ -59,13 +51,12 @@ def step_assembly(asm: Assembly, transforms: np.ndarray, parts: StepParts,
         # (NEXT_ASSEMBLY_USAGE_OCCURRENCE). Unique copies would cost ~25x file size and memory.
         shape = parts.get(b.part).moved(location(m))
         shape.label = b.name
-        rgb = HINGE_COLOUR if b.kind == "pin" else PILE_COLOURS[pile % len(PILE_COLOURS)]
-        shape.color = Color(*rgb)
+        shape.color = Color(*pile_rgb(pile))
         by_pile.setdefault(pile, []).append(shape)
     piles = []
     for pile in sorted(by_pile):
-        c = Compound(children=by_pile[pile], label=f"pile-{pile + 1}",  # piles count from 1
-                     color=Color(*PILE_COLOURS[pile % len(PILE_COLOURS)]))
+        c = Compound(children=by_pile[pile], label=f"pile-{pile_number(pile)}",
+                     color=Color(*pile_rgb(pile)))
         piles.append(c)
     return Compound(children=piles, label=label)
 
@@ -187,4 +178,4 @@ def write_step(path: Path, asm: Assembly, transforms: np.ndarray, parts: StepPar
     return len(asm.bodies)
 
 
-__all__ = ["StepParts", "pile_colour_hex", "step_assembly", "write_step"]
+__all__ = ["StepParts", "step_assembly", "write_step"]

@@ -14,9 +14,12 @@ import tomllib
 from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from fabkit.errors import InputError
-from fabkit.kinematics import Dimensions
+
+if TYPE_CHECKING:
+    from fabkit.kinematics import Dimensions
 
 SECTIONS = ("template", "process", "panel", "hinge")
 
@@ -64,6 +67,8 @@ class Template:
         return 2 * self.offset
 
     def dimensions(self) -> Dimensions:
+        from fabkit.kinematics import Dimensions  # here: templates load without networkx
+
         return Dimensions(self.edge, self.thickness, self.gap, self.offset)
 
     # --- hinge -------------------------------------------------------------------------

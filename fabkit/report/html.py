@@ -18,7 +18,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from fabkit.errors import InputError
-from fabkit.report.pictures import palette, pile_index, render_pictures, render_solids
+from fabkit.piles import palette, pile_index
+from fabkit.report.pictures import render_pictures, render_solids
 from fabkit.report.viewer import viewer_data
 from fabkit.stacking.model import Stacking
 

@@ -13,7 +13,6 @@ Each picture costs well under 3 s at 2000 panels (one depth sort, one PolyCollec
 
 from __future__ import annotations
 
-import colorsys
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -22,6 +21,7 @@ from matplotlib.lines import Line2D
 from matplotlib.patches import Patch
 
 from fabkit.graph import dual_graph
+from fabkit.piles import BRIDGE_HEX, palette, pile_index
 from fabkit.report.scene import Scene, new_figure, save, shade, view_matrix
 from fabkit.stacking.metrics import chain_components
 from fabkit.stacking.model import Stacking
@@ -29,33 +29,8 @@ from fabkit.stacking.model import Stacking
 VIEWS = ((-58.0, 28.0), (122.0, -24.0))
 """(azimuth, elevation) of the two model views: front-left from above, back-right from below."""
 VIEW_NAMES = ("seen from the front left, above", "seen from the back right, below")
-TAB10 = ("#4e79a7", "#f28e2b", "#59a14f", "#b07aa1", "#76b7b2", "#edc948", "#9c755f",
-         "#ff9da7", "#86bcb6", "#bab0ac")
-"""Qualitative colours for the first piles (Tableau 10 without red, kept for bridges)."""
-BRIDGE = "#d62728"
+BRIDGE = BRIDGE_HEX
 HINGE = "#2b2b2b"
-
-
-def palette(k: int) -> np.ndarray:
-    """(k, 3) distinct RGB colours in 0..1: Tableau 10, then golden-ratio hues. Deterministic."""
-    out = []
-    for i in range(k):
-        if i < len(TAB10):
-            h = TAB10[i].lstrip("#")
-            out.append([int(h[j:j + 2], 16) / 255 for j in (0, 2, 4)])
-        else:
-            hue = (0.11 + i * 0.618033988749895) % 1.0
-            light = (0.52, 0.66, 0.42)[i % 3]
-            out.append(list(colorsys.hls_to_rgb(hue, light, 0.62)))
-    return np.asarray(out, dtype=float).reshape(-1, 3)
-
-
-def pile_index(stacking: Stacking) -> tuple[np.ndarray, np.ndarray]:
-    """(F,) pile of each panel and (k, 2) the piles' cells, piles sorted by cell (x, then y)
-    as ``pile_heights`` in the metrics."""
-    cells = np.asarray(stacking.stacked)[:, :, :2].min(axis=1)
-    uniq, inv = np.unique(cells, axis=0, return_inverse=True)
-    return inv.reshape(-1), uniq
 
 
 def _is_closed(stacking: Stacking) -> bool:

@@ -14,7 +14,7 @@ import numpy as np
 
 from fabkit.graph import dual_graph
 from fabkit.kinematics import Dimensions, hinge_axes, poses_of, stacked_frame, unfold_frames
-from fabkit.report.pictures import palette, pile_index
+from fabkit.piles import palette, pile_index
 from fabkit.stacking.model import Stacking
 
 DISPLAY = Dimensions(edge=1.0, thickness=0.06, gap=0.06, offset=0.1)

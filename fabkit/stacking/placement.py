@@ -12,13 +12,11 @@ that matter, for any k up to 64.
 from __future__ import annotations
 
 import itertools
-import re
 from collections.abc import Sequence
 
 import networkx as nx
 import numpy as np
 
-from fabkit.errors import InputError
 from fabkit.kinematics import DIRECTIONS
 
 EXHAUSTIVE = 5040
@@ -52,20 +50,6 @@ def grids_to_try(k: int) -> list[tuple[int, int]]:
     if (k, 1) not in out:
         out.append((k, 1))
     return out
-
-
-def parse_grid(text: str, k: int) -> tuple[int, int]:
-    """Parse ``--grid WxD`` and check it holds k piles; InputError otherwise."""
-    m = re.fullmatch(r"\s*(\d+)\s*[xX]\s*(\d+)\s*", text or "")
-    if not m:
-        raise InputError(f"--grid {text!r}: expected W x D, for example 2x2 or 3x1")
-    w, d = int(m.group(1)), int(m.group(2))
-    if w < 1 or d < 1:
-        raise InputError(f"--grid {text}: both sides must be at least 1")
-    if w * d < k:
-        raise InputError(f"--grid {text}: {w * d} cells cannot hold {k} piles; "
-                         f"use a grid of at least {k} cells or fewer --piles")
-    return w, d
 
 
 def hyper_weights(graph: nx.Graph, part_of: list[int], k: int) -> np.ndarray:

@@ -24,12 +24,15 @@ class QuadSurface:
         vertices: (V, 3) int64 corner coordinates.
         faces: (F, 4) int64 vertex indices, counter-clockwise seen from the front.
         notes: repairs applied while reading (one short line each), for the run summary.
+        origin: how it was read, for a rerunnable command line: {"source", "pitch",
+            "resolution"} (set by ``fabkit.load``; empty for surfaces made in code).
     """
 
     name: str
     vertices: np.ndarray
     faces: np.ndarray
     notes: tuple[str, ...] = field(default=())
+    origin: dict = field(default_factory=dict, compare=False, repr=False)
 
     def __post_init__(self) -> None:
         verts = np.asarray(self.vertices, dtype=np.int64).reshape(-1, 3)

@@ -1,0 +1,452 @@
+"""The fabkit pipeline as a library: load -> stack -> build -> check -> export.
+
+Every decision of a run lives here, so that ``fabkit stack``/``fabkit build`` and a Python
+script get the same result for the same input, options and seed::
+
+    surface = fabkit.load("mountain-34")
+    result = fabkit.stack(surface, piles=2, seed=0)   # StackResult: stacking, metrics, baseline
+    build = fabkit.build(result, template="fdm-pla")  # Build: assembly in the stacked state
+    report = build.check()                            # ChecksReport: ok / finding / failed
+    files = build.export("out")                       # the build folder, written atomically
+
+- :func:`stack`: tree stacking (paper Sec. 4; k = 1 Hamiltonian stacking), its figures of merit
+  (spec ``stacking-format.md``), the one-pile Hamiltonian baseline (k > 1), the solver's
+  next-best stackings (:attr:`StackResult.alternatives`) and the run record (``run.json``).
+- :func:`build`: the template's solids of the best stacking whose folded 3D state is clean
+  (single-axis thick hinges can make two panels meet across a cut edge, README "known limit");
+  the first of the alternatives that folds cleanly, else the best one.
+- :meth:`Build.check`: every check of ``fabkit.checks.run.CHECKS``; a check fails the build
+  only when its status is ``failed`` (``finding`` is reported, not a failure).
+- :meth:`Build.export`, :meth:`StackResult.export`: the writers of ``fabkit.export.run``.
+
+Where to add things (docs/DEVELOPING.md, "Extending a build"): a check -> ``checks.run.CHECKS``;
+a file of the build folder -> ``export.run.BUILD_WRITERS``; a computed part of a build (the
+unfolding plan, printer fit) -> a field of :class:`Build` filled in :func:`build`.
+
+This module imports only light modules at load time: ``fabkit --help`` and refused options
+stay fast (the solver, manifold3d, build123d and matplotlib are imported where used).
+"""
+
+from __future__ import annotations
+
+import os
+import re
+import shlex
+import time
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+from fabkit.errors import FabkitError, InputError
+from fabkit.progress import SILENT, Progress
+
+if TYPE_CHECKING:
+    from fabkit.checks.run import ChecksReport
+    from fabkit.fabrication.assembly import Assembly
+    from fabkit.fabrication.template import Template
+    from fabkit.stacking.model import Stacking
+    from fabkit.surface.quad import QuadSurface
+
+DEFAULT_MODEL = "mountain-34"
+DEFAULT_TEMPLATE = "fdm-pla"
+DEFAULT_TIME_LIMIT = 60.0
+DEFAULT_MOTION_STEPS = 12
+STACKINGS_TRIED = 4
+"""How many of the solver's best stackings :func:`build` tries for a clean folded state."""
+
+
+# --- load ------------------------------------------------------------------------------------
+def load(source: str | Path, pitch: float | None = None,
+         resolution: int | None = None) -> QuadSurface:
+    """The validated surface of a built-in model name or an input file.
+
+    ``pitch`` (mm per panel edge) or ``resolution`` (panels along the longest side) voxelize
+    a triangle mesh. The surface remembers how it was read (``surface.origin``), so that a
+    run's command line can be rerun. Raises InputError (one line) for bad input.
+    Cost: reading plus O(F) validation (see ``fabkit.surface.readers.load_surface``).
+    """
+    from fabkit.surface.readers import load_surface
+
+    surface = load_surface(source, pitch=pitch, resolution=resolution)
+    return replace(surface, origin={"source": _input_arg(source), "pitch": pitch,
+                                    "resolution": resolution})
+
+
+def _input_arg(source: str | Path) -> str:
+    """How a rerun names the input: a built-in model by name, a file by its absolute path."""
+    from fabkit.surface.models import MODELS
+
+    if isinstance(source, str) and source.lower() in MODELS:
+        return source.lower()
+    return os.path.abspath(str(source))
+
+
+# --- stack -----------------------------------------------------------------------------------
+def check_stack_options(piles: int, seed: int = 0, grid: str | None = None,
+                        time_limit: float = DEFAULT_TIME_LIMIT, pitch: float | None = None,
+                        resolution: int | None = None,
+                        workers: int | None = None) -> tuple[int, int] | None:
+    """Refuse impossible options before any work (InputError); returns the parsed grid."""
+    if piles < 1:
+        raise InputError(f"--piles {piles}: must be at least 1")
+    if workers is not None and workers < 1:
+        raise InputError(f"--workers {workers}: must be at least 1")
+    if not time_limit > 0:
+        raise InputError(f"--time-limit {time_limit}: must be a positive number of seconds")
+    if pitch is not None and not pitch > 0:
+        raise InputError(f"--pitch {pitch}: must be a positive length in mm")
+    if resolution is not None and resolution < 1:
+        raise InputError(f"--resolution {resolution}: must be at least 1")
+    if seed < 0:
+        raise InputError(f"--seed {seed}: must be a whole number >= 0")
+    if not grid:
+        return None
+    w, d = parse_grid(grid, piles)
+    if max(w, d) > piles:  # k piles use at most k rows and k columns
+        raise InputError(f"--grid {grid}: a side longer than the {piles} piles "
+                         "leaves rows no pile can use; give sides of at most --piles")
+    return w, d
+
+
+def parse_grid(text: str, k: int) -> tuple[int, int]:
+    """``--grid WxD`` as (W, D), checked to hold k piles; InputError otherwise."""
+    m = re.fullmatch(r"\s*(\d+)\s*[xX]\s*(\d+)\s*", text or "")
+    if not m:
+        raise InputError(f"--grid {text!r}: expected W x D, for example 2x2 or 3x1")
+    w, d = int(m.group(1)), int(m.group(2))
+    if w < 1 or d < 1:
+        raise InputError(f"--grid {text}: both sides must be at least 1")
+    if w * d < k:
+        raise InputError(f"--grid {text}: {w * d} cells cannot hold {k} piles; "
+                         f"use a grid of at least {k} cells or fewer --piles")
+    return w, d
+
+
+@dataclass
+class StackResult:
+    """One stacking run: the stacking T_s, Q_s and what was measured.
+
+    ``metrics``: the spec's figures of merit of ``stacking``; ``baseline``: the same figures
+    of the one-pile Hamiltonian stacking (None for k = 1 or when no Hamiltonian path was
+    found); ``alternatives``: the solver's next-best distinct stackings in rank order;
+    ``seconds``: wall time of the solve (varies between runs, so kept out of stacking.json).
+    """
+
+    stacking: Stacking
+    metrics: dict
+    baseline: dict | None
+    alternatives: list[Stacking]
+    seconds: float
+    piles: int
+    seed: int = 0
+    grid: str | None = None
+    time_limit: float = DEFAULT_TIME_LIMIT
+    tree: str | None = None
+    time_limit_hit: bool = False  # the time limit cut the solver or baseline short
+    exact: dict = field(default_factory=dict)  # stacking.exactness of ``stacking``
+    exports: dict = field(default_factory=dict)  # {file: count} of the last export
+
+    @property
+    def surface(self) -> QuadSurface:
+        return self.stacking.surface
+
+    def stack_argv(self) -> list[str]:
+        """The input and stack options of a command line that reruns this stacking."""
+        origin = getattr(self.surface, "origin", None) or {}
+        argv = [str(origin.get("source") or self.surface.name), "--piles", str(self.piles),
+                "--seed", str(self.seed), "--time-limit", f"{self.time_limit:g}"]
+        if self.grid:
+            argv += ["--grid", self.grid]
+        if origin.get("pitch") is not None:
+            argv += ["--pitch", f"{origin['pitch']:g}"]
+        if origin.get("resolution") is not None:
+            argv += ["--resolution", str(origin["resolution"])]
+        if self.tree:
+            argv += ["--tree", os.path.abspath(self.tree)]
+        return argv
+
+    def argv(self, out: str | Path | None = None, report: bool = True) -> list[str]:
+        """``fabkit stack ...``: the command line that reruns this run (into ``out``)."""
+        argv = ["fabkit", "stack", *self.stack_argv()]
+        if not report:
+            argv.append("--no-report")
+        return argv + (["--out", os.path.abspath(str(out))] if out is not None else [])
+
+    def record(self, out: str | Path | None = None, report: bool = True) -> dict:
+        """What goes to ``run.json`` (before the list of files): version, input, options,
+        seconds, metrics, baseline, repairs, and the command line that reruns the run."""
+        from fabkit import __version__
+
+        origin = getattr(self.surface, "origin", None) or {}
+        argv = self.argv(out, report)
+        return {
+            "fabkit": __version__,
+            "input": str(origin.get("source") or self.surface.name),
+            "model": self.surface.name,
+            "options": {"piles": self.piles, "grid": self.grid, "seed": self.seed,
+                        "time_limit": self.time_limit, "tree": self.tree,
+                        "pitch": origin.get("pitch"), "resolution": origin.get("resolution")},
+            "seconds": round(self.seconds, 3),
+            "time_limit_hit": self.time_limit_hit,
+            "metrics": self.metrics,
+            "exact": self.exact,
+            "baseline": self.baseline,
+            "notes": list(self.surface.notes),
+            "argv": argv,
+            "command": shlex.join(argv),
+        }
+
+    def summary_lines(self) -> list[str]:
+        """The short human summary of the run (figures of merit against the baseline)."""
+        return summary_lines(self.surface.name, self.metrics, self.baseline, self.seconds,
+                             self.time_limit if self.time_limit_hit else None)
+
+    def export(self, out_dir: str | Path, report: bool = True,
+               progress: Progress = SILENT) -> list[str]:
+        """Write stacking.json, run.json and (``report``) pictures and report.html into
+        ``out_dir``, replacing it as a whole only on success; returns the files written."""
+        from fabkit.export.run import STACK_WRITERS, ExportOptions, export_folder
+
+        return export_folder(self, Path(out_dir), STACK_WRITERS,
+                             ExportOptions(report=report, progress=progress))
+
+
+def stack(surface: QuadSurface, piles: int = 2, seed: int = 0, grid: str | None = None,
+          time_limit: float = DEFAULT_TIME_LIMIT, progress: Progress = SILENT,
+          tree: str | Path | None = None, workers: int | None = None) -> StackResult:
+    """Tree stacking of ``surface`` into ``piles`` piles (paper Sec. 4), measured.
+
+    ``grid`` "WxD" fixes the pile grid (default: the most compact footprint, then the k x 1
+    row); ``tree`` stacks a given unfolding (JSON file, branch and bound of Sec. 3.1) instead;
+    ``workers`` processes run the solver's independent rounds (default: every core; the result
+    does not depend on it, so the rerunnable command line leaves it out).
+    Returns a :class:`StackResult` with the figures of merit, the Hamiltonian baseline (k > 1)
+    and the next-best stackings. Raises InputError for impossible options, SolverFailed when
+    no variant joins the piles. Cost: the solver's (seconds for thousands of panels) plus a
+    Hamiltonian path search for the baseline. Deterministic for a seed unless ``time_limit``
+    cuts the search short.
+    """
+    from fabkit.graph import dual_graph
+    from fabkit.stacking.budget import TimeLimit
+    from fabkit.stacking.exactness import exactness
+    from fabkit.stacking.hamiltonian import hamiltonian_stacking
+    from fabkit.stacking.metrics import compute_metrics
+
+    grid_wd = check_stack_options(piles, seed, grid, time_limit, workers=workers)
+    if workers is None:
+        from fabkit.parallel import default_workers
+
+        workers = default_workers()
+    if piles > surface.n_faces:
+        raise InputError(f"--piles {piles}: more piles than the model's "
+                         f"{surface.n_faces} panels; use at most {surface.n_faces}")
+    g = dual_graph(surface)
+    alternatives: list = []
+    t0 = time.perf_counter()
+    # the solver counts work; the time limit only cuts it short, and the record says so
+    limit = TimeLimit(time_limit)
+    if tree:
+        from fabkit.stacking.tree_bb import stack_given_tree
+
+        st = stack_given_tree(surface, str(tree), graph=g, time_limit=limit, progress=progress)
+    else:
+        from fabkit.stacking.solver import solve_tree_stacking
+
+        st = solve_tree_stacking(surface, piles, graph=g, grid=grid_wd, seed=seed,
+                                 time_limit=limit, progress=progress,
+                                 alternatives=alternatives, keep=STACKINGS_TRIED,
+                                 workers=workers)
+    seconds = time.perf_counter() - t0
+    with progress.step("figures of merit"):
+        metrics = compute_metrics(st)
+        st = replace(st, metrics=metrics)
+    baseline = None
+    hit = limit.hit
+    if piles > 1 or tree:
+        base_limit = TimeLimit(time_limit)
+        try:
+            with progress.step("baseline"):
+                baseline = compute_metrics(hamiltonian_stacking(surface, g, seed=seed,
+                                                                time_limit=base_limit))
+        except FabkitError:  # no Hamiltonian path: the baseline does not exist
+            baseline = None
+        hit = hit or base_limit.hit
+    return StackResult(st, metrics, baseline, alternatives, seconds, piles, seed, grid,
+                       time_limit, str(tree) if tree else None, time_limit_hit=hit,
+                       exact=exactness(st, g).as_dict())
+
+
+def summary_lines(name: str, m: dict, baseline: dict | None, seconds: float,
+                  limit_hit: float | None = None) -> list[str]:
+    """Three to five lines: the stacking's figures of merit, whether the time limit
+    ``limit_hit`` (seconds; None: not hit) cut the run short, and the baseline's figures."""
+    lines = [
+        f"{name}: {m['panels']} panels in {m['piles']} piles, heights "
+        f"{m['pile_heights']} (ideal {m['ideal_height']}), footprint {m['footprint']}",
+        f"hdn {m['hdn']}, chains {m['chains']}, avg_chain_norm {m['avg_chain_norm']:.4f}, "
+        f"tree_depth {m['tree_depth']}, position_error {m['position_error']:.4f}",
+        f"vr {m['vr']:.4f}, cr {m['cr']:.4f}, seconds {seconds:.2f}",
+    ]
+    if limit_hit is not None:
+        lines.append(f"time limit of {limit_hit:g} s hit: the solver was cut short, so this "
+                     "stacking may differ from an uncut run (give a longer --time-limit for "
+                     "the full, machine-independent answer)")
+    if baseline:
+        b = baseline
+        lines.append(
+            f"Hamiltonian baseline: avg_chain_norm {b['avg_chain_norm']:.4f}, tree_depth "
+            f"{b['tree_depth']}, position_error {b['position_error']:.4f}, vr {b['vr']:.4f}, "
+            f"cr {b['cr']:.4f}")
+    return lines
+
+
+# --- build -----------------------------------------------------------------------------------
+@dataclass
+class Build:
+    """The solids of one stacking with one template, and what was done with them.
+
+    ``stacking`` is the stacking built (``stacking_rank`` 1 = the solver's best; higher when
+    the best did not fold cleanly), ``metrics`` its figures of merit; ``assembly`` the placed
+    bodies in the stacked state; ``checks`` the last :meth:`check` report; ``timings``
+    seconds per step (stack, build, checks, export, pictures, total). Developers add computed
+    parts of a build (the unfolding plan, printer fit) as fields here, filled in :func:`build`.
+    """
+
+    result: StackResult
+    stacking: Stacking
+    metrics: dict
+    assembly: Assembly
+    template: Template
+    template_name: str
+    overrides: list[str]
+    stacking_rank: int
+    exact: dict = field(default_factory=dict)  # stacking.exactness of ``stacking``
+    timings: dict = field(default_factory=dict)
+    checks: ChecksReport | None = None
+    motion_steps: int = DEFAULT_MOTION_STEPS
+    motion: bool = True
+    exports: dict = field(default_factory=dict)  # {file: count} of the last export
+
+    @property
+    def surface(self) -> QuadSurface:
+        return self.stacking.surface
+
+    def check(self, motion_steps: int = DEFAULT_MOTION_STEPS, motion: bool = True,
+              progress: Progress = SILENT) -> ChecksReport:
+        """Run every check of ``fabkit.checks.run.CHECKS`` on the assembly; returns the
+        report (also kept as ``self.checks`` for :meth:`export`). ``motion``: sample the
+        straight unfolding in ``motion_steps`` steps. Cost: the checks' (seconds)."""
+        from fabkit.checks.run import CheckOptions, run_report
+
+        if motion_steps < 2:
+            raise InputError(f"--motion-steps {motion_steps}: must be at least 2")
+        t = time.perf_counter()
+        self.checks = run_report(self.assembly, CheckOptions(progress=progress,
+                                                             motion_steps=motion_steps,
+                                                             motion=motion))
+        self.motion_steps, self.motion = motion_steps, motion
+        self.timings["checks"] = time.perf_counter() - t
+        return self.checks
+
+    def argv(self, out: str | Path | None = None, step: bool = True,
+             report: bool = True) -> list[str]:
+        """``fabkit build ...``: the command line that reruns this build (into ``out``)."""
+        argv = ["fabkit", "build", *self.result.stack_argv(), "--template", self.template_name]
+        for kv in self.overrides:
+            argv += ["--set", kv]
+        if self.motion_steps != DEFAULT_MOTION_STEPS:
+            argv += ["--motion-steps", str(self.motion_steps)]
+        if not self.motion:
+            argv.append("--no-motion")
+        if not step:
+            argv.append("--no-step")
+        if not report:
+            argv.append("--no-report")
+        return argv + (["--out", os.path.abspath(str(out))] if out is not None else [])
+
+    def record(self, out: str | Path | None = None, step: bool = True,
+               report: bool = True) -> dict:
+        """What goes to ``run.json`` (before the list of files)."""
+        argv = self.argv(out, step, report)
+        rec = self.result.record(out)
+        rec.update(metrics=self.metrics, exact=self.exact, stacking_rank=self.stacking_rank,
+                   template=self.template_name, overrides=list(self.overrides),
+                   timings={k: round(v, 3) for k, v in self.timings.items()},
+                   argv=argv, command=shlex.join(argv))
+        return rec
+
+    def export(self, out_dir: str | Path, step: bool = True, report: bool = True,
+               progress: Progress = SILENT) -> list[str]:
+        """Write the build folder (spec ``build-folder.md``) into ``out_dir``, replacing it
+        as a whole only when every file was written; returns the file names written.
+
+        Runs :meth:`check` first when it has not run (checks.json is part of the folder).
+        ``step``: write the STEP files (slow: OpenCascade); ``report``: pictures and
+        report.html. Cost: the writers' (seconds; STEP about as long as everything else)."""
+        from fabkit.export.folder import check_output_dir
+        from fabkit.export.run import BUILD_WRITERS, ExportOptions, export_folder
+
+        check_output_dir(Path(out_dir))
+        if self.checks is None:
+            self.check(progress=progress)
+        return export_folder(self, Path(out_dir), BUILD_WRITERS,
+                             ExportOptions(step=step, report=report, progress=progress))
+
+
+def build(result: StackResult, template: str = DEFAULT_TEMPLATE,
+          overrides: list[str] | None = None, progress: Progress = SILENT) -> Build:
+    """The template's solids of ``result``'s best stacking that folds cleanly.
+
+    Builds the best stacking; when its folded 3D state has overlapping bodies, tries the
+    solver's next-best stackings (``result.alternatives``) in rank order and takes the first
+    that folds cleanly (``stacking_rank``); when none does, keeps the best (its checks then
+    fail and name the pairs). ``overrides``: ``section.field=value`` strings. Raises
+    InputError for an unknown template or a template that cannot be built.
+    Cost: one boolean per distinct panel kind, plus a folded check per stacking tried.
+    """
+    from fabkit.checks.solids import check_folded
+    from fabkit.fabrication.assembly import build_assembly
+    from fabkit.fabrication.template import load_template
+    from fabkit.stacking.exactness import exactness
+    from fabkit.stacking.metrics import compute_metrics
+
+    overrides = list(overrides or [])
+    tpl = load_template(template, overrides)
+    t = time.perf_counter()
+    with progress.step("build"):
+        st, rank = result.stacking, 1
+        asm = build_assembly(st, tpl, progress)
+        if not check_folded(asm).ok:
+            for r, alt in enumerate(result.alternatives, start=2):
+                alt_asm = build_assembly(alt, tpl, progress)
+                if check_folded(alt_asm).ok:
+                    st, asm, rank = alt, alt_asm, r
+                    break
+        metrics, exact = result.metrics, result.exact
+        if rank > 1:
+            metrics, exact = compute_metrics(st), exactness(st).as_dict()
+            st = replace(st, metrics=metrics)
+            asm = replace(asm, stacking=st)
+    timings = {"stack": result.seconds, "build": time.perf_counter() - t}
+    return Build(result, st, metrics, asm, tpl, template, overrides, rank, exact, timings)
+
+
+def build_summary_lines(b: Build) -> list[str]:
+    """The human summary of a build: bodies, template, figures of merit."""
+    tpl, asm = b.template, b.assembly
+    lines = [f"{b.surface.name}: {b.stacking.n} panels, {len(b.stacking.hinges)} hinges, "
+             f"{len(set(asm.piles.tolist()))} piles; template {tpl.name} "
+             f"(panel {tpl.edge:g} x {tpl.edge:g} x {tpl.thickness:g} mm, gap {tpl.gap:g}, "
+             f"pile gap {tpl.pile_gap:.3g}, pin {2 * tpl.pin_radius:g}, knuckle "
+             f"{2 * tpl.knuckle_radius:.3g} mm); {asm.builder.kinds_built} panel kinds"]
+    if b.stacking_rank > 1:
+        lines.append(f"stacking: the solver's number {b.stacking_rank} (the better ones do not "
+                     "fold cleanly)")
+    r = b.result
+    return lines + summary_lines(b.surface.name, b.metrics, r.baseline, r.seconds,
+                                 r.time_limit if r.time_limit_hit else None)[1:]
+
+
+__all__ = ["DEFAULT_MODEL", "DEFAULT_TEMPLATE", "Build", "StackResult", "build",
+           "build_summary_lines", "check_stack_options", "load", "parse_grid", "stack",
+           "summary_lines"]
