@@ -172,13 +172,15 @@ class StackResult:
             argv.append("--no-report")
         return argv + (["--out", os.path.abspath(str(out))] if out is not None else [])
 
-    def record(self, out: str | Path | None = None, report: bool = True) -> dict:
+    def record(self, report: bool = True) -> dict:
         """What goes to ``run.json`` (before the list of files): version, input, options,
-        seconds, metrics, baseline, repairs, and the command line that reruns the run."""
+        seconds, metrics, baseline, repairs, and the command line that reruns the run (add
+        ``--out DIR``: the record does not name its own folder, so that two identical runs
+        into two folders write the same run.json but for the seconds)."""
         from fabkit import __version__
 
         origin = getattr(self.surface, "origin", None) or {}
-        argv = self.argv(out, report)
+        argv = self.argv(report=report)
         return {
             "fabkit": __version__,
             "input": str(origin.get("source") or self.surface.name),
@@ -364,11 +366,11 @@ class Build:
             argv.append("--no-report")
         return argv + (["--out", os.path.abspath(str(out))] if out is not None else [])
 
-    def record(self, out: str | Path | None = None, step: bool = True,
-               report: bool = True) -> dict:
-        """What goes to ``run.json`` (before the list of files)."""
-        argv = self.argv(out, step, report)
-        rec = self.result.record(out)
+    def record(self, step: bool = True, report: bool = True) -> dict:
+        """What goes to ``run.json`` (before the list of files); the command line, as in
+        :meth:`StackResult.record`, without ``--out``."""
+        argv = self.argv(step=step, report=report)
+        rec = self.result.record(report)
         rec.update(metrics=self.metrics, exact=self.exact, stacking_rank=self.stacking_rank,
                    template=self.template_name, overrides=list(self.overrides),
                    timings={k: round(v, 3) for k, v in self.timings.items()},

@@ -16,7 +16,7 @@ from fabkit.errors import InputError
 from fabkit.graph import dual_graph
 from fabkit.kinematics import _rotations, hinge_axes, poses_of, stacked_frame, unfold_frames
 from fabkit.report import render_pictures, render_solids, viewer_data, write_report
-from fabkit.report.html import normalise_checks
+from fabkit.report.html import read_checks
 from fabkit.report.pictures import palette, pile_index
 from fabkit.report.viewer import DISPLAY, panel_centres
 
@@ -172,8 +172,8 @@ def test_write_report_build_folder(stackings, tmp_path):
     assert "better" in merit  # two piles of 17 beat one pile of 34 on max_height
     # checks, template, every file linked
     checks = text[text.index('id="checks"'):text.index('id="template"')]
-    assert "FAIL" in checks and "min_gap" in checks and "1 of 2 checks passed" in checks
-    assert "thickness_mm = 3.0" in text
+    assert "failed" in checks and "min_gap" in checks and "1 ok, 0 findings, 1 failed" in checks
+    assert "thickness = 3.0" in text
     for f in folder.iterdir():
         assert f'href="{f.name}"' in text, f.name
     # offline: three.js inlined, nothing fetched from the network
@@ -193,7 +193,7 @@ def test_write_report_tolerates_missing_optional_files(stackings, tmp_path):
     folder = write_run(tmp_path / "bare", one)
     (folder / "run.json").unlink()
     text = write_report(folder).read_text()
-    assert "No checks.json" in text and "No template.toml" in text
+    assert "No checks.json" in text and "No template.json" in text
     assert "No baseline" in text
     (folder / "run.json").write_text("{ not json")
     assert "No baseline" in write_report(folder, pictures=False).read_text()
@@ -212,12 +212,15 @@ def test_write_report_without_stacking(tmp_path):
         write_report(tmp_path)
 
 
-def test_normalise_checks_shapes():
-    assert normalise_checks({"a": True, "b": False}) == [
-        {"name": "a", "ok": True, "detail": ""}, {"name": "b", "ok": False, "detail": ""}]
-    got = normalise_checks([{"check": "gap", "status": "FAIL", "value": {"mm": 0.1}}])
-    assert got == [{"name": "gap", "ok": False, "detail": '{"mm": 0.1}'}]
-    assert normalise_checks({"checks": [{"name": "x", "passed": True}]})[0]["ok"] is True
+def test_read_checks_takes_only_the_checks_run_layout():
+    good = {"format": "fabkit.checks/1", "checks": [
+        {"name": "a", "status": "ok", "measured": {"n": 1}, "worst": []},
+        {"name": "b", "status": "finding", "measured": {}, "worst": ["x"]}]}
+    assert read_checks(good) == [{"name": "a", "status": "ok", "detail": "n=1"},
+                                 {"name": "b", "status": "finding", "detail": "; x"}]
+    assert isinstance(read_checks({"checks": [{"name": "x", "passed": True}]}), str)
+    bad = {"format": "fabkit.checks/1", "checks": [{"name": "a", "ok": True, "fails": True}]}
+    assert "no status" in read_checks(bad)
 
 
 def test_cli_report(stackings, tmp_path, capsys):

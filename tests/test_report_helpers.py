@@ -121,13 +121,14 @@ def write_run(folder: Path, st: Stacking, baseline: Stacking | None = None,
                                                      sort_keys=True))
     files = ["stacking.json", "run.json"]
     if build:
-        (folder / "checks.json").write_text(json.dumps({"checks": [
-            {"name": "stacking rules", "ok": True, "detail": "5 rules hold"},
-            {"name": "min_gap", "ok": False, "detail": "0.21 mm < 0.3 mm at panels 3/4"},
+        (folder / "checks.json").write_text(json.dumps({"format": "fabkit.checks/1", "checks": [
+            {"name": "stacked", "status": "ok", "measured": {"overlapping": 0}, "worst": []},
+            {"name": "min_gap", "status": "failed", "measured": {"min_gap_mm": 0.21},
+             "worst": ["panel-0003 x panel-0004 gap 0.21 mm"]},
         ]}))
-        (folder / "template.toml").write_text('name = "fdm-0.4"\nthickness_mm = 3.0\n')
+        (folder / "template.json").write_text('{"panel": {"thickness": 3.0}}\n')
         (folder / "bom.csv").write_text("part,count\npanel,34\n")
-        files += ["checks.json", "template.toml", "bom.csv"]
+        files += ["checks.json", "template.json", "bom.csv"]
     run = {"command": "build" if build else "stack", "input": st.surface.name,
            "options": {"piles": 2, "seed": 0}, "seconds": 0.42, "metrics": st.metrics,
            "baseline": baseline.metrics if baseline is not None else None, "files": files}

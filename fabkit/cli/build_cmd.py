@@ -76,7 +76,7 @@ def run(args) -> int:
     lines.append(report.lines()[-1])
     emit(args, "\n".join(lines), {"ok": report.ok, "status": report.status,
                                   "checks": report.to_dict(), "files": files,
-                                  "run": b.record(args.out, step=not args.no_step,
+                                  "run": b.record(step=not args.no_step,
                                                   report=not args.no_report),
                                   "out": str(Path(args.out))})
     return 0 if report.ok else 1

@@ -108,5 +108,5 @@ def run(args) -> int:
     files = result.export(args.out, report=not args.no_report, progress=progress)
     lines = result.summary_lines() + [f"wrote {args.out}/: " + ", ".join(files)]
     emit(args, "\n".join(lines), {"out": str(args.out), "files": files,
-                                  **result.record(args.out, report=not args.no_report)})
+                                  **result.record(report=not args.no_report)})
     return 0

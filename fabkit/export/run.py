@@ -175,7 +175,7 @@ def write_run_json(job, out: Path, opts: ExportOptions) -> dict:
     every file of the folder (including report.html, written after it)."""
     files = sorted({p for p in os.listdir(out)} | {"run.json"}
                    | ({"report.html"} if opts.report else set()))
-    rec = job.record(opts.out, **({"step": opts.step} if hasattr(job, "assembly") else {}),
+    rec = job.record(**({"step": opts.step} if hasattr(job, "assembly") else {}),
                      report=opts.report)
     rec["files"] = files
     exports = getattr(job, "exports", None)

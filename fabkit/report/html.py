@@ -63,8 +63,8 @@ class RunFolder:
     path: Path
     stacking: Stacking
     run: dict = field(default_factory=dict)
-    checks: list[dict] | None = None
-    template: str | None = None
+    checks: list[dict] | str | None = None  # read_checks(); None: no checks.json
+    template: str | None = None  # template_text() of template.json
     plan: object | None = None  # fabkit.motion.plan.Plan from unfold.json, when there is one
 
 
@@ -82,48 +82,56 @@ def read_stacking(path: Path) -> Stacking:
     return _read(path)
 
 
-def normalise_checks(data: object) -> list[dict]:
-    """``checks.json`` as a list of {name, ok (True/False/None), detail}.
+STATUSES = ("ok", "finding", "failed")
+"""The one status vocabulary of checks (fabkit.checks.run): the same words here."""
 
-    Accepts a list of check objects, {"checks": [...]}, or a mapping name -> bool / object;
-    a check object names itself by ``name``/``check``/``id`` and gives its result as
-    ``ok``/``passed``/``pass`` (bool) or ``status``/``result`` ("pass", "ok", "fail", ...).
-    """
-    if isinstance(data, dict) and isinstance(data.get("checks"), list | dict):
-        data = data["checks"]
-    items: list[tuple[str, object]] = []
-    if isinstance(data, list):
-        items = [(str(i + 1), d) for i, d in enumerate(data)]
-    elif isinstance(data, dict):
-        items = sorted(data.items())
+
+def read_checks(data: object) -> list[dict] | str:
+    """The checks of a ``checks.json`` as :mod:`fabkit.checks.run` writes it
+    (``fabkit.checks/1``: ``checks`` is a list of {name, status, measured, worst, seconds}),
+    each as {name, status, detail}; or a one-line reason why the file is not that layout."""
+    if not isinstance(data, dict) or data.get("format") != "fabkit.checks/1":
+        return "checks.json is not a fabkit.checks/1 file (written by fabkit build)"
     out = []
-    for key, d in items:
-        name, ok, detail = key, None, ""
-        if isinstance(d, bool):
-            ok = d
-        elif isinstance(d, dict):
-            name = str(d.get("name", d.get("check", d.get("id", key))))
-            for k in ("ok", "passed", "pass"):
-                if isinstance(d.get(k), bool):
-                    ok = d[k]
-                    break
-            else:
-                status = str(d.get("status", d.get("result", ""))).lower()
-                if status in ("pass", "passed", "ok", "true", "success"):
-                    ok = True
-                elif status in ("fail", "failed", "error", "false"):
-                    ok = False
-            det = d.get("detail", d.get("message", d.get("details", d.get("value", ""))))
-            detail = det if isinstance(det, str) else json.dumps(det, sort_keys=True)
-        else:
-            detail = str(d)
-        out.append({"name": name, "ok": ok, "detail": detail})
+    for c in data.get("checks") or []:
+        if not isinstance(c, dict) or c.get("status") not in STATUSES:
+            return f"checks.json: entry {c!r:.60} has no status of {'/'.join(STATUSES)}"
+        measured = c.get("measured") or {}
+        detail = ", ".join(f"{k}={_plain_value(v)}" for k, v in measured.items()
+                           if not isinstance(v, dict))
+        worst = [str(w) for w in (c.get("worst") or [])][:3]
+        out.append({"name": str(c.get("name", "?")), "status": c["status"],
+                    "detail": detail + ("; " + "; ".join(worst) if worst and
+                                        c["status"] != "ok" else "")})
     return out
+
+
+def _plain_value(v: object) -> str:
+    if isinstance(v, float):
+        return f"{v:.4g}"
+    if isinstance(v, list):
+        return "[" + ", ".join(_plain_value(x) for x in v) + "]"
+    return str(v)
+
+
+def template_text(fields: object) -> str | None:
+    """``template.json`` (the template as used, overrides applied) as TOML-like text."""
+    if not isinstance(fields, dict):
+        return None
+    lines = []
+    for sec, values in fields.items():
+        if isinstance(values, dict):
+            lines.append(f"[{sec}]")
+            lines += [f"{k} = {json.dumps(v)}" for k, v in values.items()]
+            lines.append("")
+        else:
+            lines.append(f"{sec} = {json.dumps(values)}")
+    return "\n".join(lines).rstrip() + "\n"
 
 
 def load_run(run_dir: Path | str, stacking: Stacking | None = None) -> RunFolder:
     """Read a run folder (``stacking.json`` required; ``run.json``, ``checks.json`` and
-    ``template.toml`` optional). Raises InputError if there is no stacking file."""
+    ``template.json`` optional). Raises InputError if there is no stacking file."""
     folder = Path(run_dir)
     if stacking is None:
         sj = folder / "stacking.json"
@@ -132,11 +140,11 @@ def load_run(run_dir: Path | str, stacking: Stacking | None = None) -> RunFolder
                              "'fabkit stack' or 'fabkit build' wrote (its --out)")
         stacking = read_stacking(sj)
     run = _read_json(folder / "run.json")
-    checks = _read_json(folder / "checks.json")
-    tpl = folder / "template.toml"
+    checks = None
+    if (folder / "checks.json").is_file():
+        checks = read_checks(_read_json(folder / "checks.json"))
     return RunFolder(path=folder, stacking=stacking, run=run if isinstance(run, dict) else {},
-                     checks=normalise_checks(checks) if checks is not None else None,
-                     template=tpl.read_text() if tpl.is_file() else None,
+                     checks=checks, template=template_text(_read_json(folder / "template.json")),
                      plan=_read_plan(folder / "unfold.json"))
 
 
@@ -248,22 +256,23 @@ def _pile_chart(stacking: Stacking) -> str:
             + "</div>")
 
 
-def _checks_table(checks: list[dict] | None) -> str:
+def _checks_table(checks: list[dict] | str | None) -> str:
     if checks is None:
         return '<p class="hint">No checks.json in this folder (written by fabkit build).</p>'
+    if isinstance(checks, str):
+        return f'<p class="hint">{html.escape(checks)}</p>'
     if not checks:
         return "<p>checks.json lists no checks.</p>"
+    css = {"ok": "pass", "finding": "finding", "failed": "fail"}
     rows = []
     for c in checks:
-        ok = c["ok"]
-        badge = ('<span class="pass">pass</span>' if ok is True else
-                 '<span class="fail">FAIL</span>' if ok is False else
-                 '<span class="same">?</span>')
+        badge = f'<span class="{css[c["status"]]}">{c["status"]}</span>'
         rows.append(f"<tr><td>{badge}</td><th scope=\"row\">{html.escape(c['name'])}</th>"
                     f"<td>{html.escape(c['detail'])}</td></tr>")
-    failed = sum(c["ok"] is False for c in checks)
-    head = (f"<p>{len(checks) - failed} of {len(checks)} checks passed.</p>" if failed
-            else f"<p>All {len(checks)} checks passed.</p>")
+    count = {s: sum(c["status"] == s for c in checks) for s in STATUSES}
+    head = (f"<p>{len(checks)} checks: {count['ok']} ok, {count['finding']} finding"
+            f"{'s' * (count['finding'] != 1)}, {count['failed']} failed (a finding is "
+            "reported, not a failure).</p>")
     return head + '<table class="checks"><tbody>' + "".join(rows) + "</tbody></table>"
 
 
@@ -339,12 +348,7 @@ def build_html(folder: RunFolder, pictures_html: str, files_html: str) -> str:
             folder.plan = None  # a plan of another stacking: show the straight unfolding
     three = base64.b64encode(THREE.read_bytes()).decode("ascii")
     importmap = _script_json({"imports": {"three": f"data:text/javascript;base64,{three}"}})
-    options = run.get("options")
-    opts = (" ".join(f"--{k.replace('_', '-')} {v}" for k, v in sorted(options.items())
-                     if v is not None)
-            if isinstance(options, dict) else str(options or ""))
-    cmd = " ".join(x for x in ("fabkit", str(run.get("command") or ""),
-                               str(run.get("input") or ""), opts) if x)
+    cmd = str(run.get("command") or "")  # run.json's rerunnable command line (add --out DIR)
     seconds = run.get("seconds")
     sub = [f"{st.n} panels"]
     if isinstance(m.get("piles"), int):
@@ -352,7 +356,7 @@ def build_html(folder: RunFolder, pictures_html: str, files_html: str) -> str:
     if isinstance(seconds, int | float):
         sub.append(f"solved in {seconds:.2f} s")
     template = (f"<pre>{html.escape(folder.template)}</pre>" if folder.template is not None
-                else '<p class="hint">No template.toml in this folder (written by fabkit '
+                else '<p class="hint">No template.json in this folder (written by fabkit '
                      "build).</p>")
     try:
         from importlib.metadata import version
@@ -364,7 +368,7 @@ def build_html(folder: RunFolder, pictures_html: str, files_html: str) -> str:
         title=html.escape(f"fabkit report: {name}"),
         name=html.escape(name),
         sub=html.escape(", ".join(sub)),
-        cmd=html.escape(cmd) if run else "",
+        cmd=(f'rerun: <code>{html.escape(cmd)} --out DIR</code>' if cmd else ""),
         metrics=_metrics_table(m, base),
         piles=_pile_chart(st),
         pictures=pictures_html,
@@ -387,7 +391,7 @@ def write_report(run_dir: Path | str, stacking: Stacking | None = None,
     """Write ``report.html`` (and, with ``pictures``, the PNGs it shows) into ``run_dir``.
 
     ``stacking`` defaults to the folder's ``stacking.json``; ``run.json``, ``checks.json``,
-    ``template.toml`` and the solids (``stacked.stl``/``folded.stl``) are used when present.
+    ``template.json`` and the solids (``stacked.stl``/``folded.stl``) are used when present.
     Returns the page's path. Cost: the pictures (about 1 s at 2000 panels) plus O(F).
     Raises InputError if the folder has no stacking file.
     """
@@ -474,6 +478,7 @@ td.num { text-align:right; font-variant-numeric:tabular-nums; white-space:nowrap
 .good { color:#1b7f3b; font-weight:600; } .bad { color:#b42318; } .same { color:var(--mute); }
 .pass { background:#e6f4ea; color:#1b7f3b; padding:1px 8px; border-radius:9px; font-weight:600; }
 .fail { background:#fde8e8; color:#b42318; padding:1px 8px; border-radius:9px; font-weight:700; }
+.finding { background:#fff4e0; color:#8a5a00; padding:1px 8px; border-radius:9px; font-weight:600; }
 .bars { max-width:760px; }
 .bar { display:flex; align-items:center; gap:10px; margin:2px 0; font-size:13px; }
 .bar .lab { width:170px; }
@@ -503,7 +508,7 @@ PAGE = """<!DOCTYPE html>
 <header>
 <h1>{name}</h1>
 <div class="sub">{sub}</div>
-<div><code>{cmd}</code></div>
+<div class="cmd">{cmd}</div>
 <nav><a href="#viewer">fold viewer</a><a href="#guide-section">unfolding guide</a>
 <a href="#merit">figures of merit</a>
 <a href="#piles">piles</a><a href="#pictures">pictures</a><a href="#checks">checks</a>
