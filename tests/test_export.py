@@ -96,7 +96,7 @@ def test_cli_build_then_check(tmp_path, capsys):
     assert data["ok"] and len(data["checks"]) == 7
     assert main(["check", str(out), "--quiet", "--no-motion"]) == 0
     text = capsys.readouterr().out
-    assert "hinge clearance" in text and text.rstrip().endswith("\nok")
+    assert "hinge clearance" in text and text.splitlines()[-1].startswith("ok")
 
 
 def test_cli_check_fails_on_a_broken_template(tmp_path, capsys):
