@@ -140,7 +140,7 @@ def test_hinges_keep_out_of_the_panel_corners(name):
     from fabkit.fabrication.csg import box, to_manifold
     from fabkit.fabrication.parts import SideSpec
 
-    kind = tuple(SideSpec("parent" if a % 2 else "child", "front", 0) for a in range(4))
+    kind = tuple(SideSpec("outer" if a % 2 else "inner", "front", 0) for a in range(4))
     body = pb.panel(kind)
     reach = e + tp.knuckle_radius + 1
     for x0, x1 in ((-reach, K), (s - K, s + reach)):

@@ -28,12 +28,12 @@ def _panel_kinds(tpl) -> list[tuple]:
     and the kinds of real strips folded valley, mountain and side."""
     kinds = [(None,) * 4]
     for a in range(4):
-        for j, (role, face) in enumerate([("parent", "front"), ("child", "back"),
-                                          ("child", "front"), ("parent", "back")]):
+        for j, (role, face) in enumerate([("outer", "front"), ("inner", "back"),
+                                          ("inner", "front"), ("outer", "back")]):
             k = [None] * 4
             k[a] = SideSpec(role, face, (a + j) % 2)
             kinds.append(tuple(k))
-    kinds.append(tuple(SideSpec("parent" if a % 2 else "child", "front" if a < 2 else "back",
+    kinds.append(tuple(SideSpec("outer" if a % 2 else "inner", "front" if a < 2 else "back",
                                 a % 2) for a in range(4)))
     for fold in ("valley", "mountain", "side"):
         kinds += build_assembly(strip_stacking(3, fold), tpl).panel_kinds

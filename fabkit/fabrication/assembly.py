@@ -82,14 +82,53 @@ class Assembly:
         return self.stacking.n + h
 
 
-def _side_specs(st: Stacking, graph: nx.Graph, poses: list[Pose], axes: list[HingeAxis]):
+def _cradle_hinges(axes: list[HingeAxis], poses: list[Pose], tpl: Template) -> set[int]:
+    """Hinges whose outer panel gets cradles (parts.PartBuilder.cradles): 180-degree folds whose
+    inner panel turns at most 180 degrees into the 3D state, with no hinge hanging in the one
+    pitch below them on the same stretch of the same cell boundary line. Cost: O(H log H)."""
+    if not tpl.cradles:
+        return set()
+    e, length, p = tpl.offset, tpl.hinge_length, tpl.pitch
+    spans: dict[tuple, list] = {}
+    seg = []
+    for h, ax in enumerate(axes):
+        d = ax.direction / np.linalg.norm(ax.direction)
+        along = 0 if abs(d[0]) > 0.5 else 1
+        half = 1 if poses[ax.parent].f > 0 else 0
+        a0 = ax.point[along] + d[along] * (e + tpl.span_start(half))
+        lo, hi = sorted((a0, a0 + d[along] * length))
+        key = (along, round(float(ax.point[1 - along]), 6))
+        spans.setdefault(key, []).append((lo, hi, float(ax.point[2]), h))
+        seg.append((key, lo, hi, float(ax.point[2])))
+    out = set()
+    for h, ax in enumerate(axes):
+        if ax.stacked_angle == 0 or abs(ax.folded_angle - ax.stacked_angle) > np.pi + 1e-9:
+            continue
+        key, lo, hi, z = seg[h]
+        below = any(o != h and lo2 < hi and hi2 > lo and z - 1.5 * p < z2 < z - 1e-6
+                    for lo2, hi2, z2, o in spans[key])
+        if not below:
+            out.add(h)
+    return out
+
+
+def _side_specs(st: Stacking, graph: nx.Graph, poses: list[Pose], axes: list[HingeAxis],
+                tpl: Template):
     n = st.n
+    cradle = _cradle_hinges(axes, poses, tpl)
     kinds: list[list[SideSpec | None]] = [[None] * 4 for _ in range(n)]
     parent_spec = []
-    for ax in axes:
+    for h, ax in enumerate(axes):
         half = 1 if poses[ax.parent].f > 0 else 0  # world-left seen from the parent
-        ps = SideSpec("parent", ax.side, half)
-        cs = SideSpec("child", ax.side, 1 - half)
+        # the outer knuckles (both ends, closing the pin's bore) go to the panel below the axis
+        # in the print (its axis face up): its knuckles hang from its tab, printable; the
+        # other panel's knuckles start under its own first layer (parts.PartBuilder)
+        up = [(ax.side == "front") == (poses[q].f > 0) for q in (ax.parent, ax.child)]
+        parent_outer = up[0] or not up[1]
+        ps = SideSpec("outer" if parent_outer else "inner", ax.side, half,
+                      parent_outer and h in cradle)
+        cs = SideSpec("inner" if parent_outer else "outer", ax.side, 1 - half,
+                      not parent_outer and h in cradle)
         for panel, side, spec in ((ax.parent, ax.parent_side, ps), (ax.child, ax.child_side, cs)):
             if kinds[panel][side] is not None:
                 raise ValueError(f"panel {panel} carries two hinges on side {side}")
@@ -108,7 +147,7 @@ def build_assembly(st: Stacking, tpl: Template, progress: Progress = SILENT,
     hinges = [(h.parent, h.child, h.fold) for h in st.hinges]
     axes = hinge_axes(graph, poses, hinges, dims)
     frames = np.stack([stacked_frame(p, dims) for p in poses])
-    kinds, pspecs = _side_specs(st, graph, poses, axes)
+    kinds, pspecs = _side_specs(st, graph, poses, axes, tpl)
     pb = builder or PartBuilder(tpl)
     bodies: list[Body] = []
     with progress.step("panel parts", total=len(set(kinds))) as advance:

@@ -2,7 +2,8 @@
 
 One base strip carries n samples along its front edge; each sample is the product's hinge in
 its side-fold (bridge) position -- tabs from the leaves' top faces to an axis g/2 above them and
-e beyond each leaf -- with radial and axial clearance both set to that sample's value. Each flap
+e beyond each leaf, knuckles cut flat at the tab, a capless pin in a bore closed by the end
+knuckles -- with radial and axial clearance both set to that sample's value. Each flap
 carries its clearance in hundredths of a millimetre as embossed seven-segment digits; the
 sample at the template's own value has a notch in the strip in front of it.
 """
@@ -14,7 +15,18 @@ from dataclasses import dataclass, field
 from manifold3d import Manifold
 
 from fabkit.errors import InputError
-from fabkit.fabrication.csg import Node, box, cylinder_x, difference, to_manifold, union
+from fabkit.fabrication.csg import (
+    Node,
+    box,
+    clip_outline,
+    cylinder_x,
+    difference,
+    prism_x,
+    regular_polygon,
+    to_manifold,
+    union,
+)
+from fabkit.fabrication.parts import SEAM
 from fabkit.fabrication.template import Template
 
 #  seven segments: a (top), b (top right), c (bottom right), d (bottom), e, f, g (middle)
@@ -70,6 +82,9 @@ def build_coupon(tpl: Template, values: list[float], depth: float = 16.0) -> lis
     rk = max(tpl.knuckle_radius, rp + max(values) + wall)
     h = t + g / 2
     at = min(t, rk - g / 2 - 0.4)
+    # knuckles cut flat where the tab starts, keeping the wall under the widest bore
+    cut = min(t - at, h - rp - max(values) - wall)
+    outline = clip_outline(regular_polygon(rk, nseg), v_min=cut - h)
     ov = 2.0
     margin = 3.0
     x = margin
@@ -82,12 +97,14 @@ def build_coupon(tpl: Template, values: list[float], depth: float = 16.0) -> lis
         k0 = x + cap + c
         for k in range(n):
             l0, l1 = k0 + k * (kl + c), k0 + k * (kl + c) + kl
-            ring = cylinder_x(l0, l1, rk, 0.0, h, nseg)
+            # the end knuckles close the bore (as on the product's hinge: parts.PartBuilder)
+            l0, l1 = (x if k == 0 else l0), (x + length if k == n - 1 else l1)
+            ring = prism_x(outline, l0, l1, 0.0, h)
             if k % 2 == 0:
-                strip_adds += [ring, box((l0, -e - ov, t - at), (l1, 0.0, t))]
+                strip_adds += [ring, box((l0, -e - ov, cut - SEAM), (l1, 0.0, t))]
             else:
-                flap_adds += [ring, box((l0, 0.0, t - at), (l1, e + ov, t))]
-        bore = cylinder_x(x - 0.5, x + length + 0.5, rp + c, 0.0, h, nseg, circumscribed=True)
+                flap_adds += [ring, box((l0, 0.0, cut - SEAM), (l1, e + ov, t))]
+        bore = cylinder_x(x + cap, x + length - cap, rp + c, 0.0, h, nseg, circumscribed=True)
         strip_bores.append(bore)
         flap_bores.append(bore)
         label = f"{round(c * 100):02d}"
@@ -96,10 +113,8 @@ def build_coupon(tpl: Template, values: list[float], depth: float = 16.0) -> lis
                                width=min(3.6, (length - 2 - 1.2 * (len(label) - 1)) / len(label)))
         body = difference(union(flap, *flap_adds, *digits), *flap_bores)
         bodies.append(CouponBody(f"flap-c{label}", body))
-        shaft = cylinder_x(x + cap / 2, x + length - cap / 2, rp, 0.0, h, nseg)
-        caps = [cylinder_x(x, x + cap, rk, 0.0, h, nseg),
-                cylinder_x(x + length - cap, x + length, rk, 0.0, h, nseg)]
-        bodies.append(CouponBody(f"pin-c{label}", union(shaft, *caps)))
+        bodies.append(CouponBody(f"pin-c{label}", cylinder_x(x + cap + c, x + length - cap - c,
+                                                             rp, 0.0, h, nseg)))
         if abs(c - tpl.radial_clearance) < 1e-9:
             notch_x = x + length / 2
         x += length + margin

@@ -102,6 +102,24 @@ def regular_polygon(r: float, segments: int, circumscribed: bool = False) -> tup
                   _f(rr * math.sin(2 * math.pi * i / segments))) for i in range(segments))
 
 
+def clip_outline(outline, v_min: float | None = None, v_max: float | None = None) -> tuple:
+    """The convex polygon ``outline`` cut to v_min <= v <= v_max (Sutherland-Hodgman)."""
+    pts = [tuple(map(float, p)) for p in outline]
+    for bound, keep in ((v_min, lambda v, b: v >= b), (v_max, lambda v, b: v <= b)):
+        if bound is None or not pts:
+            continue
+        out = []
+        for k, cur in enumerate(pts):
+            prev = pts[k - 1]
+            if keep(cur[1], bound) != keep(prev[1], bound):
+                f = (bound - prev[1]) / (cur[1] - prev[1])
+                out.append((prev[0] + f * (cur[0] - prev[0]), bound))
+            if keep(cur[1], bound):
+                out.append(cur)
+        pts = out
+    return tuple((_f(u), _f(v)) for u, v in pts)
+
+
 def prism_x(outline, x0: float, x1: float, y: float, z: float) -> Moved:
     """A prism along +x from x0 to x1 whose outline (u, v) is drawn in the (y, z) plane around
     (y, z): u along +y, v along +z."""
@@ -145,6 +163,6 @@ def to_manifold(node: Node) -> Manifold:
     raise TypeError(f"not a CSG node: {type(node).__name__}")
 
 
-__all__ = ["Box", "Difference", "Moved", "Node", "Prism", "Union", "box", "cylinder_x",
-           "difference", "moved", "prism_x", "regular_polygon", "rotation_z", "to_manifold",
-           "union"]
+__all__ = ["Box", "Difference", "Moved", "Node", "Prism", "Union", "box", "clip_outline",
+           "cylinder_x", "difference", "moved", "prism_x", "regular_polygon", "rotation_z",
+           "to_manifold", "union"]

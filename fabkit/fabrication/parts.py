@@ -7,21 +7,27 @@ description, built once per distinct kind and placed by rigid transforms
 
 Panel local frame (kinematics): vertex 0 at the origin, vertex 1 at (s, 0, 0), vertex 3 at
 (0, s, 0), front towards +w; the slab is [0, s]^2 x [0, t]. Side a runs vertex a -> a + 1.
-Each hinged side carries a :class:`SideSpec`: the panel's role (parent or child), the face the
-axis lies beyond (front: w = t + g/2, back: w = -g/2; always e outward from the edge) and the
-half of the edge the hinge occupies (1: the half towards vertex a + 1, 0: towards vertex a).
-Within its half the hinge keeps the template's corner keep-out K = e + r_k + mid_gap from the
-panel corner (Template.corner_keepout) and mid_gap / 2 from the edge's middle, centred in
-between: in the folded state the hinges of two edges that meet at one mesh vertex can have
-perpendicular axes crossing near that corner, and K keeps their pins and knuckles apart.
+Each hinged side carries a :class:`SideSpec`: the panel's role in its hinge (outer: the two end
+knuckles, inner: the ones between), the face the axis lies beyond (front: w = t + g/2, back:
+w = -g/2; always e outward from the edge) and the half of the edge the hinge occupies (1: the
+half towards vertex a + 1, 0: towards vertex a). Within its half the hinge keeps the
+template's corner keep-out K = e + r_k + mid_gap from the panel corner (Template.corner_keepout)
+and mid_gap / 2 from the edge's middle, centred in between: in the folded state the hinges of
+two edges that meet at one mesh vertex can have perpendicular axes crossing near that corner,
+and K keeps their pins and knuckles apart.
 
-The hinge (the same part on every edge, whatever its stacked fold or 3D angle):
-``cap | c_a | knuckle 0 | c_a | knuckle 1 | ... | knuckle N-1 | c_a | cap`` along the axis,
-N odd; the parent owns the even knuckles (both ends), the child the odd ones. A knuckle is a
-ring of outer radius r_k around a bore of radius r_p + c_r, carried by a hook (tab) from the
-panel's face to the axis. The pin (radius r_p, end caps of radius r_k outside the knuckle
-stack) is a separate body. Bores are polygons circumscribed about their circle and pins
-inscribed in theirs, so the printed clearance is never below the nominal one.
+The hinge (the same part on every edge, whatever its stacked fold or 3D angle), along the axis:
+``outer knuckle 0 | c_a | knuckle 1 | c_a | ... | outer knuckle N-1``, N odd; the outer panel
+owns the even knuckles (both ends), the inner panel the odd ones. A knuckle is a disc of
+radius r_k around the bore (radius r_p + c_r), carried by a hook (tab) from the panel's axis
+face to the axis, and cut flat where the tab starts (the plane w = t - a_t for the front face,
+so that a wall of at least ``hinge.wall`` stays under the bore): in the stacked print the
+knuckles of the panel below the axis then hang from their tab in every layer instead of
+starting in mid-air (issue 9.5). The bore is blind: the end knuckles close it over
+``hinge.cap_length``, so the pin (radius r_p, a separate body, c_a short of both closed ends)
+needs no caps and rests on the bores' bottoms (c_r below it) while it prints. Bores are
+polygons circumscribed about their circle and pins inscribed in theirs, so the printed
+clearance is never below the nominal one.
 """
 
 from __future__ import annotations
@@ -40,13 +46,15 @@ from fabkit.fabrication.template import Template
 class SideSpec:
     """What one side of a panel carries: role in its hinge, axis face, edge half."""
 
-    role: str  # "parent" or "child"
+    role: str  # "outer" (the end knuckles) or "inner"
     face: str  # "front" or "back"
     half: int  # 1: the half towards vertex a + 1; 0: towards vertex a
+    cradle: bool = False  # outer only: a cradle under the inner knuckles (see side_parts)
 
 
 PanelKind = tuple  # (SideSpec | None,) * 4
 PIN = "pin"  # the part key of the hinge's pin
+SEAM = 0.05  # mm: how far a tab reaches past its knuckle's flat (coplanar unions leave slivers)
 
 
 def side_frame(side: int, s: float) -> np.ndarray:
@@ -83,13 +91,28 @@ class PartBuilder:
         return self.tpl.span_start(half)
 
     def knuckle_ranges(self, half: int) -> list[tuple[float, float]]:
+        """lambda ranges of the N knuckles on a side; the two end knuckles also take the room
+        of the closed bore ends (cap_length + c_a each), so the hinge spans hinge_length."""
         tp = self.tpl
-        x = self.span_start(half) + tp.cap_length + tp.axial_clearance
+        x0 = self.span_start(half)
+        x = x0 + tp.cap_length + tp.axial_clearance
         out = []
         for _ in range(tp.knuckles):
             out.append((x, x + tp.knuckle_length))
             x += tp.knuckle_length + tp.axial_clearance
+        out[0] = (x0, out[0][1])
+        out[-1] = (out[-1][0], x0 + tp.hinge_length)
         return out
+
+    def knuckle_cut(self, face: str) -> float:
+        """Local height w where knuckles and tabs stop towards the panel: the tab's inner face,
+        lowered if needed to keep ``hinge.wall`` under the bore (front face: knuckles above it;
+        back face: the mirror image, below it)."""
+        tp = self.tpl
+        wall = float(tp.get("hinge.wall"))
+        h = self.axis_height("front")
+        cut = min(self.t - tp.tab_thickness, h - tp.bore_radius - wall)
+        return cut if face == "front" else self.t - cut
 
     def pin_local(self, side: int, spec: SideSpec) -> np.ndarray:
         """4x4 placing the canonical pin (along +x from 0) on ``side`` of a panel with ``spec``."""
@@ -123,21 +146,46 @@ class PartBuilder:
         tp = self.tpl
         e, t = self.e, self.t
         h = self.axis_height(spec.face)
-        rk, at = tp.knuckle_radius, tp.tab_thickness
+        cut = self.knuckle_cut(spec.face)
         ov = min(2.0, float(tp.get("panel.frame_width")) / 2) if tp.lightened else 2.0
-        w0, w1 = (t - at, t) if spec.face == "front" else (0.0, at)
-        own = 0 if spec.role == "parent" else 1
+        # the tab reaches SEAM past the knuckle's flat: no coplanar faces to union
+        w0, w1 = (cut - SEAM, t) if spec.face == "front" else (0.0, cut + SEAM)
+        # the knuckle's outline in the (n, w) plane around the axis, cut flat at the tab
+        disc = csg.regular_polygon(tp.knuckle_radius, self.nseg)
+        outline = (csg.clip_outline(disc, v_min=cut - h) if spec.face == "front"
+                   else csg.clip_outline(disc, v_max=cut - h))
+        own = 0 if spec.role == "outer" else 1
         adds: list[Node] = []
         for k, (l0, l1) in enumerate(self.knuckle_ranges(spec.half)):
             if k % 2 != own:
                 continue
-            adds.append(csg.cylinder_x(l0, l1, rk, e, h, self.nseg))
+            adds.append(csg.prism_x(outline, l0, l1, e, h))
             adds.append(csg.box((l0, -ov, w0), (l1, e, w1)))
-        l0 = self.span_start(spec.half)
-        bore = csg.cylinder_x(l0 - 0.5, l0 + tp.hinge_length + 0.5, tp.bore_radius, e, h,
-                              self.nseg, circumscribed=True)
+        if spec.cradle and spec.role == "outer":
+            adds += self.cradles(spec)
+        l0 = self.span_start(spec.half) + tp.cap_length  # blind: the end knuckles close it
+        bore = csg.cylinder_x(l0, l0 + tp.hinge_length - 2 * tp.cap_length, tp.bore_radius, e,
+                              h, self.nseg, circumscribed=True)
         f = side_frame(side, self.s)
         return [csg.moved(a, f) for a in adds], csg.moved(bore, f)
+
+    def cradles(self, spec: SideSpec) -> list[Node]:
+        """Cradles under the other panel's (inner) knuckles, in edge coordinates: one box per
+        inner knuckle, from the outer panel's side up to one gap g under the knuckle's lowest
+        point (which then prints over it like a panel over the one below), 2.5 mm deep, out to
+        r_k / 2 beyond the axis. Only where the inner panel turns at most 180 degrees (its hook
+        then never sweeps the half-plane below the axis) and nothing hangs there from the
+        level below (fabrication.assembly decides). Local heights mirrored for the back face.
+        """
+        tp = self.tpl
+        top = self.axis_height("front") - tp.knuckle_radius - self.g
+        lo, hi = max(0.0, top - 2.5), top
+        if spec.face == "back":
+            lo, hi = self.t - hi, self.t - lo
+        ov = min(2.0, float(tp.get("panel.frame_width")) / 2) if tp.lightened else 2.0
+        reach = self.e + tp.knuckle_radius / 2
+        return [csg.box((l0, -ov, lo), (l1, reach, hi))
+                for k, (l0, l1) in enumerate(self.knuckle_ranges(spec.half)) if k % 2 == 1]
 
     def panel_node(self, kind: PanelKind) -> Node:
         """Description of the panel body of ``kind``: slab or frame, hooks, knuckles, bores."""
@@ -150,20 +198,34 @@ class PartBuilder:
             bores.append(b)
         return csg.difference(csg.union(*adds), *bores)
 
-    def pin_nodes(self) -> tuple[Node, Node]:
-        """(shaft, caps) of the canonical pin, along +x from 0 to the hinge length."""
+    def pin_range(self) -> tuple[float, float]:
+        """The pin's span along the canonical axis: c_a short of both closed bore ends."""
         tp = self.tpl
-        length, cap, rk = tp.hinge_length, tp.cap_length, tp.knuckle_radius
-        shaft = csg.cylinder_x(cap * 0.5, length - cap * 0.5, tp.pin_radius, 0, 0, self.nseg)
-        caps = csg.union(csg.cylinder_x(0, cap, rk, 0, 0, self.nseg),
-                         csg.cylinder_x(length - cap, length, rk, 0, 0, self.nseg))
-        return shaft, caps
+        a = tp.cap_length + tp.axial_clearance
+        return a, tp.hinge_length - a
+
+    def pin_node(self) -> Node:
+        """The canonical pin: one rod of radius r_p over :meth:`pin_range`."""
+        x0, x1 = self.pin_range()
+        return csg.cylinder_x(x0, x1, self.tpl.pin_radius, 0, 0, self.nseg)
+
+    def pin_nodes(self) -> tuple[Node, Node]:
+        """(middle, ends) of the canonical pin (one capless rod in the blind bore), along +x
+        in the pin frame; the ends (its last 0.5 mm each side) face the closed bore ends, so
+        their clearance to the panels is the axial one (the hinge check measures both)."""
+        x0, x1 = self.pin_range()
+        r, n = self.tpl.pin_radius, self.nseg
+        end = min(0.5, (x1 - x0) / 4)
+        middle = csg.cylinder_x(x0 + end, x1 - end, r, 0, 0, n)
+        ends = csg.union(csg.cylinder_x(x0, x0 + end, r, 0, 0, n),
+                         csg.cylinder_x(x1 - end, x1, r, 0, 0, n))
+        return middle, ends
 
     def describe(self, key) -> Node:
         """The one description of part ``key`` (a PanelKind or PIN), cached."""
         got = self._nodes.get(key)
         if got is None:
-            got = csg.union(*self.pin_nodes()) if key == PIN else self.panel_node(key)
+            got = self.pin_node() if key == PIN else self.panel_node(key)
             self._nodes[key] = got
         return got
 
@@ -181,11 +243,11 @@ class PartBuilder:
         return self.part(kind)
 
     def pin(self) -> Manifold:
-        """The canonical pin body (shaft + both caps), cached."""
+        """The canonical pin body (one capless rod), cached."""
         return self.part(PIN)
 
     def pin_parts(self) -> tuple[Manifold, Manifold]:
-        """(shaft, caps) of the canonical pin as meshes (the hinge check measures each)."""
+        """(middle, ends) of the canonical pin as meshes (the hinge check measures each)."""
         if "pin_parts" not in self._meshes:
             self._meshes["pin_parts"] = tuple(csg.to_manifold(n) for n in self.pin_nodes())
         return self._meshes["pin_parts"]

@@ -156,6 +156,12 @@ class Template:
         return min(self.thickness, self.knuckle_radius - self.gap / 2 - 0.4)
 
     @property
+    def cradles(self) -> bool:
+        """hinge.cradles: cradles under the knuckles that would start in mid-air in the stacked
+        print (FDM); absent in older templates: False."""
+        return bool(self.fields.get("hinge", {}).get("cradles", False))
+
+    @property
     def lightened(self) -> bool:
         return bool(self.get("panel.lightened"))
 
@@ -177,15 +183,14 @@ class Template:
 
 
 def _root():
-    """The template folder: package data ``fabkit.templates``, else the source tree's folder.
-
-    The fallback covers an editable install whose finder does not map ``fabkit.templates``
-    (pyproject's package-dir entry needs the package listed to take effect).
-    """
-    try:
-        return resources.files("fabkit.templates")
-    except ModuleNotFoundError:
-        return Path(__file__).resolve().parents[2] / "templates"
+    """The template folder: the source tree's ``templates/`` beside the imported package when
+    there is one (a checkout or worktree run with PYTHONPATH: its own templates, not those an
+    editable install's finder maps ``fabkit.templates`` to), else package data
+    ``fabkit.templates``."""
+    src = Path(__file__).resolve().parents[2] / "templates"
+    if (src / "fdm-pla.toml").is_file():
+        return src
+    return resources.files("fabkit.templates")
 
 
 def template_names() -> list[str]:
