@@ -210,15 +210,16 @@ class PartBuilder:
         return csg.cylinder_x(x0, x1, self.tpl.pin_radius, 0, 0, self.nseg)
 
     def pin_nodes(self) -> tuple[Node, Node]:
-        """(middle, ends) of the canonical pin (one capless rod in the blind bore), along +x
-        in the pin frame; the ends (its last 0.5 mm each side) face the closed bore ends, so
-        their clearance to the panels is the axial one (the hinge check measures both)."""
+        """(middle, ends): measuring pieces of the canonical pin (one capless rod in the blind
+        bore) for the hinge check. The middle (the rod less 0.5 mm each end) meets the bore at
+        the radial clearance; the ends (discs of radius r_p / 2 on the rod's end faces) meet the
+        closed bore ends at the axial clearance, and nothing nearer."""
         x0, x1 = self.pin_range()
         r, n = self.tpl.pin_radius, self.nseg
         end = min(0.5, (x1 - x0) / 4)
         middle = csg.cylinder_x(x0 + end, x1 - end, r, 0, 0, n)
-        ends = csg.union(csg.cylinder_x(x0, x0 + end, r, 0, 0, n),
-                         csg.cylinder_x(x1 - end, x1, r, 0, 0, n))
+        ends = csg.union(csg.cylinder_x(x0, x0 + 0.05, r / 2, 0, 0, n),
+                         csg.cylinder_x(x1 - 0.05, x1, r / 2, 0, 0, n))
         return middle, ends
 
     def describe(self, key) -> Node:
