@@ -92,3 +92,10 @@ def test_a_bad_layer_height_is_refused():
     asm.template.fields["process"]["layer_height"] = 0
     with pytest.raises(InputError, match="layer_height"):
         check_printable(asm)
+
+
+def test_islands_are_listed_with_body_area_and_air():
+    asm = bodies_at("fdm-pla", [(None, _shift()), (None, _shift(x=80.0, z=10.0))])
+    (island,) = check_printable(asm).measured["island_list"]["most_air_first"]
+    assert island["body"] == "panel-0001" and island["feature"] == "panel"
+    assert island["air_mm"] == pytest.approx(10.0, abs=0.2) and island["area_mm2"] > 2000

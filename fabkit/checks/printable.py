@@ -42,6 +42,7 @@ from fabkit.progress import SILENT, Progress
 AREA_TOL = 1e-3  # mm^2: regions (and supporting overlaps) smaller than this are ignored
 OVERHANG_DEG = 45.0
 EMPTY_LAYERS = 2  # other material up to this many empty layers below still supports
+LISTED = 200  # islands listed one by one in checks.json (most air under them first)
 AIR_SCAN_BODIES = 256  # work budget: bodies looked at per island when measuring its air
 
 
@@ -340,17 +341,22 @@ def check_printable(asm: Assembly, progress: Progress = SILENT) -> CheckResult:
         by_feature[s.feature] = by_feature.get(s.feature, 0) + 1
     airs = [s.air_mm if s.air_mm is not None else s.air_min_mm for s in islands]
     worst = []
-    for s in sorted(islands, key=lambda s: (-(s.air_mm if s.air_mm is not None
-                                                else s.air_min_mm), s.layer, s.body))[:20]:
+    ranked = sorted(islands, key=lambda s: (-(s.air_mm if s.air_mm is not None
+                                              else s.air_min_mm), s.layer, s.body))
+    for s in ranked[:20]:
         air = f"{s.air_mm:.3g} mm" if s.air_mm is not None else f"more than {s.air_min_mm:.3g} mm"
         worst.append(f"{asm.bodies[s.body].name} ({s.feature}): {s.area_mm2:.3g} mm^2 floating "
                      f"at z = {s.z_mm:.4g} mm over {air} of air")
+    listed = [{"body": asm.bodies[s.body].name, "feature": s.feature, "z_mm": s.z_mm,
+               "area_mm2": s.area_mm2, "air_mm": s.air_mm, "air_at_least_mm": s.air_min_mm}
+              for s in ranked[:LISTED]]
     measured = {
         "layer_height_mm": layer_height(asm), "process": process,
         "islands": len(islands), "island_bodies": len({s.body for s in islands}),
         "islands_by_feature": dict(sorted(by_feature.items())),
         "island_area_max_mm2": max((s.area_mm2 for s in islands), default=0.0),
         "air_max_mm": max(airs, default=0.0),
+        "island_list": {"most_air_first": listed, "of": len(islands)},  # a dict: not in line()
         **work,
     }
     return CheckResult("printable", not islands, measured, worst, fails=fdm,
