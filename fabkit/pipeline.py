@@ -377,6 +377,13 @@ class Build:
                    argv=argv, command=shlex.join(argv))
         return rec
 
+    def rewrite_checks(self, folder: str | Path) -> Path:
+        """Replace ``folder``/checks.json by the last :meth:`check` report, atomically (the
+        rest of the folder is left as it is: ``fabkit check``). Returns the file's path."""
+        from fabkit.export.folder import replace_file
+
+        return replace_file(Path(folder) / "checks.json", self.checks.to_dict())
+
     def export(self, out_dir: str | Path, step: bool = True, report: bool = True,
                progress: Progress = SILENT) -> list[str]:
         """Write the build folder (spec ``build-folder.md``) into ``out_dir``, replacing it
@@ -433,6 +440,38 @@ def build(result: StackResult, template: str = DEFAULT_TEMPLATE,
     return Build(result, st, metrics, asm, tpl, template, overrides, rank, exact, timings)
 
 
+def load_build(folder: str | Path, progress: Progress = SILENT) -> Build:
+    """The build of a folder that ``fabkit build`` wrote, rebuilt from its stacking.json and
+    template.json (the template as used, not validated again: a hand-edited field is for the
+    checks to judge). Raises InputError when either file is missing or cannot be read, or the
+    stacking cannot be built. Cost: one boolean per distinct panel kind."""
+    import json
+
+    d = Path(folder)
+    for name in ("stacking.json", "template.json"):  # refused before the heavy imports
+        if not (d / name).is_file():
+            raise InputError(f"{d / name}: not found; give a folder written by 'fabkit build'")
+    from fabkit.exchange.stacking_json import read_stacking
+    from fabkit.fabrication.assembly import build_assembly
+    from fabkit.fabrication.template import template_from_fields
+    from fabkit.stacking.metrics import compute_metrics
+
+    st = read_stacking(d / "stacking.json")
+    try:
+        fields = json.loads((d / "template.json").read_text())
+    except (OSError, ValueError) as exc:
+        raise InputError(f"{d / 'template.json'}: cannot be read ({exc}); rebuild the "
+                         "folder") from None
+    tpl = template_from_fields(fields, validate=False, where=str(d / "template.json"))
+    try:
+        asm = build_assembly(st, tpl, progress)
+    except ValueError as exc:
+        raise InputError(f"{d / 'stacking.json'}: {exc}; run 'fabkit verify' on it") from None
+    metrics = st.metrics or compute_metrics(st)
+    result = StackResult(st, metrics, None, [], 0.0, int(metrics["piles"]))
+    return Build(result, st, metrics, asm, tpl, tpl.name, [], 1)
+
+
 def build_summary_lines(b: Build) -> list[str]:
     """The human summary of a build: bodies, template, figures of merit."""
     tpl, asm = b.template, b.assembly
@@ -450,5 +489,5 @@ def build_summary_lines(b: Build) -> list[str]:
 
 
 __all__ = ["DEFAULT_MODEL", "DEFAULT_TEMPLATE", "Build", "StackResult", "build",
-           "build_summary_lines", "check_stack_options", "load", "parse_grid", "stack",
-           "summary_lines"]
+           "build_summary_lines", "check_stack_options", "load", "load_build", "parse_grid",
+           "stack", "summary_lines"]

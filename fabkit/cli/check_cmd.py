@@ -8,10 +8,6 @@ check measured, rewrites DIR/checks.json. Exit status 0 all checks hold, 1 a che
 from __future__ import annotations
 
 import argparse
-import json
-import os
-import tempfile
-from pathlib import Path
 
 from fabkit.cli import add_common
 from fabkit.cli.common import TerminalProgress, emit
@@ -38,45 +34,18 @@ def register(subparsers) -> None:
     p.set_defaults(func=run)
 
 
-def _write_atomic(path: Path, text: str) -> None:
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent)
-    try:
-        with os.fdopen(fd, "w") as fh:
-            fh.write(text)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-
-
 def run(args) -> int:
-    d = Path(args.dir)
-    for name in ("stacking.json", "template.json"):
-        if not (d / name).is_file():
-            raise InputError(f"{d / name}: not found; give a folder written by 'fabkit build'")
+    from fabkit.pipeline import load_build
+
     if args.motion_steps < 2:
         raise InputError(f"--motion-steps {args.motion_steps}: must be at least 2")
-    from fabkit.checks.run import CheckOptions, run_report
-    from fabkit.exchange.stacking_json import read_stacking
-    from fabkit.fabrication.assembly import build_assembly
-    from fabkit.fabrication.template import template_from_fields
-    st = read_stacking(d / "stacking.json")
-    try:
-        fields = json.loads((d / "template.json").read_text())
-    except (OSError, ValueError) as exc:
-        raise InputError(f"{d / 'template.json'}: cannot be read ({exc}); rebuild the "
-                         "folder") from None
-    tpl = template_from_fields(fields, validate=False, where=str(d / "template.json"))
     progress = TerminalProgress(enabled=not (args.quiet or args.json))
-    try:
-        asm = build_assembly(st, tpl, progress)
-    except ValueError as exc:
-        raise InputError(f"{d / 'stacking.json'}: {exc}; run 'fabkit verify' on it") from None
-    report = run_report(asm, CheckOptions(progress=progress, motion_steps=args.motion_steps,
-                                          motion=not args.no_motion))
-    data = report.to_dict()
-    _write_atomic(d / "checks.json", json.dumps(data, indent=1, sort_keys=True) + "\n")
-    lines = [f"{d}: {st.n} panels, {len(st.hinges)} hinges, template {tpl.name}"]
+    b = load_build(args.dir, progress=progress)
+    report = b.check(motion_steps=args.motion_steps, motion=not args.no_motion,
+                     progress=progress)
+    b.rewrite_checks(args.dir)
+    lines = [f"{args.dir}: {b.stacking.n} panels, {len(b.stacking.hinges)} hinges, template "
+             f"{b.template.name}"]
     lines += report.lines()
-    emit(args, "\n".join(lines), data)
+    emit(args, "\n".join(lines), report.to_dict())
     return 0 if report.ok else 1

@@ -106,3 +106,18 @@ def atomic_output_dir(out: Path) -> Iterator[Path]:
 def write_json(path: Path, data: object) -> None:
     """Write ``data`` as stable, sorted-key JSON (byte-identical for equal data)."""
     Path(path).write_text(json.dumps(data, indent=1, sort_keys=True) + "\n")
+
+
+def replace_file(path: Path, data: object) -> Path:
+    """Write ``data`` as :func:`write_json` does into a temporary file beside ``path`` and
+    rename it over ``path``: a reader sees the old file or the new one, never half of one."""
+    path = Path(path)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent)
+    try:
+        with os.fdopen(fd, "w") as fh:
+            fh.write(json.dumps(data, indent=1, sort_keys=True) + "\n")
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+    return path
