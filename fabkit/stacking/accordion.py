@@ -33,7 +33,7 @@ def accordion_poses(
     path: Sequence[int],
     k: int,
     grid: tuple[int, int],
-    max_nodes: int = 20000,
+    max_nodes: int = 4000,
 ) -> list[Pose] | None:
     """Poses of ``path`` folded into k piles on the grid, or None when no walk fits.
 

@@ -113,6 +113,11 @@ first restart finds a path, and thin branching surfaces often have none, so late
 briefly). Fixed per round, so that rounds are independent and can run in parallel."""
 
 
+CYCLE_CUT_WORK = 6000
+"""Further placements the cycle cut tries after the best one: CYCLE_CUT_WORK / n, between 1
+and 5 (5 up to 1200 panels, 2 at 2500)."""
+
+
 def _candidates(g: nx.Graph, centers, piles: int, grid: tuple[int, int], seed: int,
                 limit: TimeLimit = NEVER, path_attempts: int = PATH_ATTEMPTS[0],
                 exact: bool = False):
@@ -159,7 +164,11 @@ def _candidates(g: nx.Graph, centers, piles: int, grid: tuple[int, int], seed: i
         weights = hyper_weights(g, part.part_of(n), piles)
         placements = [cells]
         if grid[0] * grid[1] <= 9:
-            placements += [c for c in ranked_placements(weights, grid, 6) if c != cells]
+            # a work budget that shrinks with the model: each placement costs 4 cycle cuts of
+            # O(cut * h) (seconds each on 2500 panels)
+            more = max(1, min(5, CYCLE_CUT_WORK // n))
+            placements += [c for c in ranked_placements(weights, grid, more + 1)
+                           if c != cells][:more]
         for cells_p in placements:
             hits = 0
             for o in range(4):
@@ -323,6 +332,10 @@ def _tree_of(g: nx.Graph, poses, exact: bool = False):
     return poses, best[1], best[2]
 
 
+MATCH_REFS = 18
+"""Most reference panels :func:`_match` grows trees from (each in 4 orientations)."""
+
+
 def _match(g: nx.Graph, paths, cells, n: int, exact: bool = False):
     """Grow trees from a few reference panels and orientations; the shallowest connected one.
 
@@ -333,7 +346,9 @@ def _match(g: nx.Graph, paths, cells, n: int, exact: bool = False):
     for path in paths:
         for q in (0.5, 0.25, 0.75):
             refs.append(path[min(len(path) - 1, int(q * len(path)))])
-    for r in refs:
+    # a fixed work budget: 18 reference panels (every one up to k = 6 piles); with dozens of
+    # piles, trying all 3 k of them cost seconds per failing construction
+    for r in refs[:MATCH_REFS]:
         for o, parity in [(o, p) for o in range(4) for p in ((0, 1) if exact else (None,))]:
             poses, edges = grow_tree(g, paths, cells, r, o, parity)
             if any(p is None for p in poses):
