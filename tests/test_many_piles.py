@@ -112,3 +112,26 @@ def test_choose_piles_fits_the_height_limit_with_the_fewest_piles():
     for bad in (1, 13):
         with pytest.raises(InputError, match="--max-height"):
             choose_piles(852, bad)
+
+
+def test_cli_piles_auto_fits_the_height_and_refuses_what_cannot(tmp_path, capsys):
+    """`--piles auto --max-height 40` on table-154 chooses 4 piles (ceil(154/4)+1 = 40) and the
+    stack fits; auto without a height, and a k too few for the height, are bad input."""
+    import json
+
+    from fabkit.cli import main
+
+    out = tmp_path / "auto"
+    assert main(["stack", "table-154", "--piles", "auto", "--max-height", "40", "--out",
+                 str(out), "--no-report", "--quiet"]) == 0
+    run = json.loads((out / "run.json").read_text())
+    assert run["options"]["piles"] == 4 and run["metrics"]["max_height"] <= 40
+    capsys.readouterr()
+    for argv, needle in ((["--piles", "auto"], "--max-height N"),
+                         (["--piles", "2", "--max-height", "10"], "--max-height 10"),
+                         (["--piles", "auto", "--max-height", "1"], "--max-height 1")):
+        bad = tmp_path / "bad"
+        assert main(["stack", "table-154", *argv, "--out", str(bad)]) == 2
+        err = capsys.readouterr().err
+        assert err.count("\n") == 1 and needle in err, err
+        assert not bad.exists()

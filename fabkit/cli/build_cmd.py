@@ -11,7 +11,12 @@ from pathlib import Path
 
 from fabkit.cli import add_common
 from fabkit.cli.common import TerminalProgress, emit
-from fabkit.cli.stack_cmd import add_stack_options, check_input_outside_out, check_stack_options
+from fabkit.cli.stack_cmd import (
+    add_stack_options,
+    check_input_outside_out,
+    check_stack_options,
+    resolve_piles,
+)
 from fabkit.errors import InputError
 from fabkit.pipeline import DEFAULT_MODEL, DEFAULT_MOTION_STEPS, DEFAULT_TEMPLATE
 
@@ -63,6 +68,7 @@ def run(args) -> int:
     load_template(args.template, args.overrides)  # refuse a bad template before any work
     progress = TerminalProgress(enabled=not (args.quiet or args.json))
     surface = load(args.input, pitch=args.pitch, resolution=args.resolution)
+    resolve_piles(args, surface)
     result = stack(surface, args.piles, seed=args.seed, grid=args.grid,
                    time_limit=args.time_limit, progress=progress, workers=args.workers)
     b = build(result, args.template, args.overrides, progress=progress)

@@ -16,8 +16,12 @@ def add_stack_options(p: argparse.ArgumentParser, default_piles: int = 2) -> Non
     p.add_argument("input", nargs="?", default=DEFAULT_MODEL, metavar="INPUT",
                    help=f"a built-in model name (see 'fabkit models') or a file: voxel .txt/.xyz/"
                    f".npy, quad .obj, triangle .stl/.obj/.ply/.off/.glb (default {DEFAULT_MODEL})")
-    p.add_argument("--piles", "-k", type=int, default=default_piles,
-                   help=f"number of piles k (1 = Hamiltonian stacking; default {default_piles})")
+    p.add_argument("--piles", "-k", type=piles_arg, default=default_piles, metavar="K|auto",
+                   help=f"number of piles k (1 = Hamiltonian stacking; default {default_piles}); "
+                   "'auto': the fewest piles that fit --max-height")
+    p.add_argument("--max-height", type=int, metavar="N",
+                   help="highest stack in levels: with --piles auto chooses k, else refuses a "
+                   "k whose piles may be higher (ceil(n/k) + 1 levels)")
     p.add_argument("--grid", metavar="WxD", help="pile grid, e.g. 2x2 or 3x1 "
                    "(default: the most compact footprint for k)")
     p.add_argument("--seed", type=int, default=0, help="random seed (same seed, same files)")
@@ -43,12 +47,47 @@ def check_input_outside_out(args) -> None:
                          "replaces as a whole; move the input or choose another --out")
 
 
+def piles_arg(text: str) -> int | str:
+    """--piles: a whole number or 'auto'."""
+    if text.strip().lower() == "auto":
+        return "auto"
+    try:
+        return int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r}: give a whole number or 'auto'") from None
+
+
 def check_stack_options(args) -> None:
     """Refuse impossible options before any work (exit 2): fabkit.pipeline's rules."""
     from fabkit.pipeline import check_stack_options as check
 
+    if args.max_height is not None and args.max_height < 1:
+        raise InputError(f"--max-height {args.max_height}: must be at least 1 level")
+    if args.piles == "auto":
+        if args.max_height is None:
+            raise InputError("--piles auto: needs the height limit; give --max-height N "
+                             "(levels)")
+        # k is known once the model is read (resolve_piles); the grid is checked then
+        check(1, args.seed, None, args.time_limit, args.pitch, args.resolution, args.workers)
+        return
     check(args.piles, args.seed, args.grid, args.time_limit, args.pitch, args.resolution,
           args.workers)
+
+
+def resolve_piles(args, surface) -> None:
+    """Set ``args.piles`` for the loaded model: 'auto' -> the fewest piles that fit
+    --max-height (fabkit.stacking.partition.choose_piles); a given k is checked against it."""
+    from fabkit.stacking.partition import choose_piles
+
+    n = surface.n_faces
+    if args.piles == "auto":
+        args.piles = choose_piles(surface, args.max_height)
+        check_stack_options(args)
+    elif args.max_height is not None:
+        high = n if args.piles == 1 else -(-n // args.piles) + 1
+        if high > args.max_height:
+            raise InputError(f"--max-height {args.max_height}: {args.piles} piles of {n} panels "
+                             f"may reach {high} levels; use --piles auto or more piles")
 
 
 def register(subparsers) -> None:
@@ -89,6 +128,7 @@ def run(args) -> int:
         check_input_outside_out(args)
     progress = TerminalProgress(enabled=not (args.quiet or args.json))
     surface = load(args.input, pitch=args.pitch, resolution=args.resolution)
+    resolve_piles(args, surface)
     if args.check:
         from fabkit.pipeline import parse_grid
         from fabkit.stacking.guarantee import check_guarantee
