@@ -27,7 +27,8 @@ from fabkit.progress import SILENT, Progress
 @dataclass(frozen=True)
 class ExportOptions:
     """``step``: write the STEP files; ``report``: pictures and report.html; ``out``: the
-    folder the run is written to (for the rerunnable command line in run.json)."""
+    folder the run is being written to (writers write into the temporary folder they are
+    given, never here); ``folded``: also the folded state's files."""
 
     step: bool = True
     report: bool = True
