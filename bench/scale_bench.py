@@ -69,7 +69,7 @@ def run_case(path: Path, k: int, workers: int | None, work: Path) -> dict:
                bound=-(-m["panels"] // k) + 1, footprint=m["footprint"],
                avg_chain_norm=m["avg_chain_norm"], position_error=m["position_error"],
                base_pe=(run.get("baseline") or {}).get("position_error"),
-               exact=run.get("exact"))
+               exact=(run.get("exact") or {}).get("exact"))
     return rec
 
 
@@ -108,7 +108,8 @@ def render(recs: list[dict], workers: int | None) -> str:
             f"{' (cut)' if r['cut'] else ''} | {r['load'][0]:.1f}-{r['load'][1]:.1f} | "
             f"{'ok' if r['verify'] == 0 else 'FAILED'} | {r['max_height']} ({r['bound']}) | "
             f"{r['footprint'][0]}x{r['footprint'][1]} | {r['avg_chain_norm']:.4f} | "
-            f"{r['position_error']:.3f} ({base}) | {r.get('exact')} |")
+            f"{r['position_error']:.3f} ({base}) | "
+            f"{ {True: 'yes', False: 'no'}.get(r.get('exact'), '-') } |")
     return "\n".join(lines) + "\n"
 
 
