@@ -57,6 +57,8 @@ POLY_SIZES = (250, 500, 1000, 2000)
 POLY_SEEDS = (0, 1, 2, 3, 4)
 SOLVER_SEED = 0
 TIME_LIMIT = 60.0
+EXACT_BLOCK = ("<!-- exact:begin -->", "<!-- exact:end -->")
+"""Markers of the exactness table (bench/exact_bench.py), kept when this file is rewritten."""
 """Seconds given to each solve (the solver's own budget)."""
 
 QUICK_MAX_FACES = 81
@@ -678,6 +680,11 @@ def run(args: argparse.Namespace, log: Callable[[str], None] | None = None) -> d
                 log(f"plots failed: {type(exc).__name__}: {exc}")
     md = render_markdown(results, info, args.quick, wall, memory,
                          args.time_limit, max(1, args.jobs), plots)
+    old = out / "benchmarks.md"
+    text = old.read_text() if old.exists() else ""
+    if EXACT_BLOCK[0] in text and EXACT_BLOCK[1] in text:  # bench/exact_bench.py's table
+        a, b = text.index(EXACT_BLOCK[0]), text.index(EXACT_BLOCK[1]) + len(EXACT_BLOCK[1])
+        md = md.rstrip("\n") + "\n\n" + text[a:b] + "\n"
     tmp = out / ".benchmarks.md.tmp"
     tmp.write_text(md)
     os.replace(tmp, out / "benchmarks.md")

@@ -144,6 +144,7 @@ class StackResult:
     tree: str | None = None
     time_limit_hit: bool = False  # the time limit cut the solver or baseline short
     exact: dict = field(default_factory=dict)  # stacking.exactness of ``stacking``
+    inexact: bool = False  # the solver was allowed trees that are not exact (--inexact)
     exports: dict = field(default_factory=dict)  # {file: count} of the last export
 
     @property
@@ -163,6 +164,8 @@ class StackResult:
             argv += ["--resolution", str(origin["resolution"])]
         if self.tree:
             argv += ["--tree", os.path.abspath(self.tree)]
+        if self.inexact:
+            argv.append("--inexact")
         return argv
 
     def argv(self, out: str | Path | None = None, report: bool = True) -> list[str]:
@@ -187,6 +190,7 @@ class StackResult:
             "model": self.surface.name,
             "options": {"piles": self.piles, "grid": self.grid, "seed": self.seed,
                         "time_limit": self.time_limit, "tree": self.tree,
+                        "exact": not self.inexact,
                         "pitch": origin.get("pitch"), "resolution": origin.get("resolution")},
             "seconds": round(self.seconds, 3),
             "time_limit_hit": self.time_limit_hit,
@@ -215,7 +219,8 @@ class StackResult:
 
 def stack(surface: QuadSurface, piles: int = 2, seed: int = 0, grid: str | None = None,
           time_limit: float = DEFAULT_TIME_LIMIT, progress: Progress = SILENT,
-          tree: str | Path | None = None, workers: int | None = None) -> StackResult:
+          tree: str | Path | None = None, workers: int | None = None,
+          exact: bool = True) -> StackResult:
     """Tree stacking of ``surface`` into ``piles`` piles (paper Sec. 4), measured.
 
     ``grid`` "WxD" fixes the pile grid (default: the most compact footprint, then the k x 1
@@ -257,7 +262,7 @@ def stack(surface: QuadSurface, piles: int = 2, seed: int = 0, grid: str | None 
         st = solve_tree_stacking(surface, piles, graph=g, grid=grid_wd, seed=seed,
                                  time_limit=limit, progress=progress,
                                  alternatives=alternatives, keep=STACKINGS_TRIED,
-                                 workers=workers)
+                                 workers=workers, exact=exact)
     seconds = time.perf_counter() - t0
     with progress.step("figures of merit"):
         metrics = compute_metrics(st)
@@ -275,7 +280,7 @@ def stack(surface: QuadSurface, piles: int = 2, seed: int = 0, grid: str | None 
         hit = hit or base_limit.hit
     return StackResult(st, metrics, baseline, alternatives, seconds, piles, seed, grid,
                        time_limit, str(tree) if tree else None, time_limit_hit=hit,
-                       exact=exactness(st, g).as_dict())
+                       exact=exactness(st, g).as_dict(), inexact=not exact)
 
 
 def summary_lines(name: str, m: dict, baseline: dict | None, seconds: float,

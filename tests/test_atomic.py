@@ -23,7 +23,7 @@ from fabkit.cli import main
 from fabkit.errors import SolverFailed
 from fabkit.export import folder as common
 
-BIG = ("table-1964", "--piles", "6")  # several seconds of solver work: time to kill it
+BIG = ("table-1964", "--piles", "6", "--inexact")  # several seconds of solver work: time to kill it
 
 
 def _snapshot(folder: Path) -> dict[str, bytes]:
@@ -93,7 +93,8 @@ def test_sigterm_while_writing_keeps_old_or_gives_complete_new(run_dir):
     """Killed right after the solver, during the writing of pictures: either the earlier
     result is untouched or (if the run got through) the new one is complete; nothing else."""
     before, siblings = _snapshot(run_dir), _siblings(run_dir)
-    p = _start(["stack", "table-1964", "--piles", "1", "--out", str(run_dir)], run_dir.parent)
+    p = _start(["stack", "table-1964", "--piles", "1", "--inexact", "--out", str(run_dir)],
+               run_dir.parent)
     _wait_for(p, "figures of merit done")  # next: writing stacking.json, pictures, report
     time.sleep(0.4)  # into the writing, which takes about 3 s here
     p.send_signal(signal.SIGTERM)
@@ -124,7 +125,8 @@ def test_sigterm_inside_the_output_block(run_dir, monkeypatch, capsys):
 
     monkeypatch.setattr(run, "STACK_WRITERS", [half_then_sigterm, *run.STACK_WRITERS[1:]])
     handler = signal.getsignal(signal.SIGTERM)
-    assert main(["stack", "l-14", "--piles", "1", "--out", str(run_dir), "--quiet"]) == 130
+    assert main(["stack", "l-14", "--piles", "1", "--inexact", "--out", str(run_dir),
+                 "--quiet"]) == 130
     assert signal.getsignal(signal.SIGTERM) == handler, "SIGTERM handler not restored"
     assert "interrupted" in capsys.readouterr().err
     assert _snapshot(run_dir) == before
@@ -175,7 +177,8 @@ def test_failure_while_writing_keeps_the_earlier_result(run_dir, monkeypatch, ca
         raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC), str(path))
 
     monkeypatch.setattr(stacking_json, "write_stacking", full)
-    code = main(["stack", "l-14", "--piles", "1", "--out", str(run_dir), "--quiet"])
+    code = main(["stack", "l-14", "--piles", "1", "--inexact", "--out", str(run_dir),
+                 "--quiet"])
     err = capsys.readouterr().err
     assert code == 1 and err.count("\n") == 1 and "No space left" in err, err
     assert "Traceback" not in err

@@ -78,14 +78,16 @@ def test_cli_reports_the_cut_in_run_json_and_on_the_terminal(tmp_path, monkeypat
     and the terminal says the run was cut short; without the cut, false and silent."""
     out = tmp_path / "cut"
     monkeypatch.setattr(time, "perf_counter", SlowClock(0.5))
-    assert main(["stack", "table-154", "--piles", "4", "--time-limit", "2", "--out", str(out),
+    assert main(["stack", "table-154", "--piles", "4", "--inexact", "--time-limit", "2",
+                 "--out", str(out),
                  "--no-report"]) == 0
     text = capsys.readouterr().out
     assert json.loads((out / "run.json").read_text())["time_limit_hit"] is True
     assert "time limit of 2 s hit" in text
     monkeypatch.undo()
     out2 = tmp_path / "full"
-    assert main(["stack", "table-154", "--piles", "4", "--out", str(out2), "--no-report"]) == 0
+    assert main(["stack", "table-154", "--piles", "4", "--inexact", "--out", str(out2),
+                 "--no-report"]) == 0
     text = capsys.readouterr().out
     assert json.loads((out2 / "run.json").read_text())["time_limit_hit"] is False
     assert "time limit" not in text

@@ -24,8 +24,8 @@ def test_build_falls_back_to_a_stacking_that_folds_cleanly(tmp_path, capsys):
     """mountain-34 in 3 piles: the best-ranked tree has panels meeting across a cut edge in
     the folded state; the build uses the next one, whose checks all pass, and says so."""
     out = tmp_path / "m34"
-    code = main(["build", "mountain-34", "--piles", "3", "--out", str(out), "--no-step",
-                 "--no-report", "--no-motion", "--quiet"])
+    code = main(["build", "mountain-34", "--piles", "3", "--inexact", "--out", str(out),
+                 "--no-step", "--no-report", "--no-motion", "--quiet"])
     assert code == 0, capsys.readouterr().out
     run = json.loads((out / "run.json").read_text())
     assert run["stacking_rank"] >= 2

@@ -97,7 +97,8 @@ def test_exact_solver_small_models(name, k):
 
 
 def test_exact_one_pile_refused_with_reason():
-    with pytest.raises(SolverFailed, match=r"no exact stacking in 1 pile: .*10 facets.*--piles 2"):
+    with pytest.raises(SolverFailed,
+                       match=r"mountain-34: no exact stacking in 1 pile: .*10 facets.*--piles 2"):
         solve_tree_stacking(model("mountain-34"), 1, exact=True)
     st = solve_tree_stacking(model("panel-81"), 1, exact=True)  # flat: every hinge is exact
     assert exactness(st).exact and verify_stacking(st) == []

@@ -86,7 +86,8 @@ def test_exports_are_deterministic(tmp_path):
 
 def test_cli_build_then_check(tmp_path, capsys):
     out = tmp_path / "run"
-    rc = main(["build", "l-14", "--piles", "1", "--out", str(out), "--no-step", "--quiet",
+    rc = main(["build", "l-14", "--piles", "1", "--inexact", "--out", str(out), "--no-step",
+               "--quiet",
                "--motion-steps", "4"])
     assert rc == 0, capsys.readouterr()
     for f in ("stacked.stl", "stacked.3mf", "folded.stl", "bom.csv", "checks.json",
@@ -101,7 +102,8 @@ def test_cli_build_then_check(tmp_path, capsys):
 
 def test_cli_check_fails_on_a_broken_template(tmp_path, capsys):
     out = tmp_path / "run"
-    assert main(["build", "l-14", "--piles", "1", "--out", str(out), "--no-step", "--quiet",
+    assert main(["build", "l-14", "--piles", "1", "--inexact", "--out", str(out), "--no-step",
+                 "--quiet",
                  "--no-motion"]) == 0
     fields = json.loads((out / "template.json").read_text())
     fields["hinge"]["axial_clearance"] = 0.0

@@ -32,7 +32,7 @@ def test_stack_result_carries_real_metrics_and_the_baseline():
     rec = result.record()
     assert rec["command"].startswith("fabkit stack l-14 --piles 2 --seed 0")
     assert rec["metrics"] == result.metrics and rec["baseline"] == result.baseline
-    one = fabkit.stack(fabkit.load("l-14"), piles=1)
+    one = fabkit.stack(fabkit.load("l-14"), piles=1, exact=False)  # l-14 has no exact pile
     assert one.baseline is None and one.metrics["piles"] == 1
 
 
@@ -149,7 +149,7 @@ def test_recorded_command_reruns_the_run(tmp_path, monkeypatch, capsys):
 
 
 def test_export_is_atomic_and_refuses_a_foreign_folder(tmp_path):
-    result = fabkit.stack(fabkit.load("l-14"), piles=1)
+    result = fabkit.stack(fabkit.load("l-14"), piles=1, exact=False)
     foreign = tmp_path / "mine"
     foreign.mkdir()
     (foreign / "notes.txt").write_text("keep me")

@@ -64,7 +64,7 @@ def _assert_same_folders(a: Path, b: Path, required: set[str]) -> None:
 
 
 def test_stack_is_byte_identical_across_processes(tmp_path):
-    a, b = _run_twice(["stack", "table-154", "--piles", "4", "--seed", "3"], tmp_path)
+    a, b = _run_twice(["stack", "table-154", "--piles", "4", "--seed", "3", "--inexact"], tmp_path)
     _assert_same_folders(a, b, {"stacking.json", "run.json", "report.html", "model.png"})
     run = json.loads((a / "run.json").read_text())
     assert run["options"]["seed"] == 3 and run["options"]["piles"] == 4
@@ -80,7 +80,8 @@ def test_stack_repeats_in_one_process(tmp_path, capsys):
 
     outs = [tmp_path / n for n in ("x", "y", "z")]
     for out, seed in zip(outs, (5, 5, 6), strict=True):
-        assert main(["stack", "table-154", "--piles", "2", "--seed", str(seed), "--out",
+        assert main(["stack", "table-154", "--piles", "2", "--inexact", "--seed", str(seed),
+                     "--out",
                      str(out), "--no-report", "--quiet"]) == 0
     capsys.readouterr()
     x, y, z = ((o / "stacking.json").read_bytes() for o in outs)

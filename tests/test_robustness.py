@@ -489,7 +489,8 @@ def test_one_panel_model_with_report(tmp_path, capsys):
     """The smallest input there is: one square, one pile, with pictures and report."""
     path = tmp_path / "one.obj"
     path.write_text(SQUARE + "f 1 2 3 4\n")
-    code = main(["stack", str(path), "--piles", "1", "--out", str(tmp_path / "o"), "--quiet"])
+    code = main(["stack", str(path), "--piles", "1", "--inexact", "--out", str(tmp_path / "o"),
+                 "--quiet"])
     assert code == 0, capsys.readouterr().err
     assert (tmp_path / "o" / "report.html").is_file()
     assert main(["verify", str(tmp_path / "o" / "stacking.json"), "--quiet"]) == 0

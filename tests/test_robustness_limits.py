@@ -30,6 +30,7 @@ def test_tiny_time_limit_on_a_big_model_is_honoured(tmp_path):
     out = tmp_path / "run"
     t0 = time.monotonic()
     r = subprocess.run([sys.executable, "-m", "fabkit", "stack", "table-1964", "--piles", "4",
+                        "--inexact",
                         "--time-limit", str(limit), "--out", str(out), "--no-report",
                         "--quiet"], capture_output=True, text=True, timeout=120, cwd=tmp_path)
     wall = time.monotonic() - t0
@@ -52,7 +53,7 @@ def test_too_many_panels_refused_up_front_with_the_limit(tmp_path, capsys):
     path = tmp_path / "box.txt"
     path.write_text("\n".join(" ".join(map(str, v)) for v in _box_shell(60)) + "\n")
     t0 = time.perf_counter()
-    code = main(["stack", str(path), "--piles", "4", "--out", str(tmp_path / "o")])
+    code = main(["stack", str(path), "--piles", "4", "--inexact", "--out", str(tmp_path / "o")])
     dt = time.perf_counter() - t0
     err = capsys.readouterr().err
     assert code == 2 and err.count("\n") == 1, err

@@ -158,7 +158,7 @@ def inputs(tmp_path):
 @pytest.mark.parametrize("which", ["ring", "terrain", "torus"])
 def test_cli_stack_then_verify_on_inputs_made_here(inputs, which, tmp_path, capsys):
     out = tmp_path / f"out-{which}"
-    assert main(["stack", str(inputs[which]), "--piles", "2", "--out", str(out),
+    assert main(["stack", str(inputs[which]), "--piles", "2", "--inexact", "--out", str(out),
                  "--no-report", "--quiet"]) == 0
     capsys.readouterr()
     assert main(["verify", str(out / "stacking.json"), "--json"]) == 0
@@ -172,7 +172,7 @@ def test_cli_every_built_in_model_one_pile(tmp_path, capsys):
     for name in ("l-14", "donut-32", "mountain-34", "panel-81", "table-154", "tower-462",
                  "fish-852", "table-1964"):
         out = tmp_path / name
-        assert main(["stack", name, "--piles", "1", "--out", str(out), "--no-report",
+        assert main(["stack", name, "--piles", "1", "--inexact", "--out", str(out), "--no-report",
                      "--quiet"]) == 0, name
         assert main(["verify", str(out / "stacking.json"), "--quiet"]) == 0, name
     capsys.readouterr()

@@ -70,7 +70,8 @@ def run(args) -> int:
     surface = load(args.input, pitch=args.pitch, resolution=args.resolution)
     resolve_piles(args, surface)
     result = stack(surface, args.piles, seed=args.seed, grid=args.grid,
-                   time_limit=args.time_limit, progress=progress, workers=args.workers)
+                   time_limit=args.time_limit, progress=progress, workers=args.workers,
+                   exact=not args.inexact)
     b = build(result, args.template, args.overrides, progress=progress)
     report = b.check(motion_steps=args.motion_steps, motion=not args.no_motion,
                      progress=progress)

@@ -25,6 +25,10 @@ def add_stack_options(p: argparse.ArgumentParser, default_piles: int = 2) -> Non
     p.add_argument("--grid", metavar="WxD", help="pile grid, e.g. 2x2 or 3x1 "
                    "(default: the most compact footprint for k)")
     p.add_argument("--seed", type=int, default=0, help="random seed (same seed, same files)")
+    p.add_argument("--inexact", action="store_true",
+                   help="allow trees whose 90-degree folds mix valley and mountain (fine for "
+                   "thin panels; thick panels then miss the shape). Default: exact stackings "
+                   "only, and a clear refusal when none is found")
     p.add_argument("--time-limit", type=float, default=DEFAULT_TIME_LIMIT, metavar="S",
                    help=f"cut the solver short after S seconds (default {DEFAULT_TIME_LIMIT:g}); "
                    "the result then says so, since budgets otherwise count work and give the "
@@ -144,7 +148,7 @@ def run(args) -> int:
         return 0 if rep.guaranteed else 1
     result = stack(surface, args.piles, seed=args.seed, grid=args.grid,
                    time_limit=args.time_limit, progress=progress, tree=args.tree,
-                   workers=args.workers)
+                   workers=args.workers, exact=not args.inexact)
     files = result.export(args.out, report=not args.no_report, progress=progress)
     lines = result.summary_lines() + [f"wrote {args.out}/: " + ", ".join(files)]
     emit(args, "\n".join(lines), {"out": str(args.out), "files": files,

@@ -49,7 +49,7 @@ def ladder_poses(
     ``cells`` are the k pile cells, ``height`` the most panels per pile, ``r`` the gap parity
     at which corners may be folded by 180 degrees. A depth-first search with backtracking over
     the choice of each pile's panel (or its end) at each level, within ``max_nodes`` panels
-    placed (default 20 n + 2000): deterministic for the arguments, never timed.
+    placed (default min(20 n + 2000, 10000)): deterministic for the arguments, never timed.
     Cost: O(max_nodes * deg * k).
     """
     n = graph.number_of_nodes()
@@ -65,7 +65,7 @@ def ladder_poses(
     where = {c: i for i, c in enumerate(cells)}
     nb = grid_neighbours(cells)
     ideal = -(-n // k)
-    budget = [20 * n + 2000 if max_nodes is None else max_nodes]
+    budget = [min(20 * n + 2000, 10_000) if max_nodes is None else max_nodes]
     udeg = [len(a) for a in adj]
     uflat = [len(f) for f in flat]
     claimed = [False] * n
@@ -76,12 +76,14 @@ def ladder_poses(
     level_panel: list[int | None] = [None] * k
     left = [n]
     noise = rng.random(n)
+    pile_of_top: dict[int, int] = {}
 
     def claim(i: int, v: int, p: Pose) -> int | None:
         old = tops[i]
         claimed[v] = True
         poses[v] = p
         tops[i] = v
+        pile_of_top[v] = i
         heights[i] += 1
         level_panel[i] = v
         left[0] -= 1
@@ -92,6 +94,7 @@ def ladder_poses(
         return old
 
     def unclaim(i: int, v: int, old: int | None) -> None:
+        del pile_of_top[v]
         claimed[v] = False
         poses[v] = None
         tops[i] = old
@@ -146,6 +149,16 @@ def ladder_poses(
 
     def capacity() -> int:
         return sum(height - heights[i] for i in range(k) if not ended[i])
+
+    def stranded(v: int) -> bool:
+        """Does claiming v leave a neighbour with no unclaimed neighbour and no pile top
+        beside it? Such a panel can never be claimed (a Hamiltonian-search prune)."""
+        for x in adj[v]:
+            if not claimed[x] and udeg[x] == 0 and not any(
+                    claimed[t] and tops[pile_of_top[t]] == t and not ended[pile_of_top[t]]
+                    for t in adj[x] if t in pile_of_top):
+                return True
+        return False
 
     def next_choice(z: int):
         """(z, pile, alternatives) of the next decision, advancing levels; None when done."""
@@ -235,5 +248,6 @@ def ladder_poses(
         else:
             w, p = alt
             fr[4] = ("claim", w, claim(i, w, p))
-            ok = capacity() >= left[0]
+            ok = capacity() >= left[0] and not stranded(w)
         pending_choice = next_choice(zz) if ok else "dead"
+

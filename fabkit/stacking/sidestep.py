@@ -195,7 +195,7 @@ def exact_one_pile(surface, graph: nx.Graph, seed: int = 0, max_nodes: int = 200
     odd = odd_facets(graph)
     if odd > 2:
         raise SolverFailed(
-            f"no exact stacking in 1 pile: {surface.name} has {odd} facets with an odd number "
+            f"{surface.name}: no exact stacking in 1 pile: it has {odd} facets with an odd number "
             "of panels and a pile path has 2 ends (each odd facet needs one); try --piles 2 "
             "or more")
     for r in (0, 1):
@@ -205,5 +205,5 @@ def exact_one_pile(surface, graph: nx.Graph, seed: int = 0, max_nodes: int = 200
             tree, root = best_tree(n, hinges, 0)
             return stacking_from_poses(surface, graph, poses, tree, root=root)
     raise SolverFailed(
-        f"no exact stacking in 1 pile: no path of {surface.name} with every other step flat "
+        f"{surface.name}: no exact stacking in 1 pile: no path with every other step flat "
         f"was found in {max_nodes} moves per parity; try --piles 2 or more")

@@ -135,15 +135,13 @@ def _candidates(g: nx.Graph, centers, piles: int, grid: tuple[int, int], seed: i
     if exact:
         cells = [(x, y) for y in range(grid[1]) for x in range(grid[0])][:piles]
         rng = np.random.default_rng(seed)
-        hits = 0
         for a in range(LADDER_STARTS):
             poses = ladder_poses(g, cells, -(-n // piles) + 1, a % 2, seed=seed + a,
                                  start=int(rng.integers(n)), orientation=(a // 2) % 4)
-            if poses is not None:
-                hits += 1
-                yield "ladder", poses, None, None
-        if hits or limit.expired():
-            return  # the variants below rarely connect exactly (docs/benchmarks.md)
+            yield "ladder", poses, None, None  # poses None: this run left panels
+        # the variants below never joined a model with corners exactly in the benchmark
+        # (docs/benchmarks.md), and a flat model's ladder always did: the ladder alone
+        return
     path = hamiltonian_path(g, seed=seed, max_attempts=path_attempts, limit=limit)
     if path is not None:
         poses = accordion_poses(g, path, piles, grid)
@@ -267,9 +265,15 @@ def solve_tree_stacking(
     if best is None:
         cut = (f"; the time limit of {limit.seconds:g} s cut the run short, give a longer "
                "--time-limit" if limit.hit else "")
+        if exact:
+            raise SolverFailed(
+                f"{surface.name}: no exact stacking in {piles} piles found: {len(tried)} "
+                f"runs of the exact ladder on grids {grids} left panels unplaced{cut}; try "
+                "another --piles (more piles give more side folds), another --seed, or "
+                "--inexact (thin panels only)")
         raise SolverFailed(
-            f"{surface.name}: no variant joined all {piles} piles into one "
-            f"{'exact ' if exact else ''}tree ({len(tried)} attempts on grids {grids}){cut}; "
+            f"{surface.name}: no variant joined all {piles} piles into one tree "
+            f"({len(tried)} attempts on grids {grids}){cut}; "
             "try --grid with another shape, fewer --piles, or another --seed"
         )
     _, poses, tree, root = best
@@ -297,8 +301,12 @@ def _round(shared, task) -> tuple[list[tuple[Attempt, tuple | None]], bool]:
         return out, True
     for method, poses, paths, cells in _candidates(g, centers, piles, grid, s, limit=limit,
                                                    path_attempts=attempts, exact=exact):
-        found = (_match(g, paths, cells, n, exact) if poses is None
-                 else _tree_of(g, poses, exact))
+        if poses is None and paths is None:
+            found = None  # an exact ladder run that left panels
+        elif poses is None:
+            found = _match(g, paths, cells, n, exact)
+        else:
+            found = _tree_of(g, poses, exact)
         matches = count_matches(g, paths, cells) if paths is not None else 0
         if found is None:
             out.append((Attempt(s, matches, False, -1, method), None))

@@ -1,0 +1,148 @@
+#!/usr/bin/env python
+"""What exactness costs: the solver with and without the exactness rule -> docs/benchmarks.md.
+
+    PYTHONPATH=. /work/venv/bin/python bench/exact_bench.py [--models a,b] [--polys 100,500]
+        [--piles 1,2,3] [--out docs] [--save-results FILE]
+
+For every built-in model at k = 1..6 and Eden polycubes (bench/run_bench.py's generator,
+seed 0) at k = 2..6 it runs ``solve_tree_stacking(exact=True)`` and ``exact=False`` (seed 0)
+and records, for each: refused or not, exact or not (fabkit.stacking.exactness), valid
+(``verify_stacking``), max pile height against ceil(n/k) + 1, chains, avg_chain_norm,
+position_error and the wall time of the solve. The table replaces the block between the
+``<!-- exact:begin -->`` and ``<!-- exact:end -->`` markers of ``<out>/benchmarks.md``
+(bench/run_bench.py keeps that block when it rewrites the file). The header says the machine's
+load average, since the machine is shared: the seconds are wall time on that machine.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import sys
+import time
+from pathlib import Path
+
+BEGIN, END = "<!-- exact:begin -->", "<!-- exact:end -->"
+MODELS = ("l-14", "donut-32", "mountain-34", "panel-81", "table-154", "tower-462", "fish-852",
+          "table-1964")
+POLYS = (100, 250, 500, 1000, 2000)
+
+
+def run(surface, k: int, exact: bool) -> dict:
+    """One solve with its figures; never raises."""
+    from fabkit.errors import FabkitError
+    from fabkit.graph import dual_graph
+    from fabkit.stacking.exactness import exactness
+    from fabkit.stacking.metrics import compute_metrics
+    from fabkit.stacking.solver import solve_tree_stacking
+    from fabkit.stacking.verify import verify_stacking
+
+    g = dual_graph(surface)
+    t0 = time.perf_counter()
+    try:
+        st = solve_tree_stacking(surface, k, graph=g, seed=0, exact=exact)
+    except FabkitError as exc:
+        return {"status": "refused", "reason": " ".join(str(exc).split())[:200],
+                "seconds": time.perf_counter() - t0}
+    sec = time.perf_counter() - t0
+    m = compute_metrics(st)
+    return {"status": "ok", "seconds": sec, "exact": exactness(st, g).exact,
+            "valid": not verify_stacking(st), "max_height": m["max_height"],
+            "limit": math.ceil(surface.n_faces / k) + 1, "chains": m["chains"],
+            "avg_chain_norm": m["avg_chain_norm"], "position_error": m["position_error"]}
+
+
+def cell(r: dict) -> list[str]:
+    if r["status"] != "ok":
+        return ["no", "-", "-", "-", "-", f"{r['seconds']:.1f}"]
+    return ["yes" if r["exact"] else "no", f"{r['max_height']}/{r['limit']}", str(r["chains"]),
+            f"{r['avg_chain_norm']:.4f}", f"{r['position_error']:.4f}", f"{r['seconds']:.1f}"]
+
+
+def render(rows: list[dict], load: tuple[float, float], wall: float) -> str:
+    out = [BEGIN, "## Exactness: what it costs (issue 9.1)", "",
+           "`solve_tree_stacking(exact=True)` (every 90-degree 180-degree tree hinge across a "
+           "level gap of one parity, fabkit.stacking.exactness; construction: the exact ladder, "
+           "fabkit.stacking.ladder) against `exact=False` (the solver as before), seed 0. "
+           "`exact`: the returned tree is exact (for `exact=True` a refusal says no exact "
+           "stacking was found, and 'no'); `h`: max pile height / ceil(n/k)+1; `pe`: "
+           "position_error; `s`: wall seconds of the solve on a shared 2-core machine, `load`: "
+           "its 1-minute load average when the row started "
+           f"(load average {load[0]:.1f} at the start, {load[1]:.1f} at the end; "
+           f"{wall:.0f} s for the table). Written by `bench/exact_bench.py`.", "",
+           "| model | n | k | exact: exact | h | chains | avg_chain_norm | pe | s "
+           "| inexact: exact | h | chains | avg_chain_norm | pe | s | load |",
+           "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
+    for r in rows:
+        out.append("| " + " | ".join([r["name"], str(r["n"]), str(r["k"])] + cell(r["exact"])
+                                     + cell(r["inexact"]) + [str(r.get("load", ""))]) + " |")
+    joined = sum(r["exact"]["status"] == "ok" for r in rows)
+    out += ["", f"Exact stackings found: {joined} of {len(rows)} runs; the inexact solver's "
+            f"result happened to be exact in "
+            f"{sum(r['inexact'].get('exact', False) for r in rows)}. Refusals:", ""]
+    out += [f"- {r['name']} k={r['k']}: {r['exact']['reason']}" for r in rows
+            if r["exact"]["status"] != "ok"]
+    out.append(END)
+    return "\n".join(out) + "\n"
+
+
+def write_block(path: Path, block: str) -> None:
+    """Replace the marked block of ``path`` (or append it)."""
+    text = path.read_text() if path.exists() else ""
+    if BEGIN in text and END in text:
+        a, b = text.index(BEGIN), text.index(END) + len(END)
+        text = text[:a] + block.rstrip("\n") + text[b:]
+    else:
+        text = text.rstrip("\n") + "\n\n" + block
+    tmp = path.with_suffix(".md.tmp")
+    tmp.write_text(text)
+    os.replace(tmp, path)
+
+
+def main(argv=None) -> int:
+    sys.path.insert(0, str(Path(__file__).parent))
+    from run_bench import random_polycube
+
+    from fabkit.surface.models import model
+
+    p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    p.add_argument("--models", default=",".join(MODELS))
+    p.add_argument("--polys", default=",".join(map(str, POLYS)))
+    p.add_argument("--piles", default="1,2,3,4,5,6")
+    p.add_argument("--out", default=str(Path(__file__).parent.parent / "docs"))
+    p.add_argument("--save-results")
+    p.add_argument("--load", nargs=2, type=float, metavar=("START", "END"),
+                   help="with --render: the load averages noted when the results were run")
+    p.add_argument("--wall", type=float, help="with --render: the wall seconds of the runs")
+    p.add_argument("--render", nargs="+", metavar="ROWS.json",
+                   help="only write the table from saved results (--save-results files)")
+    a = p.parse_args(argv)
+    if a.render:
+        rows = [r for f in a.render for r in json.loads(Path(f).read_text())]
+        write_block(Path(a.out) / "benchmarks.md",
+                    render(rows, (a.load[0], a.load[1]) if a.load else (0.0, 0.0),
+                           a.wall or 0.0))
+        return 0
+    ks = [int(x) for x in a.piles.split(",")]
+    tasks = [(model(m), k) for m in a.models.split(",") if m for k in ks]
+    tasks += [(random_polycube(int(s), 0), k) for s in a.polys.split(",") if s
+              for k in ks if k >= 2]
+    load0, t0 = os.getloadavg()[0], time.perf_counter()
+    rows = []
+    for surface, k in tasks:
+        row = {"name": surface.name, "n": surface.n_faces, "k": k,
+               "load": round(os.getloadavg()[0], 1),
+               "exact": run(surface, k, True), "inexact": run(surface, k, False)}
+        rows.append(row)
+        print(json.dumps(row), flush=True)
+        if a.save_results:
+            Path(a.save_results).write_text(json.dumps(rows, indent=1))
+    write_block(Path(a.out) / "benchmarks.md",
+                render(rows, (load0, os.getloadavg()[0]), time.perf_counter() - t0))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
