@@ -43,7 +43,8 @@ def test_cli_workers_option_same_files_and_refuses_zero(tmp_path, capsys):
     outs = []
     for w in (1, 2):
         out = tmp_path / f"w{w}"
-        assert main(["stack", "table-154", "--piles", "4", "--workers", str(w), "--out",
+        # mountain-34: an exact stacking exists at k = 4, so the exact ladder's rounds run
+        assert main(["stack", "mountain-34", "--piles", "4", "--workers", str(w), "--out",
                      str(out), "--no-report", "--quiet"]) == 0
         outs.append((out / "stacking.json").read_bytes())
     assert outs[0] == outs[1]
