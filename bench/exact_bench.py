@@ -30,6 +30,34 @@ MODELS = ("l-14", "donut-32", "mountain-34", "panel-81", "table-154", "tower-462
 POLYS = (100, 250, 500, 1000, 2000)
 
 
+NOTES = """What fails and why (measured while writing the exact solver, seed 0):
+
+- **One pile** is impossible when the model has more than two facets (maximal planar regions)
+  of odd size: every visit of a pile path to a facet enters and leaves it at steps of one
+  parity, so it covers an even number of panels unless it holds one of the path's two ends
+  (l-14: 6 odd facets, donut-32: 8, mountain-34: 10, table-154: 14, tower-462: 30, fish-852:
+  72; panel-81 (flat) and table-1964 (0 odd facets) are not excluded). The solver says so in
+  one line.
+- **The exact ladder** (piles grown level by level; a panel hangs on its own pile's panel below
+  -- across a corner only at gaps of parity r -- or, by a side fold, on a grid-adjacent pile's
+  panel of the same level) joins every small model at k = 2..6. On larger ones its walkers
+  get trapped: a pile's top panel has no unclaimed neighbour left and no side fold reaches an
+  unclaimed panel, and a pile that ends early leaves too little room under the height limit
+  ceil(n/k)+1 (greedy runs on table-154 k=4 stop 5-40 levels up, fish-852 k=6 after 6-7);
+  chronological backtracking within its node budget does not undo a trap made levels earlier,
+  so its success rate per run falls from about 1 in 10 (mountain-34 k=2) to 0 in 48
+  (table-154 k=4).
+- **The old constructions** (accordion, zipper, cycle cut, lockstep) with a parity-aware tree
+  growth and the tree chosen from H_exact(r) joined none of l-14, donut-32, mountain-34,
+  table-154 at k = 2..6 in any round
+  (their pile paths cross corners at both gap parities, about half of them wrong); they stay
+  the inexact solver's.
+- Tried and dropped: the exact accordion with side steps as a free walk over the pile grid
+  (exact on small models at k >= 3 but its piles have holes and raised bottoms, which do not
+  print); a reserved flat partner for the next wrong-parity gap (fewer successes); a ladder
+  whose stuck piles start floating segments fixed later by side folds (no run joined)."""
+
+
 def run(surface, k: int, exact: bool) -> dict:
     """One solve with its figures; never raises."""
     from fabkit.errors import FabkitError
@@ -84,7 +112,7 @@ def render(rows: list[dict], load: tuple[float, float], wall: float) -> str:
             f"{sum(r['inexact'].get('exact', False) for r in rows)}. Refusals:", ""]
     out += [f"- {r['name']} k={r['k']}: {r['exact']['reason']}" for r in rows
             if r["exact"]["status"] != "ok"]
-    out.append(END)
+    out += ["", NOTES, END]
     return "\n".join(out) + "\n"
 
 
