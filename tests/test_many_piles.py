@@ -122,8 +122,9 @@ def test_cli_piles_auto_fits_the_height_and_refuses_what_cannot(tmp_path, capsys
     from fabkit.cli import main
 
     out = tmp_path / "auto"
-    assert main(["stack", "table-154", "--piles", "auto", "--max-height", "40", "--out",
-                 str(out), "--no-report", "--quiet"]) == 0
+    # --inexact: no exact stacking of table-154 in 4 piles is found (docs/benchmarks.md)
+    assert main(["stack", "table-154", "--piles", "auto", "--max-height", "40", "--inexact",
+                 "--out", str(out), "--no-report", "--quiet"]) == 0
     run = json.loads((out / "run.json").read_text())
     assert run["options"]["piles"] == 4 and run["metrics"]["max_height"] <= 40
     capsys.readouterr()
