@@ -14,7 +14,6 @@ dihedral.
 
 from __future__ import annotations
 
-from collections import deque
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 
@@ -22,6 +21,7 @@ import networkx as nx
 import numpy as np
 
 from fabkit.surface.quad import QuadSurface
+from fabkit.tree import Tree
 
 CORNERS = ((0, 0), (1, 0), (1, 1), (0, 1))
 DIRECTIONS = ((0, -1), (1, 0), (0, 1), (-1, 0))
@@ -103,59 +103,47 @@ def pose_from_square(corners: np.ndarray) -> Pose | None:
     return None
 
 
-def tree_parents(n: int, root: int, edges: Iterable[tuple[int, int]]) -> list[int]:
-    """Parent of every panel when the undirected tree ``edges`` hangs from ``root`` (-1 there)."""
-    adj: list[list[int]] = [[] for _ in range(n)]
-    for u, v in edges:
-        adj[u].append(v)
-        adj[v].append(u)
-    parent = [-2] * n
-    parent[root] = -1
-    queue = deque([root])
-    while queue:
-        u = queue.popleft()
-        for v in adj[u]:
-            if parent[v] == -2:
-                parent[v] = u
-                queue.append(v)
-    return parent
+def stack_tree(graph: nx.Graph, tree: Tree, root_pose: Pose) -> list[Pose]:
+    """Poses of every panel when ``tree`` (with its folds) is folded from ``root_pose``
+    (Eq. 1-5), in breadth-first order from the root.
 
-
-def bfs_order(root: int, children: Sequence[Sequence[int]]) -> list[int]:
-    """Panels in breadth-first order from ``root`` given each panel's children."""
-    order = [root]
-    i = 0
-    while i < len(order):
-        order.extend(children[order[i]])
-        i += 1
-    return order
-
-
-def stack_tree(
-    graph: nx.Graph, root: int, hinges: Sequence[tuple[int, int, str]], root_pose: Pose
-) -> list[Pose]:
-    """Poses of every panel from the tree ``hinges`` = (parent, child, fold) (Eq. 1-5).
-
-    Cost: O(n). Raises ValueError if a hinge joins panels that share no mesh edge.
+    Cost: O(n). Raises ValueError if a hinge joins panels that share no mesh edge or the tree
+    names no folds.
     """
-    n = graph.number_of_nodes()
-    children: list[list[tuple[int, str]]] = [[] for _ in range(n)]
-    for p, c, fold in hinges:
-        children[p].append((c, fold))
-    poses: list[Pose | None] = [None] * n
-    poses[root] = root_pose
-    queue = deque([root])
-    while queue:
-        p = queue.popleft()
-        for c, fold in children[p]:
-            if not graph.has_edge(p, c):
-                raise ValueError(f"panels {p} and {c} share no mesh edge")
-            sides = graph.edges[p, c]["sides"]
-            poses[c] = child_pose(poses[p], sides[p], sides[c], fold)
-            queue.append(c)
-    if any(p is None for p in poses):
-        raise ValueError("the hinges do not reach every panel from the root")
-    return poses  # type: ignore[return-value]
+    if tree.folds is None:
+        raise ValueError("the tree names no folds")
+    poses: list[Pose] = [root_pose] * tree.n
+    for c in tree.order[1:]:
+        p = tree.parent[c]
+        if not graph.has_edge(p, c):
+            raise ValueError(f"panels {p} and {c} share no mesh edge")
+        sides = graph.edges[p, c]["sides"]
+        poses[c] = child_pose(poses[p], sides[p], sides[c], tree.folds[c])
+    return poses
+
+
+def pile_poses(graph: nx.Graph, path: Sequence[int], pose: Pose, at: int = 0,
+               up: bool = True) -> list[Pose]:
+    """Poses of ``path`` folded into one pile: ``path[at]`` at ``pose``, every later panel one
+    level up (down when not ``up``), every earlier one one level the other way.
+
+    Each fold is the one that moves the child that way (Sec. 2.2 rules 2-3): valley when the
+    step goes towards the panel's front (level + facing), else mountain. Consecutive panels
+    must share a mesh edge. Returns one pose per panel of ``path``. Cost: O(len(path)).
+    """
+    out: list[Pose] = [pose] * len(path)
+    step = 1 if up else -1
+    for t in range(at + 1, len(path)):
+        out[t] = _pile_step(graph, path[t - 1], path[t], out[t - 1], step)
+    for t in range(at - 1, -1, -1):
+        out[t] = _pile_step(graph, path[t + 1], path[t], out[t + 1], -step)
+    return out
+
+
+def _pile_step(graph: nx.Graph, u: int, v: int, pu: Pose, dz: int) -> Pose:
+    """Pose of v hinged to u (at ``pu``) one level ``dz`` (+-1) away in the same cell."""
+    sides = graph.edges[u, v]["sides"]
+    return child_pose(pu, sides[u], sides[v], "valley" if pu.f == dz else "mountain")
 
 
 def stacked_corners(poses: Sequence[Pose]) -> np.ndarray:
@@ -200,45 +188,35 @@ def _rotations(points: np.ndarray, axes: np.ndarray, angles: np.ndarray) -> np.n
 def fold_out(
     surface: QuadSurface,
     graph: nx.Graph,
-    parent: Sequence[int],
+    tree: Tree,
     offsets: np.ndarray,
 ) -> np.ndarray:
     """Rigid transforms of every panel when each hinge sits ``offsets`` away from its 3D angle.
 
-    ``parent[c]`` is c's parent (-1 at the root); ``offsets`` is (T, F) radians (the root's
-    column is ignored), T independent configurations. Returns (T, F, 4, 4) transforms of the
-    model's panels, the root fixed. Offsets of zero give identities (the 3D state); an offset
-    of q - dihedral puts a hinge at angle q. Cost: O(T * F).
+    ``offsets`` is (T, F) radians (the root's column is ignored), T independent
+    configurations. Returns (T, F, 4, 4) transforms of the model's panels, the root fixed.
+    Offsets of zero give identities (the 3D state); an offset of q - dihedral puts a hinge at
+    angle q. Cost: O(T * F).
     """
     n = surface.n_faces
     offsets = np.atleast_2d(np.asarray(offsets, dtype=float))
     t = offsets.shape[0]
-    children: list[list[int]] = [[] for _ in range(n)]
-    root = -1
-    for c, p in enumerate(parent):
-        if p < 0:
-            root = c
-        else:
-            children[p].append(c)
     out = np.empty((t, n, 4, 4))
-    out[:, root] = np.eye(4)
+    out[:, tree.root] = np.eye(4)
     v = surface.vertices.astype(float)
-    for p in bfs_order(root, children):
-        for c in children[p]:
-            a = graph.edges[p, c]["sides"][p]
-            f = surface.faces[p]
-            point, axis = v[f[a]], v[f[(a + 1) % 4]] - v[f[a]]
-            rot = _rotations(point, axis, offsets[:, c])
-            out[:, c] = out[:, p] @ rot
+    for c in tree.order[1:]:
+        p = tree.parent[c]
+        a = graph.edges[p, c]["sides"][p]
+        f = surface.faces[p]
+        point, axis = v[f[a]], v[f[(a + 1) % 4]] - v[f[a]]
+        out[:, c] = out[:, p] @ _rotations(point, axis, offsets[:, c])
     return out
 
 
-def hinge_offsets_to(
-    graph: nx.Graph, parent: Sequence[int], angles: dict[int, float]
-) -> np.ndarray:
+def hinge_offsets_to(graph: nx.Graph, tree: Tree, angles: dict[int, float]) -> np.ndarray:
     """(F,) offsets from the 3D state that put each child's hinge at ``angles[child]`` radians."""
-    off = np.zeros(len(parent))
-    for c, p in enumerate(parent):
+    off = np.zeros(tree.n)
+    for c, p in enumerate(tree.parent):
         if p >= 0:
             off[c] = angles[c] - np.deg2rad(graph.edges[p, c]["dihedral"])
     return off
@@ -403,19 +381,14 @@ def unfold_frames(
     (F, 4, 4). Cost: O(F).
     """
     n = len(frames)
-    by_parent: list[list[HingeAxis]] = [[] for _ in range(n)]
-    for h in axes:
-        by_parent[h.parent].append(h)
+    by_child: dict[int, HingeAxis] = {h.child: h for h in axes}
+    tree = Tree.from_hinges(n, root, [(h.parent, h.child, None) for h in axes])
     out = np.array(frames, dtype=float, copy=True)
     inv = np.linalg.inv(frames)
-    order = [root]
-    i = 0
-    while i < len(order):
-        p = order[i]
-        i += 1
-        for h in by_parent[p]:
-            angle = t * (h.folded_angle - h.stacked_angle)
-            rot = _rotations(h.point, h.direction, np.array(angle))
-            out[h.child] = out[p] @ inv[p] @ rot @ frames[h.child]
-            order.append(h.child)
+    for c in tree.order[1:]:
+        h = by_child[c]
+        p = h.parent
+        angle = t * (h.folded_angle - h.stacked_angle)
+        rot = _rotations(h.point, h.direction, np.array(angle))
+        out[c] = out[p] @ inv[p] @ rot @ frames[c]
     return out

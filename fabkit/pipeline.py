@@ -253,9 +253,11 @@ def stack(surface: QuadSurface, piles: int = 2, seed: int = 0, grid: str | None 
     # the solver counts work; the time limit only cuts it short, and the record says so
     limit = TimeLimit(time_limit)
     if tree:
+        from fabkit.exchange.tree_json import load_tree
         from fabkit.stacking.tree_bb import stack_given_tree
 
-        st = stack_given_tree(surface, str(tree), graph=g, time_limit=limit, progress=progress)
+        st = stack_given_tree(surface, load_tree(surface, str(tree), g), graph=g, time_limit=limit,
+                              progress=progress)
     else:
         from fabkit.stacking.solver import solve_tree_stacking
 

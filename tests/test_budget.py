@@ -14,6 +14,7 @@ from fabkit.stacking.budget import TimeLimit
 from fabkit.stacking.solver import solve_tree_stacking
 from fabkit.stacking.tree_bb import stack_given_tree
 from fabkit.surface.models import model
+from fabkit.tree import Tree
 
 
 class SlowClock:
@@ -59,8 +60,7 @@ def test_a_hit_time_limit_is_reported(monkeypatch):
 def test_given_tree_search_counts_nodes_not_seconds(monkeypatch):
     """Branch and bound of a given tree: the same stacking on a slow clock (node budget)."""
     s = model("mountain-34")
-    tree = {"edges": [[int(a), int(b)] for a, b in
-                      _path_edges(solve_tree_stacking(s, 1, seed=0))]}
+    tree = Tree.from_edges(s.n_faces, _path_edges(solve_tree_stacking(s, 1, seed=0)))
     fast = dumps_stacking(stack_given_tree(s, tree, node_limit=20000))
     monkeypatch.setattr(time, "perf_counter", SlowClock(0.05))
     stats: dict = {}

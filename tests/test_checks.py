@@ -4,13 +4,14 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from helpers import strip_stacking
 
 from fabkit.checks.collide import candidate_pairs
 from fabkit.checks.run import checks_dict, failed, run_checks
 from fabkit.checks.solids import check_folded, check_hinges, check_motion, check_stacked
 from fabkit.fabrication.assembly import build_assembly
-from fabkit.fabrication.source import path_stacking, strip_stacking
 from fabkit.fabrication.template import load_template
+from fabkit.stacking.hamiltonian import hamiltonian_stacking
 from fabkit.stacking.model import Stacking
 from fabkit.surface.voxels import surface_from_voxels
 
@@ -24,7 +25,7 @@ def tpl():
 
 @pytest.fixture()
 def l14(tpl):
-    return build_assembly(path_stacking(surface_from_voxels(np.array(L3), "l-14")), tpl)
+    return build_assembly(hamiltonian_stacking(surface_from_voxels(np.array(L3), "l-14")), tpl)
 
 
 def test_good_product_passes_every_check(l14):
@@ -72,7 +73,7 @@ def test_panel_moved_into_the_gap_fails(l14):
 @pytest.mark.parametrize("field", ["hinge.radial_clearance=0", "hinge.axial_clearance=0"])
 def test_zero_clearance_fails(field):
     tpl0 = load_template("fdm-pla", [field], validate=False)
-    asm = build_assembly(path_stacking(surface_from_voxels(np.array(L3), "l-14")), tpl0)
+    asm = build_assembly(hamiltonian_stacking(surface_from_voxels(np.array(L3), "l-14")), tpl0)
     results = run_checks(asm, motion=False, folded=False)
     bad = {r.name for r in failed(results)}
     assert "hinge clearance" in bad or "stacked" in bad

@@ -14,6 +14,7 @@ from fabkit.graph import dual_graph
 from fabkit.kinematics import Pose, axis_face, stack_tree, stacked_corners
 from fabkit.stacking.model import Hinge, Stacking
 from fabkit.surface.voxels import surface_from_voxels
+from fabkit.tree import Tree
 
 # a 2 x 1 x 1 box (10 panels, every edge 90 degrees but the two flat ones in the middle) and a
 # Hamiltonian path over it; the folds below are stackings without two panels in one place
@@ -34,7 +35,7 @@ def box_stacking(folds: list[str]) -> Stacking:
     g = dual_graph(surf)
     pairs = zip(BOX_PATH, BOX_PATH[1:], strict=False)
     hinges = [(a, b, f) for (a, b), f in zip(pairs, folds, strict=True)]
-    poses = stack_tree(g, BOX_PATH[0], hinges, Pose(0, 0, 0, 0, 1))
+    poses = stack_tree(g, Tree.from_hinges(surf.n_faces, BOX_PATH[0], hinges), Pose(0, 0, 0, 0, 1))
     assert len({(p.x, p.y, p.z) for p in poses}) == len(poses)  # one panel per place
     return Stacking(surf, BOX_PATH[0], tuple(Hinge(*h) for h in hinges), stacked_corners(poses))
 

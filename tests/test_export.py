@@ -11,13 +11,14 @@ import zipfile
 import numpy as np
 import pytest
 import trimesh
+from helpers import strip_stacking
 
 from fabkit.cli import main
 from fabkit.export.meshes import read_3mf_bodies
 from fabkit.export.run import export_all
 from fabkit.fabrication.assembly import build_assembly
-from fabkit.fabrication.source import path_stacking, strip_stacking
 from fabkit.fabrication.template import load_template
+from fabkit.stacking.hamiltonian import hamiltonian_stacking
 from fabkit.surface.voxels import surface_from_voxels
 
 NS = "{http://schemas.microsoft.com/3dmanufacturing/core/2015/02}"
@@ -135,7 +136,7 @@ def test_cli_templates_and_coupon(tmp_path, capsys):
 
 def test_mountain_voxels_fixture_exports(tmp_path):
     vox = [(x, y, 0) for x in range(3) for y in range(3)] + [(1, 1, 1)]
-    asm = build_assembly(path_stacking(surface_from_voxels(np.array(vox), "m34")),
+    asm = build_assembly(hamiltonian_stacking(surface_from_voxels(np.array(vox), "m34")),
                          load_template("sls-nylon"))
     w = export_all(asm, tmp_path, step=False)
     assert w["stacked.3mf"] == 67 and w["bom.csv"] == 67

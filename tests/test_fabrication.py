@@ -4,12 +4,13 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from helpers import strip_stacking
 
 from fabkit.fabrication.assembly import build_assembly
 from fabkit.fabrication.parts import PartBuilder, side_frame
-from fabkit.fabrication.source import path_stacking, strip_stacking
 from fabkit.fabrication.template import load_template
 from fabkit.kinematics import FOLD_ANGLE
+from fabkit.stacking.hamiltonian import hamiltonian_stacking
 from fabkit.surface.voxels import surface_from_voxels
 
 MOUNTAIN = [(x, y, 0) for x in range(3) for y in range(3)] + [(1, 1, 1)]
@@ -23,7 +24,7 @@ def tpl():
 
 @pytest.fixture(scope="module")
 def mountain(tpl):
-    st = path_stacking(surface_from_voxels(np.array(MOUNTAIN), "mountain-34"), seed=0)
+    st = hamiltonian_stacking(surface_from_voxels(np.array(MOUNTAIN), "mountain-34"))
     return build_assembly(st, tpl)
 
 

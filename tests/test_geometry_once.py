@@ -10,13 +10,13 @@ import sys
 
 import numpy as np
 import pytest
+from helpers import strip_stacking
 
 from fabkit.export.step import StepParts, canonical_step, write_step
 from fabkit.fabrication import csg
 from fabkit.fabrication.assembly import build_assembly
 from fabkit.fabrication.coupon import build_coupon, clearances
 from fabkit.fabrication.parts import PIN, PartBuilder, SideSpec
-from fabkit.fabrication.source import strip_stacking
 from fabkit.fabrication.template import load_template, template_names
 
 VOLUME_TOL = 0.005  # relative
@@ -115,7 +115,7 @@ import sys
 from pathlib import Path
 from fabkit.export.step import StepParts, write_step
 from fabkit.fabrication.assembly import build_assembly
-from fabkit.fabrication.source import strip_stacking
+from helpers import strip_stacking
 from fabkit.fabrication.template import load_template
 asm = build_assembly(strip_stacking(4, "side"), load_template("fdm-pla"))
 write_step(Path(sys.argv[1]), asm, asm.transforms(), StepParts(asm.builder), "strip")

@@ -11,6 +11,7 @@ from fabkit import kinematics as K
 from fabkit.graph import dual_graph
 from fabkit.stacking.hinges import hinge_fits
 from fabkit.surface import surface_from_voxels
+from fabkit.tree import Tree
 
 
 def polycube(size: int, seed: int) -> np.ndarray:
@@ -70,7 +71,8 @@ def test_poses_from_random_tree_and_folds_are_the_stored_positions(size, seed, r
     root, edges = random_tree(g, rng)
     folds = [("valley", "mountain", "side")[int(rng.integers(3))] for _ in edges]
     hinges = [(p, c, f) for (p, c), f in zip(edges, folds, strict=True)]
-    poses = K.stack_tree(g, root, hinges, K.Pose(0, 0, 0, root_o, root_f))
+    tree = Tree.from_hinges(surface.n_faces, root, hinges)
+    poses = K.stack_tree(g, tree, K.Pose(0, 0, 0, root_o, root_f))
     stacked = K.stacked_corners(poses)
     for i, sq in enumerate(stacked):
         assert K.pose_from_square(sq) == poses[i]
@@ -78,9 +80,8 @@ def test_poses_from_random_tree_and_folds_are_the_stored_positions(size, seed, r
         assert hinge_fits(g, poses, p, c)
     assert K.folds_from_poses(poses, edges) == folds
     # 3D fold-out from the model at the stacked angles: a rigid motion away from the stack
-    parent = K.tree_parents(surface.n_faces, root, edges)
     angles = {c: K.FOLD_ANGLE[f] for p, c, f in hinges}
-    t = K.fold_out(surface, g, parent, K.hinge_offsets_to(g, parent, angles)[None])[0]
+    t = K.fold_out(surface, g, tree, K.hinge_offsets_to(g, tree, angles)[None])[0]
     v = surface.vertices.astype(float)[surface.faces]
     pts = np.einsum("fij,fkj->fki", t[:, :3, :3], v) + t[:, None, :3, 3]
     r, tr = rigid(pts[root], stacked[root].astype(float))
@@ -106,7 +107,8 @@ def test_a_moved_panel_breaks_its_hinge():
     surface = surface_from_voxels(polycube(4, 1), "pc")
     g = dual_graph(surface)
     root, edges = random_tree(g, np.random.default_rng(0))
-    poses = K.stack_tree(g, root, [(p, c, "valley") for p, c in edges], K.Pose(0, 0, 0, 0, 1))
+    tree = Tree.from_hinges(surface.n_faces, root, [(p, c, "valley") for p, c in edges])
+    poses = K.stack_tree(g, tree, K.Pose(0, 0, 0, 0, 1))
     p, c = edges[0]
     assert hinge_fits(g, poses, p, c)
     bad = list(poses)
@@ -119,8 +121,8 @@ def test_zero_offsets_are_the_model():
     surface = surface_from_voxels(polycube(6, 3), "pc")
     g = dual_graph(surface)
     root, edges = random_tree(g, np.random.default_rng(3))
-    parent = K.tree_parents(surface.n_faces, root, edges)
-    t = K.fold_out(surface, g, parent, np.zeros((2, surface.n_faces)))
+    tree = Tree.from_edges(surface.n_faces, edges, root)
+    t = K.fold_out(surface, g, tree, np.zeros((2, surface.n_faces)))
     assert np.allclose(t, np.eye(4))
 
 
@@ -132,7 +134,8 @@ def test_thick_unfolding_keeps_hinge_axes_fixed_to_both_panels(t):
     root, edges = random_tree(g, np.random.default_rng(2))
     hinges = [(p, c, "side" if i % 3 == 0 else ("valley" if i % 2 else "mountain"))
               for i, (p, c) in enumerate(edges)]
-    poses = K.stack_tree(g, root, hinges, K.Pose(0, 0, 0, 0, 1))
+    poses = K.stack_tree(g, Tree.from_hinges(surface.n_faces, root, hinges),
+                         K.Pose(0, 0, 0, 0, 1))
     dims = K.Dimensions(50, 6.25, 0.3, 6.7)
     frames = np.stack([K.stacked_frame(p, dims) for p in poses])
     axes = K.hinge_axes(g, poses, hinges, dims)

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from fabkit.graph import dual_graph
-from fabkit.kinematics import Pose, fold_out, stack_tree, stacked_corners, tree_parents
+from fabkit.kinematics import Pose, fold_out, stack_tree, stacked_corners
 from fabkit.stacking.metrics import (
     METRIC_NAMES,
     centre_displacements,
@@ -18,10 +18,10 @@ from fabkit.stacking.metrics import (
     compute_metrics,
     position_error,
     round_float,
-    tree_depth,
 )
 from fabkit.stacking.model import Hinge, Stacking
 from fabkit.surface import QuadSurface, surface_from_voxels
+from fabkit.tree import Tree
 
 
 def grid(w: int, h: int) -> QuadSurface:
@@ -33,7 +33,8 @@ def grid(w: int, h: int) -> QuadSurface:
 
 
 def stacking(surface, root, hinges, pose=None) -> Stacking:
-    poses = stack_tree(dual_graph(surface), root, hinges, pose or Pose(0, 0, 0, 0, 1))
+    tree = Tree.from_hinges(surface.n_faces, root, hinges)
+    poses = stack_tree(dual_graph(surface), tree, pose or Pose(0, 0, 0, 0, 1))
     return Stacking(surface, root, tuple(Hinge(*h) for h in hinges), stacked_corners(poses))
 
 
@@ -98,22 +99,26 @@ def test_two_piles_sorted_by_cell():
     assert compute_metrics(st)["pile_heights"] == [3, 1]
 
 
+def chains(n: int, edges: list[tuple[int, int]]) -> list[list[int]]:
+    return chain_components(Tree.from_edges(n, edges, 0))
+
+
 def test_chain_components():
-    assert chain_components(1, []) == [[0]]
-    assert chain_components(4, [(0, 1), (1, 2), (2, 3)]) == [[0, 1, 2, 3]]
-    assert chain_components(5, [(0, 1), (0, 2), (0, 3), (0, 4)]) == [[1], [2], [3], [4]]
+    assert chains(1, []) == [[0]]
+    assert chains(4, [(0, 1), (1, 2), (2, 3)]) == [[0, 1, 2, 3]]
+    assert chains(5, [(0, 1), (0, 2), (0, 3), (0, 4)]) == [[1], [2], [3], [4]]
     spider = [(0, 1), (1, 2), (0, 3), (3, 4), (0, 5), (5, 6)]
-    assert chain_components(7, spider) == [[1, 2], [3, 4], [5, 6]]
+    assert chains(7, spider) == [[1, 2], [3, 4], [5, 6]]
     # two high-degree panels next to each other leave no component between them
-    assert chain_components(6, [(0, 1), (0, 2), (0, 3), (3, 4), (3, 5)]) == [[1], [2], [4], [5]]
+    assert chains(6, [(0, 1), (0, 2), (0, 3), (3, 4), (3, 5)]) == [[1], [2], [4], [5]]
 
 
 def test_tree_depth():
-    assert tree_depth(1, 0, []) == 0
+    assert Tree.from_edges(1, [], 0).depth == 0
     path = [(0, 1), (1, 2), (2, 3)]
-    assert tree_depth(4, 0, path) == 3 and tree_depth(4, 1, path) == 2
-    assert tree_depth(5, 0, [(0, 1), (0, 2), (0, 3), (0, 4)]) == 1
-    assert tree_depth(5, 1, [(0, 1), (0, 2), (0, 3), (0, 4)]) == 2
+    assert Tree.from_edges(4, path, 0).depth == 3 and Tree.from_edges(4, path, 1).depth == 2
+    star = [(0, 1), (0, 2), (0, 3), (0, 4)]
+    assert Tree.from_edges(5, star, 0).depth == 1 and Tree.from_edges(5, star, 1).depth == 2
 
 
 def test_centre_displacements_match_fold_out():
@@ -121,7 +126,7 @@ def test_centre_displacements_match_fold_out():
                                       for z in range(2)]))
     g = dual_graph(s)
     for tree in (nx.dfs_tree(g, 0), nx.bfs_tree(g, 5)):
-        par = tree_parents(s.n_faces, next(iter(tree)), tree.edges())
+        par = Tree.from_edges(s.n_faces, tree.edges(), next(iter(tree)))
         off = np.random.default_rng(3).normal(0, 0.2, (4, s.n_faces))
         t = fold_out(s, g, par, off)
         c = s.centers()
@@ -136,21 +141,21 @@ def test_position_error_deterministic_and_chain_worse_than_star():
     s = grid(5, 5)
     g = dual_graph(s)
     path = snake(5, 5)
-    chain = tree_parents(25, path[0], zip(path, path[1:], strict=False))
-    star = tree_parents(25, 12, nx.bfs_tree(g, 12).edges())
-    a = position_error(s, g, chain, trials=16, seed=7)
-    assert a == position_error(s, None, chain, trials=16, seed=7)
-    assert a != position_error(s, g, chain, trials=16, seed=8)
-    b = position_error(s, g, star, trials=16, seed=7)
+    chain = Tree.from_edges(25, zip(path, path[1:], strict=False), path[0])
+    star = Tree.from_edges(25, nx.bfs_tree(g, 12).edges(), 12)
+    a = position_error(s, chain, trials=16, seed=7)
+    assert a == position_error(s, chain, trials=16, seed=7)
+    assert a != position_error(s, chain, trials=16, seed=8)
+    b = position_error(s, star, trials=16, seed=7)
     assert a > 2 * b > 0
 
 
-def test_position_error_rejects_cycles():
+def test_trees_with_cycles_and_hinges_across_no_edge_are_refused():
     s = grid(2, 2)
-    with pytest.raises(ValueError):
-        position_error(s, None, [-1, 2, 3, 1])  # 1 -> 2 -> 3 -> 1 never reaches the root
-    with pytest.raises(ValueError):
-        position_error(s, None, [-1, 0, 0, 0])  # 3 shares no edge with 0
+    with pytest.raises(ValueError, match="cycle"):
+        Tree.from_parents([-1, 2, 3, 1])  # 1 -> 2 -> 3 -> 1 never reaches the root
+    with pytest.raises(ValueError, match="share no mesh edge"):
+        position_error(s, Tree.from_parents([-1, 0, 0, 0]))  # 3 shares no edge with 0
 
 
 def test_speed_at_2000_panels():
@@ -161,11 +166,11 @@ def test_speed_at_2000_panels():
     assert n > 2000
     for tree in (nx.dfs_tree(g, 0), nx.bfs_tree(g, 0)):  # a long chain and a bushy tree
         edges = list(tree.edges())
-        par = tree_parents(n, 0, edges)
         t0 = time.perf_counter()
-        position_error(s, g, par, trials=16)
+        tree = Tree.from_edges(n, edges, 0)
+        position_error(s, tree, trials=16)
         t1 = time.perf_counter()
-        chain_components(n, edges)
-        tree_depth(n, 0, edges)
+        chain_components(tree)
+        _ = tree.depth
         t2 = time.perf_counter()
         assert t1 - t0 < 0.3 and t2 - t1 < 0.05  # budget 0.1 s / 10 ms, slack for loaded CI

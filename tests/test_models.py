@@ -6,49 +6,18 @@ import json
 import re
 import time
 
-import numpy as np
 import pytest
 
 from fabkit.cli import main
 from fabkit.errors import InputError
 from fabkit.graph import connected_pieces, dual_graph
+from fabkit.stacking.hamiltonian import hamiltonian_path
 from fabkit.surface.models import MODELS, list_models, model
 from fabkit.surface.orient import signed_volume6
 from fabkit.surface.quad import validate
 
 EXPECTED = {"l-14": 14, "donut-32": 32, "mountain-34": 34, "panel-81": 81, "table-154": 154,
             "tower-462": 462, "fish-852": 852, "table-1964": 1964}
-
-
-def hamiltonian_path(adj: list[list[int]], seed: int = 0, max_steps: int = 200_000):
-    """A Hamiltonian path by extension (Warnsdorff choice) and Posa rotations, or None.
-
-    Heuristic: finding one proves existence; failing proves nothing.
-    """
-    n = len(adj)
-    rng = np.random.default_rng(seed)
-    start = min(range(n), key=lambda v: (len(adj[v]), v))
-    path, pos = [start], {start: 0}
-    for _ in range(max_steps):
-        if len(path) == n:
-            return path
-        end = path[-1]
-        free = [w for w in adj[end] if w not in pos]
-        if free:
-            w = min(free, key=lambda w: (sum(x not in pos for x in adj[w]), rng.random()))
-            pos[w] = len(path)
-            path.append(w)
-            continue
-        rotations = [w for w in adj[end] if pos[w] != len(path) - 2]
-        if not rotations or rng.random() < 0.05:
-            path.reverse()
-            pos = {v: i for i, v in enumerate(path)}
-            continue
-        i = pos[rotations[int(rng.integers(len(rotations)))]]
-        path[i + 1:] = path[i + 1:][::-1]
-        for k in range(i + 1, len(path)):
-            pos[path[k]] = k
-    return path if len(path) == n else None
 
 
 def test_registry_names_and_counts():
@@ -67,7 +36,7 @@ def test_model_is_valid_connected_and_hamiltonian(name):
     assert s.vertices.min(axis=0).tolist() == [0, 0, 0]
     g = dual_graph(s)
     assert len(connected_pieces(g)) == 1
-    path = hamiltonian_path([sorted(g.neighbors(v)) for v in range(s.n_faces)])
+    path = hamiltonian_path(g, seed=0)
     assert path is not None and sorted(path) == list(range(s.n_faces))
     assert all(g.has_edge(u, v) for u, v in zip(path, path[1:], strict=False))
 

@@ -135,9 +135,10 @@ def planned(tmp_path_factory):
     """A build folder with an unfolding plan (unfold.json) of a 3-panel accordion."""
     from dataclasses import replace
 
+    from helpers import strip_stacking
+
     from fabkit.exchange.unfold_json import write_unfold
     from fabkit.fabrication.assembly import build_assembly
-    from fabkit.fabrication.source import strip_stacking
     from fabkit.fabrication.template import load_template
     from fabkit.motion import plan_unfolding
     from fabkit.stacking.metrics import compute_metrics

@@ -13,43 +13,18 @@ import numpy as np
 
 from fabkit.graph import dual_graph
 from fabkit.kinematics import Pose, child_pose, stack_tree, stacked_corners
+from fabkit.stacking.hamiltonian import hamiltonian_path
 from fabkit.stacking.metrics import compute_metrics
 from fabkit.stacking.model import Hinge, Stacking
 from fabkit.surface import surface_from_voxels
 from fabkit.surface.quad import QuadSurface
+from fabkit.tree import Tree
 
 
 def mountain_voxels() -> np.ndarray:
     """mountain-34: a 3 x 3 x 1 slab and one cube on top of its centre (34 panels)."""
     slab = [(x, y, 0) for x in range(3) for y in range(3)]
     return np.array(slab + [(1, 1, 1)])
-
-
-def hamiltonian_path(graph) -> list[int]:
-    """A Hamiltonian path of the dual graph by a tiny depth-first search (small models)."""
-    n = graph.number_of_nodes()
-    adj = {u: sorted(graph.neighbors(u)) for u in graph.nodes}
-
-    def dfs(path: list[int], seen: set[int]) -> bool:
-        if len(path) == n:
-            return True
-        # Warnsdorff order: fewest onward moves first
-        options = sorted((v for v in adj[path[-1]] if v not in seen),
-                         key=lambda v: (sum(w not in seen for w in adj[v]), v))
-        for v in options:
-            path.append(v)
-            seen.add(v)
-            if dfs(path, seen):
-                return True
-            path.pop()
-            seen.discard(v)
-        return False
-
-    for start in range(n):
-        path = [start]
-        if dfs(path, {start}):
-            return path
-    raise AssertionError("no Hamiltonian path")
 
 
 def stack_path(surface: QuadSurface, path: list[int], side_at: int | None = None) -> Stacking:
@@ -73,7 +48,7 @@ def stack_path(surface: QuadSurface, path: list[int], side_at: int | None = None
         sides = graph.edges[p, c]["sides"]
         poses[c] = child_pose(pp, sides[p], sides[c], fold)
         hinges.append((p, c, fold))
-    ps = stack_tree(graph, path[0], hinges, root_pose)
+    ps = stack_tree(graph, Tree.from_hinges(surface.n_faces, path[0], hinges), root_pose)
     stacked = stacked_corners(ps)
     z0 = stacked[:, :, 2].min()
     stacked[:, :, 2] -= z0
@@ -86,7 +61,7 @@ def stack_path(surface: QuadSurface, path: list[int], side_at: int | None = None
 def mountain_stackings() -> tuple[Stacking, Stacking]:
     """(one-pile Hamiltonian stacking, two-pile stacking with one side fold) of mountain-34."""
     surface = surface_from_voxels(mountain_voxels(), "mountain-34")
-    path = hamiltonian_path(dual_graph(surface))
+    path = hamiltonian_path(dual_graph(surface), seed=0)
     return stack_path(surface, path), stack_path(surface, path, side_at=len(path) // 2)
 
 

@@ -22,6 +22,7 @@ from fabkit.kinematics import Pose, stack_tree, stacked_corners
 from fabkit.stacking.metrics import compute_metrics
 from fabkit.stacking.model import Hinge, Stacking
 from fabkit.surface import QuadSurface
+from fabkit.tree import Tree
 
 
 def two_pile() -> Stacking:
@@ -30,7 +31,7 @@ def two_pile() -> Stacking:
     faces = [[0, 1, 4, 3], [1, 2, 5, 4], [3, 4, 7, 6], [4, 5, 8, 7]]
     s = QuadSurface("grid2x2", np.array(verts), np.array(faces))
     hinges = [(0, 1, "side"), (0, 2, "valley"), (1, 3, "valley")]
-    poses = stack_tree(dual_graph(s), 0, hinges, Pose(0, 0, 0, 0, 1))
+    poses = stack_tree(dual_graph(s), Tree.from_hinges(4, 0, hinges), Pose(0, 0, 0, 0, 1))
     st = Stacking(s, 0, tuple(Hinge(*h) for h in hinges), stacked_corners(poses))
     return Stacking(s, 0, st.hinges, st.stacked, {**compute_metrics(st), "seconds": 0.123})
 

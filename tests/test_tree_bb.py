@@ -17,20 +17,20 @@ import pytest
 
 from fabkit.errors import InputError, SolverFailed
 from fabkit.exchange.stacking_json import write_stacking
+from fabkit.exchange.tree_json import load_tree
 from fabkit.graph import dual_graph
-from fabkit.kinematics import Pose, stack_tree, tree_parents
-from fabkit.stacking.build import choose_root
+from fabkit.kinematics import Pose, stack_tree
 from fabkit.stacking.hamiltonian import hamiltonian_path, hamiltonian_stacking
 from fabkit.stacking.model import Stacking
 from fabkit.stacking.tree_bb import (
     degree_lower_bound,
     eq9_bound,
-    load_tree,
     stack_given_tree,
 )
 from fabkit.stacking.verify import verify_stacking
 from fabkit.surface import QuadSurface
 from fabkit.surface.models import model
+from fabkit.tree import Tree, tree_centre
 
 # ---------------------------------------------------------------- helpers
 
@@ -63,12 +63,11 @@ def exhaustive(surface: QuadSurface, root: int, edges) -> tuple[int, int]:
     """Least (piles, levels) over every fold assignment of the tree (3^(n-1) of them)."""
     g = dual_graph(surface)
     n = surface.n_faces
-    par = tree_parents(n, root, edges)
-    pc = [(par[c], c) for c in range(n) if c != root]
+    pc = Tree.from_edges(n, edges, root).edges()
     best = None
     for folds in itertools.product(("valley", "mountain", "side"), repeat=len(pc)):
-        poses = stack_tree(g, root, [(p, c, f) for (p, c), f in zip(pc, folds, strict=True)],
-                           Pose(0, 0, 0, 0, 1))
+        tree = Tree.from_hinges(n, root, [(p, c, f) for (p, c), f in zip(pc, folds, strict=True)])
+        poses = stack_tree(g, tree, Pose(0, 0, 0, 0, 1))
         if len({(q.x, q.y, q.z) for q in poses}) < n:
             continue
         zs = [q.z for q in poses]
@@ -85,9 +84,10 @@ def random_tree(g: nx.Graph, seed: int) -> list[list[int]]:
     return sorted([sorted(e) for e in nx.minimum_spanning_tree(h, weight="w").edges])
 
 
-def solve(surface, tree, **kw):
+def solve(surface, tree_file, **kw):
+    """Read ``tree_file`` (a path or the parsed object) and stack it."""
     stats: dict = {}
-    st = stack_given_tree(surface, tree, stats=stats, **kw)
+    st = stack_given_tree(surface, load_tree(surface, tree_file), stats=stats, **kw)
     assert verify_stacking(st) == []
     return st, stats
 
@@ -135,18 +135,19 @@ def test_star_on_3x3_panel_needs_two_piles_or_more():
 def test_optimum_matches_exhaustive_search(seed):
     s = grid3()
     tree = random_tree(dual_graph(s), seed)
-    root = choose_root(9, [tuple(e) for e in tree])
+    root = tree_centre(9, [tuple(e) for e in tree])
     st, stats = solve(s, {"edges": tree})
     assert stats["optimal"]
     assert piles_levels(st) == exhaustive(s, root, [tuple(e) for e in tree])
 
 
 def test_bounds():
-    assert eq9_bound(4, [(0, 1), (1, 2), (2, 3)]) == 1
-    assert degree_lower_bound(4, [(0, 1), (1, 2), (2, 3)]) == 1
-    assert eq9_bound(4, [(0, 1), (0, 2), (0, 3)]) == 2
-    assert degree_lower_bound(5, [(0, 1), (0, 2), (0, 3), (0, 4)]) == 3
-    assert eq9_bound(5, [(0, 1), (0, 2), (0, 3), (0, 4)]) == 3
+    chain = Tree.from_edges(4, [(0, 1), (1, 2), (2, 3)])
+    star3 = Tree.from_edges(4, [(0, 1), (0, 2), (0, 3)])
+    star4 = Tree.from_edges(5, [(0, 1), (0, 2), (0, 3), (0, 4)])
+    assert eq9_bound(chain) == 1 and degree_lower_bound(chain) == 1
+    assert eq9_bound(star3) == 2
+    assert degree_lower_bound(star4) == 3 and eq9_bound(star4) == 3
 
 
 # ---------------------------------------------------------------- models of ~40 panels
@@ -193,8 +194,8 @@ def test_no_leaf_within_budget_is_solver_failed():
     m = model("mountain-34")
     stats: dict = {}
     with pytest.raises(SolverFailed, match=r"mountain-34: .* in [0-9.]+ s \(5 search nodes\)"):
-        stack_given_tree(m, {"edges": random_tree(dual_graph(m), 0)}, node_limit=5,
-                         stats=stats)
+        stack_given_tree(m, load_tree(m, {"edges": random_tree(dual_graph(m), 0)}),
+                         node_limit=5, stats=stats)
     assert stats["optimal"] is False and stats["nodes"] == 5
 
 
@@ -209,10 +210,11 @@ def test_reads_a_stacking_file_and_an_edges_file(tmp_path):
     assert st.root == ham.root and piles_levels(st)[0] == 1
     edges = sorted([h.parent, h.child] for h in ham.hinges)
     (tmp_path / "tree.json").write_text(json.dumps({"edges": edges}))
-    root, got = load_tree(m, tmp_path / "tree.json")
-    assert root is None and sorted(map(list, got)) == edges
+    got = load_tree(m, tmp_path / "tree.json")
+    assert got.edges() == sorted(Tree.from_edges(m.n_faces, edges, got.root).edges())
+    assert got.root == tree_centre(m.n_faces, [tuple(e) for e in edges])  # no root: the centre
     st2, _ = solve(m, str(tmp_path / "tree.json"))
-    assert st2.root == choose_root(m.n_faces, [tuple(e) for e in edges])
+    assert st2.root == got.root
 
 
 CHAIN9 = [[0, 1], [1, 2], [2, 5], [5, 4], [4, 3], [3, 6], [6, 7], [7, 8]]
@@ -243,7 +245,7 @@ def test_bad_tree_files_are_refused(tmp_path, content, message):
     if content is not None:
         path.write_text(content)
     with pytest.raises(InputError, match=message) as info:
-        stack_given_tree(s, path)
+        load_tree(s, path)
     text = str(info.value)
     assert text.startswith(f"{path}: ") and "\n" not in text and "give " in text
 

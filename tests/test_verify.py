@@ -20,10 +20,12 @@ from fabkit.exchange.stacking_json import (
 )
 from fabkit.graph import dual_graph
 from fabkit.kinematics import Pose, pose_from_square, stack_tree, stacked_corners
+from fabkit.stacking.hamiltonian import hamiltonian_path
 from fabkit.stacking.metrics import compute_metrics
 from fabkit.stacking.model import FOLDS, Hinge, Stacking
 from fabkit.stacking.verify import Violation, verify_dict, verify_stacking
 from fabkit.surface import QuadSurface, surface_from_voxels, validate
+from fabkit.tree import Tree
 
 # ---------------------------------------------------------------- valid stackings, no solver
 
@@ -42,34 +44,12 @@ def grid_surface(w: int, h: int) -> QuadSurface:
     return QuadSurface(f"grid{w}x{h}", np.array(verts), np.array(faces))
 
 
-def _extend(g, path: list[int], seen: set[int], n: int) -> bool:
-    if len(path) == n:
-        return True
-    for v in sorted(g.neighbors(path[-1])):
-        if v not in seen:
-            path.append(v)
-            seen.add(v)
-            if _extend(g, path, seen, n):
-                return True
-            path.pop()
-            seen.discard(v)
-    return False
-
-
-def hamiltonian_path(g) -> list[int]:
-    """A Hamiltonian path of the dual graph by a small DFS (fine for ~20 panels)."""
-    for start in sorted(g.nodes):
-        path = [start]
-        if _extend(g, path, {start}, g.number_of_nodes()):
-            return path
-    raise AssertionError("no Hamiltonian path")
-
-
 ROOT_POSE = Pose(0, 0, 0, 0, 1)
 
 
 def make_stacking(surface, root, hinges, root_pose=ROOT_POSE) -> Stacking:
-    poses = stack_tree(dual_graph(surface), root, hinges, root_pose)
+    tree = Tree.from_hinges(surface.n_faces, root, hinges)
+    poses = stack_tree(dual_graph(surface), tree, root_pose)
     return Stacking(surface, root, tuple(Hinge(*h) for h in hinges), stacked_corners(poses))
 
 
@@ -364,8 +344,7 @@ def oracle_valid(d) -> bool:
     if pose is None:
         return False
     try:
-        poses = stack_tree(dual_graph(st.surface), st.root,
-                           [(h.parent, h.child, h.fold) for h in st.hinges], pose)
+        poses = stack_tree(dual_graph(st.surface), st.tree, pose)
     except ValueError:
         return False
     if not np.array_equal(stacked_corners(poses), st.stacked):

@@ -220,12 +220,8 @@ def render_tree(stacking: Stacking, path: Path, graph=None) -> Path:
     """``tree.png``: T_s over the model: chains coloured, HDNs as dots, the root as a star."""
     graph = graph if graph is not None else dual_graph(stacking.surface)
     n = stacking.n
-    edges = [(h.parent, h.child) for h in stacking.hinges]
-    deg = np.zeros(n, dtype=np.int64)
-    for u, v in edges:
-        deg[u] += 1
-        deg[v] += 1
-    comps = chain_components(n, edges)
+    deg = np.asarray(stacking.tree.degrees, dtype=np.int64)
+    comps = chain_components(stacking.tree)
     chain = np.full(n, -1, dtype=np.int64)
     for i, comp in enumerate(comps):
         chain[comp] = i

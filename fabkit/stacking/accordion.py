@@ -19,7 +19,7 @@ from collections.abc import Sequence
 
 import networkx as nx
 
-from fabkit.kinematics import DIRECTIONS, Pose, child_pose
+from fabkit.kinematics import DIRECTIONS, Pose, child_pose, pile_poses
 
 SLACK = 3
 """How far below ceil(n/k) a pile may be cut (heights stay at most ceil(n/k) + 1)."""
@@ -49,19 +49,6 @@ def accordion_poses(
     total = [max_nodes]
     out: list[Pose] = []
 
-    def fold_pile(start_pose: Pose, a: int, b: int, up: bool) -> list[Pose]:
-        res = [start_pose]
-        p = start_pose
-        for t in range(a + 1, b):
-            u, v = path[t - 1], path[t]
-            sides = graph.edges[u, v]["sides"]
-            go_up_valley = p.f == 1
-            fold = ("valley" if go_up_valley else "mountain") if up else (
-                "mountain" if go_up_valley else "valley")
-            p = child_pose(p, sides[u], sides[v], fold)
-            res.append(p)
-        return res
-
     folded: dict[tuple, list[Pose]] = {}
 
     def fold_cached(start_pose: Pose, a: int, b: int, up: bool) -> list[Pose]:
@@ -69,7 +56,7 @@ def accordion_poses(
         key = (start_pose, a, b, up)
         res = folded.get(key)
         if res is None:
-            res = folded[key] = fold_pile(start_pose, a, b, up)
+            res = folded[key] = pile_poses(graph, path[a:b], start_pose, up=up)
         return res
 
     spare = w * d - k
@@ -109,7 +96,7 @@ def accordion_poses(
         if remaining == 1:
             if not 1 <= n - a <= hi:
                 return False
-            out.extend(fold_pile(pose, a, n, up))
+            out.extend(pile_poses(graph, path[a:n], pose, up=up))
             return True
         poses = fold_cached(pose, a, min(n, a + hi), up)
         target = round((n - a) / remaining)

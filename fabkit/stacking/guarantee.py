@@ -20,45 +20,11 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 import networkx as nx
-import numpy as np
 
-from fabkit.kinematics import DIRECTIONS, Pose, child_pose
-from fabkit.stacking.hamiltonian import close_cycle, hamiltonian_path
+from fabkit.kinematics import DIRECTIONS, Pose, child_pose, pile_poses
+from fabkit.stacking.hamiltonian import hamiltonian_path
 from fabkit.stacking.hinges import hinge_fits
 from fabkit.stacking.pathopt import grid_neighbours
-
-
-def pile_poses_from(graph: nx.Graph, path: Sequence[int], x0: int, pose0: Pose) -> list[Pose]:
-    """Poses of a pile whose panel at level x0 has pose0: fold up and down along the path."""
-    h = len(path)
-    out: list[Pose | None] = [None] * h
-    out[x0] = pose0
-    for x in range(x0 + 1, h):
-        p = out[x - 1]
-        sides = graph.edges[path[x - 1], path[x]]["sides"]
-        out[x] = child_pose(p, sides[path[x - 1]], sides[path[x]],
-                            "valley" if p.f == 1 else "mountain")
-    for x in range(x0 - 1, -1, -1):
-        p = out[x + 1]
-        sides = graph.edges[path[x + 1], path[x]]["sides"]
-        out[x] = child_pose(p, sides[path[x + 1]], sides[path[x]],
-                            "valley" if p.f == -1 else "mountain")
-    return out  # type: ignore[return-value]
-
-
-def part_cycles(graph: nx.Graph, arcs: Sequence[Sequence[int]], seed: int = 0,
-                max_attempts: int = 20) -> list[list[int] | None]:
-    """A Hamiltonian cycle of each part (as a path whose ends are adjacent), or None."""
-    rng = np.random.default_rng(seed)
-    out = []
-    for arc in arcs:
-        sub = graph.subgraph(arc)
-        path = list(arc)
-        if not all(sub.has_edge(a, b) for a, b in zip(path, path[1:], strict=False)):
-            path = hamiltonian_path(graph, nodes=arc, seed=seed, max_attempts=max_attempts)
-        cyc = close_cycle(sub, path, rng, tries=8 * len(arc) + 50) if path else None
-        out.append(cyc)
-    return out
 
 
 @dataclass
@@ -104,7 +70,7 @@ def cycle_stacking(
     for lv, v in enumerate(paths[start]):
         level[v] = lv
     pose0 = Pose(x, y, 0, root_orientation % 4, 1)
-    for v, p in zip(paths[start], pile_poses_from(graph, paths[start], 0, pose0), strict=True):
+    for v, p in zip(paths[start], pile_poses(graph, paths[start], pose0, at=0), strict=True):
         poses[v] = p
     bridges: list[tuple[int, int]] = []
     placed = {start}
@@ -168,7 +134,7 @@ def cycle_stacking(
 def _segment_poses(graph, path, x0, pose0):
     """Poses along ``path`` from level x0 if every consecutive pair is a mesh edge, else None."""
     if all(graph.has_edge(a, b) for a, b in zip(path, path[1:], strict=False)):
-        return pile_poses_from(graph, path, x0, pose0)
+        return pile_poses(graph, path, pose0, at=x0)
     return None
 
 
@@ -183,7 +149,7 @@ def _attach_rest(graph, path, x0, pose0, cell, placed_nbrs, paths, poses, cells,
     own, rest = (lo, hi) if x0 <= seam else (hi, lo)
     out: list = [None] * h
     seg = path[own[0]:own[1]]
-    for t, p in enumerate(pile_poses_from(graph, seg, x0 - own[0], pose0)):
+    for t, p in enumerate(pile_poses(graph, seg, pose0, at=x0 - own[0])):
         out[own[0] + t] = p
     seg = path[rest[0]:rest[1]]
     for j in placed_nbrs:
@@ -197,7 +163,7 @@ def _attach_rest(graph, path, x0, pose0, cell, placed_nbrs, paths, poses, cells,
             if poses[u].side_direction(su[u]) != d:
                 continue
             pw = child_pose(poses[u], su[u], su[w], "side")
-            for q, p in enumerate(pile_poses_from(graph, seg, t - rest[0], pw)):
+            for q, p in enumerate(pile_poses(graph, seg, pw, at=t - rest[0])):
                 out[rest[0] + q] = p
             return out
     return None

@@ -17,12 +17,13 @@ import numpy as np
 
 from fabkit.errors import SolverFailed
 from fabkit.graph import dual_graph
-from fabkit.kinematics import Pose, child_pose
+from fabkit.kinematics import Pose, pile_poses
 from fabkit.progress import SILENT, Progress
 from fabkit.stacking.budget import NEVER, TimeLimit, as_limit
 from fabkit.stacking.build import stacking_from_poses
 from fabkit.stacking.model import Stacking
 from fabkit.surface.quad import QuadSurface
+from fabkit.tree import Tree
 
 
 def _extend_rotate(
@@ -152,21 +153,6 @@ def close_cycle(graph: nx.Graph, path: list[int], rng: np.random.Generator,
     return path if graph.has_edge(path[-1], start) else None
 
 
-def pile_poses(graph: nx.Graph, path: Sequence[int], bottom: Pose) -> list[tuple[int, Pose]]:
-    """Stack ``path`` into one pile from ``bottom`` up: each next panel one level higher.
-
-    The fold from a panel to the next is valley when the panel faces up (the next lies on its
-    front side) and mountain when it faces down (Sec. 2.2 rules 2-3). Returns (panel, pose).
-    """
-    out = [(path[0], bottom)]
-    cur = bottom
-    for p, c in zip(path, path[1:], strict=False):
-        sides = graph.edges[p, c]["sides"]
-        cur = child_pose(cur, sides[p], sides[c], "valley" if cur.f > 0 else "mountain")
-        out.append((c, cur))
-    return out
-
-
 def hamiltonian_stacking(
     surface: QuadSurface,
     graph: nx.Graph | None = None,
@@ -191,8 +177,8 @@ def hamiltonian_stacking(
                f"{max_attempts} restarts; try another --seed")
         raise SolverFailed(
             f"{surface.name}: no Hamiltonian path found ({surface.n_faces} panels): {why}")
-    poses = [None] * surface.n_faces
-    for v, pose in pile_poses(g, path, Pose(0, 0, 0, 0, 1)):
+    poses: list[Pose] = [Pose(0, 0, 0, 0, 1)] * surface.n_faces
+    for v, pose in zip(path, pile_poses(g, path, Pose(0, 0, 0, 0, 1)), strict=True):
         poses[v] = pose
-    edges = list(zip(path, path[1:], strict=False))
-    return stacking_from_poses(surface, g, poses, edges)
+    tree = Tree.from_edges(surface.n_faces, zip(path, path[1:], strict=False))
+    return stacking_from_poses(surface, poses, tree)

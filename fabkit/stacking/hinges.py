@@ -7,12 +7,12 @@ spanning tree of H is a valid stackable unfolding T_s.
 
 from __future__ import annotations
 
-from collections import deque
 from collections.abc import Sequence
 
 import networkx as nx
 
 from fabkit.kinematics import Pose, child_pose
+from fabkit.tree import Tree, adjacency, breadth_first
 
 
 def hinge_fits(graph: nx.Graph, poses: Sequence[Pose], u: int, w: int) -> bool:
@@ -35,24 +35,9 @@ def usable_hinges(graph: nx.Graph, poses: Sequence[Pose]) -> list[tuple[int, int
     return [(u, w) if u < w else (w, u) for u, w in graph.edges if hinge_fits(graph, poses, u, w)]
 
 
-def bfs_tree(n: int, edges: Sequence[tuple[int, int]], root: int) -> list[tuple[int, int]] | None:
+def bfs_tree(n: int, edges: Sequence[tuple[int, int]], root: int) -> Tree | None:
     """Breadth-first spanning tree of ``edges`` from ``root`` (least depth for that root),
-    or None when the edges do not connect all n panels. Children are taken in sorted order."""
-    adj: list[list[int]] = [[] for _ in range(n)]
-    for u, v in edges:
-        adj[u].append(v)
-        adj[v].append(u)
-    for a in adj:
-        a.sort()
-    seen = [False] * n
-    seen[root] = True
-    out = []
-    queue = deque([root])
-    while queue:
-        u = queue.popleft()
-        for v in adj[u]:
-            if not seen[v]:
-                seen[v] = True
-                out.append((u, v))
-                queue.append(v)
-    return out if len(out) == n - 1 else None
+    or None when the edges do not connect all n panels. Neighbours are taken in id order.
+    Cost: O(n + edges)."""
+    order, parent, _ = breadth_first(adjacency(n, edges, sort=True), root)
+    return Tree(n, root, tuple(parent)) if len(order) == n else None

@@ -20,7 +20,7 @@ the stacked z; *hinges of a panel* = its degree in the tree T_s):
   (:func:`chain_components`); ``chains`` their number, ``avg_chain`` their mean size in panels,
   ``avg_chain_norm`` = avg_chain / n (a single Hamiltonian pile scores 1.0), ``max_chain`` the
   largest size;
-- ``tree_depth`` = the most hinges between the root and any panel (:func:`tree_depth`);
+- ``tree_depth`` = the most hinges between the root and any panel (``Tree.depth``);
 - ``position_error`` = mean displacement of panel centres in the folded 3D state under hinge
   noise N(0, 0.01 rad) (:func:`position_error`; Sec. 2.3, Fig. 3).
 
@@ -31,13 +31,13 @@ All results are plain Python ints, floats and lists (JSON-ready); floats are rou
 from __future__ import annotations
 
 import math
-from collections.abc import Iterable, Sequence
+from collections.abc import Sequence
 
-import networkx as nx
 import numpy as np
 
 from fabkit.stacking.model import Stacking
 from fabkit.surface.quad import QuadSurface
+from fabkit.tree import Tree
 from fabkit.unionfind import DisjointSets
 
 DIGITS = 8
@@ -56,79 +56,41 @@ def round_float(x: float, digits: int = DIGITS) -> float:
     return float(f"{x:.{digits}g}")
 
 
-def _degrees(n: int, edges: Sequence[tuple[int, int]]) -> list[int]:
-    deg = [0] * n
-    for u, v in edges:
-        deg[u] += 1
-        deg[v] += 1
-    return deg
-
-
-def chain_components(n: int, edges: Iterable[tuple[int, int]]) -> list[list[int]]:
-    """Chain components of the tree on panels 0..n-1 with undirected ``edges`` (Sec. 2.4).
+def chain_components(tree: Tree) -> list[list[int]]:
+    """Chain components of T_s (Sec. 2.4).
 
     Returns the connected components of the tree after removing every panel with three or more
     hinges (tree degree >= 3), each as a sorted list of panels, the list ordered by smallest
     panel. If no panel has three hinges, the whole tree is one chain. Removed panels belong to
     no component. Cost: O(n) (union-find in pure Python; about 1 ms at n = 2000).
     """
-    edges = list(edges)
-    deg = _degrees(n, edges)
-    sets = DisjointSets(n)
-    for u, v in edges:
+    deg = tree.degrees
+    sets = DisjointSets(tree.n)
+    for u, v in tree.edges():
         if deg[u] < 3 and deg[v] < 3:
             sets.union(u, v)
     groups: dict[int, list[int]] = {}
-    for i in range(n):
+    for i in range(tree.n):
         if deg[i] < 3:
             groups.setdefault(sets.find(i), []).append(i)
     return sorted(groups.values(), key=lambda g: g[0])
 
 
-def tree_depth(n: int, root: int, edges: Iterable[tuple[int, int]]) -> int:
-    """The most hinges between ``root`` and any panel of the tree (0 for a single panel).
-
-    ``edges`` are the undirected tree edges on panels 0..n-1; panels not reachable from the
-    root are ignored. Cost: O(n) breadth-first search (well under 1 ms at n = 2000).
-    """
-    adj: list[list[int]] = [[] for _ in range(n)]
-    for u, v in edges:
-        adj[u].append(v)
-        adj[v].append(u)
-    depth = [-1] * n
-    depth[root] = 0
-    frontier = [root]
-    d = 0
-    while frontier:
-        nxt = []
-        for u in frontier:
-            for v in adj[u]:
-                if depth[v] < 0:
-                    depth[v] = d + 1
-                    nxt.append(v)
-        if nxt:
-            d += 1
-        frontier = nxt
-    return d
-
-
-def tree_metrics(n: int, root: int, edges: Iterable[tuple[int, int]]) -> dict:
+def tree_metrics(tree: Tree) -> dict:
     """``hdn``, ``chains``, ``avg_chain``, ``avg_chain_norm``, ``max_chain``, ``tree_depth``.
 
     See the module docstring for the definitions. Cost: O(n).
     """
-    edges = list(edges)
-    deg = _degrees(n, edges)
-    comps = chain_components(n, edges)
-    sizes = [len(c) for c in comps]
+    n = tree.n
+    sizes = [len(c) for c in chain_components(tree)]
     avg = sum(sizes) / len(sizes) if sizes else 0.0
     return {
-        "hdn": sum(1 for x in deg if x >= 3),
+        "hdn": sum(1 for x in tree.degrees if x >= 3),
         "chains": len(sizes),
         "avg_chain": round_float(avg),
         "avg_chain_norm": round_float(avg / n) if n else 0.0,
         "max_chain": max(sizes) if sizes else 0,
-        "tree_depth": tree_depth(n, root, edges) if n else 0,
+        "tree_depth": tree.depth,
     }
 
 
@@ -204,35 +166,9 @@ def _axis_rotations(points: np.ndarray, axes: np.ndarray, angles: np.ndarray):
     return rot, shift
 
 
-def _tree_order(par: np.ndarray) -> tuple[list[int], list[int]]:
-    """Breadth-first order from the root and the depth of every panel; ValueError on a cycle."""
-    n = len(par)
-    children: list[list[int]] = [[] for _ in range(n)]
-    root = -1
-    for c, p in enumerate(par.tolist()):
-        if p < 0:
-            root = c
-        else:
-            children[p].append(c)
-    order = [root]
-    depth = [0] * n
-    i = 0
-    while i < len(order):
-        u = order[i]
-        du = depth[u] + 1
-        for v in children[u]:
-            depth[v] = du
-            order.append(v)
-        i += 1
-    if len(order) != n:
-        raise ValueError("parent has a cycle (not a tree hanging from its root)")
-    return order, depth
-
-
-def centre_displacements(surface: QuadSurface, parent: Sequence[int],
-                         offsets: np.ndarray) -> np.ndarray:
+def centre_displacements(surface: QuadSurface, tree: Tree, offsets: np.ndarray) -> np.ndarray:
     """(T, F) distance each panel centre moves when hinges sit ``offsets`` (T, F) radians away
-    from their 3D angles and the tree ``parent`` is folded out from its root.
+    from their 3D angles and ``tree`` is folded out from its root.
 
     Same transforms as :func:`fabkit.kinematics.fold_out` (child = parent @ rotation about the
     parent's side a, directed faces[a] -> faces[a+1]; the root fixed), composed in
@@ -242,16 +178,16 @@ def centre_displacements(surface: QuadSurface, parent: Sequence[int],
     all blocks at once (B steps), (2) the anchors at depths B, 2B, ... get world transforms
     (depth / B steps), (3) all panels get anchor @ relative in one step. About 2 * T * F
     3x3 compositions. Cost: O(T * F) numpy work + O(F) Python; about 20-30 ms at F = 2000,
-    T = 16 for a chain or a bushy tree alike. Raises ValueError if ``parent`` has no single
-    root, has a cycle, or joins panels that share no mesh edge.
+    T = 16 for a chain or a bushy tree alike. Raises ValueError if the tree is not on the
+    model's panels or joins panels that share no mesh edge.
     """
     n = surface.n_faces
-    par = np.asarray(parent, dtype=np.int64).reshape(-1)
-    if len(par) != n or (par < 0).sum() != 1 or par.max(initial=-1) >= n:
-        raise ValueError("parent must give one root (-1) and a parent in range for every panel")
+    if tree.n != n:
+        raise ValueError(f"a tree on {tree.n} panels for a model of {n}")
+    par = np.asarray(tree.parent, dtype=np.int64)
     offsets = np.atleast_2d(np.asarray(offsets, dtype=float))
     t = offsets.shape[0]
-    order, depth_list = _tree_order(par)
+    order, depth_list = tree.order, tree.depths
     kids = np.flatnonzero(par >= 0)
     faces = surface.faces
     v = surface.vertices.astype(float)
@@ -304,18 +240,17 @@ def centre_displacements(surface: QuadSurface, parent: Sequence[int],
     return np.linalg.norm(moved - c[:, None, :], axis=2).T
 
 
-def position_error(surface: QuadSurface, graph: nx.Graph | None, parent: Sequence[int],
-                   trials: int = 16, seed: int = 0, sigma: float = SIGMA) -> float:
+def position_error(surface: QuadSurface, tree: Tree, trials: int = 16, seed: int = 0,
+                   sigma: float = SIGMA) -> float:
     """Mean distance (panel units) panel centres move in the folded 3D state under hinge noise.
 
     Every hinge angle gets independent N(0, ``sigma``) noise (offsets drawn as one (trials, F)
-    array from ``numpy.random.default_rng(seed)``, the root's column unused), the tree
-    ``parent`` (parent[c], -1 at the root) is folded out from the root as in
+    array from ``numpy.random.default_rng(seed)``, the root's column unused), ``tree`` is
+    folded out from the root as in
     :func:`fabkit.kinematics.fold_out`, and the distances are averaged over all F panels (the
     root contributes 0) and all trials (paper Sec. 2.3, Fig. 3). Deterministic for a seed.
-    ``graph`` (the dual graph) is accepted for the same call shape as ``fold_out`` and may be
-    None: the hinge sides are read from the faces. Returns a float rounded to DIGITS
-    significant digits. Cost: O(trials * F) numpy work, about 20-30 ms at F = 2000,
+    The hinge sides are read from the faces (no dual graph needed). Returns a float rounded
+    to DIGITS significant digits. Cost: O(trials * F) numpy work, about 20-30 ms at F = 2000,
     trials = 16 on one core (see :func:`centre_displacements`).
     """
     n = surface.n_faces
@@ -323,7 +258,7 @@ def position_error(surface: QuadSurface, graph: nx.Graph | None, parent: Sequenc
         return 0.0
     rng = np.random.default_rng(seed)
     offsets = rng.normal(0.0, sigma, size=(trials, n))
-    return round_float(float(centre_displacements(surface, parent, offsets).mean()))
+    return round_float(float(centre_displacements(surface, tree, offsets).mean()))
 
 
 def compute_metrics(st: Stacking, tau: float = TAU, trials: int = 16, seed: int = 0) -> dict:
@@ -333,11 +268,10 @@ def compute_metrics(st: Stacking, tau: float = TAU, trials: int = 16, seed: int 
     ``position_error``. Does not include ``seconds`` (wall time belongs beside the file).
     Cost: O(n log n); about 25-35 ms at n = 2000 (dominated by ``position_error``).
     """
-    edges = [(h.parent, h.child) for h in st.hinges]
     out = pile_metrics(st.cells(), st.levels())
     out.update(compactness(out["footprint"], out["levels"], st.surface.extents(), tau))
-    out.update(tree_metrics(st.n, st.root, edges))
-    out["position_error"] = position_error(st.surface, None, st.parent_array(), trials, seed)
+    out.update(tree_metrics(st.tree))
+    out["position_error"] = position_error(st.surface, st.tree, trials, seed)
     return {k: out[k] for k in METRIC_NAMES}
 
 

@@ -3,10 +3,12 @@
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from functools import cached_property
 
 import numpy as np
 
 from fabkit.surface.quad import QuadSurface
+from fabkit.tree import Tree
 
 FOLDS = ("valley", "mountain", "side")
 
@@ -41,12 +43,11 @@ class Stacking:
     def n(self) -> int:
         return self.surface.n_faces
 
-    def parent_array(self) -> list[int]:
-        """parent[c] for every panel, -1 at the root."""
-        parent = [-1] * self.n
-        for h in self.hinges:
-            parent[h.child] = h.parent
-        return parent
+    @cached_property
+    def tree(self) -> Tree:
+        """T_s as a :class:`~fabkit.tree.Tree` with its folds (ValueError if the hinges are
+        not one tree from the root). Cost: O(n), once."""
+        return Tree.from_hinges(self.n, self.root, self.hinges)
 
     def cells(self) -> np.ndarray:
         """(F, 2) stacked cell (min x, min y) of each panel."""

@@ -202,8 +202,7 @@ def exact_one_pile(surface, graph: nx.Graph, seed: int = 0, max_nodes: int = 200
         poses = walk_poses(graph, [(0, 0)], n, r, seed=seed, max_nodes=max_nodes)
         if poses is not None:
             hinges = exact_hinges(graph, poses, usable_hinges(graph, poses), r)
-            tree, root = best_tree(n, hinges, 0)
-            return stacking_from_poses(surface, graph, poses, tree, root=root)
+            return stacking_from_poses(surface, poses, best_tree(n, hinges, 0))
     raise SolverFailed(
         f"{surface.name}: no exact stacking in 1 pile: no path with every other step flat "
         f"was found in {max_nodes} moves per parity; try --piles 2 or more")

@@ -16,12 +16,11 @@ import numpy as np
 
 from fabkit.errors import InputError, SolverFailed
 from fabkit.graph import dual_graph
-from fabkit.kinematics import tree_parents
 from fabkit.parallel import ordered_map
 from fabkit.progress import SILENT, Progress
 from fabkit.stacking.accordion import accordion_poses
 from fabkit.stacking.budget import NEVER, TimeLimit, as_limit
-from fabkit.stacking.build import choose_root, stacking_from_poses
+from fabkit.stacking.build import stacking_from_poses
 from fabkit.stacking.exactness import exact_hinges
 from fabkit.stacking.guarantee import cycle_stacking
 from fabkit.stacking.hamiltonian import hamiltonian_path, hamiltonian_stacking
@@ -29,7 +28,7 @@ from fabkit.stacking.hinges import bfs_tree, usable_hinges
 from fabkit.stacking.ladder import ladder_poses
 from fabkit.stacking.lockstep import lockstep_paths
 from fabkit.stacking.matching import grow_tree
-from fabkit.stacking.metrics import chain_components, position_error, tree_depth
+from fabkit.stacking.metrics import chain_components, position_error
 from fabkit.stacking.model import Stacking
 from fabkit.stacking.partition import balanced_partition, slab_partition
 from fabkit.stacking.pathopt import count_matches, zipper_paths
@@ -41,6 +40,7 @@ from fabkit.stacking.placement import (
 )
 from fabkit.stacking.sidestep import exact_one_pile
 from fabkit.surface.quad import QuadSurface
+from fabkit.tree import Tree, tree_centre
 
 LADDER_STARTS = 4
 """Exact ladder runs per seed (start panel, gap parity r and root turn vary; each run has
@@ -58,41 +58,25 @@ class Attempt:
     method: str = ""
 
 
-def _depths(n: int, edges: list[tuple[int, int]], root: int) -> list[int]:
-    from fabkit.stacking.build import _bfs_depths
-
-    adj: list[list[int]] = [[] for _ in range(n)]
-    for u, v in edges:
-        adj[u].append(v)
-        adj[v].append(u)
-    return _bfs_depths(adj, root)
-
-
-def best_tree(
-    n: int, hinges: list[tuple[int, int]], start: int
-) -> tuple[list[tuple[int, int]], int]:
-    """Breadth-first tree of the usable hinges from their centre; returns (edges, root).
+def best_tree(n: int, hinges: list[tuple[int, int]], start: int) -> Tree:
+    """Breadth-first tree of the usable hinges from their centre.
 
     The centre is found by re-rooting at the tree centre until it stops moving (at most 4
     rounds). Cost: O(n) per round.
     """
-    root = start
-    tree = bfs_tree(n, hinges, root)
-    depth = tree_depth(n, root, tree)
+    tree = bfs_tree(n, hinges, start)
     for _ in range(4):
-        c = choose_root(n, tree)
-        if c == root:
+        c = tree.centre()
+        if c == tree.root:
             break
         cand = bfs_tree(n, hinges, c)
-        cand_depth = tree_depth(n, c, cand)
-        if cand_depth > depth:
+        if cand.depth > tree.depth:
             break
-        root, tree, depth = c, cand, cand_depth
-    return tree, root
+        tree = cand
+    return tree
 
 
-def _quality(surface: QuadSurface, g: nx.Graph, tree: list[tuple[int, int]],
-             root: int) -> tuple[float, int]:
+def _quality(surface: QuadSurface, tree: Tree) -> tuple[float, int]:
     """Rank of a tree (lower is better) and its depth.
 
     The folding accuracy the issue asks for: position_error (8 seeded trials) scaled by
@@ -100,10 +84,10 @@ def _quality(surface: QuadSurface, g: nx.Graph, tree: list[tuple[int, int]],
     Cost: O(n) (position_error is vectorised over trials).
     """
     n = surface.n_faces
-    chains = chain_components(n, tree)
+    chains = chain_components(tree)
     avg = sum(len(c) for c in chains) / len(chains) / n if chains else 0.0
-    pe = position_error(surface, g, tree_parents(n, root, tree), trials=8, seed=0)
-    return (round(pe * (1.0 + avg), 9), tree_depth(n, root, tree))
+    pe = position_error(surface, tree, trials=8, seed=0)
+    return (round(pe * (1.0 + avg), 9), tree.depth)
 
 
 PATH_ATTEMPTS = (12, 2)
@@ -241,7 +225,7 @@ def solve_tree_stacking(
     grids = [grid] if grid else grids_to_try(piles)
     centers = surface.centers()
     best = None
-    ranked: list[tuple] = []  # (quality, order, poses, tree, root) of every connected attempt
+    ranked: list[tuple] = []  # (quality, order, poses, tree) of every connected attempt
     shared = (surface, g, centers, piles, exact)
     with progress.step("tree stacking", total=rounds * len(grids)) as advance:
         for gr in grids:
@@ -256,10 +240,10 @@ def solve_tree_stacking(
                     tried.append(attempt)
                     if res is None:
                         continue
-                    q, poses, tree, root = res
-                    ranked.append((q, len(ranked), poses, tree, root))
+                    q, poses, tree = res
+                    ranked.append((q, len(ranked), poses, tree))
                     if best is None or q < best[0]:
-                        best = (q, poses, tree, root)
+                        best = (q, poses, tree)
             if best is not None or limit.expired():
                 break
     if best is None:
@@ -276,22 +260,22 @@ def solve_tree_stacking(
             f"({len(tried)} attempts on grids {grids}){cut}; "
             "try --grid with another shape, fewer --piles, or another --seed"
         )
-    _, poses, tree, root = best
+    _, poses, tree = best
     if alternatives is not None:
         seen = {best[0]}
-        for q, _, p2, t2, r2 in sorted(ranked, key=lambda t: (t[0], t[1])):
+        for q, _, p2, t2 in sorted(ranked, key=lambda t: (t[0], t[1])):
             if len(alternatives) >= keep - 1:
                 break
             if q not in seen:
                 seen.add(q)
-                alternatives.append(stacking_from_poses(surface, g, p2, t2, root=r2))
-    return stacking_from_poses(surface, g, poses, tree, root=root)
+                alternatives.append(stacking_from_poses(surface, p2, t2))
+    return stacking_from_poses(surface, poses, tree)
 
 
 def _round(shared, task) -> tuple[list[tuple[Attempt, tuple | None]], bool]:
     """One round of every variant with one seed (run in a worker process).
 
-    Returns ([(attempt, (quality, poses, tree, root) or None)] in the variants' order, whether
+    Returns ([(attempt, (quality, poses, tree) or None)] in the variants' order, whether
     the time limit cut it short)."""
     surface, g, centers, piles, exact = shared
     grid, s, attempts, limit = task
@@ -311,9 +295,9 @@ def _round(shared, task) -> tuple[list[tuple[Attempt, tuple | None]], bool]:
         if found is None:
             out.append((Attempt(s, matches, False, -1, method), None))
             continue
-        poses, tree, root = found
-        q = _quality(surface, g, tree, root)
-        out.append((Attempt(s, matches, True, q[1], method), (q, poses, tree, root)))
+        poses, tree = found
+        q = _quality(surface, tree)
+        out.append((Attempt(s, matches, True, q[1], method), (q, poses, tree)))
         if limit.expired():
             break
     return out, limit.hit
@@ -327,17 +311,16 @@ def _tree_of(g: nx.Graph, poses, exact: bool = False):
     usable = usable_hinges(g, poses)
     best = None
     for hinges in ([exact_hinges(g, poses, usable, r) for r in (0, 1)] if exact else [usable]):
-        start = choose_root(n, hinges) if len(hinges) == n - 1 else 0
+        start = tree_centre(n, hinges) if len(hinges) == n - 1 else 0
         if bfs_tree(n, hinges, start) is None:
             continue
-        tree, root = best_tree(n, hinges, start)
-        depths = _depths(n, tree, root)
-        key = (max(depths), sum(depths))
+        tree = best_tree(n, hinges, start)
+        key = (tree.depth, sum(tree.depths))
         if best is None or key < best[0]:
-            best = (key, tree, root)
+            best = (key, tree)
     if best is None:
         return None
-    return poses, best[1], best[2]
+    return poses, best[1]
 
 
 MATCH_REFS = 18
@@ -364,17 +347,16 @@ def _match(g: nx.Graph, paths, cells, n: int, exact: bool = False):
             hinges = usable_hinges(g, poses)
             if parity is not None:
                 hinges = exact_hinges(g, poses, hinges, parity)
-            tree, root = best_tree(n, hinges, r)
-            depths = _depths(n, tree, root)
-            key = (max(depths), sum(depths))
+            tree = best_tree(n, hinges, r)
+            key = (tree.depth, sum(tree.depths))
             if best is None or key < best[0]:
-                best = (key, poses, tree, root)
+                best = (key, poses, tree)
         # the first two piles' reference panels usually suffice; the rest only if none connected
         if best is not None and len(refs) > 6 and r == refs[5]:
             break
     if best is None:
         return None
-    return best[1], best[2], best[3]
+    return best[1], best[2]
 
 
 def solve(

@@ -51,21 +51,19 @@ when the limit is reached (the statistics say whether optimality was proven).
 from __future__ import annotations
 
 import math
-import os
 import time
-from collections.abc import Mapping
 
 import networkx as nx
 
 from fabkit.errors import InputError, SolverFailed
-from fabkit.exchange.stacking_json import read_json
 from fabkit.graph import dual_graph
-from fabkit.kinematics import Pose, bfs_order, child_pose
+from fabkit.kinematics import Pose, child_pose
 from fabkit.progress import SILENT, Progress
 from fabkit.stacking.budget import TimeLimit, as_limit
-from fabkit.stacking.build import choose_root, stacking_from_poses
+from fabkit.stacking.build import stacking_from_poses
 from fabkit.stacking.model import Stacking
 from fabkit.surface.quad import QuadSurface
+from fabkit.tree import Tree
 
 FOLD_NAMES = ("valley", "mountain", "side")
 _VALLEY, _MOUNTAIN, _SIDE = 0, 1, 2
@@ -77,108 +75,18 @@ budget, so the stacking of a given tree is the same on any machine."""
 """Nodes between two looks at the clock (and progress updates)."""
 
 
-# ------------------------------------------------------------------------------ tree file
-
-
-def _is_int(x) -> bool:
-    return isinstance(x, int) and not isinstance(x, bool)
-
-
-def load_tree(
-    surface: QuadSurface,
-    tree_file: str | os.PathLike | Mapping,
-    graph: nx.Graph | None = None,
-) -> tuple[int | None, list[tuple[int, int]]]:
-    """Read a tree file: ``(root or None, edges)`` checked against ``surface``'s dual graph.
-
-    The file is a JSON object with either ``"hinges": [{"parent": p, "child": c}, ...]`` (as in
-    a ``fabkit.stacking/1`` file, whose other fields are ignored) or ``"edges": [[u, v], ...]``,
-    and an optional ``"root"``. ``tree_file`` may also be the already parsed object. Raises
-    :class:`InputError` (one line naming the file) when it cannot be read, or the edges are not
-    mesh edges of the model, not n - 1 of them, or do not form a spanning tree. Cost: O(n).
-    """
-    g = dual_graph(surface) if graph is None else graph
-    n = surface.n_faces
-    if isinstance(tree_file, Mapping):
-        name, d = "tree", tree_file
-    else:
-        name = str(tree_file)
-        d = read_json(tree_file, "the tree file", "a JSON tree file")
-
-    def bad(what: str) -> InputError:
-        return InputError(f"{name}: {what}; give a spanning tree of the model's dual graph as "
-                          '{"root": r, "edges": [[u, v], ...]} or {"hinges": [{"parent": p, '
-                          '"child": c}, ...]}')
-
-    if not isinstance(d, Mapping):
-        raise bad(f"not a JSON object (found {type(d).__name__})")
-    edges: list[tuple[int, int]] = []
-    if "hinges" in d:
-        rows = d["hinges"]
-        if not isinstance(rows, list):
-            raise bad(f"'hinges' is {type(rows).__name__}, expected a list")
-        for i, h in enumerate(rows):
-            if not isinstance(h, Mapping) or not _is_int(h.get("parent")) \
-                    or not _is_int(h.get("child")):
-                raise bad(f"hinges[{i}] is {str(h)[:60]}, expected "
-                          '{"parent": panel, "child": panel}')
-            edges.append((h["parent"], h["child"]))
-    elif "edges" in d:
-        rows = d["edges"]
-        if not isinstance(rows, list):
-            raise bad(f"'edges' is {type(rows).__name__}, expected a list")
-        for i, e in enumerate(rows):
-            if not isinstance(e, list) or len(e) != 2 or not all(_is_int(v) for v in e):
-                raise bad(f"edges[{i}] is {str(e)[:60]}, expected [panel, panel]")
-            edges.append((e[0], e[1]))
-    else:
-        raise bad("neither 'hinges' nor 'edges' is given")
-    root = d.get("root")
-    if root is not None and (not _is_int(root) or not 0 <= root < n):
-        raise bad(f"root {str(root)[:30]} is not a panel id 0..{n - 1}")
-    for i, (u, v) in enumerate(edges):
-        for w in (u, v):
-            if not 0 <= w < n:
-                raise bad(f"edge {i} ({u}, {v}): panel {w} is not a panel id 0..{n - 1} of "
-                          f"{surface.name}")
-        if u == v or not g.has_edge(u, v):
-            raise bad(f"edge {i} ({u}, {v}) is not a mesh edge of {surface.name} "
-                      "(the panels share no edge)")
-    if len(edges) != n - 1:
-        raise bad(f"{len(edges)} edges, a spanning tree of {n} panels has {n - 1}")
-    seen = set()
-    for u, v in edges:
-        key = (min(u, v), max(u, v))
-        if key in seen:
-            raise bad(f"edge ({u}, {v}) is given twice")
-        seen.add(key)
-    t = nx.Graph()
-    t.add_nodes_from(range(n))
-    t.add_edges_from(edges)
-    if n > 0 and not nx.is_connected(t):
-        k = nx.number_connected_components(t)
-        raise bad(f"the edges do not form a spanning tree ({k} separate pieces, so a cycle)")
-    return root, edges
-
-
 # ------------------------------------------------------------------------------ the search
 
 
-def eq9_bound(n: int, edges: list[tuple[int, int]]) -> int:
+def eq9_bound(tree: Tree) -> int:
     """The upper bound of Eq. 9 on the piles of T_s: 1 + n_D3 + 2 n_D4. Cost: O(n)."""
-    deg = [0] * n
-    for u, v in edges:
-        deg[u] += 1
-        deg[v] += 1
+    deg = tree.degrees
     return 1 + sum(1 for d in deg if d == 3) + 2 * sum(1 for d in deg if d >= 4)
 
 
-def degree_lower_bound(n: int, edges: list[tuple[int, int]]) -> int:
+def degree_lower_bound(tree: Tree) -> int:
     """Least piles of any stacking of T_s: 3 with a D4 panel, 2 with a D3 panel, else 1."""
-    deg = [0] * n
-    for u, v in edges:
-        deg[u] += 1
-        deg[v] += 1
+    deg = tree.degrees
     top = max(deg, default=0)
     return 3 if top >= 4 else 2 if top == 3 else 1
 
@@ -186,28 +94,10 @@ def degree_lower_bound(n: int, edges: list[tuple[int, int]]) -> int:
 class _Search:
     """Depth-first branch and bound over the panels in breadth-first order (module docstring)."""
 
-    def __init__(self, g: nx.Graph, n: int, root: int, edges: list[tuple[int, int]]) -> None:
-        self.n = n
-        adj: list[list[int]] = [[] for _ in range(n)]
-        for u, v in edges:
-            adj[u].append(v)
-            adj[v].append(u)
-        parent = [-1] * n
-        children: list[list[int]] = [[] for _ in range(n)]
-        seen = [False] * n
-        seen[root] = True
-        stack = [root]
-        while stack:  # parents from the root; children sorted by id
-            u = stack.pop()
-            for v in sorted(adj[u]):
-                if not seen[v]:
-                    seen[v] = True
-                    parent[v] = u
-                    children[u].append(v)
-                    stack.append(v)
-        for c in children:
-            c.sort()
-        self.order = order = bfs_order(root, children)
+    def __init__(self, g: nx.Graph, tree: Tree) -> None:
+        self.n = n = tree.n
+        parent, children = tree.parent, tree.children
+        self.order = order = tree.order
         self.pos = pos = [0] * n
         for k, v in enumerate(order):
             pos[v] = k
@@ -239,8 +129,8 @@ class _Search:
             self.frontier[k] = tuple(
                 (j, tuple(c for c in kids_pos[j] if c >= k))
                 for j in range(lo, k) if kids_pos[j] and kids_pos[j][-1] >= k)
-        self.upper = eq9_bound(n, edges)
-        self.lower = degree_lower_bound(n, edges)
+        self.upper = eq9_bound(tree)
+        self.lower = degree_lower_bound(tree)
 
     def run(self, max_piles: int, limit: TimeLimit, node_limit: int | None,
             progress_advance, stats: dict) -> list[tuple] | None:
@@ -403,7 +293,7 @@ class _Search:
 
 def stack_given_tree(
     surface: QuadSurface,
-    tree_file: str | os.PathLike | Mapping,
+    tree: Tree,
     graph: nx.Graph | None = None,
     time_limit: TimeLimit | float | None = 60.0,
     progress: Progress = SILENT,
@@ -412,8 +302,8 @@ def stack_given_tree(
 ) -> Stacking:
     """The most compact stacking of the given tree: fewest piles, then fewest levels (Sec. 3.1).
 
-    ``tree_file`` is read by :func:`load_tree` (its root, else the tree centre of
-    :func:`~fabkit.stacking.build.choose_root`). Branch and bound as in the module docstring,
+    ``tree`` is T_s hung from its root (a tree file is read by
+    :func:`fabkit.exchange.tree_json.load_tree`). Branch and bound as in the module docstring,
     starting from the Eq. 9 bound. When ``node_limit`` search nodes (a work budget: the same
     answer on any machine) or the ``time_limit`` (seconds or a
     :class:`~fabkit.stacking.budget.TimeLimit`; it only cuts the search short, and then
@@ -431,11 +321,12 @@ def stack_given_tree(
     t0 = time.perf_counter()
     g = dual_graph(surface) if graph is None else graph
     n = surface.n_faces
-    root, edges = load_tree(surface, tree_file, g)
     if n == 0:
         raise InputError(f"{surface.name}: the model has no panels; give a model with faces")
-    r = choose_root(n, edges) if root is None else root
-    search = _Search(g, n, r, edges)
+    if tree.n != n:
+        raise InputError(f"{surface.name}: the tree has {tree.n} panels, the model {n}; "
+                         "give a tree of this model")
+    search = _Search(g, tree)
     st = {"nodes": 0, "pruned": 0, "dead": 0, "collisions": 0, "leaves": 0, "improvements": 0,
           "eq9_bound": search.upper, "lower_bound": search.lower, "eq9_held": True,
           "timed_out": False, "first_leaf_nodes": -1}
@@ -456,10 +347,10 @@ def stack_given_tree(
         raise SolverFailed(
             f"{surface.name}: no stacking of the given tree found in {seconds:.1f} s "
             f"({st['nodes']} search nodes); give a longer --time-limit")
-    poses = [None] * n
+    poses = [Pose(0, 0, 0, 0, 1)] * n
     for k, (x, y, z, o, f) in enumerate(best):
         poses[search.order[k]] = Pose(x, y, z, o, f)
-    out = stacking_from_poses(surface, g, poses, edges, root=r)
+    out = stacking_from_poses(surface, poses, Tree(n, tree.root, tree.parent))
     cells = {(p.x, p.y) for p in poses}
     st["piles"] = len(cells)
     st["levels"] = max(p.z for p in poses) - min(p.z for p in poses) + 1
@@ -469,4 +360,4 @@ def stack_given_tree(
     return out
 
 
-__all__ = ["degree_lower_bound", "eq9_bound", "load_tree", "stack_given_tree"]
+__all__ = ["degree_lower_bound", "eq9_bound", "stack_given_tree"]

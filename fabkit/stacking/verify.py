@@ -17,7 +17,6 @@ other rule holds).
 from __future__ import annotations
 
 import math
-from collections import deque
 from dataclasses import dataclass
 
 import numpy as np
@@ -25,6 +24,7 @@ import numpy as np
 from fabkit.exchange.stacking_json import FORMAT, is_whole_number, stacking_to_dict
 from fabkit.stacking import metrics as _metrics
 from fabkit.stacking.model import FOLDS, Stacking
+from fabkit.tree import Tree, breadth_first
 
 MAX_PER_CHECK = 10
 """Violations listed per check before the rest are summarised in one line."""
@@ -302,19 +302,11 @@ def verify_dict(d) -> list[Violation]:
         children: list[list[int]] = [[] for _ in range(n)]
         for _, p, c, _, _ in hinges:
             children[p].append(c)
-        reached = [False] * n
-        reached[root] = True
-        queue = deque([root])
-        count = 1
-        while queue:
-            u = queue.popleft()
-            for w in children[u]:
-                if not reached[w]:
-                    reached[w] = True
-                    count += 1
-                    queue.append(w)
+        reached = breadth_first(children, root)[0]
+        count = len(reached)
         if count != n:
-            lost = [i for i in range(n) if not reached[i]]
+            hit = set(reached)
+            lost = [i for i in range(n) if i not in hit]
             out.add("rule 3", f"{len(lost)} panel(s) cannot be reached from root {root} through "
                     f"the hinges (a cycle or a missing hinge): {lost[:MAX_PER_CHECK]}"
                     f"{' ...' if len(lost) > MAX_PER_CHECK else ''}")
@@ -380,7 +372,8 @@ def _same(a, b) -> bool:
 def _check_metrics(m: dict, n: int, root: int, hinges, cells, levels, out: _Out) -> None:
     """The metrics fixed by the data alone must match a recomputation (when present)."""
     want = _metrics.pile_metrics(cells, levels)
-    want.update(_metrics.tree_metrics(n, root, [(p, c) for _, p, c, _, _ in hinges]))
+    tree = Tree.from_hinges(n, root, [(p, c, fold) for _, p, c, fold, _ in hinges])
+    want.update(_metrics.tree_metrics(tree))
     for key in _metrics.EXACT_METRICS:
         if key in m and not _same(m[key], want[key]):
             out.add("metrics", f"{key} is {_short(m[key])} but the stacking has "

@@ -1,0 +1,31 @@
+"""Hand-made stackings the tests need beside the solver's (imported as ``helpers``).
+
+A flat strip is no built-in model, and its hinges are chosen here on purpose (all side folds,
+or one pile): the fabrication, check and export tests use it for products whose every hinge is
+of one kind. The stacked state comes from the library's kinematics, never from a copy of it.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from fabkit.graph import dual_graph
+from fabkit.kinematics import Pose, stack_tree, stacked_corners
+from fabkit.stacking.model import Hinge, Stacking
+from fabkit.surface.quad import QuadSurface
+from fabkit.tree import Tree
+
+
+def strip_stacking(length: int = 2, fold: str = "side") -> Stacking:
+    """An open flat strip of ``length`` panels (front up) in one chain of ``fold`` hinges:
+    "side" puts every panel in its own pile (bridges only), else one pile (valley and
+    mountain alternating)."""
+    verts = [(x, y, 0) for y in (0, 1) for x in range(length + 1)]
+    faces = [(x, x + 1, length + 2 + x, length + 1 + x) for x in range(length)]
+    surface = QuadSurface(f"strip-{length}", np.array(verts), np.array(faces))
+    hinges = [(a, a + 1, fold if fold == "side" else ("valley" if a % 2 == 0 else "mountain"))
+              for a in range(length - 1)]
+    tree = Tree.from_hinges(length, 0, hinges)
+    poses = stack_tree(dual_graph(surface), tree, Pose(0, 0, 0, 0, 1))
+    return Stacking(surface, 0, tuple(Hinge(p, c, f) for p, c, f in hinges),
+                    stacked_corners(poses))
