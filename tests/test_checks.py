@@ -2,13 +2,22 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 from helpers import strip_stacking
+from manifold3d import Manifold
 
 from fabkit.checks.collide import candidate_pairs
 from fabkit.checks.run import checks_dict, failed, run_checks
-from fabkit.checks.solids import check_folded, check_hinges, check_motion, check_stacked
+from fabkit.checks.solids import (
+    check_folded,
+    check_hinges,
+    check_motion,
+    check_solids,
+    check_stacked,
+)
 from fabkit.fabrication.assembly import build_assembly
 from fabkit.fabrication.template import load_template
 from fabkit.stacking.hamiltonian import hamiltonian_stacking
@@ -117,3 +126,44 @@ def test_broad_phase_finds_exactly_the_touching_boxes():
                       [0.5, 0.5, 0.5, 0.7, 0.7, 0.7]], float)
     assert candidate_pairs(boxes, 0.0).tolist() == [[0, 3]]
     assert candidate_pairs(boxes, 0.1).tolist() == [[0, 1], [0, 3]]
+
+
+# ---------------------------------------------------------------- negative tests: motion, solids
+
+
+@pytest.mark.parametrize("turn, collides", [(np.pi, True), (-np.pi, False)])
+def test_motion_finds_a_child_swung_through_its_parent(tpl, turn, collides):
+    """A flat strip of side folds, hinge 0 told to end half a turn away: towards the panels'
+    backs (its axis lies beyond their fronts) the child sweeps through its parent, which the
+    motion check must report with the pair and the step; towards the fronts it clears."""
+    asm = build_assembly(strip_stacking(3, "side"), tpl)
+    ax = asm.axes[0]
+    asm.axes[0] = dataclasses.replace(ax, folded_angle=ax.stacked_angle + turn)
+    r = check_motion(asm, steps=4)
+    assert r.fails is False  # a finding, never a failure of `fabkit check`
+    if collides:
+        assert not r.ok and r.measured["first_collision_t"] == 0.75
+        assert r.worst and "panel-0000 x panel-0001" in r.worst[0]
+    else:
+        assert r.ok and r.measured["first_collision_t"] is None and r.worst == []
+
+
+def test_solids_fail_on_an_empty_part(l14):
+    real = l14.part
+    l14.part = lambda b: Manifold() if b.kind == "pin" else real(b)
+    r = check_solids(l14)
+    assert not r.ok and any("hinge-" in w and "volume 0" in w for w in r.worst)
+
+
+@pytest.mark.parametrize("scale", [(1.5, 1, 1), (-1, 1, 1)])
+def test_solids_fail_on_a_placement_that_is_no_rigid_motion(l14, scale):
+    """A stretched or mirrored body placement is no rigid motion of its part."""
+    b = l14.bodies[3]
+    b.local = b.local @ np.diag([*scale, 1.0])
+    r = check_solids(l14)
+    assert not r.ok and r.worst == ["a placement is not a rigid motion"]
+
+
+def test_solids_pass_on_the_good_product(l14):
+    r = check_solids(l14)
+    assert r.ok and r.worst == [] and r.measured["min_volume_mm3"] > 0

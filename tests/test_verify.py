@@ -423,6 +423,15 @@ def test_random_single_tamper(data):
         assert normalised(d) == normalised(BASES[base]), (path, kind)
 
 
+def test_a_net_hinge_moved_to_another_flat_neighbour_is_another_valid_tree():
+    """Found by test_random_single_tamper: in the flat net, panel 8 hung on 5 instead of 7 is
+    still one tree of side folds keeping every rule, and both verify and the oracle say so."""
+    d = copy.deepcopy(BASES["net"])
+    h = next(h for h in d["hinges"] if h["child"] == 8)
+    h["parent"] = 5
+    assert verify_dict(d) == [] and oracle_valid(d)
+
+
 def normalised(d: dict) -> dict:
     d = copy.deepcopy(d)
     used = sorted({i for f in d["model"]["faces"] for i in f})
