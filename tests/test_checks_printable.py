@@ -4,11 +4,11 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from helpers import strip_stacking
 
 from fabkit.checks.printable import check_printable, find_islands
 from fabkit.fabrication import csg
 from fabkit.fabrication.assembly import Body, build_assembly
-from fabkit.fabrication.source import strip_stacking
 from fabkit.fabrication.template import load_template
 
 

@@ -6,16 +6,17 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from helpers import strip_stacking
 
 from fabkit.checks.shape import SHAPE_TOL_MM, check_shape, fit_similarity
 from fabkit.exchange.stacking_json import read_stacking
 from fabkit.fabrication.assembly import build_assembly
-from fabkit.fabrication.source import strip_stacking
 from fabkit.fabrication.template import load_template
 from fabkit.graph import dual_graph
 from fabkit.kinematics import Pose, stack_tree, stacked_corners
 from fabkit.stacking.model import Hinge, Stacking
 from fabkit.surface.voxels import surface_from_voxels
+from fabkit.tree import Tree
 
 DATA = Path(__file__).parent / "data"
 
@@ -37,7 +38,8 @@ def cube_stacking(leaf_fold: str = "valley") -> Stacking:
     s, n = face[(0, -1, 0)], face[(0, 1, 0)]
     hinges = [(b, w, "side"), (b, e, "side"), (b, n, "valley"), (e, t, leaf_fold),
               (w, s, "valley")]
-    poses = stack_tree(dual_graph(surf), b, hinges, Pose(0, 0, 0, 0, 1))
+    poses = stack_tree(dual_graph(surf), Tree.from_hinges(surf.n_faces, b, hinges),
+                       Pose(0, 0, 0, 0, 1))
     return Stacking(surf, b, tuple(Hinge(*h) for h in hinges), stacked_corners(poses))
 
 

@@ -16,13 +16,14 @@ import zipfile
 import numpy as np
 import pytest
 import trimesh
+from helpers import strip_stacking
 
 from fabkit.export.meshes import MeshCache, read_3mf_bodies
 from fabkit.export.orient import _face_frames, folded_placement
 from fabkit.export.run import export_all
 from fabkit.fabrication.assembly import build_assembly
-from fabkit.fabrication.source import path_stacking, strip_stacking
 from fabkit.fabrication.template import load_template
+from fabkit.stacking.hamiltonian import hamiltonian_stacking
 from fabkit.surface.readers import load_surface
 
 NS = "{http://schemas.microsoft.com/3dmanufacturing/core/2015/02}"
@@ -49,7 +50,7 @@ max_print_height = 500
 @pytest.fixture(scope="module")
 def l14(tmp_path_factory):
     """l-14 in one pile (14 levels, 27 bodies) exported; its assembly and folder."""
-    asm = build_assembly(path_stacking(load_surface("l-14")), load_template("fdm-pla"))
+    asm = build_assembly(hamiltonian_stacking(load_surface("l-14")), load_template("fdm-pla"))
     out = tmp_path_factory.mktemp("l14")
     export_all(asm, out, step=False)
     return asm, out
