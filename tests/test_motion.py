@@ -10,13 +10,13 @@ import shutil
 
 import numpy as np
 import pytest
+from helpers import strip_stacking
 
 from fabkit.checks.replay import read_folder, replay, replay_folder
 from fabkit.errors import InputError
 from fabkit.exchange.unfold_json import dumps_unfold, plan_from_dict, read_unfold, write_unfold
 from fabkit.export.run import export_all
 from fabkit.fabrication.assembly import build_assembly
-from fabkit.fabrication.source import strip_stacking
 from fabkit.fabrication.template import load_template
 from fabkit.motion import MotionBlocked, plan_unfolding
 from fabkit.motion.planner import Scene
