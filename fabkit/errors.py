@@ -1,7 +1,8 @@
 """Errors that reach the user: each carries one line that names what is wrong and what to do.
 
 The command line maps them to exit codes: :class:`InputError` -> 2 (bad input or options),
-:class:`CheckFailed` -> 1 (a product check did not hold). Anything else is a bug.
+:class:`SolverFailed` -> 1 (no valid result within the budget); a product check that does not
+hold is exit 1 too, decided by the command from the check results. Anything else is a bug.
 """
 
 from __future__ import annotations
@@ -17,12 +18,6 @@ class InputError(FabkitError):
     """Bad input file, model name or option: one line, exit status 2, nothing written."""
 
     exit_code = 2
-
-
-class CheckFailed(FabkitError):
-    """A check of a product (stacking rules, solids, clearances) failed: exit status 1."""
-
-    exit_code = 1
 
 
 class SolverFailed(FabkitError):

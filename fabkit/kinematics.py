@@ -163,8 +163,9 @@ def folds_from_poses(poses: Sequence[Pose], edges: Iterable[tuple[int, int]]) ->
     return out
 
 
-def _rotations(points: np.ndarray, axes: np.ndarray, angles: np.ndarray) -> np.ndarray:
-    """(T, 4, 4) rotations by ``angles`` (T,) about the line through ``points`` along ``axes``."""
+def axis_rotations(points: np.ndarray, axes: np.ndarray, angles: np.ndarray) -> np.ndarray:
+    """(T, 4, 4) rotations by ``angles`` (T,) about the line through ``points`` along ``axes``
+    (right-hand rule; Rodrigues' formula). Cost: O(T)."""
     u = axes / np.linalg.norm(axes, axis=-1, keepdims=True)
     c, s = np.cos(angles), np.sin(angles)
     ux, uy, uz = u[..., 0], u[..., 1], u[..., 2]
@@ -209,7 +210,7 @@ def fold_out(
         a = graph.edges[p, c]["sides"][p]
         f = surface.faces[p]
         point, axis = v[f[a]], v[f[(a + 1) % 4]] - v[f[a]]
-        out[:, c] = out[:, p] @ _rotations(point, axis, offsets[:, c])
+        out[:, c] = out[:, p] @ axis_rotations(point, axis, offsets[:, c])
     return out
 
 
@@ -389,6 +390,6 @@ def unfold_frames(
         h = by_child[c]
         p = h.parent
         angle = t * (h.folded_angle - h.stacked_angle)
-        rot = _rotations(h.point, h.direction, np.array(angle))
+        rot = axis_rotations(h.point, h.direction, np.array(angle))
         out[c] = out[p] @ inv[p] @ rot @ frames[c]
     return out

@@ -194,8 +194,3 @@ class Tree:
     def centre(self) -> int:
         """This tree's centre (:func:`tree_centre`); independent of the root."""
         return tree_centre(self.n, self.edges())
-
-    def rerooted(self, root: int) -> Tree:
-        """The same undirected tree hung from ``root`` (folds are dropped: they depend on
-        which end of a hinge is the parent)."""
-        return Tree.from_edges(self.n, self.edges(), root)

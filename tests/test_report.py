@@ -14,7 +14,7 @@ from matplotlib.image import imread
 from fabkit.cli import main
 from fabkit.errors import InputError
 from fabkit.graph import dual_graph
-from fabkit.kinematics import _rotations, hinge_axes, poses_of, stacked_frame, unfold_frames
+from fabkit.kinematics import axis_rotations, hinge_axes, poses_of, stacked_frame, unfold_frames
 from fabkit.report import render_pictures, render_solids, viewer_data, write_report
 from fabkit.report.html import read_checks
 from fabkit.report.pictures import palette, pile_index
@@ -119,7 +119,7 @@ def _compose(data: dict, t: float) -> np.ndarray:
     order = [data["root"]]
     for p in order:
         for h in by_parent.get(p, []):
-            rot = _rotations(np.array(h["point"]), np.array(h["direction"]),
+            rot = axis_rotations(np.array(h["point"]), np.array(h["direction"]),
                              np.array(t * (h["folded"] - h["stacked"])))
             out[h["child"]] = out[p] @ inv[p] @ rot @ frames[h["child"]]
             order.append(h["child"])

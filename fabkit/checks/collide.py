@@ -83,8 +83,7 @@ class PairMeter:
         self.evaluated = 0
         self.booleans = 0
 
-    def measure(self, key_a, key_b, ta: np.ndarray, tb: np.ndarray,
-                box_a: np.ndarray | None = None, box_b: np.ndarray | None = None) -> PairMeasure:
+    def measure(self, key_a, key_b, ta: np.ndarray, tb: np.ndarray) -> PairMeasure:
         rel = np.linalg.solve(ta, tb)
         ck = (repr(key_a), repr(key_b), tuple(np.round(rel[:3], 6).ravel().tolist()))
         got = self.cache.get(ck)

@@ -34,7 +34,7 @@ import numpy as np
 from manifold3d import CrossSection, JoinType, OpType
 
 from fabkit.checks.collide import candidate_pairs, world_aabbs
-from fabkit.checks.solids import CheckResult, _local_boxes
+from fabkit.checks.solids import CheckResult, local_boxes
 from fabkit.errors import InputError
 from fabkit.fabrication.assembly import Assembly
 from fabkit.progress import SILENT, Progress
@@ -100,7 +100,7 @@ class _Slicer:
         self.asm, self.h, self.tr = asm, h, transforms
         self.cache: dict[tuple, _Key] = {}
         self.grow = h * math.tan(math.radians(OVERHANG_DEG))
-        boxes = world_aabbs(_local_boxes(asm), transforms)
+        boxes = world_aabbs(local_boxes(asm), transforms)
         self.boxes = boxes
         self.z0 = float(boxes[:, 2].min())
         self.first = np.empty(len(asm.bodies), np.int64)

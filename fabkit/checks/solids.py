@@ -85,7 +85,9 @@ def _plain(x):
     return x
 
 
-def _local_boxes(asm: Assembly) -> np.ndarray:
+def local_boxes(asm: Assembly) -> np.ndarray:
+    """(B, 6) bounding box (min xyz, max xyz) of every body in its part's frame, one
+    bounding_box() per distinct part. Cost: O(B)."""
     cache: dict = {}
     out = np.empty((len(asm.bodies), 6))
     for i, b in enumerate(asm.bodies):
@@ -137,9 +139,9 @@ def check_solids(asm: Assembly) -> CheckResult:
 
 # --- 2. stacked state ------------------------------------------------------------------------
 def pair_check(asm: Assembly, transforms: np.ndarray, need_gap: float, progress: Progress,
-               name: str, step: str):
+               step: str):
     """Broad + narrow phase over all bodies at ``transforms``: returns pairs, gaps, overlaps."""
-    boxes = world_aabbs(_local_boxes(asm), transforms)
+    boxes = world_aabbs(local_boxes(asm), transforms)
     pairs = candidate_pairs(boxes, need_gap)
     meter = PairMeter(_part_of(asm), search=max(need_gap * 2, 0.5), touch=GAP_TOL)
     with progress.step(step, total=len(pairs)) as advance:
@@ -153,7 +155,7 @@ def check_stacked(asm: Assembly, progress: Progress = SILENT) -> CheckResult:
     t0 = time.perf_counter()
     tpl = asm.template
     tr = asm.transforms()
-    pairs, gaps, vols, meter = pair_check(asm, tr, tpl.gap, progress, "stacked", "stacked pairs")
+    pairs, gaps, vols, meter = pair_check(asm, tr, tpl.gap, progress, "stacked pairs")
     joined = np.array([(int(i), int(j)) in asm.joined for i, j in pairs.tolist()], bool) \
         if len(pairs) else np.zeros(0, bool)
     floor = float(tpl.get("process.min_clearance"))
@@ -282,7 +284,7 @@ def lattice_mismatch(asm: Assembly, frames: np.ndarray) -> dict:
 
 def overlap_check(asm: Assembly, frames: np.ndarray, progress: Progress, step: str):
     tr = asm.transforms(frames=frames)
-    boxes = world_aabbs(_local_boxes(asm), tr)
+    boxes = world_aabbs(local_boxes(asm), tr)
     pairs = candidate_pairs(boxes, 0.0)
     meter = PairMeter(_part_of(asm), search=0.05, touch=GAP_TOL)
     with progress.step(step, total=len(pairs)) as advance:

@@ -1,5 +1,7 @@
 """Read and write the stacking file ``fabkit.stacking/1`` (spec ``stacking-format.md``).
 
+The file's data (format tag, whole numbers, the JSON object of a stacking) is defined in the
+core, :mod:`fabkit.stacking.filedata`; this module turns it into text and files and back.
 Writing is byte-stable: the same :class:`~fabkit.stacking.model.Stacking` always gives the same
 text (fixed key order, one vertex / face / hinge / stacked square per line, metric floats
 rounded to :data:`fabkit.stacking.metrics.DIGITS` significant digits, ``seconds`` and any other
@@ -11,7 +13,6 @@ stacking rules themselves are checked by :mod:`fabkit.stacking.verify`.
 from __future__ import annotations
 
 import json
-import math
 import os
 import tempfile
 from pathlib import Path
@@ -19,53 +20,14 @@ from pathlib import Path
 import numpy as np
 
 from fabkit.errors import InputError
-from fabkit.stacking.metrics import round_float
+from fabkit.stacking.filedata import (  # the file's data; re-exported for the readers here
+    FORMAT,
+    TIME_KEYS,
+    is_whole_number,
+    stacking_to_dict,
+)
 from fabkit.stacking.model import Hinge, Stacking
 from fabkit.surface.quad import QuadSurface
-
-FORMAT = "fabkit.stacking/1"
-"""The format tag of the stacking file."""
-TIME_KEYS = ("seconds",)
-"""Metric names that vary between runs and therefore never go into the file (spec)."""
-
-
-def _plain(x):
-    """JSON-ready copy of ``x``: numpy scalars/arrays to Python, floats rounded, keys sorted."""
-    if isinstance(x, dict):
-        return {str(k): _plain(x[k]) for k in sorted(x, key=str)}
-    if isinstance(x, (list, tuple, np.ndarray)):
-        return [_plain(v) for v in (x.tolist() if isinstance(x, np.ndarray) else x)]
-    if isinstance(x, (bool, np.bool_)):
-        return bool(x)
-    if isinstance(x, (int, np.integer)):
-        return int(x)
-    if isinstance(x, (float, np.floating)):
-        return round_float(float(x))
-    return x
-
-
-def stacking_to_dict(st: Stacking) -> dict:
-    """The file's JSON object for ``st`` as plain Python data (keys in the spec's order).
-
-    ``metrics`` is included only when ``st.metrics`` is not empty, without ``seconds``; its
-    floats are rounded to DIGITS significant digits. Cost: O(n).
-    """
-    d: dict = {
-        "format": FORMAT,
-        "model": {
-            "name": str(st.surface.name),
-            "vertices": st.surface.vertices.tolist(),
-            "faces": st.surface.faces.tolist(),
-        },
-        "root": int(st.root),
-        "hinges": [{"parent": int(h.parent), "child": int(h.child), "fold": str(h.fold)}
-                   for h in st.hinges],
-        "stacked": np.asarray(st.stacked, dtype=np.int64).tolist(),
-    }
-    metrics = {k: v for k, v in st.metrics.items() if k not in TIME_KEYS}
-    if metrics:
-        d["metrics"] = _plain(metrics)
-    return d
 
 
 def _j(x) -> str:
@@ -165,20 +127,6 @@ def load_stacking_dict(path: str | os.PathLike) -> dict:
 
 def _bad(name: str, field: str, what: str) -> InputError:
     return InputError(f"{name}: field {field!r} {what}; fix or re-create the stacking file")
-
-
-MAX_COORD = 2**40
-"""Largest magnitude accepted for a whole number in the file (keeps int64 arithmetic safe)."""
-
-
-def is_whole_number(x) -> bool:
-    """Whole number in JSON: an int (not a bool) or a finite float with no fraction, of
-    magnitude at most MAX_COORD."""
-    if isinstance(x, bool):
-        return False
-    if isinstance(x, int):
-        return abs(x) <= MAX_COORD
-    return isinstance(x, float) and math.isfinite(x) and x == int(x) and abs(x) <= MAX_COORD
 
 
 def _whole_row(x, width: int) -> bool:

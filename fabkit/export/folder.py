@@ -77,7 +77,7 @@ def atomic_output_dir(out: Path) -> Iterator[Path]:
                          "choose a writable place") from None
     previous = signal.getsignal(signal.SIGTERM)
 
-    def _term(signum, frame):  # turn SIGTERM into an exception so cleanup runs
+    def _term(_signum, _frame):  # turn SIGTERM into an exception so cleanup runs
         raise KeyboardInterrupt
 
     try:

@@ -17,7 +17,6 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-import networkx as nx
 import numpy as np
 from manifold3d import Manifold
 
@@ -112,8 +111,7 @@ def _cradle_hinges(axes: list[HingeAxis], poses: list[Pose], tpl: Template) -> s
     return out
 
 
-def _side_specs(st: Stacking, graph: nx.Graph, poses: list[Pose], axes: list[HingeAxis],
-                tpl: Template):
+def _side_specs(st: Stacking, poses: list[Pose], axes: list[HingeAxis], tpl: Template):
     n = st.n
     cradle = _cradle_hinges(axes, poses, tpl)
     kinds: list[list[SideSpec | None]] = [[None] * 4 for _ in range(n)]
@@ -147,7 +145,7 @@ def build_assembly(st: Stacking, tpl: Template, progress: Progress = SILENT,
     hinges = [(h.parent, h.child, h.fold) for h in st.hinges]
     axes = hinge_axes(graph, poses, hinges, dims)
     frames = np.stack([stacked_frame(p, dims) for p in poses])
-    kinds, pspecs = _side_specs(st, graph, poses, axes, tpl)
+    kinds, pspecs = _side_specs(st, poses, axes, tpl)
     pb = builder or PartBuilder(tpl)
     bodies: list[Body] = []
     with progress.step("panel parts", total=len(set(kinds))) as advance:

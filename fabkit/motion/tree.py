@@ -14,14 +14,15 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from fabkit.kinematics import _rotations
+from fabkit.kinematics import axis_rotations
+from fabkit.tree import breadth_first
 
 
 def rotation(point: np.ndarray, direction: np.ndarray, angle: float) -> np.ndarray:
     """4x4 rotation by ``angle`` radians about the line through ``point`` along ``direction``
     (right-hand rule)."""
-    return _rotations(np.asarray(point, float), np.asarray(direction, float),
-                      np.array(float(angle)))
+    return axis_rotations(np.asarray(point, float), np.asarray(direction, float),
+                          np.array(float(angle)))
 
 
 @dataclass(frozen=True)
@@ -55,19 +56,12 @@ class HingeTree:
                 raise ValueError(f"panel {c} is the child of two hinges ({seen_child[c]}, {h})")
             seen_child[c] = h
             by_parent[p].append(h)
-        order: list[int] = []
-        stack = [root]
-        reached = {root}
-        i = 0
-        while i < len(stack):
-            p = stack[i]
-            i += 1
-            for h in by_parent[p]:
-                order.append(h)
-                stack.append(int(child_a[h]))
-                reached.add(int(child_a[h]))
+        # one breadth-first search (fabkit.tree), a parent's hinges in column order
+        kids = [[int(child_a[h]) for h in hs] for hs in by_parent]
+        reached = breadth_first(kids, root)[0]
+        order = [int(seen_child[c]) for c in reached[1:]]
         if len(reached) != n_panels or len(order) != len(parent_a):
-            missing = sorted(set(range(n_panels)) - reached)
+            missing = sorted(set(range(n_panels)) - set(reached))
             raise ValueError(f"the hinges do not join every panel to the root (unreached: "
                              f"{missing[:5]})")
         return HingeTree(n_panels, root, parent_a, child_a, np.asarray(point, float),
@@ -77,7 +71,7 @@ class HingeTree:
         """(F, 4, 4) motion of every panel from the stacked state for hinge ``angles`` (H,)
         radians. Cost: O(F)."""
         ang = np.asarray(angles, dtype=float)
-        rots = _rotations(self.point, self.direction, ang)  # (H, 4, 4)
+        rots = axis_rotations(self.point, self.direction, ang)  # (H, 4, 4)
         out = np.empty((self.n_panels, 4, 4))
         out[self.root] = np.eye(4)
         for h in self.order:

@@ -42,16 +42,17 @@ class GuaranteeReport:
 def cycle_stacking(
     graph: nx.Graph,
     piles: Sequence[Sequence[int]],
-    cycles: Sequence[bool],
     cells: Sequence[tuple[int, int]],
     root_orientation: int = 0,
     max_bridges: int | None = None,
 ) -> tuple[list[Pose], list[list[int]], list[tuple[int, int]]] | None:
     """Place piles one by one, each hung on its best bridge (see the module docstring).
 
-    ``piles[i]`` is a Hamiltonian path of part i; where ``cycles[i]`` it is a cycle and may be
-    cut anywhere, else only its two directions are tried. Returns (poses, paths, bridges) or
-    None when some pile finds no bridge. Cost: O(sum over piles of cut * h).
+    ``piles[i]`` is a Hamiltonian path of part i, read as a cycle and cut so that its panel
+    next to the bridge sits at the bridge's level (a path whose ends are not adjacent then
+    needs a second bridge for the segment after its seam, :func:`_attach_rest`). Returns
+    (poses, paths, bridges) or None when some pile finds no bridge.
+    Cost: O(sum over piles of cut * h).
     """
     n = graph.number_of_nodes()
     k = len(piles)
@@ -235,7 +236,7 @@ def check_guarantee(surface, k: int, grid: tuple[int, int] | None = None,
             continue
         for cells in placements:
             for o in range(4):
-                r = cycle_stacking(g, [list(a) for a in part.arcs], cycles, cells, o)
+                r = cycle_stacking(g, [list(a) for a in part.arcs], cells, o)
                 if r is not None:
                     return GuaranteeReport(
                         True, sum(cycles), k, True, len(r[2]),

@@ -140,7 +140,6 @@ def _candidates(g: nx.Graph, centers, piles: int, grid: tuple[int, int], seed: i
         cells = place_piles(hyper_weights(g, part.part_of(n), piles), grid, seed=seed)
         paths = zipper_paths(g, part.arcs, cells, seed=seed)
         yield f"{name}+zipper", None, paths, cells
-        cycles = list(part.cycles) if part.cycles else [False] * piles
         # Pile sides that face a neighbour depend on each pile's path: when no rotation of the
         # best placement lets every pile hang on a bridge, the next placements are tried.
         weights = hyper_weights(g, part.part_of(n), piles)
@@ -156,7 +155,7 @@ def _candidates(g: nx.Graph, centers, piles: int, grid: tuple[int, int], seed: i
             for o in range(4):
                 if limit.expired():
                     return
-                r = cycle_stacking(g, [list(a) for a in part.arcs], cycles, cells_p, o)
+                r = cycle_stacking(g, [list(a) for a in part.arcs], cells_p, o)
                 if r is not None:
                     hits += 1
                     yield f"{name}+cycle-cut", r[0], r[1], cells_p

@@ -21,6 +21,7 @@ table-1964 1964  a 28x25x2 top on four 2x2 legs 11 high
 
 from __future__ import annotations
 
+import difflib
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -126,13 +127,23 @@ def model(name: str) -> QuadSurface:
     """
     info = MODELS.get(name)
     if info is None:
-        from fabkit.surface.readers import _unknown_name
-
-        raise InputError(_unknown_name(name, sorted(MODELS)))
+        raise InputError(unknown_model(name))
     built = info.build()
     if isinstance(built, QuadSurface):
         return built
     return surface_from_voxels(built, name)
+
+
+def unknown_model(source: str) -> str:
+    """The one-line message for a name that is no file and no built-in model: the closest
+    model names (by spelling, then of the same kind), else all of them."""
+    names = sorted(MODELS)
+    close = difflib.get_close_matches(source.lower(), names, n=3, cutoff=0.4)
+    kind = source.lower().split("-")[0]
+    close += [n for n in names if n.split("-")[0] == kind and n not in close]
+    hint = f"closest models: {', '.join(close)}" if close else f"models: {', '.join(names)}"
+    return (f"{source}: no such file and no built-in model of that name; {hint} "
+            "(list them with 'fabkit models')")
 
 
 def list_models() -> list[tuple[str, int, str]]:

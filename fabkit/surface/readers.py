@@ -46,7 +46,6 @@ panels.
 
 from __future__ import annotations
 
-import difflib
 import io
 import logging
 import math
@@ -57,6 +56,7 @@ from pathlib import Path
 import numpy as np
 
 from fabkit.errors import InputError
+from fabkit.surface.models import MODELS, model, unknown_model
 from fabkit.surface.orient import edge_map, face_pieces, orient_consistently
 from fabkit.surface.quad import QuadSurface, validate
 from fabkit.surface.voxels import surface_from_voxels
@@ -97,8 +97,6 @@ def load_surface(
     Raises :class:`InputError` with one line naming the file and what to do.
     """
     _check_options(pitch, resolution)
-    from fabkit.surface.models import MODELS, model
-
     if isinstance(source, str) and source.lower() in MODELS:
         surface = model(source.lower())
         if name:
@@ -113,7 +111,7 @@ def load_surface(
                          "and its folders' permissions") from None
     if not exists:
         if isinstance(source, str) and _looks_like_name(source):
-            raise InputError(_unknown_name(source, sorted(MODELS))) from None
+            raise InputError(unknown_model(source)) from None
         raise InputError(f"{label}: no such file; check the path")
     if path.is_dir():
         raise InputError(f"{label}: is a folder, not a file; give a model file inside it")
@@ -167,15 +165,6 @@ def _check_options(pitch: float | None, resolution: int | None) -> None:
 
 def _looks_like_name(source: str) -> bool:
     return "/" not in source and "\\" not in source and Path(source).suffix.lower() not in SUFFIXES
-
-
-def _unknown_name(source: str, names: list[str]) -> str:
-    close = difflib.get_close_matches(source.lower(), names, n=3, cutoff=0.4)
-    kind = source.lower().split("-")[0]
-    close += [n for n in names if n.split("-")[0] == kind and n not in close]
-    hint = f"closest models: {', '.join(close)}" if close else f"models: {', '.join(names)}"
-    return (f"{source}: no such file and no built-in model of that name; {hint} "
-            "(list them with 'fabkit models')")
 
 
 def _read_bytes(path: Path, label: str) -> bytes:
@@ -305,14 +294,6 @@ def voxel_pieces(voxels: np.ndarray) -> list[tuple[int, int]]:
     sizes = np.bincount(labels, minlength=k)
     faces = np.bincount(labels, weights=exposed, minlength=k).astype(np.int64)
     return sorted(zip(sizes.tolist(), faces.tolist(), strict=True), key=lambda p: (-p[1], -p[0]))
-
-
-def exposed_face_count(voxels: np.ndarray) -> int:
-    """Number of faces of the surface of distinct ``voxels`` (N, 3), cavities not filled.
-
-    Cost: O(N log N) in numpy.
-    """
-    return sum(f for _, f in voxel_pieces(voxels))
 
 
 MAX_BOX_CELLS = 32 * 2**20
