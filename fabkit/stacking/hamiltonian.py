@@ -30,54 +30,86 @@ def _extend_rotate(
     adj: dict[int, list[int]], start: int, rng: np.random.Generator, max_rotations: int,
     limit: TimeLimit = NEVER,
 ) -> list[int] | None:
-    n = len(adj)
-    path = [start]
-    pos = {start: 0}
-    free_deg = {v: len(adj[v]) for v in adj}
-    for u in adj[start]:
-        free_deg[u] -= 1
+    """One attempt of the search from ``start`` (module docstring): extend the end by
+    Warnsdorff's rule while it has free neighbours, else rotate. Returns the Hamiltonian path,
+    or None after ``max_rotations`` rotations, when the end cannot rotate, or when ``limit``
+    expired (looked at every 64 rotations). Cost: O(n) extensions plus O(n) per rotation."""
+    walk = _Walk(adj, start)
     rotations = 0
-
-    def take(v: int) -> None:
-        pos[v] = len(path)
-        path.append(v)
-        for u in adj[v]:
-            free_deg[u] -= 1
-
-    while len(path) < n:
-        end = path[-1]
-        free = [u for u in adj[end] if u not in pos]
+    while len(walk.path) < len(adj):
+        free = walk.free_neighbours()
         if free:
-            best = min(free_deg[u] for u in free)
-            cands = [u for u in free if free_deg[u] == best]
-            take(cands[int(rng.integers(len(cands)))] if len(cands) > 1 else cands[0])
+            walk.take(walk.warnsdorff(free, rng))
             continue
         if rotations >= max_rotations:
             return None
         rotations += 1
         if rotations % 64 == 0 and limit.expired():
             return None
-        # rotation: end is adjacent to path[i]; new end becomes path[i + 1]
-        options = [pos[u] for u in adj[end] if pos[u] < len(path) - 2]
-        if not options:
-            if len(path) > 1 and rng.random() < 0.5:
-                path.reverse()
-                pos = {v: k for k, v in enumerate(path)}
-                continue
+        if not walk.rotate(rng):
             return None
-        good = [i for i in options if any(w not in pos for w in adj[path[i + 1]])]
+    return walk.path
+
+
+class _Walk:
+    """The path of one attempt: ``pos`` of each panel on it, ``free_deg`` of every panel (its
+    neighbours not on the path)."""
+
+    def __init__(self, adj: dict[int, list[int]], start: int) -> None:
+        self.adj = adj
+        self.path = [start]
+        self.pos = {start: 0}
+        self.free_deg = {v: len(adj[v]) for v in adj}
+        for u in adj[start]:
+            self.free_deg[u] -= 1
+
+    def free_neighbours(self) -> list[int]:
+        """Neighbours of the path's end that are not on the path."""
+        return [u for u in self.adj[self.path[-1]] if u not in self.pos]
+
+    def take(self, v: int) -> None:
+        """Extend the path by v."""
+        self.pos[v] = len(self.path)
+        self.path.append(v)
+        for u in self.adj[v]:
+            self.free_deg[u] -= 1
+
+    def warnsdorff(self, free: list[int], rng: np.random.Generator) -> int:
+        """Warnsdorff's rule: the free neighbour with the fewest free neighbours (ties at
+        random)."""
+        best = min(self.free_deg[u] for u in free)
+        cands = [u for u in free if self.free_deg[u] == best]
+        return cands[int(rng.integers(len(cands)))] if len(cands) > 1 else cands[0]
+
+    def rotate(self, rng: np.random.Generator) -> bool:
+        """One Posa rotation of the stuck end: the end is adjacent to path[i], so reversing the
+        tail after i makes path[i + 1] the new end; rotations whose new end has free
+        neighbours are preferred, and sometimes the whole path is reversed instead. False
+        when the end has no neighbour to rotate about (and the path is not reversed)."""
+        end = self.path[-1]
+        options = [self.pos[u] for u in self.adj[end] if self.pos[u] < len(self.path) - 2]
+        if not options:
+            if len(self.path) > 1 and rng.random() < 0.5:
+                self._reverse()
+                return True
+            return False
+        good = [i for i in options
+                if any(w not in self.pos for w in self.adj[self.path[i + 1]])]
         pick = good if good else options
         i = pick[int(rng.integers(len(pick)))]
         if not good and rng.random() < 0.2:
-            path.reverse()
-            pos = {v: k for k, v in enumerate(path)}
-            continue
-        tail = path[i + 1:]
+            self._reverse()
+            return True
+        tail = self.path[i + 1:]
         tail.reverse()
-        path[i + 1:] = tail
-        for k in range(i + 1, len(path)):
-            pos[path[k]] = k
-    return path
+        self.path[i + 1:] = tail
+        for k in range(i + 1, len(self.path)):
+            self.pos[self.path[k]] = k
+        return True
+
+    def _reverse(self) -> None:
+        self.path.reverse()
+        self.pos = {v: k for k, v in enumerate(self.path)}
 
 
 def hamiltonian_path(

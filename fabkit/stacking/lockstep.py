@@ -35,143 +35,183 @@ def lockstep_paths(
 
     A walk is a sequence of pile segments: consecutive panels share a mesh edge except where
     a stuck walk jumped to a new segment (joined to the tree by a bridge, never by a pile
-    edge).
-    Cost: O(n * deg * k) plus O(h) per rotation.
+    edge). Level by level, every walker that still has panels to claim takes one step
+    (:meth:`_Walks.step`). Cost: O(n * deg * k) plus O(h) per rotation.
     """
-    n = graph.number_of_nodes()
-    k = len(cells)
-    rng = np.random.default_rng(seed)
-    nb = grid_neighbours(cells)
-    adj = {v: sorted(graph[v]) for v in graph.nodes}
-    sizes = part_sizes(n, k)
-    owner = [-1] * n
-    udeg = [len(adj[v]) for v in range(n)]  # unclaimed neighbours
-    paths: list[list[int]] = [[] for _ in range(k)]
-    pos: list[dict[int, int]] = [{} for _ in range(k)]
+    walks = _Walks(graph, cells, seed)
+    if not walks.place_starts(start):
+        return None
+    for x in range(1, max(walks.sizes)):
+        for i in walks.order:
+            if not walks.stuck[i] and len(walks.paths[i]) == x < walks.sizes[i]:
+                walks.step(i, x)
+    return walks.paths if walks.complete() else None
 
-    def claim(i: int, v: int) -> None:
-        owner[v] = i
-        pos[i][v] = len(paths[i])
-        paths[i].append(v)
-        for u in adj[v]:
-            udeg[u] -= 1
 
-    # starts: walker 0 at a seed panel, the others on panels next to their grid neighbours' starts
-    s0 = int(rng.integers(n)) if start is None else start
-    order = grid_order(nb, 0)
-    claim(order[0], s0)
-    for i in order[1:]:
-        placed = [paths[j][0] for j in nb[i] if paths[j]]
-        best, best_key = None, None
-        # candidates: unclaimed panels within distance 2 of the placed starts
+class _Walks:
+    """The k walks and who owns which panel; each method is one step of the module docstring.
+
+    ``paths[i]`` is walker i's walk, ``pos[i]`` the index of each of its panels in it,
+    ``owner[v]`` the walker that claimed v (-1: unclaimed), ``udeg[v]`` v's unclaimed
+    neighbours, ``sizes[i]`` the panels walker i must claim (its pile height).
+    """
+
+    def __init__(self, graph: nx.Graph, cells: Sequence[tuple[int, int]], seed: int) -> None:
+        self.graph = graph
+        self.n = n = graph.number_of_nodes()
+        self.k = k = len(cells)
+        self.rng = np.random.default_rng(seed)
+        self.nb = grid_neighbours(cells)
+        self.adj = {v: sorted(graph[v]) for v in graph.nodes}
+        self.sizes = part_sizes(n, k)
+        self.owner = [-1] * n
+        self.udeg = [len(self.adj[v]) for v in range(n)]
+        self.paths: list[list[int]] = [[] for _ in range(k)]
+        self.pos: list[dict[int, int]] = [{} for _ in range(k)]
+        self.stuck = [False] * k
+        self.order: list[int] = []
+
+    def claim(self, i: int, v: int) -> None:
+        """Walker i takes panel v as the next panel of its walk."""
+        self.owner[v] = i
+        self.pos[i][v] = len(self.paths[i])
+        self.paths[i].append(v)
+        for u in self.adj[v]:
+            self.udeg[u] -= 1
+
+    def place_starts(self, start: int | None) -> bool:
+        """Walker 0 starts at ``start`` (a seeded panel when None); the others, in breadth-first
+        order over the grid, on the unclaimed panel within distance 2 of their grid
+        neighbours' starts that touches most of them (then fewest unclaimed neighbours).
+        False when no panel is left for a walker."""
+        s0 = int(self.rng.integers(self.n)) if start is None else start
+        self.order = grid_order(self.nb, 0)
+        self.claim(self.order[0], s0)
+        for i in self.order[1:]:
+            placed = [self.paths[j][0] for j in self.nb[i] if self.paths[j]]
+            best = self._start_near(placed or [s0], placed)
+            if best is None:
+                free = [v for v in range(self.n) if self.owner[v] < 0]
+                if not free:
+                    return False
+                best = free[int(self.rng.integers(len(free)))]
+            self.claim(i, best)
+        return True
+
+    def _start_near(self, around: list[int], placed: list[int]) -> int | None:
+        """The best unclaimed start within distance 2 of ``around`` (see place_starts)."""
         cand = set()
-        for p in placed or [s0]:
-            for u in adj[p]:
+        for p in around:
+            for u in self.adj[p]:
                 cand.add(u)
-                cand.update(adj[u])
+                cand.update(self.adj[u])
+        best, best_key = None, None
         for c in sorted(cand):
-            if owner[c] >= 0:
+            if self.owner[c] >= 0:
                 continue
-            key = (sum(1 for p in placed if graph.has_edge(c, p)), -udeg[c], -c)
+            key = (sum(1 for p in placed if self.graph.has_edge(c, p)), -self.udeg[c], -c)
             if best_key is None or key > best_key:
                 best, best_key = c, key
-        if best is None:
-            free = [v for v in range(n) if owner[v] < 0]
-            if not free:
-                return None
-            best = free[int(rng.integers(len(free)))]
-        claim(i, best)
+        return best
 
-    def level_match(i: int, c: int, x: int) -> int:
-        return sum(1 for j in nb[i] if len(paths[j]) > x and graph.has_edge(c, paths[j][x]))
+    def step(self, i: int, x: int) -> None:
+        """Walker i claims its panel at level x: a free neighbour of its end (after up to three
+        rotations), else it jumps to a new segment, else it is stuck."""
+        free = self._free_after_rotations(i)
+        if not free:
+            # Jump: start a new pile segment on an unclaimed panel, preferably one that
+            # matches a grid-adjacent walker at this level (its bridge to the tree).
+            target = self.jump_target(i, x)
+            if target is None:
+                self.stuck[i] = True
+            else:
+                self.claim(i, target)
+            return
+        # a free panel with no other unclaimed neighbour must be taken now or be lost
+        lone = [u for u in free if self.udeg[u] == 0]
+        if lone:
+            self.claim(i, lone[0])
+            return
+        scored = [(self.level_match(i, c, x), self.potential(i, c, x), -self.udeg[c],
+                   float(self.rng.random()), c) for c in free]
+        scored.sort(reverse=True)
+        self.claim(i, scored[0][4])
 
-    def potential(i: int, c: int, x: int) -> int:
+    def _free_after_rotations(self, i: int) -> list[int]:
+        """Unclaimed neighbours of walker i's end, rotating a stuck walk up to three times."""
+        free: list[int] = []
+        for _ in range(3):
+            end = self.paths[i][-1]
+            free = [u for u in self.adj[end] if self.owner[u] < 0]
+            if free or not self.rotate(i):
+                break
+        return free
+
+    def level_match(self, i: int, c: int, x: int) -> int:
+        """Grid-adjacent walkers whose level-x panel shares a mesh edge with c (Eq. 11)."""
+        return sum(1 for j in self.nb[i]
+                   if len(self.paths[j]) > x and self.graph.has_edge(c, self.paths[j][x]))
+
+    def potential(self, i: int, c: int, x: int) -> int:
+        """Grid-adjacent walkers still to move at level x that could then step next to c."""
         total = 0
-        for j in nb[i]:
-            if len(paths[j]) == x and len(paths[j]) < sizes[j]:
-                end = paths[j][-1]
-                if any(owner[u] < 0 and u != c and graph.has_edge(u, c) for u in adj[end]):
+        for j in self.nb[i]:
+            if len(self.paths[j]) == x and len(self.paths[j]) < self.sizes[j]:
+                end = self.paths[j][-1]
+                if any(self.owner[u] < 0 and u != c and self.graph.has_edge(u, c)
+                       for u in self.adj[end]):
                     total += 1
         return total
 
-    def rotate(i: int) -> bool:
-        path = paths[i]
-        end = path[-1]
-        opts = [pos[i][u] for u in adj[end] if owner[u] == i and pos[i][u] < len(path) - 2]
-        good = [j for j in opts if udeg[path[j + 1]] > 0]
+    def rotate(self, i: int) -> bool:
+        """One Posa rotation of walker i's walk to an end with unclaimed neighbours (looking two
+        rotations ahead); False when none leads to one."""
+        path = self.paths[i]
+        good = [j for j in self._rotations(i, path) if self.udeg[path[j + 1]] > 0]
         if not good:
-            # two-step search: a rotation whose new end can rotate to a good end
-            for j in opts:
+            for j in self._rotations(i, path):
                 trial = path[: j + 1] + path[j + 1:][::-1]
-                e2 = trial[-1]
                 p2 = {v: t for t, v in enumerate(trial)}
-                o2 = [p2[u] for u in adj[e2] if owner[u] == i and p2[u] < len(trial) - 2]
-                if any(udeg[trial[t + 1]] > 0 for t in o2):
+                if any(self.udeg[trial[t + 1]] > 0 for t in self._rotations(i, trial, p2)):
                     path[:] = trial
                     for t, v in enumerate(path):
-                        pos[i][v] = t
-                    return rotate(i)
+                        self.pos[i][v] = t
+                    return self.rotate(i)
             return False
         j = max(good)
         path[j + 1:] = path[j + 1:][::-1]
         for t in range(j + 1, len(path)):
-            pos[i][path[t]] = t
+            self.pos[i][path[t]] = t
         return True
 
-    def jump_target(i: int, x: int) -> int | None:
+    def _rotations(self, i: int, path: list[int], pos: dict[int, int] | None = None
+                   ) -> list[int]:
+        """Indices j where the end of ``path`` is adjacent to path[j] (j < len - 2): reversing
+        path[j + 1:] makes path[j + 1] the new end."""
+        pos = self.pos[i] if pos is None else pos
+        return [pos[u] for u in self.adj[path[-1]] if self.owner[u] == i and pos[u] < len(path) - 2]
+
+    def jump_target(self, i: int, x: int) -> int | None:
+        """Where a stuck walker i starts a new segment: an unclaimed neighbour of a grid-adjacent
+        walker's panel at level x (then x - 1), else the unclaimed panel with the fewest
+        unclaimed neighbours; None when every panel is claimed."""
         best, best_key = None, None
-        for j in nb[i]:
+        for j in self.nb[i]:
             for lv in (x, x - 1):
-                if 0 <= lv < len(paths[j]):
-                    for u in adj[paths[j][lv]]:
-                        if owner[u] < 0:
-                            key = (lv == x, -udeg[u], -u)
+                if 0 <= lv < len(self.paths[j]):
+                    for u in self.adj[self.paths[j][lv]]:
+                        if self.owner[u] < 0:
+                            key = (lv == x, -self.udeg[u], -u)
                             if best_key is None or key > best_key:
                                 best, best_key = u, key
         if best is not None:
             return best
-        free = [v for v in range(n) if owner[v] < 0]
+        free = [v for v in range(self.n) if self.owner[v] < 0]
         if not free:
             return None
-        return min(free, key=lambda v: (udeg[v], v))
+        return min(free, key=lambda v: (self.udeg[v], v))
 
-    jumps = [0]
-    stuck = [False] * k
-    for x in range(1, max(sizes)):
-        for i in order:
-            if stuck[i] or len(paths[i]) != x or x >= sizes[i]:
-                continue
-            for _ in range(3):
-                end = paths[i][-1]
-                free = [u for u in adj[end] if owner[u] < 0]
-                if free:
-                    break
-                if not rotate(i):
-                    free = []
-                    break
-            if not free:
-                # Jump: start a new pile segment on an unclaimed panel, preferably one that
-                # matches a grid-adjacent walker at this level (its bridge to the tree).
-                target = jump_target(i, x)
-                if target is None:
-                    stuck[i] = True
-                    continue
-                claim(i, target)
-                jumps[0] += 1
-                continue
-            # a free panel with no other unclaimed neighbour must be taken now or be lost
-            lone = [u for u in free if udeg[u] == 0]
-            if lone:
-                claim(i, lone[0])
-                continue
-            scored = []
-            for c in free:
-                scored.append((level_match(i, c, x), potential(i, c, x), -udeg[c],
-                               float(rng.random()), c))
-            scored.sort(reverse=True)
-            claim(i, scored[0][4])
-    if any(owner[v] < 0 for v in range(n)) or any(
-            len(p) != s for p, s in zip(paths, sizes, strict=True)):
-        return None
-    return paths
-
+    def complete(self) -> bool:
+        """Every panel claimed and every walk as long as its pile."""
+        return all(o >= 0 for o in self.owner) and all(
+            len(p) == s for p, s in zip(self.paths, self.sizes, strict=True))

@@ -21,8 +21,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from fabkit.exchange.stacking_json import FORMAT, is_whole_number, stacking_to_dict
 from fabkit.stacking import metrics as _metrics
+from fabkit.stacking.filedata import FORMAT, is_whole_number, stacking_to_dict
 from fabkit.stacking.model import FOLDS, Stacking
 from fabkit.tree import Tree, breadth_first
 
@@ -212,8 +212,20 @@ def _check_hinges(hinges, n: int, root: int | None, f, edges, out: _Out):
     return usable
 
 
-def _check_squares(s: np.ndarray, out: _Out):
-    """Rule 1. Returns (ok (F,) bool, facing (F,) int, cells (F, 2), levels (F,))."""
+@dataclass(frozen=True)
+class _Placed:
+    """The stacked squares (F, 4, 3) and what rule 1 reads from them: ``ok`` (F,) whether each
+    is a stacked unit square, its ``facing`` (+-1), ``cells`` (F, 2) and ``levels`` (F,)."""
+
+    squares: np.ndarray
+    ok: np.ndarray
+    facing: np.ndarray
+    cells: np.ndarray
+    levels: np.ndarray
+
+
+def _check_squares(s: np.ndarray, out: _Out) -> _Placed:
+    """Rule 1: every stacked square is a horizontal unit square with cyclic corners."""
     z = s[:, :, 2]
     d = np.roll(s[:, :, :2], -1, axis=1) - s[:, :, :2]  # (F, 4, 2) edge vectors in x, y
     unit = (np.abs(d).sum(axis=2) == 1).all(axis=1)
@@ -225,7 +237,7 @@ def _check_squares(s: np.ndarray, out: _Out):
         why = "not horizontal" if not flat[i] else "not a unit square with corners in cyclic order"
         out.add("rule 1", f"panel {int(i)}: stacked square {s[i].tolist()} is {why}", "rule1")
     out.flush("rule 1", "rule1", "panels")
-    return ok, np.where(cross > 0, 1, -1), s[:, :, :2].min(axis=1), s[:, 0, 2]
+    return _Placed(s, ok, np.where(cross > 0, 1, -1), s[:, :, :2].min(axis=1), s[:, 0, 2])
 
 
 def verify_dict(d) -> list[Violation]:
@@ -233,130 +245,172 @@ def verify_dict(d) -> list[Violation]:
 
     ``d`` is the parsed JSON (any value; nothing is assumed about its types). Checks the
     format tag, the model, root, hinges and stacked fields, rules 1-5 of the spec and, when
-    all hold, the data-determined metrics (module docstring). At most MAX_PER_CHECK
-    violations per check are listed, then one line with the count. Cost: O(n).
+    all hold, the data-determined metrics (module docstring), in that order. At most
+    MAX_PER_CHECK violations per check are listed, then one line with the count. Cost: O(n).
     """
     out = _Out()
     if not isinstance(d, dict):
         return [Violation("format", f"format: the file holds {type(d).__name__}, not a JSON "
                           "object")]
+    _check_format(d, out)
+    model = _check_model(d["model"], out) if "model" in d else None
+    f, edges = (model[1], model[2]) if model else (None, {})
+    n = _panel_count(d, f)
+    root = _check_root(d, n, out)
+    hinges = []
+    if "hinges" in d and n is not None:
+        hinges = _check_hinges(d["hinges"], n, root, f, edges, out)
+    squares = _check_stacked(d, n, out)
+    placed = None
+    if squares is not None:
+        placed = _check_squares(squares, out)
+        _check_rule2(placed, out)
+    if root is not None and n is not None and isinstance(d.get("hinges"), list):
+        _check_rule3(n, root, hinges, out)
+    if placed is not None and f is not None:
+        for i, p, c, fold, shared in hinges:
+            if shared is not None and placed.ok[p] and placed.ok[c]:
+                _check_rule4(i, p, c, shared, f, placed, out)
+                _check_rule5(i, p, c, fold, placed, out)
+        out.flush("rule 4", "rule4", "misaligned hinges")
+        out.flush("rule 5", "rule5", "hinges whose fold does not match")
+    if "metrics" in d:
+        _check_metrics_field(d["metrics"], n, root, hinges, placed, out)
+    return out.items
+
+
+def _check_format(d: dict, out: _Out) -> None:
+    """The format tag and the four required fields."""
     if d.get("format") != FORMAT:
         found = "missing" if "format" not in d else _short(d["format"])
         out.add("format", f"format is {found}, expected {FORMAT!r}")
     for key in ("model", "root", "hinges", "stacked"):
         if key not in d:
             out.add("fields", f"field {key!r} is missing")
-    model = _check_model(d["model"], out) if "model" in d else None
-    f, edges = (model[1], model[2]) if model else (None, {})
-    n = len(f) if f is not None else None
-    if n is None and isinstance(d.get("model"), dict) and isinstance(
-            d["model"].get("faces"), list):
-        n = len(d["model"]["faces"])  # faces unusable, but the panel count is still known
-    root = None
-    if "root" in d and n is not None:
-        r = d["root"]
-        if not is_whole_number(r) or not 0 <= int(r) < n:
-            out.add("root", f"root {_short(r)} is not a panel id 0..{n - 1}")
+
+
+def _panel_count(d: dict, f: np.ndarray | None) -> int | None:
+    """n: the usable faces' count, else the length of a faces list that is unusable."""
+    if f is not None:
+        return len(f)
+    if isinstance(d.get("model"), dict) and isinstance(d["model"].get("faces"), list):
+        return len(d["model"]["faces"])  # faces unusable, but the panel count is still known
+    return None
+
+
+def _check_root(d: dict, n: int | None, out: _Out) -> int | None:
+    """The root as a panel id, or None (reported when it is not one)."""
+    if "root" not in d or n is None:
+        return None
+    r = d["root"]
+    if not is_whole_number(r) or not 0 <= int(r) < n:
+        out.add("root", f"root {_short(r)} is not a panel id 0..{n - 1}")
+        return None
+    return int(r)
+
+
+def _check_stacked(d: dict, n: int | None, out: _Out) -> np.ndarray | None:
+    """(n, 4, 3) stacked squares when ``stacked`` is n entries of four whole-number points."""
+    if "stacked" not in d or n is None:
+        return None
+    st = d["stacked"]
+    if not isinstance(st, list):
+        out.add("stacked", f"'stacked' is {type(st).__name__}, expected a list")
+        return None
+    if len(st) != n:
+        out.add("stacked", f"'stacked' has {len(st)} entries for {n} faces")
+    rows, good = [], True
+    for i, sq in enumerate(st):
+        if not (isinstance(sq, list) and len(sq) == 4 and all(
+                isinstance(p, list) and len(p) == 3 and all(is_whole_number(x) for x in p)
+                for p in sq)):
+            out.add("stacked", f"stacked[{i}] = {_short(sq)} is not four points of three"
+                    " whole numbers", "stacked-entry")
+            good = False
+        elif good:
+            rows.append([[int(x) for x in p] for p in sq])
+    out.flush("stacked", "stacked-entry", "bad stacked entries")
+    if good and len(st) == n:
+        return np.asarray(rows, dtype=np.int64).reshape(n, 4, 3)
+    return None
+
+
+def _check_rule2(placed: _Placed, out: _Out) -> None:
+    """Rule 2: no two panels share a cell and a level."""
+    seen: dict[tuple[int, int, int], int] = {}
+    for i in np.flatnonzero(placed.ok).tolist():
+        key = (int(placed.cells[i, 0]), int(placed.cells[i, 1]), int(placed.levels[i]))
+        if key in seen:
+            out.add("rule 2", f"panels {seen[key]} and {i} share cell {key[:2]} and level "
+                    f"{key[2]}", "rule2")
         else:
-            root = int(r)
-    hinges = []
-    if "hinges" in d and n is not None:
-        hinges = _check_hinges(d["hinges"], n, root, f, edges, out)
-    squares = None
-    if "stacked" in d and n is not None:
-        st = d["stacked"]
-        if not isinstance(st, list):
-            out.add("stacked", f"'stacked' is {type(st).__name__}, expected a list")
-        else:
-            if len(st) != n:
-                out.add("stacked", f"'stacked' has {len(st)} entries for {n} faces")
-            rows, good = [], True
-            for i, sq in enumerate(st):
-                if not (isinstance(sq, list) and len(sq) == 4 and all(
-                        isinstance(p, list) and len(p) == 3 and all(is_whole_number(x) for x in p)
-                        for p in sq)):
-                    out.add("stacked", f"stacked[{i}] = {_short(sq)} is not four points of three"
-                            " whole numbers", "stacked-entry")
-                    good = False
-                elif good:
-                    rows.append([[int(x) for x in p] for p in sq])
-            out.flush("stacked", "stacked-entry", "bad stacked entries")
-            if good and len(st) == n:
-                squares = np.asarray(rows, dtype=np.int64).reshape(n, 4, 3)
+            seen[key] = i
+    out.flush("rule 2", "rule2", "panels on an occupied place")
 
-    if squares is not None:
-        ok, facing, cells, levels = _check_squares(squares, out)
-        # Rule 2: no two panels share a cell and a level.
-        seen: dict[tuple[int, int, int], int] = {}
-        for i in np.flatnonzero(ok).tolist():
-            key = (int(cells[i, 0]), int(cells[i, 1]), int(levels[i]))
-            if key in seen:
-                out.add("rule 2", f"panels {seen[key]} and {i} share cell {key[:2]} and level "
-                        f"{key[2]}", "rule2")
-            else:
-                seen[key] = i
-        out.flush("rule 2", "rule2", "panels on an occupied place")
 
-    if root is not None and n is not None and isinstance(d.get("hinges"), list):
-        # Rule 3: the hinges reach every panel from the root (a spanning tree).
-        children: list[list[int]] = [[] for _ in range(n)]
-        for _, p, c, _, _ in hinges:
-            children[p].append(c)
-        reached = breadth_first(children, root)[0]
-        count = len(reached)
-        if count != n:
-            hit = set(reached)
-            lost = [i for i in range(n) if i not in hit]
-            out.add("rule 3", f"{len(lost)} panel(s) cannot be reached from root {root} through "
-                    f"the hinges (a cycle or a missing hinge): {lost[:MAX_PER_CHECK]}"
-                    f"{' ...' if len(lost) > MAX_PER_CHECK else ''}")
+def _check_rule3(n: int, root: int, hinges: list, out: _Out) -> None:
+    """Rule 3: the hinges reach every panel from the root (a spanning tree)."""
+    children: list[list[int]] = [[] for _ in range(n)]
+    for _, p, c, _, _ in hinges:
+        children[p].append(c)
+    reached = breadth_first(children, root)[0]
+    if len(reached) != n:
+        hit = set(reached)
+        lost = [i for i in range(n) if i not in hit]
+        out.add("rule 3", f"{len(lost)} panel(s) cannot be reached from root {root} through "
+                f"the hinges (a cycle or a missing hinge): {lost[:MAX_PER_CHECK]}"
+                f"{' ...' if len(lost) > MAX_PER_CHECK else ''}")
 
-    if squares is not None and f is not None:
-        for i, p, c, fold, shared in hinges:
-            if shared is None or not (ok[p] and ok[c]):
-                continue
-            # Rule 4: both shared vertices at the same (x, y) in the parent's and child's squares.
-            fp, fc = f[p].tolist(), f[c].tolist()
-            for vert in shared:
-                a, b = squares[p, fp.index(vert), :2], squares[c, fc.index(vert), :2]
-                if (a != b).any():
-                    out.add("rule 4", f"hinge {i} (parent {p}, child {c}): shared vertex {vert} "
-                            f"is at (x, y) {tuple(a.tolist())} in panel {p} but "
-                            f"{tuple(b.tolist())} in panel {c}", "rule4")
-                    break
-            # Rule 5: the fold and the relative place, level and facing agree.
-            if fold is None:
-                continue
-            dz = int(levels[c] - levels[p])
-            dxy = np.abs(cells[c] - cells[p]).sum()
-            fp_, fc_ = int(facing[p]), int(facing[c])
-            where = (f"hinge {i} (parent {p}, child {c}) is {fold}, but the child is "
-                     f"at cell {tuple(cells[c].tolist())} level {int(levels[c])} facing {fc_:+d}"
-                     f" and the parent at cell {tuple(cells[p].tolist())} level "
-                     f"{int(levels[p])} facing {fp_:+d}")
-            if fold == "side":
-                if dz != 0 or dxy != 1 or fp_ != fc_:
-                    out.add("rule 5", where + " (side: same level, neighbouring cells, same "
-                            "facing)", "rule5")
-            else:
-                want = fp_ if fold == "valley" else -fp_
-                if dxy != 0 or dz != want or fp_ == fc_:
-                    out.add("rule 5", where + f" ({fold}: same cell, child level - parent level"
-                            f" = {want:+d}, opposite facing)", "rule5")
-        out.flush("rule 4", "rule4", "misaligned hinges")
-        out.flush("rule 5", "rule5", "hinges whose fold does not match")
 
-    if "metrics" in d:
-        m = d["metrics"]
-        if not isinstance(m, dict):
-            out.add("metrics", f"'metrics' is {type(m).__name__}, expected an object")
-        else:
-            if "seconds" in m:
-                out.add("metrics", "'seconds' is inside the file; wall time goes beside it "
-                        "(e.g. run.json) so that reruns are byte-identical")
-            if not out.items and squares is not None and root is not None:
-                _check_metrics(m, n, root, hinges, cells, levels, out)
-    return out.items
+def _check_rule4(i: int, p: int, c: int, shared: tuple[int, int], f: np.ndarray,
+                 placed: _Placed, out: _Out) -> None:
+    """Rule 4: both shared vertices at the same (x, y) in the parent's and child's squares."""
+    fp, fc = f[p].tolist(), f[c].tolist()
+    for vert in shared:
+        a = placed.squares[p, fp.index(vert), :2]
+        b = placed.squares[c, fc.index(vert), :2]
+        if (a != b).any():
+            out.add("rule 4", f"hinge {i} (parent {p}, child {c}): shared vertex {vert} "
+                    f"is at (x, y) {tuple(a.tolist())} in panel {p} but "
+                    f"{tuple(b.tolist())} in panel {c}", "rule4")
+            return
+
+
+def _check_rule5(i: int, p: int, c: int, fold: str | None, placed: _Placed, out: _Out) -> None:
+    """Rule 5: the fold and the relative place, level and facing agree."""
+    if fold is None:
+        return
+    cells, levels, facing = placed.cells, placed.levels, placed.facing
+    dz = int(levels[c] - levels[p])
+    dxy = np.abs(cells[c] - cells[p]).sum()
+    fp_, fc_ = int(facing[p]), int(facing[c])
+    where = (f"hinge {i} (parent {p}, child {c}) is {fold}, but the child is "
+             f"at cell {tuple(cells[c].tolist())} level {int(levels[c])} facing {fc_:+d}"
+             f" and the parent at cell {tuple(cells[p].tolist())} level "
+             f"{int(levels[p])} facing {fp_:+d}")
+    if fold == "side":
+        if dz != 0 or dxy != 1 or fp_ != fc_:
+            out.add("rule 5", where + " (side: same level, neighbouring cells, same "
+                    "facing)", "rule5")
+    else:
+        want = fp_ if fold == "valley" else -fp_
+        if dxy != 0 or dz != want or fp_ == fc_:
+            out.add("rule 5", where + f" ({fold}: same cell, child level - parent level"
+                    f" = {want:+d}, opposite facing)", "rule5")
+
+
+def _check_metrics_field(m, n: int | None, root: int | None, hinges: list,
+                         placed: _Placed | None, out: _Out) -> None:
+    """``metrics``: an object without wall time; its data-determined figures are recomputed
+    only when every other rule holds."""
+    if not isinstance(m, dict):
+        out.add("metrics", f"'metrics' is {type(m).__name__}, expected an object")
+        return
+    if "seconds" in m:
+        out.add("metrics", "'seconds' is inside the file; wall time goes beside it "
+                "(e.g. run.json) so that reruns are byte-identical")
+    if not out.items and placed is not None and root is not None:
+        _check_metrics(m, n, root, hinges, placed.cells, placed.levels, out)
 
 
 def _same(a, b) -> bool:
