@@ -69,3 +69,42 @@ def write_obj(write) -> Callable[..., Path]:
         return write(name, obj_text(v.tolist(), np.asarray(faces).tolist(), relative))
 
     return _write_obj
+
+
+# ---------------------------------------------------------------- run folders of the real pipeline
+
+
+def _run(args: list[str]) -> None:
+    from fabkit.cli import main
+
+    code = main([*args, "--quiet"])
+    assert code == 0, f"fabkit {' '.join(args)} exited {code}"
+
+
+@pytest.fixture(scope="session")
+def stack_runs(tmp_path_factory) -> dict[int, Path]:
+    """Run folders of the real ``fabkit stack mountain-34 --piles K`` for K = 1 and 2
+    (stacking.json, run.json, pictures, report.html). Read-only: copy before changing."""
+    base = tmp_path_factory.mktemp("stack-runs")
+    out = {}
+    for k in (1, 2):
+        out[k] = base / f"mountain-34-k{k}"
+        _run(["stack", "mountain-34", "--piles", str(k), "--out", str(out[k])])
+    return out
+
+
+@pytest.fixture(scope="session")
+def mountain_stackings(stack_runs):
+    """(one-pile, two-pile) stackings of mountain-34 as ``fabkit stack`` wrote them."""
+    from fabkit.exchange.stacking_json import read_stacking
+
+    return tuple(read_stacking(stack_runs[k] / "stacking.json") for k in (1, 2))
+
+
+@pytest.fixture(scope="session")
+def build_run(tmp_path_factory) -> Path:
+    """Folder of the real ``fabkit build l-14 --piles 2 --no-step`` (solids, checks.json,
+    template, exports, pictures, report.html). Read-only: copy before changing."""
+    out = tmp_path_factory.mktemp("build-run") / "l-14-k2"
+    _run(["build", "l-14", "--piles", "2", "--no-step", "--out", str(out)])
+    return out

@@ -26,8 +26,11 @@ from conftest import obj_text, terrain_quads
 from hypothesis import HealthCheck, assume, event, given, note, settings
 from hypothesis import strategies as hs
 
+from fabkit.checks.run import failed, run_checks
 from fabkit.errors import InputError, SolverFailed
 from fabkit.exchange.stacking_json import dumps_stacking, read_stacking
+from fabkit.fabrication.assembly import build_assembly
+from fabkit.fabrication.template import load_template
 from fabkit.stacking.metrics import compute_metrics
 from fabkit.stacking.solver import solve_tree_stacking
 from fabkit.stacking.verify import verify_dict, verify_stacking
@@ -248,15 +251,6 @@ def test_fabkit_verify_exits_1_on_tampered_files(tamper, panel):
 # ----------------------------------------------------------------------------- templates
 
 
-def _checks_importable() -> str | None:
-    try:
-        import fabkit.checks.run  # noqa: F401
-        import fabkit.fabrication.assembly  # noqa: F401
-    except ImportError as exc:  # pragma: no cover - depends on the checkout
-        return f"fabkit.checks not importable ({exc})"
-    return None
-
-
 RANGES = {  # per template: (min, max) in hundredths of a mm, inside the process's rules
     "fdm-pla": {"panel.edge": (4000, 6000), "panel.thickness": (550, 800),
                 "panel.gap": (20, 45), "hinge.radial_clearance": (20, 45),
@@ -285,29 +279,19 @@ SMALL = [("l-14", 1), ("mountain-34", 2)]
 """Small models whose stackings pass the checks with the shipped templates."""
 
 
-@pytest.mark.skipif(_checks_importable() is not None, reason=str(_checks_importable()))
 @pytest.mark.parametrize("name,k", [*SMALL, ("l-14", 2), ("donut-32", 2)])
 def test_shipped_template_passes_the_checks(name, k):
     """The default template on the solver's stacking of a small model: no check fails."""
-    from fabkit.checks.run import failed, run_checks
-    from fabkit.fabrication.assembly import build_assembly
-    from fabkit.fabrication.template import load_template
-
     results = run_checks(build_assembly(_small_stacking(name, k), load_template()),
                          motion=False)
     bad = failed(results)
     assert not bad, "; ".join(r.line() for r in bad)
 
 
-@pytest.mark.skipif(_checks_importable() is not None, reason=str(_checks_importable()))
 @settings(max_examples=4, deadline=None, derandomize=True, database=None,
           suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much])
 @given(template_overrides(), hs.sampled_from(SMALL))
 def test_random_templates_in_range_pass_the_checks(choice, small):
-    from fabkit.checks.run import failed, run_checks
-    from fabkit.fabrication.assembly import build_assembly
-    from fabkit.fabrication.template import load_template
-
     name, overrides = choice
     try:
         tpl = load_template(name, overrides)

@@ -91,18 +91,7 @@ def test_stack_repeats_in_one_process(tmp_path, capsys):
     assert json.loads(z)["model"] == json.loads(x)["model"]
 
 
-def _build_works() -> str | None:
-    from fabkit.cli import build_parser
-
-    try:
-        build_parser().parse_args(["build", "l-14", "--no-step", "--no-motion"])
-    except SystemExit:
-        return "'fabkit build' does not take --no-step/--no-motion yet"
-    return None
-
-
 @pytest.mark.slow  # two builds with checks, exports and pictures: ~10 s on 2 free cores
-@pytest.mark.skipif(_build_works() is not None, reason=str(_build_works()))
 def test_build_is_byte_identical_across_processes(tmp_path):
     a, b = _run_twice(["build", "l-14", "--piles", "2", "--seed", "1", "--no-step"], tmp_path)
     _assert_same_folders(a, b, {"stacked.stl", "folded.stl", "stacked.3mf", "bom.csv",

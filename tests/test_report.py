@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import re
+import shutil
 import time
 
 import numpy as np
@@ -13,6 +14,7 @@ from matplotlib.image import imread
 
 from fabkit.cli import main
 from fabkit.errors import InputError
+from fabkit.exchange.stacking_json import read_stacking
 from fabkit.graph import dual_graph
 from fabkit.kinematics import axis_rotations, hinge_axes, poses_of, stacked_frame, unfold_frames
 from fabkit.report import render_pictures, render_solids, viewer_data, write_report
@@ -20,15 +22,11 @@ from fabkit.report.html import read_checks
 from fabkit.report.pictures import palette, pile_index
 from fabkit.report.viewer import DISPLAY, panel_centres
 
-try:
-    from test_report_helpers import mountain_stackings, write_run
-except ImportError:  # tests imported as a package
-    from tests.test_report_helpers import mountain_stackings, write_run
 
-
-@pytest.fixture(scope="module")
-def stackings():
-    return mountain_stackings()
+@pytest.fixture()
+def stackings(mountain_stackings):
+    """(one-pile, two-pile) mountain-34 stackings of the real ``fabkit stack`` (conftest)."""
+    return mountain_stackings
 
 
 def _orange_pixels(path) -> int:
@@ -120,7 +118,7 @@ def _compose(data: dict, t: float) -> np.ndarray:
     for p in order:
         for h in by_parent.get(p, []):
             rot = axis_rotations(np.array(h["point"]), np.array(h["direction"]),
-                             np.array(t * (h["folded"] - h["stacked"])))
+                                 np.array(t * (h["folded"] - h["stacked"])))
             out[h["child"]] = out[p] @ inv[p] @ rot @ frames[h["child"]]
             order.append(h["child"])
     return out
@@ -158,9 +156,10 @@ def test_viewer_data_negative_wrong_angle_breaks_composition(stackings):
     assert not np.allclose(_compose(data, 1.0), good, atol=1e-3)
 
 
-def test_write_report_build_folder(stackings, tmp_path):
-    one, two = stackings
-    folder = write_run(tmp_path / "run", two, baseline=one, build=True)
+def test_write_report_build_folder(build_run, tmp_path):
+    """report.html of a real ``fabkit build`` folder shows what the build wrote."""
+    folder = shutil.copytree(build_run, tmp_path / "run")
+    two = read_stacking(folder / "stacking.json")
     page = write_report(folder)
     text = page.read_text()
     assert page.name == "report.html"
@@ -169,11 +168,19 @@ def test_write_report_build_folder(stackings, tmp_path):
     # figures of merit against the Hamiltonian baseline
     merit = text[text.index('id="merit"'):text.index('id="piles"')]
     assert "Hamiltonian one pile" in merit and "<code>vr</code>" in merit
-    assert "better" in merit  # two piles of 17 beat one pile of 34 on max_height
-    # checks, template, every file linked
+    assert "better" in merit  # two piles of 7 beat one pile of 14 on max_height
+    # every check that checks.json holds, every file linked
     checks = text[text.index('id="checks"'):text.index('id="template"')]
-    assert "failed" in checks and "min_gap" in checks and "1 ok, 0 findings, 1 failed" in checks
-    assert "thickness = 3.0" in text
+    data = json.loads((folder / "checks.json").read_text())
+    status = {c["name"]: c["status"] for c in data["checks"]}
+    assert len(status) >= 5 and all(f">{name}<" in checks for name in status), status
+    count = {w: list(status.values()).count(w) for w in ("ok", "finding", "failed")}
+    assert (f"{len(status)} checks: {count['ok']} ok, {count['finding']} finding"
+            f"{'s' * (count['finding'] != 1)}, {count['failed']} failed") in checks
+    # the template as the build used it (template.json), not a "no template" hint
+    template = json.loads((folder / "template.json").read_text())
+    assert "No template" not in text
+    assert f"thickness = {json.dumps(template['panel']['thickness'])}" in text
     for f in folder.iterdir():
         assert f'href="{f.name}"' in text, f.name
     # offline: three.js inlined, nothing fetched from the network
@@ -188,9 +195,23 @@ def test_write_report_build_folder(stackings, tmp_path):
     assert {p.name: p.read_bytes() for p in folder.iterdir()} == before
 
 
-def test_write_report_tolerates_missing_optional_files(stackings, tmp_path):
-    one, _ = stackings
-    folder = write_run(tmp_path / "bare", one)
+def test_report_shows_a_failed_check_of_the_build(build_run, tmp_path):
+    """The same real build folder with its first check marked failed in checks.json (the
+    layout checks/run.py writes): the report must say failed for it and count it."""
+    folder = shutil.copytree(build_run, tmp_path / "failed")
+    data = json.loads((folder / "checks.json").read_text())
+    name = data["checks"][0]["name"]
+    data["checks"][0]["status"] = "failed"
+    (folder / "checks.json").write_text(json.dumps(data))
+    text = write_report(folder, pictures=False).read_text()
+    checks = text[text.index('id="checks"'):text.index('id="template"')]
+    row = checks[checks.index(f">{name}<"):]
+    assert "failed" in row[:row.index("</tr>")]
+    assert " 0 failed" not in checks
+
+
+def test_write_report_tolerates_missing_optional_files(stack_runs, tmp_path):
+    folder = shutil.copytree(stack_runs[2], tmp_path / "bare")
     (folder / "run.json").unlink()
     text = write_report(folder).read_text()
     assert "No checks.json" in text and "No template.json" in text
@@ -199,12 +220,18 @@ def test_write_report_tolerates_missing_optional_files(stackings, tmp_path):
     assert "No baseline" in write_report(folder, pictures=False).read_text()
 
 
-def test_write_report_draws_solids_from_stl(stackings, tmp_path):
-    folder = write_run(tmp_path / "stl", stackings[1], build=True)
-    trimesh.creation.box(extents=(2, 1, 0.3)).export(folder / "stacked.stl")
+def test_write_report_draws_solids_from_stl(build_run, tmp_path):
+    folder = shutil.copytree(build_run, tmp_path / "stl")
+    for name in ("solids-stacked.png", "solids-folded.png"):
+        (folder / name).unlink(missing_ok=True)
     text = write_report(folder).read_text()
-    assert (folder / "solids-stacked.png").is_file() and 'src="solids-stacked.png"' in text
-    assert not (folder / "solids-folded.png").exists()
+    for name in ("solids-stacked.png", "solids-folded.png"):
+        assert (folder / name).is_file() and f'src="{name}"' in text
+    # without folded.stl only the stacked solids are drawn
+    (folder / "folded.stl").unlink()
+    (folder / "solids-folded.png").unlink()
+    text = write_report(folder).read_text()
+    assert 'src="solids-stacked.png"' in text and not (folder / "solids-folded.png").exists()
 
 
 def test_write_report_without_stacking(tmp_path):
@@ -223,8 +250,8 @@ def test_read_checks_takes_only_the_checks_run_layout():
     assert "no status" in read_checks(bad)
 
 
-def test_cli_report(stackings, tmp_path, capsys):
-    folder = write_run(tmp_path / "cli", stackings[1], baseline=stackings[0])
+def test_cli_report(stack_runs, tmp_path, capsys):
+    folder = shutil.copytree(stack_runs[2], tmp_path / "cli")
     assert main(["report", str(folder), "--json"]) == 0
     out = json.loads(capsys.readouterr().out)
     assert out["report"].endswith("report.html") and "model.png" in out["pictures"]

@@ -20,13 +20,9 @@ import numpy as np
 import pytest
 from matplotlib.image import imread
 
+from fabkit.exchange.stacking_json import read_stacking
 from fabkit.report import write_report
 from fabkit.report.viewer import panel_centres
-
-try:
-    from test_report_helpers import mountain_stackings, write_run
-except ImportError:  # tests imported as a package
-    from tests.test_report_helpers import mountain_stackings, write_run
 
 BROWSERS = ("chromium", "chromium-browser", "google-chrome", "google-chrome-stable")
 CHROMIUM = next((shutil.which(b) for b in BROWSERS if shutil.which(b)), None)
@@ -70,11 +66,10 @@ def screenshot(url: str, path: Path) -> np.ndarray:
 
 
 @pytest.fixture(scope="module")
-def report(tmp_path_factory):
-    one, two = mountain_stackings()
-    folder = write_run(tmp_path_factory.mktemp("browser") / "run", two, baseline=one,
-                       build=True)
-    return two, write_report(folder)
+def report(build_run, tmp_path_factory):
+    """report.html of a real ``fabkit build`` folder (conftest), regenerated in a copy."""
+    folder = shutil.copytree(build_run, tmp_path_factory.mktemp("browser") / "run")
+    return read_stacking(folder / "stacking.json"), write_report(folder)
 
 
 def _assert_clean(state: dict[str, str]) -> None:
