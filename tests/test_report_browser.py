@@ -127,11 +127,12 @@ def test_broken_page_is_reported(report, tmp_path):
 
 @pytest.fixture(scope="module")
 def planned(tmp_path_factory):
-    """A build folder with an unfolding plan (unfold.json) of a 3-panel accordion."""
+    """A run folder with an unfolding plan (unfold.json) of a 3-panel accordion."""
     from dataclasses import replace
 
     from helpers import strip_stacking
 
+    from fabkit.exchange.stacking_json import write_stacking
     from fabkit.exchange.unfold_json import write_unfold
     from fabkit.fabrication.assembly import build_assembly
     from fabkit.fabrication.template import load_template
@@ -141,7 +142,9 @@ def planned(tmp_path_factory):
     st = strip_stacking(3, "valley")
     st = replace(st, metrics=compute_metrics(st))
     plan = plan_unfolding(build_assembly(st, load_template("fdm-pla")))
-    folder = write_run(tmp_path_factory.mktemp("planned") / "run", st, build=True)
+    # a strip is no built-in model, so its folder is written with the real writers
+    folder = tmp_path_factory.mktemp("planned")
+    write_stacking(st, folder / "stacking.json")
     write_unfold(plan, folder / "unfold.json")
     return st, plan, write_report(folder)
 

@@ -41,3 +41,22 @@ def bfs_tree(n: int, edges: Sequence[tuple[int, int]], root: int) -> Tree | None
     Cost: O(n + edges)."""
     order, parent, _ = breadth_first(adjacency(n, edges, sort=True), root)
     return Tree(n, root, tuple(parent)) if len(order) == n else None
+
+
+def best_tree(n: int, hinges: Sequence[tuple[int, int]], start: int) -> Tree:
+    """T_s: the breadth-first tree of the usable hinges from their centre (the reference node
+    v_r, Sec. 4.4); ``hinges`` must connect all n panels.
+
+    The centre is found by re-rooting at the tree centre until it stops moving (at most 4
+    rounds). Cost: O(n) per round.
+    """
+    tree = bfs_tree(n, hinges, start)
+    for _ in range(4):
+        c = tree.centre()
+        if c == tree.root:
+            break
+        cand = bfs_tree(n, hinges, c)
+        if cand.depth > tree.depth:
+            break
+        tree = cand
+    return tree

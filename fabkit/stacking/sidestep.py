@@ -188,8 +188,7 @@ def exact_one_pile(surface, graph: nx.Graph, seed: int = 0, max_nodes: int = 200
     from fabkit.errors import SolverFailed
     from fabkit.stacking.build import stacking_from_poses
     from fabkit.stacking.exactness import exact_hinges
-    from fabkit.stacking.hinges import usable_hinges
-    from fabkit.stacking.solver import best_tree
+    from fabkit.stacking.hinges import best_tree, usable_hinges
 
     n = surface.n_faces
     odd = odd_facets(graph)

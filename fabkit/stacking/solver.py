@@ -24,7 +24,7 @@ from fabkit.stacking.build import stacking_from_poses
 from fabkit.stacking.exactness import exact_hinges
 from fabkit.stacking.guarantee import cycle_stacking
 from fabkit.stacking.hamiltonian import hamiltonian_path, hamiltonian_stacking
-from fabkit.stacking.hinges import bfs_tree, usable_hinges
+from fabkit.stacking.hinges import best_tree, bfs_tree, usable_hinges
 from fabkit.stacking.ladder import ladder_poses
 from fabkit.stacking.lockstep import lockstep_paths
 from fabkit.stacking.matching import grow_tree
@@ -56,24 +56,6 @@ class Attempt:
     connected: bool
     depth: int
     method: str = ""
-
-
-def best_tree(n: int, hinges: list[tuple[int, int]], start: int) -> Tree:
-    """Breadth-first tree of the usable hinges from their centre.
-
-    The centre is found by re-rooting at the tree centre until it stops moving (at most 4
-    rounds). Cost: O(n) per round.
-    """
-    tree = bfs_tree(n, hinges, start)
-    for _ in range(4):
-        c = tree.centre()
-        if c == tree.root:
-            break
-        cand = bfs_tree(n, hinges, c)
-        if cand.depth > tree.depth:
-            break
-        tree = cand
-    return tree
 
 
 def _quality(surface: QuadSurface, tree: Tree) -> tuple[float, int]:
