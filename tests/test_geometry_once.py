@@ -7,6 +7,7 @@ import random
 import re
 import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -113,6 +114,7 @@ def test_agreement_fails_when_one_evaluator_changes_alone(monkeypatch):
 _STEP_SCRIPT = """
 import sys
 from pathlib import Path
+sys.path.insert(0, sys.argv[2])  # the tests folder, for helpers.strip_stacking
 from fabkit.export.step import StepParts, write_step
 from fabkit.fabrication.assembly import build_assembly
 from helpers import strip_stacking
@@ -130,7 +132,8 @@ def test_step_is_byte_identical_on_repeat_runs(tmp_path):
     paths = [tmp_path / f"{i}.step" for i in range(3)]
     for p in paths[:2]:
         write_step(p, asm, asm.transforms(), StepParts(asm.builder), "strip")
-    subprocess.run([sys.executable, "-c", _STEP_SCRIPT, str(paths[2])], check=True)
+    subprocess.run([sys.executable, "-c", _STEP_SCRIPT, str(paths[2]), str(Path(__file__).parent)],
+                   check=True)
     data = [p.read_bytes() for p in paths]
     assert data[0] == data[1] == data[2]
     text = data[0].decode()
