@@ -59,7 +59,7 @@ class CheckOptions:
 Check = Callable[[Assembly, "CheckOptions"], "CheckResult | None"]
 
 
-def _solids(asm: Assembly, o: CheckOptions) -> CheckResult:
+def _solids(asm: Assembly, _o: CheckOptions) -> CheckResult:
     return check_solids(asm)
 
 
@@ -75,7 +75,7 @@ def _folded(asm: Assembly, o: CheckOptions) -> CheckResult | None:
     return check_folded(asm, o.progress) if o.folded else None
 
 
-def _shape(asm: Assembly, o: CheckOptions) -> CheckResult:
+def _shape(asm: Assembly, _o: CheckOptions) -> CheckResult:
     return _staged(check_shape(asm))
 
 

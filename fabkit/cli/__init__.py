@@ -25,7 +25,7 @@ SUBCOMMANDS = ("stack", "build", "check", "verify", "models", "templates", "coup
                "report", "bench")
 
 
-class _Parser(argparse.ArgumentParser):
+class Parser(argparse.ArgumentParser):
     """argparse with the project's rule for bad options: one line, exit status 2."""
 
     def error(self, message: str) -> None:  # noqa: D401
@@ -34,7 +34,7 @@ class _Parser(argparse.ArgumentParser):
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = _Parser(
+    parser = Parser(
         prog="fabkit",
         description="Fold a shape into a tree of hinged thick panels that stacks into a few "
         "compact piles, and build it as printable solids.",
@@ -47,7 +47,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     parser.add_argument("--version", action="version", version=f"fabkit {__version__}")
     add_common(parser, top=True)
-    sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=Parser)
     for name in SUBCOMMANDS:
         try:
             module = importlib.import_module(f"fabkit.cli.{name}_cmd")

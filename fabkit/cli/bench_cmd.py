@@ -75,9 +75,9 @@ def register(subparsers) -> None:
 
 def bench_parser() -> argparse.ArgumentParser:
     """The full ``fabkit bench`` parser: the script's options and the global ones."""
-    from fabkit.cli import _Parser
+    from fabkit.cli import Parser
 
-    p = _Parser(prog="fabkit bench", description=DESCRIPTION, epilog=EPILOG,
+    p = Parser(prog="fabkit bench", description=DESCRIPTION, epilog=EPILOG,
                 formatter_class=argparse.RawDescriptionHelpFormatter)
     load_bench().build_parser(p)
     add_common(p)

@@ -80,14 +80,14 @@ def write_meshes(build, out: Path, opts: ExportOptions) -> dict:
     return written
 
 
-def write_bom_csv(build, out: Path, opts: ExportOptions) -> dict:
+def write_bom_csv(build, out: Path, _opts: ExportOptions) -> dict:
     """bom.csv, one row per body; {file: rows}."""
     from fabkit.export.bom import write_bom
 
     return {"bom.csv": write_bom(out / "bom.csv", build.assembly)}
 
 
-def write_template_json(build, out: Path, opts: ExportOptions) -> dict:
+def write_template_json(build, out: Path, _opts: ExportOptions) -> dict:
     """template.json: the template as used (overrides applied), so `fabkit check` rebuilds
     the same bodies."""
     write_json(out / "template.json", build.template.fields)
@@ -121,7 +121,7 @@ def write_step_files(build, out: Path, opts: ExportOptions) -> dict:
     return written
 
 
-def write_checks_json(build, out: Path, opts: ExportOptions) -> dict:
+def write_checks_json(build, out: Path, _opts: ExportOptions) -> dict:
     """checks.json: the build's check report (``status`` per check)."""
     write_json(out / "checks.json", build.checks.to_dict())
     return {"checks.json": len(build.checks.results)}
@@ -154,7 +154,7 @@ def write_solid_pictures(build, out: Path, opts: ExportOptions) -> dict:
     return {Path(p).name: None for p in paths}
 
 
-def write_stacking_json(job, out: Path, opts: ExportOptions) -> dict:
+def write_stacking_json(job, out: Path, _opts: ExportOptions) -> dict:
     """stacking.json (``fabkit.stacking/1``)."""
     from fabkit.exchange.stacking_json import write_stacking
 
