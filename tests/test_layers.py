@@ -91,11 +91,12 @@ def test_no_import_cycle_between_subpackages():
 
 
 def test_the_core_never_imports_the_edges():
-    """stacking, surface, the tree and the kinematics import no file formats, CLI or report."""
+    """stacking, surface, the tree and the kinematics import no file formats, exports, report,
+    CLI or the pipeline above them."""
     edges, _ = module_imports(PACKAGE)
     core = {"stacking", "surface", "tree", "kinematics", "graph", "unionfind", "errors",
             "progress"}
-    edge_layers = {"exchange", "cli", "report", "export", "__main__"}
+    edge_layers = {"exchange", "cli", "report", "export", "pipeline", "__main__"}
     bad = sorted(f"{a} -> {b}" for a, bs in edges.items() for b in bs
                  if subpackage(a) in core and subpackage(b) in edge_layers)
     assert bad == []

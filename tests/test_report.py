@@ -205,9 +205,9 @@ def test_report_shows_a_failed_check_of_the_build(build_run, tmp_path):
     (folder / "checks.json").write_text(json.dumps(data))
     text = write_report(folder, pictures=False).read_text()
     checks = text[text.index('id="checks"'):text.index('id="template"')]
-    row = checks[checks.index(f">{name}<"):]
-    assert "failed" in row[:row.index("</tr>")]
-    assert " 0 failed" not in checks
+    row = checks[checks.rindex("<tr>", 0, checks.index(f">{name}<")):]
+    assert '<span class="fail">failed</span>' in row[:row.index("</tr>")]
+    assert " 0 failed" not in checks and " 1 failed" in checks
 
 
 def test_write_report_tolerates_missing_optional_files(stack_runs, tmp_path):
