@@ -8,13 +8,14 @@ import collections
 
 import numpy as np
 import pytest
+from helpers import strip_stacking
 
 import fabkit.fabrication.assembly as assembly_mod
 from fabkit.checks.printable import find_islands
 from fabkit.checks.solids import check_folded, check_hinges, check_stacked
 from fabkit.fabrication.assembly import build_assembly
-from fabkit.fabrication.source import path_stacking, strip_stacking
 from fabkit.fabrication.template import load_template
+from fabkit.stacking.hamiltonian import hamiltonian_stacking
 from fabkit.surface.voxels import surface_from_voxels
 
 MOUNTAIN = [(x, y, 0) for x in range(3) for y in range(3)] + [(1, 1, 1)]
@@ -26,7 +27,7 @@ def _sweep(ax) -> int:
 
 @pytest.fixture(scope="module")
 def mountain():
-    return path_stacking(surface_from_voxels(np.array(MOUNTAIN), "mountain-34"), seed=0)
+    return hamiltonian_stacking(surface_from_voxels(np.array(MOUNTAIN), "mountain-34"))
 
 
 def test_only_the_inner_knuckles_of_hinges_turning_270_degrees_float(mountain):
