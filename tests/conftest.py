@@ -89,7 +89,9 @@ def stack_runs(tmp_path_factory) -> dict[int, Path]:
     out = {}
     for k in (1, 2):
         out[k] = base / f"mountain-34-k{k}"
-        _run(["stack", "mountain-34", "--piles", str(k), "--out", str(out[k])])
+        # one pile of mountain-34 has no exact stacking (odd facets): the baseline is inexact
+        _run(["stack", "mountain-34", "--piles", str(k), "--out", str(out[k]),
+              *(["--inexact"] if k == 1 else [])])
     return out
 
 
