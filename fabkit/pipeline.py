@@ -44,6 +44,7 @@ if TYPE_CHECKING:
     from fabkit.checks.run import ChecksReport
     from fabkit.fabrication.assembly import Assembly
     from fabkit.fabrication.template import Template
+    from fabkit.motion.plan import Plan
     from fabkit.stacking.model import Stacking
     from fabkit.surface.quad import QuadSurface
 
@@ -146,6 +147,8 @@ class StackResult:
     exact: dict = field(default_factory=dict)  # stacking.exactness of ``stacking``
     inexact: bool = False  # the solver was allowed trees that are not exact (--inexact)
     exports: dict = field(default_factory=dict)  # {file: count} of the last export
+    plan: Plan | None = None  # the unfolding plan (unfold.json), filled by :meth:`check`
+    motion_record: dict = field(default_factory=dict)  # run.json "motion": planned or why not
 
     @property
     def surface(self) -> QuadSurface:
@@ -333,24 +336,44 @@ class Build:
     motion_steps: int = DEFAULT_MOTION_STEPS
     motion: bool = True
     exports: dict = field(default_factory=dict)  # {file: count} of the last export
+    plan: Plan | None = None  # the unfolding plan (unfold.json), filled by :meth:`check`
+    motion_record: dict = field(default_factory=dict)  # run.json "motion": planned or why not
 
     @property
     def surface(self) -> QuadSurface:
         return self.stacking.surface
 
     def check(self, motion_steps: int = DEFAULT_MOTION_STEPS, motion: bool = True,
-              progress: Progress = SILENT) -> ChecksReport:
+              progress: Progress = SILENT, replay: str | Path | None = None) -> ChecksReport:
         """Run every check of ``fabkit.checks.run.CHECKS`` on the assembly; returns the
         report (also kept as ``self.checks`` for :meth:`export`). ``motion``: sample the
-        straight unfolding in ``motion_steps`` steps. Cost: the checks' (seconds)."""
+        straight unfolding in ``motion_steps`` steps, and plan the unfolding
+        (``self.plan``, written as unfold.json; the "unfold" check replays it), or with
+        ``replay`` (a build folder) replay its unfold.json from the files instead. Cost: the
+        checks' plus the planner's work budget (seconds to about a minute)."""
         from fabkit.checks.run import CheckOptions, run_report
 
         if motion_steps < 2:
             raise InputError(f"--motion-steps {motion_steps}: must be at least 2")
+        extra: dict = {}
+        if motion and replay is not None:  # fabkit check: replay the folder's unfold.json
+            from fabkit.motion.build_step import replay_for_check
+
+            extra["unfold"] = replay_for_check(Path(replay), progress)
+        elif motion:  # plan the unfolding (fabkit.motion): unfold.json and the "unfold" check
+            from fabkit.motion.build_step import plan_for_build
+
+            t = time.perf_counter()
+            self.plan, extra["unfold"], self.motion_record = plan_for_build(self.assembly,
+                                                                            progress)
+            self.timings["plan"] = time.perf_counter() - t
+        else:
+            self.plan = None
+            self.motion_record = {"planned": False, "note": "--no-motion: no unfolding plan"}
         t = time.perf_counter()
         self.checks = run_report(self.assembly, CheckOptions(progress=progress,
                                                              motion_steps=motion_steps,
-                                                             motion=motion))
+                                                             motion=motion, extra=extra))
         self.motion_steps, self.motion = motion_steps, motion
         self.timings["checks"] = time.perf_counter() - t
         return self.checks
@@ -379,7 +402,7 @@ class Build:
         rec.update(metrics=self.metrics, exact=self.exact, stacking_rank=self.stacking_rank,
                    template=self.template_name, overrides=list(self.overrides),
                    timings={k: round(v, 3) for k, v in self.timings.items()},
-                   argv=argv, command=shlex.join(argv))
+                   argv=argv, command=shlex.join(argv), motion=self.motion_record)
         return rec
 
     def rewrite_checks(self, folder: str | Path) -> Path:

@@ -91,10 +91,11 @@ def test_cli_build_then_check(tmp_path, capsys):
                "--motion-steps", "4"])
     assert rc == 0, capsys.readouterr()
     for f in ("stacked.stl", "stacked.3mf", "folded.stl", "bom.csv", "checks.json",
-              "stacking.json", "template.json"):
+              "stacking.json", "template.json", "unfold.json"):
         assert (out / f).is_file(), f
     data = json.loads((out / "checks.json").read_text())
-    assert data["ok"] and len(data["checks"]) == 7
+    assert data["ok"] and len(data["checks"]) == 8
+    assert data["checks"][-1]["name"] == "unfold" and data["checks"][-1]["ok"]
     assert main(["check", str(out), "--quiet", "--no-motion"]) == 0
     text = capsys.readouterr().out
     assert "hinge clearance" in text and text.splitlines()[-1].startswith("ok")

@@ -205,3 +205,48 @@ def test_blocked_plan_names_the_hinge_and_the_pair(built):
     lines = [b.line() for b in e.value.blockers]
     assert lines and all("blocked at" in x for x in lines)
     assert any("panel-0009" in x for x in lines)
+
+
+def test_build_without_a_plan_names_the_blocking_hinges(built):
+    """Too small a work budget: the unfold result fails and says which hinges stay closed."""
+    from fabkit.motion.build_step import plan_for_build
+
+    asm, _, _ = built
+    plan, res, record = plan_for_build(asm, budget=30)
+    assert plan is None and not res.ok and res.fails
+    assert record["planned"] is False and record["blocked"]
+    assert any(("blocked at" in w or "work budget" in w) and "hinge-" in w for w in res.worst)
+
+
+def test_large_models_skip_the_planner_with_a_note(built, monkeypatch):
+    import fabkit.motion.build_step as bs
+
+    asm, _, _ = built
+    monkeypatch.setattr(bs, "PLAN_MAX_PANELS", 2)
+    plan, res, record = bs.plan_for_build(asm)
+    assert plan is None and not res.ok and not res.fails  # a finding, not a failure
+    assert "above the planner's limit" in record["note"]
+
+
+@pytest.mark.slow
+def test_cli_build_writes_a_plan_that_check_replays(tmp_path, capsys):
+    from fabkit.cli import main
+
+    out = tmp_path / "run"
+    assert main(["build", "l-14", "--piles", "1", "--out", str(out), "--no-step", "--quiet",
+                 "--no-report"]) == 0
+    run = json.loads((out / "run.json").read_text())
+    assert run["motion"]["planned"] and run["motion"]["steps"] >= 1
+    assert main(["check", str(out), "--quiet"]) == 0
+    data = json.loads((out / "checks.json").read_text())
+    unfold = next(c for c in data["checks"] if c["name"] == "unfold")
+    assert unfold["ok"] and unfold["measured"]["max_step_mm"] <= 2.0
+    # a tampered plan (one frame dropped mid-move) fails the check: exit 1
+    d = json.loads((out / "unfold.json").read_text())
+    del d["frames"][5]
+    for s in d["steps"]:
+        s["frames"] = [max(0, s["frames"][0] - (s["frames"][0] > 5)), s["frames"][1] - 1]
+    (out / "unfold.json").write_text(json.dumps(d))
+    assert main(["check", str(out), "--quiet"]) == 1
+    (out / "unfold.json").unlink()
+    assert main(["check", str(out), "--quiet"]) == 1

@@ -371,3 +371,21 @@ def replay(f: Folder) -> CheckResult:
 def replay_folder(d: str | Path) -> CheckResult:
     """:func:`replay` of the build folder ``d`` (reads the three files)."""
     return replay(read_folder(d))
+
+
+def folder_from_assembly(asm, plan: Plan) -> Folder:
+    """The replay's input from a built assembly and its plan, without files: the bodies'
+    meshes in the stacked state and in the folded state (the same meshes stacked.3mf and
+    folded.3mf get). Cost: O(triangles)."""
+    from fabkit.export.meshes import MeshCache
+
+    cache = MeshCache(lambda k: asm.builder.pin() if k == "pin" else asm.builder.panel(k))
+
+    def bodies(transforms):
+        out = {}
+        for b, m in zip(asm.bodies, transforms, strict=True):
+            v, t = cache.get(b.part)
+            out[b.name] = MeshBody(v @ m[:3, :3].T + m[:3, 3], t)
+        return out
+
+    return Folder(plan, bodies(asm.transforms()), bodies(asm.transforms(1.0)))

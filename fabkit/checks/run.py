@@ -87,9 +87,17 @@ def _motion(asm: Assembly, o: CheckOptions) -> CheckResult | None:
     return check_motion(asm, steps=o.motion_steps, progress=o.progress) if o.motion else None
 
 
-CHECKS: list[Check] = [_solids, _stacked, _hinges, _folded, _shape, _printable, _motion]
+def _unfold(asm: Assembly, o: CheckOptions) -> CheckResult | None:
+    """The unfolding plan's check (fabkit.checks.replay), computed by its caller: the build
+    plans and replays in memory (fabkit.motion.build_step), ``fabkit check`` replays
+    unfold.json from the folder's files; given as ``extra["unfold"]``."""
+    return o.extra.get("unfold") if o.motion else None
+
+
+CHECKS: list[Check] = [_solids, _stacked, _hinges, _folded, _shape, _printable, _motion,
+                       _unfold]
 """The checks of a build, in the order they run and are listed: solids, stacked, hinge
-clearance, folded, shape, printable, motion. Append a function ``(asm, options) ->
+clearance, folded, shape, printable, motion, unfold. Append a function ``(asm, options) ->
 CheckResult | None`` (None: skipped by the options)."""
 
 

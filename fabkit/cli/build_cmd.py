@@ -50,7 +50,8 @@ def register(subparsers) -> None:
                    help="samples of the straight unfolding for the motion check (default "
                    f"{DEFAULT_MOTION_STEPS})")
     p.add_argument("--no-step", action="store_true", help="skip the STEP exports (faster)")
-    p.add_argument("--no-motion", action="store_true", help="skip the motion check")
+    p.add_argument("--no-motion", action="store_true",
+                   help="skip the motion check and the unfolding plan (no unfold.json)")
     add_common(p)
     p.set_defaults(func=run)
 

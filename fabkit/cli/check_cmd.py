@@ -29,7 +29,8 @@ def register(subparsers) -> None:
     p.add_argument("dir", metavar="DIR", help="a folder written by 'fabkit build'")
     p.add_argument("--motion-steps", type=int, default=12,
                    help="samples of the straight unfolding (default 12)")
-    p.add_argument("--no-motion", action="store_true", help="skip the motion check")
+    p.add_argument("--no-motion", action="store_true",
+                   help="skip the motion check and the replay of unfold.json")
     add_common(p)
     p.set_defaults(func=run)
 
@@ -42,7 +43,7 @@ def run(args) -> int:
     progress = TerminalProgress(enabled=not (args.quiet or args.json))
     b = load_build(args.dir, progress=progress)
     report = b.check(motion_steps=args.motion_steps, motion=not args.no_motion,
-                     progress=progress)
+                     progress=progress, replay=args.dir)
     b.rewrite_checks(args.dir)
     lines = [f"{args.dir}: {b.stacking.n} panels, {len(b.stacking.hinges)} hinges, template "
              f"{b.template.name}"]

@@ -121,6 +121,17 @@ def write_step_files(build, out: Path, opts: ExportOptions) -> dict:
     return written
 
 
+def write_unfold_json(build, out: Path, opts: ExportOptions) -> dict:
+    """unfold.json: the build's unfolding plan (``fabkit.unfold/1``), when it has one
+    (run.json's "motion" says why not otherwise); {file: frames}."""
+    if getattr(build, "plan", None) is None:
+        return {}
+    from fabkit.exchange.unfold_json import write_unfold
+
+    write_unfold(build.plan, out / "unfold.json")
+    return {"unfold.json": build.plan.n_frames}
+
+
 def write_checks_json(build, out: Path, opts: ExportOptions) -> dict:
     """checks.json: the build's check report (``status`` per check)."""
     write_json(out / "checks.json", build.checks.to_dict())
@@ -197,7 +208,8 @@ def write_report_html(job, out: Path, opts: ExportOptions) -> dict:
 
 
 BUILD_WRITERS: list[Writer] = [write_meshes, write_bom_csv, write_template_json,
-                               write_step_files, write_checks_json, write_solid_pictures,
+                               write_step_files, write_unfold_json, write_checks_json,
+                               write_solid_pictures,
                                write_stacking_json, write_stack_pictures, write_run_json,
                                write_report_html]
 """The files of a build folder, in the order written (run.json and report.html last: they

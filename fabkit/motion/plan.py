@@ -59,5 +59,8 @@ class Blocker:
     volume: float  # mm^3 of the intersection there
 
     def line(self) -> str:
+        if not self.pair[0]:
+            return (f"{self.hinge} not opened: the work budget ran out at {self.angle:.0f} of "
+                    f"{self.target:.0f} degrees")
         return (f"{self.hinge} blocked at {self.angle:.0f} of {self.target:.0f} degrees: "
                 f"{self.pair[0]} x {self.pair[1]} overlap {self.volume:.3g} mm^3")

@@ -63,8 +63,9 @@ PLAN_VOLUME = 0.9
 """mm^3: an intersection above this is a collision for the planner (the replay fails > 1)."""
 WAYPOINT = math.pi / 4
 """Parking angles are multiples of 45 degrees."""
-DEFAULT_BUDGET = 400_000
-"""Work units (frame tests + booleans) per search order."""
+DEFAULT_BUDGET = 150_000
+"""Work units (frame tests + booleans) for the whole search, restarts included: about a minute
+on an idle core (a unit is one frame's broad phase or one manifold3d boolean, 0.2-0.5 ms)."""
 RESTARTS = 3
 MAX_REPAIRS = 2
 """Fold-back repairs per hinge and search (bounds the non-monotone moves)."""
@@ -338,6 +339,7 @@ def plan_unfolding(asm: Assembly, budget: int = DEFAULT_BUDGET,
     best = None
     tried = []
     promoted: list[int] = []
+    spent = 0
     bfs = list(scene.tree.order)
     for _ in range(RESTARTS + 1):
         order = promoted + [h for h in bfs if h not in promoted]
@@ -349,7 +351,8 @@ def plan_unfolding(asm: Assembly, budget: int = DEFAULT_BUDGET,
                 advance(k - done[0])
                 done[0] = k
 
-            s, info = _search(scene, order, budget, cb)
+            s, info = _search(scene, order, budget - spent, cb)
+        spent += s.work
         tried.append({"order": name, "work": s.work,
                       "open": len(scene.final) - len(info["pending"])})
         if not info["pending"]:
@@ -360,7 +363,7 @@ def plan_unfolding(asm: Assembly, budget: int = DEFAULT_BUDGET,
         if best is None or len(info["pending"]) < len(best[1]["pending"]):
             best = (s, info)
         new = [h for h in bfs if h in info["pending"] and h not in promoted]
-        if not new:
+        if not new or spent >= budget:
             break
         promoted = new + promoted  # the hinges that blocked last time go first
     s, info = best
@@ -376,7 +379,7 @@ def _blocker(scene: Scene, s: _Search, h: int, hit: _Hit | None) -> Blocker:
     hn = hinge_name(scene.asm, h)
     target = math.degrees(scene.final[h])
     if hit is None:
-        return Blocker(hn, math.degrees(s.q[h]), target, ("?", "?"), 0.0)
+        return Blocker(hn, math.degrees(s.q[h]), target, ("", ""), 0.0)
     return Blocker(hn, math.degrees(hit.angle), target, (names[hit.a], names[hit.b]),
                    hit.volume)
 

@@ -1,0 +1,90 @@
+"""The unfolding plan as a step of a build: plan, check the plan, say what happened.
+
+:func:`plan_for_build` is what ``fabkit build`` runs after the solid checks: it plans the
+unfolding of the assembly (:func:`fabkit.motion.plan_unfolding`), replays the plan against the
+bodies (:func:`fabkit.checks.replay.replay`, the same check ``fabkit check`` runs on the files)
+and returns the plan to write as ``unfold.json``, the ``unfold`` check result and the record
+for ``run.json``. No plan found: the result fails and names the hinges that block and where
+(the build exits 1). Models above :data:`PLAN_MAX_PANELS` panels skip the planner (a finding
+with the reason, in checks.json, run.json and the report).
+"""
+
+from __future__ import annotations
+
+import time
+
+from fabkit.checks.solids import CheckResult
+from fabkit.fabrication.assembly import Assembly
+from fabkit.motion.plan import Plan
+from fabkit.motion.planner import DEFAULT_BUDGET, MotionBlocked, plan_unfolding
+from fabkit.progress import SILENT, Progress
+
+PLAN_MAX_PANELS = 500
+"""Larger models skip the planner until it scales (issue 10.6)."""
+
+
+def plan_for_build(asm: Assembly, progress: Progress = SILENT,
+                   budget: int = DEFAULT_BUDGET) -> tuple[Plan | None, CheckResult, dict]:
+    """(plan or None, the "unfold" check result, the "motion" record of run.json).
+
+    Cost: the planner's work budget (about a minute at most on an idle core) plus one replay
+    of the plan (one boolean per changed near pair per frame)."""
+    from fabkit.checks.replay import folder_from_assembly, replay
+
+    t0 = time.perf_counter()
+    n = asm.stacking.n
+    if n > PLAN_MAX_PANELS:
+        note = (f"no unfolding plan: {n} panels is above the planner's limit of "
+                f"{PLAN_MAX_PANELS} (issue 10.6); unfold.json is not written, unfold by hand "
+                "one pile at a time")
+        res = CheckResult("unfold", False, {"planned": False, "panels": n,
+                                            "limit_panels": PLAN_MAX_PANELS}, [note],
+                          fails=False, seconds=time.perf_counter() - t0)
+        return None, res, {"planned": False, "note": note}
+    try:
+        plan = plan_unfolding(asm, budget=budget, progress=progress)
+    except MotionBlocked as exc:
+        lines = [b.line() for b in exc.blockers]
+        note = (f"no unfolding plan: {exc.total - exc.done} of {exc.total} hinges could not "
+                f"be opened within the work budget ({budget})")
+        res = CheckResult("unfold", False, {
+            "planned": False, "hinges": exc.total, "opened": exc.done,
+            "blocked": exc.total - exc.done, "work": exc.partial.stats.get("work"),
+            "budget": budget}, [note] + lines, seconds=time.perf_counter() - t0)
+        return None, res, {"planned": False, "note": note, "blocked": lines,
+                           "seconds": {"plan": round(time.perf_counter() - t0, 3)}}
+    t1 = time.perf_counter()
+    with progress.step("unfold replay"):
+        res = replay(folder_from_assembly(asm, plan))
+    res.measured.update(planner_work=plan.stats.get("work"), order=plan.stats.get("order"))
+    res.seconds = time.perf_counter() - t0
+    record = {"planned": True, "steps": len(plan.steps), "frames": plan.n_frames,
+              "order": plan.stats.get("order"), "work": plan.stats.get("work"),
+              "budget": budget, "seconds": {"plan": round(t1 - t0, 3),
+                                            "replay": round(time.perf_counter() - t1, 3)}}
+    return plan, res, record
+
+
+def replay_for_check(d, progress: Progress = SILENT) -> CheckResult:
+    """``fabkit check DIR``: the replay of DIR/unfold.json against stacked.3mf and folded.3mf
+    (checks/replay.py, the files alone); a folder without unfold.json fails, unless its
+    run.json says why the build wrote none (then a finding with that reason)."""
+    import json
+    from pathlib import Path
+
+    from fabkit.checks.replay import replay_folder
+
+    d = Path(d)
+    if (d / "unfold.json").is_file():
+        with progress.step("unfold replay"):
+            return replay_folder(d)
+    try:
+        motion = json.loads((d / "run.json").read_text()).get("motion") or {}
+    except (OSError, ValueError, AttributeError):
+        motion = {}
+    note = motion.get("note") if isinstance(motion, dict) else None
+    if note:
+        return CheckResult("unfold", False, {"planned": False}, [str(note)], fails=False)
+    return CheckResult("unfold", False, {"planned": False},
+                       [f"{d / 'unfold.json'}: not found; rebuild the folder with 'fabkit "
+                        "build'"])
