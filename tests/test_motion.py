@@ -240,7 +240,7 @@ def test_cli_build_writes_a_plan_that_check_replays(tmp_path, capsys):
     assert main(["check", str(out), "--quiet"]) == 0
     data = json.loads((out / "checks.json").read_text())
     unfold = next(c for c in data["checks"] if c["name"] == "unfold")
-    assert unfold["ok"] and unfold["measured"]["max_step_mm"] <= 2.0
+    assert unfold["status"] == "ok" and unfold["measured"]["max_step_mm"] <= 2.0
     # a tampered plan (one frame dropped mid-move) fails the check: exit 1
     d = json.loads((out / "unfold.json").read_text())
     del d["frames"][5]
