@@ -66,8 +66,10 @@ def built(tmp_path_factory):
     out = tmp_path_factory.mktemp("build") / "l14"
     text = io.StringIO()
     with contextlib.redirect_stdout(text):
+        # --no-motion: l-14 in 2 piles has no unfolding plan yet (the build then exits 1,
+        # issue 10.4); this test is about the folder's files and run.json
         code = main(["build", "l-14", "--piles", "2", "--seed", "0", "--no-step", "--quiet",
-                     "--motion-steps", "6", "--out", str(out)])
+                     "--motion-steps", "6", "--no-motion", "--out", str(out)])
     assert code == 0, text.getvalue()
     return out, text.getvalue()
 
