@@ -147,8 +147,6 @@ class StackResult:
     exact: dict = field(default_factory=dict)  # stacking.exactness of ``stacking``
     inexact: bool = False  # the solver was allowed trees that are not exact (--inexact)
     exports: dict = field(default_factory=dict)  # {file: count} of the last export
-    plan: Plan | None = None  # the unfolding plan (unfold.json), filled by :meth:`check`
-    motion_record: dict = field(default_factory=dict)  # run.json "motion": planned or why not
 
     @property
     def surface(self) -> QuadSurface:

@@ -233,8 +233,8 @@ def test_cli_build_writes_a_plan_that_check_replays(tmp_path, capsys):
     from fabkit.cli import main
 
     out = tmp_path / "run"
-    assert main(["build", "l-14", "--piles", "1", "--out", str(out), "--no-step", "--quiet",
-                 "--no-report"]) == 0
+    assert main(["build", "l-14", "--piles", "1", "--inexact", "--out", str(out), "--no-step",
+                 "--quiet", "--no-report"]) == 0
     run = json.loads((out / "run.json").read_text())
     assert run["motion"]["planned"] and run["motion"]["steps"] >= 1
     assert main(["check", str(out), "--quiet"]) == 0
