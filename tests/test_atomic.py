@@ -72,7 +72,8 @@ def _wait_for(p: subprocess.Popen, needle: str, timeout: float = 60) -> list[str
     raise AssertionError(f"{needle!r} never appeared; stderr so far: {''.join(seen)}")
 
 
-@pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGINT], ids=["SIGTERM", "SIGINT"])
+@pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGINT, signal.SIGHUP],
+                         ids=["SIGTERM", "SIGINT", "SIGHUP"])
 def test_killed_in_the_solver_keeps_the_earlier_result(run_dir, sig):
     before, siblings = _snapshot(run_dir), _siblings(run_dir)
     p = _start(["stack", *BIG, "--out", str(run_dir)], run_dir.parent)
@@ -186,10 +187,15 @@ def test_failure_while_writing_keeps_the_earlier_result(run_dir, monkeypatch, ca
     assert _siblings(run_dir) == siblings
 
 
+def _fake_earlier(out: Path) -> None:
+    out.mkdir()
+    common._write_marker(out)
+    (out / "run.json").write_text("old\n")
+
+
 def test_any_error_inside_removes_the_temporary_folder(tmp_path):
     out = tmp_path / "run"
-    out.mkdir()
-    (out / "run.json").write_text("old\n")
+    _fake_earlier(out)
     for exc in (SolverFailed("x"), ValueError("bug"), KeyboardInterrupt()):
         with pytest.raises(type(exc)):
             with common.atomic_output_dir(out) as tmp:
@@ -201,12 +207,11 @@ def test_any_error_inside_removes_the_temporary_folder(tmp_path):
 
 def test_success_replaces_as_a_whole_and_leaves_nothing_beside(tmp_path):
     out = tmp_path / "run"
-    out.mkdir()
-    (out / "run.json").write_text("old\n")
+    _fake_earlier(out)
     (out / "stale.png").write_text("from the earlier run\n")
     with common.atomic_output_dir(out) as tmp:
         (tmp / "run.json").write_text("new\n")
-    assert sorted(p.name for p in out.iterdir()) == ["run.json"]
+    assert sorted(p.name for p in out.iterdir()) == [common.MARKER, "run.json"]
     assert (out / "run.json").read_text() == "new\n"
     assert sorted(p.name for p in tmp_path.iterdir()) == ["run"]
     mask = os.umask(0)

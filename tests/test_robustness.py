@@ -30,6 +30,7 @@ from fabkit.surface.readers import MAX_PANELS
 
 DOC = Path(__file__).resolve().parents[1] / "docs" / "robustness.md"
 OLD = {"stacking.json": b'{"format": "an earlier result"}\n', "run.json": b'{"seconds": 1}\n',
+       ".fabkit-run": b'{"format": "fabkit.run/1", "tool": "fabkit"}\n',
        "pictures/model.png": bytes(range(256))}
 """The earlier result every case finds in its existing --out folder (must survive)."""
 

@@ -43,12 +43,16 @@ def add_stack_options(p: argparse.ArgumentParser, default_piles: int = 2) -> Non
 
 
 def check_input_outside_out(args) -> None:
-    """Refuse an input file inside --out: a successful run replaces that folder as a whole."""
-    src = Path(str(args.input))
+    """Refuse an input file (the model, a --tree file) inside --out: a successful run replaces
+    that folder as a whole."""
     out = Path(args.out).resolve()
-    if src.exists() and (src.resolve() == out or out in src.resolve().parents):
-        raise InputError(f"{args.input}: the input lies inside --out {args.out}, which the run "
-                         "replaces as a whole; move the input or choose another --out")
+    for what, given in (("input", args.input), ("--tree file", getattr(args, "tree", None))):
+        if not given:
+            continue
+        src = Path(str(given))
+        if src.exists() and (src.resolve() == out or out in src.resolve().parents):
+            raise InputError(f"{given}: the {what} lies inside --out {args.out}, which the run "
+                             "replaces as a whole; move it or choose another --out")
 
 
 def piles_arg(text: str) -> int | str:

@@ -17,8 +17,90 @@ from pathlib import Path
 
 from fabkit.errors import InputError
 
-RESULT_FILES = ("run.json", "stacking.json", "coupon.json")
-"""Files that mark a folder as an earlier fabkit result, which a new run may replace."""
+MARKER = ".fabkit-run"
+"""The file every run writes into its folder: the only sign that a folder is an earlier fabkit
+result a new run may replace (a file named run.json alone is not: it may be anyone's)."""
+
+RUN_FORMAT = "fabkit.run/1"
+"""The marker's format and version (``{"format": RUN_FORMAT, "tool": "fabkit"}``; a
+temporary folder's marker also names the ``pid`` writing it)."""
+
+_MARKER_LIMIT = 4096  # bytes: a marker is one short line; a bigger file is not ours
+
+
+def read_marker(folder: Path) -> dict | None:
+    """Return ``folder``'s fabkit marker (a dict with format RUN_FORMAT and tool "fabkit"),
+    or None when it has none or its marker file is not fabkit's. Cost: one small read."""
+    path = Path(folder) / MARKER
+    try:
+        if not path.is_file() or path.stat().st_size > _MARKER_LIMIT:
+            return None
+        data = json.loads(path.read_bytes().decode("utf-8"))
+    except (OSError, ValueError):
+        return None
+    if isinstance(data, dict) and data.get("format") == RUN_FORMAT \
+            and data.get("tool") == "fabkit":
+        return data
+    return None
+
+
+def is_run_folder(folder: Path) -> bool:
+    """True when ``folder`` carries fabkit's run marker (:func:`read_marker`)."""
+    return read_marker(folder) is not None
+
+
+def _write_marker(folder: Path, pid: int | None = None) -> None:
+    data = {"format": RUN_FORMAT, "tool": "fabkit"}
+    if pid is not None:
+        data["pid"] = pid
+    (folder / MARKER).write_text(json.dumps(data, sort_keys=True) + "\n")
+
+
+def _pid_alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except (PermissionError, OverflowError, ValueError):
+        return pid > 0 and not isinstance(pid, bool)  # someone else's live process
+    return True
+
+
+def remove_stale_temporaries(out: Path) -> list[Path]:
+    """Remove the hidden temporary folders that a killed run (SIGKILL, SIGHUP, power loss)
+    left beside ``out``: ``.NAME.tmp-*`` and ``.NAME.old-*`` folders carrying fabkit's marker
+    whose writing process is dead. Anything else beside ``out`` is left alone. A stale
+    ``.old-`` folder is the earlier result; when ``out`` itself is gone it is put back.
+    Returns the folders removed. Cost: one listing of ``out``'s parent."""
+    out = Path(out)
+    removed: list[Path] = []
+    try:
+        siblings = list(out.parent.iterdir()) if out.parent.is_dir() else []
+    except OSError:
+        return removed
+    for p in sorted(siblings):
+        name = p.name
+        is_tmp = name.startswith(f".{out.name}.tmp-")
+        if not (is_tmp or name.startswith(f".{out.name}.old-")):
+            continue
+        if p.is_symlink() or not p.is_dir():
+            continue
+        marker = read_marker(p)
+        if marker is None:
+            continue
+        if is_tmp:
+            pid = marker.get("pid")
+        else:
+            tail = name[len(f".{out.name}.old-"):]
+            pid = int(tail) if tail.isdigit() and len(tail) <= 10 else None
+        if not isinstance(pid, int) or isinstance(pid, bool) or _pid_alive(pid):
+            continue
+        if not is_tmp and not out.exists():
+            os.rename(p, out)  # killed between the two renames: the earlier result returns
+            continue
+        shutil.rmtree(p, ignore_errors=True)
+        removed.append(p)
+    return removed
 
 
 def check_output_dir(out: Path) -> Path:
@@ -26,8 +108,8 @@ def check_output_dir(out: Path) -> Path:
 
     A run replaces its output folder as a whole, so ``out`` must not be a file, the current
     folder or a folder holding it, or a non-empty folder without an earlier fabkit result
-    (none of RESULT_FILES in it): replacing those would delete the user's files. The nearest
-    existing folder on the way to ``out`` must let a folder be made in it (tried with an
+    (no fabkit marker, :data:`MARKER`, in it): replacing those would delete the user's files.
+    The nearest existing folder on the way to ``out`` must let a folder be made in it (tried with an
     empty folder, removed at once). Cost: O(depth of the path).
     """
     shown = str(out) or "''"
@@ -38,10 +120,9 @@ def check_output_dir(out: Path) -> Path:
     if out == cwd or out in cwd.parents:
         raise InputError(f"--out {shown}: is the current folder or holds it; a run replaces "
                          "its --out folder as a whole, so choose a new folder")
-    if out.is_dir() and any(out.iterdir()) and not any((out / f).is_file()
-                                                       for f in RESULT_FILES):
+    if out.is_dir() and any(out.iterdir()) and not is_run_folder(out):
         raise InputError(f"--out {shown}: folder holds files that are not a fabkit result "
-                         f"(no {' or '.join(RESULT_FILES)}); a run replaces the folder as a "
+                         f"(no fabkit marker {MARKER}); a run replaces the folder as a "
                          "whole, so choose an empty or new folder")
     base = out.parent
     while not base.exists() and base != base.parent:
@@ -67,7 +148,9 @@ def atomic_output_dir(out: Path) -> Iterator[Path]:
     out = check_output_dir(out)
     try:
         out.parent.mkdir(parents=True, exist_ok=True)
+        remove_stale_temporaries(out)
         tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.tmp-", dir=out.parent))
+        _write_marker(tmp, pid=os.getpid())  # a later run may remove it once this pid is dead
         # mkdtemp makes the folder private (0700); the run folder is an ordinary one
         mask = os.umask(0)
         os.umask(mask)
@@ -75,18 +158,21 @@ def atomic_output_dir(out: Path) -> Iterator[Path]:
     except OSError as exc:
         raise InputError(f"--out {shown}: cannot create the folder ({exc.strerror or exc}); "
                          "choose a writable place") from None
-    previous = signal.getsignal(signal.SIGTERM)
+    caught = (signal.SIGTERM, signal.SIGHUP)
+    previous = {s: signal.getsignal(s) for s in caught}
 
-    def _term(signum, frame):  # turn SIGTERM into an exception so cleanup runs
+    def _term(signum, frame):  # turn SIGTERM/SIGHUP into an exception so cleanup runs
         raise KeyboardInterrupt
 
     try:
-        signal.signal(signal.SIGTERM, _term)
+        for s in caught:
+            signal.signal(s, _term)
     except ValueError:  # not the main thread
-        previous = None
+        previous = {}
     old = None
     try:
         yield tmp
+        _write_marker(tmp)  # the finished folder's marker: the same bytes in every run
         if out.exists():
             old = out.parent / f".{out.name}.old-{os.getpid()}"
             os.rename(out, old)
@@ -99,8 +185,8 @@ def atomic_output_dir(out: Path) -> Iterator[Path]:
         shutil.rmtree(tmp, ignore_errors=True)
         raise
     finally:
-        if previous is not None:
-            signal.signal(signal.SIGTERM, previous)
+        for s, handler in previous.items():
+            signal.signal(s, handler if handler is not None else signal.SIG_DFL)
 
 
 def write_json(path: Path, data: object) -> None:

@@ -18,7 +18,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from fabkit.export.folder import atomic_output_dir, write_json
+from fabkit.export.folder import MARKER, atomic_output_dir, write_json
 from fabkit.fabrication.assembly import Assembly
 from fabkit.piles import pile_hex
 from fabkit.progress import SILENT, Progress
@@ -185,7 +185,7 @@ def write_stack_pictures(job, out: Path, opts: ExportOptions) -> dict:
 def write_run_json(job, out: Path, opts: ExportOptions) -> dict:
     """run.json: the job's record (command line, options, figures, timings) and the list of
     every file of the folder (including report.html, written after it)."""
-    files = sorted({p for p in os.listdir(out)} | {"run.json"}
+    files = sorted({p for p in os.listdir(out) if p != MARKER} | {"run.json"}
                    | ({"report.html"} if opts.report else set()))
     rec = job.record(**({"step": opts.step} if hasattr(job, "assembly") else {}),
                      report=opts.report)
@@ -239,7 +239,7 @@ def export_folder(job, out: Path, writers: list[Writer], opts: ExportOptions) ->
                     timings["total"] = sum(v for k, v in timings.items() if k != "total")
                 job.exports = {k: v for k, v in sorted(exports.items()) if v is not None}
             exports.update(writer(job, tmp, opts))
-        files = sorted(os.listdir(tmp))
+        files = sorted(p for p in os.listdir(tmp) if p != MARKER)
     return files
 
 
