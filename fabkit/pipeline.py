@@ -38,6 +38,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from fabkit.errors import FabkitError, InputError
+from fabkit.parse import parse_int
 from fabkit.progress import SILENT, Progress
 
 if TYPE_CHECKING:
@@ -114,7 +115,8 @@ def parse_grid(text: str, k: int) -> tuple[int, int]:
     m = re.fullmatch(r"\s*(\d+)\s*[xX]\s*(\d+)\s*", text or "")
     if not m:
         raise InputError(f"--grid {text!r}: expected W x D, for example 2x2 or 3x1")
-    w, d = int(m.group(1)), int(m.group(2))
+    w, d = (parse_int(g, f"--grid {text[:40]}", "give sides of at most --piles")
+            for g in m.groups())
     if w < 1 or d < 1:
         raise InputError(f"--grid {text}: both sides must be at least 1")
     if w * d < k:
@@ -468,27 +470,24 @@ def build(result: StackResult, template: str = DEFAULT_TEMPLATE,
 
 def load_build(folder: str | Path, progress: Progress = SILENT) -> Build:
     """The build of a folder that ``fabkit build`` wrote, rebuilt from its stacking.json and
-    template.json (the template as used, not validated again: a hand-edited field is for the
-    checks to judge). Raises InputError when either file is missing or cannot be read, or the
-    stacking cannot be built. Cost: one boolean per distinct panel kind."""
-    import json
+    template.json, both validated as on the way in (template.json by the template rules, so a
+    hand-edited panel.edge 0 or knuckles 0 is refused, never built). Raises InputError when
+    either file is missing, cannot be read or is invalid, or the stacking cannot be built.
+    Cost: one boolean per distinct panel kind."""
 
     d = Path(folder)
     for name in ("stacking.json", "template.json"):  # refused before the heavy imports
         if not (d / name).is_file():
             raise InputError(f"{d / name}: not found; give a folder written by 'fabkit build'")
+    from fabkit.exchange.run_json import read_template_fields
     from fabkit.exchange.stacking_json import read_stacking
     from fabkit.fabrication.assembly import build_assembly
     from fabkit.fabrication.template import template_from_fields
     from fabkit.stacking.metrics import compute_metrics
 
     st = read_stacking(d / "stacking.json")
-    try:
-        fields = json.loads((d / "template.json").read_text())
-    except (OSError, ValueError) as exc:
-        raise InputError(f"{d / 'template.json'}: cannot be read ({exc}); rebuild the "
-                         "folder") from None
-    tpl = template_from_fields(fields, validate=False, where=str(d / "template.json"))
+    tpl = template_from_fields(read_template_fields(d / "template.json"),
+                               where=str(d / "template.json"))
     try:
         asm = build_assembly(st, tpl, progress)
     except ValueError as exc:

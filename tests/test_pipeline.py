@@ -18,6 +18,7 @@ from fabkit.checks.run import ChecksReport
 from fabkit.checks.solids import CheckResult
 from fabkit.cli import main
 from fabkit.errors import InputError
+from fabkit.export.folder import MARKER
 from fabkit.piles import palette, pile_hex
 from fabkit.stacking.metrics import compute_metrics
 
@@ -76,7 +77,7 @@ def built(tmp_path_factory):
 
 def test_wrote_line_and_run_json_list_every_file(built):
     out, text = built
-    files = sorted(os.listdir(out))
+    files = sorted(f for f in os.listdir(out) if f != MARKER)  # the marker is the folder's own
     run = json.loads((out / "run.json").read_text())
     assert run["files"] == files
     wrote = next(line for line in text.splitlines() if line.startswith("wrote "))

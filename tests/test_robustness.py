@@ -96,6 +96,30 @@ def _user_folder(folder: Path) -> None:
     (folder / "mydocs" / "thesis.tex").write_text("precious\n")
 
 
+HUGE = "9" * 5000
+"""An integer longer than Python's 4300-digit conversion limit."""
+
+
+def _foreign_run_json(folder: Path) -> None:
+    (folder / "in" / "p").mkdir()
+    (folder / "in" / "p" / "run.json").write_text('{"tool": "other"}\n')
+    (folder / "in" / "p" / "thesis.tex").write_text("x\n")
+
+
+def _tree_inside_out(folder: Path) -> None:
+    (folder / "in" / "p").mkdir()
+    (folder / "in" / "p" / ".fabkit-run").write_bytes(OLD[".fabkit-run"])
+    (folder / "in" / "p" / "tree.json").write_text('{"edges": []}\n')
+
+
+def _npy_big_header(folder: Path) -> None:
+    """Only the header of a 400^3 boolean array: the reader must refuse it from the header."""
+    buf = io.BytesIO()
+    np.lib.format.write_array_header_1_0(buf, {"descr": "|b1", "fortran_order": False,
+                                               "shape": (400, 400, 400)})
+    (folder / "in" / "big.npy").write_bytes(buf.getvalue())
+
+
 def _cwd_inside(folder: Path) -> None:
     (folder / "sub").mkdir()
 
@@ -337,6 +361,51 @@ CASES: list[Case] = [
          names="mountain-34"),
     Case("build-bad-file", "build of a truncated STL", B("in/cut.stl"),
          {"cut.stl": bytes(80) + (10).to_bytes(4, "little") + bytes(120)}, names="in/cut.stl"),
+    # --- round two (issue 14): run folders
+    Case("out-foreign-run-json", "--out a folder whose run.json is another tool's (no marker)",
+         ("stack", "l-14", "--out", "in/p", "--no-report"), make=_foreign_run_json,
+         names="--out in/p"),
+    Case("tree-inside-out", "--tree file inside --out (an earlier fabkit result)",
+         ("stack", "l-14", "--tree", "in/p/tree.json", "--out", "in/p", "--no-report"),
+         make=_tree_inside_out, names="in/p/tree.json"),
+    # --- round two: integers beyond Python's digit limit or absurdly large
+    Case("voxel-int-5000-digits", "voxel text with a 5000-digit coordinate",
+         S("in/v.txt"), {"v.txt": "0 0 0\n" + HUGE + " 0 0\n"}, names="in/v.txt: line 2"),
+    Case("obj-index-5000-digits", "OBJ face index of 5000 digits", S("in/m.obj"),
+         {"m.obj": "v 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nf 1 2 3 " + HUGE + "\n"},
+         names="in/m.obj: line 5"),
+    Case("tree-root-5000-digits", "--tree file whose root has 5000 digits",
+         S("l-14", "--tree", "in/t.json"), {"t.json": '{"root": ' + HUGE + ', "hinges": []}'},
+         names="in/t.json"),
+    Case("verify-root-5000-digits", "verify of a stacking whose root has 5000 digits",
+         ("verify", "in/s.json"), {"s.json": '{"format": "fabkit.stacking/1", "root": '
+                                   + HUGE + "}"}, names="in/s.json"),
+    Case("grid-30-digits", "--grid with a 30-digit side", S("l-14", "--grid", "9" * 30 + "x1"),
+         names="--grid"),
+    Case("piles-30-digits", "--piles of 30 digits", S("l-14", "--piles", "9" * 30),
+         names="--piles"),
+    Case("seed-30-digits", "--seed of 30 digits", S("l-14", "--seed", "9" * 30),
+         names="--seed"),
+    Case("set-int-30-digits", "--set hinge.knuckles of 30 digits",
+         B("l-14", "--set", "hinge.knuckles=" + "9" * 30), names="hinge.knuckles"),
+    # --- round two: process limits cannot be switched off; limits before the work
+    Case("set-min-clearance-negative", "--set process.min_clearance=-1",
+         B("l-14", "--set", "process.min_clearance=-1"), names="process.min_clearance"),
+    Case("set-radial-clearance-negative", "--set hinge.radial_clearance=-0.5",
+         B("l-14", "--set", "hinge.radial_clearance=-0.5"), names="hinge.radial_clearance"),
+    Case("set-min-gap-nan", "--set process.min_gap=nan", B("l-14", "--set",
+                                                         "process.min_gap=nan"),
+         names="process.min_gap"),
+    Case("set-segments-huge", "--set hinge.segments=100000000 (13 GB before the limit)",
+         B("l-14", "--set", "hinge.segments=100000000"), names="hinge.segments"),
+    Case("verify-tau-inf", "verify --tau inf --json (printed NaN)",
+         ("verify", "in/s.json", "--tau", "inf", "--json"), {"s.json": "{}"}, names="--tau"),
+    Case("obj-polygon-5000", "OBJ face of 5000 vertices (refused before triangulating)",
+         S("in/p.obj"), {"p.obj": "".join(f"v {i} {i * i % 7} 0\n" for i in range(5000))
+                         + "f " + " ".join(str(i + 1) for i in range(5000)) + "\n"},
+         names="in/p.obj: line 5001"),
+    Case("npy-header-huge", "an .npy header declaring 400^3 cells (refused before loading)",
+         S("in/big.npy"), make=_npy_big_header, names="in/big.npy"),
 ]
 assert len({c.id for c in CASES}) == len(CASES)
 

@@ -18,6 +18,7 @@ from fabkit.cli.stack_cmd import (
     resolve_piles,
 )
 from fabkit.errors import InputError
+from fabkit.parse import int_option
 from fabkit.pipeline import DEFAULT_MODEL, DEFAULT_MOTION_STEPS, DEFAULT_TEMPLATE
 
 
@@ -46,7 +47,7 @@ def register(subparsers) -> None:
                    help="override a template field, e.g. --set hinge.pin_diameter=2.6 "
                    "(repeatable)")
     p.add_argument("--no-report", action="store_true", help="skip pictures and report.html")
-    p.add_argument("--motion-steps", type=int, default=DEFAULT_MOTION_STEPS,
+    p.add_argument("--motion-steps", type=int_option, default=DEFAULT_MOTION_STEPS,
                    help="samples of the straight unfolding for the motion check (default "
                    f"{DEFAULT_MOTION_STEPS})")
     p.add_argument("--no-step", action="store_true", help="skip the STEP exports (faster)")

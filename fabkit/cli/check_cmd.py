@@ -12,6 +12,7 @@ import argparse
 from fabkit.cli import add_common
 from fabkit.cli.common import TerminalProgress, emit
 from fabkit.errors import InputError
+from fabkit.parse import int_option
 
 
 def register(subparsers) -> None:
@@ -27,7 +28,7 @@ def register(subparsers) -> None:
         epilog="examples:\n  fabkit check out/\n  fabkit check out/m34 --no-motion --json\n",
     )
     p.add_argument("dir", metavar="DIR", help="a folder written by 'fabkit build'")
-    p.add_argument("--motion-steps", type=int, default=12,
+    p.add_argument("--motion-steps", type=int_option, default=12,
                    help="samples of the straight unfolding (default 12)")
     p.add_argument("--no-motion", action="store_true",
                    help="skip the motion check and the replay of unfold.json")

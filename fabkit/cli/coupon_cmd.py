@@ -9,6 +9,7 @@ from fabkit.cli import add_common
 from fabkit.cli.common import emit
 from fabkit.errors import InputError
 from fabkit.export.folder import atomic_output_dir, write_json
+from fabkit.parse import int_option
 
 
 def register(subparsers) -> None:
@@ -29,7 +30,7 @@ def register(subparsers) -> None:
     p.add_argument("--out", "-o", default="out/coupon", help="output folder (default out/coupon)")
     p.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
                    help="override a template field (repeatable)")
-    p.add_argument("--count", type=int, default=7, help="number of samples (default 7)")
+    p.add_argument("--count", type=int_option, default=7, help="number of samples (default 7)")
     p.add_argument("--step", type=float, default=0.05, help="clearance step in mm (default 0.05)")
     add_common(p)
     p.set_defaults(func=run)

@@ -6,6 +6,7 @@ import argparse
 
 from fabkit.cli import add_common
 from fabkit.cli.common import emit
+from fabkit.parse import int_option
 from fabkit.surface.models import list_models
 from fabkit.surface.readers import DEFAULT_RESOLUTION, MAX_PANELS, SUFFIXES, load_surface
 
@@ -35,7 +36,7 @@ def register(subparsers) -> None:
     p.add_argument("source", nargs="?", help="built-in model name or input file")
     p.add_argument("--pitch", type=float, default=None,
                    help="triangle meshes: panel edge in file units (usually mm)")
-    p.add_argument("--resolution", type=int, default=None,
+    p.add_argument("--resolution", type=int_option, default=None,
                    help=f"triangle meshes: panels along the longest side "
                    f"(default {DEFAULT_RESOLUTION})")
     add_common(p)

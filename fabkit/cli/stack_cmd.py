@@ -8,6 +8,7 @@ from pathlib import Path
 from fabkit.cli import add_common
 from fabkit.cli.common import TerminalProgress, emit
 from fabkit.errors import InputError
+from fabkit.parse import int_option
 from fabkit.pipeline import DEFAULT_MODEL, DEFAULT_TIME_LIMIT
 
 
@@ -19,12 +20,12 @@ def add_stack_options(p: argparse.ArgumentParser, default_piles: int = 2) -> Non
     p.add_argument("--piles", "-k", type=piles_arg, default=default_piles, metavar="K|auto",
                    help=f"number of piles k (1 = Hamiltonian stacking; default {default_piles}); "
                    "'auto': the fewest piles that fit --max-height")
-    p.add_argument("--max-height", type=int, metavar="N",
+    p.add_argument("--max-height", type=int_option, metavar="N",
                    help="highest stack in levels: with --piles auto chooses k, else refuses a "
                    "k whose piles may be higher (ceil(n/k) + 1 levels)")
     p.add_argument("--grid", metavar="WxD", help="pile grid, e.g. 2x2 or 3x1 "
                    "(default: the most compact footprint for k)")
-    p.add_argument("--seed", type=int, default=0, help="random seed (same seed, same files)")
+    p.add_argument("--seed", type=int_option, default=0, help="random seed (same seed, same files)")
     p.add_argument("--inexact", action="store_true",
                    help="allow trees whose 90-degree folds mix valley and mountain (fine for "
                    "thin panels; thick panels then miss the shape). Default: exact stackings "
@@ -33,12 +34,12 @@ def add_stack_options(p: argparse.ArgumentParser, default_piles: int = 2) -> Non
                    help=f"cut the solver short after S seconds (default {DEFAULT_TIME_LIMIT:g}); "
                    "the result then says so, since budgets otherwise count work and give the "
                    "same answer on any machine")
-    p.add_argument("--workers", type=int, default=None, metavar="N",
+    p.add_argument("--workers", type=int_option, default=None, metavar="N",
                    help="processes for the solver's independent rounds (default: every core; "
                    "the result is the same for any N)")
     p.add_argument("--pitch", type=float, metavar="MM",
                    help="panel edge for voxelizing a triangle mesh")
-    p.add_argument("--resolution", type=int, metavar="N",
+    p.add_argument("--resolution", type=int_option, metavar="N",
                    help="panels along the longest side of a triangle mesh (default 12)")
 
 
@@ -60,9 +61,9 @@ def piles_arg(text: str) -> int | str:
     if text.strip().lower() == "auto":
         return "auto"
     try:
-        return int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r}: give a whole number or 'auto'") from None
+        return int_option(text)
+    except argparse.ArgumentTypeError as exc:
+        raise argparse.ArgumentTypeError(f"{exc} or 'auto'") from None
 
 
 def check_stack_options(args) -> None:

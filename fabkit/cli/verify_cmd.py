@@ -7,6 +7,7 @@ broken (names each broken rule, the first ten in full), 2 when the file cannot b
 from __future__ import annotations
 
 import argparse
+import math
 
 from fabkit.cli import add_common
 from fabkit.cli.common import emit
@@ -49,8 +50,9 @@ def _fmt(v) -> str:
 
 
 def run(args) -> int:
-    if not args.tau > 0:
-        raise InputError(f"--tau {args.tau}: must be a positive thickness; try --tau 0.05")
+    if not (args.tau > 0 and math.isfinite(args.tau)):  # inf made vr/cr NaN: not JSON
+        raise InputError(f"--tau {args.tau}: must be a positive finite thickness; "
+                         "try --tau 0.05")
     from fabkit.exchange.stacking_json import load_stacking_dict, stacking_from_dict
     from fabkit.stacking.exactness import exactness
     from fabkit.stacking.metrics import METRIC_NAMES, compute_metrics

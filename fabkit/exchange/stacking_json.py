@@ -19,8 +19,9 @@ from pathlib import Path
 import numpy as np
 
 from fabkit.errors import InputError
+from fabkit.parse import json_int_hook
 from fabkit.stacking.metrics import round_float
-from fabkit.stacking.model import Hinge, Stacking
+from fabkit.stacking.model import FOLDS, Hinge, Stacking
 from fabkit.surface.quad import QuadSurface
 
 FORMAT = "fabkit.stacking/1"
@@ -138,7 +139,7 @@ def read_json(path: str | os.PathLike, what: str, give: str) -> object:
         reason = exc.strerror if isinstance(exc, OSError) and exc.strerror else str(exc)
         raise InputError(f"{path}: cannot read {what} ({reason}); give {give}") from None
     try:
-        return json.loads(text)
+        return json.loads(text, parse_int=json_int_hook(str(path)))
     except json.JSONDecodeError as exc:
         raise InputError(f"{path}: not JSON ({exc.msg} at line {exc.lineno} column {exc.colno});"
                          f" give {give}") from None
@@ -248,8 +249,13 @@ def stacking_from_dict(d: dict, name: str = "stacking") -> Stacking:
                 raise _bad(name, f"hinges[{i}].{key}", "is missing")
             if not is_whole_number(h[key]) or not 0 <= int(h[key]) < n:
                 raise _bad(name, f"hinges[{i}].{key}", f"must be a panel id 0..{n - 1}")
-        if not isinstance(h.get("fold"), str):
-            raise _bad(name, f"hinges[{i}].fold", "is missing or not a string")
+        if h.get("fold") not in FOLDS:
+            raise _bad(name, f"hinges[{i}].fold", f"must be one of {', '.join(FOLDS)}, found "
+                       f"{h.get('fold')!r}"[:80])
+        p, c = int(h["parent"]), int(h["child"])
+        if len(set(faces[p].tolist()) & set(faces[c].tolist())) != 2:
+            raise _bad(name, f"hinges[{i}]", f"panels {p} and {c} share no edge (a hinge joins "
+                       "two adjacent panels)")
         hinges.append(Hinge(int(h["parent"]), int(h["child"]), h["fold"]))
     stacked = _int_rows(d["stacked"], 3, name, "stacked", depth=2)
     if len(stacked) != n:

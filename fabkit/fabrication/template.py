@@ -10,6 +10,7 @@ one that cannot be built, naming the field (:class:`~fabkit.errors.InputError`).
 from __future__ import annotations
 
 import math
+import re
 import tomllib
 from dataclasses import dataclass, field
 from importlib import resources
@@ -17,6 +18,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from fabkit.errors import InputError
+from fabkit.parse import parse_int
 
 if TYPE_CHECKING:
     from fabkit.kinematics import Dimensions
@@ -25,6 +27,18 @@ SECTIONS = ("template", "process", "panel", "hinge")
 
 MAX_LENGTH_MM = 10_000.0
 """Largest panel or hinge size a template may ask for (10 m; anything past it is a typo)."""
+
+MAX_SEGMENTS = 1024
+"""Most polygon segments of a circle (hinge.segments): the memory of every hinge grows with it
+(32 is smooth for print; 10^8 took 13 GB before this limit)."""
+
+MAX_KNUCKLES = 99
+"""Most knuckles of one hinge (hinge.knuckles); checked before the hinge length is computed."""
+
+PROCESS_POSITIVE = ("process.min_clearance", "process.min_gap", "process.min_pin_diameter",
+                    "process.min_wall", "process.layer_height")
+"""The process limits that give a template's checks their meaning: each a finite number > 0
+(a negative, zero or NaN limit would switch its check off); process.nozzle may be 0."""
 
 
 @dataclass(frozen=True)
@@ -217,7 +231,10 @@ def template_text(name: str) -> str:
     return _raw(name)[1]
 
 
-def _parse_value(text: str):
+def _parse_value(text: str, key: str = "value"):
+    if re.fullmatch(r"[+-]?[0-9_]+", text):  # an integer: bounded before TOML converts it
+        return parse_int(text.replace("_", ""), f"--set {key}", "give a value in the "
+                         "template's range ('fabkit templates')")
     try:
         return tomllib.loads(f"v = {text}")["v"]
     except tomllib.TOMLDecodeError:
@@ -244,7 +261,7 @@ def apply_overrides(data: dict, overrides: list[str]) -> dict:
                                  + "; see 'fabkit templates'")
             sec, k = hits[0], key
         old = out[sec][k]
-        new = _parse_value(value.strip())
+        new = _parse_value(value.strip(), f"{sec}.{k}")
         if isinstance(old, bool):
             if not isinstance(new, bool):
                 raise InputError(f"--set {sec}.{k}={value}: expected true or false")
@@ -293,8 +310,15 @@ def validate_template(tpl: Template) -> None:
     middle (:attr:`Template.corner_keepout`); an odd knuckle count >= 3 (the parent holds both
     ends).
     """
+    for key in PROCESS_POSITIVE:
+        v = tpl.get(key) if key.split(".", 1)[1] in tpl.fields["process"] else 1.0
+        if (not isinstance(v, (int, float)) or isinstance(v, bool) or not v > 0
+                or not math.isfinite(v) or v > MAX_LENGTH_MM):
+            raise _refuse(tpl, key, "a process limit must be a positive finite number of mm "
+                          "(a negative, zero or NaN limit would switch its check off)")
     for key in ("panel.edge", "panel.thickness", "panel.gap", "hinge.pin_diameter",
-                "hinge.knuckle_length", "hinge.cap_length"):
+                "hinge.knuckle_length", "hinge.cap_length", "hinge.radial_clearance",
+                "hinge.axial_clearance", "hinge.wall"):
         v = tpl.get(key)
         if (not isinstance(v, (int, float)) or isinstance(v, bool) or not v > 0
                 or not math.isfinite(v) or v > MAX_LENGTH_MM):
@@ -320,10 +344,13 @@ def validate_template(tpl: Template) -> None:
         raise _refuse(tpl, "hinge.pin_diameter", f"below the {proc['min_pin_diameter']} mm "
                       "this process prints reliably; raise it")
     n = tpl.get("hinge.knuckles")
-    if not isinstance(n, int) or n < 3 or n % 2 == 0:
-        raise _refuse(tpl, "hinge.knuckles", "must be an odd whole number >= 3")
-    if tpl.segments < 12:
-        raise _refuse(tpl, "hinge.segments", "must be at least 12")
+    if not isinstance(n, int) or isinstance(n, bool) or not 3 <= n <= MAX_KNUCKLES or n % 2 == 0:
+        raise _refuse(tpl, "hinge.knuckles", f"must be an odd whole number from 3 to "
+                      f"{MAX_KNUCKLES}")
+    n = tpl.get("hinge.segments")
+    if not isinstance(n, int) or isinstance(n, bool) or not 12 <= n <= MAX_SEGMENTS:
+        raise _refuse(tpl, "hinge.segments", f"must be a whole number from 12 to {MAX_SEGMENTS}"
+                      " (polygon segments of a circle; memory grows with it)")
     rk, ca = tpl.knuckle_radius, tpl.axial_clearance
     need = tpl.bore_radius + tpl.get("hinge.wall")
     limit = tpl.pitch / 2 - ca / 2
@@ -370,7 +397,12 @@ def template_from_fields(fields: dict, validate: bool = True, where: str = "temp
         tpl = Template(name=str(data["template"].get("name", "template")), fields=data)
         if validate:
             validate_template(tpl)
-    except (KeyError, TypeError, AttributeError) as exc:
+    except KeyError as exc:
         raise InputError(f"{where}: not a fabkit template (missing {exc}); rebuild the run "
                          "folder with 'fabkit build'") from None
+    except (TypeError, AttributeError, ValueError) as exc:
+        raise InputError(f"{where}: not a fabkit template ({exc}); rebuild the run folder "
+                         "with 'fabkit build'") from None
+    except InputError as exc:
+        raise InputError(f"{where}: {exc}") from None
     return tpl

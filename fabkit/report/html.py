@@ -18,6 +18,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from fabkit.errors import InputError
+from fabkit.exchange.run_json import read_run, read_template_fields
+from fabkit.parse import json_int_hook
 from fabkit.piles import palette, pile_index
 from fabkit.report.pictures import render_pictures, render_solids
 from fabkit.report.viewer import viewer_data
@@ -70,8 +72,8 @@ class RunFolder:
 
 def _read_json(path: Path) -> object | None:
     try:
-        return json.loads(path.read_text())
-    except (OSError, ValueError):
+        return json.loads(path.read_text(), parse_int=json_int_hook(str(path)))
+    except (OSError, ValueError, InputError):
         return None
 
 
@@ -139,12 +141,13 @@ def load_run(run_dir: Path | str, stacking: Stacking | None = None) -> RunFolder
             raise InputError(f"{folder}: no stacking.json here; give the folder that "
                              "'fabkit stack' or 'fabkit build' wrote (its --out)")
         stacking = read_stacking(sj)
-    run = _read_json(folder / "run.json")
+    run = read_run(folder / "run.json")  # validated: wrong types are one line, exit 2
+    template = read_template_fields(folder / "template.json")
     checks = None
     if (folder / "checks.json").is_file():
         checks = read_checks(_read_json(folder / "checks.json"))
     return RunFolder(path=folder, stacking=stacking, run=run if isinstance(run, dict) else {},
-                     checks=checks, template=template_text(_read_json(folder / "template.json")),
+                     checks=checks, template=template_text(template),
                      plan=_read_plan(folder / "unfold.json"))
 
 

@@ -57,6 +57,7 @@ from pathlib import Path
 import numpy as np
 
 from fabkit.errors import InputError
+from fabkit.parse import parse_int
 from fabkit.surface.orient import edge_map, face_pieces, orient_consistently
 from fabkit.surface.quad import QuadSurface, validate
 from fabkit.surface.voxels import surface_from_voxels
@@ -65,6 +66,9 @@ MAX_COORD = 100_000
 """Largest |coordinate| of a voxel or grid vertex, in panels."""
 MAX_PANELS = 20_000
 """Most panels (faces) a surface may have."""
+MAX_FACE_VERTICES = 4
+"""Most vertices of one OBJ face (triangles and quads; a 50000-vertex polygon took 3 GB)."""
+
 MAX_VOXELS = 1_000_000
 """Most voxels a voxel list may hold (before its surface is taken)."""
 MAX_RESOLUTION = 200
@@ -228,7 +232,8 @@ def _voxels_from_text(data: bytes, label: str) -> np.ndarray:
                 raise InputError(f"{label}: line {ln}: {tok[:20]!r} is not an integer; a voxel "
                                  "list holds whole-number 'x y z' per line (for a mesh or "
                                  "point cloud use .stl/.obj)")
-        xyz = tuple(int(t) for t in tokens)
+        xyz = tuple(parse_int(t, f"{label}: line {ln}", "write voxel coordinates of at most "
+                              f"+-{MAX_COORD}") for t in tokens)
         if max(abs(v) for v in xyz) > MAX_COORD:
             raise InputError(f"{label}: line {ln}: coordinate beyond the limit of +-{MAX_COORD} "
                              "panels; move the model nearer the origin")
@@ -242,7 +247,33 @@ def _voxels_from_text(data: bytes, label: str) -> np.ndarray:
     return np.array(rows, dtype=np.int64)
 
 
+def _npy_header_shape(data: bytes, label: str) -> tuple[int, ...] | None:
+    """The shape an .npy header declares (None when the header cannot be parsed: np.load then
+    names the problem). Cost: reads the header only, never the array."""
+    from numpy.lib import format as npformat
+
+    buf = io.BytesIO(data)
+    try:
+        version = npformat.read_magic(buf)
+        if version == (1, 0):
+            shape, _, _ = npformat.read_array_header_1_0(buf)
+        else:
+            shape, _, _ = npformat.read_array_header_2_0(buf)
+    except Exception:  # noqa: BLE001 - np.load reports a bad header
+        return None
+    return tuple(int(v) for v in shape)
+
+
 def _voxels_from_npy(data: bytes, label: str) -> np.ndarray:
+    shape = _npy_header_shape(data, label)
+    if shape is not None:  # limits from the header, before the array is loaded or expanded
+        if len(shape) != 3:
+            raise InputError(f"{label}: array of shape {shape} is not 3D; save a 3D boolean "
+                             "array (True = filled voxel)")
+        if max(shape) > MAX_COORD or math.prod(shape) > MAX_BOX_CELLS:
+            raise InputError(f"{label}: array of shape {shape} ({math.prod(shape)} cells) is "
+                             f"beyond the limit of {MAX_BOX_CELLS} cells and {MAX_COORD} per "
+                             "side; give a smaller array")
     try:
         arr = np.load(io.BytesIO(data), allow_pickle=False)
     except Exception as exc:  # noqa: BLE001 - any failure of the parser is bad input
@@ -260,6 +291,10 @@ def _voxels_from_npy(data: bytes, label: str) -> np.ndarray:
     if max(arr.shape) > MAX_COORD:
         raise InputError(f"{label}: array of shape {arr.shape} is beyond the limit of "
                          f"{MAX_COORD} voxels per side; give a smaller array")
+    filled = int(np.count_nonzero(arr))  # counted before argwhere expands it 24-fold
+    if filled > MAX_VOXELS:
+        raise InputError(f"{label}: {filled} voxels is more than the limit of {MAX_VOXELS}; "
+                         "give a coarser model")
     vox = np.argwhere(arr).astype(np.int64)
     if len(vox) == 0:
         raise InputError(f"{label}: the array has no True (filled) voxels; fill some")
@@ -368,14 +403,19 @@ def _parse_obj(data: bytes, label: str) -> tuple[list[list[float]], list[list[in
             if len(parts) < 4:
                 raise InputError(f"{label}: line {ln}: a face needs at least three vertices "
                                  f"({raw.strip()[:40]!r}); fix the line")
+            if len(parts) - 1 > MAX_FACE_VERTICES:  # refused before any triangulation
+                raise InputError(f"{label}: line {ln}: a face of {len(parts) - 1} vertices; "
+                                 f"fabkit reads faces of at most {MAX_FACE_VERTICES} (triangles "
+                                 "and quads): triangulate the mesh first")
             idx = []
             for tok in parts[1:]:
                 head = tok.split("/", 1)[0]
-                if not _INT.fullmatch(head) or int(head) == 0:
+                if not _INT.fullmatch(head) or parse_int(head, f"{label}: line {ln}",
+                                                         "fix the face's index") == 0:
                     raise InputError(f"{label}: line {ln}: {tok[:20]!r} is not a vertex index "
                                      "(OBJ indices are whole numbers from 1, or negative "
                                      "counting back); fix the line")
-                i = int(head)
+                i = parse_int(head, f"{label}: line {ln}")
                 if i < 0:
                     i += len(verts)
                     if i < 0:
