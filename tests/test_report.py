@@ -173,7 +173,7 @@ def test_write_report_build_folder(stackings, tmp_path):
     # checks, template, every file linked
     checks = text[text.index('id="checks"'):text.index('id="template"')]
     assert "failed" in checks and "min_gap" in checks and "1 ok, 0 findings, 1 failed" in checks
-    assert "thickness = 3.0" in text
+    assert "thickness = 6.25" in text
     for f in folder.iterdir():
         assert f'href="{f.name}"' in text, f.name
     # offline: three.js inlined, nothing fetched from the network
@@ -195,8 +195,9 @@ def test_write_report_tolerates_missing_optional_files(stackings, tmp_path):
     text = write_report(folder).read_text()
     assert "No checks.json" in text and "No template.json" in text
     assert "No baseline" in text
-    (folder / "run.json").write_text("{ not json")
-    assert "No baseline" in write_report(folder, pictures=False).read_text()
+    (folder / "run.json").write_text("{ not json")  # a damaged record is refused, one line
+    with pytest.raises(InputError, match="run.json: not JSON"):
+        write_report(folder, pictures=False)
 
 
 def test_write_report_draws_solids_from_stl(stackings, tmp_path):

@@ -126,7 +126,10 @@ def write_run(folder: Path, st: Stacking, baseline: Stacking | None = None,
             {"name": "min_gap", "status": "failed", "measured": {"min_gap_mm": 0.21},
              "worst": ["panel-0003 x panel-0004 gap 0.21 mm"]},
         ]}))
-        (folder / "template.json").write_text('{"panel": {"thickness": 3.0}}\n')
+        from fabkit.fabrication.template import load_template
+
+        # a real template: report and check validate template.json by the template rules
+        (folder / "template.json").write_text(json.dumps(load_template("fdm-pla").fields) + "\n")
         (folder / "bom.csv").write_text("part,count\npanel,34\n")
         files += ["checks.json", "template.json", "bom.csv"]
     run = {"command": "build" if build else "stack", "input": st.surface.name,
