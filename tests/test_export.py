@@ -109,8 +109,11 @@ def test_cli_check_fails_on_a_broken_template(tmp_path, capsys):
     fields = json.loads((out / "template.json").read_text())
     fields["hinge"]["axial_clearance"] = 0.0
     (out / "template.json").write_text(json.dumps(fields))
-    assert main(["check", str(out), "--quiet", "--no-motion"]) == 1
-    assert "hinge clearance" in capsys.readouterr().out.splitlines()[-1]
+    capsys.readouterr()
+    # template.json is read back through the template rules: a clearance switched off is
+    # refused in one line (issue 14), never built and checked against itself
+    assert main(["check", str(out), "--quiet", "--no-motion"]) == 2
+    assert "hinge.axial_clearance" in capsys.readouterr().err
 
 
 def test_cli_refuses_bad_template_before_writing(tmp_path, capsys):
