@@ -46,6 +46,7 @@ if TYPE_CHECKING:
     from fabkit.fabrication.assembly import Assembly
     from fabkit.fabrication.template import Template
     from fabkit.motion.plan import Plan
+    from fabkit.printers import Bed
     from fabkit.stacking.model import Stacking
     from fabkit.surface.quad import QuadSurface
 
@@ -338,6 +339,10 @@ class Build:
     exports: dict = field(default_factory=dict)  # {file: count} of the last export
     plan: Plan | None = None  # the unfolding plan (unfold.json), filled by :meth:`check`
     motion_record: dict = field(default_factory=dict)  # run.json "motion": planned or why not
+    bed: Bed | None = None  # the printer's build volume (--bed / --printer)
+    fit: dict | None = None  # what printers.choose_fit chose for the bed, and why
+    scale: dict = field(default_factory=dict)  # printers.scale_figures
+    material: dict = field(default_factory=dict)  # material.material_figures
 
     @property
     def surface(self) -> QuadSurface:
@@ -392,6 +397,9 @@ class Build:
             argv.append("--no-step")
         if not report:
             argv.append("--no-report")
+        if self.bed is not None:
+            argv += (["--printer", self.bed.printer] if self.bed.printer else
+                     ["--bed", f"{self.bed.width:g}x{self.bed.depth:g}x{self.bed.height:g}"])
         return argv + (["--out", os.path.abspath(str(out))] if out is not None else [])
 
     def record(self, step: bool = True, report: bool = True) -> dict:
@@ -402,7 +410,10 @@ class Build:
         rec.update(metrics=self.metrics, exact=self.exact, stacking_rank=self.stacking_rank,
                    template=self.template_name, overrides=list(self.overrides),
                    timings={k: round(v, 3) for k, v in self.timings.items()},
-                   argv=argv, command=shlex.join(argv), motion=self.motion_record)
+                   argv=argv, command=shlex.join(argv), motion=self.motion_record,
+                   scale=self.scale, material=self.material)
+        if self.fit is not None:
+            rec["fit"] = self.fit
         return rec
 
     def rewrite_checks(self, folder: str | Path) -> Path:
@@ -431,14 +442,17 @@ class Build:
 
 
 def build(result: StackResult, template: str = DEFAULT_TEMPLATE,
-          overrides: list[str] | None = None, progress: Progress = SILENT) -> Build:
+          overrides: list[str] | None = None, progress: Progress = SILENT,
+          bed: Bed | None = None) -> Build:
     """The template's solids of ``result``'s best stacking that folds cleanly.
 
     Builds the best stacking; when its folded 3D state has overlapping bodies, tries the
     solver's next-best stackings (``result.alternatives``) in rank order and takes the first
     that folds cleanly (``stacking_rank``); when none does, keeps the best (its checks then
-    fail and name the pairs). ``overrides``: ``section.field=value`` strings. Raises
-    InputError for an unknown template or a template that cannot be built.
+    fail and name the pairs). ``overrides``: ``section.field=value`` strings. ``bed``: the
+    build volume the scale figures judge the fit against (:func:`build_for_bed` chooses the
+    piles and panel edge for it). Raises InputError for an unknown template or a template
+    that cannot be built.
     Cost: one boolean per distinct panel kind, plus a folded check per stacking tried.
     """
     from fabkit.checks.solids import check_folded
@@ -465,7 +479,69 @@ def build(result: StackResult, template: str = DEFAULT_TEMPLATE,
             st = replace(st, metrics=metrics)
             asm = replace(asm, stacking=st)
     timings = {"stack": result.seconds, "build": time.perf_counter() - t}
-    return Build(result, st, metrics, asm, tpl, template, overrides, rank, exact, timings)
+    from fabkit.material import material_figures
+    from fabkit.printers import scale_figures
+
+    scale = scale_figures(asm, bed)
+    return Build(result, st, metrics, asm, tpl, template, overrides, rank, exact, timings,
+                 bed=bed, scale=scale,
+                 material=material_figures(asm, scale["stack_size_mm"][2]))
+
+
+def build_for_bed(surface: QuadSurface, bed: Bed, template: str = DEFAULT_TEMPLATE,
+                  overrides: list[str] | None = None, piles: int | None = None,
+                  panel: float | None = None, grid: str | None = None, seed: int = 0,
+                  time_limit: float = DEFAULT_TIME_LIMIT, progress: Progress = SILENT,
+                  workers: int | None = None, max_tries: int = 8,
+                  exact: bool = True) -> Build:
+    """Stack and build ``surface`` so that the printed stack fits ``bed``.
+
+    :func:`fabkit.printers.choose_fit` picks the piles (unless ``piles``), grid (unless
+    ``grid``) and panel edge (unless ``panel``); the build then measures the solved stack,
+    and when it came out taller than predicted, tries again with the levels it had beyond
+    the prediction added (at most ``max_tries`` solves); a pile count the solver cannot stack
+    (``exact``: exact stackings only) is skipped. Raises InputError saying what would fit
+    when nothing does. Cost: one solve and build per try (usually one).
+    """
+    from fabkit.printers import choose_fit, predicted_levels
+
+    base = [o for o in (overrides or []) if not o.startswith("panel.edge=")]
+    if panel is not None:
+        base.append(f"panel.edge={panel:g}")
+    n = surface.n_faces
+    tried: dict[int, int] = {}  # pile count -> levels of its solved stack, too tall
+    unsolved: set[int] = set()  # pile counts the solver refused
+    while True:
+        extra = max([lv - predicted_levels(n, k) for k, lv in tried.items()] + [0])
+        try:
+            fit = choose_fit(n, template, base, bed, piles=piles, edge=panel,
+                             exclude=set(tried) | unsolved, extra_levels=extra)
+        except InputError as exc:
+            if not tried:
+                raise
+            got = ", ".join(f"{k} piles solved to {lv} levels" for k, lv in tried.items())
+            raise InputError(f"{exc} (tried: {got}, too tall)") from None
+        over = base if panel is not None else [*base, f"panel.edge={fit.edge:g}"]
+        try:
+            result = stack(surface, fit.piles, seed=seed,
+                           grid=grid or f"{fit.grid[0]}x{fit.grid[1]}",
+                           time_limit=time_limit, progress=progress, workers=workers,
+                           exact=exact)
+        except FabkitError:
+            if piles is not None or len(unsolved) >= max_tries:
+                raise
+            unsolved.add(fit.piles)
+            continue
+        b = build(result, template, over, progress=progress, bed=bed)
+        b.fit = {"piles": fit.piles, "grid": f"{fit.grid[0]}x{fit.grid[1]}",
+                 "panel_edge_mm": fit.edge, "reason": fit.reason}
+        if b.scale["fits"]:
+            return b
+        tried[fit.piles] = int(b.metrics["levels"])
+        if piles is not None or len(tried) >= max_tries:
+            size = " x ".join(f"{v:.0f}" for v in b.scale["stack_size_mm"])
+            raise InputError(f"{bed.text()}: the solved stack is {size} mm and does not fit "
+                             "with the 5 mm margin; give more --piles or a smaller --panel")
 
 
 def load_build(folder: str | Path, progress: Progress = SILENT) -> Build:
@@ -509,10 +585,17 @@ def build_summary_lines(b: Build) -> list[str]:
         lines.append(f"stacking: the solver's number {b.stacking_rank} (the better ones do not "
                      "fold cleanly)")
     r = b.result
-    return lines + summary_lines(b.surface.name, b.metrics, r.baseline, r.seconds,
-                                 r.time_limit if r.time_limit_hit else None)[1:]
+    from fabkit.material import material_line
+    from fabkit.printers import scale_line
+
+    lines += summary_lines(b.surface.name, b.metrics, r.baseline, r.seconds,
+                           r.time_limit if r.time_limit_hit else None)[1:]
+    lines.append(scale_line(b.scale))
+    if b.fit is not None:
+        lines.append("chosen: " + b.fit["reason"])
+    return lines + [material_line(b.material)]
 
 
 __all__ = ["DEFAULT_MODEL", "DEFAULT_TEMPLATE", "Build", "StackResult", "build",
-           "build_summary_lines", "check_stack_options", "load", "load_build", "parse_grid",
-           "stack", "summary_lines"]
+           "build_for_bed", "build_summary_lines", "check_stack_options", "load", "load_build",
+           "parse_grid", "stack", "summary_lines"]

@@ -156,8 +156,7 @@ def test_folded_files_keep_the_inputs_orientation(l14):
     asm, out = l14
     st = asm.stacking
     want = _face_frames(np.asarray(st.surface.vertices, float), np.asarray(st.surface.faces))
-    cache = MeshCache(lambda k: asm.builder.pin() if k == "pin" else asm.builder.panel(k))
-    placed = folded_placement(asm, cache)
+    placed = folded_placement(asm)
     panels = placed[:st.n, :3, :3]
     assert np.allclose(panels, want, atol=1e-9)  # every panel turned like its input face
     assert trimesh.load(out / "folded.stl").bounds[0, 2] == pytest.approx(0, abs=1e-6)

@@ -21,8 +21,8 @@ from fabkit.errors import FabkitError
 
 # Subcommand modules, in the order --help lists them. A module missing from a partial
 # checkout is skipped rather than breaking the whole command.
-SUBCOMMANDS = ("stack", "build", "check", "verify", "models", "templates", "coupon",
-               "report", "bench")
+SUBCOMMANDS = ("stack", "build", "check", "verify", "models", "templates", "printers",
+               "coupon", "report", "bench")
 
 
 class _Parser(argparse.ArgumentParser):

@@ -53,28 +53,52 @@ def register(subparsers) -> None:
     p.add_argument("--no-step", action="store_true", help="skip the STEP exports (faster)")
     p.add_argument("--no-motion", action="store_true",
                    help="skip the motion check and the unfolding plan (no unfold.json)")
+    p.add_argument("--bed", metavar="WxDxH",
+                   help="build volume in mm, e.g. 256x256x256: the build chooses the piles, "
+                   "grid and panel edge so that the stack fits with a 5 mm margin")
+    p.add_argument("--printer", metavar="NAME",
+                   help="a printer preset's build volume instead of --bed (see 'fabkit "
+                   "printers')")
+    p.add_argument("--panel", type=float, metavar="MM",
+                   help="panel edge in mm (sets panel.edge); with --bed/--printer the build "
+                   "then chooses only the piles")
     add_common(p)
-    p.set_defaults(func=run)
+    # --piles unset means: 2, or with --bed / --printer as many as the fit needs
+    p.set_defaults(func=run, piles=None)
 
 
 def run(args) -> int:
     from fabkit.export.folder import check_output_dir
     from fabkit.fabrication.template import load_template
-    from fabkit.pipeline import build, build_summary_lines, load, stack
+    from fabkit.pipeline import build, build_for_bed, build_summary_lines, load, stack
+    from fabkit.printers import resolve_bed
 
+    auto_piles = args.piles is None
+    if auto_piles:
+        args.piles = 2
     check_stack_options(args)
     check_output_dir(Path(args.out))  # refuse a bad --out before the work, not after
     check_input_outside_out(args)
     if args.motion_steps < 2:
         raise InputError(f"--motion-steps {args.motion_steps}: must be at least 2")
+    bed = resolve_bed(args.bed, args.printer)
+    if args.panel is not None:
+        args.overrides = [*args.overrides, f"panel.edge={args.panel:g}"]
     load_template(args.template, args.overrides)  # refuse a bad template before any work
     progress = TerminalProgress(enabled=not (args.quiet or args.json))
     surface = load(args.input, pitch=args.pitch, resolution=args.resolution)
-    resolve_piles(args, surface)
-    result = stack(surface, args.piles, seed=args.seed, grid=args.grid,
-                   time_limit=args.time_limit, progress=progress, workers=args.workers,
-                   exact=not args.inexact)
-    b = build(result, args.template, args.overrides, progress=progress)
+    if bed is not None:
+        b = build_for_bed(surface, bed, args.template, args.overrides,
+                          piles=None if auto_piles or args.piles == "auto" else args.piles,
+                          panel=args.panel, grid=args.grid, seed=args.seed,
+                          time_limit=args.time_limit, progress=progress,
+                          workers=args.workers, exact=not args.inexact)
+    else:
+        resolve_piles(args, surface)
+        result = stack(surface, args.piles, seed=args.seed, grid=args.grid,
+                       time_limit=args.time_limit, progress=progress, workers=args.workers,
+                       exact=not args.inexact)
+        b = build(result, args.template, args.overrides, progress=progress)
     report = b.check(motion_steps=args.motion_steps, motion=not args.no_motion,
                      progress=progress)
     files = b.export(args.out, step=not args.no_step, report=not args.no_report,

@@ -1,4 +1,4 @@
-"""Bill of materials: every part with its pile (numbered from 1), level and hinges (CSV,
+"""Bill of materials: every part with its pile, level, hinges, size, volume and mass (CSV,
 deterministic)."""
 
 from __future__ import annotations
@@ -8,14 +8,19 @@ import math
 from pathlib import Path
 
 from fabkit.fabrication.assembly import Assembly
+from fabkit.material import part_figures
 from fabkit.piles import pile_number
 
 COLUMNS = ("part", "kind", "pile", "level", "facing", "cell_x", "cell_y", "fold",
-           "angle_3d_deg", "hinges")
+           "angle_3d_deg", "hinges", "length_mm", "width_mm", "height_mm", "volume_mm3",
+           "mass_g")
+"""length / width / height: the part's box in its own frame, largest first; mass from the
+template's material.density (fabkit.material). Totals: run.json "material"."""
 
 
 def bom_rows(asm: Assembly) -> list[dict]:
-    """One row per body: panels (with the hinges they carry, own role) then hinges."""
+    """One row per body: panels (with the hinges they carry, own role) then hinges; piles
+    numbered from 1 (pile 1 = the first occupied cell in (x, y) order)."""
     st = asm.stacking
     cells = st.cells()
     folds = {(h.parent, h.child): h.fold for h in st.hinges}
@@ -25,7 +30,7 @@ def bom_rows(asm: Assembly) -> list[dict]:
         carried[ax.parent].append(f"{name} (parent)")
         carried[ax.child].append(f"{name} (child)")
     rows = []
-    for b in asm.bodies:
+    for b, fig in zip(asm.bodies, part_figures(asm), strict=True):
         p = asm.poses[b.panel]
         row = {"part": b.name, "pile": pile_number(asm.piles[b.panel]), "level": p.z,
                "cell_x": int(cells[b.panel][0]), "cell_y": int(cells[b.panel][1])}
@@ -37,6 +42,8 @@ def bom_rows(asm: Assembly) -> list[dict]:
             row.update(kind="hinge", facing="", fold=folds[(ax.parent, ax.child)],
                        angle_3d_deg=round(math.degrees(ax.folded_angle)),
                        hinges=f"panel-{ax.parent:04d} (parent); panel-{ax.child:04d} (child)")
+        row.update(length_mm=fig.size_mm[0], width_mm=fig.size_mm[1],
+                   height_mm=fig.size_mm[2], volume_mm3=fig.volume_mm3, mass_g=fig.mass_g)
         rows.append(row)
     return rows
 

@@ -54,18 +54,25 @@ def input_rotation(asm: Assembly) -> np.ndarray:
     return _snap(u @ np.diag([1.0, 1.0, d]) @ vt)
 
 
-def folded_placement(asm: Assembly, cache) -> np.ndarray:
+def placed_bounds(asm: Assembly, transforms: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(lo, hi) corners of the axis-aligned box around every body placed by ``transforms``
+    (exact: manifold3d's box of the placed vertices). Cost: O(vertices)."""
+    lo, hi = np.full(3, np.inf), np.full(3, -np.inf)
+    for b, tr in zip(asm.bodies, transforms, strict=True):
+        box = asm.part(b).transform(np.ascontiguousarray(tr[:3, :4])).bounding_box()
+        lo = np.minimum(lo, box[:3])
+        hi = np.maximum(hi, box[3:])
+    return lo, hi
+
+
+def folded_placement(asm: Assembly) -> np.ndarray:
     """(B, 4, 4) transforms of every body in the folded state, turned to the input's
     orientation and moved onto the bed (lowest point at z = 0, bounding box from x = y = 0).
-    ``cache`` gives each body's mesh (export.meshes.MeshCache). Cost: O(vertices)."""
-    fold = asm.transforms(1.0)
+    Cost: O(vertices)."""
     m = np.eye(4)
     m[:3, :3] = input_rotation(asm)
-    fold = m @ fold
-    lo = np.full(3, np.inf)
-    for b, tr in zip(asm.bodies, fold, strict=True):
-        v, _ = cache.get(b.part)
-        lo = np.minimum(lo, (v @ tr[:3, :3].T + tr[:3, 3]).min(axis=0))
+    fold = m @ asm.transforms(1.0)
+    lo, _ = placed_bounds(asm, fold)
     shift = np.eye(4)
     shift[:3, 3] = -lo
     return shift @ fold

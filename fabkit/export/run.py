@@ -66,7 +66,7 @@ def write_meshes(build, out: Path, opts: ExportOptions) -> dict:
     written: dict = {}
     states = [("stacked", asm.transforms())]
     if opts.folded:
-        states.append(("folded", folded_placement(asm, cache)))  # input's orientation, on bed
+        states.append(("folded", folded_placement(asm)))  # input's orientation, on bed
     with opts.progress.step("mesh exports", total=2 * len(states)) as advance:
         for state, tr in states:
             written[f"{state}.stl"] = write_stl(out / f"{state}.stl", keys, tr, cache)
@@ -113,7 +113,7 @@ def write_step_files(build, out: Path, opts: ExportOptions) -> dict:
     written = {}
     states = [("stacked", asm.transforms())]
     if opts.folded:
-        states.append(("folded", folded_placement(asm, _cache(asm))))
+        states.append(("folded", folded_placement(asm)))
     with opts.progress.step("STEP export", total=len(states)) as advance:
         for state, tr in states:
             written[f"{state}.step"] = write_step(out / f"{state}.step", asm, tr, parts, label)

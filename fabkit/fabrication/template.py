@@ -24,6 +24,12 @@ if TYPE_CHECKING:
     from fabkit.kinematics import Dimensions
 
 SECTIONS = ("template", "process", "panel", "hinge")
+OPTIONAL_SECTIONS = ("material",)
+"""Sections a template may lack (older run folders' template.json): defaults apply."""
+
+MATERIAL_DEFAULTS = {"name": "PLA", "density": 1.24, "filament_diameter": 1.75,
+                     "print_rate": 5.1, "height_rate": 0.0}
+"""[material] of a template without one: PLA on a 1.75 mm filament FDM printer."""
 
 MAX_LENGTH_MM = 10_000.0
 """Largest panel or hinge size a template may ask for (10 m; anything past it is a typo)."""
@@ -179,6 +185,34 @@ class Template:
     def lightened(self) -> bool:
         return bool(self.get("panel.lightened"))
 
+    # --- material (issue 11.5; fabkit.material) ------------------------------------------
+    def _material(self, key: str):
+        return self.fields.get("material", {}).get(key, MATERIAL_DEFAULTS[key])
+
+    @property
+    def material_name(self) -> str:
+        return str(self._material("name"))
+
+    @property
+    def density(self) -> float:
+        """g/cm^3 of the printed material."""
+        return float(self._material("density"))
+
+    @property
+    def filament_diameter(self) -> float:
+        """mm; 0 for a process without filament."""
+        return float(self._material("filament_diameter"))
+
+    @property
+    def print_rate(self) -> float:
+        """Effective mm^3/s of a whole FDM print (0: time by height instead)."""
+        return float(self._material("print_rate"))
+
+    @property
+    def height_rate(self) -> float:
+        """mm of build height per hour of a powder-bed machine (0: time by volume)."""
+        return float(self._material("height_rate"))
+
     def summary(self) -> dict:
         """Derived numbers of the design (mm), for run summaries and checks.json; hinge_start /
         hinge_end: the hinge's span along an edge from the nearer panel corner."""
@@ -254,7 +288,7 @@ def apply_overrides(data: dict, overrides: list[str]) -> dict:
             if sec not in out or k not in out[sec]:
                 raise InputError(f"--set {key}: no such template field; see 'fabkit templates'")
         else:
-            hits = [s for s in SECTIONS if key in out.get(s, {})]
+            hits = [s for s in (*SECTIONS, *OPTIONAL_SECTIONS) if key in out.get(s, {})]
             if len(hits) != 1:
                 raise InputError(f"--set {key}: " + ("no such template field" if not hits else
                                  f"ambiguous, write {' or '.join(h + '.' + key for h in hits)}")
@@ -297,6 +331,33 @@ def load_template(name: str = "fdm-pla", overrides: list[str] | None = None,
 
 def _refuse(tpl: Template, key: str, what: str) -> InputError:
     return InputError(f"template {tpl.name}: {key} = {tpl.get(key)}: {what}")
+
+
+def _refuse_material(tpl: Template, key: str, what: str) -> InputError:
+    return InputError(f"template {tpl.name}: material.{key} = {tpl._material(key)}: {what}")
+
+
+def smallest_edge_for_hinge(tpl: Template) -> float:
+    """Smallest panel edge whose half edge holds the template's hinge: the hinge room
+    s/2 - mid_gap/2 - K (K = e + r_k + mid_gap, none of which depend on s) at least the hinge
+    length, so s >= 2 (hinge length + K) + mid_gap. Rounded up to 0.1 mm. Cost: O(1)."""
+    s = 2 * (tpl.hinge_length + tpl.corner_keepout) + tpl.mid_gap
+    return math.ceil(s * 10 - 1e-9) / 10
+
+
+def _room_advice(tpl: Template) -> str:
+    """Advice for a hinge too long for its half edge that the rules accept: only changes
+    that are themselves valid (at least 3 knuckles, knuckles at least two walls long)."""
+    n, ca, room = tpl.knuckles, tpl.axial_clearance, tpl.hinge_room
+    out = [f"use panels of at least {smallest_edge_for_hinge(tpl):g} mm (panel.edge)"]
+    if n > 3:
+        out.append("fewer knuckles (hinge.knuckles=3)")
+    kl = (room - 2 * (tpl.cap_length + ca) - (n - 1) * ca) / n
+    min_kl = 2 * float(tpl.get("hinge.wall"))
+    if kl >= min_kl:
+        out.append(f"knuckles of at most {math.floor(kl * 10) / 10:g} mm "
+                   "(hinge.knuckle_length)")
+    return ", or ".join(out)
 
 
 def validate_template(tpl: Template) -> None:
@@ -381,8 +442,15 @@ def validate_template(tpl: Template) -> None:
         raise _refuse(tpl, "hinge.knuckle_length", f"the hinge ({tpl.knuckles} knuckles, caps "
                       f"and clearances) is {tpl.hinge_length:.3g} mm long but its half edge holds "
                       f"{max(room, 0.0):.3g} mm between the {tpl.corner_keepout:.3g} mm corner "
-                      "keep-out (e + r_k + gap) and the middle; use fewer (hinge.knuckles) or "
-                      "shorter knuckles, or larger panels")
+                      "keep-out (e + r_k + gap) and the middle; " + _room_advice(tpl))
+    mat = tpl.fields.get("material", {})
+    for key in ("density", "filament_diameter", "print_rate", "height_rate"):
+        v = mat.get(key, MATERIAL_DEFAULTS[key])
+        if (not isinstance(v, (int, float)) or isinstance(v, bool) or v < 0
+                or not math.isfinite(v) or v > 100_000):
+            raise _refuse_material(tpl, key, "must be a number >= 0")
+    if not 0 < tpl.density <= 30:
+        raise _refuse_material(tpl, "density", "must be above 0 and at most 30 g/cm^3")
     if tpl.lightened:
         fw = tpl.get("panel.frame_width")
         if not min_wall <= fw < tpl.edge / 2:
@@ -394,6 +462,7 @@ def template_from_fields(fields: dict, validate: bool = True, where: str = "temp
     """A template from already-resolved fields (e.g. a run folder's template.json)."""
     try:
         data = {sec: dict(fields[sec]) for sec in SECTIONS}
+        data.update({sec: dict(fields[sec]) for sec in OPTIONAL_SECTIONS if sec in fields})
         tpl = Template(name=str(data["template"].get("name", "template")), fields=data)
         if validate:
             validate_template(tpl)

@@ -334,6 +334,35 @@ def _solids_from_files(folder: Path) -> list[Path]:
                          colors=[(0.36, 0.55, 0.75)])
 
 
+def _scale_table(scale, fit, material=None) -> str:
+    """The build's sizes (run.json "scale", printers.scale_figures), the fit choice and the
+    material totals (run.json "material", fabkit.material)."""
+    if not isinstance(scale, dict):
+        return '<p class="hint">No sizes in run.json (written by fabkit build).</p>'
+
+    def mm(v):
+        return " x ".join(f"{x:.0f}" for x in v) + " mm" if isinstance(v, list) else "-"
+
+    bed = scale.get("bed_mm")
+    fits = scale.get("fits")
+    rows = [("panel edge", f"{scale.get('panel_edge_mm')} mm"),
+            ("panel thickness", f"{scale.get('panel_thickness_mm')} mm"),
+            ("shape (folded)", mm(scale.get("shape_size_mm"))),
+            ("stack (as printed)", mm(scale.get("stack_size_mm"))),
+            ("bed", (f"{scale.get('printer') or ''} {mm(bed)}".strip() if bed else
+                     "not given (--bed WxDxH or --printer NAME)")),
+            ("fits", "-" if fits is None else ("yes" if fits else "NO")
+             + f" ({scale.get('margin_mm')} mm margin)"),
+            ("plates", str(scale.get("plates")))]
+    if isinstance(fit, dict):
+        rows.append(("chosen", str(fit.get("reason"))))
+    for k, v in (material if isinstance(material, dict) else {}).items():
+        rows.append((k.replace("_", " "), str(v)))
+    body = "".join(f"<tr><th>{html.escape(k)}</th><td>{html.escape(v)}</td></tr>"
+                   for k, v in rows)
+    return f'<table class="scale">{body}</table>'
+
+
 def build_html(folder: RunFolder, pictures_html: str, files_html: str) -> str:
     """The page text of ``folder`` (pictures and files already listed)."""
     st = folder.stacking
@@ -373,6 +402,7 @@ def build_html(folder: RunFolder, pictures_html: str, files_html: str) -> str:
         sub=html.escape(", ".join(sub)),
         cmd=(f'rerun: <code>{html.escape(cmd)} --out DIR</code>' if cmd else ""),
         metrics=_metrics_table(m, base),
+        scale=_scale_table(run.get("scale"), run.get("fit"), run.get("material")),
         piles=_pile_chart(st),
         pictures=pictures_html,
         checks=_checks_table(folder.checks),
@@ -513,7 +543,7 @@ PAGE = """<!DOCTYPE html>
 <div class="sub">{sub}</div>
 <div class="cmd">{cmd}</div>
 <nav><a href="#viewer">fold viewer</a><a href="#guide-section">unfolding guide</a>
-<a href="#merit">figures of merit</a>
+<a href="#scale">scale</a><a href="#merit">figures of merit</a>
 <a href="#piles">piles</a><a href="#pictures">pictures</a><a href="#checks">checks</a>
 <a href="#template">template</a><a href="#files">files</a></nav>
 </header>
@@ -536,6 +566,7 @@ lighter face of a panel is its front. {hint}</div>
 </div>
 </section>
 <section id="guide-section"><h2>Unfolding guide</h2>{guide}</section>
+<section id="scale"><h2>Scale and printer</h2>{scale}</section>
 <section id="merit"><h2>Figures of merit</h2>{metrics}</section>
 <section id="piles"><h2>Pile heights</h2>{piles}</section>
 <section id="pictures"><h2>Pictures</h2>{pictures}</section>

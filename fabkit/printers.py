@@ -1,0 +1,310 @@
+"""Printers: build volumes, whether a stack fits one, and the pile count and panel edge that fit.
+
+A stack of k piles on a W x D grid of cells (cell P = s + 2e, kinematics.Dimensions) with L
+levels (pitch p = t + g) occupies W P + 2 r_k by D P + 2 r_k by L p - g millimetres: the
+knuckles on the outer edges stick out r_k beyond the outer cell lines, the top panel carries
+no gap. :func:`choose_fit` picks, for a given bed, the fewest piles whose stack at the
+template's panel edge fits with :data:`MARGIN_MM` to spare on every side of the bed, else the
+largest panel edge (down to the template's smallest) that fits some pile count, and says why.
+Pile counts go up to :data:`MAX_AUTO_PILES` (the solver's range).
+"""
+
+from __future__ import annotations
+
+import math
+import re
+from dataclasses import dataclass
+
+from fabkit.errors import InputError
+from fabkit.fabrication.template import Template, load_template
+
+MARGIN_MM = 5.0
+"""Free border kept between the stack (hinges included) and each edge of the bed."""
+
+MAX_AUTO_PILES = 64
+"""Largest pile count the automatic choice tries (the solver's range, issue 12.1)."""
+
+
+@dataclass(frozen=True)
+class Bed:
+    """A build volume in mm (x width, y depth, z height) and the printer it belongs to."""
+
+    width: float
+    depth: float
+    height: float
+    printer: str | None = None
+
+    def text(self) -> str:
+        size = f"{self.width:g} x {self.depth:g} x {self.height:g} mm"
+        return f"{self.printer} ({size})" if self.printer else size
+
+
+@dataclass(frozen=True)
+class Printer:
+    """A preset: the build volume its maker publishes."""
+
+    name: str
+    label: str
+    width: float
+    depth: float
+    height: float
+    source: str
+
+    def bed(self) -> Bed:
+        return Bed(self.width, self.depth, self.height, self.name)
+
+
+PRINTERS: dict[str, Printer] = {p.name: p for p in (
+    Printer("prusa-mk4", "Prusa MK4 / MK4S", 250, 210, 220,
+            "Prusa Research, Original Prusa MK4 technical specifications (build volume)"),
+    Printer("prusa-mini", "Prusa MINI+", 180, 180, 180,
+            "Prusa Research, Original Prusa MINI+ specifications (build volume)"),
+    Printer("bambu-x1", "Bambu Lab X1 Carbon / X1E", 256, 256, 256,
+            "Bambu Lab, X1 Carbon specifications (build volume)"),
+    Printer("bambu-p1", "Bambu Lab P1S / P1P", 256, 256, 256,
+            "Bambu Lab, P1S specifications (build volume)"),
+    Printer("ender-3", "Creality Ender-3 / Ender-3 V2", 220, 220, 250,
+            "Creality, Ender-3 product page (build volume)"),
+    Printer("voron-350", "Voron 2.4 350", 350, 350, 340,
+            "Voron Design, Voron 2.4 documentation (350 mm kit: 350 x 350 x 340)"),
+)}
+
+
+def parse_bed(text: str) -> Bed:
+    """``--bed WxDxH`` in mm; InputError if it is not three positive sizes."""
+    m = re.fullmatch(r"\s*([0-9.]+)\s*[xX]\s*([0-9.]+)\s*[xX]\s*([0-9.]+)\s*", text or "")
+    try:
+        sizes = [float(g) for g in m.groups()] if m else None
+    except ValueError:
+        sizes = None
+    if not sizes or not all(0 < v < 100_000 and math.isfinite(v) for v in sizes):
+        raise InputError(f"--bed {text!r}: expected width x depth x height in mm, for example "
+                         "--bed 256x256x256")
+    return Bed(*sizes)
+
+
+def resolve_bed(bed: str | None, printer: str | None) -> Bed | None:
+    """The build volume of ``--bed`` or ``--printer`` (None when neither is given)."""
+    if bed and printer:
+        raise InputError(f"--bed {bed} and --printer {printer}: give one of them")
+    if printer:
+        key = printer.strip().lower()
+        if key not in PRINTERS:
+            raise InputError(f"--printer {printer}: no such preset; choose one of "
+                             f"{', '.join(PRINTERS)} (see 'fabkit printers') or give --bed WxDxH")
+        return PRINTERS[key].bed()
+    return parse_bed(bed) if bed else None
+
+
+# --- sizes -------------------------------------------------------------------------------------
+def stack_size(tpl: Template, grid: tuple[int, int], levels: int) -> tuple[float, float, float]:
+    """(x, y, z) mm of a stack of ``levels`` levels on a ``grid`` of cells, hinges included.
+    Cost: O(1)."""
+    cell = tpl.edge + 2 * tpl.offset
+    out = 2 * tpl.knuckle_radius
+    return (grid[0] * cell + out, grid[1] * cell + out, levels * tpl.pitch - tpl.gap)
+
+
+def fits(size: tuple[float, float, float], bed: Bed, margin: float = MARGIN_MM) -> bool:
+    """True when ``size`` stands on ``bed`` with ``margin`` free on every side (turned by 90
+    degrees if that is what fits) and is no taller than the bed."""
+    x, y, z = size
+    w, d = bed.width - 2 * margin, bed.depth - 2 * margin
+    return z <= bed.height + 1e-9 and ((x <= w + 1e-9 and y <= d + 1e-9)
+                                       or (y <= w + 1e-9 and x <= d + 1e-9))
+
+
+def predicted_levels(n: int, piles: int) -> int:
+    """Levels of the tallest pile the solver reaches for n panels in k piles: ceil(n/k) + 1
+    (docs/benchmarks.md: every measured stacking is within it)."""
+    return -(-n // piles) + (1 if piles > 1 else 0)
+
+
+def grids_for(piles: int) -> list[tuple[int, int]]:
+    """Grids W x D that hold k piles with no empty row or column, compact ones first."""
+    out = [(w, d) for d in range(1, piles + 1) for w in range(1, piles + 1)
+           if w * d >= piles and (w - 1) * d < piles and w * (d - 1) < piles]
+    return sorted(out, key=lambda g: (g[0] + g[1], g[0] * g[1], -g[0]))
+
+
+def with_edge(tpl_name: str, overrides: list[str], edge: float) -> Template:
+    """The template with ``panel.edge`` set (validated; InputError names the field)."""
+    return load_template(tpl_name, [*overrides, f"panel.edge={edge:g}"])
+
+
+def smallest_edge(tpl_name: str, overrides: list[str]) -> float:
+    """Smallest panel edge (0.5 mm steps) the template accepts with the other fields as given:
+    the buildability rules only get easier with a larger edge. Cost: about 12 validations."""
+    lo, hi = 0.5, float(load_template(tpl_name, overrides).edge)
+    if _valid(tpl_name, overrides, lo):
+        return lo
+    while hi - lo > 0.5:  # invariant: lo refused, hi accepted
+        mid = math.floor((lo + hi) / 2 * 2) / 2
+        if mid <= lo:
+            break
+        if _valid(tpl_name, overrides, mid):
+            hi = mid
+        else:
+            lo = mid
+    return hi
+
+
+def _valid(tpl_name: str, overrides: list[str], edge: float) -> bool:
+    try:
+        with_edge(tpl_name, overrides, edge)
+        return True
+    except InputError:
+        return False
+
+
+def largest_edge(tpl: Template, grid: tuple[int, int], bed: Bed,
+                 margin: float = MARGIN_MM) -> float:
+    """Largest panel edge (rounded down to 0.5 mm) whose stack on ``grid`` fits the bed's
+    width and depth (either way round); may be <= 0 when nothing fits. Cost: O(1)."""
+    out, e2 = 2 * tpl.knuckle_radius, 2 * tpl.offset
+    best = -math.inf
+    for w, d in ((bed.width, bed.depth), (bed.depth, bed.width)):
+        s = min((w - 2 * margin - out) / grid[0], (d - 2 * margin - out) / grid[1]) - e2
+        best = max(best, s)
+    return math.floor(best * 2) / 2
+
+
+@dataclass(frozen=True)
+class FitChoice:
+    """What :func:`choose_fit` chose: piles, grid, panel edge, the predicted stack, and why."""
+
+    piles: int
+    grid: tuple[int, int]
+    edge: float
+    levels: int
+    size: tuple[float, float, float]
+    reason: str
+
+
+def choose_fit(n: int, tpl_name: str, overrides: list[str], bed: Bed,
+               piles: int | None = None, edge: float | None = None,
+               max_piles: int = MAX_AUTO_PILES, exclude: set[int] | None = None,
+               extra_levels: int = 0) -> FitChoice:
+    """Piles, grid and panel edge for n panels so that the stack fits ``bed``.
+
+    ``piles`` / ``edge`` fix those (the user's --piles / --panel); ``exclude``: pile counts
+    already tried and found too tall once solved; ``extra_levels``: levels those solved
+    stacks had beyond :func:`predicted_levels`, added to every prediction. Order of
+    preference: the template's edge (or the fixed one) in the fewest piles that fit; else
+    the largest edge that fits over all pile counts, not below the template's smallest.
+    Raises InputError saying what would fit (the smallest bed for the smallest panel, or how
+    many plates) when nothing does.
+    Cost: O(max_piles^2) size formulas and about 12 template validations.
+    """
+    exclude = exclude or set()
+    counts = [piles] if piles else [k for k in range(1, min(max_piles, n) + 1)
+                                     if k not in exclude]
+    base = load_template(tpl_name, overrides)
+    fixed = edge is not None
+    first = with_edge(tpl_name, overrides, edge) if fixed else base
+    for k in counts:
+        levels = predicted_levels(n, k) + extra_levels
+        for g in grids_for(k):
+            size = stack_size(first, g, levels)
+            if fits(size, bed):
+                why = ("the panel edge you gave" if fixed else "the template's panel edge")
+                return FitChoice(k, g, first.edge, levels, size,
+                                 f"{k} pile{'s' * (k != 1)} on a {g[0]}x{g[1]} grid: the "
+                                 f"fewest that fit {bed.text()} at {why} ({first.edge:g} mm)")
+    s_min = smallest_edge(tpl_name, overrides)
+    if not fixed:
+        best = None
+        for k in counts:
+            levels = predicted_levels(n, k) + extra_levels
+            if levels * base.pitch - base.gap > bed.height + 1e-9:
+                continue  # the height does not depend on the edge
+            for g in grids_for(k):
+                s = min(largest_edge(base, g, bed), base.edge)
+                if s >= s_min and (best is None or s > best[0]):
+                    best = (s, k, g, levels)
+        if best is not None:
+            s, k, g, levels = best
+            tpl = with_edge(tpl_name, overrides, s)
+            return FitChoice(k, g, s, levels, stack_size(tpl, g, levels),
+                             f"{k} pile{'s' * (k != 1)} on a {g[0]}x{g[1]} grid with "
+                             f"{s:g} mm panels: the largest panel that fits {bed.text()} "
+                             f"(the template's {base.edge:g} mm does not fit in up to "
+                             f"{max(counts)} piles)")
+    raise InputError(_cannot_fit(n, tpl_name, overrides, bed, counts,
+                                 edge if fixed else s_min, fixed, extra_levels))
+
+
+def _cannot_fit(n: int, tpl_name: str, overrides: list[str], bed: Bed, counts: list[int],
+                edge: float, fixed: bool, extra_levels: int = 0) -> str:
+    """The refusal: what would fit instead (the smallest bed, or how many plates)."""
+    tpl = with_edge(tpl_name, overrides, edge)
+    options = []
+    for k in counts:
+        levels = predicted_levels(n, k) + extra_levels
+        for g in grids_for(k)[:2]:
+            x, y, z = stack_size(tpl, g, levels)
+            need = (max(x, y) + 2 * MARGIN_MM, min(x, y) + 2 * MARGIN_MM, z)
+            options.append((max(need), need, k, g))
+    _, need, k, g = min(options)
+    x, y, z = need
+    # plates of whole piles: split the footprint over the bed's area and the height over its
+    # height (a rough count: plate splitting is not built)
+    w, d = bed.width - 2 * MARGIN_MM, bed.depth - 2 * MARGIN_MM
+    across = min(math.ceil((x - 2 * MARGIN_MM) / w) * math.ceil((y - 2 * MARGIN_MM) / d),
+                 math.ceil((x - 2 * MARGIN_MM) / d) * math.ceil((y - 2 * MARGIN_MM) / w))
+    plates = max(2, across * math.ceil(z / bed.height))
+    what = "at the panel edge you gave" if fixed else "even at the template's smallest panel"
+    return (f"{bed.text()}: the stack of {n} panels does not fit {what} ({edge:g} mm) in up to "
+            f"{max(counts)} piles; it needs a bed of at least {x:.0f} x {y:.0f} x {z:.0f} mm "
+            f"({k} piles on a {g[0]}x{g[1]} grid), or about {plates} plates of this bed "
+            "(splitting into plates is not built yet); use a larger printer, a thinner "
+            "template (--set panel.thickness=...), or a coarser model (--pitch / --resolution)"
+            + ("" if not fixed else ", or drop --panel"))
+
+
+# --- what a build reports ------------------------------------------------------------------------
+def scale_figures(asm, bed: Bed | None, plates: int = 1) -> dict:
+    """Panel edge and thickness, the shape's size (folded, in the input's orientation), the
+    stack's size (mm, hinges included), the bed and whether the stack fits it with the
+    margin, the number of plates: for run.json, the report and the summary. Cost: O(bodies)."""
+    from fabkit.export.orient import folded_placement, placed_bounds
+
+    lo, hi = placed_bounds(asm, asm.transforms())
+    stack = [round(float(v), 2) for v in hi - lo]
+    flo, fhi = placed_bounds(asm, folded_placement(asm))
+    shape = [round(float(v), 2) for v in fhi - flo]
+    tpl = asm.template
+    out = {"panel_edge_mm": tpl.edge, "panel_thickness_mm": tpl.thickness,
+           "shape_size_mm": shape, "stack_size_mm": stack, "plates": plates,
+           "bed_mm": None, "printer": None, "fits": None, "margin_mm": MARGIN_MM}
+    if bed is not None:
+        out.update(bed_mm=[bed.width, bed.depth, bed.height], printer=bed.printer,
+                   fits=fits(tuple(stack), bed))
+    return out
+
+
+def scale_line(fig: dict) -> str:
+    """One summary line of :func:`scale_figures`."""
+    def mm(v):
+        return " x ".join(f"{x:.0f}" for x in v) + " mm"
+
+    line = (f"scale: panel {fig['panel_edge_mm']:g} mm edge, {fig['panel_thickness_mm']:g} mm "
+            f"thick; shape {mm(fig['shape_size_mm'])}; stack {mm(fig['stack_size_mm'])}; ")
+    if fig["bed_mm"] is None:
+        line += "bed not given (--bed WxDxH or --printer NAME to check the fit)"
+    else:
+        bed = Bed(*fig["bed_mm"], fig["printer"])
+        line += (f"bed {bed.text()}: " + ("fits" if fig["fits"] else "DOES NOT FIT")
+                 + f" ({fig['margin_mm']:g} mm margin)")
+    return line + f"; {fig['plates']} plate{'s' * (fig['plates'] != 1)}"
+
+
+def printers_table() -> str:
+    """The presets as text (for ``fabkit printers``)."""
+    rows = [f"{'name':<12} {'build volume (mm)':<18} printer; source"]
+    for p in PRINTERS.values():
+        rows.append(f"{p.name:<12} {f'{p.width:g} x {p.depth:g} x {p.height:g}':<18} "
+                    f"{p.label}; {p.source}")
+    rows.append(f"the build keeps {MARGIN_MM:g} mm free on every side of the bed; "
+                "--bed WxDxH gives any other volume")
+    return "\n".join(rows)

@@ -1,0 +1,144 @@
+"""Printers: build volumes, the stack's size formula against the built solids, the fit choice
+(fewest piles, else smaller panels, else a refusal that says what would fit), and the scale
+figures every build reports."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from fabkit.cli import main
+from fabkit.errors import InputError
+from fabkit.fabrication.assembly import build_assembly
+from fabkit.fabrication.source import path_stacking
+from fabkit.fabrication.template import load_template
+from fabkit.printers import (
+    MARGIN_MM,
+    PRINTERS,
+    Bed,
+    choose_fit,
+    fits,
+    grids_for,
+    parse_bed,
+    resolve_bed,
+    scale_figures,
+    smallest_edge,
+    stack_size,
+)
+from fabkit.surface.readers import load_surface
+
+
+def test_bed_and_printer_options():
+    assert parse_bed("256x256x256") == Bed(256, 256, 256)
+    assert parse_bed(" 250 X 210 x 220.5 ") == Bed(250, 210, 220.5)
+    for bad in ("256x256", "0x10x10", "axbxc", "1e400x1x1", ""):
+        with pytest.raises(InputError, match="--bed"):
+            parse_bed(bad)
+    assert resolve_bed(None, "Prusa-MINI") == Bed(180, 180, 180, "prusa-mini")
+    assert resolve_bed(None, None) is None
+    with pytest.raises(InputError, match="no such preset; choose one of prusa-mk4"):
+        resolve_bed(None, "makerbot")
+    with pytest.raises(InputError, match="give one of them"):
+        resolve_bed("100x100x100", "prusa-mk4")
+    assert {"prusa-mk4", "prusa-mini", "bambu-x1", "bambu-p1", "ender-3", "voron-350"} <= set(
+        PRINTERS)
+    assert all(p.source for p in PRINTERS.values())
+
+
+def test_stack_size_formula_is_the_built_stack():
+    tpl = load_template("fdm-pla")
+    asm = build_assembly(path_stacking(load_surface("l-14")), tpl)
+    got = scale_figures(asm, None)["stack_size_mm"]
+    want = stack_size(tpl, (1, 1), 14)
+    assert got == pytest.approx(list(want), abs=0.01)
+    assert scale_figures(asm, None)["fits"] is None
+
+
+def test_fits_keeps_the_margin_and_turns():
+    size = (100.0, 50.0, 80.0)
+    assert fits(size, Bed(100 + 2 * MARGIN_MM, 50 + 2 * MARGIN_MM, 80))
+    assert fits(size, Bed(50 + 2 * MARGIN_MM, 100 + 2 * MARGIN_MM, 80))  # turned by 90 degrees
+    assert not fits(size, Bed(100 + 2 * MARGIN_MM - 0.1, 50 + 2 * MARGIN_MM, 80))
+    assert not fits(size, Bed(100 + 2 * MARGIN_MM, 50 + 2 * MARGIN_MM - 0.1, 80))
+    assert not fits(size, Bed(200, 200, 79.9))
+
+
+def test_grids_have_no_empty_rows():
+    assert grids_for(1) == [(1, 1)]
+    assert grids_for(4)[0] == (2, 2) and (4, 1) in grids_for(4) and (3, 2) not in grids_for(4)
+
+
+def test_choose_fit_fewest_piles_then_smaller_panels_then_refuses():
+    tall = choose_fit(34, "fdm-pla", [], Bed(256, 256, 256))
+    assert tall.piles == 1 and tall.edge == 50 and fits(tall.size, Bed(256, 256, 256))
+    low = choose_fit(34, "fdm-pla", [], Bed(256, 256, 120))  # one pile is 222 mm tall
+    assert low.piles > 1 and low.size[2] <= 120
+    s_min = smallest_edge("fdm-pla", [])
+    assert 40 < s_min < 50  # the fdm-pla hinge needs about 48 mm of edge
+    # under 60 mm tall, 34 panels need 5 piles: 3x2 cells of 50 mm panels need 206 mm
+    bed = Bed(203, 140, 60)
+    narrow = choose_fit(34, "fdm-pla", [], bed)
+    assert narrow.piles >= 5 and s_min <= narrow.edge < 50 and fits(narrow.size, bed)
+    with pytest.raises(InputError, match=r"needs a bed of at least .* or about \d+ plates"):
+        choose_fit(34, "fdm-pla", [], Bed(100, 100, 100))
+    with pytest.raises(InputError, match="at the panel edge you gave"):
+        choose_fit(34, "fdm-pla", [], Bed(150, 150, 150), edge=80)
+
+
+def test_build_reports_scale_and_fits_the_printer(tmp_path, capsys):
+    out = tmp_path / "run"
+    assert main(["build", "l-14", "--printer", "prusa-mini", "--out", str(out), "--no-step",
+                 "--no-report", "--no-motion"]) == 0
+    text = capsys.readouterr().out
+    assert "scale: panel 50 mm edge, 6.25 mm thick" in text and "fits" in text
+    run = json.loads((out / "run.json").read_text())
+    sc = run["scale"]
+    assert sc["fits"] is True and sc["bed_mm"] == [180, 180, 180] and sc["plates"] == 1
+    assert max(sc["stack_size_mm"]) + 0 <= 180 and min(sc["shape_size_mm"]) > 0
+    assert run["fit"]["piles"] == run["metrics"]["piles"]
+
+
+def test_build_without_bed_says_so(tmp_path, capsys):
+    out = tmp_path / "run"
+    assert main(["build", "l-14", "--piles", "1", "--out", str(out), "--no-step",
+                 "--no-report", "--no-motion"]) == 0
+    assert "bed not given" in capsys.readouterr().out
+    assert json.loads((out / "run.json").read_text())["scale"]["fits"] is None
+
+
+def test_build_refuses_a_bed_too_small_and_writes_nothing(tmp_path, capsys):
+    out = tmp_path / "run"
+    assert main(["build", "mountain-34", "--bed", "100x100x100", "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert "needs a bed of at least" in err and "Traceback" not in err
+    assert not out.exists()
+
+
+@pytest.mark.parametrize("template,edge", [("fdm-pla", 40), ("fdm-pla", 20), ("sls-nylon", 30),
+                                           ("sls-nylon", 15)])
+def test_small_panel_refusal_gives_advice_that_is_accepted(template, edge):
+    import re
+
+    with pytest.raises(InputError) as exc:
+        load_template(template, [f"panel.edge={edge}"])
+    msg = str(exc.value)
+    assert "hinge.knuckles" not in msg  # 3 knuckles is the least: never advise fewer
+    at_least = re.search(r"panels of at least ([0-9.]+) mm \(panel\.edge\)", msg)
+    assert at_least, msg
+    load_template(template, [f"panel.edge={at_least.group(1)}"])  # the advice holds
+    below = float(at_least.group(1)) - 0.2
+    with pytest.raises(InputError):  # and it is the least edge that holds
+        load_template(template, [f"panel.edge={below:g}"])
+    shorter = re.search(r"knuckles of at most ([0-9.]+) mm", msg)
+    if shorter:
+        load_template(template, [f"panel.edge={edge}", f"hinge.knuckle_length={shorter.group(1)}"])
+
+
+def test_a_stack_solved_taller_than_predicted_moves_the_choice_on():
+    bed = Bed(256, 256, 256)
+    first = choose_fit(34, "fdm-pla", [], bed)
+    assert first.piles == 1  # 34 levels: 222 mm
+    # had the one pile come out 6 levels taller (262 mm), the next try adds them everywhere
+    again = choose_fit(34, "fdm-pla", [], bed, exclude={1}, extra_levels=6)
+    assert again.piles == 2 and again.levels == 18 + 6 and fits(again.size, bed)
