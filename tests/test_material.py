@@ -69,7 +69,7 @@ def test_material_fields_are_validated():
 
 def test_build_prints_and_records_the_material(tmp_path, capsys):
     out = tmp_path / "run"
-    assert main(["build", "l-14", "--piles", "1", "--out", str(out), "--no-step",
+    assert main(["build", "l-14", "--piles", "2", "--out", str(out), "--no-step",
                  "--no-report", "--no-motion"]) == 0
     text = capsys.readouterr().out
     assert "material: " in text and " g, " in text and " m of 1.75 mm filament" in text

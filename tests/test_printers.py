@@ -101,7 +101,7 @@ def test_build_reports_scale_and_fits_the_printer(tmp_path, capsys):
 
 def test_build_without_bed_says_so(tmp_path, capsys):
     out = tmp_path / "run"
-    assert main(["build", "l-14", "--piles", "1", "--out", str(out), "--no-step",
+    assert main(["build", "l-14", "--piles", "2", "--out", str(out), "--no-step",
                  "--no-report", "--no-motion"]) == 0
     assert "bed not given" in capsys.readouterr().out
     assert json.loads((out / "run.json").read_text())["scale"]["fits"] is None
