@@ -84,6 +84,34 @@ def _dense(sigs: list) -> list[int]:
     return [rank[x] for x in sigs]
 
 
+def _refine(colour: list[int], down: list[list[int]], up: list[list[tuple[int, int]]]
+            ) -> list[int]:
+    """Colour refinement by referents and referrers until the partition is stable.
+
+    Only entities that share their colour with another one are re-signed in a round: a class
+    of one cannot split, and most entities are told apart by their content key already (re-
+    signing all of them made this 80 % of a STEP export). New colours are the ranks of the
+    sorted signatures, placed after every colour in use, so the result depends on the graph
+    alone, never on the input numbering. Cost: O(ambiguous entities x rounds)."""
+    colour = list(colour)
+    while True:
+        size: dict[int, int] = {}
+        for c in colour:
+            size[c] = size.get(c, 0) + 1
+        amb = [n for n, c in enumerate(colour) if size[c] > 1]
+        if not amb:
+            return colour
+        sig = {n: (colour[n], tuple(colour[c] for c in down[n]),
+                   tuple(sorted((colour[p], pos) for p, pos in up[n]))) for n in amb}
+        rank = {x: r for r, x in enumerate(sorted(set(sig.values())))}
+        if len(rank) == len({colour[n] for n in amb}):
+            return colour  # no class split: stable
+        base = max(colour) + 1
+        for n in amb:
+            colour[n] = base + rank[sig[n]]
+        colour = _dense(colour)
+
+
 def canonical_step(text: str) -> str:
     """The same STEP file with its entities numbered in one canonical order.
 
@@ -133,15 +161,7 @@ def canonical_step(text: str) -> str:
     for n, i in enumerate(ids):
         for pos, c in enumerate(down[n]):
             up[c].append((n, -1 if i in is_set else pos))
-    colour = _dense([key[i] for i in ids])
-    distinct = len(set(colour))
-    while True:  # refine by referrers and referents until the partition is stable
-        colour = _dense([(colour[n], tuple(colour[c] for c in down[n]),
-                          tuple(sorted((colour[p], pos) for p, pos in up[n])))
-                         for n in range(len(ids))])
-        if len(set(colour)) == distinct:
-            break
-        distinct = len(set(colour))
+    colour = _refine(_dense([key[i] for i in ids]), down, up)
     col = {i: colour[index[i]] for i in ids}
     for i in is_set:
         items = sorted(kids[i][:-1], key=col.__getitem__)
