@@ -92,10 +92,11 @@ def test_cli_build_then_check(tmp_path, capsys):
                "--motion-steps", "4"])
     assert rc == 0, capsys.readouterr()
     for f in ("stacked.stl", "stacked.3mf", "folded.stl", "bom.csv", "checks.json",
-              "stacking.json", "template.json"):
+              "stacking.json", "template.json", "unfold.json"):
         assert (out / f).is_file(), f
     data = json.loads((out / "checks.json").read_text())
-    assert data["ok"] and len(data["checks"]) == 7
+    assert data["ok"] and len(data["checks"]) == 8
+    assert data["checks"][-1]["name"] == "unfold" and data["checks"][-1]["status"] == "ok"
     assert main(["check", str(out), "--quiet", "--no-motion"]) == 0
     text = capsys.readouterr().out
     assert "hinge clearance" in text and text.splitlines()[-1].startswith("ok")
@@ -109,8 +110,11 @@ def test_cli_check_fails_on_a_broken_template(tmp_path, capsys):
     fields = json.loads((out / "template.json").read_text())
     fields["hinge"]["axial_clearance"] = 0.0
     (out / "template.json").write_text(json.dumps(fields))
-    assert main(["check", str(out), "--quiet", "--no-motion"]) == 1
-    assert "hinge clearance" in capsys.readouterr().out.splitlines()[-1]
+    capsys.readouterr()
+    # template.json is read back through the template rules: a clearance switched off is
+    # refused in one line (issue 14), never built and checked against itself
+    assert main(["check", str(out), "--quiet", "--no-motion"]) == 2
+    assert "hinge.axial_clearance" in capsys.readouterr().err
 
 
 def test_cli_refuses_bad_template_before_writing(tmp_path, capsys):

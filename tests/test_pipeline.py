@@ -18,6 +18,7 @@ from fabkit.checks.run import ChecksReport
 from fabkit.checks.solids import CheckResult
 from fabkit.cli import main
 from fabkit.errors import InputError
+from fabkit.export.folder import MARKER
 from fabkit.piles import palette, pile_hex
 from fabkit.stacking.metrics import compute_metrics
 
@@ -66,15 +67,17 @@ def built(tmp_path_factory):
     out = tmp_path_factory.mktemp("build") / "l14"
     text = io.StringIO()
     with contextlib.redirect_stdout(text):
+        # --no-motion: l-14 in 2 piles has no unfolding plan yet (the build then exits 1,
+        # issue 10.4); this test is about the folder's files and run.json
         code = main(["build", "l-14", "--piles", "2", "--seed", "0", "--no-step", "--quiet",
-                     "--motion-steps", "6", "--out", str(out)])
+                     "--motion-steps", "6", "--no-motion", "--out", str(out)])
     assert code == 0, text.getvalue()
     return out, text.getvalue()
 
 
 def test_wrote_line_and_run_json_list_every_file(built):
     out, text = built
-    files = sorted(os.listdir(out))
+    files = sorted(f for f in os.listdir(out) if f != MARKER)  # the marker is the folder's own
     run = json.loads((out / "run.json").read_text())
     assert run["files"] == files
     wrote = next(line for line in text.splitlines() if line.startswith("wrote "))

@@ -216,8 +216,9 @@ def test_write_report_tolerates_missing_optional_files(stack_runs, tmp_path):
     text = write_report(folder).read_text()
     assert "No checks.json" in text and "No template.json" in text
     assert "No baseline" in text
-    (folder / "run.json").write_text("{ not json")
-    assert "No baseline" in write_report(folder, pictures=False).read_text()
+    (folder / "run.json").write_text("{ not json")  # a damaged record is refused, one line
+    with pytest.raises(InputError, match="run.json: not JSON"):
+        write_report(folder, pictures=False)
 
 
 def test_write_report_draws_solids_from_stl(build_run, tmp_path):

@@ -18,7 +18,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from fabkit.export.folder import atomic_output_dir, write_json
+from fabkit.export.folder import MARKER, atomic_output_dir, write_json
 from fabkit.fabrication.assembly import Assembly
 from fabkit.piles import pile_hex
 from fabkit.progress import SILENT, Progress
@@ -66,7 +66,7 @@ def write_meshes(build, out: Path, opts: ExportOptions) -> dict:
     written: dict = {}
     states = [("stacked", asm.transforms())]
     if opts.folded:
-        states.append(("folded", folded_placement(asm, cache)))  # input's orientation, on bed
+        states.append(("folded", folded_placement(asm)))  # input's orientation, on bed
     with opts.progress.step("mesh exports", total=2 * len(states)) as advance:
         for state, tr in states:
             written[f"{state}.stl"] = write_stl(out / f"{state}.stl", keys, tr, cache)
@@ -113,12 +113,23 @@ def write_step_files(build, out: Path, opts: ExportOptions) -> dict:
     written = {}
     states = [("stacked", asm.transforms())]
     if opts.folded:
-        states.append(("folded", folded_placement(asm, _cache(asm))))
+        states.append(("folded", folded_placement(asm)))
     with opts.progress.step("STEP export", total=len(states)) as advance:
         for state, tr in states:
             written[f"{state}.step"] = write_step(out / f"{state}.step", asm, tr, parts, label)
             advance(1)
     return written
+
+
+def write_unfold_json(build, out: Path, _opts: ExportOptions) -> dict:
+    """unfold.json: the build's unfolding plan (``fabkit.unfold/1``), when it has one
+    (run.json's "motion" says why not otherwise); {file: frames}."""
+    if getattr(build, "plan", None) is None:
+        return {}
+    from fabkit.exchange.unfold_json import write_unfold
+
+    write_unfold(build.plan, out / "unfold.json")
+    return {"unfold.json": build.plan.n_frames}
 
 
 def write_checks_json(build, out: Path, _opts: ExportOptions) -> dict:
@@ -174,7 +185,7 @@ def write_stack_pictures(job, out: Path, opts: ExportOptions) -> dict:
 def write_run_json(job, out: Path, opts: ExportOptions) -> dict:
     """run.json: the job's record (command line, options, figures, timings) and the list of
     every file of the folder (including report.html, written after it)."""
-    files = sorted({p for p in os.listdir(out)} | {"run.json"}
+    files = sorted({p for p in os.listdir(out) if p != MARKER} | {"run.json"}
                    | ({"report.html"} if opts.report else set()))
     rec = job.record(**({"step": opts.step} if hasattr(job, "assembly") else {}),
                      report=opts.report)
@@ -197,7 +208,8 @@ def write_report_html(job, out: Path, opts: ExportOptions) -> dict:
 
 
 BUILD_WRITERS: list[Writer] = [write_meshes, write_bom_csv, write_template_json,
-                               write_step_files, write_checks_json, write_solid_pictures,
+                               write_step_files, write_unfold_json, write_checks_json,
+                               write_solid_pictures,
                                write_stacking_json, write_stack_pictures, write_run_json,
                                write_report_html]
 """The files of a build folder, in the order written (run.json and report.html last: they
@@ -227,7 +239,7 @@ def export_folder(job, out: Path, writers: list[Writer], opts: ExportOptions) ->
                     timings["total"] = sum(v for k, v in timings.items() if k != "total")
                 job.exports = {k: v for k, v in sorted(exports.items()) if v is not None}
             exports.update(writer(job, tmp, opts))
-        files = sorted(os.listdir(tmp))
+        files = sorted(p for p in os.listdir(tmp) if p != MARKER)
     return files
 
 

@@ -10,6 +10,7 @@ one that cannot be built, naming the field (:class:`~fabkit.errors.InputError`).
 from __future__ import annotations
 
 import math
+import re
 import tomllib
 from dataclasses import dataclass, field
 from importlib import resources
@@ -17,14 +18,33 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from fabkit.errors import InputError
+from fabkit.parse import parse_int
 
 if TYPE_CHECKING:
     from fabkit.kinematics import Dimensions
 
 SECTIONS = ("template", "process", "panel", "hinge")
+OPTIONAL_SECTIONS = ("material",)
+"""Sections a template may lack (older run folders' template.json): defaults apply."""
+
+MATERIAL_DEFAULTS = {"name": "PLA", "density": 1.24, "filament_diameter": 1.75,
+                     "print_rate": 5.1, "height_rate": 0.0}
+"""[material] of a template without one: PLA on a 1.75 mm filament FDM printer."""
 
 MAX_LENGTH_MM = 10_000.0
 """Largest panel or hinge size a template may ask for (10 m; anything past it is a typo)."""
+
+MAX_SEGMENTS = 1024
+"""Most polygon segments of a circle (hinge.segments): the memory of every hinge grows with it
+(32 is smooth for print; 10^8 took 13 GB before this limit)."""
+
+MAX_KNUCKLES = 99
+"""Most knuckles of one hinge (hinge.knuckles); checked before the hinge length is computed."""
+
+PROCESS_POSITIVE = ("process.min_clearance", "process.min_gap", "process.min_pin_diameter",
+                    "process.min_wall", "process.layer_height")
+"""The process limits that give a template's checks their meaning: each a finite number > 0
+(a negative, zero or NaN limit would switch its check off); process.nozzle may be 0."""
 
 
 @dataclass(frozen=True)
@@ -165,6 +185,34 @@ class Template:
     def lightened(self) -> bool:
         return bool(self.get("panel.lightened"))
 
+    # --- material (issue 11.5; fabkit.material) ------------------------------------------
+    def _material(self, key: str):
+        return self.fields.get("material", {}).get(key, MATERIAL_DEFAULTS[key])
+
+    @property
+    def material_name(self) -> str:
+        return str(self._material("name"))
+
+    @property
+    def density(self) -> float:
+        """g/cm^3 of the printed material."""
+        return float(self._material("density"))
+
+    @property
+    def filament_diameter(self) -> float:
+        """mm; 0 for a process without filament."""
+        return float(self._material("filament_diameter"))
+
+    @property
+    def print_rate(self) -> float:
+        """Effective mm^3/s of a whole FDM print (0: time by height instead)."""
+        return float(self._material("print_rate"))
+
+    @property
+    def height_rate(self) -> float:
+        """mm of build height per hour of a powder-bed machine (0: time by volume)."""
+        return float(self._material("height_rate"))
+
     def summary(self) -> dict:
         """Derived numbers of the design (mm), for run summaries and checks.json; hinge_start /
         hinge_end: the hinge's span along an edge from the nearer panel corner."""
@@ -217,7 +265,10 @@ def template_text(name: str) -> str:
     return _raw(name)[1]
 
 
-def _parse_value(text: str):
+def _parse_value(text: str, key: str = "value"):
+    if re.fullmatch(r"[+-]?[0-9_]+", text):  # an integer: bounded before TOML converts it
+        return parse_int(text.replace("_", ""), f"--set {key}", "give a value in the "
+                         "template's range ('fabkit templates')")
     try:
         return tomllib.loads(f"v = {text}")["v"]
     except tomllib.TOMLDecodeError:
@@ -237,14 +288,14 @@ def apply_overrides(data: dict, overrides: list[str]) -> dict:
             if sec not in out or k not in out[sec]:
                 raise InputError(f"--set {key}: no such template field; see 'fabkit templates'")
         else:
-            hits = [s for s in SECTIONS if key in out.get(s, {})]
+            hits = [s for s in (*SECTIONS, *OPTIONAL_SECTIONS) if key in out.get(s, {})]
             if len(hits) != 1:
                 raise InputError(f"--set {key}: " + ("no such template field" if not hits else
                                  f"ambiguous, write {' or '.join(h + '.' + key for h in hits)}")
                                  + "; see 'fabkit templates'")
             sec, k = hits[0], key
         old = out[sec][k]
-        new = _parse_value(value.strip())
+        new = _parse_value(value.strip(), f"{sec}.{k}")
         if isinstance(old, bool):
             if not isinstance(new, bool):
                 raise InputError(f"--set {sec}.{k}={value}: expected true or false")
@@ -282,6 +333,33 @@ def _refuse(tpl: Template, key: str, what: str) -> InputError:
     return InputError(f"template {tpl.name}: {key} = {tpl.get(key)}: {what}")
 
 
+def _refuse_material(tpl: Template, key: str, what: str) -> InputError:
+    return InputError(f"template {tpl.name}: material.{key} = {tpl._material(key)}: {what}")
+
+
+def smallest_edge_for_hinge(tpl: Template) -> float:
+    """Smallest panel edge whose half edge holds the template's hinge: the hinge room
+    s/2 - mid_gap/2 - K (K = e + r_k + mid_gap, none of which depend on s) at least the hinge
+    length, so s >= 2 (hinge length + K) + mid_gap. Rounded up to 0.1 mm. Cost: O(1)."""
+    s = 2 * (tpl.hinge_length + tpl.corner_keepout) + tpl.mid_gap
+    return math.ceil(s * 10 - 1e-9) / 10
+
+
+def _room_advice(tpl: Template) -> str:
+    """Advice for a hinge too long for its half edge that the rules accept: only changes
+    that are themselves valid (at least 3 knuckles, knuckles at least two walls long)."""
+    n, ca, room = tpl.knuckles, tpl.axial_clearance, tpl.hinge_room
+    out = [f"use panels of at least {smallest_edge_for_hinge(tpl):g} mm (panel.edge)"]
+    if n > 3:
+        out.append("fewer knuckles (hinge.knuckles=3)")
+    kl = (room - 2 * (tpl.cap_length + ca) - (n - 1) * ca) / n
+    min_kl = 2 * float(tpl.get("hinge.wall"))
+    if kl >= min_kl:
+        out.append(f"knuckles of at most {math.floor(kl * 10) / 10:g} mm "
+                   "(hinge.knuckle_length)")
+    return ", or ".join(out)
+
+
 def validate_template(tpl: Template) -> None:
     """Refuse a template that cannot be built; the message names the field. Cost: O(1).
 
@@ -293,8 +371,15 @@ def validate_template(tpl: Template) -> None:
     middle (:attr:`Template.corner_keepout`); an odd knuckle count >= 3 (the parent holds both
     ends).
     """
+    for key in PROCESS_POSITIVE:
+        v = tpl.get(key) if key.split(".", 1)[1] in tpl.fields["process"] else 1.0
+        if (not isinstance(v, (int, float)) or isinstance(v, bool) or not v > 0
+                or not math.isfinite(v) or v > MAX_LENGTH_MM):
+            raise _refuse(tpl, key, "a process limit must be a positive finite number of mm "
+                          "(a negative, zero or NaN limit would switch its check off)")
     for key in ("panel.edge", "panel.thickness", "panel.gap", "hinge.pin_diameter",
-                "hinge.knuckle_length", "hinge.cap_length"):
+                "hinge.knuckle_length", "hinge.cap_length", "hinge.radial_clearance",
+                "hinge.axial_clearance", "hinge.wall"):
         v = tpl.get(key)
         if (not isinstance(v, (int, float)) or isinstance(v, bool) or not v > 0
                 or not math.isfinite(v) or v > MAX_LENGTH_MM):
@@ -320,10 +405,13 @@ def validate_template(tpl: Template) -> None:
         raise _refuse(tpl, "hinge.pin_diameter", f"below the {proc['min_pin_diameter']} mm "
                       "this process prints reliably; raise it")
     n = tpl.get("hinge.knuckles")
-    if not isinstance(n, int) or n < 3 or n % 2 == 0:
-        raise _refuse(tpl, "hinge.knuckles", "must be an odd whole number >= 3")
-    if tpl.segments < 12:
-        raise _refuse(tpl, "hinge.segments", "must be at least 12")
+    if not isinstance(n, int) or isinstance(n, bool) or not 3 <= n <= MAX_KNUCKLES or n % 2 == 0:
+        raise _refuse(tpl, "hinge.knuckles", f"must be an odd whole number from 3 to "
+                      f"{MAX_KNUCKLES}")
+    n = tpl.get("hinge.segments")
+    if not isinstance(n, int) or isinstance(n, bool) or not 12 <= n <= MAX_SEGMENTS:
+        raise _refuse(tpl, "hinge.segments", f"must be a whole number from 12 to {MAX_SEGMENTS}"
+                      " (polygon segments of a circle; memory grows with it)")
     rk, ca = tpl.knuckle_radius, tpl.axial_clearance
     need = tpl.bore_radius + tpl.get("hinge.wall")
     limit = tpl.pitch / 2 - ca / 2
@@ -354,8 +442,15 @@ def validate_template(tpl: Template) -> None:
         raise _refuse(tpl, "hinge.knuckle_length", f"the hinge ({tpl.knuckles} knuckles, caps "
                       f"and clearances) is {tpl.hinge_length:.3g} mm long but its half edge holds "
                       f"{max(room, 0.0):.3g} mm between the {tpl.corner_keepout:.3g} mm corner "
-                      "keep-out (e + r_k + gap) and the middle; use fewer (hinge.knuckles) or "
-                      "shorter knuckles, or larger panels")
+                      "keep-out (e + r_k + gap) and the middle; " + _room_advice(tpl))
+    mat = tpl.fields.get("material", {})
+    for key in ("density", "filament_diameter", "print_rate", "height_rate"):
+        v = mat.get(key, MATERIAL_DEFAULTS[key])
+        if (not isinstance(v, (int, float)) or isinstance(v, bool) or v < 0
+                or not math.isfinite(v) or v > 100_000):
+            raise _refuse_material(tpl, key, "must be a number >= 0")
+    if not 0 < tpl.density <= 30:
+        raise _refuse_material(tpl, "density", "must be above 0 and at most 30 g/cm^3")
     if tpl.lightened:
         fw = tpl.get("panel.frame_width")
         if not min_wall <= fw < tpl.edge / 2:
@@ -367,10 +462,16 @@ def template_from_fields(fields: dict, validate: bool = True, where: str = "temp
     """A template from already-resolved fields (e.g. a run folder's template.json)."""
     try:
         data = {sec: dict(fields[sec]) for sec in SECTIONS}
+        data.update({sec: dict(fields[sec]) for sec in OPTIONAL_SECTIONS if sec in fields})
         tpl = Template(name=str(data["template"].get("name", "template")), fields=data)
         if validate:
             validate_template(tpl)
-    except (KeyError, TypeError, AttributeError) as exc:
+    except KeyError as exc:
         raise InputError(f"{where}: not a fabkit template (missing {exc}); rebuild the run "
                          "folder with 'fabkit build'") from None
+    except (TypeError, AttributeError, ValueError) as exc:
+        raise InputError(f"{where}: not a fabkit template ({exc}); rebuild the run folder "
+                         "with 'fabkit build'") from None
+    except InputError as exc:
+        raise InputError(f"{where}: {exc}") from None
     return tpl
