@@ -105,8 +105,9 @@ def mountain_stackings(stack_runs):
 
 @pytest.fixture(scope="session")
 def build_run(tmp_path_factory) -> Path:
-    """Folder of the real ``fabkit build l-14 --piles 2 --no-step`` (solids, checks.json,
-    template, exports, pictures, report.html). Read-only: copy before changing."""
+    """Folder of the real ``fabkit build l-14 --piles 2 --no-step --no-motion`` (solids,
+    checks.json, template, exports, pictures, report.html; l-14 in 2 piles has no unfolding
+    plan yet, so the planner is off). Read-only: copy before changing."""
     out = tmp_path_factory.mktemp("build-run") / "l-14-k2"
-    _run(["build", "l-14", "--piles", "2", "--no-step", "--out", str(out)])
+    _run(["build", "l-14", "--piles", "2", "--no-step", "--no-motion", "--out", str(out)])
     return out

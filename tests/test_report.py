@@ -181,8 +181,8 @@ def test_write_report_build_folder(build_run, tmp_path):
     template = json.loads((folder / "template.json").read_text())
     assert "No template" not in text
     assert f"thickness = {json.dumps(template['panel']['thickness'])}" in text
-    for f in folder.iterdir():
-        assert f'href="{f.name}"' in text, f.name
+    for f in folder.iterdir():  # every file but fabkit's hidden run-folder marker is linked
+        assert f.name.startswith(".") or f'href="{f.name}"' in text, f.name
     # offline: three.js inlined, nothing fetched from the network
     assert '"three":"data:text/javascript;base64,' in text
     assert not re.search(r'(src|href)="(https?:)?//', text)

@@ -9,6 +9,7 @@ chromium binary is found (``.ci/install-browser.sh`` installs Debian's).
 
 from __future__ import annotations
 
+import html
 import json
 import shutil
 import subprocess
@@ -186,7 +187,10 @@ def test_step_text_and_guide_pictures_are_shown(planned):
 def test_page_without_a_plan_says_so(report):
     _, page = report
     text = page.read_text()
-    assert "no unfold.json" in text and '<img class="guide-pic" data-step="1"' not in text
+    # the guide says why there is no plan (the build ran with --no-motion: run.json's note)
+    run = json.loads((page.parent / "run.json").read_text())
+    why = (run.get("motion") or {}).get("note") or "no unfold.json"
+    assert html.escape(why) in text and '<img class="guide-pic" data-step="1"' not in text
     state = page_state(page.as_uri() + "#t=0.5")
     _assert_clean(state)
     assert "data-guide" not in state
