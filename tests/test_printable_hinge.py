@@ -71,7 +71,7 @@ def test_a_cradle_stays_clear_of_a_hinge_turning_180_degrees():
 
 def test_a_cradle_under_a_hinge_turning_270_degrees_would_be_hit(monkeypatch):
     """Why hinges that turn 270 degrees get no cradle: forced, the inner hook runs into it."""
-    from tests.test_exact_axes import FOLDS, box_stacking
+    from test_exact_axes import FOLDS, box_stacking
 
     st = box_stacking(FOLDS["all-valley"])
     tpl = load_template("fdm-pla")
