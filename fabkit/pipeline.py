@@ -85,11 +85,20 @@ def _input_arg(source: str | Path) -> str:
 
 
 # --- stack -----------------------------------------------------------------------------------
-def check_stack_options(piles: int, seed: int = 0, grid: str | None = None,
+def check_stack_options(piles: int | str, seed: int = 0, grid: str | None = None,
                         time_limit: float = DEFAULT_TIME_LIMIT, pitch: float | None = None,
-                        resolution: int | None = None,
-                        workers: int | None = None) -> tuple[int, int] | None:
-    """Refuse impossible options before any work (InputError); returns the parsed grid."""
+                        resolution: int | None = None, workers: int | None = None,
+                        max_height: int | None = None) -> tuple[int, int] | None:
+    """Refuse impossible options before any work (InputError); returns the parsed grid
+    (None for no grid, or for ``piles="auto"``, whose grid is checked once k is known)."""
+    if max_height is not None and max_height < 1:
+        raise InputError(f"--max-height {max_height}: must be at least 1 level")
+    if piles == "auto":
+        if max_height is None:
+            raise InputError("--piles auto: needs the height limit; give --max-height N "
+                             "(levels)")
+        check_stack_options(1, seed, None, time_limit, pitch, resolution, workers)
+        return None
     if piles < 1:
         raise InputError(f"--piles {piles}: must be at least 1")
     if workers is not None and workers < 1:
@@ -109,6 +118,24 @@ def check_stack_options(piles: int, seed: int = 0, grid: str | None = None,
         raise InputError(f"--grid {grid}: a side longer than the {piles} piles "
                          "leaves rows no pile can use; give sides of at most --piles")
     return w, d
+
+
+def pile_count(surface: QuadSurface, piles: int | str, max_height: int | None = None) -> int:
+    """k for ``surface``: ``"auto"`` -> the fewest piles whose bound ceil(n/k) + 1 fits
+    ``max_height`` levels (stacking.partition.choose_piles); a given k is checked against
+    ``max_height`` (InputError when its piles may be higher). Cost: O(1) per k tried."""
+    n = surface.n_faces
+    if piles == "auto":
+        from fabkit.stacking.partition import choose_piles
+
+        check_stack_options("auto", max_height=max_height)
+        return choose_piles(surface, max_height)
+    if max_height is not None:
+        high = n if piles == 1 else -(-n // piles) + 1
+        if high > max_height:
+            raise InputError(f"--max-height {max_height}: {piles} piles of {n} panels "
+                             f"may reach {high} levels; use --piles auto or more piles")
+    return int(piles)
 
 
 def parse_grid(text: str, k: int) -> tuple[int, int]:
@@ -146,6 +173,7 @@ class StackResult:
     grid: str | None = None
     time_limit: float = DEFAULT_TIME_LIMIT
     tree: str | None = None
+    max_height: int | None = None
     time_limit_hit: bool = False  # the time limit cut the solver or baseline short
     exact: dict = field(default_factory=dict)  # stacking.exactness of ``stacking``
     inexact: bool = False  # the solver was allowed trees that are not exact (--inexact)
@@ -166,6 +194,8 @@ class StackResult:
             argv += ["--pitch", f"{origin['pitch']:g}"]
         if origin.get("resolution") is not None:
             argv += ["--resolution", str(origin["resolution"])]
+        if self.max_height is not None:
+            argv += ["--max-height", str(self.max_height)]
         if self.tree:
             argv += ["--tree", os.path.abspath(self.tree)]
         if self.inexact:
@@ -195,6 +225,7 @@ class StackResult:
             "options": {"piles": self.piles, "grid": self.grid, "seed": self.seed,
                         "time_limit": self.time_limit, "tree": self.tree,
                         "exact": not self.inexact,
+                        "max_height": self.max_height,
                         "pitch": origin.get("pitch"), "resolution": origin.get("resolution")},
             "seconds": round(self.seconds, 3),
             "time_limit_hit": self.time_limit_hit,
@@ -221,16 +252,17 @@ class StackResult:
                              ExportOptions(report=report, progress=progress))
 
 
-def stack(surface: QuadSurface, piles: int = 2, seed: int = 0, grid: str | None = None,
+def stack(surface: QuadSurface, piles: int | str = 2, seed: int = 0, grid: str | None = None,
           time_limit: float = DEFAULT_TIME_LIMIT, progress: Progress = SILENT,
           tree: str | Path | None = None, workers: int | None = None,
-          exact: bool = True) -> StackResult:
+          exact: bool = True, max_height: int | None = None) -> StackResult:
     """Tree stacking of ``surface`` into ``piles`` piles (paper Sec. 4), measured.
 
     ``grid`` "WxD" fixes the pile grid (default: the most compact footprint, then the k x 1
     row); ``tree`` stacks a given unfolding (JSON file, branch and bound of Sec. 3.1) instead;
     ``workers`` processes run the solver's independent rounds (default: every core; the result
-    does not depend on it, so the rerunnable command line leaves it out).
+    does not depend on it, so the rerunnable command line leaves it out); ``piles="auto"``
+    with ``max_height`` takes the fewest piles that fit (:func:`pile_count`).
     Returns a :class:`StackResult` with the figures of merit, the Hamiltonian baseline (k > 1)
     and the next-best stackings. Raises InputError for impossible options, SolverFailed when
     no variant joins the piles. Cost: the solver's (seconds for thousands of panels) plus a
@@ -243,6 +275,8 @@ def stack(surface: QuadSurface, piles: int = 2, seed: int = 0, grid: str | None 
     from fabkit.stacking.hamiltonian import hamiltonian_stacking
     from fabkit.stacking.metrics import compute_metrics
 
+    check_stack_options(piles, seed, grid, time_limit, workers=workers, max_height=max_height)
+    piles = pile_count(surface, piles, max_height)
     grid_wd = check_stack_options(piles, seed, grid, time_limit, workers=workers)
     if workers is None:
         from fabkit.parallel import default_workers
@@ -285,7 +319,7 @@ def stack(surface: QuadSurface, piles: int = 2, seed: int = 0, grid: str | None 
             baseline = None
         hit = hit or base_limit.hit
     return StackResult(st, metrics, baseline, alternatives, seconds, piles, seed, grid,
-                       time_limit, str(tree) if tree else None, time_limit_hit=hit,
+                       time_limit, str(tree) if tree else None, max_height, time_limit_hit=hit,
                        exact=exactness(st, g).as_dict(), inexact=not exact)
 
 
@@ -546,6 +580,31 @@ def build_for_bed(surface: QuadSurface, bed: Bed, template: str = DEFAULT_TEMPLA
                              "with the 5 mm margin; give more --piles or a smaller --panel")
 
 
+def build_model(surface: QuadSurface, piles: int | str | None = None,
+                template: str = DEFAULT_TEMPLATE, overrides: list[str] | None = None,
+                bed: Bed | None = None, panel: float | None = None, grid: str | None = None,
+                seed: int = 0, time_limit: float = DEFAULT_TIME_LIMIT,
+                progress: Progress = SILENT, workers: int | None = None, exact: bool = True,
+                max_height: int | None = None) -> Build:
+    """Stack and build ``surface``: what ``fabkit build`` runs. With ``bed`` the printer fit
+    chooses the piles (``piles`` None or "auto": as many as the fit needs) through
+    :func:`build_for_bed`; otherwise ``piles`` (None: 2; "auto": :func:`pile_count` with
+    ``max_height``) are stacked and built. ``panel`` (mm) is the panel edge. Returns the
+    :class:`Build`. Cost: one solve and build (with a bed, one per try)."""
+    if bed is not None:
+        return build_for_bed(surface, bed, template, overrides,
+                             piles=None if piles in (None, "auto") else int(piles),
+                             panel=panel, grid=grid, seed=seed, time_limit=time_limit,
+                             progress=progress, workers=workers, exact=exact)
+    over = list(overrides or [])
+    if panel is not None:
+        over = [o for o in over if not o.startswith("panel.edge=")] + [f"panel.edge={panel:g}"]
+    result = stack(surface, 2 if piles is None else piles, seed=seed, grid=grid,
+                   time_limit=time_limit, progress=progress, workers=workers, exact=exact,
+                   max_height=max_height)
+    return build(result, template, over, progress=progress)
+
+
 def load_build(folder: str | Path, progress: Progress = SILENT) -> Build:
     """The build of a folder that ``fabkit build`` wrote, rebuilt from its stacking.json and
     template.json, both validated as on the way in (template.json by the template rules, so a
@@ -599,5 +658,5 @@ def build_summary_lines(b: Build) -> list[str]:
 
 
 __all__ = ["DEFAULT_MODEL", "DEFAULT_TEMPLATE", "Build", "StackResult", "build",
-           "build_for_bed", "build_summary_lines", "check_stack_options", "load", "load_build",
-           "parse_grid", "stack", "summary_lines"]
+           "build_for_bed", "build_model", "build_summary_lines", "check_stack_options", "load",
+           "load_build", "parse_grid", "pile_count", "stack", "summary_lines"]

@@ -162,3 +162,17 @@ def test_export_is_atomic_and_refuses_a_foreign_folder(tmp_path):
     files = result.export(tmp_path / "run", report=False)
     assert files == ["run.json", "stacking.json"]
     assert Path(tmp_path / "run" / "stacking.json").is_file()
+
+
+def test_piles_auto_is_a_library_decision():
+    """piles="auto" takes the fewest piles whose bound ceil(n/k) + 1 fits max_height; the
+    record reruns it as the k chosen plus the height; too few piles for the height refused."""
+    result = fabkit.stack(fabkit.load("l-14"), piles="auto", max_height=8)
+    assert result.piles == 2 and result.metrics["max_height"] <= 8
+    argv = result.argv()
+    assert argv[argv.index("--piles") + 1] == "2"
+    assert argv[argv.index("--max-height") + 1] == "8"
+    with pytest.raises(InputError, match="--max-height 5"):
+        fabkit.stack(fabkit.load("l-14"), piles=2, max_height=5)
+    with pytest.raises(InputError, match="--max-height N"):
+        fabkit.stack(fabkit.load("l-14"), piles="auto")

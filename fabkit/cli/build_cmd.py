@@ -15,7 +15,6 @@ from fabkit.cli.stack_cmd import (
     add_stack_options,
     check_input_outside_out,
     check_stack_options,
-    resolve_piles,
 )
 from fabkit.errors import InputError
 from fabkit.parse import int_option
@@ -70,7 +69,7 @@ def register(subparsers) -> None:
 def run(args) -> int:
     from fabkit.export.folder import check_output_dir
     from fabkit.fabrication.template import load_template
-    from fabkit.pipeline import build, build_for_bed, build_summary_lines, load, stack
+    from fabkit.pipeline import build_model, build_summary_lines, load
     from fabkit.printers import resolve_bed
 
     auto_piles = args.piles is None
@@ -87,18 +86,10 @@ def run(args) -> int:
     load_template(args.template, args.overrides)  # refuse a bad template before any work
     progress = TerminalProgress(enabled=not (args.quiet or args.json))
     surface = load(args.input, pitch=args.pitch, resolution=args.resolution)
-    if bed is not None:
-        b = build_for_bed(surface, bed, args.template, args.overrides,
-                          piles=None if auto_piles or args.piles == "auto" else args.piles,
-                          panel=args.panel, grid=args.grid, seed=args.seed,
-                          time_limit=args.time_limit, progress=progress,
-                          workers=args.workers, exact=not args.inexact)
-    else:
-        resolve_piles(args, surface)
-        result = stack(surface, args.piles, seed=args.seed, grid=args.grid,
-                       time_limit=args.time_limit, progress=progress, workers=args.workers,
-                       exact=not args.inexact)
-        b = build(result, args.template, args.overrides, progress=progress)
+    b = build_model(surface, None if auto_piles else args.piles, args.template,
+                    args.overrides, bed=bed, panel=args.panel, grid=args.grid,
+                    seed=args.seed, time_limit=args.time_limit, progress=progress,
+                    workers=args.workers, exact=not args.inexact, max_height=args.max_height)
     report = b.check(motion_steps=args.motion_steps, motion=not args.no_motion,
                      progress=progress)
     files = b.export(args.out, step=not args.no_step, report=not args.no_report,

@@ -70,33 +70,16 @@ def check_stack_options(args) -> None:
     """Refuse impossible options before any work (exit 2): fabkit.pipeline's rules."""
     from fabkit.pipeline import check_stack_options as check
 
-    if args.max_height is not None and args.max_height < 1:
-        raise InputError(f"--max-height {args.max_height}: must be at least 1 level")
-    if args.piles == "auto":
-        if args.max_height is None:
-            raise InputError("--piles auto: needs the height limit; give --max-height N "
-                             "(levels)")
-        # k is known once the model is read (resolve_piles); the grid is checked then
-        check(1, args.seed, None, args.time_limit, args.pitch, args.resolution, args.workers)
-        return
     check(args.piles, args.seed, args.grid, args.time_limit, args.pitch, args.resolution,
-          args.workers)
+          args.workers, args.max_height)
 
 
 def resolve_piles(args, surface) -> None:
-    """Set ``args.piles`` for the loaded model: 'auto' -> the fewest piles that fit
-    --max-height (fabkit.stacking.partition.choose_piles); a given k is checked against it."""
-    from fabkit.stacking.partition import choose_piles
+    """Set ``args.piles`` for the loaded model (fabkit.pipeline.pile_count)."""
+    from fabkit.pipeline import pile_count
 
-    n = surface.n_faces
-    if args.piles == "auto":
-        args.piles = choose_piles(surface, args.max_height)
-        check_stack_options(args)
-    elif args.max_height is not None:
-        high = n if args.piles == 1 else -(-n // args.piles) + 1
-        if high > args.max_height:
-            raise InputError(f"--max-height {args.max_height}: {args.piles} piles of {n} panels "
-                             f"may reach {high} levels; use --piles auto or more piles")
+    args.piles = pile_count(surface, args.piles, args.max_height)
+    check_stack_options(args)
 
 
 def register(subparsers) -> None:
@@ -153,7 +136,8 @@ def run(args) -> int:
         return 0 if rep.guaranteed else 1
     result = stack(surface, args.piles, seed=args.seed, grid=args.grid,
                    time_limit=args.time_limit, progress=progress, tree=args.tree,
-                   workers=args.workers, exact=not args.inexact)
+                   workers=args.workers, exact=not args.inexact,
+                   max_height=args.max_height)
     files = result.export(args.out, report=not args.no_report, progress=progress)
     lines = result.summary_lines() + [f"wrote {args.out}/: " + ", ".join(files)]
     emit(args, "\n".join(lines), {"out": str(args.out), "files": files,
