@@ -20,6 +20,10 @@ unclaimed neighbour to continue over; then most same-level neighbours in adjacen
 matches of Eq. 11). A pile that can take no panel ends there (no holes: piles stand on level
 0 and are gap-free). Every placed panel hangs on a placed one, so a run that claims every
 panel is one exact tree; the final tree is then chosen from all of H_exact(r).
+
+Room for the thick hinges is part of the search (fabkit.stacking.clearance): a panel is only
+hung by a hinge whose slot (parent cell, side, gap) no earlier hinge of the run took, so the
+run's own tree is clear -- a witness the final tree choice can fall back on.
 """
 
 from __future__ import annotations
@@ -30,7 +34,9 @@ import networkx as nx
 import numpy as np
 
 from fabkit.kinematics import DIRECTIONS, Pose, child_pose
+from fabkit.stacking.clearance import Slot, exact_face, hinge_slot
 from fabkit.stacking.pathopt import grid_neighbours
+from fabkit.tree import Tree
 
 
 def ladder_poses(
@@ -43,8 +49,9 @@ def ladder_poses(
     orientation: int = 0,
     max_nodes: int | None = None,
     beam: int = 3,
-) -> list[Pose] | None:
-    """Poses of an exact k-pile stacking grown level by level, or None when none was found.
+) -> tuple[list[Pose], Tree] | None:
+    """(poses, the run's own tree) of an exact k-pile stacking grown level by level in which
+    no two tree hinges share a slot (fabkit.stacking.clearance), or None when none was found.
 
     ``cells`` are the k pile cells, ``height`` the most panels per pile, ``r`` the gap parity
     at which corners may be folded by 180 degrees. A depth-first search with backtracking over
@@ -58,10 +65,12 @@ def ladder_poses(
     adj = [sorted(graph[v]) for v in range(n)]
     flat = [[u for u in adj[v] if graph.edges[v, u]["dihedral"] == 0] for v in range(n)]
     sides = {}
+    dihedral = {}
     for u, w, d in graph.edges(data=True):
         s = d["sides"]
         sides[(u, w)] = (s[u], s[w])
         sides[(w, u)] = (s[w], s[u])
+        dihedral[(u, w)] = dihedral[(w, u)] = d["dihedral"]
     where = {c: i for i, c in enumerate(cells)}
     nb = grid_neighbours(cells)
     ideal = -(-n // k)
@@ -77,9 +86,17 @@ def ladder_poses(
     left = [n]
     noise = rng.random(n)
     pile_of_top: dict[int, int] = {}
+    # the run's tree and the hinge slots it takes; the axis face follows from r with the
+    # start panel facing up on level 0
+    parent = [-1] * n
+    taken: set[Slot] = set()
+    face = exact_face([Pose(0, 0, 0, 0, 1)], r)
 
-    def claim(i: int, v: int, p: Pose) -> int | None:
+    def claim(i: int, v: int, p: Pose, by: tuple[int, Slot] | None = None) -> int | None:
         old = tops[i]
+        if by is not None:
+            parent[v] = by[0]
+            taken.add(by[1])
         claimed[v] = True
         poses[v] = p
         tops[i] = v
@@ -93,7 +110,10 @@ def ladder_poses(
             uflat[u] -= 1
         return old
 
-    def unclaim(i: int, v: int, old: int | None) -> None:
+    def unclaim(i: int, v: int, old: int | None, by: tuple[int, Slot] | None) -> None:
+        if by is not None:
+            parent[v] = -1
+            taken.discard(by[1])
         del pile_of_top[v]
         claimed[v] = False
         poses[v] = None
@@ -106,7 +126,9 @@ def ladder_poses(
         for u in flat[v]:
             uflat[u] += 1
 
-    def options(i: int, z: int) -> list[tuple[int, Pose]]:
+    def options(i: int, z: int) -> list[tuple[int, Pose, tuple[int, Slot]]]:
+        """(panel, pose, (parent, slot)) of every way pile i can take a panel on level z
+        by a hinge whose slot is free."""
         out = []
         t = tops[i]
         if t is not None and z > 0:
@@ -114,7 +136,10 @@ def ladder_poses(
             for w in (adj[t] if (z - 1) % 2 == r else flat[t]):
                 if not claimed[w]:
                     sq, sw = sides[(t, w)]
-                    out.append((w, child_pose(pt, sq, sw, "valley" if pt.f > 0 else "mountain")))
+                    p = child_pose(pt, sq, sw, "valley" if pt.f > 0 else "mountain")
+                    s = hinge_slot(pt, p, sq, dihedral[(t, w)], face)
+                    if s not in taken:
+                        out.append((w, p, (t, s)))
         for j in nb[i]:
             q = level_panel[j]
             if q is None:
@@ -126,7 +151,10 @@ def ladder_poses(
                 sq, sw = sides[(q, w)]
                 dx, dy = DIRECTIONS[pq.side_direction(sq)]
                 if where.get((pq.x + dx, pq.y + dy)) == i:
-                    out.append((w, child_pose(pq, sq, sw, "side")))
+                    p = child_pose(pq, sq, sw, "side")
+                    s = hinge_slot(pq, p, sq, dihedral[(q, w)], face)
+                    if s not in taken:
+                        out.append((w, p, (q, s)))
         return out
 
     def ranked(i: int, z: int, opts: list[tuple[int, Pose]]) -> list:
@@ -195,7 +223,7 @@ def ladder_poses(
     pending_choice = next_choice(z)
     while True:
         if pending_choice is None:
-            return poses  # type: ignore[return-value]
+            return poses, Tree(n, s0, tuple(parent))  # type: ignore[return-value]
         if pending_choice == "dead" or (isinstance(pending_choice, tuple)
                                         and pending_choice[0] == "level"):
             if pending_choice != "dead":
@@ -217,9 +245,9 @@ def ladder_poses(
                     continue
                 zz, i, alts, idx, undo = fr
                 if undo is not None:
-                    kind, v, old = undo
+                    kind, v, old, by = undo
                     if kind == "claim":
-                        unclaim(i, v, old)
+                        unclaim(i, v, old, by)
                     else:
                         ended[i] = False
                     fr[4] = None
@@ -243,11 +271,11 @@ def ladder_poses(
         budget[0] -= 1
         if alt is None:
             ended[i] = True
-            fr[4] = ("end", i, None)
+            fr[4] = ("end", i, None, None)
             ok = capacity() >= left[0]
         else:
-            w, p = alt
-            fr[4] = ("claim", w, claim(i, w, p))
+            w, p, by = alt
+            fr[4] = ("claim", w, claim(i, w, p, by), by)
             ok = capacity() >= left[0] and not stranded(w)
         pending_choice = next_choice(zz) if ok else "dead"
 

@@ -21,6 +21,7 @@ from fabkit.progress import SILENT, Progress
 from fabkit.stacking.accordion import accordion_poses
 from fabkit.stacking.budget import NEVER, TimeLimit, as_limit
 from fabkit.stacking.build import stacking_from_poses
+from fabkit.stacking.clearance import clear_tree, conflicts, exact_face, slot_function
 from fabkit.stacking.exactness import exact_hinges
 from fabkit.stacking.guarantee import cycle_stacking
 from fabkit.stacking.hamiltonian import hamiltonian_path, hamiltonian_stacking
@@ -87,10 +88,11 @@ and 5 (5 up to 1200 panels, 2 at 2500)."""
 def _candidates(g: nx.Graph, centers, piles: int, grid: tuple[int, int], seed: int,
                 limit: TimeLimit = NEVER, path_attempts: int = PATH_ATTEMPTS[0],
                 exact: bool = False):
-    """The pipeline's variants; each yields (method, poses|None, paths, cells).
+    """The pipeline's variants; each yields (method, poses|None, paths, cells, witness).
 
     With ``exact``, the exact ladder (fabkit.stacking.ladder) comes first: LADDER_STARTS runs
-    over start panels, gap parities r and root turns, each within a fixed work budget.
+    over start panels, gap parities r and root turns, each within a fixed work budget; its
+    ``witness`` is the run's own tree, exact and with room for every hinge (None elsewhere).
 
     The accordion fold of one Hamiltonian path comes first: it is quick and almost always
     joins the piles, so a short time ``limit`` still leaves a valid result; the variants after
@@ -102,9 +104,12 @@ def _candidates(g: nx.Graph, centers, piles: int, grid: tuple[int, int], seed: i
         cells = [(x, y) for y in range(grid[1]) for x in range(grid[0])][:piles]
         rng = np.random.default_rng(seed)
         for a in range(LADDER_STARTS):
-            poses = ladder_poses(g, cells, -(-n // piles) + 1, a % 2, seed=seed + a,
-                                 start=int(rng.integers(n)), orientation=(a // 2) % 4)
-            yield "ladder", poses, None, None  # poses None: this run left panels
+            run = ladder_poses(g, cells, -(-n // piles) + 1, a % 2, seed=seed + a,
+                               start=int(rng.integers(n)), orientation=(a // 2) % 4)
+            if run is None:
+                yield "ladder", None, None, None, None  # this run left panels
+            else:
+                yield "ladder", run[0], None, None, run[1]
         # the variants below never joined a model with corners exactly in the benchmark
         # (docs/benchmarks.md), and a flat model's ladder always did: the ladder alone
         return
@@ -112,7 +117,7 @@ def _candidates(g: nx.Graph, centers, piles: int, grid: tuple[int, int], seed: i
     if path is not None:
         poses = accordion_poses(g, path, piles, grid)
         if poses is not None:
-            yield "accordion", poses, None, None
+            yield "accordion", poses, None, None, None
     if limit.expired():
         return
     arc = balanced_partition(g, piles, seed=seed, path=path) if path is not None else None
@@ -121,7 +126,7 @@ def _candidates(g: nx.Graph, centers, piles: int, grid: tuple[int, int], seed: i
             continue
         cells = place_piles(hyper_weights(g, part.part_of(n), piles), grid, seed=seed)
         paths = zipper_paths(g, part.arcs, cells, seed=seed)
-        yield f"{name}+zipper", None, paths, cells
+        yield f"{name}+zipper", None, paths, cells, None
         # Pile sides that face a neighbour depend on each pile's path: when no rotation of the
         # best placement lets every pile hang on a bridge, the next placements are tried.
         weights = hyper_weights(g, part.part_of(n), piles)
@@ -140,7 +145,7 @@ def _candidates(g: nx.Graph, centers, piles: int, grid: tuple[int, int], seed: i
                 r = cycle_stacking(g, [list(a) for a in part.arcs], cells_p, o)
                 if r is not None:
                     hits += 1
-                    yield f"{name}+cycle-cut", r[0], r[1], cells_p
+                    yield f"{name}+cycle-cut", r[0], r[1], cells_p, None
             if hits:
                 break
     if limit.expired():
@@ -148,7 +153,7 @@ def _candidates(g: nx.Graph, centers, piles: int, grid: tuple[int, int], seed: i
     cells = [(x, y) for y in range(grid[1]) for x in range(grid[0])][:piles]
     paths = lockstep_paths(g, cells, seed=seed)
     if paths is not None:
-        yield "lockstep", None, paths, cells
+        yield "lockstep", None, paths, cells, None
 
 
 def solve_tree_stacking(
@@ -264,14 +269,14 @@ def _round(shared, task) -> tuple[list[tuple[Attempt, tuple | None]], bool]:
     out: list[tuple[Attempt, tuple | None]] = []
     if limit.expired():
         return out, True
-    for method, poses, paths, cells in _candidates(g, centers, piles, grid, s, limit=limit,
-                                                   path_attempts=attempts, exact=exact):
+    for method, poses, paths, cells, witness in _candidates(
+            g, centers, piles, grid, s, limit=limit, path_attempts=attempts, exact=exact):
         if poses is None and paths is None:
             found = None  # an exact ladder run that left panels
         elif poses is None:
             found = _match(g, paths, cells, n, exact)
         else:
-            found = _tree_of(g, poses, exact)
+            found = _tree_of(g, poses, exact, witness)
         matches = count_matches(g, paths, cells) if paths is not None else 0
         if found is None:
             out.append((Attempt(s, matches, False, -1, method), None))
@@ -284,18 +289,31 @@ def _round(shared, task) -> tuple[list[tuple[Attempt, tuple | None]], bool]:
     return out, limit.hit
 
 
-def _tree_of(g: nx.Graph, poses, exact: bool = False):
+def _tree_of(g: nx.Graph, poses, exact: bool = False, witness: Tree | None = None):
     """T_s of a complete stacked state: breadth-first tree of its usable hinges, or None.
 
-    With ``exact``, of H_exact(0) and H_exact(1) the one whose tree is shallowest."""
+    With ``exact``, of H_exact(0) and H_exact(1) the one whose tree is shallowest, grown so
+    that every hinge has room (fabkit.stacking.clearance.clear_tree); when that search does
+    not span, the construction's own clear tree ``witness`` (if it lies in H_exact(r)).
+    A tree whose hinges still share a slot for its actual axis face is not used."""
     n = g.number_of_nodes()
     usable = usable_hinges(g, poses)
     best = None
-    for hinges in ([exact_hinges(g, poses, usable, r) for r in (0, 1)] if exact else [usable]):
+    for r, hinges in ([(r, exact_hinges(g, poses, usable, r)) for r in (0, 1)] if exact
+                      else [(None, usable)]):
         start = tree_centre(n, hinges) if len(hinges) == n - 1 else 0
         if bfs_tree(n, hinges, start) is None:
             continue
-        tree = best_tree(n, hinges, start)
+        if r is None:
+            tree = best_tree(n, hinges, start)
+        else:
+            tree = clear_tree(n, hinges, start, slot_function(g, poses, exact_face(poses, r)))
+            if tree is None and witness is not None:
+                edges = {(min(e), max(e)) for e in hinges}
+                if all((min(e), max(e)) in edges for e in witness.edges()):
+                    tree = witness
+            if tree is None or conflicts(g, poses, tree.edges()):
+                continue
         key = (tree.depth, sum(tree.depths))
         if best is None or key < best[0]:
             best = (key, tree)

@@ -1,0 +1,137 @@
+"""Room for thick hinges in the stacked state: every hinge needs its own slot.
+
+A thick hinge's axis lies on a cell boundary line, mid-gap between two levels (kinematics
+.hinge_axes): a 180-degree fold in the gap it crosses, a side fold in the gap above its level
+when its axis face is up and in the gap below otherwise (kinematics.hinge_side). Along the
+line, a hinge takes the LEFT half of the edge as seen from its parent looking outward across it
+(the edge-half rule of fabrication/assembly.py). So a hinge occupies the slot
+
+    (parent's cell x, y;  outward grid direction j;  lower level of its gap)
+
+and two tree hinges in one slot collide in the print (the stacked check finds their knuckles
+and pins overlapping): two side folds from one cell across one boundary at levels z and
+z + 1 whose axes meet in the gap between, or a side fold and a 180-degree fold of the
+parent's pile in the same gap on the same side. Hinges from opposite sides of a boundary take
+opposite halves and never meet; two hinges of one pile on one side are a gap apart at least.
+
+Only tree hinges are built, and a side fold's slot depends on which panel is the parent, so
+the rule is a constraint on the tree: :func:`clear_tree` grows T_s breadth-first over the
+usable hinges and skips any hinge whose slot is taken; the exact ladder keeps its own
+construction tree clear too (fabkit.stacking.ladder), a witness that a clear tree exists.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+
+import networkx as nx
+
+from fabkit.kinematics import Pose, axis_face, folds_from_poses, hinge_side
+from fabkit.tree import Tree, adjacency
+
+Slot = tuple[int, int, int, int]
+
+
+def hinge_slot(parent: Pose, child: Pose, parent_side: int, dihedral: float,
+               face: str) -> Slot:
+    """The slot (x, y, j, gap) a hinge from ``parent`` (across its side ``parent_side``) to
+    ``child`` takes in the stacked state, for the stacking's axis ``face``. Cost: O(1)."""
+    j = parent.side_direction(parent_side)
+    if parent.z != child.z:
+        return (parent.x, parent.y, j, min(parent.z, child.z))
+    side = hinge_side("side", face, dihedral, parent.f)
+    up = (side == "front") == (parent.f > 0)
+    return (parent.x, parent.y, j, parent.z if up else parent.z - 1)
+
+
+def exact_face(poses: Sequence[Pose], r: int) -> str:
+    """The axis face of an exact stacking of gap parity ``r`` with these poses: its 90-degree
+    180-degree folds are valleys (front) iff the lower panel of a parity-r gap faces up, i.e.
+    iff sigma * (-1)^r = +1 with sigma = f * (-1)^z the same for every panel (EXACTNESS.md 2).
+    A tree with no such fold has the face "front" (kinematics.axis_face); :func:`conflicts`
+    of the final tree checks that case. Cost: O(1)."""
+    p = poses[0]
+    sigma = p.f * (-1) ** (p.z % 2)
+    return "front" if sigma * (-1) ** r > 0 else "back"
+
+
+def slot_function(graph: nx.Graph, poses: Sequence[Pose],
+                  face: str) -> Callable[[int, int], Slot]:
+    """slot(parent, child) of hinges in ``poses`` (see :func:`hinge_slot`)."""
+
+    def slot(p: int, c: int) -> Slot:
+        d = graph.edges[p, c]
+        return hinge_slot(poses[p], poses[c], d["sides"][p], d["dihedral"], face)
+
+    return slot
+
+
+def conflicts(graph: nx.Graph, poses: Sequence[Pose],
+              edges: Sequence[tuple[int, int]]) -> list[tuple[tuple[int, int], tuple[int, int]]]:
+    """Pairs of tree hinges ((parent, child), (parent, child)) that share a slot, for the
+    axis face the tree's own folds give (kinematics.axis_face). Empty: the hinges all have
+    room. Cost: O(len(edges))."""
+    folds = folds_from_poses(poses, edges)
+    face = axis_face(graph, [(p, c, f) for (p, c), f in zip(edges, folds, strict=True)])
+    slot = slot_function(graph, poses, face)
+    seen: dict[Slot, tuple[int, int]] = {}
+    out = []
+    for p, c in edges:
+        s = slot(p, c)
+        if s in seen:
+            out.append((seen[s], (p, c)))
+        else:
+            seen[s] = (p, c)
+    return out
+
+
+def clear_bfs_tree(n: int, hinges: Sequence[tuple[int, int]], root: int,
+                   slot: Callable[[int, int], Slot]) -> Tree | None:
+    """Breadth-first spanning tree of ``hinges`` from ``root`` in which no two hinges share a
+    slot (a hinge whose slot is taken is skipped; its child may still be reached by another),
+    or None when such a search does not reach every panel. Neighbours in id order.
+    Cost: O(n + hinges)."""
+    adj = adjacency(n, hinges, sort=True)
+    parent = [-1] * n
+    seen = [False] * n
+    seen[root] = True
+    taken: set[Slot] = set()
+    order = [root]
+    i = 0
+    while i < len(order):
+        u = order[i]
+        i += 1
+        for v in adj[u]:
+            if seen[v]:
+                continue
+            s = slot(u, v)
+            if s in taken:
+                continue
+            taken.add(s)
+            seen[v] = True
+            parent[v] = u
+            order.append(v)
+    return Tree(n, root, tuple(parent)) if len(order) == n else None
+
+
+def clear_tree(n: int, hinges: Sequence[tuple[int, int]], start: int,
+               slot: Callable[[int, int], Slot]) -> Tree | None:
+    """T_s with room for every hinge: the clear breadth-first tree (:func:`clear_bfs_tree`)
+    re-rooted at its centre until it stops moving or gets deeper (at most 4 rounds, as
+    hinges.best_tree does), or None when none from ``start`` spans. Cost: O(n) per round."""
+    tree = clear_bfs_tree(n, hinges, start, slot)
+    if tree is None:
+        return None
+    for _ in range(4):
+        c = tree.centre()
+        if c == tree.root:
+            break
+        cand = clear_bfs_tree(n, hinges, c, slot)
+        if cand is None or cand.depth > tree.depth:
+            break
+        tree = cand
+    return tree
+
+
+__all__ = ["Slot", "clear_bfs_tree", "clear_tree", "conflicts", "exact_face", "hinge_slot",
+           "slot_function"]
