@@ -250,3 +250,66 @@ def test_cli_build_writes_a_plan_that_check_replays(tmp_path, capsys):
     assert main(["check", str(out), "--quiet"]) == 1
     (out / "unfold.json").unlink()
     assert main(["check", str(out), "--quiet"]) == 1
+
+
+def _narrow_scene(built):
+    """The accordion's bodies as a Narrow of the planner, and its hinge-0 bodies."""
+    asm, _, _ = built
+    scene = Scene(asm)
+    return scene, scene.narrow
+
+
+def test_narrow_proofs_agree_with_the_boolean(built):
+    """Every shortcut of the narrow phase (the hinge-pair cylinder bound, FCL's disjointness
+    proof) answers as the manifold3d boolean does, at placements near and through each other:
+    above the limit exactly when the boolean is, and then with the boolean's volume."""
+    from fabkit.motion.collide import Narrow
+
+    scene, narrow = _narrow_scene(built)
+    exact = Narrow(scene.bodies, scene.t0, use_fcl=False)  # the boolean alone
+    rng = np.random.default_rng(3)
+    m, w = scene.world(np.zeros(len(scene.final)))
+    n_b = len(w)
+    checked = over = over_joined = 0
+    for h in range(len(scene.final)):
+        for ang in np.radians([0.0, 3.0, -4.0, 30.0, -60.0, 90.0, 150.0, 180.0, -120.0]):
+            q = np.zeros(len(scene.final))
+            q[h] = ang
+            _, wq = scene.world(q)
+            for a in range(n_b):
+                for b in range(a + 1, n_b):
+                    if scene.carrier[a] == scene.carrier[b]:
+                        continue
+                    tb = wq[b].copy()
+                    joined = narrow.joint(a, b) is not None  # moves only about its hinge
+                    if not joined and rng.random() < 0.3:  # some pairs pushed into each other
+                        tb[:3, 3] += rng.normal(0, 2.0, 3)
+                    v = narrow.overlap(a, b, wq[a], tb, 1.0)
+                    want = exact.volume(a, b, wq[a], tb)
+                    checked += 1
+                    if want > 1.0:
+                        over += 1
+                        over_joined += joined
+                        assert v == pytest.approx(want), (h, ang, a, b)
+                    else:
+                        assert v <= 1.0, (h, ang, a, b, v, want)
+    assert checked > 50 and over > over_joined > 0  # both paths met real overlaps
+    assert narrow.fcl_tests > 0 and narrow.certified > 0
+
+
+def test_narrow_finds_a_body_wholly_inside_another(built):
+    """No surfaces meet when one body sits inside the other: the FCL path must not call that
+    disjoint (the probe vertex test sends it to the boolean)."""
+    from manifold3d import Manifold
+
+    from fabkit.motion.collide import BodySet, Narrow, local_boxes
+
+    parts = {"big": Manifold.cube([40, 40, 40], True), "small": Manifold.cube([4, 4, 4], True)}
+    keys = ["big", "small"]
+    bodies = BodySet(keys, parts.__getitem__, local_boxes(keys, parts.__getitem__))
+    narrow = Narrow(bodies)
+    eye = np.eye(4)
+    assert narrow.overlap(0, 1, eye, eye, 1.0) == pytest.approx(64.0)
+    far = eye.copy()
+    far[:3, 3] = [30.0, 0.0, 0.0]
+    assert narrow.overlap(0, 1, eye, far, 1.0) == 0.0 and narrow.booleans == 1

@@ -8,9 +8,14 @@ Only the files are used, as the spec says anyone can: ``unfold.json``, ``stacked
    one tree rooted at ``root``, frame 0 all zeros, every step's frames in range;
 2. small steps: between consecutive frames no point of any body moves more than 2 mm (the
    bound from each body's box corners; where it exceeds 2 mm, the body's vertices exactly);
-3. no collision: in every frame no two bodies intersect by more than 1 mm^3 (manifold3d
-   boolean). Frame 0 tests every pair (broad phase); a later frame only the pairs whose
-   relative placement changed (bodies grouped by their motion since the previous frame);
+3. no collision: in every frame no two bodies intersect by more than 1 mm^3. Frame 0 tests
+   every pair (broad phase); later frames, in runs where the same hinges turn, only pairs
+   across the pieces of the tree cut at those hinges (the others keep their relative
+   placements), every frame of the run at once for the broad phase. The narrow phase is
+   exact (:class:`fabkit.motion.collide.Narrow`): the manifold3d boolean volume, except
+   where a cheaper proof settles it -- FCL finds the surfaces apart with neither body inside
+   the other (volume 0), or, for two bodies of one hinge, the boolean of one with the
+   cylinder about the axis that holds the other at every angle is within the limit;
 4. the end is the shape: the last frame puts every body where folded.3mf has it within
    0.05 mm. folded.3mf may stand the shape elsewhere (turned upright, on the bed): the one
    rigid motion taking the plan's root body onto its folded.3mf copy is applied first, and
@@ -36,7 +41,7 @@ from fabkit.checks.collide import candidate_pairs as sweep_pairs
 from fabkit.checks.collide import world_aabbs
 from fabkit.checks.solids import CheckResult
 from fabkit.errors import InputError
-from fabkit.motion.collide import BodySet, candidate_pairs
+from fabkit.motion.collide import BodySet, Joint, Narrow, candidate_triples
 from fabkit.motion.plan import Plan
 from fabkit.motion.tree import HingeTree
 
@@ -44,6 +49,8 @@ MAX_STEP_MM = 2.0
 MAX_OVERLAP_MM3 = 1.0
 END_TOL_MM = 0.05
 WORST = 20
+_CHUNK = 256
+"""Frames replayed at once (memory: frames x bodies x 4 x 4 floats)."""
 
 _NS = "{http://schemas.microsoft.com/3dmanufacturing/core/2015/02}"
 _SLIC3R = "Metadata/Slic3r_PE_model.config"
@@ -224,6 +231,21 @@ def _complete(f: Folder) -> tuple[list[str], HingeTree | None, dict]:
     return bad, tree, carrier_index
 
 
+def _pieces(tree: HingeTree, cut: np.ndarray) -> np.ndarray:
+    """Per panel, the number of its piece when the tree is cut at the hinges ``cut`` (bool
+    per hinge): panels of one piece keep their relative placements while those hinges turn.
+    Pieces are numbered in breadth-first order from the root's (0)."""
+    piece = np.zeros(tree.n_panels, np.int64)
+    k = 0
+    for h in tree.order:
+        if cut[h]:
+            k += 1
+            piece[tree.child[h]] = k
+        else:
+            piece[tree.child[h]] = piece[tree.parent[h]]
+    return piece
+
+
 def _manifold(b: MeshBody) -> Manifold:
     return Manifold(Mesh(vert_properties=np.ascontiguousarray(b.vertices, dtype=np.float32),
                          tri_verts=np.ascontiguousarray(b.triangles, dtype=np.uint32)))
@@ -242,9 +264,10 @@ def _kabsch(a: np.ndarray, b: np.ndarray) -> np.ndarray:
 
 
 def replay(f: Folder) -> CheckResult:
-    """Check the plan of ``f`` (see the module docstring); "unfold" in checks.json. Cost: one
-    boolean per changed near pair per frame (cached by relative placement) and O(bodies) per
-    frame for the step bound."""
+    """Check the plan of ``f`` (see the module docstring); "unfold" in checks.json. Cost:
+    O(bodies) per frame for the step bound, O(moving x static) for the broad phase, and per
+    near pair and frame one FCL test (~80 us) or one boolean (~0.5 ms; hinge pairs whose
+    cylinder bound holds need none after the first)."""
     t0 = time.perf_counter()
     plan = f.plan
     worst, tree, cidx = _complete(f)
@@ -266,63 +289,70 @@ def replay(f: Folder) -> CheckResult:
                         for i in range(8)], axis=1)  # (B, 8, 3)
     bodies = BodySet(list(range(len(names))), lambda k: solids[k], box)
     rad = np.radians(plan.frames)
-    # 3. collisions: frame 0 all pairs; then pairs across motion groups
-    cache: dict = {}
-    stats = {"booleans": 0, "pairs_tested": 0}
+    joints = {}
+    for h in range(len(plan.hinges)):
+        pc = (int(tree.parent[h]), int(tree.child[h]))
+        joints[pc] = joints[pc[::-1]] = Joint(tree.point[h], tree.direction[h])
+
+    def joint(a: int, b: int) -> Joint | None:
+        return joints.get((int(carrier[a]), int(carrier[b])))
+
+    narrow = Narrow(bodies, joint=joint)
+    pairs_tested = 0
     overlaps: list[tuple[float, int, int, int]] = []
-
-    def volume(a: int, b: int, ma: np.ndarray, mb: np.ndarray) -> float:
-        rel = np.linalg.solve(ma, mb)
-        key = (a, b, tuple(np.round(rel[:3], 6).ravel().tolist()))
-        got = cache.get(key)
-        if got is None:
-            stats["booleans"] += 1
-            got = float((solids[a].transform(np.ascontiguousarray(ma[:3, :4]))
-                         ^ solids[b].transform(np.ascontiguousarray(mb[:3, :4]))).volume())
-            cache[key] = got
-        return got
-
+    # 3. collisions: frame 0 all pairs
     eye = np.tile(np.eye(4), (len(names), 1, 1))
-    first = sweep_pairs(world_aabbs(box, eye), 0.0)
-    for a, b in first.tolist():
-        stats["pairs_tested"] += 1
-        v = volume(a, b, eye[a], eye[b])
+    for a, b in sweep_pairs(world_aabbs(box, eye), 0.0).tolist():
+        pairs_tested += 1
+        v = narrow.overlap(a, b, eye[a], eye[b], MAX_OVERLAP_MM3)
         if v > MAX_OVERLAP_MM3:
             overlaps.append((v, 0, a, b))
     max_step = 0.0
     jumps: list[tuple[float, int, int]] = []
+    n_f = plan.n_frames
     prev = tree.motions(rad[0])[carrier]
-    for k in range(1, plan.n_frames):
-        cur = tree.motions(rad[k])[carrier]
+    for c0 in range(1, n_f, _CHUNK):
+        c1 = min(n_f, c0 + _CHUNK)
+        cur = tree.motions_many(rad[c0:c1])[:, carrier]  # (N, B, 4, 4) body motions
+        before = np.concatenate([prev[None], cur[:-1]])
         # 2. step size: bound from box corners, exact vertices where the bound is over 2 mm
-        d = cur - prev
-        disp = np.linalg.norm(np.einsum("bij,bkj->bki", d[:, :3, :3], corners)
-                              + d[:, None, :3, 3], axis=-1).max(axis=1)
-        over = np.flatnonzero(disp > MAX_STEP_MM)
-        for b in over.tolist():
+        d = cur - before
+        disp = np.linalg.norm(np.einsum("nbij,bkj->nbki", d[..., :3, :3], corners)
+                              + d[:, :, None, :3, 3], axis=-1).max(axis=2)
+        for n, b in zip(*np.nonzero(disp > MAX_STEP_MM), strict=True):
             v = mesh[b].vertices
-            disp[b] = float(np.linalg.norm(v @ d[b, :3, :3].T + d[b, :3, 3], axis=1).max())
-        step = float(disp.max()) if len(disp) else 0.0
-        max_step = max(max_step, step)
-        if step > MAX_STEP_MM:
-            jumps.append((step, k, int(np.argmax(disp))))
-        # 3. groups of bodies that moved together since the previous frame
-        delta = cur @ np.linalg.inv(prev)
-        keys = np.round(delta[:, :3, :].reshape(len(names), -1), 6)
-        _, group = np.unique(keys, axis=0, return_inverse=True)
-        group = group.ravel()
-        if group.max(initial=0) > 0:
-            for g in range(int(group.max())):
-                ia = np.flatnonzero(group == g)
-                ib = np.flatnonzero(group > g)
-                pa, pb = candidate_pairs(bodies, cur[ia], ia, cur[ib], ib)
-                for x, y in zip(ia[pa].tolist(), ib[pb].tolist(), strict=True):
+            disp[n, b] = float(np.linalg.norm(v @ d[n, b, :3, :3].T + d[n, b, :3, 3],
+                                              axis=1).max())
+        step = disp.max(axis=1)
+        max_step = max(max_step, float(step.max(initial=0.0)))
+        for n in np.flatnonzero(step > MAX_STEP_MM).tolist():
+            jumps.append((float(step[n]), c0 + n, int(np.argmax(disp[n]))))
+        # 3. later frames: runs of frames in which the same hinges turn; the bodies of one
+        # piece of the tree cut at those hinges keep their relative placements, so only pairs
+        # across pieces are tested, every frame of the run at once
+        moved = rad[c0:c1] != rad[c0 - 1:c1 - 1]
+        n = 0
+        while n < len(moved):
+            m = n + 1
+            while m < len(moved) and (moved[m] == moved[n]).all():
+                m += 1
+            piece = _pieces(tree, moved[n])[carrier]
+            for g in range(int(piece.max()) + 1 if moved[n].any() else 0):
+                ia = np.flatnonzero(piece == g)
+                ib = np.flatnonzero(piece > g)
+                if not len(ia) or not len(ib):
+                    continue
+                ff, pa, pb = candidate_triples(bodies, cur[n:m, ia], ia, cur[n:m, ib], ib)
+                order = np.lexsort((ib[pb], ia[pa], ff))
+                for fr, x, y in zip(ff[order].tolist(), ia[pa][order].tolist(),
+                                    ib[pb][order].tolist(), strict=True):
                     a, b = min(x, y), max(x, y)
-                    stats["pairs_tested"] += 1
-                    v = volume(a, b, cur[a], cur[b])
+                    pairs_tested += 1
+                    v = narrow.overlap(a, b, cur[n + fr, a], cur[n + fr, b], MAX_OVERLAP_MM3)
                     if v > MAX_OVERLAP_MM3:
-                        overlaps.append((v, k, a, b))
-        prev = cur
+                        overlaps.append((v, c0 + n + fr, a, b))
+            n = m
+        prev = cur[-1]
     # 4. the end against folded.3mf, after the one rigid motion of the root body
     end = prev
     root_i = next(i for i, n in enumerate(names) if n == plan.root)
@@ -362,7 +392,8 @@ def replay(f: Folder) -> CheckResult:
         "end_max_mm": round(float(dev.max(initial=0.0)), 4), "end_limit_mm": END_TOL_MM,
         "folded_turned_deg": round(turn, 3),
         "folded_moved_mm": round(float(np.linalg.norm(align[:3, 3])), 3),
-        "pairs_tested": stats["pairs_tested"], "booleans": stats["booleans"],
+        "pairs_tested": pairs_tested, "booleans": narrow.booleans,
+        "fcl_tests": narrow.fcl_tests, "hinge_pairs_bounded": narrow.certified,
     })
     ok = not jumps and not overlaps and not len(off)
     return CheckResult("unfold", ok, measured, worst, seconds=time.perf_counter() - t0)

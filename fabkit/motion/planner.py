@@ -29,17 +29,21 @@ idea, searched greedily in the order of the tree:
   hinges of a stacking are almost all of distinct kinds (mountain-34: 33 kinds for 33
   hinges, tower-462: 185 for 461), so it bought no cache hits and up to twice the frames.
 - **Collisions**: every frame of a move is tested, coarse to fine (every 2^j-th frame first,
-  so a colliding move is usually rejected after a few tests), moving x static only: an
-  annulus test about the axis for the whole move, then bounding spheres and oriented boxes per
-  frame, then the exact manifold3d intersection volume (> 0.9 mm^3 is a collision; the replay
-  check fails above 1 mm^3), which is what ``fabkit check`` replays.
+  in batches of 4, 16, 64, ... frames, so a colliding move is usually rejected after a few
+  tests), moving x static only: an annulus test about the axis for the whole move, then
+  bounding spheres and oriented boxes for the batch's frames at once, then the exact narrow
+  phase of :class:`fabkit.motion.collide.Narrow` (> 0.9 mm^3 is a collision; the replay
+  check fails above 1 mm^3): a once-per-pair cylinder bound for the two sides of a hinge,
+  FCL's disjointness proof for the other pairs, the manifold3d boolean where neither decides.
 - **Budget**: work counts frame tests and booleans, never seconds: same input, same plan.
 
 Why not the alternatives (measured on mountain-34 k=2, fdm-pla, 67 bodies):
 - all hinges together (the old straight unfolding): first collision at t = 0.083;
-- FCL (python-fcl 0.7) mesh-mesh collide on the near pairs that dominate (panel faces 0.3 mm
-  apart in a pile, knuckles 0.3 mm around their pin) took 320-1400 us a pair against
-  560-1100 us for the manifold3d boolean, with no volume: not worth a second engine;
+- FCL (python-fcl 0.7) mesh-mesh collide on the near pairs of a hinge (knuckles 0.3 mm
+  apart along the pin, panel faces 0.3 mm apart in a pile) costs as much as the boolean
+  (0.5-1 ms), but on the other near pairs (a few mm apart) 80 us against 600 us: used there,
+  as a proof of disjointness (no triangle pair meets, no body inside the other), never for
+  volumes;
 - OMPL over all hinge angles: 33 to 460 dimensions with a collision test of ~1 ms per pair;
   the tree order gives the structure a sampler would have to discover.
 """
@@ -52,9 +56,10 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from fabkit.fabrication.assembly import Assembly
-from fabkit.motion.collide import BodySet, Narrow, candidate_pairs, local_boxes
+from fabkit.kinematics import axis_rotations
+from fabkit.motion.collide import BodySet, Joint, Narrow, candidate_triples, local_boxes
 from fabkit.motion.plan import Blocker, Plan, PlanHinge, PlanStep
-from fabkit.motion.tree import HingeTree, rotation
+from fabkit.motion.tree import HingeTree
 from fabkit.progress import SILENT, Progress
 
 STEP_MM = 1.95
@@ -111,13 +116,19 @@ class Scene:
             return asm.builder.pin() if key == "pin" else asm.builder.panel(key)
 
         self.bodies = BodySet(keys, part, local_boxes(keys, part))
-        self.narrow = Narrow(self.bodies)
         self.t0 = asm.transforms()
         self.carrier = np.array([b.panel for b in asm.bodies], dtype=np.int64)
         ax = asm.axes
         self.tree = HingeTree.build(asm.stacking.n, asm.stacking.root, [a.parent for a in ax],
                                     [a.child for a in ax], np.stack([a.point for a in ax]),
                                     np.stack([a.direction for a in ax]))
+        joints = {}
+        for a in ax:
+            joints[(a.parent, a.child)] = joints[(a.child, a.parent)] = Joint(
+                np.asarray(a.point, float), np.asarray(a.direction, float))
+        carrier = self.carrier.tolist()
+        self.narrow = Narrow(self.bodies, self.t0,
+                             lambda i, j: joints.get((carrier[i], carrier[j])))
         # the 3D angle turned from the stacked one: a multiple of 90 degrees by construction
         self.final = np.array([math.radians(90 * round(math.degrees(
             a.folded_angle - a.stacked_angle) / 90)) for a in ax])
@@ -181,22 +192,39 @@ class Scene:
         ks = list(range(1, n + 1))
         if not sequential:
             ks.sort(key=lambda k: (-(k & -k).bit_length(), k))
-        w_mov, w_sta = w[mov], w[sta]
-        for k in ks:
-            g = rotation(point, direc, angles[k - 1] - a)
-            wm = g @ w_mov
-            search.work += 1
-            ia, ib = candidate_pairs(self.bodies, wm, mov, w_sta, sta)
-            before = self.narrow.booleans
-            hit = None
-            for x, y in zip(ia.tolist(), ib.tolist(), strict=True):
-                v = self.narrow.volume(int(mov[x]), int(sta[y]), wm[x], w_sta[y])
-                if v > PLAN_VOLUME and (hit is None or v > hit.volume):
-                    hit = _Hit(k, angles[k - 1], int(mov[x]), int(sta[y]), v)
-            search.work += self.narrow.booleans - before
-            if hit is not None:
-                return angles, hit
+        w_sta = w[sta]
+        rots = axis_rotations(point, direc, np.array(angles) - a)
+        w_mov = w[mov]
+        # the frames in test order, in batches (a colliding move is usually rejected in the
+        # first): per batch, the (frame, moving, static) triples whose boxes meet at once
+        for b0, b1 in _batches(n):
+            kb = np.array(ks[b0:b1])
+            wm = rots[kb - 1][:, None] @ w_mov[None]
+            ff, pa, pb = candidate_triples(self.bodies, wm, mov, w_sta[None], sta)
+            cut = np.searchsorted(ff, np.arange(len(kb) + 1))  # triples in frame order
+            for i, k in enumerate(kb.tolist()):
+                before = self.narrow.booleans + self.narrow.fcl_tests
+                search.work += 1
+                hit = None
+                for t in range(cut[i], cut[i + 1]):
+                    x, y = int(pa[t]), int(pb[t])
+                    v = self.narrow.overlap(int(mov[x]), int(sta[y]), wm[i, x], w_sta[y],
+                                            PLAN_VOLUME)
+                    if v > PLAN_VOLUME and (hit is None or v > hit.volume):
+                        hit = _Hit(k, angles[k - 1], int(mov[x]), int(sta[y]), v)
+                search.work += self.narrow.booleans + self.narrow.fcl_tests - before
+                if hit is not None:
+                    return angles, hit
         return angles, None
+
+
+def _batches(n: int) -> list[tuple[int, int]]:
+    """Batches of a move's n frames in test order: 4, 16, 64, ... frames."""
+    out, b0, size = [], 0, 4
+    while b0 < n:
+        out.append((b0, min(n, b0 + size)))
+        b0, size = b0 + size, size * 4
+    return out
 
 
 def _search(scene: Scene, order: list[int], budget: int, progress_cb) -> tuple[_Search, dict]:

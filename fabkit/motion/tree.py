@@ -78,6 +78,17 @@ class HingeTree:
             out[self.child[h]] = out[self.parent[h]] @ rots[h]
         return out
 
+    def motions_many(self, angles: np.ndarray) -> np.ndarray:
+        """(N, F, 4, 4) panel motions for N rows of hinge angles (N, H) radians, vectorised
+        over the rows. Cost: O(N F)."""
+        ang = np.asarray(angles, dtype=float)
+        rots = axis_rotations(self.point[None], self.direction[None], ang)  # (N, H, 4, 4)
+        out = np.empty((len(ang), self.n_panels, 4, 4))
+        out[:, self.root] = np.eye(4)
+        for h in self.order:
+            out[:, self.child[h]] = out[:, self.parent[h]] @ rots[:, h]
+        return out
+
     def subtree_panels(self) -> list[np.ndarray]:
         """Per hinge, the panels that turn with it (its child and the child's descendants)."""
         kids: list[list[int]] = [[] for _ in range(self.n_panels)]
