@@ -5,13 +5,17 @@ huge but legal integer makes arrays, loops or products explode later. Every inte
 from text (voxel lists, OBJ indices, ``--grid``, ``--piles`` and the other integer options,
 JSON files: stacking roots, tree files, run folders) goes through :func:`parse_int`, which
 checks the length first (cheap) and refuses anything beyond :data:`MAX_INT` with one line.
+Every path given on the command line goes through :func:`check_path` (the file system's own
+name and path length limits, checked before the path is used).
 """
 
 from __future__ import annotations
 
 import argparse
+import os
 import re
 from collections.abc import Callable
+from pathlib import Path
 
 from fabkit.errors import InputError
 
@@ -53,3 +57,48 @@ def int_option(text: str) -> int:
         return parse_int(text, "value", "give a whole number")
     except InputError as exc:
         raise argparse.ArgumentTypeError(str(exc).removeprefix("value: ")) from None
+
+
+MAX_NAME_BYTES = 255
+"""The longest name of one file or folder (bytes, as the file system stores it): NAME_MAX of
+ext4, APFS, NTFS and most others."""
+
+MAX_PATH_BYTES = 4095
+"""The longest path (bytes) fabkit accepts: PATH_MAX (4096) less its terminating NUL."""
+
+
+def check_path(text: str | os.PathLike, what: str) -> Path:
+    """``text`` as a Path, or InputError ``"<what> <text>: ..."`` when the operating system
+    could never open it: a NUL byte, a name (one component) longer than
+    :data:`MAX_NAME_BYTES` bytes or a path longer than :data:`MAX_PATH_BYTES` bytes. The
+    limits are the file system's own, so a name it accepts is never refused; checked before
+    any file is touched (an overlong name otherwise fails late, as an OSError). Cost:
+    O(len(text))."""
+    s = os.fspath(text)
+    shown = s[:40] + ("..." if len(s) > 40 else "")
+    where = f"{what} {shown}" if what else shown
+    if "\x00" in s:
+        raise InputError(f"{where}: a path cannot hold a NUL byte; give a real path")
+    try:
+        raw = os.fsencode(s)
+    except UnicodeEncodeError:
+        raise InputError(f"{where}: the path cannot be encoded for the file system; give a "
+                         "path of ordinary characters") from None
+    if len(raw) > MAX_PATH_BYTES:
+        raise InputError(f"{where}: a path of {len(raw)} bytes is longer than the limit of "
+                         f"{MAX_PATH_BYTES}; give a shorter path")
+    for part in raw.split(b"/"):
+        if len(part) > MAX_NAME_BYTES:
+            raise InputError(f"{where}: a name of {len(part)} bytes in the path is longer than "
+                             f"the limit of {MAX_NAME_BYTES} bytes for one file or folder name; "
+                             "give a shorter name")
+    return Path(s)
+
+
+def path_option(text: str) -> str:
+    """argparse ``type=`` for path arguments: :func:`check_path` with argparse's message."""
+    try:
+        check_path(text, "")
+    except InputError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+    return text

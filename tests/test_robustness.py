@@ -182,9 +182,10 @@ CASES: list[Case] = [
          {"word.obj": SQUARE + "f 1 2 x 4\n"}, names="in/word.obj"),
     Case("obj-nan-vertex", "OBJ vertex with NaN", S("in/nan.obj"),
          {"nan.obj": "v 0 nan 0\n" + SQUARE + "f 2 3 4 5\n"}, names="in/nan.obj"),
-    Case("obj-huge-quad", "quad OBJ with corners at 1e300", S("in/huge.obj"),
-         {"huge.obj": "v 0 0 0\nv 1e300 0 0\nv 1e300 1e300 0\nv 0 1e300 0\nf 1 2 3 4\n"},
-         names="in/huge.obj"),
+    Case("obj-tiny-rectangle", "quad OBJ of a 1e-300 x 2e-300 rectangle (read scale-free: "
+         "named as a rectangle, not as a repeated corner)", S("in/tiny.obj"),
+         {"tiny.obj": "v 0 0 0\nv 1e-300 0 0\nv 1e-300 2e-300 0\nv 0 2e-300 0\nf 1 2 3 4\n"},
+         names="rectangle of 1e-300 x 2e-300"),
     Case("obj-far-apart", "quad OBJ spanning 300000 panels", S("in/far.obj"),
          {"far.obj": SQUARE + "v 300000 0 0\nv 300001 0 0\nv 300001 1 0\nv 300000 1 0\n"
           "f 1 2 3 4\nf 5 6 7 8\n"}, names="in/far.obj"),
@@ -404,6 +405,18 @@ CASES: list[Case] = [
          S("in/p.obj"), {"p.obj": "".join(f"v {i} {i * i % 7} 0\n" for i in range(5000))
                          + "f " + " ".join(str(i + 1) for i in range(5000)) + "\n"},
          names="in/p.obj: line 5001"),
+    Case("stl-count-low", "binary STL whose header announces 2 of its 12 triangles",
+         S("in/low.stl"), {"low.stl": bytes(80) + (2).to_bytes(4, "little") + bytes(600)},
+         names="announces 2 triangles"),
+    Case("out-name-256", "--out of a 256-byte name (the file system allows 255)",
+         ("stack", "l-14", "--out", "o" * 256, "--no-report"), names="--out ooo"),
+    Case("input-name-256", "an input file of a 256-byte name", S("in/" + "m" * 252 + ".obj"),
+         names="256 bytes"),
+    Case("tree-name-256", "a --tree file of a 256-byte name",
+         S("l-14", "--tree", "in/" + "t" * 251 + ".json"), names="--tree in/ttt"),
+    Case("out-path-5000", "--out of a 5000-byte path (the limit is 4095)",
+         ("stack", "l-14", "--out", "/".join(["d" * 99] * 50) + "d", "--no-report"),
+         names="5000 bytes"),
     Case("npy-header-huge", "an .npy header declaring 400^3 cells (refused before loading)",
          S("in/big.npy"), make=_npy_big_header, names="in/big.npy"),
 ]

@@ -12,7 +12,7 @@ import argparse
 from fabkit.cli import add_common
 from fabkit.cli.common import TerminalProgress, emit
 from fabkit.errors import InputError
-from fabkit.parse import int_option
+from fabkit.parse import int_option, path_option
 
 
 def register(subparsers) -> None:
@@ -27,7 +27,8 @@ def register(subparsers) -> None:
         formatter_class=argparse.RawDescriptionHelpFormatter,
         epilog="examples:\n  fabkit check out/\n  fabkit check out/m34 --no-motion --json\n",
     )
-    p.add_argument("dir", metavar="DIR", help="a folder written by 'fabkit build'")
+    p.add_argument("dir", metavar="DIR", type=path_option,
+                   help="a folder written by 'fabkit build'")
     p.add_argument("--motion-steps", type=int_option, default=12,
                    help="samples of the straight unfolding (default 12)")
     p.add_argument("--no-motion", action="store_true",

@@ -14,6 +14,7 @@ from pathlib import Path
 from fabkit.cli import add_common
 from fabkit.cli.common import emit
 from fabkit.errors import InputError
+from fabkit.parse import path_option
 
 
 def register(subparsers) -> None:
@@ -29,7 +30,8 @@ def register(subparsers) -> None:
         "  fabkit report out/m34            # writes out/m34/report.html\n"
         "  fabkit report out/m34 --no-pictures   # only the page, keep the PNGs\n",
     )
-    p.add_argument("dir", metavar="DIR", help="run folder with stacking.json (and run.json)")
+    p.add_argument("dir", metavar="DIR", type=path_option,
+                   help="run folder with stacking.json (and run.json)")
     p.add_argument("--no-pictures", action="store_true",
                    help="do not redraw the PNG pictures (faster; the page shows those present)")
     add_common(p)

@@ -8,7 +8,7 @@ from pathlib import Path
 from fabkit.cli import add_common
 from fabkit.cli.common import TerminalProgress, emit
 from fabkit.errors import InputError
-from fabkit.parse import int_option
+from fabkit.parse import check_path, int_option
 from fabkit.pipeline import DEFAULT_MODEL, DEFAULT_TIME_LIMIT
 
 
@@ -50,8 +50,12 @@ def check_input_outside_out(args) -> None:
     for what, given in (("input", args.input), ("--tree file", getattr(args, "tree", None))):
         if not given:
             continue
-        src = Path(str(given))
-        if src.exists() and (src.resolve() == out or out in src.resolve().parents):
+        src = check_path(str(given), "" if what == "input" else "--tree")
+        try:
+            inside = src.exists() and (src.resolve() == out or out in src.resolve().parents)
+        except OSError:
+            continue  # the reader names what is wrong with the path
+        if inside:
             raise InputError(f"{given}: the {what} lies inside --out {args.out}, which the run "
                              "replaces as a whole; move it or choose another --out")
 

@@ -12,6 +12,7 @@ import math
 from fabkit.cli import add_common
 from fabkit.cli.common import emit
 from fabkit.errors import InputError
+from fabkit.parse import path_option
 
 TAU = 0.05
 """Default --tau, the spec's thickness in panel units (tests check it equals metrics.TAU)."""
@@ -32,7 +33,8 @@ def register(subparsers) -> None:
         epilog="examples:\n  fabkit verify out/m34/stacking.json\n"
         "  fabkit verify out/m34/stacking.json --json   # machine-readable result\n",
     )
-    p.add_argument("file", metavar="FILE", help="the stacking file (stacking.json)")
+    p.add_argument("file", metavar="FILE", type=path_option,
+                   help="the stacking file (stacking.json)")
     p.add_argument("--tau", type=float, default=TAU,
                    help=f"panel thickness in panel units for vr/cr (default {TAU})")
     add_common(p)

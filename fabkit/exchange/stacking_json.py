@@ -20,7 +20,7 @@ from pathlib import Path
 import numpy as np
 
 from fabkit.errors import InputError
-from fabkit.parse import json_int_hook
+from fabkit.parse import check_path, json_int_hook
 from fabkit.stacking.filedata import (  # the file's data; re-exported for the readers here
     FORMAT,
     TIME_KEYS,
@@ -95,8 +95,9 @@ def read_json(path: str | os.PathLike, what: str, give: str) -> object:
     ``what`` names the file in messages ("the stacking file"), ``give`` says what to give
     instead ("the path of a stacking.json"). Cost: O(file size).
     """
+    check_path(path, "")
     try:
-        text = Path(path).read_text(encoding="utf-8")
+        text = Path(path).read_text(encoding="utf-8-sig")  # a leading BOM is no content
     except (OSError, UnicodeDecodeError) as exc:
         reason = exc.strerror if isinstance(exc, OSError) and exc.strerror else str(exc)
         raise InputError(f"{path}: cannot read {what} ({reason}); give {give}") from None

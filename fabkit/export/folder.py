@@ -6,6 +6,7 @@ file was written, so a failed or interrupted run leaves the earlier result as it
 
 from __future__ import annotations
 
+import hashlib
 import json
 import os
 import shutil
@@ -16,6 +17,7 @@ from contextlib import contextmanager
 from pathlib import Path
 
 from fabkit.errors import InputError
+from fabkit.parse import MAX_NAME_BYTES, check_path
 
 MARKER = ".fabkit-run"
 """The file every run writes into its folder: the only sign that a folder is an earlier fabkit
@@ -49,6 +51,21 @@ def is_run_folder(folder: Path) -> bool:
     return read_marker(folder) is not None
 
 
+_SUFFIX_BYTES = 24  # ".tmp-" / ".old-<pid>" / ".probe-" and mkdtemp's 8 random characters
+
+
+def temp_stem(out: Path) -> str:
+    """The name part of ``out``'s hidden temporary folders (``.STEM.tmp-*``, ``.STEM.old-*``):
+    ``out``'s name, or when that is too long for a suffix to fit the name limit, its start and a
+    hash of the whole (the same for the same name, so a later run finds the stale ones)."""
+    name = Path(out).name
+    if len(os.fsencode(name)) + 1 + _SUFFIX_BYTES <= MAX_NAME_BYTES:
+        return name
+    digest = hashlib.sha256(os.fsencode(name)).hexdigest()[:12]
+    head = os.fsencode(name)[:MAX_NAME_BYTES - 1 - _SUFFIX_BYTES - 13]
+    return head.decode("utf-8", "ignore") + "~" + digest
+
+
 def _write_marker(folder: Path, pid: int | None = None) -> None:
     data = {"format": RUN_FORMAT, "tool": "fabkit"}
     if pid is not None:
@@ -73,6 +90,7 @@ def remove_stale_temporaries(out: Path) -> list[Path]:
     ``.old-`` folder is the earlier result; when ``out`` itself is gone it is put back.
     Returns the folders removed. Cost: one listing of ``out``'s parent."""
     out = Path(out)
+    stem = temp_stem(out)
     removed: list[Path] = []
     try:
         siblings = list(out.parent.iterdir()) if out.parent.is_dir() else []
@@ -80,8 +98,8 @@ def remove_stale_temporaries(out: Path) -> list[Path]:
         return removed
     for p in sorted(siblings):
         name = p.name
-        is_tmp = name.startswith(f".{out.name}.tmp-")
-        if not (is_tmp or name.startswith(f".{out.name}.old-")):
+        is_tmp = name.startswith(f".{stem}.tmp-")
+        if not (is_tmp or name.startswith(f".{stem}.old-")):
             continue
         if p.is_symlink() or not p.is_dir():
             continue
@@ -91,7 +109,7 @@ def remove_stale_temporaries(out: Path) -> list[Path]:
         if is_tmp:
             pid = marker.get("pid")
         else:
-            tail = name[len(f".{out.name}.old-"):]
+            tail = name[len(f".{stem}.old-"):]
             pid = int(tail) if tail.isdigit() and len(tail) <= 10 else None
         if not isinstance(pid, int) or isinstance(pid, bool) or _pid_alive(pid):
             continue
@@ -109,11 +127,20 @@ def check_output_dir(out: Path) -> Path:
     A run replaces its output folder as a whole, so ``out`` must not be a file, the current
     folder or a folder holding it, or a non-empty folder without an earlier fabkit result
     (no fabkit marker, :data:`MARKER`, in it): replacing those would delete the user's files.
-    The nearest existing folder on the way to ``out`` must let a folder be made in it (tried with an
-    empty folder, removed at once). Cost: O(depth of the path).
+    Nor may it be a mount point (a run replaces the folder by renaming, which a mount point
+    refuses after all the work), and its names must fit the file system's limits
+    (:func:`fabkit.parse.check_path`). The nearest existing folder on the way to ``out`` must
+    let a folder be made in it (tried with an empty folder, removed at once).
+    Cost: O(depth of the path).
     """
     shown = str(out) or "''"
-    out = Path(out).resolve()
+    check_path(out, "--out")
+    try:
+        out = Path(out).resolve()
+    except OSError as exc:
+        raise InputError(f"--out {shown}: cannot be reached ({exc.strerror or exc}); "
+                         "choose another --out") from None
+    check_path(out, "--out")
     if out.exists() and not out.is_dir():
         raise InputError(f"{out}: exists and is not a folder; choose another --out")
     cwd = Path.cwd().resolve()
@@ -124,13 +151,17 @@ def check_output_dir(out: Path) -> Path:
         raise InputError(f"--out {shown}: folder holds files that are not a fabkit result "
                          f"(no fabkit marker {MARKER}); a run replaces the folder as a "
                          "whole, so choose an empty or new folder")
+    if out.is_dir() and os.path.ismount(out):
+        raise InputError(f"--out {shown}: is a mount point; a run replaces its --out folder "
+                         "by renaming, which a mount point does not allow, so choose a folder "
+                         "inside it")
     base = out.parent
     while not base.exists() and base != base.parent:
         base = base.parent
     if not base.is_dir():
         raise InputError(f"--out {shown}: {base} is a file, not a folder; choose another --out")
     try:  # can the folder be made there? (leaves nothing behind)
-        os.rmdir(tempfile.mkdtemp(prefix=f".{out.name}.probe-", dir=base))
+        os.rmdir(tempfile.mkdtemp(prefix=f".{temp_stem(out)}.probe-", dir=base))
     except OSError as exc:
         raise InputError(f"--out {shown}: cannot create a folder in {base} "
                          f"({exc.strerror or exc}); choose a writable place") from None
@@ -149,7 +180,7 @@ def atomic_output_dir(out: Path) -> Iterator[Path]:
     try:
         out.parent.mkdir(parents=True, exist_ok=True)
         remove_stale_temporaries(out)
-        tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.tmp-", dir=out.parent))
+        tmp = Path(tempfile.mkdtemp(prefix=f".{temp_stem(out)}.tmp-", dir=out.parent))
         _write_marker(tmp, pid=os.getpid())  # a later run may remove it once this pid is dead
         # mkdtemp makes the folder private (0700); the run folder is an ordinary one
         mask = os.umask(0)
@@ -174,7 +205,7 @@ def atomic_output_dir(out: Path) -> Iterator[Path]:
         yield tmp
         _write_marker(tmp)  # the finished folder's marker: the same bytes in every run
         if out.exists():
-            old = out.parent / f".{out.name}.old-{os.getpid()}"
+            old = out.parent / f".{temp_stem(out)}.old-{os.getpid()}"
             os.rename(out, old)
         os.rename(tmp, out)
         if old is not None:

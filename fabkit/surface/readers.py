@@ -56,7 +56,7 @@ from pathlib import Path
 import numpy as np
 
 from fabkit.errors import InputError
-from fabkit.parse import parse_int
+from fabkit.parse import check_path, parse_int
 from fabkit.surface.models import MODELS, model, unknown_model
 from fabkit.surface.orient import edge_map, face_pieces, orient_consistently
 from fabkit.surface.quad import QuadSurface, validate
@@ -106,8 +106,8 @@ def load_surface(
         if name:
             surface = QuadSurface(name, surface.vertices, surface.faces, surface.notes)
         return _finish(surface, source)
-    path = Path(source)
     label = str(source)
+    path = check_path(source, "")
     try:
         exists = path.exists()
     except OSError as exc:
@@ -191,7 +191,8 @@ def _decode_text(data: bytes, label: str, what: str) -> str:
         raise InputError(f"{label}: looks binary (NUL bytes), not {what}; check the file "
                          "and its extension")
     try:
-        return data.decode("utf-8")
+        # A byte-order mark at the start is no content (editors on Windows write one).
+        return data.decode("utf-8").removeprefix("\ufeff")
     except UnicodeDecodeError as exc:
         raise InputError(f"{label}: is not UTF-8 text (byte {exc.start}), not {what}; "
                          "check the file and its extension") from None
@@ -432,12 +433,18 @@ def _quad_surface(verts: list[list[float]], faces_in: list[list[int]], lines: li
     if len(faces_in) > MAX_PANELS:
         raise InputError(f"{label}: {len(faces_in)} faces is more than the limit of "
                          f"{MAX_PANELS} panels; give a coarser model")
-    V = np.array(verts, dtype=float)
+    V0 = np.array(verts, dtype=float)
     F = np.array(faces_in, dtype=np.int64)
 
     def where(f: int) -> str:
         return f"the face on line {lines[f]}"
 
+    # Scale-free: work on coordinates divided by a power of two (exact) that brings the
+    # largest to [1, 2), so that 1e-300 or 1e300 panels are read like unit panels (edge
+    # lengths would underflow or overflow); messages show the file's own numbers.
+    biggest = float(np.abs(V0[np.unique(F)]).max())
+    scale = math.ldexp(1.0, math.frexp(biggest)[1] - 1) if biggest > 0 else 1.0
+    V = V0 / scale
     c = V[F]
     with np.errstate(over="ignore", invalid="ignore"):
         d = np.roll(c, -1, axis=1) - c  # (F, 4, 3) edge vectors
@@ -447,7 +454,7 @@ def _quad_surface(verts: list[list[float]], faces_in: list[list[int]], lines: li
                          "overflow); check the file's units")
     if (length <= 0).any():
         f = int(np.flatnonzero((length <= 0).any(axis=1))[0])
-        raise InputError(f"{label}: {where(f)} repeats a corner {_fmt(c[f][0])}; "
+        raise InputError(f"{label}: {where(f)} repeats a corner {_fmt(c[f][0] * scale)}; "
                          "give four distinct corners")
     mag = np.abs(d)
     main = mag.argmax(axis=2)  # (F, 4) axis of each edge
@@ -456,7 +463,8 @@ def _quad_surface(verts: list[list[float]], faces_in: list[list[int]], lines: li
     if tilted.any():
         f = int(np.flatnonzero(tilted)[0])
         raise InputError(f"{label}: {where(f)} is not axis-aligned (corners "
-                         f"{' '.join(_fmt(p) for p in c[f])}); fabkit reads quad OBJs as square "
+                         f"{' '.join(_fmt(p * scale) for p in c[f])}); fabkit reads quad OBJs as "
+                         "square "
                          "panels on a grid (export a triangle mesh, e.g. STL, to voxelize it)")
     size = length[:, 0]
     square = (main[:, 0] != main[:, 1]) & (main[:, 0] == main[:, 2]) & (main[:, 1] == main[:, 3])
@@ -465,34 +473,38 @@ def _quad_surface(verts: list[list[float]], faces_in: list[list[int]], lines: li
     if (~square).any():
         f = int(np.flatnonzero(~square)[0])
         raise InputError(f"{label}: {where(f)} is not a square with its corners in order "
-                         f"(corners {' '.join(_fmt(p) for p in c[f])}); give square panels, "
+                         f"(corners {' '.join(_fmt(p * scale) for p in c[f])}); give square "
+                         "panels, "
                          "corners listed around the face")
     rect = np.abs(length[:, 0] - length[:, 1]) > _TOL * size
     if rect.any():
         f = int(np.flatnonzero(rect)[0])
-        raise InputError(f"{label}: {where(f)} is a rectangle of {length[f, 0]:g} x "
-                         f"{length[f, 1]:g}, not a square; fabkit needs identical square panels "
+        raise InputError(f"{label}: {where(f)} is a rectangle of {length[f, 0] * scale:g} x "
+                         f"{length[f, 1] * scale:g}, not a square; fabkit needs identical square "
+                         "panels "
                          "(split it into squares)")
     values, counts = np.unique(np.round(size, 9), return_counts=True)
     unit = float(values[int(counts.argmax())])
     uneven = (np.abs(length - unit) > _TOL * unit).any(axis=1)
     if uneven.any():
         f = int(np.flatnonzero(uneven)[0])
-        raise InputError(f"{label}: {where(f)} is {length[f, 0]:g} x {length[f, 1]:g} "
-                         f"but most faces are {unit:g} x {unit:g}; all panels must be squares of "
+        raise InputError(f"{label}: {where(f)} is {length[f, 0] * scale:g} x "
+                         f"{length[f, 1] * scale:g} but most faces are {unit * scale:g} x "
+                         f"{unit * scale:g}; all panels must be squares of "
                          "one size (split the larger faces)")
     used = np.unique(F)
     origin = V[used].min(axis=0)
     q = (V - origin) / unit
     if np.abs(q[used]).max() > MAX_COORD:
         raise InputError(f"{label}: the model spans more than {MAX_COORD} panels of size "
-                         f"{unit:g}; the limit is {MAX_COORD} (check the units)")
+                         f"{unit * scale:g}; the limit is {MAX_COORD} (check the units)")
     grid = np.round(q)
     miss = np.abs(q - grid)[used].max(axis=1)
     if miss.max() > 1e-3:
         k = int(used[int(miss.argmax())])
-        raise InputError(f"{label}: vertex {k + 1} at {_fmt(V[k])} is off the panel grid "
-                         f"(panels {unit:g} wide from {_fmt(origin)}); move it onto the grid")
+        raise InputError(f"{label}: vertex {k + 1} at {_fmt(V0[k])} is off the panel grid "
+                         f"(panels {unit * scale:g} wide from {_fmt(origin * scale)}); move it "
+                         "onto the grid")
     G = grid.astype(np.int64)
     uniq, inverse = np.unique(G[used], axis=0, return_inverse=True)
     remap = np.full(len(V), -1, dtype=np.int64)
@@ -516,7 +528,8 @@ def _quad_surface(verts: list[list[float]], faces_in: list[list[int]], lines: li
             p = origin + unit * uniq[u]
             r = origin + unit * uniq[v]
             on = ", ".join(str(lines[f]) for f, _ in uses)
-            raise InputError(f"{label}: edge {_fmt(p)}-{_fmt(r)} is shared by {len(uses)} "
+            raise InputError(f"{label}: edge {_fmt(p * scale)}-{_fmt(r * scale)} is shared by "
+                             f"{len(uses)} "
                              f"faces (lines {on}), not a 2-manifold; every edge may join at "
                              "most two panels (separate the parts that meet there)")
     _refuse_pieces(face_pieces(len(F2), edges), label, "keep one piece in the file")
@@ -536,6 +549,13 @@ def _check_stl(data: bytes, label: str) -> None:
             raise InputError(f"{label}: ASCII STL without its closing 'endsolid' (truncated); "
                              "export the file again")
         return
+    if n_bin >= 0 and 84 + 50 * n_bin < len(data):  # more bytes than the count says
+        held = (len(data) - 84) / 50
+        holds = (f"holds {held:.0f} triangles" if held == int(held) else
+                 f"has {len(data)} bytes, {len(data) - 84 - 50 * n_bin} more than that")
+        raise InputError(f"{label}: binary STL whose header announces {n_bin} triangles "
+                         f"({84 + 50 * n_bin} bytes) but the file {holds}; the header's "
+                         "count is wrong: export the file again")
     if len(data) < 84:
         raise InputError(f"{label}: {len(data)} bytes is too short for an STL (a binary STL "
                          "has an 84-byte header); export the file again")
