@@ -616,13 +616,14 @@ def load_build(folder: str | Path, progress: Progress = SILENT) -> Build:
     for name in ("stacking.json", "template.json"):  # refused before the heavy imports
         if not (d / name).is_file():
             raise InputError(f"{d / name}: not found; give a folder written by 'fabkit build'")
-    from fabkit.exchange.run_json import read_template_fields
-    from fabkit.exchange.stacking_json import read_stacking
+    from fabkit.exchange.run_json import read_run, read_template_fields
+    from fabkit.exchange.stacking_json import read_verified_stacking
     from fabkit.fabrication.assembly import build_assembly
     from fabkit.fabrication.template import template_from_fields
     from fabkit.stacking.metrics import compute_metrics
 
-    st = read_stacking(d / "stacking.json")
+    read_run(d / "run.json")  # every file read back is validated before any work
+    st = read_verified_stacking(d / "stacking.json", "rebuild the folder with 'fabkit build'")
     tpl = template_from_fields(read_template_fields(d / "template.json"),
                                where=str(d / "template.json"))
     try:

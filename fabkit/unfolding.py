@@ -69,19 +69,16 @@ def replay_for_check(d, progress: Progress = SILENT) -> CheckResult:
     """``fabkit check DIR``: the replay of DIR/unfold.json against stacked.3mf and folded.3mf
     (checks/replay.py, the files alone); a folder without unfold.json fails, unless its
     run.json says why the build wrote none (then a finding with that reason)."""
-    import json
     from pathlib import Path
 
     from fabkit.checks.replay import replay_folder
+    from fabkit.exchange.run_json import read_run
 
     d = Path(d)
     if (d / "unfold.json").is_file():
         with progress.step("unfold replay"):
             return replay_folder(d)
-    try:
-        motion = json.loads((d / "run.json").read_text()).get("motion") or {}
-    except (OSError, ValueError, AttributeError):
-        motion = {}
+    motion = read_run(d / "run.json").get("motion") or {}  # validated: one line, exit 2
     note = motion.get("note") if isinstance(motion, dict) else None
     if note:
         return CheckResult("unfold", False, {"planned": False}, [str(note)], fails=False)

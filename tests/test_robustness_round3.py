@@ -165,3 +165,112 @@ def test_quad_obj_is_read_scale_free(tmp_path, scale):
     (tmp_path / "scaled.obj").write_text(obj(s))
     a, b = load_surface(tmp_path / "unit.obj"), load_surface(tmp_path / "scaled.obj")
     assert np.array_equal(a.vertices, b.vertices) and np.array_equal(a.faces, b.faces)
+
+
+# ----------------------------------------------------------------------------- read-back
+
+
+@pytest.fixture(scope="module")
+def build_dir(tmp_path_factory) -> Path:
+    out = tmp_path_factory.mktemp("b") / "b"
+    assert main(["build", "l-14", "--no-step", "--no-motion", "--no-report", "--out", str(out),
+                 "--quiet"]) == 0
+    return out
+
+
+def _edit_json(name: str, edit):
+    import json
+
+    def apply(d: Path) -> None:
+        data = json.loads((d / name).read_text())
+        edit(data)
+        (d / name).write_text(json.dumps(data))
+    return apply
+
+
+def _write(name: str, data: bytes):
+    return lambda d: (d / name).write_bytes(data)
+
+
+def _dup_hinge(d):
+    d["hinges"][1] = dict(d["hinges"][0])
+
+
+READ_BACK = {  # case -> (edit, what the line must name)
+    "stacked-not-square": (_edit_json("stacking.json", lambda d: d["stacked"].__setitem__(
+        0, [[0, 0, 0], [2, 0, 0], [2, 2, 0], [0, 2, 0]])), "not a unit square"),
+    "hinge-child-twice": (_edit_json("stacking.json", _dup_hinge), "child of hinges 0 and 1"),
+    "stacking-binary": (_write("stacking.json", bytes(range(256)) * 4), "stacking.json"),
+    "stacking-1e999": (_edit_json("stacking.json", lambda d: d["metrics"].__setitem__(
+        "vr", "__INF__")), "beyond the range of a float"),
+    "run-nan": (_write("run.json", b'{"seconds": NaN}'), "NaN is not a JSON number"),
+    "run-motion-list": (_edit_json("run.json", lambda d: d.__setitem__("motion", [1])),
+                        "'motion'"),
+    "checks-binary": (_write("checks.json", bytes(range(256))), "checks.json"),
+    "checks-status-word": (_edit_json("checks.json", lambda d: d["checks"][0].__setitem__(
+        "status", "great")), "checks[0].status"),
+    "checks-not-a-list": (_edit_json("checks.json", lambda d: d.__setitem__("checks", {})),
+                          "'checks'"),
+    "checks-worst-numbers": (_edit_json("checks.json", lambda d: d["checks"][0].__setitem__(
+        "worst", [1])), "checks[0].worst"),
+}
+"""Crafted build folders: each read back by report (and check, where it reads the file) is
+one line, exit 2, the folder unchanged. On main before the fix: ValueError tracebacks (exit 1)
+for the stacking cases, exit 1 or a page built from NaN / half a checks.json for the others."""
+
+
+@pytest.mark.parametrize("cmd", ["check", "report"])
+@pytest.mark.parametrize("case", sorted(READ_BACK))
+def test_crafted_folders_are_one_line(build_dir, tmp_path, capsys, cmd, case):
+    import shutil
+
+    edit, names = READ_BACK[case]
+    if cmd == "check" and case.startswith("checks-"):
+        pytest.skip("fabkit check rewrites checks.json, never reads it")
+    d = tmp_path / "t"
+    shutil.copytree(build_dir, d)
+    edit(d)
+    if case == "stacking-1e999":
+        sj = d / "stacking.json"
+        sj.write_text(sj.read_text().replace('"__INF__"', "1e999"))
+    before = {p.name: p.read_bytes() for p in d.iterdir()}
+    code, err = _run([cmd, str(d)], tmp_path, capsys)
+    _one_line_refusal(code, err, names)
+    assert {p.name: p.read_bytes() for p in d.iterdir()} == before
+
+
+def _compact_stacking(n: int) -> str:
+    """A small file that claims n panels (the same square n times)."""
+    import json
+
+    return json.dumps({"format": "fabkit.stacking/1",
+                       "model": {"name": "x", "vertices": [[0, 0, 0], [1, 0, 0], [1, 1, 0],
+                                                           [0, 1, 0]],
+                                 "faces": [[0, 1, 2, 3]] * n},
+                       "root": 0, "hinges": [], "stacked": []})
+
+
+def test_stacking_files_are_limited_from_cheap_sizes(build_dir, tmp_path, capsys):
+    """verify of a 1-million-panel file took 7 GB and report of a 60000-panel folder 3.7 GB:
+    a file over MAX_JSON_BYTES is refused from its size (a sparse file: never read), one
+    within it that lists more than MAX_PANELS faces from the count (before any array)."""
+    import shutil
+
+    from fabkit.exchange.stacking_json import MAX_JSON_BYTES
+    from fabkit.surface.readers import MAX_PANELS
+
+    big = tmp_path / "big.json"
+    with big.open("wb") as fh:
+        fh.truncate(MAX_JSON_BYTES + 1)
+    many = tmp_path / "many.json"
+    many.write_text(_compact_stacking(MAX_PANELS + 1))
+    for f, names in ((big, f"limit of {MAX_JSON_BYTES} bytes"),
+                     (many, f"limit of {MAX_PANELS}")):
+        code, err = _run(["verify", str(f)], tmp_path, capsys)
+        _one_line_refusal(code, err, names)
+        for cmd in ("check", "report"):
+            d = tmp_path / f"{cmd}-{f.stem}"
+            shutil.copytree(build_dir, d)
+            shutil.copy(f, d / "stacking.json")
+            code, err = _run([cmd, str(d)], tmp_path, capsys)
+            _one_line_refusal(code, err, names)

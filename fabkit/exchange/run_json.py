@@ -16,7 +16,7 @@ RUN_FIELDS: dict[str, tuple[type, ...]] = {
     "exact": (dict, type(None)), "baseline": (dict, type(None)),
     "seconds": _NUMBER, "time_limit_hit": (bool,), "stacking_rank": (int,),
     "template": (str,), "argv": (list,), "notes": (list,), "files": (list,),
-    "overrides": (list,),
+    "overrides": (list,), "motion": (dict, type(None)),
 }
 """The fields of run.json fabkit reads back, with the types it wrote (others are ignored)."""
 

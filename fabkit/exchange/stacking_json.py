@@ -13,6 +13,7 @@ stacking rules themselves are checked by :mod:`fabkit.stacking.verify`.
 from __future__ import annotations
 
 import json
+import math
 import os
 import tempfile
 from pathlib import Path
@@ -29,6 +30,7 @@ from fabkit.stacking.filedata import (  # the file's data; re-exported for the r
 )
 from fabkit.stacking.model import FOLDS, Hinge, Stacking
 from fabkit.surface.quad import QuadSurface
+from fabkit.surface.readers import MAX_PANELS
 
 
 def _j(x) -> str:
@@ -89,25 +91,59 @@ def write_stacking(st: Stacking, path: str | os.PathLike) -> Path:
     return path
 
 
+MAX_JSON_BYTES = 16 * 2**20
+"""The largest JSON file fabkit reads back (stacking, tree, run, checks, template): the
+stacking file of a MAX_PANELS model is about 4 MB; parsed JSON takes about ten times its
+size in memory, so the limit is checked from the file's size before it is read."""
+
+
 def read_json(path: str | os.PathLike, what: str, give: str) -> object:
-    """The parsed JSON of the file at ``path``; InputError (one line) if it cannot be read.
+    """The parsed JSON of the file at ``path``; InputError (one line) if it cannot be read,
+    or is larger than :data:`MAX_JSON_BYTES` (checked from its size, before reading).
 
     ``what`` names the file in messages ("the stacking file"), ``give`` says what to give
     instead ("the path of a stacking.json"). Cost: O(file size).
     """
     check_path(path, "")
     try:
+        size = os.stat(path).st_size
+    except OSError:
+        size = 0  # the read below names the problem
+    if size > MAX_JSON_BYTES:
+        raise InputError(f"{path}: {size} bytes is more than the limit of {MAX_JSON_BYTES} "
+                         f"bytes for {what} (the file of a {MAX_PANELS}-panel model is about "
+                         f"4 MB); give {give}")
+    try:
         text = Path(path).read_text(encoding="utf-8-sig")  # a leading BOM is no content
     except (OSError, UnicodeDecodeError) as exc:
         reason = exc.strerror if isinstance(exc, OSError) and exc.strerror else str(exc)
         raise InputError(f"{path}: cannot read {what} ({reason}); give {give}") from None
     try:
-        return json.loads(text, parse_int=json_int_hook(str(path)))
+        return json.loads(text, parse_int=json_int_hook(str(path)),
+                          parse_float=_finite_float(str(path), give),
+                          parse_constant=_no_constant(str(path), give))
     except json.JSONDecodeError as exc:
         raise InputError(f"{path}: not JSON ({exc.msg} at line {exc.lineno} column {exc.colno});"
                          f" give {give}") from None
     except RecursionError:
         raise InputError(f"{path}: not JSON (nested too deeply); give {give}") from None
+
+
+def _finite_float(path: str, give: str):
+    def parse(text: str) -> float:
+        v = float(text)
+        if not math.isfinite(v):  # 1e999 parses as inf: no fabkit file holds one
+            raise InputError(f"{path}: the number {text[:30]} is beyond the range of a float; "
+                             f"give {give}")
+        return v
+    return parse
+
+
+def _no_constant(path: str, give: str):
+    def parse(text: str) -> float:  # NaN, Infinity: Python's extension, not JSON
+        raise InputError(f"{path}: {text} is not a JSON number (fabkit writes none); give "
+                         f"{give}")
+    return parse
 
 
 def load_stacking_dict(path: str | os.PathLike) -> dict:
@@ -124,7 +160,22 @@ def load_stacking_dict(path: str | os.PathLike) -> dict:
         found = "missing" if "format" not in d else repr(d.get("format"))[:60]
         raise InputError(f"{path}: format is {found}, expected {FORMAT!r}; "
                          "give a stacking file written by fabkit stack")
+    check_counts(d, str(path))
     return d
+
+
+def check_counts(d: dict, name: str) -> None:
+    """Refuse a stacking file's object whose lists are longer than a model fabkit reads
+    (:data:`~fabkit.surface.readers.MAX_PANELS` panels): counted before any array is made or
+    rule checked (a 1-million-panel file took 7 GB in verify). Cost: O(1)."""
+    model = d.get("model") if isinstance(d.get("model"), dict) else {}
+    for field, rows, most in (("model.faces", model.get("faces"), MAX_PANELS),
+                              ("model.vertices", model.get("vertices"), 4 * MAX_PANELS),
+                              ("hinges", d.get("hinges"), MAX_PANELS),
+                              ("stacked", d.get("stacked"), MAX_PANELS)):
+        if isinstance(rows, list) and len(rows) > most:
+            raise _bad(name, field, f"has {len(rows)} entries, more than the limit of {most} "
+                       f"(fabkit reads models of at most {MAX_PANELS} panels)")
 
 
 def _bad(name: str, field: str, what: str) -> InputError:
@@ -178,6 +229,7 @@ def stacking_from_dict(d: dict, name: str = "stacking") -> Stacking:
             raise _bad(name, f"model.{key}", "is missing")
     if not isinstance(model["name"], str):
         raise _bad(name, "model.name", "is not a string")
+    check_counts(d, name)
     vertices = _int_rows(model["vertices"], 3, name, "model.vertices")
     faces = _int_rows(model["faces"], 4, name, "model.faces")
     if faces.size and (faces.min() < 0 or faces.max() >= len(vertices)):
@@ -222,3 +274,21 @@ def stacking_from_dict(d: dict, name: str = "stacking") -> Stacking:
 def read_stacking(path: str | os.PathLike) -> Stacking:
     """:func:`load_stacking_dict` then :func:`stacking_from_dict` (structure only, no rules)."""
     return stacking_from_dict(load_stacking_dict(path), str(path))
+
+
+def read_verified_stacking(path: str | os.PathLike, give: str = "rebuild the folder") -> Stacking:
+    """The stacking at ``path`` read back for use (``fabkit report``, ``fabkit check``): the
+    file's structure (:func:`read_stacking`) and every rule of the format
+    (:func:`fabkit.stacking.verify.verify_dict`: a tree of hinges between adjacent panels,
+    unit squares that do not overlap, ...), so that nothing downstream meets a stacking
+    fabkit could not have written. InputError naming the first broken rule otherwise, one
+    line. Cost: O(n)."""
+    from fabkit.stacking.verify import verify_dict
+
+    d = load_stacking_dict(path)
+    broken = verify_dict(d)
+    if broken:
+        more = f" (and {len(broken) - 1} more; 'fabkit verify' lists them)" if len(broken) > 1 \
+            else ""
+        raise InputError(f"{path}: {broken[0].message[:200]}{more}; {give}")
+    return stacking_from_dict(d, str(path))

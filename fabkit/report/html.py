@@ -18,8 +18,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from fabkit.errors import InputError
+from fabkit.exchange.checks_json import STATUSES, read_checks_file
 from fabkit.exchange.run_json import read_run, read_template_fields
-from fabkit.parse import json_int_hook
 from fabkit.piles import palette, pile_index
 from fabkit.report.pictures import render_pictures, render_solids
 from fabkit.report.viewer import viewer_data
@@ -70,22 +70,14 @@ class RunFolder:
     plan: object | None = None  # fabkit.motion.plan.Plan from unfold.json, when there is one
 
 
-def _read_json(path: Path) -> object | None:
-    try:
-        return json.loads(path.read_text(), parse_int=json_int_hook(str(path)))
-    except (OSError, ValueError, InputError):
-        return None
-
-
 def read_stacking(path: Path) -> Stacking:
-    """The stacking file at ``path`` through :mod:`fabkit.exchange.stacking_json`."""
-    from fabkit.exchange.stacking_json import read_stacking as _read
+    """The stacking file at ``path`` through :mod:`fabkit.exchange.stacking_json`, every rule
+    of the format checked (a crafted file is one line, exit 2)."""
+    from fabkit.exchange.stacking_json import read_verified_stacking
 
-    return _read(path)
+    return read_verified_stacking(path, "rerun 'fabkit stack' or 'fabkit build' for the folder")
 
 
-STATUSES = ("ok", "finding", "failed")
-"""The one status vocabulary of checks (fabkit.checks.run): the same words here."""
 
 
 def read_checks(data: object) -> list[dict] | str:
@@ -144,8 +136,9 @@ def load_run(run_dir: Path | str, stacking: Stacking | None = None) -> RunFolder
     run = read_run(folder / "run.json")  # validated: wrong types are one line, exit 2
     template = read_template_fields(folder / "template.json")
     checks = None
-    if (folder / "checks.json").is_file():
-        checks = read_checks(_read_json(folder / "checks.json"))
+    data = read_checks_file(folder / "checks.json")  # validated: one line, exit 2
+    if data is not None:
+        checks = read_checks(data)
     return RunFolder(path=folder, stacking=stacking, run=run if isinstance(run, dict) else {},
                      checks=checks, template=template_text(template),
                      plan=_read_plan(folder / "unfold.json"))
