@@ -29,6 +29,7 @@ stay fast (the solver, manifold3d, build123d and matplotlib are imported where u
 
 from __future__ import annotations
 
+import math
 import os
 import re
 import shlex
@@ -103,7 +104,7 @@ def check_stack_options(piles: int | str, seed: int = 0, grid: str | None = None
         raise InputError(f"--piles {piles}: must be at least 1")
     if workers is not None and workers < 1:
         raise InputError(f"--workers {workers}: must be at least 1")
-    if not time_limit > 0:
+    if not (time_limit > 0 and math.isfinite(time_limit)):  # inf: no limit at all
         raise InputError(f"--time-limit {time_limit}: must be a positive number of seconds")
     if pitch is not None and not pitch > 0:
         raise InputError(f"--pitch {pitch}: must be a positive length in mm")

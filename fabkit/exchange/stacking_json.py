@@ -286,9 +286,10 @@ def read_verified_stacking(path: str | os.PathLike, give: str = "rebuild the fol
     from fabkit.stacking.verify import verify_dict
 
     d = load_stacking_dict(path)
+    st = stacking_from_dict(d, str(path))  # the structure first: messages name the field
     broken = verify_dict(d)
     if broken:
         more = f" (and {len(broken) - 1} more; 'fabkit verify' lists them)" if len(broken) > 1 \
             else ""
         raise InputError(f"{path}: {broken[0].message[:200]}{more}; {give}")
-    return stacking_from_dict(d, str(path))
+    return st
