@@ -136,159 +136,213 @@ class _Search:
             progress_advance, stats: dict) -> list[tuple] | None:
         """Best poses (x, y, z, o, f) in order positions with piles <= max_piles, or None.
 
-        Updates ``stats`` (nodes, pruned, collisions, leaves, improvements, timed_out)."""
-        n = self.n
-        order_len = n
-        moves, frontier, ppos = self.moves, self.frontier, self.ppos
-        lower = self.lower
-        xs = [0] * n
-        ys = [0] * n
-        zs = [0] * n
-        os_ = [0] * n
-        fs = [1] * n
-        occ: set[tuple[int, int, int]] = {(0, 0, 0)}
-        cnt: dict[tuple[int, int], int] = {(0, 0): 1}
-        best_p, best_l = max_piles + 1, 0
-        best: list[tuple] | None = None
-        if n == 1:
+        Depth-first over the order positions, each step: undo the last placement at this
+        position, take its next fold, count the node (and look at the budget), place it,
+        then record a leaf or descend when the bound allows. Updates ``stats`` (nodes,
+        pruned, dead, collisions, leaves, improvements, first_leaf_nodes, timed_out)."""
+        if self.n == 1:
             stats["leaves"] += 1
             return [(0, 0, 0, 0, 1)]
-        piles = 1
-        zmin = zmax = 0
-        vert_used_at = -1  # order position of the first vertical fold on this branch, or -1
-        nodes = pruned = collisions = leaves = improvements = 0
-        first_leaf = -1
-        opts: list[list] = [[] for _ in range(n)]
-        ptr = [0] * n
-        placed = [False] * n
-        saved = [(0, 0, 0)] * n  # (piles, zmin, zmax) before placing position k
-        every = _CHECK_EVERY if node_limit is None else max(1, min(_CHECK_EVERY, node_limit))
-        next_check = every
-        timed_out = False
+        br = _Branch(self)
+        best = _Best(max_piles + 1, stats["nodes"])
+        budget = _Budget(limit, node_limit, progress_advance)
+        opts: list[list] = [[] for _ in range(self.n)]
+        ptr = [0] * self.n
         stop = False
-
-        hits = [0]  # branches that die on a collision
-
-        def options(k: int) -> list:
-            j = ppos[k]
-            px, py, pz = xs[j], ys[j], zs[j]
-            row = moves[k][os_[j] + (4 if fs[j] < 0 else 0)]
-            out = []
-            for fold in (_VALLEY, _MOUNTAIN, _SIDE):
-                if fold == _MOUNTAIN and vert_used_at < 0:
-                    continue  # mirror symmetry: the first vertical fold is a valley
-                dx, dy, dz, o, f = row[fold]
-                x, y, z = px + dx, py + dy, pz + dz
-                if (x, y, z) in occ:
-                    hits[0] += 1
-                    continue
-                new = 0 if (x, y) in cnt else 1
-                ext = max(0, zmin - z, z - zmax)
-                out.append((new, ext, fold, x, y, z, o, f))
-            out.sort()
-            return out
-
         k = 1
-        opts[1] = options(1)
+        opts[1] = br.options(1)
         while k >= 1:
-            if placed[k]:  # undo position k
-                key = (xs[k], ys[k])
-                occ.discard((xs[k], ys[k], zs[k]))
-                c = cnt[key] - 1
-                if c:
-                    cnt[key] = c
-                else:
-                    del cnt[key]
-                piles, zmin, zmax = saved[k]
-                if vert_used_at == k:
-                    vert_used_at = -1
-                placed[k] = False
+            if br.placed[k]:
+                br.undo(k)
             if stop or ptr[k] == len(opts[k]):
                 k -= 1
                 continue
-            new, _, fold, x, y, z, o, f = opts[k][ptr[k]]
+            option = opts[k][ptr[k]]
             ptr[k] += 1
-            nodes += 1
-            if nodes >= next_check:
-                next_check += every
-                progress_advance(every)
-                if (node_limit is not None and nodes >= node_limit) or limit.expired():
-                    timed_out = True
-                    stop = True
-                    continue
-            saved[k] = (piles, zmin, zmax)
-            xs[k], ys[k], zs[k], os_[k], fs[k] = x, y, z, o, f
-            occ.add((x, y, z))
-            key = (x, y)
-            cnt[key] = cnt.get(key, 0) + 1
-            piles += new
-            if z < zmin:
-                zmin = z
-            elif z > zmax:
-                zmax = z
-            if fold != _SIDE and vert_used_at < 0:
-                vert_used_at = k
-            placed[k] = True
-            if k == order_len - 1:  # a leaf: a complete stacked state
-                leaves += 1
-                lev = zmax - zmin + 1
-                if piles < best_p or (piles == best_p and lev < best_l):
-                    best_p, best_l = piles, lev
-                    best = [(xs[i], ys[i], zs[i], os_[i], fs[i]) for i in range(n)]
-                    improvements += 1
-                    if first_leaf < 0:
-                        first_leaf = stats["nodes"] + nodes
-                    if best_p <= lower and best_l <= math.ceil(n / best_p):
-                        stop = True  # meets the global lower bound: optimal
+            if budget.spent():
+                stop = True
                 continue
-            # bound: forced new piles from the frontier of position k + 1
-            forced = 0
-            dead = False
-            for j, pend in frontier[k + 1]:
-                vx, vy, vz = xs[j], ys[j], zs[j]
-                free = ((vx, vy, vz + 1) not in occ) + ((vx, vy, vz - 1) not in occ)
-                b = m = 0
-                of = os_[j] + (4 if fs[j] < 0 else 0)
-                for c in pend:
-                    dx, dy, _, _, _ = moves[c][of][_SIDE]
-                    sx, sy = vx + dx, vy + dy
-                    if (sx, sy, vz) in occ:
-                        b += 1
-                    elif (sx, sy) not in cnt:
-                        m += 1
-                if b > free:
-                    dead = True
-                    break
-                extra = m - (free - b)
-                if extra > forced:
-                    forced = extra
-            if dead:
-                collisions += 1
+            br.place(k, option)
+            if k == self.n - 1:  # a leaf: a complete stacked state
+                stop = best.offer(br, budget.nodes, self.lower)
                 continue
-            bound_p = piles + forced
-            if bound_p < lower:
-                bound_p = lower
-            if bound_p > best_p:
-                pruned += 1
+            if not self._bound_allows(br, k, best):
                 continue
-            if bound_p == best_p:
-                lev_lb = max(zmax - zmin + 1, -(-n // best_p))
-                if lev_lb >= best_l:
-                    pruned += 1
-                    continue
             k += 1
-            opts[k] = options(k)
+            opts[k] = br.options(k)
             ptr[k] = 0
-        stats["nodes"] += nodes
-        stats["pruned"] += pruned
-        stats["dead"] += collisions
-        stats["collisions"] += hits[0]
-        stats["leaves"] += leaves
-        stats["improvements"] += improvements
-        stats["timed_out"] = stats["timed_out"] or timed_out
-        if first_leaf >= 0 and stats["first_leaf_nodes"] < 0:
-            stats["first_leaf_nodes"] = first_leaf
-        return best
+        self._count(stats, br, best, budget)
+        return best.poses
+
+    def _bound_allows(self, br: _Branch, k: int, best: _Best) -> bool:
+        """Whether the branch with positions <= k placed can still beat ``best``: the node
+        lower bound (module docstring) on piles, then on levels; counts dead and pruned."""
+        forced = br.forced_piles(self.frontier[k + 1])
+        if forced is None:
+            br.dead += 1
+            return False
+        bound_p = max(br.piles + forced, self.lower)
+        if bound_p > best.piles or (
+                bound_p == best.piles
+                and max(br.zmax - br.zmin + 1, -(-self.n // best.piles)) >= best.levels):
+            br.pruned += 1
+            return False
+        return True
+
+    @staticmethod
+    def _count(stats: dict, br: _Branch, best: _Best, budget: _Budget) -> None:
+        """Add one run's counters to ``stats``."""
+        stats["nodes"] += budget.nodes
+        stats["pruned"] += br.pruned
+        stats["dead"] += br.dead
+        stats["collisions"] += br.hits
+        stats["leaves"] += best.leaves
+        stats["improvements"] += best.improvements
+        stats["timed_out"] = stats["timed_out"] or budget.timed_out
+        if best.first_leaf >= 0 and stats["first_leaf_nodes"] < 0:
+            stats["first_leaf_nodes"] = best.first_leaf
+
+
+class _Budget:
+    """Nodes of one run, and the look at the node limit, the clock and progress every
+    ``_CHECK_EVERY`` nodes (fewer when the node limit is smaller)."""
+
+    def __init__(self, limit: TimeLimit, node_limit: int | None, progress_advance) -> None:
+        self.limit, self.node_limit, self.advance = limit, node_limit, progress_advance
+        self.every = _CHECK_EVERY if node_limit is None else max(1, min(_CHECK_EVERY,
+                                                                         node_limit))
+        self.next_check = self.every
+        self.nodes = 0
+        self.timed_out = False
+
+    def spent(self) -> bool:
+        """Count one node; True when the node limit or the time limit has run out."""
+        self.nodes += 1
+        if self.nodes < self.next_check:
+            return False
+        self.next_check += self.every
+        self.advance(self.every)
+        if ((self.node_limit is not None and self.nodes >= self.node_limit)
+                or self.limit.expired()):
+            self.timed_out = True
+        return self.timed_out
+
+
+class _Best:
+    """The incumbent: fewest piles, then fewest levels, its poses, and the leaf counters."""
+
+    def __init__(self, piles: int, nodes_before: int) -> None:
+        self.piles, self.levels = piles, 0
+        self.poses: list[tuple] | None = None
+        self.leaves = self.improvements = 0
+        self.first_leaf = -1  # nodes (over every run) until the first improving leaf
+        self.nodes_before = nodes_before
+
+    def offer(self, br: _Branch, nodes: int, lower: int) -> bool:
+        """Take the complete branch ``br`` when it is better; True when it meets the global
+        lower bound (optimal: the search can stop)."""
+        self.leaves += 1
+        lev = br.zmax - br.zmin + 1
+        if not (br.piles < self.piles or (br.piles == self.piles and lev < self.levels)):
+            return False
+        self.piles, self.levels = br.piles, lev
+        self.poses = list(zip(br.xs, br.ys, br.zs, br.os_, br.fs, strict=True))
+        self.improvements += 1
+        if self.first_leaf < 0:
+            self.first_leaf = self.nodes_before + nodes
+        return self.piles <= lower and self.levels <= math.ceil(len(br.xs) / self.piles)
+
+
+class _Branch:
+    """The stacked state along the current branch: poses by order position, the occupied
+    (x, y, level)s, panels per cell, piles, the level span, the first vertical fold, and the
+    placements' counters (hits: collisions; dead, pruned: cut by the bound)."""
+
+    def __init__(self, search: _Search) -> None:
+        n = search.n
+        self.moves, self.ppos = search.moves, search.ppos
+        self.xs, self.ys, self.zs, self.os_, self.fs = [0] * n, [0] * n, [0] * n, [0] * n, [1] * n
+        self.occ: set[tuple[int, int, int]] = {(0, 0, 0)}
+        self.cnt: dict[tuple[int, int], int] = {(0, 0): 1}
+        self.piles, self.zmin, self.zmax = 1, 0, 0
+        self.vert_used_at = -1  # order position of the first vertical fold, or -1
+        self.placed = [False] * n
+        self.saved = [(0, 0, 0)] * n  # (piles, zmin, zmax) before placing position k
+        self.hits = self.dead = self.pruned = 0
+
+    def options(self, k: int) -> list:
+        """The folds of position k from its placed parent that do not collide, as sorted
+        (opens a new pile, levels added, fold, x, y, z, o, f); the mountain fold is left out
+        until the branch has a vertical fold (mirror symmetry)."""
+        j = self.ppos[k]
+        px, py, pz = self.xs[j], self.ys[j], self.zs[j]
+        row = self.moves[k][self.os_[j] + (4 if self.fs[j] < 0 else 0)]
+        occ, cnt, zmin, zmax = self.occ, self.cnt, self.zmin, self.zmax
+        out = []
+        for fold in (_VALLEY, _MOUNTAIN, _SIDE) if self.vert_used_at >= 0 else (_VALLEY, _SIDE):
+            dx, dy, dz, o, f = row[fold]
+            x, y, z = px + dx, py + dy, pz + dz
+            if (x, y, z) in occ:
+                self.hits += 1
+                continue
+            out.append((0 if (x, y) in cnt else 1, max(0, zmin - z, z - zmax), fold,
+                        x, y, z, o, f))
+        out.sort()
+        return out
+
+    def place(self, k: int, option: tuple) -> None:
+        """Put position k at ``option``'s pose (from :meth:`options`)."""
+        new, _, fold, x, y, z, o, f = option
+        self.saved[k] = (self.piles, self.zmin, self.zmax)
+        self.xs[k], self.ys[k], self.zs[k], self.os_[k], self.fs[k] = x, y, z, o, f
+        self.occ.add((x, y, z))
+        cnt = self.cnt
+        cnt[(x, y)] = cnt.get((x, y), 0) + 1
+        self.piles += new
+        if z < self.zmin:
+            self.zmin = z
+        elif z > self.zmax:
+            self.zmax = z
+        if fold != _SIDE and self.vert_used_at < 0:
+            self.vert_used_at = k
+        self.placed[k] = True
+
+    def undo(self, k: int) -> None:
+        """Take position k off again (the inverse of :meth:`place`)."""
+        x, y, cnt = self.xs[k], self.ys[k], self.cnt
+        self.occ.discard((x, y, self.zs[k]))
+        c = cnt[(x, y)] - 1
+        if c:
+            cnt[(x, y)] = c
+        else:
+            del cnt[(x, y)]
+        self.piles, self.zmin, self.zmax = self.saved[k]
+        if self.vert_used_at == k:
+            self.vert_used_at = -1
+        self.placed[k] = False
+
+    def forced_piles(self, frontier: tuple) -> int | None:
+        """New piles the pending children of the ``frontier`` panels force (the node lower
+        bound of the module docstring), or None when one panel's children cannot all be
+        placed (more blocked sideways than free vertical slots). Cost: O(pending children)."""
+        forced = 0
+        occ, cnt, moves, xs, ys, zs = self.occ, self.cnt, self.moves, self.xs, self.ys, self.zs
+        for j, pend in frontier:
+            vx, vy, vz = xs[j], ys[j], zs[j]
+            free = ((vx, vy, vz + 1) not in occ) + ((vx, vy, vz - 1) not in occ)
+            blocked = fresh = 0
+            row = self.os_[j] + (4 if self.fs[j] < 0 else 0)
+            for c in pend:
+                dx, dy, _, _, _ = moves[c][row][_SIDE]
+                if (vx + dx, vy + dy, vz) in occ:
+                    blocked += 1
+                elif (vx + dx, vy + dy) not in cnt:
+                    fresh += 1
+            if blocked > free:
+                return None
+            if fresh - (free - blocked) > forced:
+                forced = fresh - (free - blocked)
+        return forced
 
 
 def stack_given_tree(
