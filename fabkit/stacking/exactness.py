@@ -26,7 +26,7 @@ from dataclasses import dataclass
 
 import networkx as nx
 
-from fabkit.kinematics import Pose
+from fabkit.kinematics import Pose, axis_face
 from fabkit.stacking.model import Stacking
 
 
@@ -107,7 +107,8 @@ def exactness(st: Stacking, graph: nx.Graph | None = None) -> Exactness:
         if g.has_edge(h.parent, h.child) and is_corner(g, h.parent, h.child):
             by_fold[h.fold].append((h.parent, h.child))
     nv, nm = len(by_fold["valley"]), len(by_fold["mountain"])
-    face = "back" if nm > nv else "front"
+    face = axis_face(g, [(h.parent, h.child, h.fold) for h in st.hinges
+                         if g.has_edge(h.parent, h.child)])
     wrong = by_fold["valley"] if face == "back" else by_fold["mountain"]
     return Exactness(nv == 0 or nm == 0, face, nv, nm, len(by_fold["side"]), tuple(wrong))
 
