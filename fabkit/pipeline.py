@@ -100,6 +100,19 @@ def check_stack_options(piles: int | str, seed: int = 0, grid: str | None = None
                              "(levels)")
         check_stack_options(1, seed, None, time_limit, pitch, resolution, workers)
         return None
+    _check_numbers(piles, seed, time_limit, pitch, resolution, workers)
+    if not grid:
+        return None
+    w, d = parse_grid(grid, piles)
+    if max(w, d) > piles:  # k piles use at most k rows and k columns
+        raise InputError(f"--grid {grid}: a side longer than the {piles} piles "
+                         "leaves rows no pile can use; give sides of at most --piles")
+    return w, d
+
+
+def _check_numbers(piles: int, seed: int, time_limit: float, pitch: float | None,
+                   resolution: int | None, workers: int | None) -> None:
+    """InputError for the first number option out of its range."""
     if piles < 1:
         raise InputError(f"--piles {piles}: must be at least 1")
     if workers is not None and workers < 1:
@@ -112,13 +125,6 @@ def check_stack_options(piles: int | str, seed: int = 0, grid: str | None = None
         raise InputError(f"--resolution {resolution}: must be at least 1")
     if seed < 0:
         raise InputError(f"--seed {seed}: must be a whole number >= 0")
-    if not grid:
-        return None
-    w, d = parse_grid(grid, piles)
-    if max(w, d) > piles:  # k piles use at most k rows and k columns
-        raise InputError(f"--grid {grid}: a side longer than the {piles} piles "
-                         "leaves rows no pile can use; give sides of at most --piles")
-    return w, d
 
 
 def pile_count(surface: QuadSurface, piles: int | str, max_height: int | None = None) -> int:

@@ -60,16 +60,31 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
+    """Run the command line ``argv`` (default ``sys.argv[1:]``); returns the exit status."""
     argv = list(sys.argv[1:] if argv is None else argv)
+    args, rest = parse(argv)
+    return run(args, rest, debug=bool(getattr(args, "debug", False)) or "--debug" in argv)
+
+
+def parse(argv: list[str]) -> tuple[argparse.Namespace, list[str]]:
+    """(options, the arguments a pass-through command takes as they are); no arguments or
+    only global options mean ``build`` (the README's default model into out/). Unknown
+    options exit 2 here, before any work."""
     parser = build_parser()
     if not argv:
-        argv = ["build"]  # no arguments: build the README's default model into out/
+        argv = ["build"]
     args, rest = parser.parse_known_args(argv)
     if not getattr(args, "takes_rest", False):
-        args, rest = parser.parse_args(argv), []  # unknown options refused here (exit 2)
-    if not getattr(args, "func", None):  # only global options: build the default model
+        args, rest = parser.parse_args(argv), []
+    if not getattr(args, "func", None):
         args, rest = parser.parse_args([*argv, "build"]), []
-    debug = bool(getattr(args, "debug", False)) or "--debug" in argv
+    return args, rest
+
+
+def run(args: argparse.Namespace, rest: list[str], debug: bool = False) -> int:
+    """Call the parsed command; a FabkitError, a failing file system, an interrupt or
+    running out of memory becomes one line on stderr and its exit status (tracebacks with
+    ``debug``)."""
     try:
         call = args.func(args, rest) if getattr(args, "takes_rest", False) else args.func(args)
         return int(call or 0)
