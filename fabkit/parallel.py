@@ -44,13 +44,15 @@ def _call(fn: Callable, item: Any) -> Any:
 
 
 def ordered_map(fn: Callable[[Any, Any], Any], items: Sequence[Any], workers: int = 1,
-                shared: Any = None, on_result: Callable[[Any], None] | None = None) -> list:
+                shared: Any = None, on_result: Callable[[Any], None] | None = None,
+                fork: bool = False) -> list:
     """``[fn(shared, item) for item in items]``, computed by up to ``workers`` processes.
 
     ``fn`` must be a module-level function (it is sent to the workers by name); results come
     back in the items' order and ``on_result`` (progress) is called on each in that order.
-    One worker, or one item, runs in this process. Cost: the work, plus a process start and
-    one copy of ``shared`` per worker.
+    One worker, or one item, runs in this process. ``fork``: the workers are forked, so they
+    inherit ``shared`` as it is (objects that cannot be pickled, such as OpenCascade shapes).
+    Cost: the work, plus a process start and one copy of ``shared`` per worker.
     """
     workers = max(1, min(workers, len(items)))
     out = []
@@ -60,7 +62,8 @@ def ordered_map(fn: Callable[[Any, Any], Any], items: Sequence[Any], workers: in
             if on_result is not None:
                 on_result(out[-1])
         return out
-    pool = multiprocessing.get_context().Pool(workers, initializer=_init, initargs=(shared,))
+    ctx = multiprocessing.get_context("fork" if fork else None)
+    pool = ctx.Pool(workers, initializer=_init, initargs=(shared,))
     try:
         for res in pool.imap(partial(_call, fn), items):
             out.append(res)

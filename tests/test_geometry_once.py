@@ -99,8 +99,8 @@ def test_agreement_fails_when_one_evaluator_changes_alone(monkeypatch):
     real_solid, real_mesh = step_mod.to_solid, csg.to_manifold
     with monkeypatch.context() as m:  # STEP side: every hinged panel a plain slab
         m.setattr(step_mod, "to_solid",
-                  lambda n: real_solid(n.base.parts[0]) if isinstance(n, csg.Difference)
-                  and isinstance(n.base, csg.Union) else real_solid(n))
+                  lambda n, *a: real_solid(n.base.parts[0], *a) if isinstance(n, csg.Difference)
+                  and isinstance(n.base, csg.Union) else real_solid(n, *a))
         dv, db, _ = compare()
         assert dv > VOLUME_TOL or db > BBOX_TOL
     with monkeypatch.context() as m:  # mesh side: knuckles 2 % larger
@@ -194,3 +194,24 @@ def test_canonical_step_keeps_names_colours_and_placements(tmp_path):
     got = contents(tmp_path / "canonical.step")
     assert len(got) == len(asm.bodies)
     assert got == contents(tmp_path / "raw.step")
+
+
+def test_step_files_do_not_depend_on_the_worker_count(tmp_path):
+    """stacked.step and folded.step written by one process or by two forked workers are the
+    same bytes, and a file read back has one solid per body."""
+    import build123d as bd
+
+    from fabkit.export.orient import folded_placement
+    from fabkit.export.step import write_steps
+
+    asm = build_assembly(strip_stacking(3, "side"), load_template("fdm-pla"))
+    parts = StepParts(asm.builder)
+    got = {}
+    for workers in (1, 2):
+        d = tmp_path / f"w{workers}"
+        d.mkdir()
+        files = {d / "stacked.step": asm.transforms(), d / "folded.step": folded_placement(asm)}
+        assert write_steps(files, asm, parts, "strip", workers=workers) == [len(asm.bodies)] * 2
+        got[workers] = [p.read_bytes() for p in files]
+    assert got[1] == got[2] and got[1][0] != got[1][1]
+    assert len(bd.import_step(str(tmp_path / "w2" / "stacked.step")).solids()) == len(asm.bodies)

@@ -35,6 +35,7 @@ class ExportOptions:
     progress: Progress = SILENT
     out: Path | None = None
     folded: bool = True  # False: only the stacked-state files (tests that slice the stack)
+    workers: int | None = None  # processes for the STEP files (None: every core, at most 2)
 
 
 Writer = Callable[[Any, Path, ExportOptions], dict]
@@ -99,7 +100,8 @@ def write_step_files(build, out: Path, opts: ExportOptions) -> dict:
     if not opts.step:
         return {}
     from fabkit.export.orient import folded_placement
-    from fabkit.export.step import StepParts, write_step
+    from fabkit.export.step import StepParts, write_steps
+    from fabkit.parallel import default_workers
 
     asm = build.assembly
     keys = [b.part for b in asm.bodies]
@@ -110,15 +112,14 @@ def write_step_files(build, out: Path, opts: ExportOptions) -> dict:
         for k in sorted(distinct):
             parts.get(distinct[k])
             advance(1)
-    written = {}
-    states = [("stacked", asm.transforms())]
+    files = {out / "stacked.step": asm.transforms()}
     if opts.folded:
-        states.append(("folded", folded_placement(asm)))
-    with opts.progress.step("STEP export", total=len(states)) as advance:
-        for state, tr in states:
-            written[f"{state}.step"] = write_step(out / f"{state}.step", asm, tr, parts, label)
-            advance(1)
-    return written
+        files[out / "folded.step"] = folded_placement(asm)
+    workers = default_workers() if opts.workers is None else opts.workers
+    with opts.progress.step("STEP export", total=len(files)) as advance:
+        solids = write_steps(files, asm, parts, label, workers=workers,
+                             on_result=lambda _n: advance(1))
+    return {p.name: n for p, n in zip(files, solids, strict=True)}
 
 
 def write_unfold_json(build, out: Path, _opts: ExportOptions) -> dict:

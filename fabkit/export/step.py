@@ -32,10 +32,11 @@ class StepParts:
     def __init__(self, pb: PartBuilder) -> None:
         self.pb = pb
         self._cache: dict = {}
+        self._shapes: dict = {}  # OCC shapes of sub-descriptions (the slab of every panel)
 
     def get(self, key) -> Solid:
         if key not in self._cache:
-            self._cache[key] = to_solid(self.pb.describe(key))
+            self._cache[key] = to_solid(self.pb.describe(key), self._shapes)
         return self._cache[key]
 
 
@@ -119,21 +120,55 @@ def canonical_step(text: str) -> str:
     with it) in hash-map order, which changes from run to run, and numbers assembly
     occurrences from a process-wide counter. Here every entity gets a content key: a hash of
     its text with each reference replaced by the key of the entity referred to (occurrence
-    ids blanked, the styled-item sets of presentation representations sorted), refined by
-    the keys of the entities that refer to it until no two entities that differ in their
-    place in the graph share a key (colour refinement). Roots are ordered by key and
-    entities renumbered depth-first from them; occurrence ids are then 1, 2, ... in that
-    order. Equal files up to numbering give equal bytes. Cost: O(entities x rounds)."""
+    ids blanked, the styled-item sets of presentation representations sorted by key). The
+    entities are then numbered depth-first from the roots (entities nothing refers to) in key
+    order, references followed in their order in the text: a numbering that depends on the
+    graph alone, never on the input numbering, as long as no two roots and no two members of
+    one set share a key. Where some do, the keys are refined first by the keys of the
+    entities that refer to them until no two entities that differ in their place in the
+    graph share one (colour refinement, :func:`_refine`). Occurrence ids are then 1, 2, ...
+    in the new order. Equal files up to numbering give equal bytes. Cost: O(entities) (one
+    hash each), plus O(entities x rounds) when the refinement is needed."""
+    head, body, tail = _split_step(text)
+    kids, key, is_set = _content_keys(body)
+    referred = {c for cs in kids.values() for c in cs}
+    roots = [i for i in body if i not in referred]
+    order = key
+    if _has_ties(roots, [kids[i][:-1] for i in is_set], key):
+        order = _refined_keys(kids, key, is_set)
+        for i in is_set:
+            _sort_set(body, kids, i, order)
+    new = _depth_first_numbers(sorted(roots, key=order.__getitem__), kids)
+    return _render(head, body, new, tail)
+
+
+def _split_step(text: str) -> tuple[str, dict[int, str], str]:
+    """(header, {entity number: its text without the trailing ';'}, the text after DATA)."""
     head, rest = text.split("\nDATA;\n", 1)
     data, tail = rest.split("\nENDSEC;\nEND-ISO-10303-21;", 1)
     body: dict[int, str] = {}
     for chunk in re.split(r"\n(?=#\d+ = )", data.strip()):
         num, _, ent = chunk.partition(" = ")
         body[int(num[1:])] = re.sub(r"\n\s*", "", ent).rstrip(";")
+    return head, body, tail
+
+
+def _sort_set(body: dict[int, str], kids: dict[int, list[int]], i: int, order: dict) -> None:
+    """Put the styled items of set entity ``i`` in ``order`` (in its text and its kids)."""
+    m = _STYLE_SET.match(body[i])
+    items = sorted(kids[i][:-1], key=order.__getitem__)
+    kids[i] = [*items, kids[i][-1]]
+    body[i] = m.group(1) + ",".join(f"#{c}" for c in items) + f"),#{m.group(3)})"
+
+
+def _content_keys(body: dict[int, str]) -> tuple[dict[int, list[int]], dict[int, str], set[int]]:
+    """(references of each entity, its content key, the set entities); sorts every set's
+    members by key in ``body``. Iterative post-order: every referent keyed before its
+    referrer. Cost: one hash per entity."""
     kids = {i: _refs(b) for i, b in body.items()}
     is_set: set[int] = set()
     key: dict[int, str] = {}
-    for start in body:  # iterative post-order: every referent keyed before its referrer
+    for start in body:
         stack = [start]
         while stack:
             i = stack[-1]
@@ -145,38 +180,67 @@ def canonical_step(text: str) -> str:
                 stack.extend(todo)
                 continue
             stack.pop()
-            b = _NAUO.sub(r"\1\2", body[i])
-            m = _STYLE_SET.match(b)
-            if m:
-                items = sorted(_refs(m.group(2)), key=key.__getitem__)
-                kids[i] = [*items, int(m.group(3))]
-                body[i] = m.group(1) + ",".join(f"#{c}" for c in items) + f"),#{m.group(3)})"
-                b = body[i]
+            if _STYLE_SET.match(body[i]):
+                _sort_set(body, kids, i, key)
                 is_set.add(i)
+            b = _NAUO.sub(r"\1\2", body[i])
             key[i] = hashlib.sha1(_sub_refs(b, lambda c: "@" + key[c]).encode()).hexdigest()[:20]
-    ids = list(body)
+    return kids, key, is_set
+
+
+def _has_ties(roots: list[int], sets: list[list[int]], key: dict[int, str]) -> bool:
+    """Whether two roots, or two members of one set, share a key (their order would then
+    depend on the input numbering)."""
+    return any(len({key[i] for i in group}) < len(group) for group in (roots, *sets))
+
+
+def _refined_keys(kids: dict[int, list[int]], key: dict[int, str],
+                  is_set: set[int]) -> dict[int, int]:
+    """The content keys refined by the graph around each entity, as {entity: colour}.
+
+    Two sweeps first: top-down, an entity's context key hashes its content key with the
+    context keys (and reference positions) of its referrers; bottom-up, that with the new
+    keys of its referents (a set's as a set). Colour refinement (:func:`_refine`) from those
+    then has little left to split. ``key`` is in post-order (referents first). Cost: two
+    hashes per entity plus the refinement of the entities still tied."""
+    ids = list(key)
     index = {i: n for n, i in enumerate(ids)}
     down = [[index[c] for c in kids[i]] for i in ids]
     up: list[list[tuple[int, int]]] = [[] for _ in ids]
     for n, i in enumerate(ids):
         for pos, c in enumerate(down[n]):
             up[c].append((n, -1 if i in is_set else pos))
-    colour = _refine(_dense([key[i] for i in ids]), down, up)
-    col = {i: colour[index[i]] for i in ids}
-    for i in is_set:
-        items = sorted(kids[i][:-1], key=col.__getitem__)
-        kids[i] = [*items, kids[i][-1]]
-        m = _STYLE_SET.match(body[i])
-        body[i] = m.group(1) + ",".join(f"#{c}" for c in items) + f"),#{m.group(3)})"
-    referred = {c for cs in kids.values() for c in cs}
+    ctx = [""] * len(ids)
+    for n in range(len(ids) - 1, -1, -1):  # referrers before referents
+        ctx[n] = _hash(key[ids[n]], sorted(f"{ctx[p]}{pos}" for p, pos in up[n]))
+    both = [""] * len(ids)
+    for n, i in enumerate(ids):  # referents before referrers
+        below = [both[c] for c in down[n]]
+        both[n] = _hash(ctx[n], sorted(below) if i in is_set else below)
+    colour = _refine(_dense(both), down, up)
+    return {i: colour[index[i]] for i in ids}
+
+
+def _hash(head: str, parts: list[str]) -> str:
+    return hashlib.sha1((head + "|" + ",".join(parts)).encode()).hexdigest()[:20]
+
+
+def _depth_first_numbers(roots: list[int], kids: dict[int, list[int]]) -> dict[int, int]:
+    """New numbers 1, 2, ... in depth-first pre-order from ``roots`` in their order."""
     new: dict[int, int] = {}
-    for root in sorted((i for i in ids if i not in referred), key=col.__getitem__):
+    for root in roots:
         stack = [root]
-        while stack:  # depth-first pre-order
+        while stack:
             i = stack.pop()
             if i not in new:
                 new[i] = len(new) + 1
                 stack.extend(reversed(kids[i]))
+    return new
+
+
+def _render(head: str, body: dict[int, str], new: dict[int, int], tail: str) -> str:
+    """The file with every entity under its new number, in that order, and the occurrence
+    ids 1, 2, ... in the same order."""
     out, occurrence = [], 0
     for i in sorted(body, key=new.__getitem__):
         b = _sub_refs(body[i], lambda c: f"#{new[c]}")
@@ -190,12 +254,32 @@ def canonical_step(text: str) -> str:
 def write_step(path: Path, asm: Assembly, transforms: np.ndarray, parts: StepParts,
                label: str) -> int:
     """Write the assembly as STEP (AP214 via build123d, fixed timestamp, entities in canonical
-    order: byte-identical on repeat runs); returns the number of solids."""
+    order: byte-identical on repeat runs); returns the number of solids. Edges carry their 3D
+    lines only, no parametric curves on the faces (every face is planar; a reader computes
+    them): 2.3x fewer entities to write and number. Cost: O(faces of the distinct parts)."""
     comp = step_assembly(asm, transforms, parts, label)
     buf = io.BytesIO()
-    export_step(comp, buf, timestamp="2020-01-01T00:00:00")
+    export_step(comp, buf, write_pcurves=False, timestamp="2020-01-01T00:00:00")
     Path(path).write_text(canonical_step(buf.getvalue().decode()))
     return len(asm.bodies)
 
 
-__all__ = ["StepParts", "step_assembly", "write_step"]
+def write_steps(files: dict[Path, np.ndarray], asm: Assembly, parts: StepParts, label: str,
+                workers: int = 1, on_result=None) -> list[int]:
+    """:func:`write_step` of each file (path -> transforms of the bodies), up to ``workers``
+    files at once in forked worker processes (fabkit.parallel; they inherit the evaluated
+    parts); returns the solids of each. The bytes do not depend on ``workers`` (each file is
+    numbered canonically on its own); ``on_result`` is called as each file is done. Cost: one
+    write per file, in parallel."""
+    from fabkit.parallel import ordered_map
+
+    return ordered_map(_write_one, list(files), workers=workers,
+                       shared=(files, asm, parts, label), on_result=on_result, fork=True)
+
+
+def _write_one(shared, path: Path) -> int:
+    files, asm, parts, label = shared
+    return write_step(path, asm, files[path], parts, label)
+
+
+__all__ = ["StepParts", "canonical_step", "step_assembly", "write_step", "write_steps"]
