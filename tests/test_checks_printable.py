@@ -26,8 +26,10 @@ def _shift(x: float = 0.0, y: float = 0.0, z: float = 0.0) -> np.ndarray:
 def bodies_at(template: str, placed: list[tuple[object, np.ndarray]], parts: dict | None = None,
               overrides: list[str] | None = None):
     """An assembly of the given (part key, placement) bodies, all carried by one panel.
-    ``parts`` adds hand-made parts under their keys."""
-    tpl = load_template(template, ["panel.lightened=false", *(overrides or [])])
+    ``parts`` adds hand-made parts under their keys. Plain slabs: no labels (tests/test_labels
+    checks the numbers' printability)."""
+    tpl = load_template(template, ["panel.lightened=false", "label.enabled=false",
+                                   *(overrides or [])])
     asm = build_assembly(strip_stacking(1), tpl)
     kind = asm.bodies[0].part
     for key, m in (parts or {}).items():

@@ -47,9 +47,11 @@ def test_mountain34_one_pile_builds_with_cached_kinds(mountain):
     asm = mountain
     assert asm.stacking.n == 34 and len(asm.axes) == 33
     assert len(asm.bodies) == 67
-    assert asm.builder.kinds_built == len(set(asm.panel_kinds)) < 34
-    # same kind -> the very same Manifold object (built once, placed by transforms)
-    k = asm.panel_kinds[3]
+    # kinds (hinged sides) repeat; with part labels on every panel is its own part (its number)
+    assert len(set(asm.panel_kinds)) < 34
+    assert asm.builder.kinds_built == len({b.part for b in asm.bodies if b.kind == "panel"})
+    # same part -> the very same Manifold object (built once, placed by transforms)
+    k = asm.bodies[3].part
     assert asm.builder.panel(k) is asm.builder.panel(k)
 
 

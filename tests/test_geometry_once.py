@@ -17,7 +17,7 @@ from fabkit.export.step import StepParts, canonical_step, write_step
 from fabkit.fabrication import csg
 from fabkit.fabrication.assembly import build_assembly
 from fabkit.fabrication.coupon import build_coupon, clearances
-from fabkit.fabrication.parts import PIN, PartBuilder, SideSpec
+from fabkit.fabrication.parts import PIN, Label, PartBuilder, SideSpec
 from fabkit.fabrication.template import load_template, template_names
 
 VOLUME_TOL = 0.005  # relative
@@ -41,13 +41,22 @@ def _panel_kinds(tpl) -> list[tuple]:
     return list(dict.fromkeys(kinds))
 
 
+def _labelled(tpl) -> list[tuple]:
+    """Panels with debossed numbers (issue 11.4): every digit, on plain and hinged kinds, in
+    layouts sized for 1, 2 and 10 digits."""
+    kinds = _panel_kinds(tpl)
+    labels = [Label("0123456789", 10), Label("8", 1), Label("42", 2), Label("7", 2)]
+    return [(*kinds[(5 * j) % len(kinds)], lab) for j, lab in enumerate(labels)]
+
+
 def _parts(name: str):
     """(label, mesh, B-rep solid) of every part kind of template ``name``, the way the exports
     make them: PartBuilder.part (meshes) and StepParts.get (STEP), and the coupon's bodies."""
     tpl = load_template(name)
     pb = PartBuilder(tpl)
     step = StepParts(pb)
-    out = [(repr(k), pb.part(k), step.get(k)) for k in [*_panel_kinds(tpl), PIN]]
+    keys = [*_panel_kinds(tpl), *_labelled(tpl), PIN]
+    out = [(repr(k), pb.part(k), step.get(k)) for k in keys]
     from fabkit.fabrication.brep import to_solid
 
     for b in build_coupon(tpl, clearances(tpl, count=3)):
@@ -88,7 +97,7 @@ def test_agreement_fails_when_one_evaluator_changes_alone(monkeypatch):
     import fabkit.fabrication.parts as parts_mod
 
     tpl = load_template("fdm-pla")
-    kinds = _panel_kinds(tpl)[:6] + [PIN]
+    kinds = _panel_kinds(tpl)[:6] + _labelled(tpl)[:1] + [PIN]
 
     def compare():
         pb = PartBuilder(tpl)

@@ -11,10 +11,12 @@ from fabkit.fabrication.assembly import Assembly
 from fabkit.material import part_figures
 from fabkit.piles import pile_number
 
-COLUMNS = ("part", "kind", "pile", "level", "facing", "cell_x", "cell_y", "fold",
+COLUMNS = ("part", "kind", "label", "pile", "level", "facing", "cell_x", "cell_y", "fold",
            "angle_3d_deg", "hinges", "length_mm", "width_mm", "height_mm", "volume_mm3",
            "mass_g")
-"""length / width / height: the part's box in its own frame, largest first; mass from the
+"""label: the number debossed on a panel's back face (the N of its name; empty for hinges and
+when label.enabled is off); length / width / height: the part's box in its own frame, largest
+first; mass from the
 template's material.density (fabkit.material). Totals: run.json "material"."""
 
 
@@ -35,11 +37,12 @@ def bom_rows(asm: Assembly) -> list[dict]:
         row = {"part": b.name, "pile": pile_number(asm.piles[b.panel]), "level": p.z,
                "cell_x": int(cells[b.panel][0]), "cell_y": int(cells[b.panel][1])}
         if b.kind == "panel":
-            row.update(kind="panel", facing=p.f, fold="", angle_3d_deg="",
+            lab = b.part[4].text if len(b.part) > 4 else ""
+            row.update(kind="panel", label=lab, facing=p.f, fold="", angle_3d_deg="",
                        hinges="; ".join(carried[b.panel]))
         else:
             ax = asm.axes[b.index]
-            row.update(kind="hinge", facing="", fold=folds[(ax.parent, ax.child)],
+            row.update(kind="hinge", label="", facing="", fold=folds[(ax.parent, ax.child)],
                        angle_3d_deg=round(math.degrees(ax.folded_angle)),
                        hinges=f"panel-{ax.parent:04d} (parent); panel-{ax.child:04d} (child)")
         row.update(length_mm=fig.size_mm[0], width_mm=fig.size_mm[1],

@@ -20,7 +20,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from manifold3d import Manifold
 
-from fabkit.fabrication.parts import PartBuilder, SideSpec
+from fabkit.fabrication.parts import Label, PartBuilder, SideSpec
 from fabkit.fabrication.template import Template
 from fabkit.graph import dual_graph
 from fabkit.kinematics import HingeAxis, Pose, hinge_axes, poses_of, stacked_frame, unfold_frames
@@ -148,12 +148,18 @@ def build_assembly(st: Stacking, tpl: Template, progress: Progress = SILENT,
     kinds, pspecs = _side_specs(st, poses, axes, tpl)
     pb = builder or PartBuilder(tpl)
     bodies: list[Body] = []
-    with progress.step("panel parts", total=len(set(kinds))) as advance:
-        for k in sorted(set(kinds), key=repr):
+    # the part of panel i: its kind, and its number N (of panel-N) when labels are on (every
+    # labelled panel is its own part; the label layout is sized for the longest number)
+    digits = len(str(max(st.n - 1, 0)))
+    keys = [(*kinds[i], Label(str(i), digits)) if tpl.labels else kinds[i] for i in range(st.n)]
+    if tpl.labels:
+        pb.label_layout(digits)  # refuses labels that do not fit before any boolean
+    with progress.step("panel parts", total=len(set(keys))) as advance:
+        for k in sorted(set(keys), key=repr):
             pb.panel(k)
             advance(1)
     for i in range(st.n):
-        bodies.append(Body(f"panel-{i:04d}", "panel", i, i, np.eye(4), kinds[i]))
+        bodies.append(Body(f"panel-{i:04d}", "panel", i, i, np.eye(4), keys[i]))
     joined = set()
     for h, (ax, spec) in enumerate(zip(axes, pspecs, strict=True)):
         bi = st.n + h

@@ -9,8 +9,9 @@ polygons, so the STEP solid and the checked mesh are the same solid (compared in
 tests/test_geometry_once.py); writers only serialise.
 
 Descriptions are hashable (frozen, tuples only), so they are also the natural cache key.
-To add a feature to a part (for example a debossed label on a panel) add a node to its
-description: ``Difference(body, (label_prisms,))``.
+Features are nodes of a part's description: the debossed panel number, for example, is
+``Difference(panel, (seven_segment(...),))`` (a seven-segment font made of boxes, so labels
+need no font file and are the same solid on every machine).
 """
 
 from __future__ import annotations
@@ -143,6 +144,63 @@ def rotation_z(degrees: float, about=(0.0, 0.0)) -> np.ndarray:
     return m
 
 
+# --- part labels: a seven-segment font as boxes (issue 11.4) ----------------------------------
+SEGMENTS = {"0": "abcdef", "1": "bc", "2": "abdeg", "3": "abcdg", "4": "bcfg", "5": "acdfg",
+            "6": "acdefg", "7": "abc", "8": "abcdefg", "9": "abcdfg"}
+"""Lit segments of each digit: a top, b upper right, c lower right, d bottom, e lower left,
+f upper left, g middle (the usual seven-segment letters)."""
+
+GLYPH_WIDTH = 0.55
+"""Digit width / glyph height (at least 3 strokes wide: see :func:`glyph_metrics`)."""
+GLYPH_SPACING = 0.25
+"""Space between two digits / glyph height (at least one stroke)."""
+
+
+def glyph_metrics(height: float, stroke: float) -> tuple[float, float]:
+    """(digit width, spacing) of the seven-segment font at glyph ``height`` and ``stroke``:
+    GLYPH_WIDTH / GLYPH_SPACING times the height, but at least 3 strokes wide (a counter one
+    stroke wide between the two verticals) and one stroke apart (a wall one stroke wide
+    between two digits)."""
+    return max(GLYPH_WIDTH * height, 3 * stroke), max(GLYPH_SPACING * height, stroke)
+
+
+def text_width(digits: int, height: float, stroke: float) -> float:
+    """Width of a number of ``digits`` digits in the font. Cost: O(1)."""
+    w, sp = glyph_metrics(height, stroke)
+    return digits * w + (digits - 1) * sp
+
+
+def seven_segment(text: str, height: float, stroke: float, origin: tuple[float, float],
+                  z0: float, z1: float, mirrored: bool = False) -> Node:
+    """The digits ``text`` as the union of their segments (boxes over z0..z1), the text's box
+    starting at ``origin`` (its lower-left corner in (x, y)), glyphs ``height`` tall with
+    strokes ``stroke`` wide. ``mirrored``: mirror image in x about the text box's middle (it
+    then reads correctly from -z, e.g. debossed into a face that looks down). Deterministic
+    geometry (no font file): the same boxes on every machine, for meshes and STEP alike.
+    Cost: O(len(text))."""
+    w, sp = glyph_metrics(height, stroke)
+    h, k = height, stroke
+    total = text_width(len(text), h, k)
+    # (x0, y0, x1, y1) of each segment within a glyph w wide and h tall; the verticals
+    # overlap the bars they meet (the union is one groove, no slivers)
+    rects = {"a": (0, h - k, w, h), "d": (0, 0, w, k), "g": (0, (h - k) / 2, w, (h + k) / 2),
+             "f": (0, (h - k) / 2, k, h), "e": (0, 0, k, (h + k) / 2),
+             "b": (w - k, (h - k) / 2, w, h), "c": (w - k, 0, w, (h + k) / 2)}
+    boxes = []
+    for i, ch in enumerate(text):
+        if ch not in SEGMENTS:
+            raise ValueError(f"label {text!r}: only digits have glyphs")
+        gx = i * (w + sp)
+        for seg in SEGMENTS[ch]:
+            x0, y0, x1, y1 = rects[seg]
+            x0, x1 = gx + x0, gx + x1
+            if mirrored:
+                x0, x1 = total - x1, total - x0
+            boxes.append(box((origin[0] + x0, origin[1] + y0, z0),
+                             (origin[0] + x1, origin[1] + y1, z1)))
+    return union(*boxes)
+
+
 # --- evaluator 1: manifold3d ---------------------------------------------------------------
 def to_manifold(node: Node) -> Manifold:
     """The manifold3d solid of ``node``. Cost: one batched boolean per Union/Difference."""
@@ -163,6 +221,6 @@ def to_manifold(node: Node) -> Manifold:
     raise TypeError(f"not a CSG node: {type(node).__name__}")
 
 
-__all__ = ["Box", "Difference", "Moved", "Node", "Prism", "Union", "box", "clip_outline",
-           "cylinder_x", "difference", "moved", "prism_x", "regular_polygon", "rotation_z",
-           "to_manifold", "union"]
+__all__ = ["SEGMENTS", "Box", "Difference", "Moved", "Node", "Prism", "Union", "box",
+           "clip_outline", "cylinder_x", "difference", "glyph_metrics", "moved", "prism_x",
+           "regular_polygon", "rotation_z", "seven_segment", "text_width", "to_manifold", "union"]

@@ -28,15 +28,28 @@ starting in mid-air (issue 9.5). The bore is blind: the end knuckles close it ov
 needs no caps and rests on the bores' bottoms (c_r below it) while it prints. Bores are
 polygons circumscribed about their circle and pins inscribed in theirs, so the printed
 clearance is never below the nominal one.
+
+Part labels (issue 11.4): with ``label.enabled`` every panel carries its number (the N of
+``panel-N``) debossed into its back face (local w = 0), mirrored so that it reads from outside
+that face. The back face is the hidden one: every surface is oriented with its fronts outward
+(closed) or up (open; fabkit.surface.orient), and the folded state offsets every panel to one
+side of the surface with its front along the model's front normal (kinematics, EXACTNESS.md 1),
+so the back faces look into the shape (closed) or down (open). The digits are a seven-segment
+font of boxes (csg.seven_segment), centred on the panel inside the hinge tabs; a lightened
+panel gets a solid square label pad of one size for the whole build under them, so in the
+stacked state the pads of a pile sit on one another and every glyph counter in a deboss that
+faces down prints over the pad below (printable check), the groove itself as a short bridge.
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
 from manifold3d import Manifold
 
+from fabkit.errors import InputError
 from fabkit.fabrication import csg
 from fabkit.fabrication.csg import Node
 from fabkit.fabrication.template import Template
@@ -52,7 +65,31 @@ class SideSpec:
     cradle: bool = False  # outer only: a cradle under the inner knuckles (see side_parts)
 
 
-PanelKind = tuple  # (SideSpec | None,) * 4
+@dataclass(frozen=True)
+class Label:
+    """The number debossed on one panel: ``text`` (its digits) and ``digits``, the digit count
+    the build's label layout is sized for (the longest number of the build)."""
+
+    text: str
+    digits: int
+
+
+@dataclass(frozen=True)
+class LabelLayout:
+    """Sizes of the build's panel numbers (mm): glyph height, stroke width, deboss depth, the
+    text box's lower-left corner for a number of ``digits`` digits, and the side of the solid
+    square pad under it (0 for solid panels)."""
+
+    digits: int
+    height: float
+    stroke: float
+    depth: float
+    origin: tuple[float, float]
+    width: float
+    pad: float
+
+
+PanelKind = tuple  # (SideSpec | None,) * 4, optionally followed by a Label
 PIN = "pin"  # the part key of the hinge's pin
 SEAM = 0.05  # mm: how far a tab reaches past its knuckle's flat (coplanar unions leave slivers)
 
@@ -80,6 +117,60 @@ class PartBuilder:
         self.nseg = tpl.segments
         self._nodes: dict = {}
         self._meshes: dict = {}
+
+    # --- labels ---------------------------------------------------------------------------
+    def tab_reach(self) -> float:
+        """How far a hook (tab) or cradle reaches into the panel from its edge (mm)."""
+        tp = self.tpl
+        return min(2.0, float(tp.get("panel.frame_width")) / 2) if tp.lightened else 2.0
+
+    def label_layout(self, digits: int) -> LabelLayout:
+        """The build's label sizes for numbers of up to ``digits`` digits. The glyph height is
+        label.height, or derived as 0.15 s but at least 5 strokes (each half of an 8 keeps a
+        counter one stroke tall), at most what fits the panel inside its tabs with a stroke of
+        margin; InputError when not even 5 strokes fit (what to do instead). Cost: O(1)."""
+        tp = self.tpl
+        k, s = tp.label_stroke, self.s
+        room = s - 2 * (self.tab_reach() + k)
+        lo, hi = 0.0, max(room, 0.0)  # largest height whose text fits the room (bisection)
+        for _ in range(60):
+            mid = (lo + hi) / 2
+            lo, hi = (mid, hi) if csg.text_width(digits, mid, k) <= room else (lo, mid)
+        fit = math.floor(lo * 100) / 100
+        least = 5 * k
+        given = float(tp.fields.get("label", {}).get("height", 0.0))
+        want = given if given > 0 else max(least, 0.15 * s)
+        if fit < least - 1e-9 or (given > 0 and given > fit + 1e-9) or 0 < given < least:
+            have = f"{fit:.3g} mm" if fit > 0 else "no room"
+            raise InputError(
+                f"template {tp.name}: label: panel numbers of {digits} digit"
+                f"{'s' * (digits != 1)} need glyphs {given or least:.3g} mm tall (at least 5 "
+                f"strokes of {k:g} mm) but a {s:g} mm panel leaves {have} inside its hooks; "
+                "use larger panels (--panel / panel.edge), a thinner stroke (label.stroke, "
+                "not under two nozzle widths), or --set label.enabled=false")
+        height = min(want, fit)
+        width = csg.text_width(digits, height, k)
+        pad = (max(width, height) + 2 * k) if tp.lightened else 0.0
+        origin = (csg._f((s - width) / 2), csg._f((s - height) / 2))
+        return LabelLayout(digits, csg._f(height), k, tp.label_depth, origin,
+                           csg._f(width), csg._f(pad))
+
+    def label_nodes(self, label: Label) -> tuple[Node | None, Node]:
+        """(pad to keep out of the pocket or None, glyphs to cut) of ``label`` in the panel's
+        local frame: the digits centred in the build's text box (``label.digits`` wide),
+        debossed from the back face w = 0 to w = depth and mirrored to read from -w."""
+        lay = self.label_layout(label.digits)
+        s, t = self.s, self.t
+        pad: Node | None = None
+        if lay.pad > 0:
+            a = (s - lay.pad) / 2
+            # past both faces, as the ribs: it is cut out of the pocket (no coplanar faces)
+            pad = csg.box((a, a, -2), (a + lay.pad, a + lay.pad, t + 2))
+        w = csg.text_width(len(label.text), lay.height, lay.stroke)
+        x0 = lay.origin[0] + (lay.width - w) / 2
+        glyphs = csg.seven_segment(label.text, lay.height, lay.stroke, (x0, lay.origin[1]),
+                                   -1.0, lay.depth, mirrored=True)
+        return pad, glyphs
 
     # --- layout along an edge --------------------------------------------------------------
     def axis_height(self, face: str) -> float:
@@ -125,8 +216,9 @@ class PartBuilder:
         return m
 
     # --- descriptions ----------------------------------------------------------------------
-    def slab(self) -> Node:
-        """The panel slab [0, s]^2 x [0, t], a frame with two diagonal ribs when lightened."""
+    def slab(self, pad: Node | None = None) -> Node:
+        """The panel slab [0, s]^2 x [0, t], a frame with two diagonal ribs when lightened (and
+        the label ``pad`` left solid)."""
         s, t, tp = self.s, self.t, self.tpl
         slab = csg.box((0, 0, 0), (s, s, t))
         if not tp.lightened:
@@ -139,6 +231,8 @@ class PartBuilder:
                           (s / 2 + length / 2, s / 2 + rw / 2, t + 2))
             pocket = csg.difference(pocket, *(csg.moved(rib, csg.rotation_z(a, (s / 2, s / 2)))
                                               for a in (45, -45)))
+        if pad is not None:
+            pocket = csg.difference(pocket, pad)
         return csg.difference(slab, pocket)
 
     def side_parts(self, side: int, spec: SideSpec) -> tuple[list[Node], Node]:
@@ -147,7 +241,7 @@ class PartBuilder:
         e, t = self.e, self.t
         h = self.axis_height(spec.face)
         cut = self.knuckle_cut(spec.face)
-        ov = min(2.0, float(tp.get("panel.frame_width")) / 2) if tp.lightened else 2.0
+        ov = self.tab_reach()
         # the tab reaches SEAM past the knuckle's flat: no coplanar faces to union
         w0, w1 = (cut - SEAM, t) if spec.face == "front" else (0.0, cut + SEAM)
         # the knuckle's outline in the (n, w) plane around the axis, cut flat at the tab
@@ -182,15 +276,20 @@ class PartBuilder:
         lo, hi = max(0.0, top - 2.5), top
         if spec.face == "back":
             lo, hi = self.t - hi, self.t - lo
-        ov = min(2.0, float(tp.get("panel.frame_width")) / 2) if tp.lightened else 2.0
+        ov = self.tab_reach()
         reach = self.e + tp.knuckle_radius / 2
         return [csg.box((l0, -ov, lo), (l1, reach, hi))
                 for k, (l0, l1) in enumerate(self.knuckle_ranges(spec.half)) if k % 2 == 1]
 
     def panel_node(self, kind: PanelKind) -> Node:
-        """Description of the panel body of ``kind``: slab or frame, hooks, knuckles, bores."""
-        adds, bores = [self.slab()], []
-        for side, spec in enumerate(kind):
+        """Description of the panel body of ``kind``: slab or frame, hooks, knuckles, bores,
+        and the debossed number when ``kind`` ends with a :class:`Label`."""
+        label = kind[4] if len(kind) > 4 else None
+        pad, glyphs = self.label_nodes(label) if label is not None else (None, None)
+        adds, bores = [self.slab(pad)], []
+        if glyphs is not None:
+            bores.append(glyphs)
+        for side, spec in enumerate(kind[:4]):
             if spec is None:
                 continue
             a, b = self.side_parts(side, spec)

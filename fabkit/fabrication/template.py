@@ -24,12 +24,16 @@ if TYPE_CHECKING:
     from fabkit.kinematics import Dimensions
 
 SECTIONS = ("template", "process", "panel", "hinge")
-OPTIONAL_SECTIONS = ("material",)
+OPTIONAL_SECTIONS = ("material", "label")
 """Sections a template may lack (older run folders' template.json): defaults apply."""
 
 MATERIAL_DEFAULTS = {"name": "PLA", "density": 1.24, "filament_diameter": 1.75,
                      "print_rate": 5.1, "height_rate": 0.0}
 """[material] of a template without one: PLA on a 1.75 mm filament FDM printer."""
+
+LABEL_DEFAULTS = {"enabled": False, "depth": 0.6, "stroke": 0.0, "height": 0.0}
+"""[label] of a template without one (an older run folder's template.json): no labels, the
+geometry it was built with."""
 
 MAX_LENGTH_MM = 10_000.0
 """Largest panel or hinge size a template may ask for (10 m; anything past it is a typo)."""
@@ -212,6 +216,30 @@ class Template:
     def height_rate(self) -> float:
         """mm of build height per hour of a powder-bed machine (0: time by volume)."""
         return float(self._material("height_rate"))
+
+    # --- part labels (issue 11.4; parts.PartBuilder.label_layout) -------------------------
+    def _label(self, key: str):
+        return self.fields.get("label", {}).get(key, LABEL_DEFAULTS[key])
+
+    @property
+    def labels(self) -> bool:
+        """label.enabled: every panel debossed with its number on its back face."""
+        return bool(self._label("enabled"))
+
+    @property
+    def label_depth(self) -> float:
+        """Depth of the debossed panel number (mm)."""
+        return float(self._label("depth"))
+
+    @property
+    def label_stroke(self) -> float:
+        """Stroke width of the panel number: label.stroke, or derived (0) as the thinnest wall
+        the process prints, at least two nozzle widths."""
+        k = float(self._label("stroke"))
+        if k > 0:
+            return k
+        proc = self.fields["process"]
+        return max(float(proc["min_wall"]), 2 * float(proc["nozzle"]))
 
     def summary(self) -> dict:
         """Derived numbers of the design (mm), for run summaries and checks.json; hinge_start /
@@ -451,6 +479,28 @@ def validate_template(tpl: Template) -> None:
             raise _refuse_material(tpl, key, "must be a number >= 0")
     if not 0 < tpl.density <= 30:
         raise _refuse_material(tpl, "density", "must be above 0 and at most 30 g/cm^3")
+    lab = tpl.fields.get("label", {})
+    if not isinstance(lab.get("enabled", False), bool):
+        raise InputError(f"template {tpl.name}: label.enabled = {lab['enabled']}: expected true "
+                         "or false")
+    for key in ("depth", "stroke", "height"):
+        v = lab.get(key, LABEL_DEFAULTS[key])
+        if (not isinstance(v, (int, float)) or isinstance(v, bool) or v < 0
+                or not math.isfinite(v) or v > MAX_LENGTH_MM):
+            raise InputError(f"template {tpl.name}: label.{key} = {v}: must be a number of mm "
+                             ">= 0" + (" (0 = derived)" if key != "depth" else ""))
+    if tpl.labels:
+        layer = float(proc.get("layer_height", 0.2))
+        floor = tpl.thickness - tpl.label_depth
+        if tpl.label_depth < 2 * layer - 1e-9 or floor < min_wall - 1e-9:
+            raise InputError(f"template {tpl.name}: label.depth = {tpl.label_depth}: the "
+                             f"debossed number must be at least two layers ({2 * layer:g} mm) "
+                             f"deep and leave {min_wall:g} mm of panel under it (at most "
+                             f"{tpl.thickness - min_wall:g} mm); or --set label.enabled=false")
+        if tpl.label_stroke < min_wall - 1e-9:
+            raise InputError(f"template {tpl.name}: label.stroke = {tpl.label_stroke}: thinner "
+                             f"than the {min_wall:g} mm this process prints (two nozzle widths, "
+                             "process.min_wall); raise it or set 0 (derived)")
     if tpl.lightened:
         fw = tpl.get("panel.frame_width")
         if not min_wall <= fw < tpl.edge / 2:

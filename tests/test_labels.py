@@ -1,0 +1,171 @@
+"""Part labels (issue 11.4): every panel carries its number debossed on its hidden (back) face,
+in a seven-segment font of boxes, legible at 20 mm panels with a 0.4 mm nozzle."""
+
+from __future__ import annotations
+
+import csv
+
+import numpy as np
+import pytest
+from helpers import strip_stacking
+
+from fabkit.checks.printable import find_islands
+from fabkit.errors import InputError
+from fabkit.fabrication import csg
+from fabkit.fabrication.assembly import build_assembly
+from fabkit.fabrication.parts import Label, PartBuilder
+from fabkit.fabrication.template import load_template
+
+PLAIN = (None,) * 4
+
+
+def _deboss(tpl, text: str, digits: int):
+    """(labelled panel, the same panel unlabelled) meshes of a plain panel."""
+    pb = PartBuilder(tpl)
+    return pb.part((*PLAIN, Label(text, digits))), pb.part(PLAIN)
+
+
+def test_every_panel_carries_its_own_number():
+    asm = build_assembly(strip_stacking(12, "valley"), load_template("fdm-pla"))
+    panels = [b for b in asm.bodies if b.kind == "panel"]
+    assert [b.part[4].text for b in panels] == [str(b.index) for b in panels]
+    assert [b.name for b in panels] == [f"panel-{int(b.part[4].text):04d}" for b in panels]
+    assert {b.part[4].digits for b in panels} == {2}  # sized for the longest number, 11
+    assert len({repr(b.part) for b in panels}) == 12  # each its own part
+
+
+def test_labels_off_share_parts_by_kind():
+    asm = build_assembly(strip_stacking(12, "valley"),
+                         load_template("fdm-pla", ["label.enabled=false"]))
+    panels = [b for b in asm.bodies if b.kind == "panel"]
+    assert all(len(b.part) == 4 for b in panels)
+    assert len({repr(b.part) for b in panels}) < 12
+
+
+@pytest.mark.parametrize("name", ["fdm-pla", "sls-nylon"])
+def test_deboss_is_on_the_back_face_and_as_deep_as_the_template_says(name):
+    tpl = load_template(name, ["panel.lightened=false"])  # solid: the deboss alone differs
+    lab, plain = _deboss(tpl, "80", 2)
+    lay = PartBuilder(tpl).label_layout(2)
+    t = tpl.thickness
+    removed = plain.volume() - lab.volume()
+    assert removed > 0
+    # all the removed material lies between the back face (w = 0) and the deboss depth
+    cut = plain - lab
+    lo, hi = np.array(cut.bounding_box()).reshape(2, 3)
+    assert lo[2] >= -1e-6 and hi[2] <= lay.depth + 1e-6
+    assert lay.depth == tpl.label_depth
+    # the front face is untouched: the slices near it are the same
+    assert abs(lab.slice(t - 0.1).area() - plain.slice(t - 0.1).area()) < 1e-6
+    assert lab.slice(lay.depth / 2).area() < plain.slice(lay.depth / 2).area() - 1.0
+    # the segments of "80": 7 + 6 of the font's boxes, each stroke wide, depth deep
+    w, _ = csg.glyph_metrics(lay.height, lay.stroke)
+    k, h = lay.stroke, lay.height
+    seg = {"a": w * k, "d": w * k, "g": w * k, "b": k * (h + k) / 2, "c": k * (h + k) / 2,
+           "e": k * (h + k) / 2, "f": k * (h + k) / 2}
+    # the union of overlapping boxes: bars and verticals share k x k corners
+    area_8 = sum(seg.values()) - 10 * k * k
+    area_0 = sum(v for s, v in seg.items() if s != "g") - 4 * k * k
+    assert removed == pytest.approx((area_8 + area_0) * lay.depth, rel=1e-6)
+
+
+@pytest.mark.parametrize("name", ["fdm-pla", "sls-nylon"])
+def test_a_lightened_panel_keeps_a_solid_pad_under_its_number(name):
+    tpl = load_template(name)
+    lab, plain = _deboss(tpl, "8", 3)
+    lay = PartBuilder(tpl).label_layout(3)
+    mid = tpl.thickness / 2
+    c = tpl.edge / 2
+    square = csg.to_manifold(csg.box((c - lay.pad / 2 + 0.01,) * 2 + (mid - 0.1,),
+                                     (c + lay.pad / 2 - 0.01,) * 2 + (mid + 0.1,)))
+    assert (lab ^ square).volume() == pytest.approx(square.volume(), rel=1e-6)  # solid pad
+    assert (plain ^ square).volume() < 0.8 * square.volume()  # the pocket of an unlabelled one
+
+
+def test_text_reads_from_outside_the_back_face():
+    """Mirrored: seen from -w (x flipped), the first digit is on the left."""
+    tpl = load_template("fdm-pla", ["panel.lightened=false"])
+    lab, plain = _deboss(tpl, "17", 2)
+    cut = plain - lab
+    # a "1" has no top bar; a "7" has one: seen from -w, the left glyph is at larger local x
+    lay = PartBuilder(tpl).label_layout(2)
+    top = cut.slice(lay.depth / 2)
+    s = tpl.edge
+    bars = [(x0, x1) for x0, y0, x1, y1 in (c.bounds() for c in top.decompose())
+            if y1 > lay.origin[1] + lay.height - 1e-6 and (x1 - x0) > 2 * lay.stroke]
+    assert len(bars) == 1  # only the 7 has a top bar
+    x0, x1 = bars[0]
+    assert (x0 + x1) / 2 < s / 2  # the 7, read second, lies at smaller local x (mirrored)
+
+
+def test_legible_at_20_mm_with_a_04_mm_nozzle():
+    """Stroke >= 2 nozzle widths, glyphs >= 5 strokes, depth >= 3 layers, and four digits (an
+    800-panel build) still fit a 20 mm panel inside its hooks."""
+    tpl = load_template("fdm-pla", ["panel.edge=20", "panel.thickness=4.4", "hinge.knuckles=3"],
+                        validate=False)
+    pb = PartBuilder(tpl)
+    for digits in (1, 2, 3, 4):
+        lay = pb.label_layout(digits)
+        assert lay.stroke >= 2 * 0.4
+        assert lay.height >= 5 * lay.stroke
+        assert lay.depth >= 3 * 0.2 - 1e-9
+        assert lay.origin[0] >= pb.tab_reach() + lay.stroke - 1e-9
+        assert lay.origin[0] + lay.width <= tpl.edge - pb.tab_reach() - lay.stroke + 1e-9
+
+
+def test_labels_that_do_not_fit_are_refused_with_advice_that_works():
+    tpl = load_template("fdm-pla", ["panel.edge=12"], validate=False)
+    with pytest.raises(InputError, match="label.enabled=false"):
+        PartBuilder(tpl).label_layout(4)
+    with pytest.raises(InputError, match="label.height"):
+        load_template("fdm-pla", ["label.height=-1"])
+    with pytest.raises(InputError, match="label.depth"):
+        load_template("fdm-pla", ["label.depth=6.0"])  # leaves no floor under it
+    with pytest.raises(InputError, match="label.stroke"):
+        load_template("fdm-pla", ["label.stroke=0.5"])  # under two nozzle widths
+    off = load_template("fdm-pla", ["panel.edge=12", "label.enabled=false"], validate=False)
+    assert not off.labels
+
+
+def test_template_without_a_label_section_builds_without_labels():
+    """An older run folder's template.json (no [label]) rebuilds the geometry it had."""
+    from fabkit.fabrication.template import template_from_fields
+
+    tpl = load_template("fdm-pla")
+    fields = {k: v for k, v in tpl.fields.items() if k != "label"}
+    old = template_from_fields(fields)
+    assert not old.labels
+
+
+def test_deboss_facing_down_prints_without_islands():
+    """In a pile facings alternate, so half the numbers face down: the grooves bridge and the
+    glyph counters rest on the label pad of the panel below (every panel has one, of one
+    size). Tampered so that the panel below has no pad, the counters float over its pocket
+    and the check finds them."""
+    st = strip_stacking(4, "valley")
+    tpl = load_template("fdm-pla", ["label.height=6"])
+    asm = build_assembly(st, tpl)
+    downs = [i for i, p in enumerate(asm.poses) if p.f > 0 and p.z > 0]
+    assert downs == [2]  # panel 2 faces up: its number (back face) faces down onto panel 1
+    islands, _ = find_islands(asm)
+    assert not [s for s in islands if s.feature == "panel"]
+
+    class OddWithoutPad(PartBuilder):  # even panels: an 8 by the rim, over the pocket below
+        def label_nodes(self, label):
+            if int(label.text) % 2:
+                return None, None
+            pad, glyphs = super().label_nodes(Label("8", 1))
+            down = np.eye(4)
+            down[1, 3] = -15.0
+            return csg.moved(pad, down), csg.moved(glyphs, down)
+
+    bad = build_assembly(st, tpl, builder=OddWithoutPad(tpl))
+    islands, _ = find_islands(bad)
+    assert {bad.bodies[s.body].name for s in islands if s.feature == "panel"} == {"panel-0002"}
+
+
+def test_bom_lists_the_number_on_every_panel(build_run):
+    rows = list(csv.DictReader(open(build_run / "bom.csv")))
+    panels = [r for r in rows if r["kind"] == "panel"]
+    assert panels and all(r["label"] == str(int(r["part"].split("-")[1])) for r in panels)
+    assert all(r["label"] == "" for r in rows if r["kind"] != "panel")
