@@ -546,7 +546,7 @@ def build_for_bed(surface: QuadSurface, bed: Bed, template: str = DEFAULT_TEMPLA
     (``exact``: exact stackings only) is skipped. Raises InputError saying what would fit
     when nothing does. Cost: one solve and build per try (usually one).
     """
-    from fabkit.printers import choose_fit, predicted_levels
+    from fabkit.printers import choose_fit, edge_overrides, predicted_levels
 
     base = [o for o in (overrides or []) if not o.startswith("panel.edge=")]
     if panel is not None:
@@ -564,7 +564,7 @@ def build_for_bed(surface: QuadSurface, bed: Bed, template: str = DEFAULT_TEMPLA
                 raise
             got = ", ".join(f"{k} piles solved to {lv} levels" for k, lv in tried.items())
             raise InputError(f"{exc} (tried: {got}, too tall)") from None
-        over = base if panel is not None else [*base, f"panel.edge={fit.edge:g}"]
+        over = edge_overrides(template, base, fit.edge)  # scaled as choose_fit's template
         try:
             result = stack(surface, fit.piles, seed=seed,
                            grid=grid or f"{fit.grid[0]}x{fit.grid[1]}",
@@ -605,7 +605,9 @@ def build_model(surface: QuadSurface, piles: int | str | None = None,
                              progress=progress, workers=workers, exact=exact)
     over = list(overrides or [])
     if panel is not None:
-        over = [o for o in over if not o.startswith("panel.edge=")] + [f"panel.edge={panel:g}"]
+        from fabkit.printers import edge_overrides
+
+        over = edge_overrides(template, over, panel)
     result = stack(surface, 2 if piles is None else piles, seed=seed, grid=grid,
                    time_limit=time_limit, progress=progress, workers=workers, exact=exact,
                    max_height=max_height)

@@ -128,13 +128,108 @@ def grids_for(piles: int) -> list[tuple[int, int]]:
 
 
 def with_edge(tpl_name: str, overrides: list[str], edge: float) -> Template:
-    """The template with ``panel.edge`` set (validated; InputError names the field)."""
-    return load_template(tpl_name, [*overrides, f"panel.edge={edge:g}"])
+    """The template at panel edge ``edge``, scaled down where it must be (:func:`edge_overrides`;
+    validated; InputError names the field)."""
+    return load_template(tpl_name, edge_overrides(tpl_name, overrides, edge))
+
+
+MIN_KNUCKLE_MM = 0.8
+"""Shortest knuckle the scaled hinge may have (two perimeters of a 0.4 mm nozzle)."""
+
+
+def _given(tpl_name: str, overrides: list[str]) -> set[str]:
+    """Template fields ("section.key") that ``overrides`` change: the user's, never scaled."""
+    raw = load_template(tpl_name, [], validate=False).fields
+    got = load_template(tpl_name, overrides, validate=False).fields
+    return {f"{sec}.{k}" for sec, fields in got.items() for k, v in fields.items()
+            if raw.get(sec, {}).get(k) != v}
+
+
+def edge_overrides(tpl_name: str, overrides: list[str], edge: float) -> list[str]:
+    """``overrides`` with ``panel.edge`` = ``edge`` and, when the template as given is refused at
+    that edge, the small-panel scaling (issue 11.3): every field the user did not set that
+    grows with the panel scales with it, down to the process minimums -- pin (min_pin_diameter),
+    panel thickness (the least that holds pin, clearance and walls in one pitch), frame and rib
+    widths and pin-bore caps (min_wall, two nozzle widths) -- then, if the hinge still does not
+    fit its edge between the corner keep-outs (Template.edge_room; small panels take the
+    centred layout, Template.centred), the pile gap goes to its least (e just above t + g/2),
+    the knuckles to 3 and the knuckles' length to what fits (at least MIN_KNUCKLE_MM).
+    InputError when even that is refused, naming the smallest panel that builds.
+    Deterministic; cost: a few template validations (a refusal: about 12 scalings more)."""
+    try:
+        return _edge_overrides(tpl_name, overrides, edge)
+    except InputError as exc:
+        least = smallest_edge(tpl_name, overrides)
+        if least <= edge:
+            raise
+        why = str(exc).split("; use ")[0]  # its own advice is for the unscaled hinge
+        raise InputError(f"{why}; with its thickness and hinge scaled to the process minimums "
+                         f"(pin, walls, clearances kept) the smallest panel template {tpl_name} "
+                         f"builds is {least:g} mm: use --panel {least:g} or more") from None
+
+
+def _edge_overrides(tpl_name: str, overrides: list[str], edge: float) -> list[str]:
+    over = [o for o in overrides if o.partition("=")[0].strip() not in ("panel.edge", "edge")]
+    over.append(f"panel.edge={edge:g}")
+    try:
+        load_template(tpl_name, over)
+        return over
+    except InputError as exc:
+        first = exc
+    base = load_template(tpl_name, over, validate=False)
+    tpl0 = load_template(tpl_name, overrides, validate=False)
+    r = edge / tpl0.edge
+    if r >= 1:
+        raise first
+    given = _given(tpl_name, overrides)
+    proc = base.fields["process"]
+    min_wall = max(float(proc["min_wall"]), 2 * float(proc["nozzle"]))
+    new: dict[str, float | int] = {}
+
+    def up(v: float) -> float:
+        return math.ceil(v * 20 - 1e-6) / 20  # 0.05 mm steps
+
+    def put(key: str, value) -> None:
+        if key not in given:
+            new[key] = value
+
+    def now() -> Template:
+        return load_template(tpl_name, [*over, *(f"{k}={v:g}" for k, v in new.items())],
+                             validate=False)
+
+    put("hinge.pin_diameter", up(max(float(proc["min_pin_diameter"]),
+                                     float(base.get("hinge.pin_diameter")) * r)))
+    put("hinge.cap_length", up(max(min_wall, base.cap_length * r)))
+    put("panel.frame_width", up(max(min_wall, float(base.get("panel.frame_width")) * r)))
+    if float(base.get("panel.rib_width")) > 0:
+        put("panel.rib_width", up(max(min_wall, float(base.get("panel.rib_width")) * r)))
+    t = now()
+    if float(t.get("hinge.knuckle_diameter")) == 0:
+        # r_k = (t + g - c_a - 0.1) / 2 must hold r_p + c_r + wall, and the tab r_k - g/2 - 0.4
+        need = max(t.bore_radius + float(t.get("hinge.wall")), min_wall + t.gap / 2 + 0.4)
+        t_min = 2 * need + t.axial_clearance + 0.1 - t.gap
+        put("panel.thickness", up(max(t_min, base.thickness * r)))
+    t = now()
+    if t.hinge_length > t.edge_room + 1e-9:
+        if float(t.get("panel.pile_gap")) == 0:
+            put("panel.pile_gap", up(2 * (t.thickness + t.gap / 2) + 0.01))
+        if t.knuckles > 3:
+            put("hinge.knuckles", 3)
+        t = now()
+        n, ca = t.knuckles, t.axial_clearance
+        kl = (t.edge_room - 2 * (t.cap_length + ca) - (n - 1) * ca) / n
+        kl = math.floor(kl * 20 + 1e-6) / 20
+        if kl >= MIN_KNUCKLE_MM:
+            put("hinge.knuckle_length", min(kl, t.knuckle_length))
+    out = [*over, *(f"{k}={v:g}" for k, v in sorted(new.items()))]
+    load_template(tpl_name, out)
+    return out
 
 
 def smallest_edge(tpl_name: str, overrides: list[str]) -> float:
-    """Smallest panel edge (0.5 mm steps) the template accepts with the other fields as given:
-    the buildability rules only get easier with a larger edge. Cost: about 12 validations."""
+    """Smallest panel edge (0.5 mm steps) the template accepts with the other fields as given
+    or scaled (:func:`edge_overrides`): the buildability rules only get easier with a larger
+    edge. Cost: about 12 scalings."""
     lo, hi = 0.5, float(load_template(tpl_name, overrides).edge)
     if _valid(tpl_name, overrides, lo):
         return lo
@@ -151,7 +246,7 @@ def smallest_edge(tpl_name: str, overrides: list[str]) -> float:
 
 def _valid(tpl_name: str, overrides: list[str], edge: float) -> bool:
     try:
-        with_edge(tpl_name, overrides, edge)
+        load_template(tpl_name, _edge_overrides(tpl_name, overrides, edge))
         return True
     except InputError:
         return False

@@ -75,13 +75,13 @@ def test_choose_fit_fewest_piles_then_smaller_panels_then_refuses():
     low = choose_fit(34, "fdm-pla", [], Bed(256, 256, 120))  # one pile is 222 mm tall
     assert low.piles > 1 and low.size[2] <= 120
     s_min = smallest_edge("fdm-pla", [])
-    assert 40 < s_min < 50  # the fdm-pla hinge needs about 48 mm of edge
+    assert 15 < s_min < 25  # scaled to the process minimums (issue 11.3): 19 mm
     # under 60 mm tall, 34 panels need 5 piles: 3x2 cells of 50 mm panels need 206 mm
     bed = Bed(203, 140, 60)
     narrow = choose_fit(34, "fdm-pla", [], bed)
     assert narrow.piles >= 5 and s_min <= narrow.edge < 50 and fits(narrow.size, bed)
     with pytest.raises(InputError, match=r"needs a bed of at least .* or about \d+ plates"):
-        choose_fit(34, "fdm-pla", [], Bed(100, 100, 100))
+        choose_fit(34, "fdm-pla", [], Bed(50, 50, 50))
     with pytest.raises(InputError, match="at the panel edge you gave"):
         choose_fit(34, "fdm-pla", [], Bed(150, 150, 150), edge=80)
 
@@ -109,13 +109,13 @@ def test_build_without_bed_says_so(tmp_path, capsys):
 
 def test_build_refuses_a_bed_too_small_and_writes_nothing(tmp_path, capsys):
     out = tmp_path / "run"
-    assert main(["build", "mountain-34", "--bed", "100x100x100", "--out", str(out)]) == 2
+    assert main(["build", "mountain-34", "--bed", "50x50x50", "--out", str(out)]) == 2
     err = capsys.readouterr().err
     assert "needs a bed of at least" in err and "Traceback" not in err
     assert not out.exists()
 
 
-@pytest.mark.parametrize("template,edge", [("fdm-pla", 40), ("fdm-pla", 20), ("sls-nylon", 30),
+@pytest.mark.parametrize("template,edge", [("fdm-pla", 30), ("fdm-pla", 20), ("sls-nylon", 20),
                                            ("sls-nylon", 15)])
 def test_small_panel_refusal_gives_advice_that_is_accepted(template, edge):
     import re

@@ -35,7 +35,7 @@ def test_corner_keepout_is_derived_and_the_hinge_fits_beside_it():
 
 def test_keepout_refusal_names_the_field_and_the_room():
     with pytest.raises(InputError) as exc:
-        load_template("fdm-pla", ["hinge.knuckles=5"])
+        load_template("fdm-pla", ["hinge.knuckles=9"])
     msg = str(exc.value)
     assert "hinge.knuckle_length" in msg and "keep-out" in msg and "hinge.knuckles" in msg
 
@@ -62,8 +62,8 @@ def test_set_overrides_dotted_and_bare():
     (["panel.gap=0.1"], "panel.gap"),
     (["hinge.knuckles=4"], "hinge.knuckles"),
     (["hinge.knuckle_length=9"], "hinge.knuckle_length"),     # hinge longer than half an edge
-    (["hinge.knuckles=5"], "hinge.knuckle_length"),           # five do not fit past the keep-out
-    (["panel.edge=40"], "hinge.knuckle_length"),              # no room between keep-out and middle
+    (["hinge.knuckles=9"], "hinge.knuckle_length"),           # nine do not fit between keep-outs
+    (["panel.edge=30"], "hinge.knuckle_length"),              # no room between the keep-outs
     (["panel.pile_gap=10"], "panel.pile_gap"),                # e < t + g/2
     (["panel.edge=10", "panel.thickness=0.2"], "hinge.pin_diameter"),  # the paper's fish
     (["panel.edge=-1"], "panel.edge"),

@@ -70,7 +70,7 @@ def run(args) -> int:
     from fabkit.export.folder import check_output_dir
     from fabkit.fabrication.template import load_template
     from fabkit.pipeline import build_model, build_summary_lines, load
-    from fabkit.printers import resolve_bed
+    from fabkit.printers import edge_overrides, resolve_bed
 
     auto_piles = args.piles is None
     if auto_piles:
@@ -81,8 +81,8 @@ def run(args) -> int:
     if args.motion_steps < 2:
         raise InputError(f"--motion-steps {args.motion_steps}: must be at least 2")
     bed = resolve_bed(args.bed, args.printer)
-    if args.panel is not None:
-        args.overrides = [*args.overrides, f"panel.edge={args.panel:g}"]
+    if args.panel is not None:  # the edge, and the small-panel scaling where it must
+        args.overrides = edge_overrides(args.template, args.overrides, args.panel)
     load_template(args.template, args.overrides)  # refuse a bad template before any work
     progress = TerminalProgress(enabled=not (args.quiet or args.json))
     surface = load(args.input, pitch=args.pitch, resolution=args.resolution)

@@ -167,10 +167,27 @@ class Template:
         before the edge's middle."""
         return self.edge / 2 - self.mid_gap / 2 - self.corner_keepout
 
+    @property
+    def edge_room(self) -> float:
+        """Axial room for a hinge in the middle of its edge, between both corner keep-outs."""
+        return self.edge - 2 * self.corner_keepout
+
+    @property
+    def centred(self) -> bool:
+        """Small panels (issue 11.3): the half edge cannot hold the hinge, so every hinge takes
+        the middle of its edge (between both corner keep-outs) instead of one half. Two hinges
+        of one edge line at one height from opposite piles may then meet; the stacked check
+        finds it (most exact stackings have none: mountain-34 in 2 piles, donut-32 in 3,
+        panel-81 in 4)."""
+        return self.hinge_length > self.hinge_room + 1e-9
+
     def span_start(self, half: int) -> float:
         """Edge coordinate (lambda from vertex a) of the hinge's first cap on a side, for the
         given half (1: towards vertex a + 1). The hinge is centred in the room between the
-        corner keep-out and the edge's middle; the two halves are mirror images."""
+        corner keep-out and the edge's middle; the two halves are mirror images. Centred
+        layout (:attr:`centred`): the middle of the edge, whatever the half."""
+        if self.centred:
+            return (self.edge - self.hinge_length) / 2
         lo = self.corner_keepout + (self.hinge_room - self.hinge_length) / 2
         return lo if half == 0 else self.edge - lo - self.hinge_length
 
@@ -366,17 +383,17 @@ def _refuse_material(tpl: Template, key: str, what: str) -> InputError:
 
 
 def smallest_edge_for_hinge(tpl: Template) -> float:
-    """Smallest panel edge whose half edge holds the template's hinge: the hinge room
-    s/2 - mid_gap/2 - K (K = e + r_k + mid_gap, none of which depend on s) at least the hinge
-    length, so s >= 2 (hinge length + K) + mid_gap. Rounded up to 0.1 mm. Cost: O(1)."""
-    s = 2 * (tpl.hinge_length + tpl.corner_keepout) + tpl.mid_gap
+    """Smallest panel edge that holds the template's hinge in the middle of the edge (the
+    centred layout of small panels): s - 2 K at least the hinge length (K = e + r_k + mid_gap,
+    none of which depend on s). Rounded up to 0.1 mm. Cost: O(1)."""
+    s = tpl.hinge_length + 2 * tpl.corner_keepout
     return math.ceil(s * 10 - 1e-9) / 10
 
 
 def _room_advice(tpl: Template) -> str:
     """Advice for a hinge too long for its half edge that the rules accept: only changes
     that are themselves valid (at least 3 knuckles, knuckles at least two walls long)."""
-    n, ca, room = tpl.knuckles, tpl.axial_clearance, tpl.hinge_room
+    n, ca, room = tpl.knuckles, tpl.axial_clearance, tpl.edge_room
     out = [f"use panels of at least {smallest_edge_for_hinge(tpl):g} mm (panel.edge)"]
     if n > 3:
         out.append("fewer knuckles (hinge.knuckles=3)")
@@ -465,12 +482,12 @@ def validate_template(tpl: Template) -> None:
     if tpl.tab_thickness < min_wall:
         raise _refuse(tpl, "panel.thickness", f"the hook that carries a knuckle would be "
                       f"{tpl.tab_thickness:.3g} mm thick, under the {min_wall} mm minimum wall")
-    room = tpl.hinge_room
+    room = tpl.edge_room
     if tpl.hinge_length > room + 1e-9:
         raise _refuse(tpl, "hinge.knuckle_length", f"the hinge ({tpl.knuckles} knuckles, caps "
-                      f"and clearances) is {tpl.hinge_length:.3g} mm long but its half edge holds "
-                      f"{max(room, 0.0):.3g} mm between the {tpl.corner_keepout:.3g} mm corner "
-                      "keep-out (e + r_k + gap) and the middle; " + _room_advice(tpl))
+                      f"and clearances) is {tpl.hinge_length:.3g} mm long but its edge holds "
+                      f"{max(room, 0.0):.3g} mm between the two {tpl.corner_keepout:.3g} mm "
+                      "corner keep-outs (e + r_k + gap); " + _room_advice(tpl))
     mat = tpl.fields.get("material", {})
     for key in ("density", "filament_diameter", "print_rate", "height_rate"):
         v = mat.get(key, MATERIAL_DEFAULTS[key])
