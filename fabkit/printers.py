@@ -159,6 +159,8 @@ def edge_overrides(tpl_name: str, overrides: list[str], edge: float) -> list[str
     try:
         return _edge_overrides(tpl_name, overrides, edge)
     except InputError as exc:
+        if not (math.isfinite(edge) and edge > 0):
+            raise
         least = smallest_edge(tpl_name, overrides)
         if least <= edge:
             raise
@@ -178,9 +180,9 @@ def _edge_overrides(tpl_name: str, overrides: list[str], edge: float) -> list[st
         first = exc
     base = load_template(tpl_name, over, validate=False)
     tpl0 = load_template(tpl_name, overrides, validate=False)
+    if not (math.isfinite(edge) and 0 < edge < tpl0.edge):
+        raise first  # only a smaller, real panel is scaled
     r = edge / tpl0.edge
-    if r >= 1:
-        raise first
     given = _given(tpl_name, overrides)
     proc = base.fields["process"]
     min_wall = max(float(proc["min_wall"]), 2 * float(proc["nozzle"]))
