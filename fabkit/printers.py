@@ -266,6 +266,22 @@ def largest_edge(tpl: Template, grid: tuple[int, int], bed: Bed,
     return math.floor(best * 2) / 2
 
 
+def _largest_scaled_edge(tpl_name: str, overrides: list[str], top: float, smallest: Template,
+                         grid: tuple[int, int], levels: int, bed: Bed) -> float | None:
+    """Largest panel edge from ``top`` down to ``smallest``'s (0.5 mm steps) whose stack, the
+    template scaled to that edge (:func:`edge_overrides`: thinner panels, smaller hinges),
+    fits ``bed`` on ``grid`` at ``levels``; None if even the smallest does not. Scaling only
+    shrinks the pile gap and knuckles with the edge, so the smallest panel's sizes bound the
+    edge from above and each try's sizes bound the next. Cost: a few scalings."""
+    s = math.floor(min(top, largest_edge(smallest, grid, bed)) * 2) / 2
+    while s >= smallest.edge - 1e-9:
+        t = with_edge(tpl_name, overrides, s)
+        if fits(stack_size(t, grid, levels), bed):
+            return s
+        s = math.floor(min(s - 0.5, largest_edge(t, grid, bed)) * 2) / 2
+    return None
+
+
 @dataclass(frozen=True)
 class FitChoice:
     """What :func:`choose_fit` chose: piles, grid, panel edge, the predicted stack, and why."""
@@ -311,13 +327,15 @@ def choose_fit(n: int, tpl_name: str, overrides: list[str], bed: Bed,
     s_min = smallest_edge(tpl_name, overrides)
     if not fixed:
         best = None
+        smallest = with_edge(tpl_name, overrides, s_min)
         for k in counts:
             levels = predicted_levels(n, k) + extra_levels
-            if levels * base.pitch - base.gap > bed.height + 1e-9:
-                continue  # the height does not depend on the edge
-            for g in grids_for(k):
-                s = min(largest_edge(base, g, bed), base.edge)
-                if s >= s_min and (best is None or s > best[0]):
+            if stack_size(smallest, (1, 1), levels)[2] > bed.height + 1e-9:
+                continue  # too tall even with the smallest (thinnest) panels
+            for g in grids_for(k)[:3]:
+                s = _largest_scaled_edge(tpl_name, overrides, base.edge, smallest, g, levels,
+                                         bed)
+                if s is not None and (best is None or s > best[0]):
                     best = (s, k, g, levels)
         if best is not None:
             s, k, g, levels = best
@@ -351,8 +369,9 @@ def _cannot_fit(n: int, tpl_name: str, overrides: list[str], bed: Bed, counts: l
                  math.ceil((x - 2 * MARGIN_MM) / d) * math.ceil((y - 2 * MARGIN_MM) / w))
     plates = max(2, across * math.ceil(z / bed.height))
     what = "at the panel edge you gave" if fixed else "even at the template's smallest panel"
+    x, y, z = (math.ceil(v) for v in (x, y, z))  # rounded up: the bed named does fit
     return (f"{bed.text()}: the stack of {n} panels does not fit {what} ({edge:g} mm) in up to "
-            f"{max(counts)} piles; it needs a bed of at least {x:.0f} x {y:.0f} x {z:.0f} mm "
+            f"{max(counts)} piles; it needs a bed of at least {x} x {y} x {z} mm "
             f"({k} piles on a {g[0]}x{g[1]} grid), or about {plates} plates of this bed "
             "(splitting into plates is not built yet); use a larger printer, a thinner "
             "template (--set panel.thickness=...), or a coarser model (--pitch / --resolution)"

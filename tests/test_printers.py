@@ -24,6 +24,7 @@ from fabkit.printers import (
     scale_figures,
     smallest_edge,
     stack_size,
+    with_edge,
 )
 from fabkit.stacking.hamiltonian import hamiltonian_stacking
 from fabkit.surface.readers import load_surface
@@ -84,6 +85,21 @@ def test_choose_fit_fewest_piles_then_smaller_panels_then_refuses():
         choose_fit(34, "fdm-pla", [], Bed(50, 50, 50))
     with pytest.raises(InputError, match="at the panel edge you gave"):
         choose_fit(34, "fdm-pla", [], Bed(150, 150, 150), edge=80)
+
+
+def test_the_smallest_bed_a_refusal_names_fits_and_small_panels_are_chosen():
+    """The refusal's bed (rounded up) takes the stack; a bed too low for 50 mm panels gets
+    scaled small panels (thinner, so the stack is lower too)."""
+    import re
+
+    with pytest.raises(InputError) as exc:
+        choose_fit(34, "fdm-pla", [], Bed(50, 50, 50))
+    x, y, z = map(int, re.search(r"at least (\d+) x (\d+) x (\d+) mm", str(exc.value)).groups())
+    got = choose_fit(34, "fdm-pla", [], Bed(x, y, z))
+    assert fits(got.size, Bed(x, y, z))
+    low = choose_fit(34, "fdm-pla", [], Bed(100, 100, 40))
+    assert low.edge < 25 and fits(low.size, Bed(100, 100, 40))
+    assert with_edge("fdm-pla", [], low.edge).thickness < 6.25
 
 
 def test_build_reports_scale_and_fits_the_printer(tmp_path, capsys):
