@@ -667,6 +667,59 @@ def build_summary_lines(b: Build) -> list[str]:
     return lines + [material_line(b.material)]
 
 
-__all__ = ["DEFAULT_MODEL", "DEFAULT_TEMPLATE", "Build", "StackResult", "build",
-           "build_for_bed", "build_model", "build_summary_lines", "check_stack_options", "load",
-           "load_build", "parse_grid", "pile_count", "stack", "summary_lines"]
+# --- coupon ----------------------------------------------------------------------------------
+@dataclass
+class Coupon:
+    """A clearance test strip of a template's hinge: ``bodies`` (fabrication.coupon), the
+    sample ``clearances`` (mm) and the pin gap each sample measures (``measured``, by label
+    in 1/100 mm)."""
+
+    template: Template
+    clearances: list[float]
+    bodies: list
+    measured: dict[str, float]
+
+    def export(self, out: str | Path) -> dict:
+        """Write coupon.stl, coupon.3mf and coupon.json into ``out`` (replaced as a whole);
+        {file: triangles or None}."""
+        from fabkit.export.run import write_coupon
+
+        return write_coupon(self, Path(out))
+
+    def summary_lines(self) -> list[str]:
+        """What ``fabkit coupon`` prints: the samples and the measured gaps."""
+        return [f"coupon of {self.template.name}: {len(self.clearances)} samples, clearances "
+                + ", ".join(f"{v:g}" for v in self.clearances) + " mm (labels in 1/100 mm)",
+                "measured pin gap: " + ", ".join(f"{k}: {v:g}" for k, v in self.measured.items())]
+
+
+def coupon(template: str = DEFAULT_TEMPLATE, overrides: list[str] | None = None,
+           count: int = 7, step: float = 0.05) -> Coupon:
+    """The clearance coupon of ``template``: ``count`` samples ``step`` mm apart around its
+    radial clearance, each measured (the pin's least gap to the strip and to its flap).
+    Raises InputError for a count outside 1..25 or a step outside (0, 1] mm. Cost: one
+    boolean per sample and one distance query per pin."""
+    if not 1 <= count <= 25:
+        raise InputError(f"--count {count}: must be between 1 and 25")
+    if not 0 < step <= 1:
+        raise InputError(f"--step {step}: must be in (0, 1] mm")
+    from fabkit.fabrication.coupon import build_coupon, clearances
+    from fabkit.fabrication.template import load_template
+
+    tpl = load_template(template, overrides or [])
+    values = clearances(tpl, count, step)
+    bodies = build_coupon(tpl, values)
+    parts = {b.name: b.solid for b in bodies}
+    measured = {}
+    for c in values:
+        label = f"{round(c * 100):02d}"
+        pin = parts[f"pin-c{label}"]
+        measured[label] = round(min(pin.min_gap(parts["strip"], 2.0),
+                                    pin.min_gap(parts[f"flap-c{label}"], 2.0)), 4)
+    return Coupon(tpl, values, bodies, measured)
+
+
+__all__ = ["DEFAULT_MODEL", "DEFAULT_TEMPLATE", "Build", "Coupon", "StackResult", "build",
+           "build_for_bed", "build_model", "build_summary_lines", "check_stack_options",
+           "coupon", "load", "load_build", "parse_grid", "pile_count", "stack",
+           "summary_lines"]

@@ -3,12 +3,9 @@
 from __future__ import annotations
 
 import argparse
-from pathlib import Path
 
 from fabkit.cli import add_common
 from fabkit.cli.common import emit
-from fabkit.errors import InputError
-from fabkit.export.folder import atomic_output_dir, write_json
 from fabkit.parse import int_option
 
 
@@ -37,39 +34,12 @@ def register(subparsers) -> None:
 
 
 def run(args) -> int:
-    import numpy as np
+    from fabkit.pipeline import coupon
 
-    from fabkit.export.meshes import MeshCache, write_3mf, write_stl
-    from fabkit.fabrication.coupon import build_coupon, clearances
-    from fabkit.fabrication.template import load_template
-
-    if not 1 <= args.count <= 25:
-        raise InputError(f"--count {args.count}: must be between 1 and 25")
-    if not 0 < args.step <= 1:
-        raise InputError(f"--step {args.step}: must be in (0, 1] mm")
-    tpl = load_template(args.template, args.overrides)
-    values = clearances(tpl, args.count, args.step)
-    bodies = build_coupon(tpl, values)
-    parts = {b.name: b.solid for b in bodies}
-    names = [b.name for b in bodies]
-    measured = {}
-    strip = parts["strip"]
-    for c in values:
-        label = f"{round(c * 100):02d}"
-        pin = parts[f"pin-c{label}"]
-        measured[label] = round(min(pin.min_gap(strip, 2.0), pin.min_gap(parts[f"flap-c{label}"],
-                                                                         2.0)), 4)
-    cache = MeshCache(lambda k: parts[k])
-    eye = np.repeat(np.eye(4)[None], len(names), axis=0)
-    with atomic_output_dir(Path(args.out)) as tmp:
-        tris = write_stl(tmp / "coupon.stl", names, eye, cache, header="fabkit coupon")
-        write_3mf(tmp / "coupon.3mf", names, names, eye, cache, object_name="coupon")
-        write_json(tmp / "coupon.json", {"template": tpl.name, "clearances_mm": values,
-                                         "measured_pin_gap_mm": measured})
-    lines = [f"coupon of {tpl.name}: {len(values)} samples, clearances "
-             + ", ".join(f"{v:g}" for v in values) + " mm (labels in 1/100 mm)",
-             "measured pin gap: " + ", ".join(f"{k}: {v:g}" for k, v in measured.items()),
-             f"wrote {args.out}/coupon.stl ({tris} triangles), coupon.3mf, coupon.json"]
-    emit(args, "\n".join(lines), {"template": tpl.name, "clearances": values,
-                                  "measured": measured, "out": args.out})
+    c = coupon(args.template, args.overrides, args.count, args.step)
+    files = c.export(args.out)
+    lines = c.summary_lines() + [f"wrote {args.out}/coupon.stl ({files['coupon.stl']} "
+                                 "triangles), coupon.3mf, coupon.json"]
+    emit(args, "\n".join(lines), {"template": c.template.name, "clearances": c.clearances,
+                                  "measured": c.measured, "out": args.out})
     return 0

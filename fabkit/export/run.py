@@ -262,3 +262,26 @@ def export_all(asm: Assembly, out: Path, progress: Progress = SILENT, step: bool
 
 __all__ = ["BUILD_WRITERS", "STACK_WRITERS", "ExportOptions", "Writer", "body_colours",
            "export_all", "export_folder"]
+
+
+def write_coupon(coupon, out: Path) -> dict:
+    """The coupon folder (replaced as a whole): coupon.stl, coupon.3mf (the bodies side by side
+    as they print) and coupon.json (clearances and measured pin gaps); {file: triangles or
+    None}. Cost: one mesh per body."""
+    import numpy as np
+
+    from fabkit.export.folder import atomic_output_dir, write_json
+    from fabkit.export.meshes import MeshCache, write_3mf, write_stl
+
+    parts = {b.name: b.solid for b in coupon.bodies}
+    names = [b.name for b in coupon.bodies]
+    cache = MeshCache(lambda k: parts[k])
+    eye = np.repeat(np.eye(4)[None], len(names), axis=0)
+    with atomic_output_dir(Path(out)) as tmp:
+        tris = write_stl(tmp / "coupon.stl", names, eye, cache, header="fabkit coupon")
+        write_3mf(tmp / "coupon.3mf", names, names, eye, cache, object_name="coupon")
+        write_json(tmp / "coupon.json", {"template": coupon.template.name,
+                                         "clearances_mm": coupon.clearances,
+                                         "measured_pin_gap_mm": coupon.measured})
+    return {"coupon.stl": tris, "coupon.3mf": None, "coupon.json": None}
+
