@@ -13,7 +13,9 @@ from __future__ import annotations
 
 import numpy as np
 from build123d import Location, Solid
+from OCP.Bnd import Bnd_Box
 from OCP.BRepAlgoAPI import BRepAlgoAPI_Cut, BRepAlgoAPI_Fuse
+from OCP.BRepBndLib import BRepBndLib
 from OCP.BRepBuilderAPI import (
     BRepBuilderAPI_MakeFace,
     BRepBuilderAPI_MakePolygon,
@@ -80,9 +82,50 @@ def _evaluate(node: Node, cache: dict) -> TopoDS_Shape:
         first, *rest = [_shape(p, cache) for p in node.parts]
         return _boolean(BRepAlgoAPI_Fuse(), first, rest)
     if isinstance(node, Difference):
+        if isinstance(node.base, Union):
+            split = _by_placement(node, cache)
+            if split is not None:
+                first, *rest = split
+                return _boolean(BRepAlgoAPI_Fuse(), first, rest)
         cuts = [_shape(c, cache) for c in node.cuts]
         return _boolean(BRepAlgoAPI_Cut(), _shape(node.base, cache), cuts)
     raise TypeError(f"not a CSG node: {type(node).__name__}")
+
+
+def _by_placement(node: Difference, cache: dict) -> list[TopoDS_Shape] | None:
+    """(P_1 u ... u P_n) - C as pieces to fuse, grouped by placement: the parts and cuts
+    placed by one matrix M (a hinged side's knuckles, tabs and bore) become one piece
+    M (parts - cuts), evaluated in the local frame, so equal sides of different panel kinds
+    are evaluated once (cache); parts placed otherwise (the slab) stay as they are. Exact
+    when no cut meets a part of another group (a difference distributes over a union),
+    checked on bounding boxes; None (evaluate as written) otherwise."""
+    groups: dict = {}
+    for p in node.base.parts:
+        groups.setdefault(p.matrix if isinstance(p, Moved) else None, ([], []))[0].append(p)
+    for c in node.cuts:
+        if not isinstance(c, Moved) or c.matrix not in groups:
+            return None
+        groups[c.matrix][1].append(c)
+    boxes = {m: [_bbox(_shape(c, cache)) for c in cuts] for m, (_, cuts) in groups.items()}
+    for m, (parts, _) in groups.items():
+        for p in parts:
+            box = _bbox(_shape(p, cache))
+            if any(not box.IsOut(b) for h, bs in boxes.items() if h != m for b in bs):
+                return None
+    pieces = []
+    for m, (parts, cuts) in groups.items():
+        if m is None or not cuts:
+            pieces += [_shape(p, cache) for p in parts]
+            continue
+        local = Difference(Union(tuple(p.node for p in parts)), tuple(c.node for c in cuts))
+        pieces.append(_shape(Moved(local, m), cache))
+    return pieces
+
+
+def _bbox(shape: TopoDS_Shape) -> Bnd_Box:
+    box = Bnd_Box()
+    BRepBndLib.Add_s(shape, box)  # enlarged by the shape's tolerance: errs towards meeting
+    return box
 
 
 def _moved(shape: TopoDS_Shape, m: np.ndarray) -> TopoDS_Shape:
