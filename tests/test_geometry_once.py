@@ -20,8 +20,8 @@ from fabkit.fabrication.coupon import build_coupon, clearances
 from fabkit.fabrication.parts import PIN, Label, PartBuilder, SideSpec
 from fabkit.fabrication.template import load_template, template_names
 
-VOLUME_TOL = 0.005  # relative
-BBOX_TOL = 0.01  # mm
+VOLUME_TOL = 1e-6  # relative (measured: 7e-10 at worst, both templates)
+BBOX_TOL = 1e-5  # mm (measured: 3e-9 at worst)
 
 
 def _panel_kinds(tpl) -> list[tuple]:
