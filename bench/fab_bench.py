@@ -27,7 +27,7 @@ CASES = (("mountain-34", 2, "fdm-pla", True), ("table-154", 4, "fdm-pla", False)
          ("mountain-34", 2, "sls-nylon", False))
 """(model, piles, template, also with STEP)."""
 QUICK = (("mountain-34", 2, "fdm-pla", False),)
-CHECK_ORDER = ("solids", "stacked", "hinge clearance", "folded", "shape", "printable", "motion")
+CHECK_ORDER = ("solids", "stacked", "hinge clearance", "folded", "shape", "printable", "unfold")
 
 
 def run(model: str, k: int, template: str, step: bool, folder: Path) -> dict:

@@ -54,7 +54,6 @@ if TYPE_CHECKING:
 DEFAULT_MODEL = "mountain-34"
 DEFAULT_TEMPLATE = "fdm-pla"
 DEFAULT_TIME_LIMIT = 60.0
-DEFAULT_MOTION_STEPS = 12
 STACKINGS_TRIED = 4
 """How many of the solver's best stackings :func:`build` tries for a clean folded state."""
 
@@ -377,7 +376,6 @@ class Build:
     exact: dict = field(default_factory=dict)  # stacking.exactness of ``stacking``
     timings: dict = field(default_factory=dict)
     checks: ChecksReport | None = None
-    motion_steps: int = DEFAULT_MOTION_STEPS
     motion: bool = True
     exports: dict = field(default_factory=dict)  # {file: count} of the last export
     plan: Plan | None = None  # the unfolding plan (unfold.json), filled by :meth:`check`
@@ -391,18 +389,15 @@ class Build:
     def surface(self) -> QuadSurface:
         return self.stacking.surface
 
-    def check(self, motion_steps: int = DEFAULT_MOTION_STEPS, motion: bool = True,
-              progress: Progress = SILENT, replay: str | Path | None = None) -> ChecksReport:
+    def check(self, motion: bool = True, progress: Progress = SILENT,
+              replay: str | Path | None = None) -> ChecksReport:
         """Run every check of ``fabkit.checks.run.CHECKS`` on the assembly; returns the
-        report (also kept as ``self.checks`` for :meth:`export`). ``motion``: sample the
-        straight unfolding in ``motion_steps`` steps, and plan the unfolding
-        (``self.plan``, written as unfold.json; the "unfold" check replays it), or with
-        ``replay`` (a build folder) replay its unfold.json from the files instead. Cost: the
-        checks' plus the planner's work budget (seconds to about a minute)."""
+        report (also kept as ``self.checks`` for :meth:`export`). ``motion``: plan the
+        unfolding (``self.plan``, written as unfold.json; the "unfold" check replays it), or
+        with ``replay`` (a build folder) replay its unfold.json from the files instead. Cost:
+        the checks' plus the planner's work budget (seconds to about a minute)."""
         from fabkit.checks.run import CheckOptions, run_report
 
-        if motion_steps < 2:
-            raise InputError(f"--motion-steps {motion_steps}: must be at least 2")
         extra: dict = {}
         if motion and replay is not None:  # fabkit check: replay the folder's unfold.json
             from fabkit.unfolding import replay_for_check
@@ -419,10 +414,9 @@ class Build:
             self.plan = None
             self.motion_record = {"planned": False, "note": "--no-motion: no unfolding plan"}
         t = time.perf_counter()
-        self.checks = run_report(self.assembly, CheckOptions(progress=progress,
-                                                             motion_steps=motion_steps,
-                                                             motion=motion, extra=extra))
-        self.motion_steps, self.motion = motion_steps, motion
+        self.checks = run_report(self.assembly, CheckOptions(progress=progress, motion=motion,
+                                                             extra=extra))
+        self.motion = motion
         self.timings["checks"] = time.perf_counter() - t
         return self.checks
 
@@ -432,8 +426,6 @@ class Build:
         argv = ["fabkit", "build", *self.result.stack_argv(), "--template", self.template_name]
         for kv in self.overrides:
             argv += ["--set", kv]
-        if self.motion_steps != DEFAULT_MOTION_STEPS:
-            argv += ["--motion-steps", str(self.motion_steps)]
         if not self.motion:
             argv.append("--no-motion")
         if not step:

@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import dataclasses
-
 import numpy as np
 import pytest
 from helpers import strip_stacking
@@ -14,7 +12,6 @@ from fabkit.checks.run import checks_dict, failed, run_checks
 from fabkit.checks.solids import (
     check_folded,
     check_hinges,
-    check_motion,
     check_solids,
     check_stacked,
 )
@@ -38,11 +35,10 @@ def l14(tpl):
 
 
 def test_good_product_passes_every_check(l14):
-    results = run_checks(l14, motion_steps=6)
+    results = run_checks(l14)
     assert not failed(results), [r.line() for r in results]
     names = [r.name for r in results]
-    assert names == ["solids", "stacked", "hinge clearance", "folded", "shape", "printable",
-                     "motion"]
+    assert names == ["solids", "stacked", "hinge clearance", "folded", "shape", "printable"]
     hinge = results[2].measured
     assert hinge["radial_min_median_max_mm"][0] >= 0.3 - 1e-4
     assert hinge["axial_min_median_max_mm"][0] == pytest.approx(0.3, abs=1e-4)
@@ -54,9 +50,8 @@ def test_good_product_passes_every_check(l14):
 
 def test_bridges_between_three_piles_pass(tpl):
     asm = build_assembly(strip_stacking(3, "side"), tpl)
-    results = run_checks(asm, motion_steps=4)
+    results = run_checks(asm)
     assert not failed(results)
-    assert results[-1].ok  # flat strip: nothing turns, nothing collides
 
 
 def test_pin_moved_into_its_neighbouring_knuckle_fails(l14):
@@ -101,11 +96,9 @@ def test_two_panels_on_one_level_fail(tpl):
     assert any("panel-0000 x panel-0002" in w for w in r.worst)
 
 
-def test_folded_state_and_motion_are_measured(l14):
+def test_folded_state_is_measured(l14):
     f = check_folded(l14)
     assert f.ok and "lattice_mismatch" in f.measured
-    m = check_motion(l14, steps=6)
-    assert m.fails is False and m.measured["steps"] == 6
 
 
 def test_pin_moved_into_its_knuckles_fails_the_folded_check(l14):
@@ -129,23 +122,6 @@ def test_broad_phase_finds_exactly_the_touching_boxes():
 
 
 # ---------------------------------------------------------------- negative tests: motion, solids
-
-
-@pytest.mark.parametrize("turn, collides", [(np.pi, True), (-np.pi, False)])
-def test_motion_finds_a_child_swung_through_its_parent(tpl, turn, collides):
-    """A flat strip of side folds, hinge 0 told to end half a turn away: towards the panels'
-    backs (its axis lies beyond their fronts) the child sweeps through its parent, which the
-    motion check must report with the pair and the step; towards the fronts it clears."""
-    asm = build_assembly(strip_stacking(3, "side"), tpl)
-    ax = asm.axes[0]
-    asm.axes[0] = dataclasses.replace(ax, folded_angle=ax.stacked_angle + turn)
-    r = check_motion(asm, steps=4)
-    assert r.fails is False  # a finding, never a failure of `fabkit check`
-    if collides:
-        assert not r.ok and r.measured["first_collision_t"] == 0.75
-        assert r.worst and "panel-0000 x panel-0001" in r.worst[0]
-    else:
-        assert r.ok and r.measured["first_collision_t"] is None and r.worst == []
 
 
 def test_solids_fail_on_an_empty_part(l14):

@@ -43,7 +43,6 @@ def _imported(argv: list[str]) -> tuple[int, set[str], str]:
     (["stack", "l-14", "--grid", "9x9", "--json"], 2),
     (["build", "l-14", "--template", "no-such-template"], 2),
     (["build", "l-14", "--set", "hinge.pin_diameter=99"], 2),
-    (["build", "l-14", "--motion-steps", "1"], 2),
     (["check", "/nonexistent-folder"], 2),
     (["bench", "--no-such-option"], 2),
 ])

@@ -88,8 +88,7 @@ def test_exports_are_deterministic(tmp_path):
 def test_cli_build_then_check(tmp_path, capsys):
     out = tmp_path / "run"
     rc = main(["build", "l-14", "--piles", "1", "--inexact", "--out", str(out), "--no-step",
-               "--quiet",
-               "--motion-steps", "4"])
+               "--quiet"])
     assert rc == 0, capsys.readouterr()
     for f in ("stacked.stl", "stacked.3mf", "folded.stl", "bom.csv", "checks.json",
               "stacking.json", "template.json", "unfold.json"):

@@ -70,7 +70,7 @@ def built(tmp_path_factory):
         # --no-motion: l-14 in 2 piles has no unfolding plan yet (the build then exits 1,
         # issue 10.4); this test is about the folder's files and run.json
         code = main(["build", "l-14", "--piles", "2", "--seed", "0", "--no-step", "--quiet",
-                     "--motion-steps", "6", "--no-motion", "--out", str(out)])
+                     "--no-motion", "--out", str(out)])
     assert code == 0, text.getvalue()
     return out, text.getvalue()
 

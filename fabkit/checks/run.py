@@ -18,7 +18,6 @@ from fabkit.checks.solids import (
     CheckResult,
     check_folded,
     check_hinges,
-    check_motion,
     check_solids,
     check_stacked,
 )
@@ -46,11 +45,11 @@ def _staged(result: CheckResult) -> CheckResult:
 
 @dataclass(frozen=True)
 class CheckOptions:
-    """What the checks may vary: progress, the motion sampling, which checks to skip.
+    """What the checks may vary: progress, which checks to skip (``motion``: the unfolding
+    plan's check),
     Add a field here when a new check needs an option (with a default)."""
 
     progress: Progress = SILENT
-    motion_steps: int = 12
     motion: bool = True
     folded: bool = True
     extra: dict = field(default_factory=dict)  # e.g. a plan or a printer, by the check's name
@@ -83,10 +82,6 @@ def _printable(asm: Assembly, o: CheckOptions) -> CheckResult:
     return _staged(check_printable(asm, o.progress))
 
 
-def _motion(asm: Assembly, o: CheckOptions) -> CheckResult | None:
-    return check_motion(asm, steps=o.motion_steps, progress=o.progress) if o.motion else None
-
-
 def _unfold(_asm: Assembly, o: CheckOptions) -> CheckResult | None:
     """The unfolding plan's check (fabkit.checks.replay), computed by its caller: the build
     plans and replays in memory (fabkit.unfolding), ``fabkit check`` replays
@@ -94,10 +89,9 @@ def _unfold(_asm: Assembly, o: CheckOptions) -> CheckResult | None:
     return o.extra.get("unfold") if o.motion else None
 
 
-CHECKS: list[Check] = [_solids, _stacked, _hinges, _folded, _shape, _printable, _motion,
-                       _unfold]
+CHECKS: list[Check] = [_solids, _stacked, _hinges, _folded, _shape, _printable, _unfold]
 """The checks of a build, in the order they run and are listed: solids, stacked, hinge
-clearance, folded, shape, printable, motion, unfold. Append a function ``(asm, options) ->
+clearance, folded, shape, printable, unfold. Append a function ``(asm, options) ->
 CheckResult | None`` (None: skipped by the options)."""
 
 
@@ -157,10 +151,10 @@ def run_report(asm: Assembly, options: CheckOptions = CheckOptions()) -> ChecksR
                         asm.template.summary())
 
 
-def run_checks(asm: Assembly, progress: Progress = SILENT, motion_steps: int = 12,
-               motion: bool = True, folded: bool = True) -> list[CheckResult]:
+def run_checks(asm: Assembly, progress: Progress = SILENT, motion: bool = True,
+               folded: bool = True) -> list[CheckResult]:
     """The results of :func:`run_report` as a list (in the order of :data:`CHECKS`)."""
-    return run_report(asm, CheckOptions(progress, motion_steps, motion, folded)).results
+    return run_report(asm, CheckOptions(progress, motion, folded)).results
 
 
 def failed(results: list[CheckResult]) -> list[CheckResult]:

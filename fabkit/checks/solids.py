@@ -8,13 +8,12 @@
   the process's min_clearance, which catches a hand-edited zero clearance).
 - :func:`check_folded`: the 3D state (unfold_frames t = 1): no overlaps; also the mismatch of
   panel centres against the ideal lattice (hinged and cut edges), measured and reported.
-- :func:`check_motion`: the straight unfolding sampled in steps: the first colliding pairs and
-  their angle, or none. A reported finding, not a failure (see docs in the result).
+
+The unfolding motion is checked by the replay of its plan (checks/replay.py, "unfold").
 """
 
 from __future__ import annotations
 
-import math
 import time
 from dataclasses import dataclass, field
 
@@ -308,51 +307,3 @@ def check_folded(asm: Assembly, progress: Progress = SILENT) -> CheckResult:
                 "touching": int((gaps <= GAP_TOL).sum()) - int(len(over)),
                 "lattice_mismatch": lattice_mismatch(asm, frames)}
     return CheckResult("folded", not worst, measured, worst, seconds=time.perf_counter() - t0)
-
-
-# --- 5. motion -------------------------------------------------------------------------------
-def check_motion(asm: Assembly, steps: int = 12, progress: Progress = SILENT,
-                 time_budget: float = 60.0) -> CheckResult:
-    """The straight unfolding (every hinge turned together, fraction t of its angle change),
-    sampled at t = 1/steps ... (steps-1)/steps: the first step where bodies overlap, its pairs
-    and angle, or none. Reported as a finding (fails=False): single-axis offset hinges turned
-    together sweep whole subtrees through their piles, so this does not fail `fabkit check`."""
-    t0 = time.perf_counter()
-    first = None
-    done = 0
-    worst: list[str] = []
-    with progress.step("motion", total=steps - 1) as advance:
-        for k in range(1, steps):
-            t = k / steps
-            frames = asm.panel_frames(t)
-            pairs, gaps, vols, _ = overlap_check(asm, frames, SILENT, "motion pairs")
-            done = k
-            over = np.flatnonzero(vols > VOLUME_TOL)
-            advance(1)
-            if len(over):
-                order = over[np.argsort(-vols[over], kind="stable")]
-                first = t
-                for n in order[:20].tolist():
-                    i, j = (int(x) for x in pairs[n])
-                    worst.append(f"t={t:.3f}: {asm.bodies[i].name} x {asm.bodies[j].name} "
-                                 f"overlap {vols[n]:.4g} mm^3 (their hinges turned "
-                                 f"{_turn(asm, i, t):.0f} / {_turn(asm, j, t):.0f} deg)")
-                break
-            if time.perf_counter() - t0 > time_budget:
-                break
-    measured = {"steps": steps, "sampled_to_t": round(done / steps, 4),
-                "first_collision_t": first,
-                "collisions_at_first": len(worst)}
-    return CheckResult("motion", first is None, measured, worst, fails=False,
-                       seconds=time.perf_counter() - t0)
-
-
-def _turn(asm: Assembly, body: int, t: float) -> float:
-    b = asm.bodies[body]
-    if b.kind == "pin":
-        ax = asm.axes[b.index]
-    else:
-        ax = next((a for a in asm.axes if a.child == b.panel), None)
-        if ax is None:
-            return 0.0
-    return math.degrees(t * (ax.folded_angle - ax.stacked_angle))

@@ -16,9 +16,7 @@ from fabkit.cli.stack_cmd import (
     check_input_outside_out,
     check_stack_options,
 )
-from fabkit.errors import InputError
-from fabkit.parse import int_option
-from fabkit.pipeline import DEFAULT_MODEL, DEFAULT_MOTION_STEPS, DEFAULT_TEMPLATE
+from fabkit.pipeline import DEFAULT_MODEL, DEFAULT_TEMPLATE
 
 
 def register(subparsers) -> None:
@@ -46,12 +44,9 @@ def register(subparsers) -> None:
                    help="override a template field, e.g. --set hinge.pin_diameter=2.6 "
                    "(repeatable)")
     p.add_argument("--no-report", action="store_true", help="skip pictures and report.html")
-    p.add_argument("--motion-steps", type=int_option, default=DEFAULT_MOTION_STEPS,
-                   help="samples of the straight unfolding for the motion check (default "
-                   f"{DEFAULT_MOTION_STEPS})")
     p.add_argument("--no-step", action="store_true", help="skip the STEP exports (faster)")
     p.add_argument("--no-motion", action="store_true",
-                   help="skip the motion check and the unfolding plan (no unfold.json)")
+                   help="skip the unfolding plan (no unfold.json)")
     p.add_argument("--bed", metavar="WxDxH",
                    help="build volume in mm, e.g. 256x256x256: the build chooses the piles, "
                    "grid and panel edge so that the stack fits with a 5 mm margin")
@@ -78,8 +73,6 @@ def run(args) -> int:
     check_stack_options(args)
     check_output_dir(Path(args.out))  # refuse a bad --out before the work, not after
     check_input_outside_out(args)
-    if args.motion_steps < 2:
-        raise InputError(f"--motion-steps {args.motion_steps}: must be at least 2")
     bed = resolve_bed(args.bed, args.printer)
     if args.panel is not None:  # the edge, and the small-panel scaling where it must
         args.overrides = edge_overrides(args.template, args.overrides, args.panel)
@@ -90,8 +83,7 @@ def run(args) -> int:
                     args.overrides, bed=bed, panel=args.panel, grid=args.grid,
                     seed=args.seed, time_limit=args.time_limit, progress=progress,
                     workers=args.workers, exact=not args.inexact, max_height=args.max_height)
-    report = b.check(motion_steps=args.motion_steps, motion=not args.no_motion,
-                     progress=progress)
+    report = b.check(motion=not args.no_motion, progress=progress)
     files = b.export(args.out, step=not args.no_step, report=not args.no_report,
                      progress=progress)
     lines = build_summary_lines(b) + [r.line() for r in report.results]

@@ -11,8 +11,7 @@ import argparse
 
 from fabkit.cli import add_common
 from fabkit.cli.common import TerminalProgress, emit
-from fabkit.errors import InputError
-from fabkit.parse import int_option, path_option
+from fabkit.parse import path_option
 
 
 def register(subparsers) -> None:
@@ -23,16 +22,14 @@ def register(subparsers) -> None:
         "and check them with manifold3d: every body a valid closed manifold; stacked state "
         "without intersections and with the template's gap between bodies not joined by a "
         "hinge; pin-to-knuckle radial and axial clearance of every hinge; the folded 3D state "
-        "without overlaps; the straight unfolding (a reported finding, not a failure).",
+        "without overlaps; the replay of the unfolding plan (unfold.json).",
         formatter_class=argparse.RawDescriptionHelpFormatter,
         epilog="examples:\n  fabkit check out/\n  fabkit check out/m34 --no-motion --json\n",
     )
     p.add_argument("dir", metavar="DIR", type=path_option,
                    help="a folder written by 'fabkit build'")
-    p.add_argument("--motion-steps", type=int_option, default=12,
-                   help="samples of the straight unfolding (default 12)")
     p.add_argument("--no-motion", action="store_true",
-                   help="skip the motion check and the replay of unfold.json")
+                   help="skip the replay of unfold.json")
     add_common(p)
     p.set_defaults(func=run)
 
@@ -40,12 +37,9 @@ def register(subparsers) -> None:
 def run(args) -> int:
     from fabkit.pipeline import load_build
 
-    if args.motion_steps < 2:
-        raise InputError(f"--motion-steps {args.motion_steps}: must be at least 2")
     progress = TerminalProgress(enabled=not (args.quiet or args.json))
     b = load_build(args.dir, progress=progress)
-    report = b.check(motion_steps=args.motion_steps, motion=not args.no_motion,
-                     progress=progress, replay=args.dir)
+    report = b.check(motion=not args.no_motion, progress=progress, replay=args.dir)
     b.rewrite_checks(args.dir)
     lines = [f"{args.dir}: {b.stacking.n} panels, {len(b.stacking.hinges)} hinges, template "
              f"{b.template.name}"]
