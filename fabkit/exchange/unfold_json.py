@@ -79,6 +79,15 @@ def _number(x, where: str) -> float:
     return float(x)
 
 
+def _objects(d: dict, key: str, where: str, fields: str):
+    """(where, entry) for every entry of the list ``d[key]``, each checked to be a JSON object
+    (InputError naming ``key[i]`` and the ``fields`` it needs otherwise)."""
+    for i, x in enumerate(d[key]):
+        w = f"{where}: {key}[{i}]"
+        _need(isinstance(x, dict), w, f"must be an object with {fields}")
+        yield w, x
+
+
 def plan_from_dict(d, where: str = "unfold.json") -> Plan:
     """A :class:`Plan` from the file's JSON object; InputError naming the first bad field."""
     _need(isinstance(d, dict), where, "must be a JSON object")
@@ -88,15 +97,11 @@ def plan_from_dict(d, where: str = "unfold.json") -> Plan:
     for key in ("bodies", "hinges", "steps", "frames"):
         _need(isinstance(d.get(key), list), f"{where}: {key}", "must be a list")
     bodies = []
-    for i, b in enumerate(d["bodies"]):
-        w = f"{where}: bodies[{i}]"
-        _need(isinstance(b, dict), w, "must be an object with name and carrier")
+    for w, b in _objects(d, "bodies", where, "name and carrier"):
         bodies.append((_name(b.get("name"), f"{w}.name"), _name(b.get("carrier"),
                                                                  f"{w}.carrier")))
     hinges = []
-    for i, h in enumerate(d["hinges"]):
-        w = f"{where}: hinges[{i}]"
-        _need(isinstance(h, dict), w, "must be an object with name, parent, child, axis")
+    for w, h in _objects(d, "hinges", where, "name, parent, child, axis"):
         axis = h.get("axis")
         _need(isinstance(axis, list) and len(axis) == 2
               and all(isinstance(p, list) and len(p) == 3 for p in axis), f"{w}.axis",
@@ -115,9 +120,7 @@ def plan_from_dict(d, where: str = "unfold.json") -> Plan:
               f"must hold one angle per hinge ({len(hinges)})")
         rows.append([_number(x, w) for x in row])
     steps = []
-    for i, s in enumerate(d["steps"]):
-        w = f"{where}: steps[{i}]"
-        _need(isinstance(s, dict), w, "must be an object with text and frames")
+    for w, s in _objects(d, "steps", where, "text and frames"):
         fr = s.get("frames")
         _need(isinstance(fr, list) and len(fr) == 2
               and all(isinstance(x, int) and not isinstance(x, bool) for x in fr)
