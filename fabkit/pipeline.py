@@ -359,10 +359,11 @@ class Build:
     """The solids of one stacking with one template, and what was done with them.
 
     ``stacking`` is the stacking built (``stacking_rank`` 1 = the solver's best; higher when
-    the best did not fold cleanly), ``metrics`` its figures of merit; ``assembly`` the placed
-    bodies in the stacked state; ``checks`` the last :meth:`check` report; ``timings``
-    seconds per step (stack, build, checks, export, pictures, total). Developers add computed
-    parts of a build (the unfolding plan, printer fit) as fields here, filled in :func:`build`.
+    the best did not fold cleanly, or had no unfolding plan: :meth:`check`), ``metrics`` its
+    figures of merit; ``assembly`` the placed bodies in the stacked state; ``checks`` the
+    last :meth:`check` report; ``timings`` seconds per step (stack, build, checks, export,
+    pictures, total). Developers add computed parts of a build (the unfolding plan, printer
+    fit) as fields here, filled in :func:`build`.
     """
 
     result: StackResult
@@ -404,11 +405,13 @@ class Build:
 
             extra["unfold"] = replay_for_check(Path(replay), progress)
         elif motion:  # plan the unfolding (fabkit.motion): unfold.json and the "unfold" check
-            from fabkit.unfolding import plan_for_build
+            from fabkit.unfolding import plan_with_alternatives
 
             t = time.perf_counter()
-            self.plan, extra["unfold"], self.motion_record = plan_for_build(self.assembly,
-                                                                            progress)
+            self.plan, extra["unfold"], self.motion_record, rank, asm = plan_with_alternatives(
+                self.assembly, self._alternatives(), progress)
+            if rank is not None:  # the first stacking did not plan: a next-best one did
+                self._take(rank, asm)
             self.timings["plan"] = time.perf_counter() - t
         else:
             self.plan = None
@@ -419,6 +422,39 @@ class Build:
         self.motion = motion
         self.timings["checks"] = time.perf_counter() - t
         return self.checks
+
+    def _alternatives(self):
+        """(rank, make) of the solver's stackings after this one: ``make()`` builds the
+        rank's assembly, or None when its folded state is not clean (issue 10.4)."""
+        from fabkit.checks.solids import check_folded
+        from fabkit.fabrication.assembly import build_assembly
+
+        for rank, alt in enumerate(self.result.alternatives, start=2):
+            if rank <= self.stacking_rank:
+                continue
+
+            def make(alt=alt):
+                a = build_assembly(alt, self.template)
+                return a if check_folded(a).ok else None
+            yield rank, make
+
+    def _take(self, rank: int, asm) -> None:
+        """Switch this build to the solver's stacking of ``rank`` (its assembly ``asm``):
+        its metrics, exactness, scale and material figures (motion planning, issue 10.4;
+        pipeline.py is lib's, this is the one place the build changes its stacking after
+        :func:`build`)."""
+        from fabkit.material import material_figures
+        from fabkit.printers import scale_figures
+        from fabkit.stacking.exactness import exactness
+        from fabkit.stacking.metrics import compute_metrics
+
+        st = asm.stacking
+        self.metrics, self.exact = compute_metrics(st), exactness(st).as_dict()
+        self.stacking = replace(st, metrics=self.metrics)
+        self.assembly = replace(asm, stacking=self.stacking)
+        self.stacking_rank = rank
+        self.scale = scale_figures(self.assembly, self.bed)
+        self.material = material_figures(self.assembly, self.scale["stack_size_mm"][2])
 
     def argv(self, out: str | Path | None = None, step: bool = True,
              report: bool = True) -> list[str]:
@@ -645,8 +681,9 @@ def build_summary_lines(b: Build) -> list[str]:
              f"pile gap {tpl.pile_gap:.3g}, pin {2 * tpl.pin_radius:g}, knuckle "
              f"{2 * tpl.knuckle_radius:.3g} mm); {asm.builder.kinds_built} panel kinds"]
     if b.stacking_rank > 1:
-        lines.append(f"stacking: the solver's number {b.stacking_rank} (the better ones do not "
-                     "fold cleanly)")
+        why = ("no unfolding plan was found for the better ones" if
+               b.motion_record.get("first_blocked") else "the better ones do not fold cleanly")
+        lines.append(f"stacking: the solver's number {b.stacking_rank} ({why})")
     r = b.result
     from fabkit.material import material_line
     from fabkit.printers import scale_line

@@ -21,6 +21,10 @@ from fabkit.progress import SILENT, Progress
 
 PLAN_MAX_PANELS = 500
 """Larger models skip the planner until it scales (issue 10.6)."""
+ALTERNATIVES_TRIED = 3
+"""Next-best stackings planned when the first is blocked (issue 10.4)."""
+ALTERNATIVE_BUDGET = 60_000
+"""Work budget of the planner for each of those (the first stacking has the full one)."""
 
 
 def plan_for_build(asm: Assembly, progress: Progress = SILENT,
@@ -85,3 +89,39 @@ def replay_for_check(d, progress: Progress = SILENT) -> CheckResult:
     return CheckResult("unfold", False, {"planned": False},
                        [f"{d / 'unfold.json'}: not found; rebuild the folder with 'fabkit "
                         "build'"])
+
+
+def plan_with_alternatives(asm: Assembly, alternatives, progress: Progress = SILENT,
+                           budget: int = DEFAULT_BUDGET):
+    """:func:`plan_for_build` of ``asm``; when it is blocked, of the solver's next-best
+    stackings in rank order (at most :data:`ALTERNATIVES_TRIED`, each with
+    :data:`ALTERNATIVE_BUDGET` work units), the first that plans winning.
+
+    ``alternatives``: (rank, make) pairs, ``make()`` the rank's assembly or None when it
+    does not fold cleanly (not counted as tried). Returns (plan or None, "unfold" result,
+    run.json "motion" record, the rank planned (None: the first), its assembly). When none
+    plans, the result is the first stacking's, naming its blocking hinges, and the record
+    lists what each alternative reached. Cost: up to ``budget`` + 3 x 60 000 work units."""
+    plan, res, record = plan_for_build(asm, progress, budget)
+    if plan is not None or not record.get("blocked"):
+        return plan, res, record, None, asm
+    tried = []
+    for rank, make in alternatives:
+        if len(tried) >= ALTERNATIVES_TRIED:
+            break
+        alt = make()
+        if alt is None:
+            continue
+        p2, r2, rec2 = plan_for_build(alt, progress, ALTERNATIVE_BUDGET)
+        tried.append({"stacking_rank": rank, "planned": p2 is not None,
+                      "blocked": len(rec2.get("blocked") or [])})
+        if p2 is not None:
+            rec2["first_blocked"] = record["blocked"]
+            rec2["alternatives_tried"] = tried
+            r2.measured["stacking_rank"] = rank
+            return p2, r2, rec2, rank, alt
+    record["alternatives_tried"] = tried
+    if tried:
+        res.worst.append(f"the next {len(tried)} stackings of the solver do not plan either "
+                         f"(ranks {', '.join(str(t['stacking_rank']) for t in tried)})")
+    return plan, res, record, None, asm

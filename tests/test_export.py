@@ -94,7 +94,7 @@ def test_cli_build_then_check(tmp_path, capsys):
               "stacking.json", "template.json", "unfold.json"):
         assert (out / f).is_file(), f
     data = json.loads((out / "checks.json").read_text())
-    assert data["ok"] and len(data["checks"]) == 8
+    assert data["ok"] and len(data["checks"]) == 7
     assert data["checks"][-1]["name"] == "unfold" and data["checks"][-1]["status"] == "ok"
     assert main(["check", str(out), "--quiet", "--no-motion"]) == 0
     text = capsys.readouterr().out

@@ -218,6 +218,47 @@ def test_build_without_a_plan_names_the_blocking_hinges(built):
     assert any(("blocked at" in w or "work budget" in w) and "hinge-" in w for w in res.worst)
 
 
+def _blocked_accordion():
+    """The accordion with a copy of panel 2 bolted on above panel 1, riding on the root: in
+    the way of every turn (no plan)."""
+    from dataclasses import replace
+
+    asm2 = build_assembly(strip_stacking(3, "valley"), load_template("fdm-pla"))
+    lift = np.eye(4)
+    lift[2, 3] = asm2.template.pitch
+    asm2.bodies.append(replace(asm2.bodies[2], name="panel-0009", panel=0,
+                               local=np.linalg.inv(asm2.frames[0]) @ asm2.frames[2] @ lift))
+    return asm2
+
+
+def test_a_blocked_stacking_falls_back_to_the_next_that_plans(built, monkeypatch):
+    """Issue 10.4: the first stacking has no plan; the next-best ones are tried in rank order
+    (one that does not fold cleanly is skipped, not counted) and the first that plans wins;
+    when none does, the first's blocking hinges are named and the tries are listed."""
+    import fabkit.unfolding as uf
+
+    asm, _, _ = built
+    monkeypatch.setattr(uf, "ALTERNATIVE_BUDGET", 20_000)
+    blocked = _blocked_accordion()
+    made = []
+
+    def alts(*found):
+        for rank, a in found:
+            yield rank, (lambda a=a, rank=rank: made.append(rank) or a)
+
+    plan, res, record, rank, got = uf.plan_with_alternatives(
+        blocked, alts((2, None), (3, asm)), budget=20_000)
+    assert plan is not None and res.ok and rank == 3 and got is asm and made == [2, 3]
+    assert record["first_blocked"] and record["alternatives_tried"] == [
+        {"stacking_rank": 3, "planned": True, "blocked": 0}]
+    plan, res, record, rank, got = uf.plan_with_alternatives(
+        blocked, alts((2, _blocked_accordion())), budget=20_000)
+    assert plan is None and not res.ok and rank is None and got is blocked
+    assert any("panel-0009" in w for w in res.worst)
+    assert "do not plan either (ranks 2)" in res.worst[-1]
+    assert record["alternatives_tried"][0]["planned"] is False
+
+
 def test_large_models_skip_the_planner_with_a_note(built, monkeypatch):
     import fabkit.unfolding as bs
 

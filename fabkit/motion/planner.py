@@ -72,9 +72,11 @@ DEFAULT_BUDGET = 150_000
 """Work units (frame tests + booleans) for the whole search, restarts included: about a minute
 on an idle core (a unit is one frame's broad phase or one manifold3d boolean, 0.2-0.5 ms)."""
 RESTARTS = 3
-MAX_REPAIRS = 2
-"""Fold-back repairs per hinge and search (bounds the non-monotone moves)."""
 """Searches after the first, each with the hinges that blocked before moved to the front."""
+MAX_REPAIRS = 2
+"""Repairs (fold-backs and nudges) per hinge and search (bounds the non-monotone moves)."""
+NUDGES = (math.radians(5.0), math.radians(15.0), math.radians(30.0))
+"""Small turns of a neighbouring hinge tried to clear a scrape (radians)."""
 
 
 class MotionBlocked(Exception):
@@ -297,20 +299,28 @@ def _path(scene: Scene, panel: int) -> list[int]:
 
 
 def _repair(scene: Scene, s: _Search, h: int, hit: _Hit) -> int | None:
-    """Fold back one hinge near the collision that blocks h, so that h can turn all the way.
+    """Move one hinge near the collision that blocks h, so that h can turn all the way.
 
     The candidates are the hinges between the colliding moving body and h (folding them back
-    makes h's subtree more compact) and between the static body and the hinges the two share
-    (folding them back takes the obstacle away), nearest first; each is tried back by one
-    45-degree waypoint at a time. Returns the hinge folded back (to be opened again later)
+    makes h's subtree more compact), between the static body and the hinges the two share
+    (folding them back takes the obstacle away) and above h up to that shared part (they turn
+    h with its subtree against the obstacle), nearest first. Each opened candidate is
+    first tried back by one 45-degree waypoint at a time; then every candidate is *nudged*
+    by NUDGES degrees either way (forward towards its own 3D angle, or back): a panel scraping
+    its pile neighbour by a cubic millimetre in the first degrees is usually cleared by its
+    neighbour turning a few degrees first. Returns the hinge moved (to be finished later)
     after committing both moves (h all the way, or at least to a waypoint past where it was
     stuck), or None with the search state unchanged."""
     mov_path = _path(scene, int(scene.carrier[hit.a]))
     mov_path = mov_path[:mov_path.index(h)] if h in mov_path else []
-    sta_path = _path(scene, int(scene.carrier[hit.b]))
+    sta_full = _path(scene, int(scene.carrier[hit.b]))
     common = set(_path(scene, int(scene.tree.child[h]))) | {h}
-    sta_path = [d for d in sta_path if d not in common]
-    for d in mov_path + sta_path:
+    sta_path = [d for d in sta_full if d not in common]
+    # and the hinges above h up to where the two bodies' paths meet: they turn h's whole
+    # subtree against the static body
+    above = [d for d in _path(scene, int(scene.tree.parent[h])) if d not in set(sta_full)]
+    cands = mov_path + sta_path + above
+    for d in cands:
         a = float(s.q[d])
         if abs(a) < 1e-12:
             continue
@@ -318,26 +328,45 @@ def _repair(scene: Scene, s: _Search, h: int, hit: _Hit) -> int | None:
         backs = [sign * WAYPOINT * j for j in range(int(abs(a) / WAYPOINT + 1e-9), -1, -1)
                  if abs(sign * WAYPOINT * j) < abs(a) - 1e-9]
         for back in backs:
-            mark = (s.q.copy(), len(s.rows), len(s.steps))
-            angles, bad = scene.sweep(s.q, d, back, False, s)
-            if bad is not None:
+            got = _try(scene, s, h, hit, d, back)
+            if got is None:
                 break  # folding further back passes the same collision
-            _commit(s, d, angles)
-            angles_h, bad_h = scene.sweep(s.q, h, float(scene.final[h]), True, s)
-            if bad_h is None:
-                _commit(s, h, angles_h)
+            if got:
                 return d
-            # or at least past the waypoint it was stuck before
-            a_h = float(s.q[h])
-            free = [k for k in range(bad_h.frame - 1) if _on_waypoint(angles_h[k])
-                    and abs(angles_h[k] - a_h) > abs(hit.angle - a_h)]
-            if free:
-                _commit(s, h, angles_h[:free[-1] + 1])
-                return d
-            s.q, rows, steps = mark[0], mark[1], mark[2]
-            del s.rows[rows:]
-            del s.steps[steps:]
+    for d in cands:
+        a, final = float(s.q[d]), float(scene.final[d])
+        for nudge in NUDGES:
+            for target in (a + math.copysign(nudge, final - a) if abs(final - a) > nudge
+                           else None,
+                           a - math.copysign(nudge, a) if abs(a) > nudge else None):
+                if target is not None and _try(scene, s, h, hit, d, target):
+                    return d
     return None
+
+
+def _try(scene: Scene, s: _Search, h: int, hit: _Hit, d: int, target: float) -> bool | None:
+    """Turn d to ``target``, then h as far as it goes: True (both committed) if h reaches its
+    3D angle or a waypoint past where ``hit`` stopped it; False (state restored) if not; None
+    if d itself cannot reach ``target``."""
+    mark = (s.q.copy(), len(s.rows), len(s.steps))
+    angles, bad = scene.sweep(s.q, d, target, False, s)
+    if bad is not None:
+        return None
+    _commit(s, d, angles)
+    angles_h, bad_h = scene.sweep(s.q, h, float(scene.final[h]), True, s)
+    if bad_h is None:
+        _commit(s, h, angles_h)
+        return True
+    a_h = float(s.q[h])
+    free = [k for k in range(bad_h.frame - 1) if _on_waypoint(angles_h[k])
+            and abs(angles_h[k] - a_h) > abs(hit.angle - a_h)]
+    if free:
+        _commit(s, h, angles_h[:free[-1] + 1])
+        return True
+    s.q, rows, steps = mark
+    del s.rows[rows:]
+    del s.steps[steps:]
+    return False
 
 
 def _on_waypoint(angle: float) -> bool:
