@@ -1,13 +1,14 @@
 """Motion-planning benchmark: an unfolding plan per model -> docs/fabrication-benchmarks.md.
 
-For each case: the stacking ``fabkit build`` takes (the solver's best whose folded state is
-clean, fdm-pla), the assembly, then :func:`fabkit.motion.plan_unfolding` with its default work
-budget (timed: the planner only), and, when a plan is found, the replay check of
-``checks/replay.py`` on it in memory (timed separately). The table goes into its own section of
-docs/fabrication-benchmarks.md (between the ``motion-bench`` markers; the rest of the file is
-the fabrication benchmark's).
+For each case: the stacking and assembly ``fabkit build`` takes (fdm-pla), then the build's
+planning step (:func:`fabkit.unfolding.plan_with_alternatives`: default work budget, the
+next-best stackings when the first is blocked), and, when a plan is found, the replay check of
+``checks/replay.py`` on it in memory; wall and CPU seconds of each (the machine is shared).
+The table goes into its own section of docs/fabrication-benchmarks.md (between the
+``motion-bench`` markers; the rest of the file is the fabrication benchmark's).
 
-Usage: python bench/motion_bench.py [--out docs] [--cases NAME ...] [--no-replay] [--quick]
+Usage: python bench/motion_bench.py [--out docs] [--cases NAME:K[:inexact] ...] [--poly]
+       [--no-replay] [--quick]
 """
 
 from __future__ import annotations
@@ -23,9 +24,10 @@ HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))
 
 TARGETS = (("mountain-34", 2), ("donut-32", 2), ("donut-32", 4), ("panel-81", 4),
-           ("table-154", 4), ("tower-462", 3))
+           ("table-154", 4, True), ("table-154", 5), ("tower-462", 3))
+"""Issue 10.6's models: (name, k) or (name, k, inexact) (table-154 stacks exactly at k 5-6)."""
 POLY = tuple((size, k) for size in (100, 200, 300, 500) for k in (2, 3, 4, 5, 6))
-QUICK = (("l-14", 1), ("donut-32", 2))
+QUICK = (("donut-32", 2),)
 START, END = "<!-- motion-bench start -->", "<!-- motion-bench end -->"
 
 
@@ -40,47 +42,43 @@ def _surface(name: str):
     return model(name)
 
 
-def case(name: str, k: int, replay: bool) -> dict:
-    """One model: stacking as the build picks it, plan, replay; figures for the table."""
+def case(name: str, k: int, replay: bool, inexact: bool = False) -> dict:
+    """One model as ``fabkit build`` makes it (pipeline.stack, exact unless ``inexact``;
+    pipeline.build: the best stacking that folds cleanly), then the build's planning step
+    (fabkit.unfolding.plan_with_alternatives: the stacking's plan, or the next-best
+    stackings' when it is blocked) and the replay check on the plan in memory; wall and CPU
+    seconds of each."""
+    from fabkit import pipeline
     from fabkit.checks.replay import folder_from_assembly
     from fabkit.checks.replay import replay as replay_plan
-    from fabkit.checks.solids import check_folded
-    from fabkit.fabrication.assembly import build_assembly
-    from fabkit.fabrication.template import load_template
-    from fabkit.motion import MotionBlocked, plan_unfolding
-    from fabkit.stacking.solver import solve_tree_stacking
+    from fabkit.unfolding import plan_with_alternatives
 
-    row: dict = {"case": f"{name} k={k}"}
-    surface = _surface(name)
-    tpl = load_template("fdm-pla")
-    alts: list = []
+    row: dict = {"case": f"{name} k={k}" + (" inexact" if inexact else "")}
     try:
-        st = solve_tree_stacking(surface, k, seed=0, alternatives=alts)
+        res = pipeline.stack(_surface(name), k, exact=not inexact)
+        b = pipeline.build(res)
     except Exception as exc:  # noqa: BLE001 - a refused stacking is a row of the table
-        row["status"] = f"no stacking ({type(exc).__name__})"
+        row["status"] = f"no stacking ({type(exc).__name__}: {str(exc)[:80]})"
         return row
-    asm = build_assembly(st, tpl)
-    if not check_folded(asm).ok:
-        for alt in alts:
-            a2 = build_assembly(alt, tpl)
-            if check_folded(a2).ok:
-                asm = a2
-                break
+    asm = b.assembly
     row.update(panels=asm.stacking.n, hinges=len(asm.axes), bodies=len(asm.bodies))
-    t0 = time.perf_counter()
-    try:
-        plan = plan_unfolding(asm)
-    except MotionBlocked as exc:
-        row.update(status=f"blocked: {exc.total - exc.done} of {exc.total} hinges",
-                   seconds=time.perf_counter() - t0, work=exc.partial.stats.get("work"),
-                   first=exc.blockers[0].line() if exc.blockers else "")
+    t0, c0 = time.perf_counter(), time.process_time()
+    plan, res_u, record, rank, asm = plan_with_alternatives(asm, b._alternatives())
+    row.update(seconds=time.perf_counter() - t0, cpu=time.process_time() - c0)
+    if plan is None:
+        row.update(status=f"blocked: {res_u.measured.get('blocked')} of "
+                   f"{res_u.measured.get('hinges')} hinges",
+                   work=res_u.measured.get("work"),
+                   first=(record.get("blocked") or [record.get("note", "")])[0],
+                   tried=len(record.get("alternatives_tried") or []))
         return row
-    row.update(status="plan", seconds=time.perf_counter() - t0, frames=plan.n_frames,
-               steps=len(plan.steps), work=plan.stats["work"], order=plan.stats["order"])
+    row.update(status="plan" + (f" (stacking {rank})" if rank else ""), frames=plan.n_frames,
+               steps=len(plan.steps), work=plan.stats["work"])
     if replay:
-        t1 = time.perf_counter()
+        t1, c1 = time.perf_counter(), time.process_time()
         r = replay_plan(folder_from_assembly(asm, plan))
         row.update(replay="ok" if r.ok else "FAILED", replay_seconds=time.perf_counter() - t1,
+                   replay_cpu=time.process_time() - c1,
                    max_step=r.measured.get("max_step_mm"),
                    overlap=r.measured.get("max_overlap_mm3"))
         if not r.ok:
@@ -92,21 +90,23 @@ def table(rows: list[dict], commit: str, load: str) -> str:
     lines = [START, "## Motion planning (unfold.json)", "",
              f"`python bench/motion_bench.py` on {commit}, {platform.machine()}, "
              f"{os.cpu_count()} cores, load average at the start {load} (the machine is shared: "
-             "times are wall seconds of the planner alone, under that load). Plan: "
-             "`fabkit.motion.plan_unfolding` with its default work budget; replay: "
-             "`checks/replay.py` on the plan in memory (frames, 2 mm steps, manifold3d "
-             "collisions, the end against the folded state).", "",
-             "| case | panels | bodies | result | steps | frames | planner s | work | replay "
-             "| replay s | max step mm | note |",
+             "wall seconds are under that load; CPU seconds are this process's). Plan: the "
+             "build's planning step (`fabkit.unfolding.plan_with_alternatives`: default work "
+             "budget, the solver's next-best stackings when the first is blocked); replay: "
+             "`checks/replay.py` on the plan in memory (2 mm steps, exact collisions per frame, "
+             "the end against the folded state).", "",
+             "| case | panels | bodies | result | steps | frames | plan s (CPU) | work | replay "
+             "| replay s (CPU) | max step mm | note |",
              "|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
         def f(k, fmt="{}", r=r):
             v = r.get(k)
             return "" if v is None else fmt.format(v)
         lines.append(f"| {r['case']} | {f('panels')} | {f('bodies')} | {r.get('status')} | "
-                     f"{f('steps')} | {f('frames')} | {f('seconds', '{:.1f}')} | {f('work')} | "
-                     f"{f('replay')} | {f('replay_seconds', '{:.1f}')} | {f('max_step')} | "
-                     f"{r.get('first', '')} |")
+                     f"{f('steps')} | {f('frames')} | {f('seconds', '{:.1f}')} "
+                     f"({f('cpu', '{:.1f}')}) | {f('work')} | {f('replay')} | "
+                     f"{f('replay_seconds', '{:.1f}')} ({f('replay_cpu', '{:.1f}')}) | "
+                     f"{f('max_step')} | {r.get('first', '')} |")
     lines += ["", END]
     return "\n".join(lines) + "\n"
 
@@ -119,16 +119,17 @@ def main() -> None:
     ap.add_argument("--no-replay", action="store_true")
     ap.add_argument("--quick", action="store_true")
     args = ap.parse_args()
-    if args.cases:
-        cases = [(c.split(":")[0], int(c.split(":")[1])) for c in args.cases]
+    if args.cases:  # NAME:K or NAME:K:inexact
+        cases = [(c.split(":")[0], int(c.split(":")[1]), c.endswith(":inexact"))
+                 for c in args.cases]
     else:
         cases = list(QUICK if args.quick else TARGETS)
         if args.poly:
             cases += [(f"poly{size}-s0", k) for size, k in POLY]
     load = ", ".join(f"{x:.1f}" for x in os.getloadavg())
     rows = []
-    for name, k in cases:
-        r = case(name, k, not args.no_replay)
+    for name, k, *inexact in cases:
+        r = case(name, k, not args.no_replay, bool(inexact and inexact[0]))
         print(r, flush=True)
         rows.append(r)
     import subprocess
