@@ -96,3 +96,20 @@ def test_build_is_byte_identical_across_processes(tmp_path):
     a, b = _run_twice(["build", "l-14", "--piles", "2", "--seed", "1", "--no-step"], tmp_path)
     _assert_same_folders(a, b, {"stacked.stl", "folded.stl", "stacked.3mf", "bom.csv",
                                 "checks.json", "stacking.json", "run.json"})
+
+
+@pytest.mark.slow  # two full builds with STEP, pictures and report: about a minute on 2 cores
+def test_every_output_file_is_byte_identical_step_included(tmp_path):
+    """Issue 14.4: two identical ``fabkit build`` runs (STEP, pictures, report; different hash
+    seeds, at the same time) give the same bytes in every file but the seconds kept apart in
+    run.json / checks.json / report.html; the STEP files are compared raw."""
+    a, b = _run_twice(["build", "l-14", "--piles", "2", "--seed", "1"], tmp_path, timeout=900)
+    _assert_same_folders(a, b, {"stacked.step", "folded.step", "stacked.stl", "folded.stl",
+                                "stacked.3mf", "folded.3mf", "bom.csv", "checks.json",
+                                "stacking.json", "run.json", "template.json", "report.html"})
+    names = sorted(str(p.relative_to(a)) for p in a.rglob("*") if p.is_file())
+    raw = [n for n in names if not n.endswith((".json", ".html"))]
+    assert [n for n in raw if (a / n).read_bytes() != (b / n).read_bytes()] == []
+    for name in ("run.json", "checks.json"):  # only the seconds differ
+        da, db = (json.loads((x / name).read_text()) for x in (a, b))
+        assert _drop_timings(da) == _drop_timings(db)

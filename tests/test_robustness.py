@@ -644,9 +644,14 @@ def test_docs_table(tmp_path_factory, capsys):
         except pytest.skip.Exception:
             pass
     text = render_table(results)
+    # The sections after this table (the generated attack cases of tests/test_attack.py,
+    # the heavy cases of bench/attack_bench.py) start with a marker comment; kept as they are.
+    current = DOC.read_text() if DOC.exists() else ""
+    own, sep, rest = current.partition("\n<!-- ")
     if os.environ.get("FABKIT_UPDATE_DOCS") == "1":
         DOC.parent.mkdir(exist_ok=True)
-        DOC.write_text(text)
-    assert DOC.exists() and DOC.read_text() == text, (
+        DOC.write_text(text + (sep + rest if sep else ""))
+        own = text
+    assert own == text, (
         "docs/robustness.md is not the table these cases produce; rerun with "
         "FABKIT_UPDATE_DOCS=1 and commit it")

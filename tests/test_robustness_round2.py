@@ -293,3 +293,8 @@ def test_readme_limits_are_the_enforced_ones():
     for key in template.PROCESS_POSITIVE:
         assert key.split(".")[1] in limits
     assert common.MARKER in limits and common.RUN_FORMAT in limits
+    from fabkit.exchange.stacking_json import MAX_JSON_BYTES
+    from fabkit.parse import MAX_NAME_BYTES, MAX_PATH_BYTES
+
+    for value in (readers.MAX_OBJ_FACES, MAX_JSON_BYTES, MAX_NAME_BYTES, MAX_PATH_BYTES):
+        assert str(value) in limits, f"{value} not stated in the README's Limits"

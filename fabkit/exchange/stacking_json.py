@@ -91,10 +91,11 @@ def write_stacking(st: Stacking, path: str | os.PathLike) -> Path:
     return path
 
 
-MAX_JSON_BYTES = 16 * 2**20
+MAX_JSON_BYTES = 8 * 2**20
 """The largest JSON file fabkit reads back (stacking, tree, run, checks, template): the
 stacking file of a MAX_PANELS model is about 4 MB; parsed JSON takes about ten times its
-size in memory, so the limit is checked from the file's size before it is read."""
+size in memory and a second per 10 MB, so the limit is checked from the file's size before
+it is read."""
 
 
 def read_json(path: str | os.PathLike, what: str, give: str) -> object:

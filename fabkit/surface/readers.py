@@ -74,6 +74,9 @@ MAX_VOXELS = 1_000_000
 MAX_RESOLUTION = 200
 """Most panels along the longest side of a voxelized triangle mesh."""
 MAX_FILE_BYTES = 256 * 2**20
+MAX_OBJ_FACES = 250_000
+"""Most faces of an OBJ file (counted in the bytes before parsing: a million took a minute
+and 700 MB); quad OBJs hold at most MAX_PANELS, triangle OBJs are voxelized."""
 DEFAULT_RESOLUTION = 12
 
 VOXEL_TEXT = (".txt", ".xyz")
@@ -206,7 +209,15 @@ def _one_line(exc: BaseException) -> str:
 # ----------------------------------------------------------------------------- voxels
 
 
+_NUMBER_LINE = re.compile(rb"^[ \t]*[-+0-9]", re.M)
+_FACE_LINE = re.compile(rb"^[ \t]*f[ \t]", re.M)
+
+
 def _voxels_from_text(data: bytes, label: str) -> np.ndarray:
+    lines = len(_NUMBER_LINE.findall(data))  # C speed: refused before any line is parsed
+    if lines > MAX_VOXELS:
+        raise InputError(f"{label}: {lines} voxel lines, more than the limit of {MAX_VOXELS} "
+                         "voxels; give a coarser model")
     text = _decode_text(data, label, "a voxel list")
     rows: list[tuple[int, int, int]] = []
     for ln, raw in enumerate(text.splitlines(), 1):
@@ -363,6 +374,10 @@ def _surface_of_voxels(vox: np.ndarray, nm: str, label: str,
 
 def _parse_obj(data: bytes, label: str) -> tuple[list[list[float]], list[list[int]], list[int]]:
     """Return (vertices, faces as 0-based index lists, the line of each face)."""
+    count = len(_FACE_LINE.findall(data))  # C speed: refused before any line is parsed
+    if count > MAX_OBJ_FACES:
+        raise InputError(f"{label}: {count} faces, more than the limit of {MAX_OBJ_FACES} for "
+                         f"an OBJ file (and {MAX_PANELS} panels); simplify the mesh")
     text = _decode_text(data, label, "an OBJ text file")
     verts: list[list[float]] = []
     faces: list[list[int]] = []
