@@ -263,13 +263,13 @@ def test_obj_polygon_over_four_vertices_refused_before_triangulating(tmp_path, c
 def test_npy_refused_from_its_header_before_loading(tmp_path, capsys):
     import numpy as np
 
-    from fabkit.surface import readers
+    from fabkit.surface.npy import voxels_from_npy
 
     np.save(tmp_path / "big.npy", np.zeros((400, 400, 400), bool))
     data = (tmp_path / "big.npy").read_bytes()
     header = data[:128]  # the header alone: the array's bytes are never needed
     with pytest.raises(Exception) as exc:
-        readers._voxels_from_npy(header, "big.npy")
+        voxels_from_npy(header, "big.npy")
     assert "64000000 cells" in str(exc.value), exc.value
     code, err = _run(["stack", "big.npy", "--out", "o", "--no-report"], tmp_path, capsys)
     _one_line_refusal(code, err, "big.npy")

@@ -147,3 +147,12 @@ def orient_consistently(
         out = flip_faces(out, np.ones(n, dtype=bool))
         notes.append(f"all faces were reversed so that the {reason}")
     return out, tuple(notes)
+
+
+def refuse_pieces(pieces: list[list[int]], label: str, advice: str) -> None:
+    if len(pieces) <= 1:
+        return
+    sizes = [len(p) for p in pieces]
+    shown = ", ".join(str(s) for s in sizes[:8]) + (", ..." if len(sizes) > 8 else "")
+    raise InputError(f"{label}: {len(pieces)} disconnected pieces (faces: {shown}); fabkit folds "
+                     f"one connected surface: {advice}")

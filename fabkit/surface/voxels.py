@@ -13,6 +13,8 @@ from __future__ import annotations
 import numpy as np
 
 from fabkit.errors import InputError
+from fabkit.surface.limits import MAX_BOX_CELLS, MAX_COORD, MAX_PANELS
+from fabkit.surface.orient import refuse_pieces
 from fabkit.surface.quad import QuadSurface
 from fabkit.unionfind import DisjointSets
 
@@ -54,8 +56,8 @@ def surface_from_voxels(voxels: np.ndarray, name: str = "voxels") -> QuadSurface
         raise InputError(f"{name}: no voxels given; list at least one 'x y z' voxel")
     vox = np.unique(vox.astype(np.int64), axis=0)
     box = np.prod((vox.max(axis=0) - vox.min(axis=0) + 3).astype(float))
-    if box > MAX_BOX_CELLS:
-        raise InputError(f"{name}: the voxels span {box:.3g} cells (limit {MAX_BOX_CELLS:.3g}); "
+    if box > MAX_GRID_CELLS:
+        raise InputError(f"{name}: the voxels span {box:.3g} cells (limit {MAX_GRID_CELLS:.3g}); "
                          "give a more compact model or a coarser --pitch")
     vox, filled_cells = fill_cavities(vox)
     quadrants = 0
@@ -80,8 +82,9 @@ def surface_from_voxels(voxels: np.ndarray, name: str = "voxels") -> QuadSurface
     return QuadSurface(name=name, vertices=surface.vertices, faces=surface.faces, notes=notes)
 
 
-MAX_BOX_CELLS = 2 ** 26
-"""Largest bounding box (cells) a voxel set may span; cavity filling allocates it."""
+MAX_GRID_CELLS = 2 ** 26
+"""Largest padded grid (cells) cavity filling allocates (the readers refuse more than
+limits.MAX_BOX_CELLS before this)."""
 
 
 def _empty_quadrant(p: tuple, q: tuple, vox: np.ndarray) -> tuple[int, int, int]:
@@ -173,3 +176,116 @@ def _surface(vox: np.ndarray, name: str) -> tuple[QuadSurface, list[tuple[tuple,
     bad = [(surface.vertices[u].tolist(), surface.vertices[v].tolist())
            for (u, v), uses in surface.edge_faces().items() if len(uses) > 2]
     return surface, [(tuple(a), tuple(b)) for a, b in bad]
+
+
+# ----------------------------------------------------------------------------- readers
+
+
+def _voxel_keys(voxels: np.ndarray) -> tuple[np.ndarray, int]:
+    base = 2 * MAX_COORD + 3
+    v = np.asarray(voxels, dtype=np.int64) + MAX_COORD + 1
+    return (v[:, 0] * base + v[:, 1]) * base + v[:, 2], base
+
+
+def voxel_pieces(voxels: np.ndarray) -> list[tuple[int, int]]:
+    """Face-connected pieces of distinct ``voxels`` (N, 3), |coords| <= MAX_COORD.
+
+    Returns (voxels, exposed faces) per piece, most faces first. Voxels that touch only along
+    an edge or at a corner are in different pieces (their surfaces are split there), so this
+    is the pieces of the surface before it is built. Cost: O(N log N) in numpy/scipy.
+    """
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+
+    keys, base = _voxel_keys(voxels)
+    order = np.argsort(keys)
+    keys = keys[order]
+    n = len(keys)
+    rows, cols = [], []
+    exposed = np.zeros(n, dtype=np.int64)
+    for step in (1, base, base * base):
+        for sign in (1, -1):
+            pos = np.searchsorted(keys, keys + sign * step)
+            hit = pos < n
+            hit[hit] = keys[pos[hit]] == keys[hit] + sign * step
+            exposed += ~hit
+            rows.append(np.flatnonzero(hit))
+            cols.append(pos[hit])
+    r, c = np.concatenate(rows), np.concatenate(cols)
+    graph = coo_matrix((np.ones(len(r), dtype=np.int8), (r, c)), shape=(n, n))
+    k, labels = connected_components(graph, directed=False)
+    sizes = np.bincount(labels, minlength=k)
+    faces = np.bincount(labels, weights=exposed, minlength=k).astype(np.int64)
+    return sorted(zip(sizes.tolist(), faces.tolist(), strict=True), key=lambda p: (-p[1], -p[0]))
+
+
+def limited_voxel_surface(vox: np.ndarray, nm: str, label: str,
+                       notes: tuple[str, ...] = ()) -> QuadSurface:
+    if len(vox) == 0:
+        raise InputError(f"{label}: no voxels; give a model with filled voxels")
+    vox = np.unique(np.asarray(vox, dtype=np.int64), axis=0)
+    pieces = voxel_pieces(vox)
+    n = sum(f for _, f in pieces)
+    if n > MAX_PANELS:
+        raise InputError(f"{label}: the surface would have {n} panels, more than the limit of "
+                         f"{MAX_PANELS}; give a coarser model")
+    if len(pieces) > 1:
+        advice = ("keep one piece, or try a smaller --pitch / larger --resolution" if notes else
+                  "keep one piece (voxels touching only along an edge or corner do not join)")
+        refuse_pieces([[0] * f for _, f in pieces], label, advice)
+    box = vox.max(axis=0) - vox.min(axis=0) + 1
+    if int(np.prod(box)) > MAX_BOX_CELLS:
+        raise InputError(f"{label}: the voxels span {box[0]} x {box[1]} x {box[2]}, more than "
+                         f"the limit of {MAX_BOX_CELLS} cells; give a more compact model")
+    s = surface_from_voxels(vox, nm)
+    return QuadSurface(s.name, s.vertices, s.faces, s.notes + notes)
+
+
+def voxels_inside(triangles: np.ndarray, origin: np.ndarray, pitch: float) -> np.ndarray:
+    """Voxels (N, 3) whose centres ``origin + (index + 0.5) * pitch`` lie inside a closed mesh.
+
+    ``triangles`` (T, 3, 3). Inside = odd number of triangle crossings of the vertical ray up
+    from the centre; the centres are nudged by a fixed 1e-7 pitch so that rays miss mesh
+    edges and vertices. A box of n x m x k pitches gives exactly n x m x k voxels. Cost:
+    O(T + sum over triangles of the voxel columns under their bounding boxes + voxels).
+    """
+    tri = np.asarray(triangles, dtype=float)
+    origin = np.asarray(origin, dtype=float)
+    ext = tri.reshape(-1, 3).max(axis=0) - origin
+    shape = np.maximum(np.ceil(ext / pitch - 1e-9).astype(np.int64), 1)
+    nudge = pitch * 1e-7 * np.array([np.sqrt(2.0), np.sqrt(3.0)])
+    q = (tri[:, :, :2] - origin[:2] - nudge) / pitch - 0.5  # column index space
+    lo = np.clip(np.ceil(q.min(axis=1)), 0, shape[:2]).astype(np.int64)
+    hi = np.clip(np.floor(q.max(axis=1)) + 1, 0, shape[:2]).astype(np.int64)
+    nx, ny = hi[:, 0] - lo[:, 0], hi[:, 1] - lo[:, 1]
+    count = np.maximum(nx, 0) * np.maximum(ny, 0)
+    a, b, c = q[:, 0], q[:, 1], q[:, 2]
+    det = (b[:, 0] - a[:, 0]) * (c[:, 1] - a[:, 1]) - (b[:, 1] - a[:, 1]) * (c[:, 0] - a[:, 0])
+    live = np.flatnonzero((count > 0) & (np.abs(det) > 1e-12))
+    diff = np.zeros((shape[0], shape[1], shape[2] + 1), dtype=np.int64)
+    start = 0
+    while start < len(live):  # chunks of triangles, a few million (triangle, column) pairs
+        stop = start + 1
+        total = int(count[live[start]])
+        while stop < len(live) and total + count[live[stop]] <= 4_000_000:
+            total += int(count[live[stop]])
+            stop += 1
+        t = np.repeat(live[start:stop], count[live[start:stop]])
+        first = np.repeat(np.cumsum(count[live[start:stop]]) - count[live[start:stop]],
+                          count[live[start:stop]])
+        k = np.arange(len(t)) - first
+        ix = lo[t, 0] + k // ny[t]
+        iy = lo[t, 1] + k % ny[t]
+        px, py = ix.astype(float), iy.astype(float)
+        ta, tb, tc = a[t], b[t], c[t]
+        w1 = ((tb[:, 0] - px) * (tc[:, 1] - py) - (tb[:, 1] - py) * (tc[:, 0] - px)) / det[t]
+        w2 = ((tc[:, 0] - px) * (ta[:, 1] - py) - (tc[:, 1] - py) * (ta[:, 0] - px)) / det[t]
+        w3 = 1.0 - w1 - w2
+        hit = (w1 >= 0) & (w2 >= 0) & (w3 >= 0)
+        z = (w1 * tri[t, 0, 2] + w2 * tri[t, 1, 2] + w3 * tri[t, 2, 2])[hit]
+        below = np.clip(np.ceil((z - origin[2]) / pitch - 0.5), 0, shape[2]).astype(np.int64)
+        np.add.at(diff, (ix[hit], iy[hit], 0), 1)
+        np.add.at(diff, (ix[hit], iy[hit], below), -1)
+        start = stop
+    inside = (np.cumsum(diff, axis=2)[:, :, :-1] % 2) == 1
+    return np.argwhere(inside).astype(np.int64)
