@@ -37,6 +37,11 @@ def plan_for_build(asm: Assembly, progress: Progress = SILENT,
 
     t0 = time.perf_counter()
     n = asm.stacking.n
+    if not asm.stacking.hinges:  # one panel: nothing to open (the planner needs a hinge)
+        note = "no unfolding plan: the model is one panel, with no hinge to open"
+        res = CheckResult("unfold", False, {"planned": False, "panels": n}, [note],
+                          fails=False, seconds=time.perf_counter() - t0)
+        return None, res, {"planned": False, "note": note}
     if n > PLAN_MAX_PANELS:
         note = (f"no unfolding plan: {n} panels is above the planner's limit of "
                 f"{PLAN_MAX_PANELS} (issue 10.6); unfold.json is not written, unfold by hand "

@@ -274,3 +274,15 @@ def test_stacking_files_are_limited_from_cheap_sizes(build_dir, tmp_path, capsys
             shutil.copy(f, d / "stacking.json")
             code, err = _run([cmd, str(d)], tmp_path, capsys)
             _one_line_refusal(code, err, names)
+
+
+def test_a_one_panel_build_does_not_crash(tmp_path, capsys):
+    """The smallest model through the whole build (checks, motion, report): the unfolding
+    planner raised ValueError on a model without hinges (a traceback, exit 1)."""
+    (tmp_path / "one.obj").write_text("v 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nf 1 2 3 4\n")
+    code, err = _run(["build", "one.obj", "--piles", "1", "--inexact", "--no-step", "--out",
+                      "o", "--quiet"], tmp_path, capsys)
+    assert code in (0, 1) and "Traceback" not in err and "ValueError" not in err, err
+    assert (tmp_path / "o" / "checks.json").is_file()
+    code, err = _run(["check", "o", "--quiet"], tmp_path, capsys)
+    assert code in (0, 1) and "Traceback" not in err, err

@@ -29,8 +29,8 @@ from fabkit.stacking.filedata import (  # the file's data; re-exported for the r
     stacking_to_dict,
 )
 from fabkit.stacking.model import FOLDS, Hinge, Stacking
+from fabkit.surface.limits import MAX_PANELS
 from fabkit.surface.quad import QuadSurface
-from fabkit.surface.readers import MAX_PANELS
 
 
 def _j(x) -> str:
