@@ -77,7 +77,8 @@ OPTIONS: list[tuple[tuple[str, ...], str, tuple[str, ...]]] = [
     (BUILD, "--bed", ("0x1x1", "axbxc", "1x1", "nanx1x1", "infx256x256", "-1x256x256",
                       "1e999x1x1", "256x256x" + HUGE)),
     (BUILD, "--printer", ("nosuch", "../x", "x" * 300)),
-    (BUILD, "--template", ("nosuch", "", "../../etc/passwd", "fdm-pla.toml")),
+    (BUILD, "--template", ("nosuch", "", "../../etc/passwd", "fdm-pla.toml", "t" * 300,
+                           "../templates/fdm-pla", "fdm-pla\x00")),
     (BUILD, "--set", ("panel.edge=nan", "panel.edge=inf", "panel.edge=0", "panel.edge=-1",
                       "panel.edge=1e999", "panel.edge=x", "panel.edge=" + HUGE,
                       "hinge.knuckles=2", "hinge.knuckles=1.5", "hinge.knuckles=x",
@@ -87,7 +88,7 @@ OPTIONS: list[tuple[tuple[str, ...], str, tuple[str, ...]]] = [
     (COUPON, "--count", INT_BAD + ("0",)),
     (COUPON, "--step", FLOAT_BAD),
     (COUPON, "--set", ("hinge.radial_clearance=0", "hinge.knuckles=4", "x=1")),
-    (COUPON, "--template", ("nosuch", "")),
+    (COUPON, "--template", ("nosuch", "", "t" * 300)),
     (("verify", "in/s.json"), "--tau", FLOAT_BAD),
 ]
 """(command, option, bad values): each value is refused naming the option (``--set`` and

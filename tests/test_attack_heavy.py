@@ -9,6 +9,7 @@ docs/robustness.md.
 from __future__ import annotations
 
 import importlib.util
+import sys
 from pathlib import Path
 
 import pytest
@@ -21,6 +22,7 @@ pytestmark = [pytest.mark.slow,
 def _bench():
     spec = importlib.util.spec_from_file_location("attack_bench", SCRIPT)
     mod = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = mod  # dataclasses look their module up while it is executed
     spec.loader.exec_module(mod)
     return mod
 

@@ -295,7 +295,9 @@ def template_names() -> list[str]:
 def _raw(name: str) -> tuple[dict, str]:
     root = _root()
     f = root / f"{name}.toml"
-    if not f.is_file():
+    # Only the names of the shipped files: never a path (../x), never an OSError (a name too
+    # long for the file system was exit 1).
+    if name not in template_names() or not f.is_file():
         raise InputError(f"--template {name}: no such template; choose one of "
                          f"{', '.join(template_names())} (see 'fabkit templates')")
     text = f.read_text()
