@@ -141,7 +141,7 @@ HEAVY: list[Heavy] = [
     Heavy("verify-1m-panels", "verify of a 1-million-panel stacking file (took 7 GB)",
           ("verify", "s.json"), _verify_1m, "s.json"),
     Heavy("report-60000-panels", "report of a folder whose stacking has 60000 panels "
-          "(took 3.7 GB)", ("report", "run"), _report_60000, "60000 entries"),
+          "(took 3.7 GB)", ("report", "run"), _report_60000, "run/stacking.json"),
     Heavy("json-17mib-sparse", "verify of a 17 MiB file (sparse: never read)",
           ("verify", "s.json"), _sparse("s.json", 17 * 2**20), "bytes is more than the limit"),
     Heavy("json-deep", "verify of 1 MB of '[' (nesting)", ("verify", "s.json"),
