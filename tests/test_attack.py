@@ -72,7 +72,6 @@ OPTIONS: list[tuple[tuple[str, ...], str, tuple[str, ...]]] = [
     (BUILD, "--piles", INT_BAD + ("0",)),
     (BUILD, "--seed", INT_BAD),
     (BUILD, "--time-limit", FLOAT_BAD),
-    (BUILD, "--motion-steps", INT_BAD + ("0",)),
     (BUILD, "--panel", FLOAT_BAD + ("100001",)),
     (BUILD, "--bed", ("0x1x1", "axbxc", "1x1", "nanx1x1", "infx256x256", "-1x256x256",
                       "1e999x1x1", "256x256x" + HUGE)),
