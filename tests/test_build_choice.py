@@ -20,14 +20,21 @@ def test_alternatives_are_ranked_distinct_valid_stackings():
     assert len({tuple(h.child for h in st.hinges) + (st.root,) for st in [best, *alts]}) > 1
 
 
-def test_build_falls_back_to_a_stacking_that_folds_cleanly(tmp_path, capsys):
-    """mountain-34 in 3 piles: the best-ranked tree has panels meeting across a cut edge in
-    the folded state; the build uses the next one, whose checks all pass, and says so."""
+def test_an_inexact_build_fails_its_shape_check_and_says_what_to_try(tmp_path, capsys):
+    """mountain-34 in 3 piles with --inexact: the solver's trees mix valley and mountain
+    across 90-degree corners, so no candidate folds to the model; the build writes what it
+    built, fails the shape check (exit 1) and says what to try. The exact default builds."""
     out = tmp_path / "m34"
     code = main(["build", "mountain-34", "--piles", "3", "--inexact", "--out", str(out),
-                 "--no-step", "--no-report", "--no-motion", "--quiet"])
-    assert code == 0, capsys.readouterr().out
-    run = json.loads((out / "run.json").read_text())
-    assert run["stacking_rank"] >= 2
-    assert run["metrics"]["piles"] == 3
+                 "--no-step", "--no-report", "--no-motion"])
+    text = capsys.readouterr().out
+    assert code == 1, text
+    lines = text.splitlines()
+    assert "failed: shape" in lines and any(s.startswith("try: shape:") for s in lines)
+    checks = json.loads((out / "checks.json").read_text())
+    assert next(c for c in checks["checks"] if c["name"] == "shape")["status"] == "failed"
     assert main(["verify", str(out / "stacking.json"), "--quiet"]) == 0
+    assert main(["build", "mountain-34", "--piles", "3", "--out", str(tmp_path / "exact"),
+                 "--no-step", "--no-report", "--no-motion", "--quiet"]) == 0
+
+

@@ -34,7 +34,18 @@ def l14(tpl):
     return build_assembly(hamiltonian_stacking(surface_from_voxels(np.array(L3), "l-14")), tpl)
 
 
-def test_good_product_passes_every_check(l14):
+@pytest.fixture(scope="module")
+def l14_exact(tpl):
+    """l-14 in 2 piles, exact (one pile of l-14 has no exact stacking): passes every check,
+    the shape check included (the hamiltonian one-pile ``l14`` misses the shape)."""
+    from fabkit.stacking.solver import solve_tree_stacking
+    from fabkit.surface.models import model
+
+    return build_assembly(solve_tree_stacking(model("l-14"), 2, seed=0, exact=True), tpl)
+
+
+def test_good_product_passes_every_check(l14_exact):
+    l14 = l14_exact
     results = run_checks(l14)
     assert not failed(results), [r.line() for r in results]
     names = [r.name for r in results]

@@ -87,7 +87,9 @@ def test_exports_are_deterministic(tmp_path):
 
 def test_cli_build_then_check(tmp_path, capsys):
     out = tmp_path / "run"
-    rc = main(["build", "l-14", "--piles", "1", "--inexact", "--out", str(out), "--no-step",
+    # the README build: exact (l-14 has no exact pile) and with an unfolding plan (l-14 in 2
+    # piles has none yet)
+    rc = main(["build", "mountain-34", "--piles", "2", "--out", str(out), "--no-step",
                "--quiet"])
     assert rc == 0, capsys.readouterr()
     for f in ("stacked.stl", "stacked.3mf", "folded.stl", "bom.csv", "checks.json",
@@ -103,7 +105,7 @@ def test_cli_build_then_check(tmp_path, capsys):
 
 def test_cli_check_fails_on_a_broken_template(tmp_path, capsys):
     out = tmp_path / "run"
-    assert main(["build", "l-14", "--piles", "1", "--inexact", "--out", str(out), "--no-step",
+    assert main(["build", "l-14", "--piles", "2", "--out", str(out), "--no-step",
                  "--quiet",
                  "--no-motion"]) == 0
     fields = json.loads((out / "template.json").read_text())

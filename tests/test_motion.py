@@ -274,7 +274,8 @@ def test_cli_build_writes_a_plan_that_check_replays(tmp_path, capsys):
     from fabkit.cli import main
 
     out = tmp_path / "run"
-    assert main(["build", "l-14", "--piles", "1", "--inexact", "--out", str(out), "--no-step",
+    # the README build: exact, and it has an unfolding plan (l-14's exact ones do not yet)
+    assert main(["build", "mountain-34", "--piles", "2", "--out", str(out), "--no-step",
                  "--quiet", "--no-report"]) == 0
     run = json.loads((out / "run.json").read_text())
     assert run["motion"]["planned"] and run["motion"]["steps"] >= 1

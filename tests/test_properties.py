@@ -272,14 +272,15 @@ def template_overrides(draw) -> tuple[str, list[str]]:
 def _small_stacking(name: str, k: int):
     from fabkit.surface.models import model
 
-    return solve_tree_stacking(model(name), k, seed=0, time_limit=10)
+    return solve_tree_stacking(model(name), k, seed=0, time_limit=10, exact=True)
 
 
-SMALL = [("l-14", 1), ("mountain-34", 2)]
-"""Small models whose stackings pass the checks with the shipped templates."""
+SMALL = [("l-14", 2), ("mountain-34", 2)]
+"""Small models whose exact stackings pass the checks (the shape check included) with the
+shipped templates (one pile of l-14 has no exact stacking)."""
 
 
-@pytest.mark.parametrize("name,k", [*SMALL, ("l-14", 2), ("donut-32", 2)])
+@pytest.mark.parametrize("name,k", [*SMALL, ("l-14", 3), ("donut-32", 2)])
 def test_shipped_template_passes_the_checks(name, k):
     """The default template on the solver's stacking of a small model: no check fails."""
     results = run_checks(build_assembly(_small_stacking(name, k), load_template()),

@@ -28,11 +28,16 @@ MOTION_NOTE = ("motion: the straight unfolding turns every hinge together; whole
                "sweep through their piles, so a collision here is reported as a finding and does "
                "not fail the check (fold by hand one pile at a time).")
 
-ENFORCED = {"shape": False, "printable": False}
+ENFORCED = {"shape": True, "printable": False}
 """Checks whose failure is reported as a finding until the design that passes them is on main
-(issue 9): ``shape`` until the solver's exact stackings and fab's axis placement land (9.1),
-``printable`` until fab's FDM-printable hinge lands (9.5). Set True then; every other check
-fails a build as it always did."""
+(issue 9): ``printable`` until fab's FDM-printable hinge lands (9.5). ``shape`` is enforced:
+exact stackings (the default) fold to the model (EXACTNESS.md), so a shape failure fails the
+build. Every other check fails a build as it always did."""
+
+HINTS = {"shape": ("shape: the folded panels miss the model (a stacking whose 90-degree "
+                   "folds mix valley and mountain is not exact); build without --inexact, or "
+                   "try another --piles")}
+"""What to try, one line per check, printed under the verdict when that check failed."""
 STAGED_NOTE = ("{name}: measured in full, but until the design that passes it is on main "
                "(issue 9) a failure is reported as a finding and does not fail the build.")
 
@@ -125,8 +130,10 @@ class ChecksReport:
         return {r.name: r for r in self.results}
 
     def lines(self) -> list[str]:
-        """One line per check (worst pairs below a failure) and the verdict line."""
+        """One line per check (worst pairs below a failure), what to try for each failed check
+        that has a hint (:data:`HINTS`), and the verdict line."""
         out = [r.line() for r in self.results]
+        out += ["try: " + HINTS[r.name] for r in self.failed if r.name in HINTS]
         if self.failed:
             out.append("failed: " + ", ".join(r.name for r in self.failed))
         elif self.findings:

@@ -89,7 +89,7 @@ def run(args) -> int:
     lines = build_summary_lines(b) + [r.line() for r in report.results]
     lines.append(f"wrote {Path(args.out)}/: " + ", ".join(files))
     lines.append("time: " + ", ".join(f"{k} {v:.2f} s" for k, v in b.timings.items()))
-    lines.append(report.lines()[-1])
+    lines += report.lines()[len(report.results):]  # what to try, and the verdict
     emit(args, "\n".join(lines), {"ok": report.ok, "status": report.status,
                                   "checks": report.to_dict(), "files": files,
                                   "run": b.record(step=not args.no_step,
