@@ -727,7 +727,7 @@ def coupon(template: str = DEFAULT_TEMPLATE, overrides: list[str] | None = None,
     """The clearance coupon of ``template``: ``count`` samples ``step`` mm apart around its
     radial clearance, each measured (the pin's least gap to the strip and to its flap).
     Raises InputError for a count outside 1..25 or a step outside (0, 1] mm. Cost: one
-    boolean per sample and one distance query per pin."""
+    boolean per sample and one distance query per flap."""
     if not 1 <= count <= 25:
         raise InputError(f"--count {count}: must be between 1 and 25")
     if not 0 < step <= 1:
@@ -742,9 +742,9 @@ def coupon(template: str = DEFAULT_TEMPLATE, overrides: list[str] | None = None,
     measured = {}
     for c in values:
         label = f"{round(c * 100):02d}"
-        pin = parts[f"pin-c{label}"]
-        measured[label] = round(min(pin.min_gap(parts["strip"], 2.0),
-                                    pin.min_gap(parts[f"flap-c{label}"], 2.0)), 4)
+        # the pin is one body with the flap (fab, issue 9.5): the flap's gap to the strip is
+        # the pin's radial gap (and the knuckles' axial one, both set to c)
+        measured[label] = round(parts[f"flap-c{label}"].min_gap(parts["strip"], 2.0), 4)
     return Coupon(tpl, values, bodies, measured)
 
 

@@ -65,14 +65,23 @@ def test_bridges_between_three_piles_pass(tpl):
     assert not failed(results)
 
 
-def test_pin_moved_into_its_neighbouring_knuckle_fails(l14):
-    b = l14.bodies[l14.pin_body(0)]
+def _slide_inner_panel(asm, h: int, by: float) -> int:
+    """Slide hinge h's inner panel (its knuckles and fused pin) along the hinge axis by ``by``
+    mm in its own frame (Body.local); returns its body index."""
+    ax = asm.axes[h]
+    inner = next(q for q, sd in ((ax.parent, ax.parent_side), (ax.child, ax.child_side))
+                 if asm.panel_kinds[q][sd].role == "inner")
+    d = np.linalg.solve(asm.frames[inner][:3, :3], ax.direction / np.linalg.norm(ax.direction))
     shift = np.eye(4)
-    shift[0, 3] = l14.template.knuckle_length / 2  # along the pin axis, into the knuckles
-    b.local = b.local @ shift
+    shift[:3, 3] = by * d
+    asm.bodies[inner].local = asm.bodies[inner].local @ shift
+    return inner
+
+
+def test_pin_moved_into_its_neighbouring_knuckle_fails(l14):
+    _slide_inner_panel(l14, 0, l14.template.knuckle_length / 2)  # into the outer knuckles
     r = check_stacked(l14)
     assert not r.ok and r.measured["overlapping"] >= 1
-    assert any(b.name in w for w in r.worst)
     assert not check_hinges(l14).ok
 
 
@@ -113,16 +122,13 @@ def test_folded_state_is_measured(l14):
 
 
 def test_pin_moved_into_its_knuckles_fails_the_folded_check(l14):
-    """The folded check fails when a hinge body reaches into another body in the 3D state:
-    here a pin slid along its axis into its own knuckles (they move with it when folding)."""
-    h = 0
-    b = l14.bodies[l14.pin_body(h)]
-    shift = np.eye(4)
-    shift[0, 3] = l14.template.knuckle_length / 2
-    b.local = b.local @ shift
+    """The folded check fails when a hinge part reaches into another body in the 3D state:
+    here an inner panel slid along its hinge's axis, its knuckles and pin into the outer
+    panel's knuckles (they move with their panels when folding)."""
+    inner = _slide_inner_panel(l14, 0, l14.template.knuckle_length / 2)
     r = check_folded(l14)
     assert not r.ok and r.measured["overlapping"] >= 1
-    assert any(b.name in w for w in r.worst)
+    assert any(l14.bodies[inner].name in w for w in r.worst)
 
 
 def test_broad_phase_finds_exactly_the_touching_boxes():
@@ -137,9 +143,11 @@ def test_broad_phase_finds_exactly_the_touching_boxes():
 
 def test_solids_fail_on_an_empty_part(l14):
     real = l14.part
-    l14.part = lambda b: Manifold() if b.kind == "pin" else real(b)
+    bad = l14.bodies[3].part  # one panel kind (with its hinge halves) made empty
+    l14.part = lambda b: Manifold() if b.part == bad else real(b)
     r = check_solids(l14)
-    assert not r.ok and any("hinge-" in w and "volume 0" in w for w in r.worst)
+    first = next(b.name for b in l14.bodies if b.part == bad)
+    assert not r.ok and any(w.startswith(first) and "volume 0" in w for w in r.worst)
 
 
 @pytest.mark.parametrize("scale", [(1.5, 1, 1), (-1, 1, 1)])

@@ -115,18 +115,18 @@ def test_the_fit_recovers_a_known_similarity():
     assert np.allclose(r, q) and np.allclose(t, [4.0, -7.0, 2.0])
 
 
-def test_run_checks_reports_shape_failures_as_the_staging_says(tpl, monkeypatch):
-    """checks/run.py ENFORCED: a failed shape check fails the build once enforced, and is a
-    finding (measured in full, not failing) before."""
+def test_run_checks_fails_on_a_failed_shape_check(tpl):
+    """The shape check is enforced: a stacking that mixes valley and mountain across
+    90-degree corners is built as it is, and its failed shape check fails the build."""
     from fabkit.checks import run
 
     asm = build_assembly(read_stacking(DATA / "mountain-34-k2-mixed.stacking.json"), tpl)
-    for enforced in (False, True):
-        monkeypatch.setitem(run.ENFORCED, "shape", enforced)
-        results = run.run_checks(asm, motion=False, folded=False)
-        shape = next(r for r in results if r.name == "shape")
-        assert not shape.ok and shape.fails is enforced
-        assert (shape in run.failed(results)) is enforced
+    results = run.run_checks(asm, motion=False, folded=False)
+    shape = next(r for r in results if r.name == "shape")
+    assert not shape.ok and shape.fails and shape in run.failed(results)
+    report = run.ChecksReport(results, "m", "t", {})
+    assert report.lines()[-1].startswith("failed: ") and "shape" in report.lines()[-1]
+    assert any(s.startswith("try: shape:") for s in report.lines())
 
 
 def test_the_fit_of_a_flat_model_turned_in_its_plane():

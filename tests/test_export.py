@@ -133,7 +133,7 @@ def test_cli_templates_and_coupon(tmp_path, capsys):
     assert main(["coupon", "--template", "fdm-pla", "--out", str(out), "--quiet"]) == 0
     m = trimesh.load(out / "coupon.stl")
     parts = m.split(only_watertight=False)
-    assert all(p.is_watertight for p in parts) and len(parts) >= 1 + 2 * 7
+    assert all(p.is_watertight for p in parts) and len(parts) >= 1 + 7  # strip, 7 flaps
     meas = json.loads((out / "coupon.json").read_text())["measured_pin_gap_mm"]
     assert meas["30"] == pytest.approx(0.3, abs=1e-3) and meas["15"] == pytest.approx(0.15,
                                                                                        abs=1e-3)

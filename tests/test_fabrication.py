@@ -46,7 +46,7 @@ def _on_line(p, point, direction) -> float:
 def test_mountain34_one_pile_builds_with_cached_kinds(mountain):
     asm = mountain
     assert asm.stacking.n == 34 and len(asm.axes) == 33
-    assert len(asm.bodies) == 67
+    assert len(asm.bodies) == 34  # the pins are one body with their inner panels
     # kinds (hinged sides) repeat; with part labels on every panel is its own part (its number)
     assert len(set(asm.panel_kinds)) < 34
     assert asm.builder.kinds_built == len({b.part for b in asm.bodies if b.kind == "panel"})
@@ -63,8 +63,8 @@ def test_knuckle_axes_lie_on_the_kinematic_hinge_axes(mountain):
             assert spec is not None and spec.face == ax.side
             for p in _axis_world(asm, panel, side, spec):
                 assert _on_line(p, ax.point, ax.direction) < 1e-9
-        # the pin's axis too
-        pin = asm.transforms()[asm.pin_body(asm.axes.index(ax))]
+        # the hinge's (the fused pin's) frame too
+        pin = asm.hinge_transforms()[asm.axes.index(ax)]
         assert _on_line(pin[:3, 3], ax.point, ax.direction) < 1e-9
         assert abs(abs(pin[:3, 0] @ ax.direction / np.linalg.norm(ax.direction)) - 1) < 1e-12
 
@@ -108,10 +108,10 @@ def test_each_hinge_on_the_parents_left_half(mountain):
     the left of the outward direction, centred between the corner keep-out and the middle."""
     asm = mountain
     tp = asm.template
-    tr = asm.transforms()
+    frames = asm.hinge_transforms()
     centre_from_mid = tp.edge / 2 - (tp.corner_keepout + tp.edge / 2 - tp.mid_gap / 2) / 2
     for h, ax in enumerate(asm.axes):
-        pin = tr[asm.pin_body(h)]
+        pin = frames[h]
         centre = pin[:3, :3] @ np.array([tp.hinge_length / 2, 0, 0]) + pin[:3, 3]
         cell = asm.poses[ax.parent]
         P = tp.edge + 2 * tp.offset

@@ -167,15 +167,9 @@ def _rel_key(rel: np.ndarray) -> tuple:
     return tuple(np.round(rel, 6).ravel().tolist())
 
 
-def _feature(asm: Assembly, i: int, comp: CrossSection) -> str:
+def _feature(asm: Assembly, comp: CrossSection) -> str:
     """What an island is part of, from where it lies in the body's local frame."""
-    b = asm.bodies[i]
     x0, y0, x1, y1 = comp.bounds()
-    if b.kind == "pin":
-        tp = asm.template
-        if x1 <= tp.cap_length + 1e-6 or x0 >= tp.hinge_length - tp.cap_length - 1e-6:
-            return "cap"
-        return "pin"
     s = asm.template.edge
     inside = x0 >= -1e-6 and y0 >= -1e-6 and x1 <= s + 1e-6 and y1 <= s + 1e-6
     return "panel" if inside else "knuckle"
@@ -247,7 +241,7 @@ def find_islands(asm: Assembly, progress: Progress = SILENT) -> tuple[list[Islan
                 layer = int(sl.first[i] + j)
                 air, air_min = _air(sl, i, j, c, air_cache)
                 islands.append(Island(i, layer, layer * h, float(comp.area()), air, air_min,
-                                      _feature(asm, i, comp)))
+                                      _feature(asm, comp)))
     islands.sort(key=lambda s: (s.layer, s.body))
     work = {"distinct_slice_keys": len(sl.cache),
             "slices": int(sum(len(k.layers) for k in sl.cache.values())),

@@ -28,24 +28,13 @@ MOTION_NOTE = ("motion: the straight unfolding turns every hinge together; whole
                "sweep through their piles, so a collision here is reported as a finding and does "
                "not fail the check (fold by hand one pile at a time).")
 
-ENFORCED = {"shape": True, "printable": False}
-"""Checks whose failure is reported as a finding until the design that passes them is on main
-(issue 9): ``printable`` until fab's FDM-printable hinge lands (9.5). ``shape`` is enforced:
-exact stackings (the default) fold to the model (EXACTNESS.md), so a shape failure fails the
-build. Every other check fails a build as it always did."""
-
 HINTS = {"shape": ("shape: the folded panels miss the model (a stacking whose 90-degree "
                    "folds mix valley and mountain is not exact); build without --inexact, or "
-                   "try another --piles")}
-"""What to try, one line per check, printed under the verdict when that check failed."""
-STAGED_NOTE = ("{name}: measured in full, but until the design that passes it is on main "
-               "(issue 9) a failure is reported as a finding and does not fail the build.")
-
-
-def _staged(result: CheckResult) -> CheckResult:
-    if not ENFORCED.get(result.name, True):
-        result.fails = False
-    return result
+                   "try another --piles"),
+         "printable": ("printable: parts of the stacked print start in mid-air (listed above); "
+                       "print them with support, or use a powder-bed template (--template "
+                       "sls-nylon), where this is reported only")}
+"""What to try, one line per check, listed before the verdict when that check failed."""
 
 
 @dataclass(frozen=True)
@@ -80,11 +69,11 @@ def _folded(asm: Assembly, o: CheckOptions) -> CheckResult | None:
 
 
 def _shape(asm: Assembly, _o: CheckOptions) -> CheckResult:
-    return _staged(check_shape(asm))
+    return check_shape(asm)
 
 
 def _printable(asm: Assembly, o: CheckOptions) -> CheckResult:
-    return _staged(check_printable(asm, o.progress))
+    return check_printable(asm, o.progress)
 
 
 def _unfold(_asm: Assembly, o: CheckOptions) -> CheckResult | None:
@@ -147,8 +136,7 @@ class ChecksReport:
         return {"format": "fabkit.checks/1", "model": self.model, "template": self.template,
                 "design": self.design, "ok": self.ok, "status": self.status,
                 "checks": [r.to_dict() for r in self.results],
-                "notes": [MOTION_NOTE] + [STAGED_NOTE.format(name=k)
-                                          for k, v in ENFORCED.items() if not v]}
+                "notes": [MOTION_NOTE]}
 
 
 def run_report(asm: Assembly, options: CheckOptions = CheckOptions()) -> ChecksReport:

@@ -193,15 +193,21 @@ def _hinge_box(asm: Assembly) -> Manifold:
 
 
 def check_hinges(asm: Assembly, progress: Progress = SILENT) -> CheckResult:
-    """For every hinge: radial clearance = min_gap(pin shaft, each panel), axial clearance =
-    min(min_gap(caps, each panel), min_gap(parent knuckles, child knuckles) inside the hinge
-    zone). Reported min/median/max over hinges against c_r and c_a. Cost: O(H) min_gaps, with
-    the congruence cache (identical configurations measured once)."""
+    """For every hinge, in its frame (the pin's is fused into the inner panel): radial
+    clearance = min_gap(pin shaft, outer panel); axial clearance = min(min_gap(pin end faces,
+    outer panel), min_gap(outer knuckles, inner knuckles less the pin) inside the hinge zone).
+    Reported min/median/max over hinges against c_r and c_a. Cost: O(H) min_gaps, with the
+    congruence cache (identical configurations measured once)."""
     t0 = time.perf_counter()
     tp = asm.template
     shaft, caps = asm.builder.pin_parts()
     zone = _hinge_box(asm)
+    # the inner knuckles without the pin: the zone less the bore's cylinder
+    core = Manifold.cylinder(tp.hinge_length + 0.04, tp.pin_radius + tp.radial_clearance / 2,
+                             circular_segments=tp.segments).rotate((0, 90, 0)).translate(
+                                 (-0.02, 0, 0))
     tr = asm.transforms()
+    frames = asm.hinge_transforms(tr)
     cache: dict = {}
     radial, axial, worst = [], [], []
     search = 2 * max(tp.radial_clearance, tp.axial_clearance) + 1.0
@@ -209,26 +215,28 @@ def check_hinges(asm: Assembly, progress: Progress = SILENT) -> CheckResult:
     need_r, need_a = max(tp.radial_clearance, floor), max(tp.axial_clearance, floor)
     with progress.step("hinge clearance", total=len(asm.axes)) as advance:
         for h, ax in enumerate(asm.axes):
-            bi = asm.pin_body(h)
-            tpin = tr[bi]
-            pa, ch = asm.bodies[ax.parent], asm.bodies[ax.child]
-            rel_p = np.linalg.solve(tpin, tr[ax.parent])
-            rel_c = np.linalg.solve(tpin, tr[ax.child])
-            key = (repr(pa.part), repr(ch.part),
-                   tuple(np.round(rel_p[:3], 6).ravel()), tuple(np.round(rel_c[:3], 6).ravel()))
+            thinge = frames[h]
+            sides = [(ax.parent, ax.parent_side), (ax.child, ax.child_side)]
+            roles = [asm.panel_kinds[q][sd].role for q, sd in sides]
+            outer, inner = (ax.parent, ax.child) if roles[0] == "outer" else (ax.child, ax.parent)
+            po, pi = asm.bodies[outer], asm.bodies[inner]
+            rel_o = np.linalg.solve(thinge, tr[outer])
+            rel_i = np.linalg.solve(thinge, tr[inner])
+            key = (repr(po.part), repr(pi.part),
+                   tuple(np.round(rel_o[:3], 6).ravel()), tuple(np.round(rel_i[:3], 6).ravel()))
             got = cache.get(key)
             if got is None:
-                mp = asm.part(pa).transform(np.ascontiguousarray(rel_p[:3, :4]))
-                mc = asm.part(ch).transform(np.ascontiguousarray(rel_c[:3, :4]))
-                r = min(shaft.min_gap(mp, search), shaft.min_gap(mc, search))
-                a_caps = min(caps.min_gap(mp, search), caps.min_gap(mc, search))
-                a_kn = (mp ^ zone).min_gap(mc ^ zone, search)
+                mo = asm.part(po).transform(np.ascontiguousarray(rel_o[:3, :4]))
+                mi = asm.part(pi).transform(np.ascontiguousarray(rel_i[:3, :4]))
+                r = shaft.min_gap(mo, search)
+                a_caps = caps.min_gap(mo, search)
+                a_kn = (mo ^ zone).min_gap((mi ^ zone) - core, search)
                 got = (float(r), float(min(a_caps, a_kn)))
                 cache[key] = got
             radial.append(got[0])
             axial.append(got[1])
             if got[0] < need_r - GAP_TOL or got[1] < need_a - GAP_TOL:
-                worst.append(f"{asm.bodies[bi].name}: radial {got[0]:.4g} mm (needs "
+                worst.append(f"{asm.hinge_name(h)}: radial {got[0]:.4g} mm (needs "
                              f"{need_r:g}), axial {got[1]:.4g} mm (needs {need_a:g})")
             advance(1)
     radial_a, axial_a = np.array(radial), np.array(axial)

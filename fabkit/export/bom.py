@@ -28,7 +28,7 @@ def bom_rows(asm: Assembly) -> list[dict]:
     folds = {(h.parent, h.child): h.fold for h in st.hinges}
     carried: dict[int, list[str]] = {i: [] for i in range(st.n)}
     for h, ax in enumerate(asm.axes):
-        name = asm.bodies[asm.pin_body(h)].name
+        name = asm.hinge_name(h)
         carried[ax.parent].append(f"{name} (parent)")
         carried[ax.child].append(f"{name} (child)")
     rows = []

@@ -1,7 +1,9 @@
-"""The stacked state as an assembly of bodies: one per panel, one pin per hinge.
+"""The stacked state as an assembly of bodies: one per panel (its hinge halves included).
 
 :func:`build_assembly` maps a :class:`~fabkit.stacking.model.Stacking` to placed solids:
-panel i at ``kinematics.stacked_frame(pose_i)``, hinge h's pin in its parent's frame. The
+panel i at ``kinematics.stacked_frame(pose_i)``. Every hinge's pin is one body with the hinge's
+inner panel (fabrication.parts); ``hinge_local[h]`` places hinge h's canonical frame (the pin's:
+along its axis from the hinge's start) in its parent's frame, for the checks and names. The
 folded (3D) state and the straight unfolding are the same bodies moved by
 ``kinematics.unfold_frames`` (every hinge turned by t * (3D angle - stacked angle)).
 
@@ -33,11 +35,11 @@ class Body:
     """One printed body. ``panel`` is the panel whose frame carries it (itself for a panel)."""
 
     name: str
-    kind: str  # "panel" or "pin"
-    index: int  # panel id, or hinge index
+    kind: str  # "panel"
+    index: int  # panel id
     panel: int
     local: np.ndarray  # 4x4 from the part's frame to the carrying panel's local frame
-    part: object  # cache key of the part (PanelKind or "pin")
+    part: object  # cache key of the part (a PanelKind)
 
 
 @dataclass
@@ -54,6 +56,7 @@ class Assembly:
     panel_kinds: list[tuple]
     piles: np.ndarray  # (F,) pile number of each panel (cells sorted by (x, y))
     joined: set = field(default_factory=set)  # body index pairs (lo, hi) joined by a hinge
+    hinge_local: list = field(default_factory=list)  # (4, 4) per hinge, in its parent's frame
 
     def part(self, b: Body) -> Manifold:
         return self.builder.part(b.part)
@@ -77,56 +80,35 @@ class Assembly:
         return [self.part(b).transform(np.ascontiguousarray(m[:3, :4]))
                 for b, m in zip(self.bodies, tr, strict=True)]
 
-    def pin_body(self, h: int) -> int:
-        return self.stacking.n + h
+    def hinge_name(self, h: int) -> str:
+        """``hinge-PPPP-CCCC``: hinge h by its parent's and child's panel numbers."""
+        ax = self.axes[h]
+        p, c = self.bodies[ax.parent].name, self.bodies[ax.child].name
+        return f"hinge-{p.split('-', 1)[1]}-{c.split('-', 1)[1]}"
+
+    def hinge_transforms(self, transforms: np.ndarray | None = None) -> np.ndarray:
+        """(H, 4, 4) hinge frames (the canonical pin's) for the body ``transforms`` (default
+        the stacked state): x along the axis from the hinge's start."""
+        tr = self.transforms() if transforms is None else transforms
+        if not self.axes:
+            return np.zeros((0, 4, 4))
+        own = np.array([ax.parent for ax in self.axes])
+        return tr[own] @ np.stack(self.hinge_local)
 
 
-def _cradle_hinges(axes: list[HingeAxis], poses: list[Pose], tpl: Template) -> set[int]:
-    """Hinges whose outer panel gets cradles (parts.PartBuilder.cradles): 180-degree folds whose
-    inner panel turns at most 180 degrees into the 3D state, with no hinge hanging in the one
-    pitch below them on the same stretch of the same cell boundary line. Cost: O(H log H)."""
-    if not tpl.cradles:
-        return set()
-    e, length, p = tpl.offset, tpl.hinge_length, tpl.pitch
-    spans: dict[tuple, list] = {}
-    seg = []
-    for h, ax in enumerate(axes):
-        d = ax.direction / np.linalg.norm(ax.direction)
-        along = 0 if abs(d[0]) > 0.5 else 1
-        half = 1 if poses[ax.parent].f > 0 else 0
-        a0 = ax.point[along] + d[along] * (e + tpl.span_start(half))
-        lo, hi = sorted((a0, a0 + d[along] * length))
-        key = (along, round(float(ax.point[1 - along]), 6))
-        spans.setdefault(key, []).append((lo, hi, float(ax.point[2]), h))
-        seg.append((key, lo, hi, float(ax.point[2])))
-    out = set()
-    for h, ax in enumerate(axes):
-        if ax.stacked_angle == 0 or abs(ax.folded_angle - ax.stacked_angle) > np.pi + 1e-9:
-            continue
-        key, lo, hi, z = seg[h]
-        below = any(o != h and lo2 < hi and hi2 > lo and z - 1.5 * p < z2 < z - 1e-6
-                    for lo2, hi2, z2, o in spans[key])
-        if not below:
-            out.add(h)
-    return out
-
-
-def _side_specs(st: Stacking, poses: list[Pose], axes: list[HingeAxis], tpl: Template):
+def _side_specs(st: Stacking, poses: list[Pose], axes: list[HingeAxis]):
     n = st.n
-    cradle = _cradle_hinges(axes, poses, tpl)
     kinds: list[list[SideSpec | None]] = [[None] * 4 for _ in range(n)]
     parent_spec = []
-    for h, ax in enumerate(axes):
+    for ax in axes:
         half = 1 if poses[ax.parent].f > 0 else 0  # world-left seen from the parent
         # the outer knuckles (both ends, closing the pin's bore) go to the panel below the axis
         # in the print (its axis face up): its knuckles hang from its tab, printable; the
-        # other panel's knuckles start under its own first layer (parts.PartBuilder)
+        # other panel carries the pin, printed over the outer bores (parts.PartBuilder)
         up = [(ax.side == "front") == (poses[q].f > 0) for q in (ax.parent, ax.child)]
         parent_outer = up[0] or not up[1]
-        ps = SideSpec("outer" if parent_outer else "inner", ax.side, half,
-                      parent_outer and h in cradle)
-        cs = SideSpec("inner" if parent_outer else "outer", ax.side, 1 - half,
-                      not parent_outer and h in cradle)
+        ps = SideSpec("outer" if parent_outer else "inner", ax.side, half)
+        cs = SideSpec("inner" if parent_outer else "outer", ax.side, 1 - half)
         for panel, side, spec in ((ax.parent, ax.parent_side, ps), (ax.child, ax.child_side, cs)):
             if kinds[panel][side] is not None:
                 raise ValueError(f"panel {panel} carries two hinges on side {side}")
@@ -145,7 +127,7 @@ def build_assembly(st: Stacking, tpl: Template, progress: Progress = SILENT,
     hinges = [(h.parent, h.child, h.fold) for h in st.hinges]
     axes = hinge_axes(graph, poses, hinges, dims)
     frames = np.stack([stacked_frame(p, dims) for p in poses])
-    kinds, pspecs = _side_specs(st, poses, axes, tpl)
+    kinds, pspecs = _side_specs(st, poses, axes)
     pb = builder or PartBuilder(tpl)
     bodies: list[Body] = []
     # the part of panel i: its kind, and its number N (of panel-N) when labels are on (every
@@ -160,16 +142,11 @@ def build_assembly(st: Stacking, tpl: Template, progress: Progress = SILENT,
             advance(1)
     for i in range(st.n):
         bodies.append(Body(f"panel-{i:04d}", "panel", i, i, np.eye(4), keys[i]))
-    joined = set()
-    for h, (ax, spec) in enumerate(zip(axes, pspecs, strict=True)):
-        bi = st.n + h
-        bodies.append(Body(f"hinge-{ax.parent:04d}-{ax.child:04d}", "pin", h, ax.parent,
-                           pb.pin_local(ax.parent_side, spec), "pin"))
-        joined.add((min(ax.parent, ax.child), max(ax.parent, ax.child)))
-        joined.add((ax.parent, bi))
-        joined.add((ax.child, bi))
+    joined = {(min(ax.parent, ax.child), max(ax.parent, ax.child)) for ax in axes}
+    hinge_local = [pb.pin_local(ax.parent_side, spec) for ax, spec in zip(axes, pspecs,
+                                                                          strict=True)]
     cells = st.cells()
     uniq = sorted({(int(x), int(y)) for x, y in cells.tolist()})
     pile_of = {c: i for i, c in enumerate(uniq)}
     piles = np.array([pile_of[(int(x), int(y))] for x, y in cells.tolist()], dtype=np.int64)
-    return Assembly(st, tpl, pb, poses, frames, axes, bodies, kinds, piles, joined)
+    return Assembly(st, tpl, pb, poses, frames, axes, bodies, kinds, piles, joined, hinge_local)

@@ -2,8 +2,9 @@
 
 One base strip carries n samples along its front edge; each sample is the product's hinge in
 its side-fold (bridge) position -- tabs from the leaves' top faces to an axis g/2 above them and
-e beyond each leaf, knuckles cut flat at the tab, a capless pin in a bore closed by the end
-knuckles -- with radial and axial clearance both set to that sample's value. Each flap
+e beyond each leaf, knuckles cut flat at the tab, the pin one body with the flap's (inner)
+knuckles, turning in the strip's bore that the end knuckles close (fabrication.parts) -- with
+radial and axial clearance both set to that sample's value. Each flap
 carries its clearance in hundredths of a millimetre as embossed seven-segment digits; the
 sample at the template's own value has a notch in the strip in front of it.
 """
@@ -26,7 +27,7 @@ from fabkit.fabrication.csg import (
     to_manifold,
     union,
 )
-from fabkit.fabrication.parts import SEAM
+from fabkit.fabrication.parts import SEAM, inner_knuckle_outline
 from fabkit.fabrication.template import Template
 
 #  seven segments: a (top), b (top right), c (bottom right), d (bottom), e, f, g (middle)
@@ -74,7 +75,8 @@ def clearances(tpl: Template, count: int = 7, step: float = 0.05) -> list[float]
 
 
 def build_coupon(tpl: Template, values: list[float], depth: float = 16.0) -> list[CouponBody]:
-    """The strip, one flap and one pin per clearance in ``values`` (mm). Cost: O(n) booleans."""
+    """The strip and one flap (its pin fused to its knuckles) per clearance in ``values`` (mm).
+    Cost: O(n) booleans."""
     t, g, e = tpl.thickness, tpl.gap, tpl.offset
     rp, nseg, n = tpl.pin_radius, tpl.segments, tpl.knuckles
     kl, cap = tpl.knuckle_length, tpl.cap_length
@@ -85,6 +87,7 @@ def build_coupon(tpl: Template, values: list[float], depth: float = 16.0) -> lis
     # knuckles cut flat where the tab starts, keeping the wall under the widest bore
     cut = min(t - at, h - rp - max(values) - wall)
     outline = clip_outline(regular_polygon(rk, nseg), v_min=cut - h)
+    inner = inner_knuckle_outline(rk, rp, cut - h, "front", nseg)
     ov = 2.0
     margin = 3.0
     x = margin
@@ -93,28 +96,26 @@ def build_coupon(tpl: Template, values: list[float], depth: float = 16.0) -> lis
     notch_x = None
     for c in values:
         length = 2 * (cap + c) + n * kl + (n - 1) * c
-        flap_adds, flap_bores = [], []
+        flap_adds = []
         k0 = x + cap + c
         for k in range(n):
             l0, l1 = k0 + k * (kl + c), k0 + k * (kl + c) + kl
             # the end knuckles close the bore (as on the product's hinge: parts.PartBuilder)
             l0, l1 = (x if k == 0 else l0), (x + length if k == n - 1 else l1)
-            ring = prism_x(outline, l0, l1, 0.0, h)
             if k % 2 == 0:
-                strip_adds += [ring, box((l0, -e - ov, cut - SEAM), (l1, 0.0, t))]
+                strip_adds += [prism_x(outline, l0, l1, 0.0, h),
+                               box((l0, -e - ov, cut - SEAM), (l1, 0.0, t))]
             else:
-                flap_adds += [ring, box((l0, 0.0, cut - SEAM), (l1, e + ov, t))]
-        bore = cylinder_x(x + cap, x + length - cap, rp + c, 0.0, h, nseg, circumscribed=True)
-        strip_bores.append(bore)
-        flap_bores.append(bore)
+                flap_adds += [prism_x(inner, l0, l1, 0.0, h),
+                              box((l0, 0.0, cut - SEAM), (l1, e + ov, t))]
+        strip_bores.append(cylinder_x(x + cap, x + length - cap, rp + c, 0.0, h, nseg,
+                                      circumscribed=True))
+        pin = cylinder_x(x + cap + c, x + length - cap - c, rp, 0.0, h, nseg)
         label = f"{round(c * 100):02d}"
         flap = box((x, e, 0.0), (x + length, e + depth, t))
         digits = seven_segment(label, x + 1.0, e + depth - 8.0, t,
                                width=min(3.6, (length - 2 - 1.2 * (len(label) - 1)) / len(label)))
-        body = difference(union(flap, *flap_adds, *digits), *flap_bores)
-        bodies.append(CouponBody(f"flap-c{label}", body))
-        bodies.append(CouponBody(f"pin-c{label}", cylinder_x(x + cap + c, x + length - cap - c,
-                                                             rp, 0.0, h, nseg)))
+        bodies.append(CouponBody(f"flap-c{label}", union(flap, *flap_adds, pin, *digits)))
         if abs(c - tpl.radial_clearance) < 1e-9:
             notch_x = x + length / 2
         x += length + margin

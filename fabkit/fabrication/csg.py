@@ -121,6 +121,21 @@ def clip_outline(outline, v_min: float | None = None, v_max: float | None = None
     return tuple((_f(u), _f(v)) for u, v in pts)
 
 
+def clip_halfplane(outline, a: float, b: float, c: float) -> tuple:
+    """The convex polygon ``outline`` cut to the half-plane a u + b v <= c (Sutherland-Hodgman)."""
+    pts = [tuple(map(float, p)) for p in outline]
+    out = []
+    for k, cur in enumerate(pts):
+        prev = pts[k - 1]
+        dc, dp = a * cur[0] + b * cur[1] - c, a * prev[0] + b * prev[1] - c
+        if (dc <= 0) != (dp <= 0):
+            f = dp / (dp - dc)
+            out.append((prev[0] + f * (cur[0] - prev[0]), prev[1] + f * (cur[1] - prev[1])))
+        if dc <= 0:
+            out.append(cur)
+    return tuple((_f(u), _f(v)) for u, v in out)
+
+
 def prism_x(outline, x0: float, x1: float, y: float, z: float) -> Moved:
     """A prism along +x from x0 to x1 whose outline (u, v) is drawn in the (y, z) plane around
     (y, z): u along +y, v along +z."""
@@ -222,5 +237,6 @@ def to_manifold(node: Node) -> Manifold:
 
 
 __all__ = ["SEGMENTS", "Box", "Difference", "Moved", "Node", "Prism", "Union", "box",
-           "clip_outline", "cylinder_x", "difference", "glyph_metrics", "moved", "prism_x",
-           "regular_polygon", "rotation_z", "seven_segment", "text_width", "to_manifold", "union"]
+           "clip_halfplane", "clip_outline", "cylinder_x", "difference", "glyph_metrics", "moved",
+           "prism_x", "regular_polygon", "rotation_z", "seven_segment", "text_width",
+           "to_manifold", "union"]

@@ -18,15 +18,22 @@ and K keeps their pins and knuckles apart.
 
 The hinge (the same part on every edge, whatever its stacked fold or 3D angle), along the axis:
 ``outer knuckle 0 | c_a | knuckle 1 | c_a | ... | outer knuckle N-1``, N odd; the outer panel
-owns the even knuckles (both ends), the inner panel the odd ones. A knuckle is a disc of
-radius r_k around the bore (radius r_p + c_r), carried by a hook (tab) from the panel's axis
-face to the axis, and cut flat where the tab starts (the plane w = t - a_t for the front face,
-so that a wall of at least ``hinge.wall`` stays under the bore): in the stacked print the
-knuckles of the panel below the axis then hang from their tab in every layer instead of
-starting in mid-air (issue 9.5). The bore is blind: the end knuckles close it over
-``hinge.cap_length``, so the pin (radius r_p, a separate body, c_a short of both closed ends)
-needs no caps and rests on the bores' bottoms (c_r below it) while it prints. Bores are
-polygons circumscribed about their circle and pins inscribed in theirs, so the printed
+owns the even knuckles (both ends), the inner panel the odd ones. Every knuckle is carried by a
+hook (tab) from the panel's axis face to the axis and cut flat where the tab starts (the plane
+w = t - a_t for the front face, so that a wall of at least ``hinge.wall`` stays under the bore).
+The outer panel is the one below the axis in the stacked print (fabrication.assembly): its
+knuckles hang from their tabs in every layer. Its bore (radius r_p + c_r) is blind: the end
+knuckles close it over ``hinge.cap_length``.
+
+The pin (radius r_p, c_a short of both closed bore ends) is one body with the INNER panel's
+knuckles (issue 9.5): the inner panel usually lies above the axis, and a separate pin or a knuckle
+around it would start in mid-air over the pile gap -- under the axis of a hinge that turns 270
+degrees into the shape nothing may stand, since the inner hook sweeps that half-plane. Fused, the
+pin prints over the outer panel's bore bottoms (c_r below it, an interface like the gap between
+stacked panels) and the inner knuckles over the pin: their far side (away from the tab) is
+clipped to a 45-degree V that leaves the pin at its equator (:func:`inner_knuckle_outline`), so
+every layer of them rests on the one below. The pin turns in the outer panel's bore only.
+Bores are polygons circumscribed about their circle and pins inscribed in theirs, so the printed
 clearance is never below the nominal one.
 
 Part labels (issue 11.4): with ``label.enabled`` every panel carries its number (the N of
@@ -62,7 +69,6 @@ class SideSpec:
     role: str  # "outer" (the end knuckles) or "inner"
     face: str  # "front" or "back"
     half: int  # 1: the half towards vertex a + 1; 0: towards vertex a
-    cradle: bool = False  # outer only: a cradle under the inner knuckles (see side_parts)
 
 
 @dataclass(frozen=True)
@@ -90,8 +96,25 @@ class LabelLayout:
 
 
 PanelKind = tuple  # (SideSpec | None,) * 4, optionally followed by a Label
-PIN = "pin"  # the part key of the hinge's pin
+PIN = "pin"  # the part key of the canonical pin rod (fused into the inner panel; measuring piece)
 SEAM = 0.05  # mm: how far a tab reaches past its knuckle's flat (coplanar unions leave slivers)
+
+
+def inner_knuckle_outline(knuckle_radius: float, pin_radius: float, cut: float, face: str,
+                          segments: int) -> tuple:
+    """The inner (pin-carrying) knuckle's outline in the (n, w) plane around the axis: the
+    disc of radius r_k cut flat at the tab (v = ``cut``, relative to the axis) and, on its far
+    side, clipped to the 45-degree V |u| + |v| <= r_p through the pin's equator, so that, the
+    far side down in the print, each layer rests on the one below it and the lowest is the fused
+    pin's. Back face: the mirror image (v -> -v)."""
+    disc = csg.regular_polygon(knuckle_radius, segments)
+    sgn = 1.0 if face == "front" else -1.0
+    out = (csg.clip_outline(disc, v_min=cut) if face == "front"
+           else csg.clip_outline(disc, v_max=cut))
+    # the V: sgn v <= r_p - |u|, i.e. the half-planes sgn v + u <= r_p and sgn v - u <= r_p
+    for a in (1.0, -1.0):
+        out = csg.clip_halfplane(out, a, sgn, pin_radius)
+    return out
 
 
 def side_frame(side: int, s: float) -> np.ndarray:
@@ -120,7 +143,7 @@ class PartBuilder:
 
     # --- labels ---------------------------------------------------------------------------
     def tab_reach(self) -> float:
-        """How far a hook (tab) or cradle reaches into the panel from its edge (mm)."""
+        """How far a hook (tab) reaches into the panel from its edge (mm)."""
         tp = self.tpl
         return min(2.0, float(tp.get("panel.frame_width")) / 2) if tp.lightened else 2.0
 
@@ -205,8 +228,16 @@ class PartBuilder:
         cut = min(self.t - tp.tab_thickness, h - tp.bore_radius - wall)
         return cut if face == "front" else self.t - cut
 
+    def axis_local(self, spec: SideSpec) -> np.ndarray:
+        """4x4 placing the canonical pin (along +x from 0) on a side with ``spec``, in edge
+        coordinates (side_frame)."""
+        m = np.eye(4)
+        m[:3, 3] = (self.span_start(spec.half), self.e, self.axis_height(spec.face))
+        return m
+
     def pin_local(self, side: int, spec: SideSpec) -> np.ndarray:
-        """4x4 placing the canonical pin (along +x from 0) on ``side`` of a panel with ``spec``."""
+        """4x4 placing the canonical pin (along +x from 0) on ``side`` of a panel with ``spec``:
+        the hinge's frame in that panel's local frame."""
         f = side_frame(side, self.s)
         d, n = f[:3, 0], f[:3, 1]
         m = np.eye(4)
@@ -235,8 +266,10 @@ class PartBuilder:
             pocket = csg.difference(pocket, pad)
         return csg.difference(slab, pocket)
 
-    def side_parts(self, side: int, spec: SideSpec) -> tuple[list[Node], Node]:
-        """(hooks + knuckles to add, bore to subtract) of one hinged side, in the local frame."""
+    def side_parts(self, side: int, spec: SideSpec) -> tuple[list[Node], list[Node]]:
+        """(hooks + knuckles (+ the fused pin) to add, the bore to subtract) of one hinged side,
+        in the local frame: the outer panel's knuckles are round with a blind bore, the inner
+        panel's carry the pin (module doc)."""
         tp = self.tpl
         e, t = self.e, self.t
         h = self.axis_height(spec.face)
@@ -244,10 +277,14 @@ class PartBuilder:
         ov = self.tab_reach()
         # the tab reaches SEAM past the knuckle's flat: no coplanar faces to union
         w0, w1 = (cut - SEAM, t) if spec.face == "front" else (0.0, cut + SEAM)
-        # the knuckle's outline in the (n, w) plane around the axis, cut flat at the tab
-        disc = csg.regular_polygon(tp.knuckle_radius, self.nseg)
-        outline = (csg.clip_outline(disc, v_min=cut - h) if spec.face == "front"
-                   else csg.clip_outline(disc, v_max=cut - h))
+        f = side_frame(side, self.s)
+        if spec.role == "outer":
+            disc = csg.regular_polygon(tp.knuckle_radius, self.nseg)
+            outline = (csg.clip_outline(disc, v_min=cut - h) if spec.face == "front"
+                       else csg.clip_outline(disc, v_max=cut - h))
+        else:
+            outline = inner_knuckle_outline(tp.knuckle_radius, tp.pin_radius, cut - h,
+                                            spec.face, self.nseg)
         own = 0 if spec.role == "outer" else 1
         adds: list[Node] = []
         for k, (l0, l1) in enumerate(self.knuckle_ranges(spec.half)):
@@ -255,31 +292,14 @@ class PartBuilder:
                 continue
             adds.append(csg.prism_x(outline, l0, l1, e, h))
             adds.append(csg.box((l0, -ov, w0), (l1, e, w1)))
-        if spec.cradle and spec.role == "outer":
-            adds += self.cradles(spec)
-        l0 = self.span_start(spec.half) + tp.cap_length  # blind: the end knuckles close it
+        l0 = self.span_start(spec.half)
+        if spec.role == "inner":
+            adds.append(csg.moved(self.pin_node(), self.axis_local(spec)))
+            return [csg.moved(a, f) for a in adds], []
+        l0 += tp.cap_length  # blind: the end knuckles close it
         bore = csg.cylinder_x(l0, l0 + tp.hinge_length - 2 * tp.cap_length, tp.bore_radius, e,
                               h, self.nseg, circumscribed=True)
-        f = side_frame(side, self.s)
-        return [csg.moved(a, f) for a in adds], csg.moved(bore, f)
-
-    def cradles(self, spec: SideSpec) -> list[Node]:
-        """Cradles under the other panel's (inner) knuckles, in edge coordinates: one box per
-        inner knuckle, from the outer panel's side up to one gap g under the knuckle's lowest
-        point (which then prints over it like a panel over the one below), 2.5 mm deep, out to
-        r_k / 2 beyond the axis. Only where the inner panel turns at most 180 degrees (its hook
-        then never sweeps the half-plane below the axis) and nothing hangs there from the
-        level below (fabrication.assembly decides). Local heights mirrored for the back face.
-        """
-        tp = self.tpl
-        top = self.axis_height("front") - tp.knuckle_radius - self.g
-        lo, hi = max(0.0, top - 2.5), top
-        if spec.face == "back":
-            lo, hi = self.t - hi, self.t - lo
-        ov = self.tab_reach()
-        reach = self.e + tp.knuckle_radius / 2
-        return [csg.box((l0, -ov, lo), (l1, reach, hi))
-                for k, (l0, l1) in enumerate(self.knuckle_ranges(spec.half)) if k % 2 == 1]
+        return [csg.moved(a, f) for a in adds], [csg.moved(bore, f)]
 
     def panel_node(self, kind: PanelKind) -> Node:
         """Description of the panel body of ``kind``: slab or frame, hooks, knuckles, bores,
@@ -294,7 +314,7 @@ class PartBuilder:
                 continue
             a, b = self.side_parts(side, spec)
             adds += a
-            bores.append(b)
+            bores += b
         return csg.difference(csg.union(*adds), *bores)
 
     def pin_range(self) -> tuple[float, float]:

@@ -197,12 +197,6 @@ class Template:
         return min(self.thickness, self.knuckle_radius - self.gap / 2 - 0.4)
 
     @property
-    def cradles(self) -> bool:
-        """hinge.cradles: cradles under the knuckles that would start in mid-air in the stacked
-        print (FDM); absent in older templates: False."""
-        return bool(self.fields.get("hinge", {}).get("cradles", False))
-
-    @property
     def lightened(self) -> bool:
         return bool(self.get("panel.lightened"))
 
