@@ -69,8 +69,9 @@ def test_bom_lists_every_part(strip_out):
     asm, out, _ = strip_out
     rows = list(csv.DictReader(open(out / "bom.csv")))
     assert [r["part"] for r in rows] == [b.name for b in asm.bodies]
-    hinge = next(r for r in rows if r["kind"] == "hinge")
-    assert hinge["fold"] in ("valley", "mountain") and "parent" in hinge["hinges"]
+    assert {r["kind"] for r in rows} == {"panel"}  # each pin is one body with a panel
+    carrying = [r for r in rows if "(parent, " in r["hinges"]]
+    assert carrying and all("hinge-" in r["hinges"] and "deg)" in r["hinges"] for r in carrying)
 
 
 def test_exports_are_deterministic(tmp_path):
@@ -144,4 +145,4 @@ def test_mountain_voxels_fixture_exports(tmp_path):
     asm = build_assembly(hamiltonian_stacking(surface_from_voxels(np.array(vox), "m34")),
                          load_template("sls-nylon"))
     w = export_all(asm, tmp_path, step=False)
-    assert w["stacked.3mf"] == 67 and w["bom.csv"] == 67
+    assert w["stacked.3mf"] == 34 and w["bom.csv"] == 34  # one body per panel

@@ -47,7 +47,8 @@ def test_totals_follow_the_density(strip):
     assert fig["print_hours"] == pytest.approx(vol / 5.1 / 3600, abs=0.05)
     assert "mm^3/s" in fig["print_time_estimate"]
     heavy = build_assembly(strip.stacking, load_template("fdm-pla", ["material.density=2.48"]))
-    assert material_figures(heavy, 20.0)["mass_g"] == pytest.approx(2 * fig["mass_g"], abs=0.1)
+    # against the exact mass: both figures are rounded to 0.1 g
+    assert material_figures(heavy, 20.0)["mass_g"] == pytest.approx(vol * 2.48 / 1000, abs=0.05)
 
 
 def test_powder_bed_time_goes_by_height():

@@ -49,7 +49,7 @@ max_print_height = 500
 
 @pytest.fixture(scope="module")
 def l14(tmp_path_factory):
-    """l-14 in one pile (14 levels, 27 bodies) exported; its assembly and folder."""
+    """l-14 in one pile (14 levels, 14 bodies) exported; its assembly and folder."""
     asm = build_assembly(hamiltonian_stacking(load_surface("l-14")), load_template("fdm-pla"))
     out = tmp_path_factory.mktemp("l14")
     export_all(asm, out, step=False)

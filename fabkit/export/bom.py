@@ -21,30 +21,27 @@ template's material.density (fabkit.material). Totals: run.json "material"."""
 
 
 def bom_rows(asm: Assembly) -> list[dict]:
-    """One row per body: panels (with the hinges they carry, own role) then hinges; piles
+    """One row per body (a panel, with the hinges it carries: name, own role, stacked fold and
+    3D angle; each pin is one body with its inner panel); piles
     numbered from 1 (pile 1 = the first occupied cell in (x, y) order)."""
     st = asm.stacking
     cells = st.cells()
     folds = {(h.parent, h.child): h.fold for h in st.hinges}
     carried: dict[int, list[str]] = {i: [] for i in range(st.n)}
     for h, ax in enumerate(asm.axes):
-        name = asm.hinge_name(h)
-        carried[ax.parent].append(f"{name} (parent)")
-        carried[ax.child].append(f"{name} (child)")
+        what = (f"{asm.hinge_name(h)}", f"{folds[(ax.parent, ax.child)]}, "
+                f"{round(math.degrees(ax.folded_angle))} deg")
+        carried[ax.parent].append(f"{what[0]} (parent, {what[1]})")
+        carried[ax.child].append(f"{what[0]} (child, {what[1]})")
     rows = []
     for b, fig in zip(asm.bodies, part_figures(asm), strict=True):
         p = asm.poses[b.panel]
         row = {"part": b.name, "pile": pile_number(asm.piles[b.panel]), "level": p.z,
                "cell_x": int(cells[b.panel][0]), "cell_y": int(cells[b.panel][1])}
-        if b.kind == "panel":
-            lab = b.part[4].text if len(b.part) > 4 else ""
-            row.update(kind="panel", label=lab, facing=p.f, fold="", angle_3d_deg="",
-                       hinges="; ".join(carried[b.panel]))
-        else:
-            ax = asm.axes[b.index]
-            row.update(kind="hinge", label="", facing="", fold=folds[(ax.parent, ax.child)],
-                       angle_3d_deg=round(math.degrees(ax.folded_angle)),
-                       hinges=f"panel-{ax.parent:04d} (parent); panel-{ax.child:04d} (child)")
+        # every body is a panel: each hinge's pin is one body with its inner panel
+        lab = b.part[4].text if len(b.part) > 4 else ""
+        row.update(kind="panel", label=lab, facing=p.f, fold="", angle_3d_deg="",
+                   hinges="; ".join(carried[b.panel]))
         row.update(length_mm=fig.size_mm[0], width_mm=fig.size_mm[1],
                    height_mm=fig.size_mm[2], volume_mm3=fig.volume_mm3, mass_g=fig.mass_g)
         rows.append(row)
