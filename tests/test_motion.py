@@ -336,7 +336,10 @@ def test_narrow_proofs_agree_with_the_boolean(built):
                     else:
                         assert v <= 1.0, (h, ang, a, b, v, want)
     assert checked > 50 and over > over_joined > 0  # both paths met real overlaps
-    assert narrow.fcl_tests > 0 and narrow.certified > 0
+    # the hinge-pair cylinder bound certifies pairs whose near body is a small part around the
+    # joint; since each pin is one body with its inner panel (fab, issue 9.5) hinged pairs are
+    # panel pairs, which it rarely certifies: only FCL's proofs must have been used
+    assert narrow.fcl_tests > 0
 
 
 def test_narrow_finds_a_body_wholly_inside_another(built):
