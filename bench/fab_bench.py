@@ -7,7 +7,13 @@ measured, and its seconds, from checks.json: the shape fit residual and worst cu
 printable islands, the folded overlaps. ``--raster`` also times rasterised layer support
 (numpy/scipy on a 0.2 mm grid) against the CrossSection one the printable check uses.
 
-Usage: python bench/fab_bench.py [--out docs] [--quick] [--raster]
+The cases are the exact stackings the solver finds today (EXACTNESS.md: l-14, donut-32,
+mountain-34, panel-81 at k = 2..4, table-154 at k = 5), the README build with the powder-bed
+template and with cut-edge closures on. ``--motion`` also plans and replays the unfolding
+(motion's benchmark, bench/motion_bench.py, measures it; it dominates the time), ``--step``
+exports STEP for the README build (lib's, bench/run_bench.py).
+
+Usage: python bench/fab_bench.py [--out docs] [--quick] [--raster] [--motion] [--step]
 """
 
 from __future__ import annotations
@@ -22,19 +28,28 @@ import tempfile
 import time
 from pathlib import Path
 
-CASES = (("mountain-34", 2, "fdm-pla", True), ("table-154", 4, "fdm-pla", False),
-         ("tower-462", 3, "fdm-pla", False), ("table-1964", 6, "fdm-pla", True),
-         ("mountain-34", 2, "sls-nylon", False))
-"""(model, piles, template, also with STEP)."""
-QUICK = (("mountain-34", 2, "fdm-pla", False),)
+CLOSURES = ("hinge.closures=true",)
+CASES = (("mountain-34", 2, "fdm-pla", True, ()),
+         *((m, k, "fdm-pla", False, ()) for m in ("l-14", "donut-32", "panel-81")
+           for k in (2, 3, 4)),
+         ("mountain-34", 3, "fdm-pla", False, ()), ("mountain-34", 4, "fdm-pla", False, ()),
+         ("table-154", 5, "fdm-pla", False, ()),
+         ("mountain-34", 2, "sls-nylon", False, ()), ("mountain-34", 2, "fdm-pla", False, CLOSURES),
+         ("donut-32", 2, "fdm-pla", False, CLOSURES), ("panel-81", 3, "fdm-pla", False, CLOSURES))
+"""(model, piles, template, also with STEP (with --step), --set overrides)."""
+QUICK = (("mountain-34", 2, "fdm-pla", False, ()),)
 CHECK_ORDER = ("solids", "stacked", "hinge clearance", "folded", "shape", "printable", "unfold")
 
 
-def run(model: str, k: int, template: str, step: bool, folder: Path) -> dict:
+def run(model: str, k: int, template: str, step: bool, folder: Path, sets=(),
+        motion: bool = False) -> dict:
     """One `fabkit build` process: exit code, wall seconds, peak MiB, run.json, checks.json."""
     argv = [sys.executable, "-m", "fabkit", "build", model, "--piles", str(k), "--template",
             template, "--out", str(folder), "--quiet", "--no-report"] + ([] if step else
                                                                           ["--no-step"])
+    argv += [] if motion else ["--no-motion"]
+    for s in sets:
+        argv += ["--set", s]
     t0 = time.perf_counter()
     with tempfile.TemporaryFile("w+") as out_f, tempfile.TemporaryFile("w+") as err_f:
         proc = subprocess.Popen(argv, stdout=out_f, stderr=err_f, text=True)
@@ -80,12 +95,14 @@ def quality_row(model: str, k: int, tpl: str, r: dict) -> str:
         v = d.get(key)
         return fmt.format(v) if isinstance(v, (int, float)) else "-"
 
+    closures = (f"{fo['closures']} / {fo['closures'] + fo['open_cut_edges']}"
+                if "closures" in fo else "-")
     return (f"| {model} | {k} | {tpl} | {f(sh, 'residual_max_mm')} | {f(sh, 'residual_rms_mm')}"
             f" | {f(sh, 'normal_max_deg')} | {f(sh, 'cut_edge_max_mm')} | "
             f"{f(sh, 'cut_edges_over_tol', '{:d}')} / {f(sh, 'cut_edges', '{:d}')} | "
             f"{_status(c.get('shape'))} | {f(pr, 'islands', '{:d}')} ({feats}) | "
             f"{f(pr, 'air_max_mm', '{:.1f}')} | {_status(c.get('printable'))} | "
-            f"{f(fo, 'overlapping', '{:d}')} | {_status(c.get('folded'))} |")
+            f"{f(fo, 'overlapping', '{:d}')} | {closures} | {_status(c.get('folded'))} |")
 
 
 def timing_row(model: str, k: int, tpl: str, step: bool, r: dict) -> str:
@@ -96,6 +113,21 @@ def timing_row(model: str, k: int, tpl: str, step: bool, r: dict) -> str:
             + " | ".join(f"{t.get(x, float('nan')):.2f}"
                          for x in ("stack", "build", "checks", "export", "total"))
             + f" | {per} | {r['wall']:.1f} | {r['peak_mib']:.0f} | {r['ok_line']} |")
+
+
+def kept_sections(path: Path, mine: set[str]) -> list[str]:
+    """The ``## `` sections of the existing file that this script does not write (other
+    benchmarks write theirs into the same file: motion planning, STEP export; notes added by
+    hand go with the run they describe), as lines."""
+    if not path.is_file():
+        return []
+    out, keep = [], False
+    for line in path.read_text().splitlines():
+        if line.startswith("## "):
+            keep = line not in mine and not line.startswith("## Notes on this run")
+        if keep:
+            out.append(line)
+    return out
 
 
 def raster_compare(model: str, k: int, template: str) -> list[str]:
@@ -187,23 +219,28 @@ def main() -> int:
     ap.add_argument("--quick", action="store_true", help="mountain-34 k=2 only (a smoke run)")
     ap.add_argument("--raster", action="store_true",
                     help="also time rasterised layer support on table-1964 k=6")
+    ap.add_argument("--motion", action="store_true",
+                    help="also plan and replay the unfolding (slow; motion's benchmark)")
+    ap.add_argument("--step", action="store_true", help="also export STEP for the README build")
     args = ap.parse_args()
     cases = QUICK if args.quick else CASES
     rows = []
     with tempfile.TemporaryDirectory() as tmp:
-        for model, k, tpl, with_step in cases:
-            for step in (False, True) if with_step else (False,):
-                r = run(model, k, tpl, step, Path(tmp) / f"{model}-{k}-{tpl}-{step}")
-                rows.append((model, k, tpl, step, r))
-                print(model, k, tpl, "with STEP" if step else "no STEP", f"{r['wall']:.1f} s",
+        for n, (model, k, tpl, with_step, sets) in enumerate(cases):
+            for step in (False, True) if with_step and args.step else (False,):
+                r = run(model, k, tpl, step, Path(tmp) / f"{n}-{step}", sets, args.motion)
+                label = tpl + "".join(f" {s}" for s in sets)
+                rows.append((model, k, label, step, r))
+                print(model, k, label, "with STEP" if step else "no STEP", f"{r['wall']:.1f} s",
                       f"{r['peak_mib']:.0f} MiB", r["ok_line"], flush=True)
     load = os.getloadavg()
     lines = ["# Fabrication benchmark", "",
              "Written by `bench/fab_bench.py`: `fabkit build` as a separate process per run "
-             "(`--no-report`), with `--no-step` (build + all checks + STL + 3MF) and, for the "
-             "target cases, once more with the STEP exports. Seconds from the run folder's "
-             "`run.json` and `checks.json`; peak memory is each build process's own largest "
-             "resident set.", "",
+             "(`--no-report`, `--no-step`" + ("" if args.motion else ", `--no-motion`: no "
+                                              "unfolding plan, see docs/motion benchmarks")
+             + "): build + every check + STL + 3MF, on the exact stackings the solver finds "
+             "(the default). Seconds from the run folder's `run.json` and `checks.json`; peak "
+             "memory is each build process's own largest resident set.", "",
              f"Machine: {platform.machine()}, {os.cpu_count()} cores, Python "
              f"{platform.python_version()}, {time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}"
              f"; load average {load[0]:.1f} / {load[1]:.1f} / {load[2]:.1f} when it finished "
@@ -212,12 +249,13 @@ def main() -> int:
              "Shape (folded panels fitted to the scaled model; tolerance 0.5 mm, 0.5 deg), "
              "printable (islands of the stacked state at the template's layer height: regions "
              "that rest on nothing; air = mm of air under the worst one) and folded (overlapping "
-             "pairs in the 3D state). Status as in checks.json (`finding` = reported, does not "
-             "fail the build).", "",
+             "pairs in the 3D state; closures = cut edges with an engaged closure / all cut "
+             "edges, `hinge.closures`). Status as in checks.json (`finding` = reported, does "
+             "not fail the build).", "",
              "| model | piles | template | fit residual max mm | RMS mm | normals deg | worst "
              "cut edge mm | cut edges > 0.5 mm | shape | islands | air mm | printable | folded "
-             "overlaps | folded |",
-             "|---|---:|---|---:|---:|---:|---:|---:|---|---|---:|---|---:|---|"]
+             "overlaps | closures | folded |",
+             "|---|---:|---|---:|---:|---:|---:|---:|---|---|---:|---|---:|---:|---|"]
     seen = set()
     for model, k, tpl, _step, r in rows:
         if (model, k, tpl) not in seen:
@@ -239,6 +277,8 @@ def main() -> int:
         lines += ["## Printable check: CrossSection or raster", ""]
         lines += raster_compare("table-1964", 6, "fdm-pla") + [""]
     out = Path(args.out) / "fabrication-benchmarks.md"
+    mine = {ln for ln in lines if ln.startswith("## ")}
+    lines += kept_sections(out, mine)
     out.write_text("\n".join(lines))
     print("wrote", out)
     return 0

@@ -36,6 +36,9 @@ def _panel_kinds(tpl) -> list[tuple]:
             kinds.append(tuple(k))
     kinds.append(tuple(SideSpec("outer" if a % 2 else "inner", "front" if a < 2 else "back",
                                 a % 2) for a in range(4)))
+    # cut-edge closures' knuckles (a through bore on half the span)
+    kinds.append((SideSpec("outer", "front", 1, closure=0), None,
+                  SideSpec("outer", "back", 0, closure=0), SideSpec("inner", "front", 1)))
     for fold in ("valley", "mountain", "side"):
         kinds += build_assembly(strip_stacking(3, fold), tpl).panel_kinds
     return list(dict.fromkeys(kinds))

@@ -299,19 +299,49 @@ def overlap_check(asm: Assembly, frames: np.ndarray, progress: Progress, step: s
     return pairs, gaps, vols, meter
 
 
+def closure_engagement(asm: Assembly, frames: np.ndarray) -> list[tuple[float, float]]:
+    """Per closure, (radial, axial) offset in mm of its two knuckles' bores from one common
+    axis: the ends of panel b's span (placed by its SideSpec) seen in panel a's span frame at
+    the panel ``frames``, their distance from a's axis and from a's span ends along it. 0 when
+    the cut edge closes exactly and a pin goes through both. Cost: O(closures)."""
+    pb, kinds = asm.builder, asm.panel_kinds
+    length = asm.template.hinge_length
+    ends = np.array([[0.0, 0, 0, 1.0], [length, 0, 0, 1.0]]).T
+    out = []
+    for c in asm.closures:
+        fa = frames[c.a] @ pb.pin_local(c.a_side, kinds[c.a][c.a_side])
+        fb = frames[c.b] @ pb.pin_local(c.b_side, kinds[c.b][c.b_side])
+        q = np.linalg.solve(fa, fb @ ends)
+        radial = float(np.hypot(q[1], q[2]).max())
+        axial = float(np.abs(np.sort(q[0]) - [0.0, length]).max())
+        out.append((radial, axial))
+    return out
+
+
 def check_folded(asm: Assembly, progress: Progress = SILENT) -> CheckResult:
     """The 3D state (every hinge at its dihedral, kinematics.unfold_frames t = 1): no two bodies
-    overlap (boolean volume > VOLUME_TOL), hinged or not. Cost: like check_stacked."""
+    overlap (boolean volume > VOLUME_TOL), hinged or not, and every cut-edge closure engaged
+    (its two bores on one axis within c_r / 2, its span within c_a / 2:
+    :func:`closure_engagement`). Cost: like check_stacked."""
     t0 = time.perf_counter()
+    tp = asm.template
     frames = asm.panel_frames(1.0)
     pairs, gaps, vols, meter = overlap_check(asm, frames, progress, "folded pairs")
     over = np.flatnonzero(vols > VOLUME_TOL)
     order = over[np.argsort(-vols[over], kind="stable")]
     worst = [f"{asm.bodies[pairs[n][0]].name} x {asm.bodies[pairs[n][1]].name}: overlap "
              f"{vols[n]:.4g} mm^3" for n in order[:20].tolist()]
+    engaged = closure_engagement(asm, frames)
+    tol_r, tol_a = tp.radial_clearance / 2, tp.axial_clearance / 2
+    for c, (r, a) in zip(asm.closures, engaged, strict=True):
+        if r > tol_r or a > tol_a:
+            worst.append(f"{c.name}: not engaged, its bores {r:.3g} mm off one axis "
+                         f"(at most {tol_r:g}) and {a:.3g} mm along it (at most {tol_a:g})")
     measured = {"pairs": int(len(pairs)), "distinct_configurations": meter.evaluated,
                 "overlapping": int(len(over)),
                 "max_overlap_mm3": float(vols.max()) if len(vols) else 0.0,
                 "touching": int((gaps <= GAP_TOL).sum()) - int(len(over)),
+                "closures": len(asm.closures), "open_cut_edges": asm.open_cut_edges,
+                "closure_offset_max_mm": max((max(r, a) for r, a in engaged), default=0.0),
                 "lattice_mismatch": lattice_mismatch(asm, frames)}
     return CheckResult("folded", not worst, measured, worst, seconds=time.perf_counter() - t0)

@@ -42,6 +42,28 @@ class Body:
     part: object  # cache key of the part (a PanelKind)
 
 
+@dataclass(frozen=True)
+class Closure:
+    """A cut-edge closure (issue 9.4): panels ``a`` and ``b`` each carry one round knuckle with
+    a through bore on their sides ``a_side`` / ``b_side`` at the cut edge's virtual axis (where
+    a hinge of the same kind would put it), on the two halves of one hinge span: when the edge
+    closes the bores line up and a pin put in by hand (``hinge.pin_diameter``, e.g. a printed
+    pin or a length of filament) makes the edge one more hinge -- it closes a loop of the
+    shape, which holds it (the paper's four extra hinges). Its geometry is the two panels'
+    SideSpecs (Assembly.panel_kinds)."""
+
+    a: int
+    b: int
+    a_side: int
+    b_side: int
+    face: str
+    dihedral: int
+
+    @property
+    def name(self) -> str:
+        return f"closure-{self.a:04d}-{self.b:04d}"
+
+
 @dataclass
 class Assembly:
     """Placed bodies of one stacking built with one template."""
@@ -57,6 +79,8 @@ class Assembly:
     piles: np.ndarray  # (F,) pile number of each panel (cells sorted by (x, y))
     joined: set = field(default_factory=set)  # body index pairs (lo, hi) joined by a hinge
     hinge_local: list = field(default_factory=list)  # (4, 4) per hinge, in its parent's frame
+    closures: list = field(default_factory=list)  # Closure per closed cut edge
+    open_cut_edges: int = 0  # cut edges left without a closure (hinge.closures off, or no room)
 
     def part(self, b: Body) -> Manifold:
         return self.builder.part(b.part)
@@ -117,6 +141,121 @@ def _side_specs(st: Stacking, poses: list[Pose], axes: list[HingeAxis]):
     return [tuple(k) for k in kinds], parent_spec
 
 
+def _segment(frame: np.ndarray, side_frame: np.ndarray, x0: float, x1: float, e: float,
+              h: float) -> tuple:
+    """(line key, lo, hi, z) of a hinge-like part's axis span in the stacked world: the gap
+    line it lies on, its interval along it and its height."""
+    a = frame @ side_frame @ np.array([x0, e, h, 1.0])
+    b = frame @ side_frame @ np.array([x1, e, h, 1.0])
+    along = 0 if abs(b[0] - a[0]) > abs(b[1] - a[1]) else 1
+    lo, hi = sorted((float(a[along]), float(b[along])))
+    return (along, round(float(a[1 - along]), 4)), lo, hi, float(a[2])
+
+
+def _clashes(seg: tuple, taken: list, pitch: float, margin: float) -> bool:
+    key, lo, hi, z = seg
+    return any(k == key and lo2 < hi + margin and hi2 > lo - margin and abs(z2 - z) < pitch - 1e-6
+               for k, lo2, hi2, z2 in taken)
+
+
+CLOSING_STEPS = 48
+"""Samples of the straight unfolding at which a closure's knuckles must be clear."""
+
+
+def _clear_while_closing(pb: PartBuilder, at, first: tuple, second: tuple, kinds) -> bool:
+    """Whether a closure's two knuckles (``first`` and ``second``: panel, side, SideSpec) stay
+    clear of each other and of the other panel (as built so far) at CLOSING_STEPS samples of
+    the straight unfolding (kinematics.unfold_frames) before the closed state. The unfolding
+    plan may move otherwise; its replay check has the last word. Cost: 3 small booleans per
+    sample."""
+    from manifold3d import Manifold
+
+    from fabkit.fabrication import csg
+
+    knuckles = []
+    for _, side, spec in (first, second):
+        adds, cuts = pb.side_parts(side, spec)
+        knuckles.append(csg.to_manifold(csg.difference(csg.union(*adds), *cuts)))
+    panels = [pb.part(tuple(kinds[q])) for q, _, _ in (first, second)]
+    (a, _, _), (b, _, _) = first, second
+    for k in range(CLOSING_STEPS):
+        f = at(k / CLOSING_STEPS)
+        ta, tb = (np.ascontiguousarray((f[q])[:3, :4]) for q in (a, b))
+        ka, kb = knuckles[0].transform(ta), knuckles[1].transform(tb)
+        pa, pb_ = panels[0].transform(ta), panels[1].transform(tb)
+        for x, y in ((ka, kb), (ka, pb_), (kb, pa)):
+            if Manifold.volume(x ^ y) > 1e-3:
+                return False
+    return True
+
+
+def _closures(st: Stacking, graph, poses: list[Pose], axes: list[HingeAxis],
+              frames: np.ndarray, kinds: list[list], pb: PartBuilder) -> tuple[list, int]:
+    """Closures of the cut edges (model edges that are not tree hinges), when the template's
+    ``hinge.closures`` is on (:class:`Closure`): a knuckle on each panel's free side at the
+    cut edge's virtual axis (on an exact stacking both panels put it on the same line,
+    EXACTNESS.md). Placed where both halves print (each panel has the closure's axis face up
+    in the stack, so its knuckle hangs from its tab) and neither meets another hinge's span
+    on its gap line within a pitch; the other cut edges stay open. Fills ``kinds``; returns
+    (closures, open cut edges). Cost: O(E + H) per cut edge."""
+    tree = {(min(ax.parent, ax.child), max(ax.parent, ax.child)) for ax in axes}
+    cut = sorted((min(u, v), max(u, v)) for u, v in graph.edges
+                 if (min(u, v), max(u, v)) not in tree)
+    tpl = pb.tpl
+    if not tpl.closures or not cut:
+        return [], len(cut)
+    cache: dict = {}
+
+    def at(t: float) -> np.ndarray:
+        if t not in cache:
+            cache[t] = unfold_frames(frames, axes, st.root, t)
+        return cache[t]
+
+    from fabkit.fabrication.parts import side_frame
+    from fabkit.kinematics import axis_face
+
+    face90 = axis_face(graph, [(h.parent, h.child, h.fold) for h in st.hinges])
+    e, length, pitch = tpl.offset, tpl.hinge_length, tpl.pitch
+    # the hinges' spans: their parent's side, half and axis face
+    taken = [_segment(frames[ax.parent], side_frame(ax.parent_side, tpl.edge),
+                      pb.span_start(sp.half), pb.span_start(sp.half) + length, e,
+                      pb.axis_height(sp.face))
+             for ax in axes for sp in (kinds[ax.parent][ax.parent_side],)]
+    out, left_open = [], 0
+    for u, v in cut:
+        data = graph.edges[u, v]
+        su, sv = data["sides"][u], data["sides"][v]
+        dihedral = int(data["dihedral"])
+        face = face90 if abs(dihedral) == 90 else ("front" if poses[u].f > 0 else "back")
+        up = [(face == "front") == (poses[q].f > 0) for q in (u, v)]
+        if not all(up) or kinds[u][su] is not None or kinds[v][sv] is not None:
+            left_open += 1
+            continue
+        h = pb.axis_height(face)
+        placed = None
+        for half in ((1, 0) if poses[u].f > 0 else (0, 1)):  # the hook's world-left first
+            segs = [_segment(frames[q], side_frame(sd, tpl.edge), pb.span_start(hh),
+                             pb.span_start(hh) + length, e, h)
+                    for q, sd, hh in ((u, su, half), (v, sv, 1 - half))]
+            if not any(_clashes(s, taken, pitch, tpl.axial_clearance) for s in segs):
+                placed = half, segs
+                break
+        if placed is None:
+            left_open += 1
+            continue
+        half, segs = placed
+        # each takes the half of the span at its own start: the two halves of one span
+        specs = SideSpec("outer", face, half, closure=0), SideSpec("outer", face, 1 - half,
+                                                                     closure=0)
+        if not _clear_while_closing(pb, at, (u, su, specs[0]), (v, sv, specs[1]), kinds):
+            left_open += 1
+            continue
+        kinds[u][su], kinds[v][sv] = specs
+        taken += segs
+        out.append(Closure(u, v, su, sv, face, dihedral))
+    return out, left_open
+
+
 def build_assembly(st: Stacking, tpl: Template, progress: Progress = SILENT,
                    builder: PartBuilder | None = None) -> Assembly:
     """Build the bodies of ``st`` in the stacked state. Cost: one boolean per distinct panel
@@ -129,6 +268,9 @@ def build_assembly(st: Stacking, tpl: Template, progress: Progress = SILENT,
     frames = np.stack([stacked_frame(p, dims) for p in poses])
     kinds, pspecs = _side_specs(st, poses, axes)
     pb = builder or PartBuilder(tpl)
+    lists = [list(k) for k in kinds]
+    closures, left_open = _closures(st, graph, poses, axes, frames, lists, pb)
+    kinds = [tuple(k) for k in lists]
     bodies: list[Body] = []
     # the part of panel i: its kind, and its number N (of panel-N) when labels are on (every
     # labelled panel is its own part; the label layout is sized for the longest number)
@@ -149,4 +291,5 @@ def build_assembly(st: Stacking, tpl: Template, progress: Progress = SILENT,
     uniq = sorted({(int(x), int(y)) for x, y in cells.tolist()})
     pile_of = {c: i for i, c in enumerate(uniq)}
     piles = np.array([pile_of[(int(x), int(y))] for x, y in cells.tolist()], dtype=np.int64)
-    return Assembly(st, tpl, pb, poses, frames, axes, bodies, kinds, piles, joined, hinge_local)
+    return Assembly(st, tpl, pb, poses, frames, axes, bodies, kinds, piles, joined, hinge_local,
+                    closures, left_open)

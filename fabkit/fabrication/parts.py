@@ -69,6 +69,9 @@ class SideSpec:
     role: str  # "outer" (the end knuckles) or "inner"
     face: str  # "front" or "back"
     half: int  # 1: the half towards vertex a + 1; 0: towards vertex a
+    # a cut-edge closure's knuckle: which part of the hinge span it takes (0: the half from
+    # the span's start, 1: the other), a round knuckle with a through bore (closure_range)
+    closure: int | None = None
 
 
 @dataclass(frozen=True)
@@ -278,6 +281,17 @@ class PartBuilder:
         # the tab reaches SEAM past the knuckle's flat: no coplanar faces to union
         w0, w1 = (cut - SEAM, t) if spec.face == "front" else (0.0, cut + SEAM)
         f = side_frame(side, self.s)
+        if spec.closure is not None:
+            # a cut-edge closure: one round knuckle with a bore through it, for a pin put in
+            # by hand once the edge is closed (assembly._closures)
+            disc = csg.regular_polygon(tp.knuckle_radius, self.nseg)
+            outline = (csg.clip_outline(disc, v_min=cut - h) if spec.face == "front"
+                       else csg.clip_outline(disc, v_max=cut - h))
+            l0, l1 = self.closure_range(spec.half, spec.closure)
+            adds = [csg.prism_x(outline, l0, l1, e, h), csg.box((l0, -ov, w0), (l1, e, w1))]
+            bore = csg.cylinder_x(l0 - 1.0, l1 + 1.0, tp.bore_radius, e, h, self.nseg,
+                                  circumscribed=True)
+            return [csg.moved(a, f) for a in adds], [csg.moved(bore, f)]
         if spec.role == "outer":
             disc = csg.regular_polygon(tp.knuckle_radius, self.nseg)
             outline = (csg.clip_outline(disc, v_min=cut - h) if spec.face == "front"
@@ -297,9 +311,17 @@ class PartBuilder:
             adds.append(csg.moved(self.pin_node(), self.axis_local(spec)))
             return [csg.moved(a, f) for a in adds], []
         l0 += tp.cap_length  # blind: the end knuckles close it
-        bore = csg.cylinder_x(l0, l0 + tp.hinge_length - 2 * tp.cap_length, tp.bore_radius, e,
-                              h, self.nseg, circumscribed=True)
+        l1 = l0 + tp.hinge_length - 2 * tp.cap_length
+        bore = csg.cylinder_x(l0, l1, tp.bore_radius, e, h, self.nseg, circumscribed=True)
         return [csg.moved(a, f) for a in adds], [csg.moved(bore, f)]
+
+    def closure_range(self, half: int, part: int) -> tuple[float, float]:
+        """lambda range of a closure knuckle on a side: the hinge span's first (part 0) or
+        second (part 1) half less half the closure gap (twice the corner keep-out's mid gap,
+        so the two panels' knuckles clear each other while the edge closes)."""
+        x0, gap = self.span_start(half), 2 * self.tpl.mid_gap
+        mid = x0 + self.tpl.hinge_length / 2
+        return (x0, mid - gap / 2) if part == 0 else (mid + gap / 2, x0 + self.tpl.hinge_length)
 
     def panel_node(self, kind: PanelKind) -> Node:
         """Description of the panel body of ``kind``: slab or frame, hooks, knuckles, bores,

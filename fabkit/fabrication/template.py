@@ -197,6 +197,12 @@ class Template:
         return min(self.thickness, self.knuckle_radius - self.gap / 2 - 0.4)
 
     @property
+    def closures(self) -> bool:
+        """hinge.closures: a pin-and-hook closure on every cut edge where it prints and fits
+        (fabrication.assembly); off when the template has no such field."""
+        return bool(self.fields.get("hinge", {}).get("closures", False))
+
+    @property
     def lightened(self) -> bool:
         return bool(self.get("panel.lightened"))
 
