@@ -8,7 +8,8 @@ subprocess: start-up, stacking, parts, checks, exports), its run folder read bac
 - ``chair``: an 86-panel voxel chair (3 x 3 seat two voxels up on four legs, a back three
   high) with ``--bed 180x180x180``;
 - ``ball``: an 822-panel voxel ball (x^2 + y^2 + z^2 <= 6.5^2, the issue's held-out size)
-  with ``--bed 256x256x256``, target under 120 s.
+  with ``--bed 256x256x256``, target under 120 s and every check passed; also with
+  ``--inexact``, for what the bed gives without exactness.
 
 Per case: exit code (and the one-line refusal), the piles, grid and panel edge the build
 chose, the stack's size and whether it fits, every check's status, wall seconds and the load
@@ -123,7 +124,7 @@ def render(recs: list[dict], argv: list[str], motion: bool, step: bool) -> str:
     for r in recs:
         load = f"{r['load'][0]:.1f}-{r['load'][1]:.1f}"
         goal = r.get("goal")
-        met = "" if goal is None else "met" if r["wall"] < goal else "NOT met"
+        met = "" if goal is None else "met" if r["wall"] < goal and r["exit"] == 0 else "NOT met"
         wall = f"{r['wall']:.1f}" + ("" if goal is None else f" (target < {goal:g}: {met})")
         if "status" not in r:
             lines.append(f"| {r['case']} | {r['input']} | - | `{r['target']}` | {r['exit']}: "
@@ -153,10 +154,6 @@ def main(argv: list[str] | None = None) -> int:
     with tempfile.TemporaryDirectory() as tmp:
         work = Path(tmp)
         cases: list[tuple] = []
-        if "presets" in groups:
-            for model in args.models.split(","):
-                for name in args.printers.split(","):
-                    cases.append((f"{model}@{name}", model, ["--printer", name], None))
         if "chair" in groups:
             path = work / "chair-86.txt"
             np.savetxt(path, voxel_chair(), fmt="%d")
@@ -165,10 +162,19 @@ def main(argv: list[str] | None = None) -> int:
             path = work / "ball-822.txt"
             np.savetxt(path, voxel_ball(BALL_RADIUS), fmt="%d")
             cases.append(("ball", str(path), ["--bed", BALL_BED], BALL_TARGET_S))
+            # what the same bed gives when exactness is not asked for (thin-panel trees: the
+            # shape check then measures how far the thick panels miss the shape)
+            cases.append(("ball-inexact", str(path), ["--bed", BALL_BED, "--inexact"], None))
+        if "presets" in groups:
+            for model in args.models.split(","):
+                for name in args.printers.split(","):
+                    cases.append((f"{model}@{name}", model, ["--printer", name], None))
         for name, source, target, goal in cases:
             rec = run_case(name, source, target, work, args.motion, args.step, goal)
             print(json.dumps({k: v for k, v in rec.items() if k != "error"}), flush=True)
             recs.append(rec)
+            # the table so far after every case: a long run cut short keeps its rows
+            Path(args.out).write_text(render(recs, argv, args.motion, args.step))
     Path(args.out).write_text(render(recs, argv, args.motion, args.step))
     print(f"wrote {args.out}")
     return 0

@@ -151,9 +151,11 @@ def edge_overrides(tpl_name: str, overrides: list[str], edge: float) -> list[str
     grows with the panel scales with it, down to the process minimums -- pin (min_pin_diameter),
     panel thickness (the least that holds pin, clearance and walls in one pitch), frame and rib
     widths and pin-bore caps (min_wall, two nozzle widths) -- then, if the hinge still does not
-    fit its edge between the corner keep-outs (Template.edge_room; small panels take the
-    centred layout, Template.centred), the pile gap goes to its least (e just above t + g/2),
-    the knuckles to 3 and the knuckles' length to what fits (at least MIN_KNUCKLE_MM).
+    fit its half edge, knuckles as short as two walls keep it there (opposite piles' hinges
+    on one gap line take opposite halves); else (small panels) hinges take the middle of the
+    edge between both corner keep-outs (Template.centred / edge_room), the pile gap goes to
+    its least (e just above t + g/2), the knuckles to 3 and the knuckles' length to what fits
+    (at least MIN_KNUCKLE_MM). A template that holds at the edge only centred is scaled too.
     InputError when even that is refused, naming the smallest panel that builds.
     Deterministic; cost: a few template validations (a refusal: about 12 scalings more)."""
     try:
@@ -174,13 +176,16 @@ def _edge_overrides(tpl_name: str, overrides: list[str], edge: float) -> list[st
     over = [o for o in overrides if o.partition("=")[0].strip() not in ("panel.edge", "edge")]
     over.append(f"panel.edge={edge:g}")
     try:
-        load_template(tpl_name, over)
-        return over
+        if not load_template(tpl_name, over).centred:
+            return over
+        first = None  # holds only centred: try the half edge with a scaled hinge first
     except InputError as exc:
         first = exc
     base = load_template(tpl_name, over, validate=False)
     tpl0 = load_template(tpl_name, overrides, validate=False)
     if not (math.isfinite(edge) and 0 < edge < tpl0.edge):
+        if first is None:
+            return over
         raise first  # only a smaller, real panel is scaled
     r = edge / tpl0.edge
     given = _given(tpl_name, overrides)
@@ -212,7 +217,15 @@ def _edge_overrides(tpl_name: str, overrides: list[str], edge: float) -> list[st
         t_min = 2 * need + t.axial_clearance + 0.1 - t.gap
         put("panel.thickness", up(max(t_min, base.thickness * r)))
     t = now()
-    if t.hinge_length > t.edge_room + 1e-9:
+    n, ca = t.knuckles, t.axial_clearance
+    half = math.floor((t.hinge_room - 2 * (t.cap_length + ca) - (n - 1) * ca) / n * 20
+                      + 1e-6) / 20
+    if t.hinge_length > t.hinge_room + 1e-9 and half >= 2 * min_wall:
+        # shorter knuckles keep the hinge on its half edge (opposite piles' hinges on one
+        # gap line then take opposite halves, the solver's slot rule, stacking/clearance.py)
+        put("hinge.knuckle_length", min(half, t.knuckle_length))
+        t = now()
+    if t.hinge_length > t.hinge_room + 1e-9:  # the centred layout (Template.centred)
         if float(t.get("panel.pile_gap")) == 0:
             put("panel.pile_gap", up(2 * (t.thickness + t.gap / 2) + 0.01))
         if t.knuckles > 3:

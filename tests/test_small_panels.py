@@ -34,6 +34,16 @@ def test_fdm_pla_at_20_mm_is_scaled_to_the_process_minimums():
     PartBuilder(tpl).label_layout(4)  # an 800-panel build's numbers still fit
 
 
+@pytest.mark.parametrize("edge", [30, 33.5, 40, 48])
+def test_panels_that_can_keep_hinges_on_half_edges_do(edge):
+    """Shorter knuckles (at least two walls) keep the half-edge layout, where hinges of
+    opposite piles on one gap line never meet (the solver's slot rule); centred only below."""
+    tpl = _scaled("fdm-pla", edge)
+    assert not tpl.centred and tpl.knuckle_length >= 1.6
+    assert tpl.hinge_length <= tpl.hinge_room + 1e-9
+    assert _scaled("fdm-pla", 29.5).centred
+
+
 def test_template_sized_panels_are_not_scaled():
     assert edge_overrides("fdm-pla", [], 50) == ["panel.edge=50"]
     assert not load_template("fdm-pla").centred  # 50 mm: each hinge on its half edge
