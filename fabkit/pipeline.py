@@ -660,6 +660,9 @@ def load_build(folder: str | Path, progress: Progress = SILENT) -> Build:
     from fabkit.stacking.metrics import compute_metrics
 
     read_run(d / "run.json")  # every file read back is validated before any work
+    if (d / "unfold.json").is_file():  # replayed last, after the parts: its size first
+        from fabkit.exchange.unfold_json import check_unfold_size
+        check_unfold_size(d / "unfold.json")
     st = read_verified_stacking(d / "stacking.json", "rebuild the folder with 'fabkit build'")
     tpl = template_from_fields(read_template_fields(d / "template.json"),
                                where=str(d / "template.json"))

@@ -213,6 +213,12 @@ READ_BACK = {  # case -> (edit, what the line must name)
                           "'checks'"),
     "checks-worst-numbers": (_edit_json("checks.json", lambda d: d["checks"][0].__setitem__(
         "worst", [1])), "checks[0].worst"),
+    "template-unknown-field": (_edit_json("template.json", lambda d: d["hinge"].__setitem__(
+        "knucles", 3)), "unknown template field hinge.knucles"),
+    "template-unknown-section": (_edit_json("template.json", lambda d: d.__setitem__(
+        "hinges", {})), "unknown template section 'hinges'"),
+    "template-name-number": (_edit_json("template.json", lambda d: d["template"].__setitem__(
+        "name", 5)), "template.name must be a string"),
 }
 """Crafted build folders: each read back by report (and check, where it reads the file) is
 one line, exit 2, the folder unchanged. On main before the fix: ValueError tracebacks (exit 1)
@@ -274,6 +280,21 @@ def test_stacking_files_are_limited_from_cheap_sizes(build_dir, tmp_path, capsys
             shutil.copy(f, d / "stacking.json")
             code, err = _run([cmd, str(d)], tmp_path, capsys)
             _one_line_refusal(code, err, names)
+
+
+def test_unfold_plans_are_limited_from_cheap_sizes(build_dir, tmp_path, capsys):
+    """An unfold.json over MAX_UNFOLD_BYTES is refused by check from its size (a sparse file:
+    never read), one line, exit 2; it was read whole, whatever its size."""
+    import shutil
+
+    from fabkit.exchange.unfold_json import MAX_UNFOLD_BYTES
+
+    d = tmp_path / "t"
+    shutil.copytree(build_dir, d)
+    with (d / "unfold.json").open("wb") as fh:
+        fh.truncate(MAX_UNFOLD_BYTES + 1)
+    code, err = _run(["check", str(d)], tmp_path, capsys)
+    _one_line_refusal(code, err, f"limit of {MAX_UNFOLD_BYTES} bytes for the unfolding plan")
 
 
 def test_a_one_panel_build_does_not_crash(tmp_path, capsys):

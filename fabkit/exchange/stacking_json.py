@@ -98,22 +98,32 @@ size in memory and a second per 10 MB, so the limit is checked from the file's s
 it is read."""
 
 
-def read_json(path: str | os.PathLike, what: str, give: str) -> object:
-    """The parsed JSON of the file at ``path``; InputError (one line) if it cannot be read,
-    or is larger than :data:`MAX_JSON_BYTES` (checked from its size, before reading).
-
-    ``what`` names the file in messages ("the stacking file"), ``give`` says what to give
-    instead ("the path of a stacking.json"). Cost: O(file size).
-    """
+def check_json_size(path: str | os.PathLike, what: str, give: str,
+                    max_bytes: int = MAX_JSON_BYTES) -> None:
+    """InputError (one line) if the file at ``path`` is larger than ``max_bytes``, from its
+    size alone (the file is not read): a limit checked before the work it limits. Cost: O(1)."""
     check_path(path, "")
     try:
         size = os.stat(path).st_size
     except OSError:
-        size = 0  # the read below names the problem
-    if size > MAX_JSON_BYTES:
-        raise InputError(f"{path}: {size} bytes is more than the limit of {MAX_JSON_BYTES} "
-                         f"bytes for {what} (the file of a {MAX_PANELS}-panel model is about "
-                         f"4 MB); give {give}")
+        size = 0  # the read names the problem
+    if size > max_bytes:
+        typical = (f"the file of a {MAX_PANELS}-panel model is about 4 MB"
+                   if max_bytes == MAX_JSON_BYTES else "the files fabkit writes are smaller")
+        raise InputError(f"{path}: {size} bytes is more than the limit of {max_bytes} "
+                         f"bytes for {what} ({typical}); give {give}")
+
+
+def read_json(path: str | os.PathLike, what: str, give: str,
+              max_bytes: int = MAX_JSON_BYTES) -> object:
+    """The parsed JSON of the file at ``path``; InputError (one line) if it cannot be read,
+    or is larger than ``max_bytes`` (:data:`MAX_JSON_BYTES`; checked from its size, before
+    reading).
+
+    ``what`` names the file in messages ("the stacking file"), ``give`` says what to give
+    instead ("the path of a stacking.json"). Cost: O(file size).
+    """
+    check_json_size(path, what, give, max_bytes)
     try:
         text = Path(path).read_text(encoding="utf-8-sig")  # a leading BOM is no content
     except (OSError, UnicodeDecodeError) as exc:

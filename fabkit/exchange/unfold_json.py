@@ -17,10 +17,16 @@ from pathlib import Path
 import numpy as np
 
 from fabkit.errors import InputError
+from fabkit.exchange.stacking_json import check_json_size, read_json
 from fabkit.motion.plan import Plan, PlanHinge, PlanStep
 
 FORMAT = "fabkit.unfold/1"
 """The format tag of the unfolding file."""
+MAX_UNFOLD_BYTES = 256 * 2**20
+"""The largest unfold.json ``fabkit check`` reads back, checked from the file's size before it
+is read: a frame is about 10 bytes per hinge, so this holds 50000 frames of a 500-panel plan
+(the planner's largest model); a plan of mountain-34 is under 2 MB."""
+
 ANGLE_DIGITS = 6
 
 
@@ -134,8 +140,13 @@ def plan_from_dict(d, where: str = "unfold.json") -> Plan:
 def read_unfold(path: str | Path) -> Plan:
     """The plan in ``path``; InputError if the file is unreadable or not ``fabkit.unfold/1``."""
     p = Path(path)
-    try:
-        d = json.loads(p.read_text())
-    except (OSError, UnicodeDecodeError, ValueError) as exc:
-        raise InputError(f"{p}: cannot be read as JSON ({exc}); rebuild the folder") from None
-    return plan_from_dict(d, str(p))
+    return plan_from_dict(read_json(p, *_UNFOLD_FILE, max_bytes=MAX_UNFOLD_BYTES), str(p))
+
+
+def check_unfold_size(path: str | Path) -> None:
+    """InputError if the unfold.json at ``path`` is over :data:`MAX_UNFOLD_BYTES`, from its
+    size (``fabkit check`` asks before any work). Cost: O(1)."""
+    check_json_size(path, *_UNFOLD_FILE, max_bytes=MAX_UNFOLD_BYTES)
+
+
+_UNFOLD_FILE = ("the unfolding plan", "the unfold.json of 'fabkit build' (rebuild the folder)")

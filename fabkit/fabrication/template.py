@@ -532,7 +532,11 @@ def template_from_fields(fields: dict, validate: bool = True, where: str = "temp
     try:
         data = {sec: dict(fields[sec]) for sec in SECTIONS}
         data.update({sec: dict(fields[sec]) for sec in OPTIONAL_SECTIONS if sec in fields})
-        tpl = Template(name=str(data["template"].get("name", "template")), fields=data)
+        _refuse_unknown(fields)
+        name = data["template"].get("name", "template")
+        if not isinstance(name, str):
+            raise InputError(f"template.name must be a string, not {type(name).__name__}")
+        tpl = Template(name=name, fields=data)
         if validate:
             validate_template(tpl)
     except KeyError as exc:
@@ -544,3 +548,29 @@ def template_from_fields(fields: dict, validate: bool = True, where: str = "temp
     except InputError as exc:
         raise InputError(f"{where}: {exc}") from None
     return tpl
+
+
+def _known_fields() -> dict[str, set[str]]:
+    """Every section and field of the shipped templates (their union): what a template.json
+    written by ``fabkit build`` can hold."""
+    known: dict[str, set[str]] = {}
+    for name in template_names():
+        for sec, vals in _raw(name)[0].items():
+            if isinstance(vals, dict):
+                known.setdefault(sec, set()).update(vals)
+    return known
+
+
+def _refuse_unknown(fields: dict) -> None:
+    """InputError naming the first section or field that no shipped template has: a read-back
+    template that fabkit did not write is refused, never half-used."""
+    known = _known_fields()
+    for sec in sorted(fields, key=str):
+        if sec not in known:
+            raise InputError(f"unknown template section {str(sec)[:40]!r}; rebuild "
+                             "the run folder with 'fabkit build'")
+        vals = fields[sec]
+        for key in sorted(vals, key=str) if isinstance(vals, dict) else ():
+            if key not in known[sec]:
+                raise InputError(f"unknown template field {sec}.{str(key)[:40]}; "
+                                 "rebuild the run folder with 'fabkit build'")
