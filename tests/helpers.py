@@ -1,4 +1,5 @@
-"""Hand-made stackings the tests need beside the solver's (imported as ``helpers``).
+"""Hand-made stackings the tests need beside the solver's, and the in-process command runner of
+the refusal tests (imported as ``helpers``).
 
 A flat strip is no built-in model, and its hinges are chosen here on purpose (all side folds,
 or one pile): the fabrication, check and export tests use it for products whose every hinge is
@@ -6,6 +7,9 @@ of one kind. The stacked state comes from the library's kinematics, never from a
 """
 
 from __future__ import annotations
+
+import os
+from pathlib import Path
 
 import numpy as np
 
@@ -29,3 +33,28 @@ def strip_stacking(length: int = 2, fold: str = "side") -> Stacking:
     poses = stack_tree(dual_graph(surface), tree, Pose(0, 0, 0, 0, 1))
     return Stacking(surface, 0, tuple(Hinge(p, c, f) for p, c, f in hinges),
                     stacked_corners(poses))
+
+
+def run_cli(argv: list[str], cwd: Path, capsys) -> tuple[int, str]:
+    """``fabkit argv`` run in-process from ``cwd``: its exit status and what it wrote to stderr."""
+    from fabkit.cli import main
+
+    old = Path.cwd()
+    os.chdir(cwd)
+    try:
+        try:
+            code = main(argv)
+        except SystemExit as exc:
+            code = exc.code if isinstance(exc.code, int) else 2
+    finally:
+        os.chdir(old)
+    _, err = capsys.readouterr()
+    return code, err
+
+
+def assert_one_line_refusal(code: int, err: str, names: str) -> None:
+    """Exit 2 and one ``fabkit: error:`` line that contains ``names``."""
+    lines = [ln for ln in err.splitlines() if ln.strip()]
+    assert code == 2, (code, err)
+    assert len(lines) == 1 and lines[0].startswith("fabkit: error: "), err
+    assert names in lines[0], lines[0]

@@ -13,30 +13,11 @@ import sys
 from pathlib import Path
 
 import pytest
+from helpers import assert_one_line_refusal as _one_line_refusal
+from helpers import run_cli as _run
 
 from fabkit.cli import main
 from fabkit.export import folder as common
-
-
-def _run(argv: list[str], cwd: Path, capsys) -> tuple[int, str]:
-    old = Path.cwd()
-    os.chdir(cwd)
-    try:
-        try:
-            code = main(argv)
-        except SystemExit as exc:
-            code = exc.code if isinstance(exc.code, int) else 2
-    finally:
-        os.chdir(old)
-    _, err = capsys.readouterr()
-    return code, err
-
-
-def _one_line_refusal(code: int, err: str, names: str) -> None:
-    lines = [ln for ln in err.splitlines() if ln.strip()]
-    assert code == 2, (code, err)
-    assert len(lines) == 1 and lines[0].startswith("fabkit: error: "), err
-    assert names in lines[0], lines[0]
 
 
 def _dead_pid() -> int:
