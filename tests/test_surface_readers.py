@@ -399,3 +399,19 @@ def test_refusal_messages_are_single_lines_for_validate(monkeypatch, write):
     monkeypatch.setattr(readers, "validate", broken)
     msg = refused(write("v.txt", "0 0 0\n"), "face 0 is broken")
     assert msg.startswith(str(write("v.txt", "0 0 0\n")) + ": face 0")
+
+
+def test_off_and_ascii_ply_must_hold_what_their_header_announces(write):
+    """A short or long OFF / ASCII PLY body is refused (trimesh alone reads it as fewer faces)."""
+    mesh = trimesh.creation.box(extents=(2.0, 2.0, 2.0))
+    off = trimesh.exchange.off.export_off(mesh)
+    assert load_surface(write("box.off", off), resolution=2).n_faces == 24
+    lines = off.splitlines()
+    refused(write("cut.off", "\n".join(lines[:-6]) + "\n"), "announces 8 vertices and 12 faces",
+            "truncated")
+    refused(write("long.off", off + "0 0 0\n"), "more lines than announced")
+    ply = trimesh.exchange.ply.export_ply(mesh, encoding="ascii").decode()
+    assert load_surface(write("box.ply", ply), resolution=2).n_faces == 24
+    refused(write("cut.ply", "\n".join(ply.splitlines()[:-6]) + "\n"), "ASCII PLY", "truncated")
+    binary = trimesh.exchange.ply.export_ply(mesh)
+    refused(write("cut_bin.ply", binary[:-40]), "could not be read", "PLY")

@@ -35,7 +35,8 @@ Repairs (each is recorded in ``QuadSurface.notes``):
 - Duplicate vertices of a quad mesh (same position) are merged.
 
 Refusals (:class:`InputError`, one line naming the file and what to do): a missing file, a
-folder, an unreadable file, an empty file, binary garbage or a truncated STL, an unknown
+folder, an unreadable file, an empty file, binary garbage, a truncated STL, an OFF or ASCII PLY whose body holds more or fewer
+lines than its header announces, an unknown
 extension or model name (closest names suggested), voxel text with anything but three
 integers on a line (the line is named), an ``.npy`` that is not a 3D boolean array, an edge
 on more than two faces, faces that are not axis-aligned squares or not all one size,

@@ -42,11 +42,79 @@ def check_stl(data: bytes, label: str) -> None:
                          "export the file again")
 
 
+def _data_lines(text: str) -> list[str]:
+    """The lines of a text mesh that hold data: comments (``#``) and blank lines dropped."""
+    lines = (ln.split("#", 1)[0].strip() for ln in text.splitlines())
+    return [ln for ln in lines if ln]
+
+
+def check_off(data: bytes, label: str) -> None:
+    """Refuse an OFF file whose body does not hold what its header announces.
+
+    trimesh reads the first ``nv + nf`` lines it finds and ignores a short or long body, so a
+    truncated download would silently become an open, wrong mesh. Cost: O(file size).
+    """
+    text = data.decode("latin-1")
+    lines = _data_lines(text)
+    if not lines or not lines[0].upper().endswith("OFF") and not lines[0][:1].isdigit():
+        return  # not plain OFF: trimesh's own error names it
+    head = lines[0].split()
+    rest = lines[1:]
+    if head[0].upper().endswith("OFF"):
+        head = head[1:]
+        if not head and rest:
+            head, rest = rest[0].split(), rest[1:]
+    try:
+        nv, nf = int(head[0]), int(head[1])
+    except (IndexError, ValueError):
+        raise InputError(f"{label}: OFF without its vertex and face counts after 'OFF'; "
+                         "export the file again") from None
+    if nv < 0 or nf < 0:
+        raise InputError(f"{label}: OFF header announces {nv} vertices and {nf} faces; "
+                         "counts cannot be negative: export the file again")
+    if len(rest) != nv + nf:
+        what = "truncated" if len(rest) < nv + nf else "more lines than announced"
+        raise InputError(f"{label}: OFF header announces {nv} vertices and {nf} faces "
+                         f"({nv + nf} lines) but the file holds {len(rest)} ({what}); "
+                         "export the file again")
+
+
+def check_ply(data: bytes, label: str) -> None:
+    """Refuse an ASCII PLY whose body does not hold the element lines its header announces.
+
+    (trimesh already refuses binary PLY of the wrong length, and reads a short ASCII body as
+    fewer faces.) Cost: O(file size).
+    """
+    end = data.find(b"end_header")
+    if not data.startswith(b"ply") or end < 0:
+        return  # trimesh's own error names it
+    header = data[:end].decode("latin-1").splitlines()
+    if not any(ln.split()[:2] == ["format", "ascii"] for ln in header if ln.strip()):
+        return
+    counts = []
+    for ln in header:
+        words = ln.split()
+        if len(words) == 3 and words[0] == "element":
+            try:
+                counts.append((words[1], int(words[2])))
+            except ValueError:
+                raise InputError(f"{label}: PLY element {words[1]!r} has count {words[2]!r}, "
+                                 "not a whole number; export the file again") from None
+    body = data[end + len(b"end_header"):].decode("latin-1").split("\n", 1)
+    lines = [ln for ln in (body[1] if len(body) > 1 else "").splitlines() if ln.strip()]
+    want = sum(n for _, n in counts)
+    if len(lines) != want:
+        told = " and ".join(f"{n} {name}" for name, n in counts)
+        what = "truncated" if len(lines) < want else "more lines than announced"
+        raise InputError(f"{label}: ASCII PLY header announces {told} ({want} lines) but the "
+                         f"file holds {len(lines)} ({what}); export the file again")
+
+
 def load_triangles(data: bytes, suffix: str, label: str) -> tuple[np.ndarray, np.ndarray]:
     import trimesh
 
-    if suffix == ".stl":
-        check_stl(data, label)
+    {".stl": check_stl, ".off": check_off, ".ply": check_ply}.get(
+        suffix, lambda *_: None)(data, label)
     log = logging.getLogger("trimesh")
     level = log.level
     log.setLevel(logging.CRITICAL)  # its parse tracebacks on stderr: we report one line instead
