@@ -35,14 +35,13 @@ Repairs (each is recorded in ``QuadSurface.notes``):
 - Duplicate vertices of a quad mesh (same position) are merged.
 
 Refusals (:class:`InputError`, one line naming the file and what to do): a missing file, a
-folder, an unreadable file, an empty file, binary garbage, a truncated STL, an OFF or ASCII PLY whose body holds more or fewer
-lines than its header announces, an unknown
-extension or model name (closest names suggested), voxel text with anything but three
-integers on a line (the line is named), an ``.npy`` that is not a 3D boolean array, an edge
-on more than two faces, faces that are not axis-aligned squares or not all one size,
-vertices off the panel grid, a non-orientable surface, several disconnected pieces (their
-number and sizes), coordinates beyond ``MAX_COORD`` panels, and more than ``MAX_PANELS``
-panels.
+folder, an unreadable file, an empty file, binary garbage, a truncated STL, an OFF or ASCII PLY
+whose body holds more or fewer lines than its header announces, an unknown extension or model
+name (closest names suggested), voxel text with anything but three integers on a line (the line
+is named), an ``.npy`` that is not a 3D boolean array, an edge on more than two faces, faces
+that are not axis-aligned squares or not all one size, vertices off the panel grid, a non-
+orientable surface, several disconnected pieces (their number and sizes), coordinates beyond
+``MAX_COORD`` panels, and more than ``MAX_PANELS`` panels.
 """
 
 from __future__ import annotations
