@@ -35,6 +35,22 @@ def voxel_quads(voxels: Sequence[Sequence[int]]) -> tuple[np.ndarray, np.ndarray
     return s.vertices.copy(), s.faces.copy()
 
 
+def flat_quads(cells: Sequence[tuple[int, int]]) -> tuple[np.ndarray, np.ndarray]:
+    """(vertices, faces) of unit squares at ``cells`` in the plane z = 0, fronts up."""
+    verts: list[tuple[int, int, int]] = []
+    faces: list[list[int]] = []
+    index: dict[tuple[int, int], int] = {}
+    for x, y in cells:
+        quad = []
+        for p in ((x, y), (x + 1, y), (x + 1, y + 1), (x, y + 1)):
+            if p not in index:
+                index[p] = len(verts)
+                verts.append((p[0], p[1], 0))
+            quad.append(index[p])
+        faces.append(quad)
+    return np.array(verts), np.array(faces)
+
+
 def terrain_quads(heights: Sequence[Sequence[int]]) -> tuple[np.ndarray, np.ndarray]:
     """An open terrain: the columns' surface without the bottom faces (front up)."""
     vox = [(x, y, z) for x, row in enumerate(heights) for y, h in enumerate(row)

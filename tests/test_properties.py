@@ -22,7 +22,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import obj_text, terrain_quads
+from conftest import flat_quads, obj_text, terrain_quads
 from hypothesis import HealthCheck, assume, event, given, note, settings
 from hypothesis import strategies as hs
 
@@ -75,16 +75,8 @@ def holey_panel_obj(draw) -> str:
     cells = [(x, y) for x in range(w) for y in range(d)]
     holes = set(draw(hs.lists(hs.sampled_from(cells), max_size=len(cells) - 1)))
     keep = [c for c in cells if c not in holes]
-    verts, faces, index = [], [], {}
-    for x, y in keep:
-        quad = []
-        for p in ((x, y), (x + 1, y), (x + 1, y + 1), (x, y + 1)):
-            if p not in index:
-                index[p] = len(verts)
-                verts.append((p[0], p[1], 0))
-            quad.append(index[p])
-        faces.append(quad)
-    return obj_text(verts, faces)
+    verts, faces = flat_quads(keep)
+    return obj_text(verts.tolist(), faces.tolist())
 
 
 def _read(text: str, suffix: str):

@@ -5,9 +5,9 @@ from __future__ import annotations
 
 import json
 
-import numpy as np
 import pytest
 import trimesh
+from conftest import flat_quads
 
 from fabkit.cli import main
 from fabkit.errors import InputError, SolverFailed
@@ -60,16 +60,7 @@ def test_hamiltonian_path_and_baseline():
 def plus_panel() -> QuadSurface:
     """Five flat faces in a plus: the dual graph is a star with four leaves (no path)."""
     cells = [(1, 1), (0, 1), (2, 1), (1, 0), (1, 2)]
-    verts, faces, index = [], [], {}
-    for x, y in cells:
-        quad = []
-        for p in ((x, y), (x + 1, y), (x + 1, y + 1), (x, y + 1)):
-            if p not in index:
-                index[p] = len(verts)
-                verts.append((p[0], p[1], 0))
-            quad.append(index[p])
-        faces.append(quad)
-    return QuadSurface("plus-5", np.array(verts), np.array(faces))
+    return QuadSurface("plus-5", *flat_quads(cells))
 
 
 def test_no_hamiltonian_path_is_said_clearly():
