@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import math
 import re
+from collections.abc import Callable
 
 import numpy as np
 
@@ -108,6 +109,12 @@ def quad_surface(verts: list[list[float]], faces_in: list[list[int]], lines: lis
     def where(f: int) -> str:
         return f"the face on line {lines[f]}"
 
+    def refuse_first(bad: np.ndarray, what: Callable[[int], str]) -> None:
+        """InputError naming the first face where ``bad`` holds (faces are checked in order)."""
+        if bad.any():
+            f = int(np.flatnonzero(bad)[0])
+            raise InputError(f"{label}: {where(f)} {what(f)}")
+
     # Scale-free: work on coordinates divided by a power of two (exact) that brings the
     # largest to [1, 2), so that 1e-300 or 1e300 panels are read like unit panels (edge
     # lengths would underflow or overflow); messages show the file's own numbers.
@@ -121,46 +128,33 @@ def quad_surface(verts: list[list[float]], faces_in: list[list[int]], lines: lis
     if not np.isfinite(length).all():  # e.g. corners at 1e300: the edge lengths overflow
         raise InputError(f"{label}: the coordinates are too large to handle (edge lengths "
                          "overflow); check the file's units")
-    if (length <= 0).any():
-        f = int(np.flatnonzero((length <= 0).any(axis=1))[0])
-        raise InputError(f"{label}: {where(f)} repeats a corner {_fmt(c[f][0] * scale)}; "
-                         "give four distinct corners")
+    refuse_first((length <= 0).any(axis=1), lambda f: (
+        f"repeats a corner {_fmt(c[f][0] * scale)}; give four distinct corners"))
     mag = np.abs(d)
     main = mag.argmax(axis=2)  # (F, 4) axis of each edge
     off = np.sort(mag, axis=2)[:, :, 1]  # second-largest component
-    tilted = (off > _TOL * length).any(axis=1)
-    if tilted.any():
-        f = int(np.flatnonzero(tilted)[0])
-        raise InputError(f"{label}: {where(f)} is not axis-aligned (corners "
-                         f"{' '.join(_fmt(p * scale) for p in c[f])}); fabkit reads quad OBJs as "
-                         "square "
-                         "panels on a grid (export a triangle mesh, e.g. STL, to voxelize it)")
+    def corners(f: int) -> str:
+        return " ".join(_fmt(p * scale) for p in c[f])
+
+    refuse_first((off > _TOL * length).any(axis=1), lambda f: (
+        f"is not axis-aligned (corners {corners(f)}); fabkit reads quad OBJs as square "
+        "panels on a grid (export a triangle mesh, e.g. STL, to voxelize it)"))
     size = length[:, 0]
     square = (main[:, 0] != main[:, 1]) & (main[:, 0] == main[:, 2]) & (main[:, 1] == main[:, 3])
     square &= (np.abs(d[:, 0] + d[:, 2]).max(axis=1) <= _TOL * size)
     square &= (np.abs(d[:, 1] + d[:, 3]).max(axis=1) <= _TOL * size)
-    if (~square).any():
-        f = int(np.flatnonzero(~square)[0])
-        raise InputError(f"{label}: {where(f)} is not a square with its corners in order "
-                         f"(corners {' '.join(_fmt(p * scale) for p in c[f])}); give square "
-                         "panels, "
-                         "corners listed around the face")
-    rect = np.abs(length[:, 0] - length[:, 1]) > _TOL * size
-    if rect.any():
-        f = int(np.flatnonzero(rect)[0])
-        raise InputError(f"{label}: {where(f)} is a rectangle of {length[f, 0] * scale:g} x "
-                         f"{length[f, 1] * scale:g}, not a square; fabkit needs identical square "
-                         "panels "
-                         "(split it into squares)")
+    refuse_first(~square, lambda f: (
+        f"is not a square with its corners in order (corners {corners(f)}); give square "
+        "panels, corners listed around the face"))
+    refuse_first(np.abs(length[:, 0] - length[:, 1]) > _TOL * size, lambda f: (
+        f"is a rectangle of {length[f, 0] * scale:g} x {length[f, 1] * scale:g}, not a "
+        "square; fabkit needs identical square panels (split it into squares)"))
     values, counts = np.unique(np.round(size, 9), return_counts=True)
     unit = float(values[int(counts.argmax())])
-    uneven = (np.abs(length - unit) > _TOL * unit).any(axis=1)
-    if uneven.any():
-        f = int(np.flatnonzero(uneven)[0])
-        raise InputError(f"{label}: {where(f)} is {length[f, 0] * scale:g} x "
-                         f"{length[f, 1] * scale:g} but most faces are {unit * scale:g} x "
-                         f"{unit * scale:g}; all panels must be squares of "
-                         "one size (split the larger faces)")
+    refuse_first((np.abs(length - unit) > _TOL * unit).any(axis=1), lambda f: (
+        f"is {length[f, 0] * scale:g} x {length[f, 1] * scale:g} but most faces are "
+        f"{unit * scale:g} x {unit * scale:g}; all panels must be squares of one size "
+        "(split the larger faces)"))
     used = np.unique(F)
     origin = V[used].min(axis=0)
     q = (V - origin) / unit
