@@ -169,3 +169,77 @@ def test_bom_lists_the_number_on_every_panel(build_run):
     panels = [r for r in rows if r["kind"] == "panel"]
     assert panels and all(r["label"] == str(int(r["part"].split("-")[1])) for r in panels)
     assert all(r["label"] == "" for r in rows if r["kind"] != "panel")
+
+
+def _tree_numbers(st, az=-58.0, el=28.0):
+    """(scene, numbered panels, screen quad of every panel) of ``tree.png``'s numbers."""
+    from fabkit.report.pictures import _model_scene, _panel_numbers
+    from fabkit.report.scene import view_matrix
+
+    view = view_matrix(az, el)
+    tint = np.full((st.n, 3), 0.9)
+    scene, depth, visible = _model_scene(st, view, tint, False)
+    before = len(scene.polys)
+    done = _panel_numbers(scene, st, depth, visible, tint)
+    quads = scene.project(st.surface.corners().astype(float))[..., :2]
+    glyphs = list(zip(scene.polys[before:], scene.depth[before:], strict=True))
+    return done, quads, glyphs, depth
+
+
+def _inside(pts, quad) -> bool:
+    """Every point of ``pts`` inside the convex screen quad ``quad``."""
+    sign = None
+    for a, b in zip(quad, np.roll(quad, -1, axis=0), strict=True):
+        cross = (b[0] - a[0]) * (pts[:, 1] - a[1]) - (b[1] - a[1]) * (pts[:, 0] - a[0])
+        s = np.sign(cross[np.abs(cross) > 1e-12])
+        if len(s) == 0:
+            continue
+        if not (np.all(s == s[0]) and (sign is None or s[0] == sign)):
+            return False
+        sign = s[0]
+    return True
+
+
+def test_tree_picture_numbers_each_panel_on_itself_with_its_own_number():
+    """tree.png writes N on panel N (the number debossed on panel-N, the BOM's label): each
+    glyph lies inside its own panel's screen image and is sorted with that panel (hidden with
+    it); a glyph moved onto the neighbouring panel is caught."""
+    st = strip_stacking(12, "valley")
+    done, quads, glyphs, depth = _tree_numbers(st, el=70.0)
+    assert done == set(range(12))
+    panel_of = {float(d): i for i, d in enumerate(depth)}
+    seen = set()
+    for poly, d in glyphs:
+        i = panel_of[d]
+        seen.add(i)
+        assert _inside(poly, quads[i]), i
+    assert seen == done
+    poly, d = glyphs[0]
+    i = panel_of[d]
+    other = i + 1 if i + 1 < st.n else i - 1
+    moved = poly + (quads[other].mean(axis=0) - quads[i].mean(axis=0))
+    assert not _inside(moved, quads[i])
+
+
+def test_tree_picture_leaves_numbers_off_when_too_small_to_read():
+    from fabkit.report.pictures import MIN_NUMBER_PX, TREE_AXES_PX
+
+    n = int(TREE_AXES_PX[0] / MIN_NUMBER_PX * 6)  # a strip whose panels are a few pixels
+    done, _, glyphs, _ = _tree_numbers(strip_stacking(n, "valley"), az=-90.0, el=0.0)
+    assert done == set() and glyphs == []
+
+
+def test_unfolding_guide_names_the_panels_by_their_numbers():
+    """The guide's steps (unfold.json, the report) name panels panel-N whose debossed label
+    and BOM label are N (motion owns the guide text; this pins the numbering)."""
+    import re
+
+    from fabkit.export.bom import bom_rows
+    from fabkit.motion import plan_unfolding
+
+    asm = build_assembly(strip_stacking(4, "valley"), load_template("fdm-pla"))
+    plan = plan_unfolding(asm)
+    label = {r["part"]: r["label"] for r in bom_rows(asm)}
+    named = [m for s in plan.steps for m in re.findall(r"panel-(\d+)", s.text)]
+    assert named
+    assert all(label[f"panel-{m}"] == str(int(m)) for m in named)

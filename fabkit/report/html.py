@@ -33,7 +33,9 @@ PICTURES = (("model.png", "The 3D model, each panel coloured by its pile; hinges
             ("stacked.png", "The stacked state: every panel at its level in its pile (level "
              "spacing exaggerated); the number on a pile is its height."),
             ("tree.png", "The hinge tree: chain components in colour, high-degree nodes "
-             "(3 or more hinges) as black dots, the root as a star."),
+             "(3 or more hinges) as black dots, the root as a star; each panel carries its "
+             "number N, the one debossed on the part and named panel-N in the BOM and the "
+             "unfolding guide."),
             ("solids-stacked.png", "The printable bodies in the stacked state, as printed."),
             ("solids-folded.png", "The bodies folded into the 3D state."))
 

@@ -5,7 +5,9 @@
 - ``stacked.png``: the stacked state, panels as thin boxes at their levels, level spacing
   exaggerated so that piles read as piles, coloured by pile, pile heights written on top;
 - ``tree.png``: the tree T_s over the model: edges coloured by chain component (Sec. 2.4),
-  high-degree nodes (>= 3 hinges) as large dots, the root v_r as a star;
+  high-degree nodes (>= 3 hinges) as large dots, the root v_r as a star, every panel large
+  enough on screen marked with its number (the N of ``panel-N`` in the BOM, 3MF, STEP and the
+  unfolding guide, debossed on the part);
 - ``solids-stacked.png`` / ``solids-folded.png`` (:func:`render_solids`): printable bodies.
 
 Each picture costs well under 3 s at 2000 panels (one depth sort, one PolyCollection).
@@ -54,6 +56,15 @@ def _hinge_halves(stacking: Stacking, graph) -> tuple[np.ndarray, np.ndarray, np
             np.asarray(b).reshape(-1, 3))
 
 
+def _panel_colors(stacking: Stacking, view: np.ndarray, colors: np.ndarray) -> np.ndarray:
+    """(n, 4) RGBA of every panel as drawn: ``colors`` shaded for ``view``, back sides of an
+    open surface a little darker."""
+    normals = stacking.surface.normals().astype(float)
+    fc = shade(np.concatenate([colors, np.ones((len(colors), 1))], axis=1), normals, view)
+    fc[normals @ view[2] < 0, :3] *= 0.8
+    return fc
+
+
 def _model_scene(stacking: Stacking, view: np.ndarray, colors: np.ndarray,
                  closed: bool) -> tuple[Scene, np.ndarray, np.ndarray]:
     """Scene with the shaded model panels; returns it, each panel's depth and a visibility mask."""
@@ -64,10 +75,7 @@ def _model_scene(stacking: Stacking, view: np.ndarray, colors: np.ndarray,
     visible = np.ones(len(corners), dtype=bool)
     if closed:
         visible = normals @ view[2] > -1e-9
-    fc = np.concatenate([colors, np.ones((len(colors), 1))], axis=1)
-    fc = shade(fc, normals, view)
-    back = normals @ view[2] < 0
-    fc[back, :3] *= 0.8  # the back side of an open surface, a little darker
+    fc = _panel_colors(stacking, view, colors)
     ec = fc.copy()
     ec[:, :3] *= 0.55
     idx = np.flatnonzero(visible)
@@ -242,6 +250,7 @@ def render_tree(stacking: Stacking, path: Path, graph=None) -> Path:
     hdn = np.flatnonzero(deg >= 3)
     centres = stacking.surface.centers()
     fig, axes = new_figure(12, 6.4, ncols=2)
+    labelled: set[int] = set()
     for ax, (az, el) in zip(axes, VIEWS, strict=True):
         view = view_matrix(az, el)
         scene, depth, visible = _model_scene(stacking, view, tint, closed)
@@ -255,6 +264,7 @@ def render_tree(stacking: Stacking, path: Path, graph=None) -> Path:
         if visible[root]:
             scene.add_markers(centres[[root]], r * 1.5, "#ffd400", "#111111", depth[[root]],
                               shape="star", rank=4, width=1.0)
+        labelled |= _panel_numbers(scene, stacking, depth, visible, tint)
         scene.draw(ax)
         ax.set_title(VIEW_NAMES[VIEWS.index((az, el))], fontsize=8, color="#555")
     sizes = [len(c) for c in comps]
@@ -262,6 +272,11 @@ def render_tree(stacking: Stacking, path: Path, graph=None) -> Path:
     _title(fig, f"{stacking.surface.name}: the tree - {len(comps)} chain component"
                 f"{'s' * (len(comps) != 1)} (mean {avg:.1f} panels), {len(hdn)} HDN"
                 f"{'s' * (len(hdn) != 1)}, root panel {stacking.root}")
+    if labelled:
+        fig.text(0.5, 0.925, "numbers: panel numbers, as debossed on the parts and named "
+                 "panel-NNNN in the BOM and the unfolding guide"
+                 + ("" if len(labelled) >= n else " (panels too small on screen unnumbered)"),
+                 ha="center", fontsize=8, color="#555")
     handles = [Line2D([], [], marker="*", color="none", markerfacecolor="#ffd400",
                       markeredgecolor="#111", markersize=13, label="root"),
                Line2D([], [], marker="o", color="none", markerfacecolor="#111",
@@ -277,6 +292,50 @@ def render_tree(stacking: Stacking, path: Path, graph=None) -> Path:
                frameon=False)
     save(fig, path)
     return path
+
+
+TREE_AXES_PX = (590.0, 560.0)
+"""Pixel size of one view of ``tree.png`` (12 x 6.4 in at 100 dpi, two views side by side)."""
+MIN_NUMBER_PX = 7.0
+"""Smallest glyph height, in pixels, at which a panel number is drawn (legible at 100 dpi)."""
+
+
+def _panel_numbers(scene: Scene, stacking: Stacking, depth: np.ndarray, visible: np.ndarray,
+                   colors: np.ndarray) -> set[int]:
+    """Put each visible panel's number on it in ``scene`` (hidden with the panel), glyphs a
+    fifth of the typical panel's size on screen, near its lowest corner, on every panel whose
+    screen image holds its number at :data:`MIN_NUMBER_PX` or more. Returns the panels
+    numbered.
+    Cost: O(n) plus one glyph outline per number."""
+    corners = scene.project(stacking.surface.corners().astype(float))[..., :2]
+    idx = np.flatnonzero(visible)
+    if len(idx) == 0:
+        return set()
+    q = corners[idx]
+    d1, d2 = q[:, 2] - q[:, 0], q[:, 3] - q[:, 1]
+    area = 0.5 * np.abs(d1[:, 0] * d2[:, 1] - d1[:, 1] * d2[:, 0])
+    size = np.sqrt(area)  # screen size of each panel, world units
+    lo, hi = corners.reshape(-1, 2).min(axis=0), corners.reshape(-1, 2).max(axis=0)
+    ext = np.maximum((hi - lo) * 1.08, 1e-9)
+    px = min(TREE_AXES_PX[0] / ext[0], TREE_AXES_PX[1] / ext[1])  # pixels per world unit
+    height = 0.2 * float(np.median(size))
+    if height * px < MIN_NUMBER_PX:
+        return set()
+    texts = [str(int(i)) for i in idx]
+    width = np.array([0.62 * height * len(t) for t in texts])
+    ok = (size * 0.45 >= width) & (size * 0.45 >= height)
+    keep = idx[ok]
+    if len(keep) == 0:
+        return set()
+    # in the quarter of the panel towards its lowest corner on screen: hinge segments run from
+    # the centre to edge midpoints and the HDN / root markers sit on the centre
+    c3 = stacking.surface.corners().astype(float)[keep]
+    low = np.argmin(corners[keep][..., 1] - 0.3 * corners[keep][..., 0], axis=1)
+    centre = c3.mean(axis=1)
+    centres = centre + 0.5 * (c3[np.arange(len(keep)), low] - centre)
+    fc = _panel_colors(stacking, scene.view, colors)[keep]
+    scene.add_text(centres, [str(int(i)) for i in keep], height, "#111111", fc, depth[keep])
+    return {int(i) for i in keep}
 
 
 def render_pictures(stacking: Stacking, out_dir: Path | str,

@@ -103,6 +103,45 @@ class Scene:
         self.edge.extend(map(tuple, _colors(edge, len(centers))))
         self.width.extend([width] * len(centers))
 
+    def add_text(self, centers: np.ndarray, texts: list[str], height: float, color,
+                 background, depth: np.ndarray, rank: int = 5) -> None:
+        """Add ``texts[i]`` centred on the screen image of ``centers[i]`` (N, 3), glyphs
+        ``height`` world units tall, facing the viewer, sorted with ``depth`` (N,) of the panel
+        they lie on so that a hidden panel hides its text as well. Glyph outlines are filled
+        with ``color``, their holes (the inside of 0, 4, 6, 8, 9) with ``background`` (N, 3|4
+        RGBA, the panel's colour). Cost: one glyph outline per distinct text."""
+        from matplotlib.font_manager import FontProperties
+        from matplotlib.textpath import TextPath
+
+        centers = np.asarray(centers, dtype=float).reshape(-1, 3)
+        if len(centers) == 0:
+            return
+        scr = self.project(centers)[:, :2]
+        bg = _colors(background, len(centers))
+        fg = tuple(to_rgba(color))
+        prop = FontProperties(family="DejaVu Sans", weight="bold")
+        shapes: dict[str, list[tuple[np.ndarray, bool]]] = {}
+        for i, t in enumerate(texts):
+            if t not in shapes:
+                path = TextPath((0, 0), t, size=1.0, prop=prop)
+                polys = [q for q in path.to_polygons(closed_only=True) if len(q) >= 3]
+                area = [0.5 * float(np.sum(q[:-1, 0] * q[1:, 1] - q[1:, 0] * q[:-1, 1]))
+                        for q in polys]
+                outer = np.sign(max(area, key=abs)) if area else 1.0
+                ext = path.get_extents()
+                mid = np.array([(ext.x0 + ext.x1) / 2, (ext.y0 + ext.y1) / 2])
+                # the font's cap height is about 0.73 em: glyphs come out ``height`` tall
+                shapes[t] = [((q - mid) / 0.73, bool(np.sign(a) != outer))
+                             for q, a in zip(polys, area, strict=True)]
+            for q, hole in shapes[t]:
+                self.polys.append(scr[i] + q * height)
+                self.depth.append(float(depth[i]))
+                self.rank.append(rank + 1 if hole else rank)
+                c = tuple(bg[i]) if hole else fg
+                self.face.append(c)
+                self.edge.append(c)
+                self.width.append(0.0)
+
     def draw(self, ax) -> None:
         """Draw everything into the 2D axes ``ax`` (equal aspect, no frame)."""
         ax.set_aspect("equal")
