@@ -111,3 +111,30 @@ def test_verify_prints_exactness(tmp_path, capsys):
     capsys.readouterr()
     assert main(["verify", str(f)]) == 0
     assert "exact: " in capsys.readouterr().out
+
+
+def test_exact_refusal_names_a_pile_count_that_works():
+    """One line, what to try, and a k that really stacks (found within a counted budget);
+    without the hint the generic advice stays."""
+    s = model("table-154")
+    with pytest.raises(SolverFailed) as info:
+        solve_tree_stacking(s, 2, rounds=1, exact=True)
+    text = str(info.value)
+    assert "\n" not in text
+    k = int(text.split("try --piles ")[1].split(" ")[0])
+    assert "(an exact stacking was found there)" in text
+    st = solve_tree_stacking(s, k, rounds=1, exact=True, hint=False)
+    assert exactness(st).exact and compute_metrics(st)["piles"] == k
+    with pytest.raises(SolverFailed, match=r"try another --piles \(more piles"):
+        solve_tree_stacking(s, 2, rounds=1, exact=True, hint=False)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("k", [3, 4])
+def test_exact_table_154_few_piles(k):
+    """table-154 at k = 3, 4 (refused before the ladder's pocket prunes), exact, valid,
+    within ceil(n/k) + 1."""
+    s = model("table-154")
+    st = solve_tree_stacking(s, k, seed=0, exact=True)
+    assert exactness(st).exact and verify_stacking(st) == []
+    assert compute_metrics(st)["max_height"] <= math.ceil(s.n_faces / k) + 1

@@ -27,6 +27,7 @@ from collections.abc import Callable, Sequence
 import networkx as nx
 
 from fabkit.kinematics import Pose, axis_face, folds_from_poses, hinge_side
+from fabkit.stacking.hinges import recentred
 from fabkit.tree import Tree, adjacency
 
 Slot = tuple[int, int, int, int]
@@ -117,20 +118,12 @@ def clear_bfs_tree(n: int, hinges: Sequence[tuple[int, int]], root: int,
 def clear_tree(n: int, hinges: Sequence[tuple[int, int]], start: int,
                slot: Callable[[int, int], Slot]) -> Tree | None:
     """T_s with room for every hinge: the clear breadth-first tree (:func:`clear_bfs_tree`)
-    re-rooted at its centre until it stops moving or gets deeper (at most 4 rounds, as
-    hinges.best_tree does), or None when none from ``start`` spans. Cost: O(n) per round."""
+    re-rooted at its centre (hinges.recentred, as hinges.best_tree does), or None when none
+    from ``start`` spans. Cost: O(n) per round."""
     tree = clear_bfs_tree(n, hinges, start, slot)
     if tree is None:
         return None
-    for _ in range(4):
-        c = tree.centre()
-        if c == tree.root:
-            break
-        cand = clear_bfs_tree(n, hinges, c, slot)
-        if cand is None or cand.depth > tree.depth:
-            break
-        tree = cand
-    return tree
+    return recentred(tree, lambda root: clear_bfs_tree(n, hinges, root, slot))
 
 
 __all__ = ["Slot", "clear_bfs_tree", "clear_tree", "conflicts", "exact_face", "hinge_slot",

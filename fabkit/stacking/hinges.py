@@ -7,7 +7,7 @@ spanning tree of H is a valid stackable unfolding T_s.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 
 import networkx as nx
 
@@ -45,18 +45,22 @@ def bfs_tree(n: int, edges: Sequence[tuple[int, int]], root: int) -> Tree | None
 
 def best_tree(n: int, hinges: Sequence[tuple[int, int]], start: int) -> Tree:
     """T_s: the breadth-first tree of the usable hinges from their centre (the reference node
-    v_r, Sec. 4.4); ``hinges`` must connect all n panels.
-
-    The centre is found by re-rooting at the tree centre until it stops moving (at most 4
-    rounds). Cost: O(n) per round.
-    """
+    v_r, Sec. 4.4); ``hinges`` must connect all n panels. Cost: O(n) per round of
+    :func:`recentred`."""
     tree = bfs_tree(n, hinges, start)
+    return recentred(tree, lambda root: bfs_tree(n, hinges, root))
+
+
+def recentred(tree: Tree, grow: Callable[[int], Tree | None]) -> Tree:
+    """``tree`` re-rooted at its centre: ``grow(root)`` (a spanning tree from that root, or
+    None) is called at the tree's centre until the centre stops moving, the new tree is deeper
+    or none spans (at most 4 rounds). Cost: 4 calls of ``grow`` and O(n) each."""
     for _ in range(4):
         c = tree.centre()
         if c == tree.root:
             break
-        cand = bfs_tree(n, hinges, c)
-        if cand.depth > tree.depth:
+        cand = grow(c)
+        if cand is None or cand.depth > tree.depth:
             break
         tree = cand
     return tree

@@ -18,8 +18,11 @@ goes first; a panel is chosen by (a panel left with no other free neighbour firs
 Warnsdorff's rule: fewest unclaimed neighbours; before a wrong-parity gap, one with a flat
 unclaimed neighbour to continue over; then most same-level neighbours in adjacent piles, the
 matches of Eq. 11). A pile that can take no panel ends there (no holes: piles stand on level
-0 and are gap-free). Every placed panel hangs on a placed one, so a run that claims every
-panel is one exact tree; the final tree is then chosen from all of H_exact(r).
+0 and are gap-free). Two prunes cut dead branches at once instead of levels later: a pocket
+of unclaimed panels that no live pile top touches can never be entered (a pile only takes a
+neighbour of a top), and a new top cannot serve more dead-end neighbours than its one rail
+and the rungs still open on its level. Every placed panel hangs on a placed one, so a run
+that claims every panel is one exact tree; the final tree is then chosen from all of H_exact(r).
 
 Room for the thick hinges is part of the search (fabkit.stacking.clearance): a panel is only
 hung by a hinge whose slot (parent cell, side, gap) no earlier hinge of the run took, so the
@@ -36,6 +39,7 @@ import numpy as np
 from fabkit.kinematics import DIRECTIONS, Pose, child_pose
 from fabkit.stacking.clearance import Slot, exact_face, hinge_slot
 from fabkit.stacking.pathopt import grid_neighbours
+from fabkit.stacking.walk import dual_tables
 from fabkit.tree import Tree
 
 
@@ -62,15 +66,8 @@ def ladder_poses(
     n = graph.number_of_nodes()
     k = len(cells)
     rng = np.random.default_rng(seed)
-    adj = [sorted(graph[v]) for v in range(n)]
-    flat = [[u for u in adj[v] if graph.edges[v, u]["dihedral"] == 0] for v in range(n)]
-    sides = {}
-    dihedral = {}
-    for u, w, d in graph.edges(data=True):
-        s = d["sides"]
-        sides[(u, w)] = (s[u], s[w])
-        sides[(w, u)] = (s[w], s[u])
-        dihedral[(u, w)] = dihedral[(w, u)] = d["dihedral"]
+    tables = dual_tables(graph)
+    adj, flat, sides, dihedral = tables.adj, tables.flat, tables.sides, tables.dihedral
     where = {c: i for i, c in enumerate(cells)}
     nb = grid_neighbours(cells)
     ideal = -(-n // k)
@@ -178,15 +175,42 @@ def ladder_poses(
     def capacity() -> int:
         return sum(height - heights[i] for i in range(k) if not ended[i])
 
-    def stranded(v: int) -> bool:
-        """Does claiming v leave a neighbour with no unclaimed neighbour and no pile top
-        beside it? Such a panel can never be claimed (a Hamiltonian-search prune)."""
-        for x in adj[v]:
-            if not claimed[x] and udeg[x] == 0 and not any(
-                    claimed[t] and tops[pile_of_top[t]] == t and not ended[pile_of_top[t]]
-                    for t in adj[x] if t in pile_of_top):
+    def live_top(t: int) -> bool:
+        i = pile_of_top.get(t)
+        return i is not None and tops[i] == t and not ended[i]
+
+    def lost_pocket(t: int) -> bool:
+        """Has panel t, no longer a live pile top, left a pocket of unclaimed panels that no
+        live top touches? No pile can ever enter it: a pile takes only a neighbour of its own
+        top (a rail) or of a neighbouring pile's newest panel, itself a top (a rung). Cost:
+        the pockets' sizes, usually a few panels (the search stops at the first live top)."""
+        for x in adj[t]:
+            if claimed[x]:
+                continue
+            seen = {x}
+            todo = [x]
+            alive = False
+            while todo and not alive:
+                y = todo.pop()
+                for u in adj[y]:
+                    if claimed[u]:
+                        if live_top(u):
+                            alive = True
+                            break
+                    elif u not in seen:
+                        seen.add(u)
+                        todo.append(u)
+            if not alive:
                 return True
         return False
+
+    def crowded(i: int, v: int) -> bool:
+        """Does v, pile i's new top, hold more dead-end neighbours (no unclaimed neighbour
+        and no other live top) than one rail and the rungs of the neighbouring piles still to
+        place on this level can take?"""
+        lone = sum(1 for x in adj[v] if not claimed[x] and udeg[x] == 0
+                   and not any(u != v and live_top(u) for u in adj[x]))
+        return lone > 1 + sum(1 for j in nb[i] if level_panel[j] is None and not ended[j])
 
     def next_choice(z: int):
         """(z, pile, alternatives) of the next decision, advancing levels; None when done."""
@@ -272,10 +296,12 @@ def ladder_poses(
         if alt is None:
             ended[i] = True
             fr[4] = ("end", i, None, None)
-            ok = capacity() >= left[0]
+            ok = capacity() >= left[0] and (tops[i] is None or not lost_pocket(tops[i]))
         else:
             w, p, by = alt
-            fr[4] = ("claim", w, claim(i, w, p, by), by)
-            ok = capacity() >= left[0] and not stranded(w)
+            old = claim(i, w, p, by)
+            fr[4] = ("claim", w, old, by)
+            ok = (capacity() >= left[0] and not crowded(i, w)
+                  and (old is None or not lost_pocket(old)))
         pending_choice = next_choice(zz) if ok else "dead"
 

@@ -23,6 +23,7 @@ import networkx as nx
 import numpy as np
 
 from fabkit.kinematics import DIRECTIONS, Pose, child_pose
+from fabkit.stacking.walk import dual_tables
 
 
 def walk_poses(
@@ -45,10 +46,8 @@ def walk_poses(
     n = graph.number_of_nodes()
     if n == 0:
         return []
-    adj = [sorted(graph[v]) for v in range(n)]
-    corner = {}
-    for u, w, d in graph.edges(data=True):
-        corner[(u, w)] = corner[(w, u)] = d["dihedral"] != 0
+    tables = dual_tables(graph)
+    adj = tables.adj
     cellset = set(cells)
     rng = np.random.default_rng(seed)
     by_degree = sorted(range(n), key=lambda v: (len(adj[v]), v))
@@ -59,14 +58,14 @@ def walk_poses(
     budget = max_nodes // max(1, len(picks))
     x0, y0 = min(cells)
     for s in picks:
-        out = _search(graph, adj, corner, cellset, height, r, s, Pose(x0, y0, 0, 0, 1),
-                      rng, budget)
+        out = _search(graph, tables, cellset, height, r, s, Pose(x0, y0, 0, 0, 1), rng, budget)
         if out is not None:
             return out
     return None
 
 
-def _search(graph, adj, corner, cellset, height, r, start, pose0, rng, budget):
+def _search(graph, tables, cellset, height, r, start, pose0, rng, budget):
+    adj = tables.adj
     n = len(adj)
     poses: list[Pose | None] = [None] * n
     occ: dict[tuple[int, int, int], int] = {}
@@ -104,20 +103,20 @@ def _search(graph, adj, corner, cellset, height, r, start, pose0, rng, budget):
         for w in adj[u]:
             if poses[w] is not None:
                 continue
-            sides = graph.edges[u, w]["sides"]
-            j = pu.side_direction(sides[u])
+            su, sw = tables.sides[(u, w)]
+            j = pu.side_direction(su)
             dx, dy = DIRECTIONS[j]
             cand = []
             if slot_free(pu.x + dx, pu.y + dy, pu.z):
-                cand.append((1, child_pose(pu, sides[u], sides[w], "side")))
+                cand.append((1, child_pose(pu, su, sw, "side")))
             for dz in (1, -1):
                 lower = pu.z if dz > 0 else pu.z - 1
                 if not slot_free(pu.x, pu.y, pu.z + dz):
                     continue
-                if corner[(u, w)] and lower % 2 != r:
+                if tables.corner(u, w) and lower % 2 != r:
                     continue
                 fold = "valley" if dz == pu.f else "mountain"
-                cand.append((0 if dz == came_dz else 2, child_pose(pu, sides[u], sides[w], fold)))
+                cand.append((0 if dz == came_dz else 2, child_pose(pu, su, sw, fold)))
             for pref, p in cand:
                 # Warnsdorff on the panels first (a Hamiltonian walk must reach every panel),
                 # then the slot with the fewest free neighbours (fill the pile grid tightly),

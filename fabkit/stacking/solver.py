@@ -170,6 +170,7 @@ def solve_tree_stacking(
     keep: int = 4,
     exact: bool = False,
     workers: int = 1,
+    hint: bool = True,
 ) -> Stacking:
     """A k-pile tree stacking T_s, Q_s of ``surface`` (Sec. 4); k = 1 is Hamiltonian stacking.
 
@@ -194,6 +195,8 @@ def solve_tree_stacking(
     ladder (fabkit.stacking.ladder) runs first, every tree is chosen from H_exact(r) of its
     construction's stacked state, for both r, and a construction whose H_exact(r) connects for
     neither r is not used; k = 1 is the exact one-pile walk (fabkit.stacking.sidestep).
+    When no exact stacking is found, ``hint`` lets the refusal name a pile count that has one
+    (:func:`_exact_hint`, a small fixed work budget).
     """
     g = dual_graph(surface) if graph is None else graph
     n = surface.n_faces
@@ -236,11 +239,13 @@ def solve_tree_stacking(
         cut = (f"; the time limit of {limit.seconds:g} s cut the run short, give a longer "
                "--time-limit" if limit.hit else "")
         if exact:
+            other = None if limit.hit or not hint else _exact_hint(surface, g, piles, seed)
+            try_k = (f"--piles {other} (an exact stacking was found there)" if other
+                     else "another --piles (more piles give more side folds)")
             raise SolverFailed(
                 f"{surface.name}: no exact stacking in {piles} piles found: {len(tried)} "
                 f"runs of the exact ladder on grids {grids} left panels unplaced{cut}; try "
-                "another --piles (more piles give more side folds), another --seed, or "
-                "--inexact (thin panels only)")
+                f"{try_k}, another --seed, or --inexact (thin panels only)")
         raise SolverFailed(
             f"{surface.name}: no variant joined all {piles} piles into one tree "
             f"({len(tried)} attempts on grids {grids}){cut}; "
@@ -256,6 +261,28 @@ def solve_tree_stacking(
                 seen.add(q)
                 alternatives.append(stacking_from_poses(surface, p2, t2))
     return stacking_from_poses(surface, poses, tree)
+
+
+HINT_PILES = 3
+"""Other pile counts an exact refusal tries (k + 1, k + 2, k - 1, in that order, within 1..6),
+each with one round of the exact ladder (LADDER_STARTS runs): cheap next to the refused
+solve's rounds, and only a count that really stacked is named."""
+
+
+def _exact_hint(surface: QuadSurface, g: nx.Graph, piles: int, seed: int) -> int | None:
+    """A pile count near ``piles`` with an exact stacking found in one round, or None.
+    Cost: at most HINT_PILES rounds of the exact ladder (work-counted: the same answer on
+    any machine)."""
+    for k in [piles + 1, piles + 2, piles - 1][:HINT_PILES]:
+        if not 2 <= k <= min(6, surface.n_faces):
+            continue
+        try:
+            solve_tree_stacking(surface, k, graph=g, seed=seed, time_limit=None, rounds=1,
+                                exact=True, hint=False)
+        except SolverFailed:
+            continue
+        return k
+    return None
 
 
 def _round(shared, task) -> tuple[list[tuple[Attempt, tuple | None]], bool]:
