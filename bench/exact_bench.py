@@ -40,13 +40,25 @@ NOTES = """What fails and why (measured while writing the exact solver, seed 0):
   one line.
 - **The exact ladder** (piles grown level by level; a panel hangs on its own pile's panel below
   -- across a corner only at gaps of parity r -- or, by a side fold, on a grid-adjacent pile's
-  panel of the same level) joins every small model at k = 2..6. On larger ones its walkers
-  get trapped: a pile's top panel has no unclaimed neighbour left and no side fold reaches an
-  unclaimed panel, and a pile that ends early leaves too little room under the height limit
-  ceil(n/k)+1 (greedy runs on table-154 k=4 stop 5-40 levels up, fish-852 k=6 after 6-7);
-  chronological backtracking within its node budget does not undo a trap made levels earlier,
-  so its success rate per run falls from about 1 in 10 (mountain-34 k=2) to 0 in 48
-  (table-154 k=4).
+  panel of the same level) joins every small model at k = 2..6, table-154 at k = 3..6. Two
+  prunes made table-154 k = 3, 4 possible (before: 0 of 48 runs joined; after: about 1 in 7
+  at k = 4): a pocket of unclaimed panels that no live pile top touches can never be entered
+  (before, a single-panel test that never fired), and a new top cannot serve more dead-end
+  neighbours than its one rail and the open rungs of its level. On larger models the walkers
+  still strand panels: runs reach 90-95 % of tower-462, 25-60 % of fish-852, 65-77 % of
+  table-1964, and chronological backtracking (or jumping back to the stuck pile's own last
+  choice, tried: no better) within the node budget does not undo a trap made levels earlier.
+- **What the parity rule forces.** At a gap of the wrong parity a pile can only continue by a
+  flat edge, so the 180-degree hinges there form a matching of flat edges inside the facets
+  ("dominoes"); a panel left out of it (at least one per odd facet: table-154 14, tower-462
+  30, fish-852 72; tower-462 and fish-852 have 28 and 64 one-panel facets) has its next panel
+  up hung by a side fold from a neighbouring pile or ends its pile. With k piles that is many
+  side folds at forced places, which the greedy level-by-level choice does not plan for.
+- **Room for thick hinges** is a constraint of the search (fabkit.stacking.clearance): every
+  tree hinge takes a slot (parent cell, side, gap); the ladder and the final tree choice never
+  put two hinges in one slot. Before it, l-14 k=4, donut-32 k=4, mountain-34 k=5/6 and
+  table-154 k=5/6 returned exact stackings whose stacked check failed (two side folds across
+  one cell boundary meeting in one gap).
 - **The old constructions** (accordion, zipper, cycle cut, lockstep) with a parity-aware tree
   growth and the tree chosen from H_exact(r) joined none of l-14, donut-32, mountain-34,
   table-154 at k = 2..6 in any round
@@ -70,23 +82,41 @@ def run(surface, k: int, exact: bool) -> dict:
     g = dual_graph(surface)
     t0 = time.perf_counter()
     try:
-        st = solve_tree_stacking(surface, k, graph=g, seed=0, exact=exact)
+        # hint=False: the seconds are the solve's, not the refusal's search for another k
+        st = solve_tree_stacking(surface, k, graph=g, seed=0, exact=exact, hint=False)
     except FabkitError as exc:
         return {"status": "refused", "reason": " ".join(str(exc).split())[:200],
                 "seconds": time.perf_counter() - t0}
     sec = time.perf_counter() - t0
     m = compute_metrics(st)
-    return {"status": "ok", "seconds": sec, "exact": exactness(st, g).exact,
-            "valid": not verify_stacking(st), "max_height": m["max_height"],
-            "limit": math.ceil(surface.n_faces / k) + 1, "chains": m["chains"],
-            "avg_chain_norm": m["avg_chain_norm"], "position_error": m["position_error"]}
+    out = {"status": "ok", "seconds": sec, "exact": exactness(st, g).exact,
+           "valid": not verify_stacking(st), "max_height": m["max_height"],
+           "limit": math.ceil(surface.n_faces / k) + 1, "chains": m["chains"],
+           "avg_chain_norm": m["avg_chain_norm"], "position_error": m["position_error"]}
+    if exact:
+        out["clean"] = clean(st)
+    return out
 
 
-def cell(r: dict) -> list[str]:
+def clean(st) -> str:
+    """The stacked and folded checks of the solver's own stacking (fdm-pla, no fallback to
+    another stacking): "ok", or which of them failed."""
+    from fabkit.checks.solids import check_folded, check_stacked
+    from fabkit.fabrication.assembly import build_assembly
+    from fabkit.fabrication.template import load_template
+
+    asm = build_assembly(st, load_template("fdm-pla", []))
+    bad = [c.name for c in (check_stacked(asm), check_folded(asm)) if not c.ok]
+    return "ok" if not bad else " + ".join(bad) + " failed"
+
+
+def cell(r: dict, checks: bool = False) -> list[str]:
     if r["status"] != "ok":
-        return ["no", "-", "-", "-", "-", f"{r['seconds']:.1f}"]
-    return ["yes" if r["exact"] else "no", f"{r['max_height']}/{r['limit']}", str(r["chains"]),
-            f"{r['avg_chain_norm']:.4f}", f"{r['position_error']:.4f}", f"{r['seconds']:.1f}"]
+        return ["no"] + ["-"] * (5 if checks else 4) + [f"{r['seconds']:.1f}"]
+    return (["yes" if r["exact"] else "no"] + ([r.get("clean", "-")] if checks else [])
+            + [f"{r['max_height']}/{r['limit']}", str(r["chains"]),
+               f"{r['avg_chain_norm']:.4f}", f"{r['position_error']:.4f}",
+               f"{r['seconds']:.1f}"])
 
 
 def render(rows: list[dict], load: tuple[float, float], wall: float) -> str:
@@ -95,19 +125,24 @@ def render(rows: list[dict], load: tuple[float, float], wall: float) -> str:
            "level gap of one parity, fabkit.stacking.exactness; construction: the exact ladder, "
            "fabkit.stacking.ladder) against `exact=False` (the solver as before), seed 0. "
            "`exact`: the returned tree is exact (for `exact=True` a refusal says no exact "
-           "stacking was found, and 'no'); `h`: max pile height / ceil(n/k)+1; `pe`: "
+           "stacking was found, and 'no'); `stacked/folded`: the stacked and folded checks "
+           "(fdm-pla) of that very stacking, no fallback to another one; `h`: max pile "
+           "height / ceil(n/k)+1; `pe`: "
            "position_error; `s`: wall seconds of the solve on a shared 2-core machine, `load`: "
            "its 1-minute load average when the row started "
            f"(load average {load[0]:.1f} at the start, {load[1]:.1f} at the end; "
            f"{wall:.0f} s for the table). Written by `bench/exact_bench.py`.", "",
-           "| model | n | k | exact: exact | h | chains | avg_chain_norm | pe | s "
-           "| inexact: exact | h | chains | avg_chain_norm | pe | s | load |",
-           "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
+           "| model | n | k | exact: exact | stacked/folded | h | chains | avg_chain_norm | pe "
+           "| s | inexact: exact | h | chains | avg_chain_norm | pe | s | load |",
+           "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
-        out.append("| " + " | ".join([r["name"], str(r["n"]), str(r["k"])] + cell(r["exact"])
-                                     + cell(r["inexact"]) + [str(r.get("load", ""))]) + " |")
+        out.append("| " + " | ".join([r["name"], str(r["n"]), str(r["k"])]
+                                     + cell(r["exact"], checks=True) + cell(r["inexact"])
+                                     + [str(r.get("load", ""))]) + " |")
     joined = sum(r["exact"]["status"] == "ok" for r in rows)
-    out += ["", f"Exact stackings found: {joined} of {len(rows)} runs; the inexact solver's "
+    clean_n = sum(r["exact"].get("clean") == "ok" for r in rows)
+    out += ["", f"Exact stackings found: {joined} of {len(rows)} runs ({clean_n} of them "
+            "stacked and folded clean); the inexact solver's "
             f"result happened to be exact in "
             f"{sum(r['inexact'].get('exact', False) for r in rows)}. Refusals:", ""]
     out += [f"- {r['name']} k={r['k']}: {r['exact']['reason']}" for r in rows
@@ -129,6 +164,21 @@ def write_block(path: Path, block: str) -> None:
     os.replace(tmp, path)
 
 
+def torus(resolution: int):
+    """The voxelized torus of issue 9.3: trimesh's torus (radii 10 and 4) as an STL, read by
+    fabkit's own reader at ``resolution`` panels along its longest side."""
+    import tempfile
+
+    import trimesh
+
+    from fabkit.surface.readers import load_surface
+
+    with tempfile.TemporaryDirectory() as d:
+        path = Path(d) / "torus.stl"
+        trimesh.creation.torus(major_radius=10, minor_radius=4).export(path)
+        return load_surface(str(path), resolution=resolution)
+
+
 def main(argv=None) -> int:
     sys.path.insert(0, str(Path(__file__).parent))
     from run_bench import random_polycube
@@ -139,6 +189,9 @@ def main(argv=None) -> int:
     p.add_argument("--models", default=",".join(MODELS))
     p.add_argument("--polys", default=",".join(map(str, POLYS)))
     p.add_argument("--piles", default="1,2,3,4,5,6")
+    p.add_argument("--torus", type=int, default=12, metavar="N",
+                   help="also a voxelized torus STL (trimesh, major/minor radius 10/4) at "
+                        "resolution N, k = 2..6; 0: none")
     p.add_argument("--out", default=str(Path(__file__).parent.parent / "docs"))
     p.add_argument("--save-results")
     p.add_argument("--load", nargs=2, type=float, metavar=("START", "END"),
@@ -157,6 +210,8 @@ def main(argv=None) -> int:
     tasks = [(model(m), k) for m in a.models.split(",") if m for k in ks]
     tasks += [(random_polycube(int(s), 0), k) for s in a.polys.split(",") if s
               for k in ks if k >= 2]
+    if a.torus:
+        tasks += [(torus(a.torus), k) for k in ks if k >= 2]
     load0, t0 = os.getloadavg()[0], time.perf_counter()
     rows = []
     for surface, k in tasks:
