@@ -264,15 +264,21 @@ def solve_tree_stacking(
 
 
 HINT_PILES = 3
-"""Other pile counts an exact refusal tries (k + 1, k + 2, k - 1, in that order, within 1..6),
+"""Other pile counts an exact refusal tries (k + 1, k + 2, k - 1, in that order, within 2..6),
 each with one round of the exact ladder (LADDER_STARTS runs): cheap next to the refused
 solve's rounds, and only a count that really stacked is named."""
 
+HINT_MAX_PANELS = 600
+"""Models larger than this get no hint: a round of the ladder costs seconds there, and no k
+of a built-in model that large stacks exactly today (docs/benchmarks.md)."""
+
 
 def _exact_hint(surface: QuadSurface, g: nx.Graph, piles: int, seed: int) -> int | None:
-    """A pile count near ``piles`` with an exact stacking found in one round, or None.
-    Cost: at most HINT_PILES rounds of the exact ladder (work-counted: the same answer on
-    any machine)."""
+    """A pile count near ``piles`` with an exact stacking found in one round, or None (also
+    for models over HINT_MAX_PANELS panels). Cost: at most HINT_PILES rounds of the exact
+    ladder (work-counted: the same answer on any machine)."""
+    if surface.n_faces > HINT_MAX_PANELS:
+        return None
     for k in [piles + 1, piles + 2, piles - 1][:HINT_PILES]:
         if not 2 <= k <= min(6, surface.n_faces):
             continue
