@@ -32,6 +32,13 @@ POLYS = (100, 250, 500, 1000, 2000)
 
 NOTES = """What fails and why (measured while writing the exact solver, seed 0):
 
+- **Not in this table** (the shared machine ran at load 9-16; the rows above took 23 min):
+  tower-462 k=6, fish-852 k=5/6, table-1964 k=6 and polycubes of 1000 and 2000 panels. Their
+  exact solves are refused like the rows above (tower-462 k=6 in a separate seed-0 solve;
+  single ladder runs on the others end at 25-60 % of fish-852 and 65-77 % of table-1964).
+  Refusals marked "the time limit of 60 s cut the run short" are the load's: on a quiet
+  machine those solves run all their rounds (and may then still refuse).
+
 - **One pile** is impossible when the model has more than two facets (maximal planar regions)
   of odd size: every visit of a pile path to a facet enters and leaves it at steps of one
   parity, so it covers an even number of panels unless it holds one of the path's two ends
