@@ -52,7 +52,12 @@ def _with_conflict(st, g):
              if all(min(poses[p].z, poses[c].z) % 2 == r for p, c in _edges(st)
                     if poses[p].z != poses[c].z and g.edges[p, c]["dihedral"] != 0))
     tree_set = {(min(e), max(e)) for e in _edges(st)}
-    for u, w in exact_hinges(g, poses, usable_hinges(g, poses), r):
+    # side folds keep the tree exact whatever their level; H_exact(r) leaves out the hanging
+    # ones (the side-fold rule), which are the ones that can share a slot with another hinge
+    usable = usable_hinges(g, poses)
+    swaps = sorted(set(exact_hinges(g, poses, usable, r))
+                   | {(u, w) for u, w in usable if poses[u].z == poses[w].z})
+    for u, w in swaps:
         if (u, w) in tree_set:
             continue
         for drop in sorted(tree_set):

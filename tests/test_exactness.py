@@ -11,7 +11,7 @@ from fabkit.cli import main
 from fabkit.errors import SolverFailed
 from fabkit.graph import dual_graph
 from fabkit.kinematics import poses_of
-from fabkit.stacking.exactness import exact_hinges, exactness
+from fabkit.stacking.exactness import exact_hinges, exactness, hanging_side_folds
 from fabkit.stacking.hinges import bfs_tree, usable_hinges
 from fabkit.stacking.metrics import compute_metrics
 from fabkit.stacking.model import Hinge
@@ -68,6 +68,8 @@ def test_exact_hinges_drop_wrong_parity_corners():
         kept = exact_hinges(g, poses, usable, r)
         assert set(kept) <= set(usable)
         for u, w in set(usable) - set(kept):
+            # a 180-degree fold across a gap of the other parity, or a side fold on a level
+            # of the other parity (its knuckles would hang under the panels)
             assert g.edges[u, w]["dihedral"] != 0 and min(poses[u].z, poses[w].z) % 2 != r
     # this stacking mixes, so neither H_exact(r) is one tree
     assert all(bfs_tree(s.n_faces, exact_hinges(g, poses, usable, r), 0) is None
@@ -89,6 +91,9 @@ def test_exact_solver_small_models(name, k):
     m = compute_metrics(st)
     assert m["piles"] == k
     assert m["max_height"] <= math.ceil(s.n_faces / k) + 1
+    # the side-fold rule: no 90-degree side fold hangs under its panels
+    poses = poses_of(st.stacked)
+    assert hanging_side_folds(dual_graph(s), poses, [(h.parent, h.child) for h in st.hinges]) == []
     # piles stand on level 0 without holes
     levels: dict = {}
     for p in poses_of(st.stacked):
@@ -118,7 +123,7 @@ def test_exact_refusal_names_a_pile_count_that_works():
     without the hint the generic advice stays."""
     s = model("table-154")
     with pytest.raises(SolverFailed) as info:
-        solve_tree_stacking(s, 2, rounds=1, exact=True)
+        solve_tree_stacking(s, 3, rounds=1, exact=True)
     text = str(info.value)
     assert "\n" not in text
     k = int(text.split("try --piles ")[1].split(" ")[0])
@@ -126,14 +131,34 @@ def test_exact_refusal_names_a_pile_count_that_works():
     st = solve_tree_stacking(s, k, rounds=1, exact=True, hint=False)
     assert exactness(st).exact and compute_metrics(st)["piles"] == k
     with pytest.raises(SolverFailed, match=r"try another --piles \(more piles"):
-        solve_tree_stacking(s, 2, rounds=1, exact=True, hint=False)
+        solve_tree_stacking(s, 3, rounds=1, exact=True, hint=False)
+
+
+def test_hanging_side_folds_found_on_the_face_that_is_down():
+    """The side-fold rule's check: an exact stacking's 90-degree side folds all have their
+    axis face up; read with the other axis face, every one of them hangs (negative test)."""
+    s = model("mountain-34")
+    g = dual_graph(s)
+    st = solve_tree_stacking(s, 2, graph=g, seed=0, exact=True)
+    poses = poses_of(st.stacked)
+    edges = [(h.parent, h.child) for h in st.hinges]
+    face = exactness(st, g).axis_face
+    side90 = [e for e in edges if poses[e[0]].z == poses[e[1]].z and g.edges[e]["dihedral"]]
+    assert side90 and hanging_side_folds(g, poses, edges) == []
+    other = "back" if face == "front" else "front"
+    assert hanging_side_folds(g, poses, edges, other) == side90
+    # and H_exact of the other parity drops them (the tree choice never sees them)
+    r = next(z % 2 for (u, w) in side90 for z in [poses[u].z])
+    usable = usable_hinges(g, poses)
+    dropped = set(usable) - set(exact_hinges(g, poses, usable, 1 - r))
+    assert {(min(e), max(e)) for e in side90} <= dropped
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("k", [3, 4])
+@pytest.mark.parametrize("k", [4])
 def test_exact_table_154_few_piles(k):
-    """table-154 at k = 3, 4 (refused before the ladder's pocket prunes), exact, valid,
-    within ceil(n/k) + 1."""
+    """table-154 at k = 4 (refused before the ladder's pocket prunes), exact, valid, within
+    ceil(n/k) + 1. (k = 3 stacked with the prunes but not since the side-fold rule.)"""
     s = model("table-154")
     st = solve_tree_stacking(s, k, seed=0, exact=True)
     assert exactness(st).exact and verify_stacking(st) == []

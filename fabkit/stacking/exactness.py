@@ -17,6 +17,20 @@ has one parity r. With poses fixed, the usable hinges H (fabkit.stacking.hinges)
 
 and any spanning tree of H_exact(r) is an exact stacking. The axis face of a stacking is the
 fold of its 90-degree 180-degree hinges (valley: front, mountain: back; none: front).
+
+Side-fold rule (printable without support). A side fold across a 90-degree corner must put its
+axis on the axis face too (kinematics.hinge_side), g/2 beyond that face of its two panels. On a
+panel whose axis face is down in the stack the axis lies in the gap below the panel, so both
+panels' knuckles hang under their level over the gap between the cells (islands for FDM,
+checks/printable.py), and on level 0 they reach g/2 + knuckle radius under the bed. A panel's
+axis face is up iff F * f > 0, with F = +1 for the front face; F = sigma * (-1)^r and
+f = sigma * (-1)^z give F * f = (-1)^(z + r), so
+
+    a 90-degree side fold on level z hangs  <=>  z % 2 != r,
+
+the same parity as the gaps: on levels of parity r a panel may cross corners up and sideways,
+on the other levels only down (to the level below, across a gap of parity r). H_exact(r) drops
+those side folds as well, so every tree the exact search chooses from it is printable there.
 """
 
 from __future__ import annotations
@@ -26,7 +40,7 @@ from dataclasses import dataclass
 
 import networkx as nx
 
-from fabkit.kinematics import Pose, axis_face
+from fabkit.kinematics import Pose, axis_face, folds_from_poses
 from fabkit.stacking.model import Stacking
 
 
@@ -50,16 +64,43 @@ def step_allowed(graph: nx.Graph, u: int, w: int, lower_level: int, r: int) -> b
     return lower_level % 2 == r or not is_corner(graph, u, w)
 
 
+def side_allowed(graph: nx.Graph, u: int, w: int, level: int, r: int) -> bool:
+    """May mesh neighbours u, w on ``level`` be a side fold in an exact stacking of parity
+    ``r`` whose hinge prints (module doc, side-fold rule)? Flat edges always; 90-degree edges
+    only on levels of parity r, where the panels' axis face is up."""
+    return level % 2 == r or not is_corner(graph, u, w)
+
+
 def exact_hinges(graph: nx.Graph, poses: Sequence[Pose], hinges: Sequence[tuple[int, int]],
                  r: int) -> list[tuple[int, int]]:
-    """H_exact(r): the usable ``hinges`` minus the 90-degree ones across gaps of parity != r.
-
-    Cost: O(|hinges|).
+    """H_exact(r): the usable ``hinges`` minus the 90-degree ones across gaps of parity != r
+    and the 90-degree side folds on levels of parity != r (their knuckles would hang under
+    the panels). Cost: O(|hinges|).
     """
     out = []
     for u, w in hinges:
         p = gap_parity(poses, u, w)
-        if p is None or p == r or not is_corner(graph, u, w):
+        if p is None:
+            p = poses[u].z % 2
+        if p == r or not is_corner(graph, u, w):
+            out.append((u, w))
+    return out
+
+
+def hanging_side_folds(graph: nx.Graph, poses: Sequence[Pose],
+                       edges: Sequence[tuple[int, int]],
+                       face: str | None = None) -> list[tuple[int, int]]:
+    """The tree ``edges`` (parent, child) that are 90-degree side folds on panels whose axis
+    ``face`` (default: the one the tree's own folds give, kinematics.axis_face) is down in the
+    stack: their knuckles hang under the panels (module doc, side-fold rule).
+    Cost: O(len(edges))."""
+    if face is None:
+        folds = folds_from_poses(poses, edges)
+        face = axis_face(graph, [(p, c, f) for (p, c), f in zip(edges, folds, strict=True)])
+    out = []
+    for u, w in edges:
+        pu = poses[u]
+        if pu.z == poses[w].z and is_corner(graph, u, w) and (face == "front") != (pu.f > 0):
             out.append((u, w))
     return out
 
@@ -113,4 +154,5 @@ def exactness(st: Stacking, graph: nx.Graph | None = None) -> Exactness:
     return Exactness(nv == 0 or nm == 0, face, nv, nm, len(by_fold["side"]), tuple(wrong))
 
 
-__all__ = ["Exactness", "exact_hinges", "exactness", "gap_parity", "is_corner", "step_allowed"]
+__all__ = ["Exactness", "exact_hinges", "exactness", "gap_parity", "hanging_side_folds",
+           "is_corner", "side_allowed", "step_allowed"]

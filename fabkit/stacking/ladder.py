@@ -10,8 +10,10 @@ every pile takes one unclaimed panel, hung either
 - on its own panel at z - 1 by a valley/mountain fold (a rail step; across a corner only when
   (z - 1) % 2 == r), or
 - on a panel already placed at level z in a grid-adjacent pile, across that panel's side that
-  faces this pile (a rung: a side fold, free at any edge kind; its direction is forced by the
-  pose, paper Sec. 2.3 Eq. 1-2).
+  faces this pile (a rung: a side fold; its direction is forced by the pose, paper Sec. 2.3
+  Eq. 1-2; across a corner only when z % 2 == r, where the hinge's axis face is up and its
+  knuckles print on the panels instead of hanging under them: the side-fold rule of
+  fabkit.stacking.exactness).
 
 Level 0 is a net of side folds from a start panel. Within a level the most constrained pile
 goes first; a panel is chosen by (a panel left with no other free neighbour first, then
@@ -41,6 +43,25 @@ from fabkit.stacking.clearance import Slot, exact_face, hinge_slot
 from fabkit.stacking.pathopt import grid_neighbours
 from fabkit.stacking.walk import dual_tables
 from fabkit.tree import Tree
+
+
+def ladder_starts(graph: nx.Graph, k: int, r: int) -> list[int]:
+    """Panels a k-pile ladder of gap parity ``r`` can start from, in id order. With r = 1
+    level 0 has the wrong parity: its rungs may cross flat edges only (the side-fold rule), so
+    its k panels lie in one facet of at least k panels; with r = 0 any panel. Cost: O(n)."""
+    from fabkit.unionfind import DisjointSets
+
+    n = graph.number_of_nodes()
+    if r == 0:
+        return list(range(n))
+    sets = DisjointSets(n)
+    for u, w, d in graph.edges(data=True):
+        if d["dihedral"] == 0:
+            sets.union(u, w)
+    size: dict[int, int] = {}
+    for v in range(n):
+        size[sets.find(v)] = size.get(sets.find(v), 0) + 1
+    return [v for v in range(n) if size[sets.find(v)] >= k]
 
 
 def ladder_poses(
@@ -137,12 +158,15 @@ def ladder_poses(
                     s = hinge_slot(pt, p, sq, dihedral[(t, w)], face)
                     if s not in taken:
                         out.append((w, p, (t, s)))
+        # a rung across a corner only where the axis face is up (z % 2 == r): elsewhere its
+        # knuckles would hang under the panels (exactness, side-fold rule)
+        rung_to = adj if z % 2 == r else flat
         for j in nb[i]:
             q = level_panel[j]
             if q is None:
                 continue
             pq = poses[q]
-            for w in adj[q]:
+            for w in rung_to[q]:
                 if claimed[w]:
                     continue
                 sq, sw = sides[(q, w)]
@@ -204,13 +228,16 @@ def ladder_poses(
                 return True
         return False
 
-    def crowded(i: int, v: int) -> bool:
-        """Does v, pile i's new top, hold more dead-end neighbours (no unclaimed neighbour
-        and no other live top) than one rail and the rungs of the neighbouring piles still to
-        place on this level can take?"""
-        lone = sum(1 for x in adj[v] if not claimed[x] and udeg[x] == 0
-                   and not any(u != v and live_top(u) for u in adj[x]))
-        return lone > 1 + sum(1 for j in nb[i] if level_panel[j] is None and not ended[j])
+    def crowded(i: int, v: int, z: int) -> bool:
+        """Does v, pile i's new top on level z, hold more dead-end neighbours (no unclaimed
+        neighbour and no other live top) than one rail and the rungs of the neighbouring piles
+        still to place on this level can take, or one across a corner that v cannot cross
+        (z % 2 != r: neither rail nor rung may cross a corner there)?"""
+        lone = [x for x in adj[v] if not claimed[x] and udeg[x] == 0
+                and not any(u != v and live_top(u) for u in adj[x])]
+        if z % 2 != r and any(dihedral[(v, x)] != 0 for x in lone):
+            return True  # v may leave its level only over flat edges: that panel is lost
+        return len(lone) > 1 + sum(1 for j in nb[i] if level_panel[j] is None and not ended[j])
 
     def next_choice(z: int):
         """(z, pile, alternatives) of the next decision, advancing levels; None when done."""
@@ -240,11 +267,17 @@ def ladder_poses(
 
     # level 0 starts from the start panel in pile 0's cell
     s0 = int(rng.integers(n)) if start is None else start
-    claim(0, s0, Pose(cells[0][0], cells[0][1], 0, orientation % 4, 1))
     z = 0
+    # the first of the 4 turns of the start panel, from ``orientation`` on, that gives every
+    # pile a way onto level 0 (at r = 1 only flat rungs may leave it)
+    for turn in range(4):
+        claim(0, s0, Pose(cells[0][0], cells[0][1], 0, (orientation + turn) % 4, 1))
+        pending_choice = next_choice(z)
+        if pending_choice != "dead":
+            break
+        unclaim(0, s0, None, None)
     # frames: [z, pile, alternatives, next index, undo record, saved level panels]
     stack: list[list] = []
-    pending_choice = next_choice(z)
     while True:
         if pending_choice is None:
             return poses, Tree(n, s0, tuple(parent))  # type: ignore[return-value]
@@ -301,7 +334,7 @@ def ladder_poses(
             w, p, by = alt
             old = claim(i, w, p, by)
             fr[4] = ("claim", w, old, by)
-            ok = (capacity() >= left[0] and not crowded(i, w)
+            ok = (capacity() >= left[0] and not crowded(i, w, zz)
                   and (old is None or not lost_pocket(old)))
         pending_choice = next_choice(zz) if ok else "dead"
 

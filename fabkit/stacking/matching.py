@@ -20,7 +20,7 @@ from collections.abc import Sequence
 import networkx as nx
 
 from fabkit.kinematics import DIRECTIONS, Pose, child_pose
-from fabkit.stacking.exactness import step_allowed
+from fabkit.stacking.exactness import side_allowed, step_allowed
 
 
 def grow_tree(
@@ -36,7 +36,8 @@ def grow_tree(
     Panels that no bridge could reach keep pose None (the caller then tries another root or
     partition: a forest is never returned as a tree). With ``parity`` r, a pile edge across a
     90-degree corner is folded only across a gap whose lower level has parity r (an exact
-    stacking, fabkit.stacking.exactness); the others are left to bridges. Cost: O(n + matches).
+    stacking, fabkit.stacking.exactness); the others are left to bridges, and a bridge across a
+corner is taken only on a level of parity r (the side-fold rule). Cost: O(n + matches).
     """
     n = graph.number_of_nodes()
     pile_of = [0] * n
@@ -67,7 +68,8 @@ def grow_tree(
         for w, d in side_cands[u]:
             if poses[w] is None:
                 sides = graph.edges[u, w]["sides"]
-                if pu.side_direction(sides[u]) == d:
+                if pu.side_direction(sides[u]) == d and (
+                        parity is None or side_allowed(graph, u, w, pu.z, parity)):
                     poses[w] = child_pose(pu, sides[u], sides[w], "side")
                     edges.append((u, w))
                     queue.append(w)

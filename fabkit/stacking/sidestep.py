@@ -4,7 +4,8 @@ The accordion (fabkit.stacking.accordion) folds one Hamiltonian path up pile 1, 
 pile 2 by a side fold, down pile 2, and so on. In an exact stacking (fabkit.stacking.exactness)
 a 180-degree step across a 90-degree model corner may only cross a level gap (z, z + 1) with
 z of parity r, so where the walk meets a corner at a gap of the wrong parity it steps sideways
-into a neighbouring pile with a side fold instead (side folds are free at any edge kind), or
+into a neighbouring pile with a side fold instead (across a corner only on a level of parity
+r, where the hinge's axis face is up: the side-fold rule of fabkit.stacking.exactness), or
 takes a flat edge, or turns down. The side step's direction is forced by the panel's pose (a
 side fold crosses the shared side, which faces one grid direction), so the walk and its moves
 are found together by a depth-first search with backtracking over (next panel, up / down /
@@ -107,7 +108,10 @@ def _search(graph, tables, cellset, height, r, start, pose0, rng, budget):
             j = pu.side_direction(su)
             dx, dy = DIRECTIONS[j]
             cand = []
-            if slot_free(pu.x + dx, pu.y + dy, pu.z):
+            # a side step across a corner only where the axis face is up (the side-fold
+            # rule of fabkit.stacking.exactness: z % 2 == r)
+            if slot_free(pu.x + dx, pu.y + dy, pu.z) and (
+                    pu.z % 2 == r or not tables.corner(u, w)):
                 cand.append((1, child_pose(pu, su, sw, "side")))
             for dz in (1, -1):
                 lower = pu.z if dz > 0 else pu.z - 1

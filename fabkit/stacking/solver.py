@@ -22,11 +22,11 @@ from fabkit.stacking.accordion import accordion_poses
 from fabkit.stacking.budget import NEVER, TimeLimit, as_limit
 from fabkit.stacking.build import stacking_from_poses
 from fabkit.stacking.clearance import clear_tree, conflicts, exact_face, slot_function
-from fabkit.stacking.exactness import exact_hinges
+from fabkit.stacking.exactness import exact_hinges, hanging_side_folds
 from fabkit.stacking.guarantee import cycle_stacking
 from fabkit.stacking.hamiltonian import hamiltonian_path, hamiltonian_stacking
 from fabkit.stacking.hinges import best_tree, bfs_tree, usable_hinges
-from fabkit.stacking.ladder import ladder_poses
+from fabkit.stacking.ladder import ladder_poses, ladder_starts
 from fabkit.stacking.lockstep import lockstep_paths
 from fabkit.stacking.matching import grow_tree
 from fabkit.stacking.metrics import chain_components, position_error
@@ -44,8 +44,8 @@ from fabkit.surface.quad import QuadSurface
 from fabkit.tree import Tree, tree_centre
 
 LADDER_STARTS = 4
-"""Exact ladder runs per seed (start panel, gap parity r and root turn vary; each run has
-the fixed work budget of :func:`fabkit.stacking.ladder.ladder_poses`)."""
+"""Exact ladder runs per seed (start panel, root turn and, in the last, gap parity r vary;
+each run has the fixed work budget of :func:`fabkit.stacking.ladder.ladder_poses`)."""
 
 
 @dataclass
@@ -104,8 +104,14 @@ def _candidates(g: nx.Graph, centers, piles: int, grid: tuple[int, int], seed: i
         cells = [(x, y) for y in range(grid[1]) for x in range(grid[0])][:piles]
         rng = np.random.default_rng(seed)
         for a in range(LADDER_STARTS):
-            run = ladder_poses(g, cells, -(-n // piles) + 1, a % 2, seed=seed + a,
-                               start=int(rng.integers(n)), orientation=(a // 2) % 4)
+            # gap parity r = 1 only in the last run: its level 0 may cross flat edges only
+            # (the side-fold rule), which rarely joins a model with corners
+            r = 1 if a == LADDER_STARTS - 1 else 0
+            starts = ladder_starts(g, piles, r)
+            pick = int(rng.integers(n))
+            run = None if not starts else ladder_poses(
+                g, cells, -(-n // piles) + 1, r, seed=seed + a,
+                start=starts[pick % len(starts)], orientation=a % 4)
             if run is None:
                 yield "ladder", None, None, None, None  # this run left panels
             else:
@@ -328,7 +334,9 @@ def _tree_of(g: nx.Graph, poses, exact: bool = False, witness: Tree | None = Non
     With ``exact``, of H_exact(0) and H_exact(1) the one whose tree is shallowest, grown so
     that every hinge has room (fabkit.stacking.clearance.clear_tree); when that search does
     not span, the construction's own clear tree ``witness`` (if it lies in H_exact(r)).
-    A tree whose hinges still share a slot for its actual axis face is not used."""
+    A tree whose hinges still share a slot, or with a 90-degree side fold hanging under its
+    panels, for its actual axis face (a tree with no 90-degree 180-degree fold has the face
+    "front" whatever r) is not used."""
     n = g.number_of_nodes()
     usable = usable_hinges(g, poses)
     best = None
@@ -345,7 +353,8 @@ def _tree_of(g: nx.Graph, poses, exact: bool = False, witness: Tree | None = Non
                 edges = {(min(e), max(e)) for e in hinges}
                 if all((min(e), max(e)) in edges for e in witness.edges()):
                     tree = witness
-            if tree is None or conflicts(g, poses, tree.edges()):
+            if (tree is None or conflicts(g, poses, tree.edges())
+                    or hanging_side_folds(g, poses, tree.edges())):
                 continue
         key = (tree.depth, sum(tree.depths))
         if best is None or key < best[0]:
