@@ -31,11 +31,12 @@ class PartFigures:
 
 
 def part_figures(asm: Assembly) -> list[PartFigures]:
-    """Figures of every body in assembly order. Cost: one volume and box per distinct part."""
+    """Figures of every printed body (Assembly.printed: the stack's bodies, then the closure
+    clips) in that order. Cost: one volume and box per distinct part."""
     density = asm.template.density
     seen: dict[str, PartFigures] = {}
     out = []
-    for b in asm.bodies:
+    for b in asm.printed()[0]:
         k = repr(b.part)
         if k not in seen:
             m = asm.part(b)

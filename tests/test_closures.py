@@ -1,28 +1,27 @@
-"""Cut-edge closures (issue 9.4): on model edges that are not tree hinges, a round knuckle with
-a through bore on each panel, on the two halves of one hinge span at the edge's virtual axis;
-closed, the bores line up for a pin put in by hand, which makes the edge one more hinge and
-closes a loop of the shape. The stacked check covers them printed, the folded check engaged,
-the printable check layer by layer."""
+"""Cut-edge closures (issue 9.4): on every model edge that is not a tree hinge, a clip printed
+beside the stack and pressed, once unfolded, into a socket in each panel's back face. The
+stacked and printable checks cover the clips printed, the folded check engaged (and fails on a
+clip that misses its socket)."""
 
 from __future__ import annotations
 
-import dataclasses
 from functools import lru_cache
 
 import numpy as np
 import pytest
+from manifold3d import Manifold
 
 from fabkit.checks.printable import find_islands
-from fabkit.checks.solids import check_folded, check_stacked, closure_engagement
-from fabkit.fabrication import csg
+from fabkit.checks.solids import check_folded, check_solids, check_stacked, closure_engagement
 from fabkit.fabrication.assembly import build_assembly
+from fabkit.fabrication.parts import ClipKind, PartBuilder, Socket
 from fabkit.fabrication.template import load_template
 from fabkit.graph import dual_graph
 
-ON = ["hinge.closures=true"]
+OFF = ["hinge.closures=false"]
 
 
-@lru_cache(maxsize=2)
+@lru_cache(maxsize=4)
 def _stacking(name: str, k: int):
     from fabkit.stacking.solver import solve_tree_stacking
     from fabkit.surface.models import model
@@ -34,61 +33,139 @@ def _cut_edges(st) -> int:
     return dual_graph(st.surface).number_of_edges() - len(st.hinges)
 
 
-@pytest.fixture()
-def closed():
-    return build_assembly(_stacking("mountain-34", 2), load_template("fdm-pla", ON))
+@lru_cache(maxsize=2)
+def _closed(name: str = "mountain-34", k: int = 2):
+    return build_assembly(_stacking(name, k), load_template("fdm-pla"))
 
 
-def test_closures_print_and_engage(closed):
-    asm = closed
-    assert len(asm.closures) > 0
-    assert len(asm.closures) + asm.open_cut_edges == _cut_edges(asm.stacking)
+def test_closures_are_on_by_default_on_every_cut_edge():
+    asm = _closed()
+    assert load_template("fdm-pla").closures and load_template("sls-nylon").closures
+    assert len(asm.closures) == _cut_edges(asm.stacking) and asm.open_cut_edges == 0
     names = [c.name for c in asm.closures]
     assert all(n.startswith("closure-") for n in names) and len(set(names)) == len(names)
+    assert {c.dihedral for c in asm.closures} == {0, 90, -90}  # flat, convex and concave
     for c in asm.closures:
-        assert asm.panel_kinds[c.a][c.a_side].closure == 0
-        assert asm.panel_kinds[c.b][c.b_side].closure == 0
-    assert check_stacked(asm).ok  # printed: no overlap, gaps kept
-    assert find_islands(asm)[0] == []  # printable layer by layer
+        assert isinstance(asm.panel_kinds[c.a][c.a_side], Socket)
+        assert isinstance(asm.panel_kinds[c.b][c.b_side], Socket)
+    # loose parts: not among the stack's bodies (the unfolding does not carry them)
+    assert len(asm.bodies) == asm.stacking.n
+    assert [b.name for b in asm.printed()[0][asm.stacking.n:]] == names
+
+
+def test_clips_print_beside_the_stack_and_engage():
+    asm = _closed()
+    assert check_solids(asm).ok
+    assert check_stacked(asm).ok  # printed: no overlap, gaps kept, clips included
+    islands, _ = find_islands(asm)
+    assert islands == []
     f = check_folded(asm)
     assert f.ok and f.measured["closures"] == len(asm.closures)
     assert f.measured["closure_offset_max_mm"] < 1e-6  # engaged exactly
-
-
-def test_a_pin_goes_through_both_knuckles(closed):
-    """Closed, one rod of the hinge's pin diameter along the span clears both panels by the
-    radial clearance: the hand-put pin fits through both bores."""
-    asm = closed
-    tp = asm.template
-    rod = csg.to_manifold(csg.cylinder_x(-1.0, tp.hinge_length + 1.0, tp.pin_radius, 0, 0,
-                                         tp.segments))
-    frames = asm.panel_frames(1.0)
-    world = asm.world(1.0)
-    for c in asm.closures:
-        fa = frames[c.a] @ asm.builder.pin_local(c.a_side, asm.panel_kinds[c.a][c.a_side])
-        placed = rod.transform(np.ascontiguousarray(fa[:3, :4]))
+    # each clip's pegs are inside both panels' slabs (in their sockets), on every kind
+    s, t = asm.template.edge, asm.template.thickness
+    slab = Manifold.cube((s, s, t))
+    bodies, tr = asm.closed()
+    n = asm.stacking.n
+    for i, c in enumerate(asm.closures):
+        clip = asm.part(bodies[n + i]).transform(np.ascontiguousarray(tr[n + i][:3, :4]))
         for q in (c.a, c.b):
-            assert placed.min_gap(world[q], 1.0) >= tp.radial_clearance - 1e-6, c.name
+            inside = (clip ^ slab.transform(np.ascontiguousarray(tr[q][:3, :4]))).volume()
+            assert inside > 50.0, (c.name, q, inside)
 
 
-def test_closures_are_off_by_default():
+def test_clips_stand_on_the_bed_outside_the_stack():
+    asm = _closed()
+    bodies, tr = asm.printed()
+    n = asm.stacking.n
+    stack_hi = max(float((tr[i] @ [0, 0, 0, 1])[0]) for i in range(n))
+    z0 = min(asm.part(b).transform(np.ascontiguousarray(m[:3, :4])).bounding_box()[2]
+             for b, m in zip(bodies[:n], tr[:n], strict=True))
+    for b, m in zip(bodies[n:], tr[n:], strict=True):
+        box = asm.part(b).transform(np.ascontiguousarray(m[:3, :4])).bounding_box()
+        assert abs(box[2] - z0) < 1e-9 and box[0] > stack_hi
+        assert np.allclose(m[:3, :3], np.eye(3))  # standing: its profile flat, z along the edge
+
+
+def test_closure_map_is_the_exact_closed_edge():
+    """The map from panel b's edge coordinates to a's (PartBuilder.closure_map) is what the
+    exact folded state gives on every cut edge, and it is an involution."""
+    from fabkit.fabrication.parts import side_frame
+
+    asm = _closed()
+    pb, s = asm.builder, asm.template.edge
+    fr = asm.panel_frames(1.0)
+    for c in asm.closures:
+        got = (np.linalg.inv(fr[c.a] @ side_frame(c.a_side, s)) @ fr[c.b]
+               @ side_frame(c.b_side, s))
+        want = pb.closure_map(c.dihedral, c.face)
+        assert np.allclose(got, want, atol=1e-9), c.name
+        assert np.allclose(want @ want, np.eye(4), atol=1e-12)
+
+
+def test_a_clip_that_misses_fails_the_folded_check():
+    """Tampered: panel b of one closure moved 1 mm along its edge normal in the 3D state; its
+    socket is then 1 mm from the clip's peg and the folded check fails, naming the closure."""
+    asm = build_assembly(_stacking("mountain-34", 2), load_template("fdm-pla"))
+    c = asm.closures[0]
+    fr = asm.panel_frames(1.0).copy()
+    fr[c.b][:3, 3] += fr[c.b][:3, 2]  # 1 mm along b's normal
+    off = closure_engagement(asm, fr)[0]
+    assert abs(off - 1.0) < 1e-6
+    asm.panel_frames = lambda t=0.0, _fr=fr, _orig=asm.panel_frames: _fr if t == 1.0 else _orig(t)
+    r = check_folded(asm)
+    assert not r.ok and any(w.startswith(f"{c.name}: not engaged") for w in r.worst)
+
+
+def test_a_clip_of_the_wrong_kind_collides_in_the_folded_check():
+    """Tampered: a flat edge's clip given a convex one's geometry: engaged on panel a, its
+    second peg lies inside panel a's neighbour's way -- the folded check reports overlaps."""
+    asm = build_assembly(_stacking("mountain-34", 2), load_template("fdm-pla"))
+    c = next(c for c in asm.closures if c.dihedral == 0)
+    c.part = ClipKind(-90, c.face)
+    r = check_folded(asm)
+    assert not r.ok and any(c.name in w and "overlap" in w for w in r.worst)
+
+
+def test_closures_off():
     st = _stacking("mountain-34", 2)
-    asm = build_assembly(st, load_template("fdm-pla"))
+    asm = build_assembly(st, load_template("fdm-pla", OFF))
     assert asm.closures == [] and asm.open_cut_edges == _cut_edges(st)
+    assert not any(isinstance(x, Socket) for k in asm.panel_kinds for x in k)
     assert check_folded(asm).measured["closures"] == 0
 
 
-def test_a_closure_that_would_not_engage_fails_the_folded_check(closed):
-    """Tampered: panel b's knuckle moved to the other half of its edge (its geometry with it):
-    in the 3D state its bore is nowhere near panel a's, and the folded check says so."""
-    asm = closed
-    c = asm.closures[0]
-    spec = asm.panel_kinds[c.b][c.b_side]
-    kind = list(asm.panel_kinds[c.b])
-    kind[c.b_side] = dataclasses.replace(spec, half=1 - spec.half)
-    asm.panel_kinds[c.b] = tuple(kind)
-    asm.bodies[c.b].part = tuple(kind)
-    off = closure_engagement(asm, asm.panel_frames(1.0))[0]
-    assert off[1] > 1.0
-    r = check_folded(asm)
-    assert not r.ok and any(w.startswith(f"{c.name}: not engaged") for w in r.worst)
+@pytest.mark.parametrize("key, value", [("hinge.closure_width", 60.0),
+                                        ("hinge.closure_clearance", 1.0),
+                                        ("panel.frame_width", 3.0)])
+def test_closure_sizes_that_do_not_fit_are_refused(key, value):
+    from fabkit.errors import InputError
+
+    with pytest.raises(InputError, match=key.split(".")[1]):
+        load_template("fdm-pla", [f"{key}={value}"])
+
+
+def test_the_clip_prints_as_one_profile():
+    """Every layer of a clip standing on its end face is the same profile: its slices at the
+    bottom, middle and top have one region of one area."""
+    pb = PartBuilder(load_template("fdm-pla"))
+    for kind in (ClipKind(0, "front"), ClipKind(90, "front"), ClipKind(-90, "front"),
+                 ClipKind(90, "back"), ClipKind(-90, "back")):
+        m = pb.part(kind)
+        z0, z1 = m.bounding_box()[2], m.bounding_box()[5]
+        areas = [m.slice(z).area() for z in (z0 + 0.1, (z0 + z1) / 2, z1 - 0.1)]
+        assert len(m.slice((z0 + z1) / 2).decompose()) == 1, kind
+        assert max(areas) - min(areas) < 1e-6, kind
+
+
+def test_cut_edges_that_do_not_close_stay_open():
+    """A one-pile Hamiltonian stacking of l-14 mixes valley and mountain across 90-degree
+    corners (not exact): the cut edges whose panels miss each other get no clip, the others do,
+    and the folded check passes on the clips it has."""
+    from fabkit.stacking.hamiltonian import hamiltonian_stacking
+    from fabkit.surface.models import model
+
+    st = hamiltonian_stacking(model("l-14"))
+    asm = build_assembly(st, load_template("fdm-pla"))
+    assert 0 < asm.open_cut_edges and len(asm.closures) + asm.open_cut_edges == _cut_edges(st)
+    assert check_folded(asm).ok

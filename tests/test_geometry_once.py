@@ -17,7 +17,7 @@ from fabkit.export.step import StepParts, canonical_step, write_step
 from fabkit.fabrication import csg
 from fabkit.fabrication.assembly import build_assembly
 from fabkit.fabrication.coupon import build_coupon, clearances
-from fabkit.fabrication.parts import PIN, Label, PartBuilder, SideSpec
+from fabkit.fabrication.parts import PIN, ClipKind, Label, PartBuilder, SideSpec, Socket
 from fabkit.fabrication.template import load_template, template_names
 
 VOLUME_TOL = 1e-6  # relative (measured: 7e-10 at worst, both templates)
@@ -36,9 +36,9 @@ def _panel_kinds(tpl) -> list[tuple]:
             kinds.append(tuple(k))
     kinds.append(tuple(SideSpec("outer" if a % 2 else "inner", "front" if a < 2 else "back",
                                 a % 2) for a in range(4)))
-    # cut-edge closures' knuckles (a through bore on half the span)
-    kinds.append((SideSpec("outer", "front", 1, closure=0), None,
-                  SideSpec("outer", "back", 0, closure=0), SideSpec("inner", "front", 1)))
+    # cut-edge closures' sockets, beside a hinge and alone
+    kinds.append((Socket(), None, Socket(), SideSpec("inner", "front", 1)))
+    kinds.append((None, Socket(), None, None))
     for fold in ("valley", "mountain", "side"):
         kinds += build_assembly(strip_stacking(3, fold), tpl).panel_kinds
     return list(dict.fromkeys(kinds))
@@ -58,7 +58,8 @@ def _parts(name: str):
     tpl = load_template(name)
     pb = PartBuilder(tpl)
     step = StepParts(pb)
-    keys = [*_panel_kinds(tpl), *_labelled(tpl), PIN]
+    clips = [ClipKind(d, f) for d in (0, 90, -90) for f in ("front", "back")]
+    keys = [*_panel_kinds(tpl), *_labelled(tpl), PIN, *clips]
     out = [(repr(k), pb.part(k), step.get(k)) for k in keys]
     from fabkit.fabrication.brep import to_solid
 

@@ -1,6 +1,7 @@
 """The printable check: does every layer of the stacked state rest on something? (issue 9.5)
 
-The stacked state is printed as it stands, so it is sliced at the template's layer height h
+The stacked state is printed as it stands, with the closure clips standing beside it
+(Assembly.printed), so it is sliced at the template's layer height h
 (``process.layer_height``), layer L being [z0 + L h, z0 + (L + 1) h] above the bed z0 (the
 lowest body) and sliced at its middle. A connected region of one body in one layer is an
 **island** when it rests on none of:
@@ -96,19 +97,19 @@ def _affine2(m: np.ndarray) -> np.ndarray:
 class _Slicer:
     """Slices of the stacked bodies at one layer height, cached by (part, facing, phase)."""
 
-    def __init__(self, asm: Assembly, h: float, transforms: np.ndarray) -> None:
-        self.asm, self.h, self.tr = asm, h, transforms
+    def __init__(self, asm: Assembly, h: float, bodies: list, transforms: np.ndarray) -> None:
+        self.asm, self.h, self.tr, self.bodies = asm, h, transforms, bodies
         self.cache: dict[tuple, _Key] = {}
         self.grow = h * math.tan(math.radians(OVERHANG_DEG))
-        boxes = world_aabbs(local_boxes(asm), transforms)
+        boxes = world_aabbs(local_boxes(asm, bodies), transforms)
         self.boxes = boxes
         self.z0 = float(boxes[:, 2].min())
-        self.first = np.empty(len(asm.bodies), np.int64)
-        self.count = np.empty(len(asm.bodies), np.int64)
+        self.first = np.empty(len(bodies), np.int64)
+        self.count = np.empty(len(bodies), np.int64)
         self.keys: list[tuple] = []
         self.rot2 = np.ascontiguousarray(transforms[:, :2, :2])  # local xy -> world xy
         self.t2 = np.ascontiguousarray(transforms[:, :2, 3])
-        for i, b in enumerate(asm.bodies):
+        for i, b in enumerate(bodies):
             m = transforms[i]
             if abs(abs(m[2, 2]) - 1) > 1e-9:
                 raise ValueError(f"{b.name}: its local z is not vertical in the stacked state")
@@ -129,7 +130,7 @@ class _Slicer:
         return got
 
     def _slice(self, i: int, k: tuple) -> _Key:
-        part = self.asm.part(self.asm.bodies[i])
+        part = self.asm.part(self.bodies[i])
         _, f, base, n = k
         layers = [part.slice(base + f * j * self.h) for j in range(n)]
         comps, own = [], []
@@ -183,9 +184,9 @@ def find_islands(asm: Assembly, progress: Progress = SILENT) -> tuple[list[Islan
     the air under it (at most AIR_SCAN_BODIES bodies). Islands are listed by (layer, body).
     """
     h = layer_height(asm)
-    tr = asm.transforms()
-    sl = _Slicer(asm, h, tr)
-    nb = len(asm.bodies)
+    bodies, tr = asm.printed()
+    sl = _Slicer(asm, h, bodies, tr)
+    nb = len(bodies)
     with progress.step("printable slices", total=nb) as advance:
         for i in range(nb):
             sl.key(i)
@@ -241,7 +242,8 @@ def find_islands(asm: Assembly, progress: Progress = SILENT) -> tuple[list[Islan
                 layer = int(sl.first[i] + j)
                 air, air_min = _air(sl, i, j, c, air_cache)
                 islands.append(Island(i, layer, layer * h, float(comp.area()), air, air_min,
-                                      _feature(asm, comp)))
+                                      "closure" if bodies[i].kind == "closure"
+                                      else _feature(asm, comp)))
     islands.sort(key=lambda s: (s.layer, s.body))
     work = {"distinct_slice_keys": len(sl.cache),
             "slices": int(sum(len(k.layers) for k in sl.cache.values())),
@@ -328,6 +330,7 @@ def check_printable(asm: Assembly, progress: Progress = SILENT) -> CheckResult:
     Cost: see :func:`find_islands`."""
     t0 = time.perf_counter()
     islands, work = find_islands(asm, progress)
+    names = [b.name for b in asm.printed()[0]]
     process = str(asm.template.fields.get("template", {}).get("process", "FDM"))
     fdm = not _powder_bed(asm)
     by_feature: dict[str, int] = {}
@@ -339,9 +342,9 @@ def check_printable(asm: Assembly, progress: Progress = SILENT) -> CheckResult:
                                               else s.air_min_mm), s.layer, s.body))
     for s in ranked[:20]:
         air = f"{s.air_mm:.3g} mm" if s.air_mm is not None else f"more than {s.air_min_mm:.3g} mm"
-        worst.append(f"{asm.bodies[s.body].name} ({s.feature}): {s.area_mm2:.3g} mm^2 floating "
+        worst.append(f"{names[s.body]} ({s.feature}): {s.area_mm2:.3g} mm^2 floating "
                      f"at z = {s.z_mm:.4g} mm over {air} of air")
-    listed = [{"body": asm.bodies[s.body].name, "feature": s.feature, "z_mm": s.z_mm,
+    listed = [{"body": names[s.body], "feature": s.feature, "z_mm": s.z_mm,
                "area_mm2": s.area_mm2, "air_mm": s.air_mm, "air_at_least_mm": s.air_min_mm}
               for s in ranked[:LISTED]]
     measured = {

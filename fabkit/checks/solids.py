@@ -28,7 +28,7 @@ from fabkit.checks.collide import (
     measure_pairs,
     world_aabbs,
 )
-from fabkit.fabrication.assembly import Assembly
+from fabkit.fabrication.assembly import Assembly, closure_offset
 from fabkit.progress import SILENT, Progress
 
 WORST = 5
@@ -84,12 +84,14 @@ def _plain(x):
     return x
 
 
-def local_boxes(asm: Assembly) -> np.ndarray:
-    """(B, 6) bounding box (min xyz, max xyz) of every body in its part's frame, one
-    bounding_box() per distinct part. Cost: O(B)."""
+def local_boxes(asm: Assembly, bodies: list | None = None) -> np.ndarray:
+    """(B, 6) bounding box (min xyz, max xyz) of every body (default the assembly's; or
+    ``bodies``, e.g. with the closure clips) in its part's frame, one bounding_box() per
+    distinct part. Cost: O(B)."""
+    bodies = asm.bodies if bodies is None else bodies
     cache: dict = {}
-    out = np.empty((len(asm.bodies), 6))
-    for i, b in enumerate(asm.bodies):
+    out = np.empty((len(bodies), 6))
+    for i, b in enumerate(bodies):
         k = repr(b.part)
         if k not in cache:
             cache[k] = np.array(asm.part(b).bounding_box())
@@ -97,8 +99,8 @@ def local_boxes(asm: Assembly) -> np.ndarray:
     return out
 
 
-def _keys(asm: Assembly) -> list:
-    return [b.part for b in asm.bodies]
+def _keys(bodies: list) -> list:
+    return [b.part for b in bodies]
 
 
 def _part_of(asm: Assembly):
@@ -114,7 +116,8 @@ def check_solids(asm: Assembly) -> CheckResult:
     t0 = time.perf_counter()
     seen: dict = {}
     bad = []
-    for b in asm.bodies:
+    bodies, tr = asm.printed()
+    for b in bodies:
         k = repr(b.part)
         if k in seen:
             continue
@@ -123,38 +126,38 @@ def check_solids(asm: Assembly) -> CheckResult:
         seen[k] = (b.name, vol, m.num_tri())
         if st != Error.NoError or m.is_empty() or not vol > 0:
             bad.append(f"{b.name}: status {st.name}, volume {vol:.4g} mm^3")
-    tr = asm.transforms()
     dets = np.linalg.det(tr[:, :3, :3])
     ortho = np.abs(np.einsum("bji,bjk->bik", tr[:, :3, :3], tr[:, :3, :3]) - np.eye(3)).max()
     if np.abs(dets - 1).max() > 1e-9 or ortho > 1e-9:
         bad.append("a placement is not a rigid motion")
     vols = [v for _, v, _ in seen.values()]
     return CheckResult("solids", not bad, {
-        "bodies": len(asm.bodies), "distinct_parts": len(seen),
+        "bodies": len(bodies), "closures": len(asm.closures), "distinct_parts": len(seen),
         "min_volume_mm3": float(min(vols)), "triangles": int(sum(
-            seen[repr(b.part)][2] for b in asm.bodies))}, bad,
+            seen[repr(b.part)][2] for b in bodies))}, bad,
         seconds=time.perf_counter() - t0)
 
 
 # --- 2. stacked state ------------------------------------------------------------------------
-def pair_check(asm: Assembly, transforms: np.ndarray, need_gap: float, progress: Progress,
-               step: str):
-    """Broad + narrow phase over all bodies at ``transforms``: returns pairs, gaps, overlaps."""
-    boxes = world_aabbs(local_boxes(asm), transforms)
+def pair_check(asm: Assembly, bodies: list, transforms: np.ndarray, need_gap: float,
+               progress: Progress, step: str):
+    """Broad + narrow phase over ``bodies`` at ``transforms``: returns pairs, gaps, overlaps."""
+    boxes = world_aabbs(local_boxes(asm, bodies), transforms)
     pairs = candidate_pairs(boxes, need_gap)
     meter = PairMeter(_part_of(asm), search=max(need_gap * 2, 0.5), touch=GAP_TOL)
     with progress.step(step, total=len(pairs)) as advance:
-        gaps, vols = measure_pairs(meter, _keys(asm), transforms, pairs, advance)
+        gaps, vols = measure_pairs(meter, _keys(bodies), transforms, pairs, advance)
     return pairs, gaps, vols, meter
 
 
 def check_stacked(asm: Assembly, progress: Progress = SILENT) -> CheckResult:
-    """Stacked state: no intersections; non-joined bodies >= g apart, joined ones >= min(g, c_a).
+    """Stacked state as printed (the stack and the closure clips beside it): no
+    intersections; non-joined bodies >= g apart, joined ones >= min(g, c_a).
     Cost: broad phase O(B log B), one min_gap per distinct pair configuration."""
     t0 = time.perf_counter()
     tpl = asm.template
-    tr = asm.transforms()
-    pairs, gaps, vols, meter = pair_check(asm, tr, tpl.gap, progress, "stacked pairs")
+    bodies, tr = asm.printed()
+    pairs, gaps, vols, meter = pair_check(asm, bodies, tr, tpl.gap, progress, "stacked pairs")
     joined = np.array([(int(i), int(j)) in asm.joined for i, j in pairs.tolist()], bool) \
         if len(pairs) else np.zeros(0, bool)
     floor = float(tpl.get("process.min_clearance"))
@@ -168,10 +171,11 @@ def check_stacked(asm: Assembly, progress: Progress = SILENT) -> CheckResult:
         i, j = pairs[n]
         what = (f"overlap {vols[n]:.4g} mm^3" if over[n] else
                 f"gap {gaps[n]:.4g} mm < {need_joined if joined[n] else tpl.gap} mm")
-        worst.append(f"{asm.bodies[i].name} x {asm.bodies[j].name}: {what}")
+        worst.append(f"{bodies[i].name} x {bodies[j].name}: {what}")
     free = gaps[~joined]
     measured = {
-        "pairs": int(len(pairs)), "distinct_configurations": meter.evaluated,
+        "bodies": len(bodies), "closures": len(asm.closures), "pairs": int(len(pairs)),
+        "distinct_configurations": meter.evaluated,
         "booleans": meter.booleans, "overlapping": int(over.sum()),
         "max_overlap_mm3": float(vols.max()) if len(vols) else 0.0,
         "volume_tol_mm3": VOLUME_TOL,
@@ -289,59 +293,50 @@ def lattice_mismatch(asm: Assembly, frames: np.ndarray) -> dict:
     return out
 
 
-def overlap_check(asm: Assembly, frames: np.ndarray, progress: Progress, step: str):
-    tr = asm.transforms(frames=frames)
-    boxes = world_aabbs(local_boxes(asm), tr)
+def overlap_check(asm: Assembly, bodies: list, tr: np.ndarray, progress: Progress, step: str):
+    """Broad + narrow phase over ``bodies`` at placements ``tr``, for overlaps only."""
+    boxes = world_aabbs(local_boxes(asm, bodies), tr)
     pairs = candidate_pairs(boxes, 0.0)
     meter = PairMeter(_part_of(asm), search=0.05, touch=GAP_TOL)
     with progress.step(step, total=len(pairs)) as advance:
-        gaps, vols = measure_pairs(meter, _keys(asm), tr, pairs, advance)
+        gaps, vols = measure_pairs(meter, _keys(bodies), tr, pairs, advance)
     return pairs, gaps, vols, meter
 
 
-def closure_engagement(asm: Assembly, frames: np.ndarray) -> list[tuple[float, float]]:
-    """Per closure, (radial, axial) offset in mm of its two knuckles' bores from one common
-    axis: the ends of panel b's span (placed by its SideSpec) seen in panel a's span frame at
-    the panel ``frames``, their distance from a's axis and from a's span ends along it. 0 when
-    the cut edge closes exactly and a pin goes through both. Cost: O(closures)."""
-    pb, kinds = asm.builder, asm.panel_kinds
-    length = asm.template.hinge_length
-    ends = np.array([[0.0, 0, 0, 1.0], [length, 0, 0, 1.0]]).T
-    out = []
-    for c in asm.closures:
-        fa = frames[c.a] @ pb.pin_local(c.a_side, kinds[c.a][c.a_side])
-        fb = frames[c.b] @ pb.pin_local(c.b_side, kinds[c.b][c.b_side])
-        q = np.linalg.solve(fa, fb @ ends)
-        radial = float(np.hypot(q[1], q[2]).max())
-        axial = float(np.abs(np.sort(q[0]) - [0.0, length]).max())
-        out.append((radial, axial))
-    return out
+def closure_engagement(asm: Assembly, frames: np.ndarray) -> list[float]:
+    """Per closure, how far (mm) panel b's socket sits from the peg of the clip engaged on
+    panel a, at the panel ``frames`` (fabrication.assembly.closure_offset). Cost:
+    O(closures)."""
+    return [closure_offset(asm.builder, frames, c.a, c.b, c.a_side, c.b_side, c.dihedral,
+                           c.face) for c in asm.closures]
 
 
 def check_folded(asm: Assembly, progress: Progress = SILENT) -> CheckResult:
-    """The 3D state (every hinge at its dihedral, kinematics.unfold_frames t = 1): no two bodies
-    overlap (boolean volume > VOLUME_TOL), hinged or not, and every cut-edge closure engaged
-    (its two bores on one axis within c_r / 2, its span within c_a / 2:
-    :func:`closure_engagement`). Cost: like check_stacked."""
+    """The 3D state (every hinge at its dihedral, kinematics.unfold_frames t = 1) with every
+    closure clip engaged on its panel a: no two bodies overlap (boolean volume >
+    VOLUME_TOL), hinged or not, clips included, and every clip's second peg at panel b's
+    socket within the closure clearance (:func:`closure_engagement`).
+    Cost: like check_stacked."""
     t0 = time.perf_counter()
     tp = asm.template
     frames = asm.panel_frames(1.0)
-    pairs, gaps, vols, meter = overlap_check(asm, frames, progress, "folded pairs")
+    bodies, tr = asm.closed(frames)
+    pairs, gaps, vols, meter = overlap_check(asm, bodies, tr, progress, "folded pairs")
     over = np.flatnonzero(vols > VOLUME_TOL)
     order = over[np.argsort(-vols[over], kind="stable")]
-    worst = [f"{asm.bodies[pairs[n][0]].name} x {asm.bodies[pairs[n][1]].name}: overlap "
+    worst = [f"{bodies[pairs[n][0]].name} x {bodies[pairs[n][1]].name}: overlap "
              f"{vols[n]:.4g} mm^3" for n in order[:20].tolist()]
     engaged = closure_engagement(asm, frames)
-    tol_r, tol_a = tp.radial_clearance / 2, tp.axial_clearance / 2
-    for c, (r, a) in zip(asm.closures, engaged, strict=True):
-        if r > tol_r or a > tol_a:
-            worst.append(f"{c.name}: not engaged, its bores {r:.3g} mm off one axis "
-                         f"(at most {tol_r:g}) and {a:.3g} mm along it (at most {tol_a:g})")
+    tol = tp.closure_clearance
+    for c, off in zip(asm.closures, engaged, strict=True):
+        if off > tol + 1e-9:
+            worst.append(f"{c.name}: not engaged, panel {c.b}'s socket is {off:.3g} mm from "
+                         f"the clip's peg (at most {tol:g}, the closure clearance)")
     measured = {"pairs": int(len(pairs)), "distinct_configurations": meter.evaluated,
                 "overlapping": int(len(over)),
                 "max_overlap_mm3": float(vols.max()) if len(vols) else 0.0,
                 "touching": int((gaps <= GAP_TOL).sum()) - int(len(over)),
                 "closures": len(asm.closures), "open_cut_edges": asm.open_cut_edges,
-                "closure_offset_max_mm": max((max(r, a) for r, a in engaged), default=0.0),
+                "closure_offset_max_mm": max(engaged, default=0.0),
                 "lattice_mismatch": lattice_mismatch(asm, frames)}
     return CheckResult("folded", not worst, measured, worst, seconds=time.perf_counter() - t0)

@@ -23,7 +23,8 @@ template's material.density (fabkit.material). Totals: run.json "material"."""
 def bom_rows(asm: Assembly) -> list[dict]:
     """One row per body (a panel, with the hinges it carries: name, own role, stacked fold and
     3D angle; each pin is one body with its inner panel); piles
-    numbered from 1 (pile 1 = the first occupied cell in (x, y) order)."""
+    numbered from 1 (pile 1 = the first occupied cell in (x, y) order); then one row per
+    closure clip (kind "closure": the two panels it joins, its edge's dihedral)."""
     st = asm.stacking
     cells = st.cells()
     folds = {(h.parent, h.child): h.fold for h in st.hinges}
@@ -34,7 +35,18 @@ def bom_rows(asm: Assembly) -> list[dict]:
         carried[ax.parent].append(f"{what[0]} (parent, {what[1]})")
         carried[ax.child].append(f"{what[0]} (child, {what[1]})")
     rows = []
-    for b, fig in zip(asm.bodies, part_figures(asm), strict=True):
+    closures = {c.name: c for c in asm.closures}
+    for b, fig in zip(asm.printed()[0], part_figures(asm), strict=True):
+        if b.kind == "closure":  # a loose clip, printed beside the stack (closures.3mf)
+            c = closures[b.name]
+            rows.append({"part": b.name, "kind": "closure", "label": "", "pile": "",
+                         "level": "", "facing": "", "cell_x": "", "cell_y": "", "fold": "",
+                         "angle_3d_deg": c.dihedral,
+                         "hinges": f"closes panel-{c.a:04d} / panel-{c.b:04d} (cut edge)",
+                         "length_mm": fig.size_mm[0], "width_mm": fig.size_mm[1],
+                         "height_mm": fig.size_mm[2], "volume_mm3": fig.volume_mm3,
+                         "mass_g": fig.mass_g})
+            continue
         p = asm.poses[b.panel]
         row = {"part": b.name, "pile": pile_number(asm.piles[b.panel]), "level": p.z,
                "cell_x": int(cells[b.panel][0]), "cell_y": int(cells[b.panel][1])}

@@ -81,6 +81,28 @@ def write_meshes(build, out: Path, opts: ExportOptions) -> dict:
     return written
 
 
+def write_closures(build, out: Path, _opts: ExportOptions) -> dict:
+    """closures.stl/.3mf: the cut-edge closure clips as printed, standing beside the stack on
+    the same bed (in stacked.3mf's coordinates: print them with it), when the template has
+    closures; {file: triangles or parts}. They are loose parts, pressed in once unfolded, so
+    they are not bodies of stacked.3mf / unfold.json (unfold-format.md)."""
+    import numpy as np
+
+    from fabkit.export.meshes import write_3mf, write_stl
+
+    asm = build.assembly
+    if not asm.closures:
+        return {}
+    clips = asm.closure_bodies()
+    keys, names = [b.part for b in clips], [b.name for b in clips]
+    tr = np.stack([c.bed for c in asm.closures])
+    colours = [pile_hex(int(asm.piles[c.a])) for c in asm.closures]
+    cache = _cache(asm)
+    return {"closures.stl": write_stl(out / "closures.stl", keys, tr, cache),
+            "closures.3mf": write_3mf(out / "closures.3mf", names, keys, tr, cache, colours,
+                                      object_name="closures")}
+
+
 def write_bom_csv(build, out: Path, _opts: ExportOptions) -> dict:
     """bom.csv, one row per body; {file: rows}."""
     from fabkit.export.bom import write_bom
@@ -208,7 +230,7 @@ def write_report_html(job, out: Path, opts: ExportOptions) -> dict:
     return {"report.html": None}
 
 
-BUILD_WRITERS: list[Writer] = [write_meshes, write_bom_csv, write_template_json,
+BUILD_WRITERS: list[Writer] = [write_meshes, write_closures, write_bom_csv, write_template_json,
                                write_step_files, write_unfold_json, write_checks_json,
                                write_solid_pictures,
                                write_stacking_json, write_stack_pictures, write_run_json,

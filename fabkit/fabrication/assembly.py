@@ -22,7 +22,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from manifold3d import Manifold
 
-from fabkit.fabrication.parts import Label, PartBuilder, SideSpec
+from fabkit.fabrication.parts import ClipKind, Label, PartBuilder, SideSpec, Socket
 from fabkit.fabrication.template import Template
 from fabkit.graph import dual_graph
 from fabkit.kinematics import HingeAxis, Pose, hinge_axes, poses_of, stacked_frame, unfold_frames
@@ -42,15 +42,17 @@ class Body:
     part: object  # cache key of the part (a PanelKind)
 
 
-@dataclass(frozen=True)
+@dataclass
 class Closure:
-    """A cut-edge closure (issue 9.4): panels ``a`` and ``b`` each carry one round knuckle with
-    a through bore on their sides ``a_side`` / ``b_side`` at the cut edge's virtual axis (where
-    a hinge of the same kind would put it), on the two halves of one hinge span: when the edge
-    closes the bores line up and a pin put in by hand (``hinge.pin_diameter``, e.g. a printed
-    pin or a length of filament) makes the edge one more hinge -- it closes a loop of the
-    shape, which holds it (the paper's four extra hinges). Its geometry is the two panels'
-    SideSpecs (Assembly.panel_kinds)."""
+    """A cut-edge closure (issue 9.4): a clip that joins panels ``a`` and ``b`` across the
+    model edge between their sides ``a_side`` / ``b_side`` that is no tree hinge. The clip is
+    a loose body (``closure-AAAA-BBBB``), printed standing beside the stack on the same bed
+    (``bed``: its world placement as printed) and pressed, once the shape is unfolded, into a
+    socket in each panel's back face (parts.Socket), which stays hidden (inside a closed
+    shape, underneath an open one). Its two pegs are at a right angle on a 90-degree edge, so
+    the clip can leave neither socket while the other holds: the edge is locked; on a flat
+    edge the push fit holds it. ``engaged``: its placement in a's local frame when engaged
+    (PartBuilder.clip_local). Its geometry is ``part`` (PartBuilder.clip_node)."""
 
     a: int
     b: int
@@ -58,6 +60,9 @@ class Closure:
     b_side: int
     face: str
     dihedral: int
+    part: ClipKind
+    engaged: np.ndarray
+    bed: np.ndarray = field(default_factory=lambda: np.eye(4))
 
     @property
     def name(self) -> str:
@@ -80,7 +85,7 @@ class Assembly:
     joined: set = field(default_factory=set)  # body index pairs (lo, hi) joined by a hinge
     hinge_local: list = field(default_factory=list)  # (4, 4) per hinge, in its parent's frame
     closures: list = field(default_factory=list)  # Closure per closed cut edge
-    open_cut_edges: int = 0  # cut edges left without a closure (hinge.closures off, or no room)
+    open_cut_edges: int = 0  # cut edges left without a closure (hinge.closures off)
 
     def part(self, b: Body) -> Manifold:
         return self.builder.part(b.part)
@@ -103,6 +108,33 @@ class Assembly:
         tr = self.transforms(t, frames)
         return [self.part(b).transform(np.ascontiguousarray(m[:3, :4]))
                 for b, m in zip(self.bodies, tr, strict=True)]
+
+    def closure_bodies(self) -> list[Body]:
+        """The closure clips as bodies (kind "closure", carried by panel a when engaged),
+        numbered after the panels. They are loose parts: not in :attr:`bodies` (the stack and
+        its unfolding), printed beside the stack (:meth:`printed`) and engaged in the shape
+        (:meth:`closed`)."""
+        return [Body(c.name, "closure", len(self.bodies) + i, c.a, c.engaged, c.part)
+                for i, c in enumerate(self.closures)]
+
+    def printed(self) -> tuple[list[Body], np.ndarray]:
+        """(bodies, (B, 4, 4) placements) of everything on the bed as printed: the stacked
+        bodies and the closure clips beside them."""
+        tr = self.transforms()
+        if not self.closures:
+            return list(self.bodies), tr
+        return (self.bodies + self.closure_bodies(),
+                np.concatenate([tr, np.stack([c.bed for c in self.closures])]))
+
+    def closed(self, frames: np.ndarray | None = None) -> tuple[list[Body], np.ndarray]:
+        """(bodies, placements) of the shape with every closure engaged: the bodies at the
+        panel ``frames`` (default the 3D state) and each clip on its panel a."""
+        fr = self.panel_frames(1.0) if frames is None else frames
+        tr = self.transforms(frames=fr)
+        if not self.closures:
+            return list(self.bodies), tr
+        clips = np.stack([fr[c.a] @ c.engaged for c in self.closures])
+        return self.bodies + self.closure_bodies(), np.concatenate([tr, clips])
 
     def hinge_name(self, h: int) -> str:
         """``hinge-PPPP-CCCC``: hinge h by its parent's and child's panel numbers."""
@@ -141,119 +173,85 @@ def _side_specs(st: Stacking, poses: list[Pose], axes: list[HingeAxis]):
     return [tuple(k) for k in kinds], parent_spec
 
 
-def _segment(frame: np.ndarray, side_frame: np.ndarray, x0: float, x1: float, e: float,
-              h: float) -> tuple:
-    """(line key, lo, hi, z) of a hinge-like part's axis span in the stacked world: the gap
-    line it lies on, its interval along it and its height."""
-    a = frame @ side_frame @ np.array([x0, e, h, 1.0])
-    b = frame @ side_frame @ np.array([x1, e, h, 1.0])
-    along = 0 if abs(b[0] - a[0]) > abs(b[1] - a[1]) else 1
-    lo, hi = sorted((float(a[along]), float(b[along])))
-    return (along, round(float(a[1 - along]), 4)), lo, hi, float(a[2])
+CLIP_SPACING = 5.0
+"""mm between two clips, and between the clips and the stack, on the bed."""
 
 
-def _clashes(seg: tuple, taken: list, pitch: float, margin: float) -> bool:
-    key, lo, hi, z = seg
-    return any(k == key and lo2 < hi + margin and hi2 > lo - margin and abs(z2 - z) < pitch - 1e-6
-               for k, lo2, hi2, z2 in taken)
+def closure_offset(pb: PartBuilder, frames: np.ndarray, a: int, b: int, a_side: int,
+                   b_side: int, dihedral: int, face: str) -> float:
+    """How far (mm) panel b's socket sits from where a clip engaged on panel a puts its peg,
+    at the panel ``frames``: the largest distance between the socket's corners placed by b's
+    frame and by the exact closed edge (PartBuilder.closure_map from a's frame). 0 when the
+    cut edge closes exactly; the peg enters while it is within the closure clearance.
+    Cost: O(1)."""
+    from fabkit.fabrication.parts import side_frame
+
+    lo, hi = pb.socket_box()
+    corners = np.array([[(hi if i & m else lo)[j] for j, m in enumerate((1, 2, 4))] + [1.0]
+                        for i in range(8)]).T
+    fa = frames[a] @ side_frame(a_side, pb.s)
+    fb = frames[b] @ side_frame(b_side, pb.s)
+    want = fa @ pb.closure_map(dihedral, face) @ corners
+    return float(np.linalg.norm((fb @ corners - want)[:3], axis=0).max())
 
 
-CLOSING_STEPS = 48
-"""Samples of the straight unfolding at which a closure's knuckles must be clear."""
-
-
-def _clear_while_closing(pb: PartBuilder, at, first: tuple, second: tuple, kinds) -> bool:
-    """Whether a closure's two knuckles (``first`` and ``second``: panel, side, SideSpec) stay
-    clear of each other and of the other panel (as built so far) at CLOSING_STEPS samples of
-    the straight unfolding (kinematics.unfold_frames) before the closed state. The unfolding
-    plan may move otherwise; its replay check has the last word. Cost: 3 small booleans per
-    sample."""
-    from manifold3d import Manifold
-
-    from fabkit.fabrication import csg
-
-    knuckles = []
-    for _, side, spec in (first, second):
-        adds, cuts = pb.side_parts(side, spec)
-        knuckles.append(csg.to_manifold(csg.difference(csg.union(*adds), *cuts)))
-    panels = [pb.part(tuple(kinds[q])) for q, _, _ in (first, second)]
-    (a, _, _), (b, _, _) = first, second
-    for k in range(CLOSING_STEPS):
-        f = at(k / CLOSING_STEPS)
-        ta, tb = (np.ascontiguousarray((f[q])[:3, :4]) for q in (a, b))
-        ka, kb = knuckles[0].transform(ta), knuckles[1].transform(tb)
-        pa, pb_ = panels[0].transform(ta), panels[1].transform(tb)
-        for x, y in ((ka, kb), (ka, pb_), (kb, pa)):
-            if Manifold.volume(x ^ y) > 1e-3:
-                return False
-    return True
-
-
-def _closures(st: Stacking, graph, poses: list[Pose], axes: list[HingeAxis],
-              frames: np.ndarray, kinds: list[list], pb: PartBuilder) -> tuple[list, int]:
-    """Closures of the cut edges (model edges that are not tree hinges), when the template's
-    ``hinge.closures`` is on (:class:`Closure`): a knuckle on each panel's free side at the
-    cut edge's virtual axis (on an exact stacking both panels put it on the same line,
-    EXACTNESS.md). Placed where both halves print (each panel has the closure's axis face up
-    in the stack, so its knuckle hangs from its tab) and neither meets another hinge's span
-    on its gap line within a pitch; the other cut edges stay open. Fills ``kinds``; returns
-    (closures, open cut edges). Cost: O(E + H) per cut edge."""
+def _closures(st: Stacking, graph, axes: list[HingeAxis], frames: np.ndarray,
+              kinds: list[list], pb: PartBuilder) -> tuple[list[Closure], int]:
+    """Closures of the cut edges (model edges that are not tree hinges) when the template's
+    ``hinge.closures`` is on: a socket on each panel's side (``kinds`` filled with
+    parts.Socket) and a clip (:class:`Closure`) of the edge's dihedral and the stacking's
+    axis face, on every cut edge that closes in the 3D state (:func:`closure_offset` within
+    the closure clearance: every cut edge of an exact stacking, EXACTNESS.md; a stacking
+    whose folds mix leaves some open, and its shape check fails). Edges of another dihedral
+    than 0 / +-90 stay open. Returns (closures, open cut edges), in edge order. Cost: O(E)
+    plus one straight unfolding."""
     tree = {(min(ax.parent, ax.child), max(ax.parent, ax.child)) for ax in axes}
     cut = sorted((min(u, v), max(u, v)) for u, v in graph.edges
                  if (min(u, v), max(u, v)) not in tree)
-    tpl = pb.tpl
-    if not tpl.closures or not cut:
+    if not pb.tpl.closures or not cut:
         return [], len(cut)
-    cache: dict = {}
-
-    def at(t: float) -> np.ndarray:
-        if t not in cache:
-            cache[t] = unfold_frames(frames, axes, st.root, t)
-        return cache[t]
-
-    from fabkit.fabrication.parts import side_frame
     from fabkit.kinematics import axis_face
 
     face90 = axis_face(graph, [(h.parent, h.child, h.fold) for h in st.hinges])
-    e, length, pitch = tpl.offset, tpl.hinge_length, tpl.pitch
-    # the hinges' spans: their parent's side, half and axis face
-    taken = [_segment(frames[ax.parent], side_frame(ax.parent_side, tpl.edge),
-                      pb.span_start(sp.half), pb.span_start(sp.half) + length, e,
-                      pb.axis_height(sp.face))
-             for ax in axes for sp in (kinds[ax.parent][ax.parent_side],)]
+    folded = unfold_frames(frames, axes, st.root, 1.0)
     out, left_open = [], 0
     for u, v in cut:
         data = graph.edges[u, v]
         su, sv = data["sides"][u], data["sides"][v]
-        dihedral = int(data["dihedral"])
-        face = face90 if abs(dihedral) == 90 else ("front" if poses[u].f > 0 else "back")
-        up = [(face == "front") == (poses[q].f > 0) for q in (u, v)]
-        if not all(up) or kinds[u][su] is not None or kinds[v][sv] is not None:
+        dihedral = int(round(float(data["dihedral"])))
+        face = face90 if dihedral else "front"
+        if (dihedral not in (0, 90, -90) or kinds[u][su] is not None
+                or kinds[v][sv] is not None or closure_offset(
+                    pb, folded, u, v, su, sv, dihedral, face) > pb.tpl.closure_clearance):
             left_open += 1
             continue
-        h = pb.axis_height(face)
-        placed = None
-        for half in ((1, 0) if poses[u].f > 0 else (0, 1)):  # the hook's world-left first
-            segs = [_segment(frames[q], side_frame(sd, tpl.edge), pb.span_start(hh),
-                             pb.span_start(hh) + length, e, h)
-                    for q, sd, hh in ((u, su, half), (v, sv, 1 - half))]
-            if not any(_clashes(s, taken, pitch, tpl.axial_clearance) for s in segs):
-                placed = half, segs
-                break
-        if placed is None:
-            left_open += 1
-            continue
-        half, segs = placed
-        # each takes the half of the span at its own start: the two halves of one span
-        specs = SideSpec("outer", face, half, closure=0), SideSpec("outer", face, 1 - half,
-                                                                     closure=0)
-        if not _clear_while_closing(pb, at, (u, su, specs[0]), (v, sv, specs[1]), kinds):
-            left_open += 1
-            continue
-        kinds[u][su], kinds[v][sv] = specs
-        taken += segs
-        out.append(Closure(u, v, su, sv, face, dihedral))
+        kinds[u][su], kinds[v][sv] = Socket(), Socket()
+        out.append(Closure(u, v, su, sv, face, dihedral, ClipKind(dihedral, face),
+                           pb.clip_local(su)))
     return out, left_open
+
+
+def _lay_out_clips(closures: list[Closure], pb: PartBuilder, boxes: np.ndarray) -> None:
+    """Place the clips on the bed beside the stack (``boxes``: (B, 6) world boxes of the
+    stacked bodies): each standing on its end face (its frame's z up, its profile flat), in
+    columns along +y from the stack's lowest y, CLIP_SPACING beyond its highest x and apart,
+    a new column when one would pass the stack's highest y. Fills ``bed``; deterministic.
+    Cost: O(closures)."""
+    if not closures:
+        return
+    lo, hi = boxes[:, :3].min(axis=0), boxes[:, 3:].max(axis=0)
+    # the clip's frame has its profile in xy and the edge along z: it stands as it is
+    x, y, column = hi[0] + CLIP_SPACING, lo[1], 0.0
+    for c in closures:
+        b = np.array(pb.part(c.part).bounding_box())
+        w, d = b[3] - b[0], b[4] - b[1]  # bed x and y extent
+        if y > lo[1] and y + d > hi[1]:
+            x, y, column = x + column + CLIP_SPACING, lo[1], 0.0
+        m = np.eye(4)
+        m[:3, 3] = (x - b[0], y - b[1], lo[2] - b[2])
+        c.bed = m
+        y += d + CLIP_SPACING
+        column = max(column, w)
 
 
 def build_assembly(st: Stacking, tpl: Template, progress: Progress = SILENT,
@@ -269,7 +267,7 @@ def build_assembly(st: Stacking, tpl: Template, progress: Progress = SILENT,
     kinds, pspecs = _side_specs(st, poses, axes)
     pb = builder or PartBuilder(tpl)
     lists = [list(k) for k in kinds]
-    closures, left_open = _closures(st, graph, poses, axes, frames, lists, pb)
+    closures, left_open = _closures(st, graph, axes, frames, lists, pb)
     kinds = [tuple(k) for k in lists]
     bodies: list[Body] = []
     # the part of panel i: its kind, and its number N (of panel-N) when labels are on (every
@@ -291,5 +289,12 @@ def build_assembly(st: Stacking, tpl: Template, progress: Progress = SILENT,
     uniq = sorted({(int(x), int(y)) for x, y in cells.tolist()})
     pile_of = {c: i for i, c in enumerate(uniq)}
     piles = np.array([pile_of[(int(x), int(y))] for x, y in cells.tolist()], dtype=np.int64)
-    return Assembly(st, tpl, pb, poses, frames, axes, bodies, kinds, piles, joined, hinge_local,
-                    closures, left_open)
+    asm = Assembly(st, tpl, pb, poses, frames, axes, bodies, kinds, piles, joined, hinge_local,
+                   closures, left_open)
+    if closures:
+        from fabkit.checks.collide import world_aabbs
+
+        local = {repr(k): np.array(pb.part(k).bounding_box()) for k in keys}
+        _lay_out_clips(closures, pb, world_aabbs(np.stack([local[repr(k)] for k in keys]),
+                                                 asm.transforms()))
+    return asm

@@ -69,9 +69,23 @@ class SideSpec:
     role: str  # "outer" (the end knuckles) or "inner"
     face: str  # "front" or "back"
     half: int  # 1: the half towards vertex a + 1; 0: towards vertex a
-    # a cut-edge closure's knuckle: which part of the hinge span it takes (0: the half from
-    # the span's start, 1: the other), a round knuckle with a through bore (closure_range)
-    closure: int | None = None
+
+
+@dataclass(frozen=True)
+class Socket:
+    """What a side on a cut edge carries when closures are on (issue 9.4): the socket of a
+    closure clip, a blind slot in the panel's back face at the middle of the side
+    (:meth:`PartBuilder.socket_node`)."""
+
+
+@dataclass(frozen=True)
+class ClipKind:
+    """The part key of a cut-edge closure clip: the edge's model ``dihedral`` (0, +90 convex,
+    -90 concave) and the stacking's axis ``face`` (where the cut edge's virtual axis lies;
+    "front" for flat edges, where it makes no difference)."""
+
+    dihedral: int
+    face: str
 
 
 @dataclass(frozen=True)
@@ -98,9 +112,13 @@ class LabelLayout:
     pad: float
 
 
-PanelKind = tuple  # (SideSpec | None,) * 4, optionally followed by a Label
+PanelKind = tuple  # (SideSpec | Socket | None,) * 4, optionally followed by a Label
 PIN = "pin"  # the part key of the canonical pin rod (fused into the inner panel; measuring piece)
 SEAM = 0.05  # mm: how far a tab reaches past its knuckle's flat (coplanar unions leave slivers)
+CLIP_FRAME = np.array([[0.0, 0, 1, 0], [1, 0, 0, 0], [0, -1, 0, 0], [0, 0, 0, 1]])
+"""4x4 from a clip's own frame (x = n, y = -w, z = lambda: the profile in xy, extruded along
+z) to its panel's edge coordinates (lambda, n, w); with the edge frame (a reflection) it is a
+rigid placement."""
 
 
 def inner_knuckle_outline(knuckle_radius: float, pin_radius: float, cut: float, face: str,
@@ -281,17 +299,6 @@ class PartBuilder:
         # the tab reaches SEAM past the knuckle's flat: no coplanar faces to union
         w0, w1 = (cut - SEAM, t) if spec.face == "front" else (0.0, cut + SEAM)
         f = side_frame(side, self.s)
-        if spec.closure is not None:
-            # a cut-edge closure: one round knuckle with a bore through it, for a pin put in
-            # by hand once the edge is closed (assembly._closures)
-            disc = csg.regular_polygon(tp.knuckle_radius, self.nseg)
-            outline = (csg.clip_outline(disc, v_min=cut - h) if spec.face == "front"
-                       else csg.clip_outline(disc, v_max=cut - h))
-            l0, l1 = self.closure_range(spec.half, spec.closure)
-            adds = [csg.prism_x(outline, l0, l1, e, h), csg.box((l0, -ov, w0), (l1, e, w1))]
-            bore = csg.cylinder_x(l0 - 1.0, l1 + 1.0, tp.bore_radius, e, h, self.nseg,
-                                  circumscribed=True)
-            return [csg.moved(a, f) for a in adds], [csg.moved(bore, f)]
         if spec.role == "outer":
             disc = csg.regular_polygon(tp.knuckle_radius, self.nseg)
             outline = (csg.clip_outline(disc, v_min=cut - h) if spec.face == "front"
@@ -315,13 +322,85 @@ class PartBuilder:
         bore = csg.cylinder_x(l0, l1, tp.bore_radius, e, h, self.nseg, circumscribed=True)
         return [csg.moved(a, f) for a in adds], [csg.moved(bore, f)]
 
-    def closure_range(self, half: int, part: int) -> tuple[float, float]:
-        """lambda range of a closure knuckle on a side: the hinge span's first (part 0) or
-        second (part 1) half less half the closure gap (twice the corner keep-out's mid gap,
-        so the two panels' knuckles clear each other while the edge closes)."""
-        x0, gap = self.span_start(half), 2 * self.tpl.mid_gap
-        mid = x0 + self.tpl.hinge_length / 2
-        return (x0, mid - gap / 2) if part == 0 else (mid + gap / 2, x0 + self.tpl.hinge_length)
+    # --- cut-edge closures (issue 9.4) -------------------------------------------------------
+    def closure_map(self, dihedral: int, face: str) -> np.ndarray:
+        """4x4 from panel b's edge coordinates (lambda, n, w of its side on the cut edge) to
+        panel a's, when the cut edge is closed exactly (EXACTNESS.md 1): b is a's mirror across
+        the virtual axis (lambda -> s - lambda, n -> 2e - n) turned about that axis (n = e,
+        w = axis_height(face)) by -dihedral. The same map takes a's to b's (an involution).
+        Cost: O(1)."""
+        s, e, h = self.s, self.e, self.axis_height(face)
+        phi = -math.radians(dihedral)
+        c, sn = round(math.cos(phi), 12), round(math.sin(phi), 12)
+        flip = np.array([[-1.0, 0, 0, s], [0, -1, 0, 2 * e], [0, 0, 1, 0], [0, 0, 0, 1]])
+        rot = np.array([[1.0, 0, 0, 0], [0, c, -sn, e - c * e + sn * h],
+                        [0, sn, c, h - sn * e - c * h], [0, 0, 0, 1]])
+        return rot @ flip
+
+    def closure_sizes(self) -> tuple[float, float, float, float, float, float]:
+        """(lambda0, lambda1, inset, peg, depth, clearance) of the closures: the clip's span
+        along the edge (closure_width, centred), its pegs' distance from the edge into the
+        panel (the middle of a lightened panel's frame), peg and plate thickness, socket depth
+        (half the panel) and the clearance around a peg in its socket (Template)."""
+        tp = self.tpl
+        half = tp.closure_width / 2
+        return (self.s / 2 - half, self.s / 2 + half, tp.closure_inset, tp.closure_peg,
+                tp.closure_depth, tp.closure_clearance)
+
+    def socket_box(self, clearance: bool = True) -> tuple[np.ndarray, np.ndarray]:
+        """(lo, hi) of a socket in edge coordinates (lambda, n, w): the slot in the back face
+        w = 0 that a clip's peg enters, ``clearance`` around the peg (False: the peg's own
+        box, less its tip clearance)."""
+        l0, l1, ins, peg, depth, c = self.closure_sizes()
+        k = c if clearance else 0.0
+        lo = np.array([l0 - k, -(ins + peg / 2 + k), 0.0 if clearance else -c])
+        hi = np.array([l1 + k, -(ins - peg / 2 - k), depth if clearance else depth - c])
+        return lo, hi
+
+    def socket_node(self, side: int) -> Node:
+        """The socket of ``side`` to subtract from the panel (local frame): the slot of
+        :meth:`socket_box`, open through the back face."""
+        lo, hi = self.socket_box()
+        lo = lo - [0.0, 0.0, 1.0]  # through the back face (no coplanar faces)
+        return csg.moved(csg.box(tuple(lo), tuple(hi)), side_frame(side, self.s))
+
+    def clip_boxes(self, kind: ClipKind) -> list[tuple[np.ndarray, np.ndarray]]:
+        """The clip of ``kind`` as boxes (lo, hi) in panel a's edge coordinates (lambda, n,
+        w), engaged: on each panel a peg in its socket (:meth:`socket_box` less the
+        clearance) and a plate under the back face (``clearance`` below it, one peg
+        thickness), the two plates joined across the cut edge -- straight for a flat edge, an
+        L around the inside of the corner for +-90 degrees (panel b's half is a's mapped by
+        :meth:`closure_map`, which keeps boxes axis-aligned). Cost: O(1)."""
+        l0, l1, ins, peg, _depth, c = self.closure_sizes()
+        g = self.closure_map(kind.dihedral, kind.face)
+        if kind.dihedral == 0:
+            reach = self.e + SEAM  # the two plates meet mid-gap
+        else:  # to the far side of the other plate's band (which g maps to constant n)
+            reach = max(float((g @ [l0, 0.0, w, 1.0])[1]) for w in (-c, -c - peg))
+        peg_lo, peg_hi = self.socket_box(clearance=False)
+        own = [(peg_lo - [0, 0, SEAM], peg_hi),
+               (np.array([l0, -(ins + peg / 2), -c - peg]), np.array([l1, reach, -c]))]
+        out = list(own)
+        for lo, hi in own:
+            a = (g @ [*lo, 1.0])[:3]
+            b = (g @ [*hi, 1.0])[:3]
+            out.append((np.minimum(a, b), np.maximum(a, b)))
+        return out
+
+    def clip_node(self, kind: ClipKind) -> Node:
+        """The one description of a clip of ``kind`` in its own frame (:data:`CLIP_FRAME`:
+        x = n, y = -w, z = lambda of a's edge coordinates): the union of :meth:`clip_boxes`,
+        a prism along z -- printed standing on its end face, every layer the same profile
+        (no overhang)."""
+        boxes = [csg.box((lo[1], -hi[2], lo[0]), (hi[1], -lo[2], hi[0]))
+                 for lo, hi in self.clip_boxes(kind)]
+        return csg.union(*boxes)
+
+    def clip_local(self, side: int) -> np.ndarray:
+        """4x4 placing a clip's frame on ``side`` of its panel a (local frame), engaged: the
+        side's edge frame composed with :data:`CLIP_FRAME` (a rigid motion; the edge frame
+        itself is a reflection)."""
+        return side_frame(side, self.s) @ CLIP_FRAME
 
     def panel_node(self, kind: PanelKind) -> Node:
         """Description of the panel body of ``kind``: slab or frame, hooks, knuckles, bores,
@@ -333,6 +412,9 @@ class PartBuilder:
             bores.append(glyphs)
         for side, spec in enumerate(kind[:4]):
             if spec is None:
+                continue
+            if isinstance(spec, Socket):
+                bores.append(self.socket_node(side))
                 continue
             a, b = self.side_parts(side, spec)
             adds += a
@@ -367,7 +449,8 @@ class PartBuilder:
         """The one description of part ``key`` (a PanelKind or PIN), cached."""
         got = self._nodes.get(key)
         if got is None:
-            got = self.pin_node() if key == PIN else self.panel_node(key)
+            got = (self.pin_node() if key == PIN else self.clip_node(key)
+                   if isinstance(key, ClipKind) else self.panel_node(key))
             self._nodes[key] = got
         return got
 

@@ -198,9 +198,45 @@ class Template:
 
     @property
     def closures(self) -> bool:
-        """hinge.closures: a pin-and-hook closure on every cut edge where it prints and fits
-        (fabrication.assembly); off when the template has no such field."""
+        """hinge.closures: a clip on every cut edge (model edges that are not tree hinges),
+        printed beside the stack and pressed into sockets in the two panels' back faces once
+        unfolded (fabrication.assembly, issue 9.4); off when the template has no such field
+        (run folders written before closures)."""
         return bool(self.fields.get("hinge", {}).get("closures", False))
+
+    def _hinge(self, key: str, default: float) -> float:
+        return float(self.fields.get("hinge", {}).get(key, default))
+
+    @property
+    def closure_width(self) -> float:
+        """hinge.closure_width: a closure clip's length along its edge (mm), centred on it."""
+        return self._hinge("closure_width", 10.0)
+
+    @property
+    def closure_clearance(self) -> float:
+        """hinge.closure_clearance: the gap around a clip's peg in its socket (mm; small: a
+        push fit that holds) and between the clip's plate and the panel."""
+        return self._hinge("closure_clearance", 0.15)
+
+    @property
+    def closure_peg(self) -> float:
+        """Thickness of a clip's pegs and plates: three minimum walls (process.min_wall, two
+        nozzle widths at least)."""
+        proc = self.fields["process"]
+        return 3 * max(float(proc["min_wall"]), 2 * float(proc.get("nozzle", 0.0)))
+
+    @property
+    def closure_inset(self) -> float:
+        """Distance of a socket's middle from its panel's edge: the middle of a lightened
+        panel's frame, else one minimum wall, the clearance and half a peg."""
+        if self.lightened:
+            return float(self.get("panel.frame_width")) / 2
+        return self.closure_peg / 3 + self.closure_clearance + self.closure_peg / 2
+
+    @property
+    def closure_depth(self) -> float:
+        """Depth of a socket in the panel's back face: half the panel."""
+        return self.thickness / 2
 
     @property
     def lightened(self) -> bool:
@@ -520,11 +556,39 @@ def validate_template(tpl: Template) -> None:
             raise InputError(f"template {tpl.name}: label.stroke = {tpl.label_stroke}: thinner "
                              f"than the {min_wall:g} mm this process prints (two nozzle widths, "
                              "process.min_wall); raise it or set 0 (derived)")
+    if not isinstance(tpl.fields["hinge"].get("closures", False), bool):
+        raise _refuse(tpl, "hinge.closures", "expected true or false")
+    if tpl.closures:
+        _validate_closures(tpl, min_wall)
     if tpl.lightened:
         fw = tpl.get("panel.frame_width")
         if not min_wall <= fw < tpl.edge / 2:
             raise _refuse(tpl, "panel.frame_width", f"must be between {min_wall} mm and half "
                           "the edge")
+
+
+def _validate_closures(tpl: Template, min_wall: float) -> None:
+    """Refuse closure sizes that do not fit: the clip within the edge's middle (clear of the
+    corner keep-outs), its clearance from 0 to a quarter peg, the socket inside a lightened
+    panel's frame with a minimum wall on both sides. Cost: O(1)."""
+    for key, v in (("closure_width", tpl.closure_width),
+                   ("closure_clearance", tpl.closure_clearance)):
+        if not math.isfinite(v) or v < 0 or (key == "closure_width" and v <= 0):
+            raise _refuse(tpl, f"hinge.{key}", "must be a positive number of mm"
+                          if key == "closure_width" else "must be a number of mm >= 0")
+    room = tpl.edge - 2 * tpl.corner_keepout - 2 * tpl.closure_clearance
+    if tpl.closure_width > room + 1e-9:
+        raise _refuse(tpl, "hinge.closure_width", f"the clip needs {tpl.closure_width:g} mm "
+                      f"but the edge's middle holds {max(room, 0):.3g} mm between its corner "
+                      "keep-outs; make it shorter or --set hinge.closures=false")
+    if tpl.closure_clearance > tpl.closure_peg / 4 + 1e-9:
+        raise _refuse(tpl, "hinge.closure_clearance", f"at most a quarter of the "
+                      f"{tpl.closure_peg:g} mm peg, or the clip does not hold")
+    slot = tpl.closure_peg + 2 * tpl.closure_clearance
+    if tpl.lightened and tpl.get("panel.frame_width") < slot + 2 * min_wall - 1e-9:
+        raise _refuse(tpl, "panel.frame_width", f"a closure socket ({slot:g} mm) and two "
+                      f"{min_wall:g} mm walls need a {slot + 2 * min_wall:g} mm frame; widen "
+                      "it or --set hinge.closures=false")
 
 
 def template_from_fields(fields: dict, validate: bool = True, where: str = "template") -> Template:
