@@ -169,3 +169,27 @@ def test_cut_edges_that_do_not_close_stay_open():
     asm = build_assembly(st, load_template("fdm-pla"))
     assert 0 < asm.open_cut_edges and len(asm.closures) + asm.open_cut_edges == _cut_edges(st)
     assert check_folded(asm).ok
+
+
+def test_the_coupon_carries_the_closure_fit_test():
+    """fabkit coupon (closures on): the product's clip and a plate with its socket at a range
+    of clearances; the clip's peg fits each socket with that clearance on both sides."""
+    from fabkit.fabrication.coupon import build_coupon, clearances, closure_clearances
+
+    tpl = load_template("fdm-pla")
+    values = closure_clearances(tpl)
+    assert tpl.closure_clearance in values and len(values) == 5
+    bodies = {b.name: b for b in build_coupon(tpl, clearances(tpl, count=3))}
+    gauge, clip = bodies["closure-gauge"].solid, bodies["closure-clip"].solid
+    assert gauge.min_gap(clip, 2.0) > 1.0  # side by side on the bed
+    assert clip.volume() == pytest.approx(PartBuilder(tpl).part(ClipKind(0, "front")).volume())
+    widths = sorted(round(tpl.closure_peg + 2 * c, 6) for c in values)
+    z = tpl.thickness - tpl.closure_depth / 2
+    full = Manifold.cube((1e3, 1e3, 1e-3)).translate((-500, -500, z))
+    cut_area = sum(w * (tpl.closure_width + (w - tpl.closure_peg)) for w in widths)
+    solid_area = (gauge ^ full).volume() / 1e-3
+    plate_area = (Manifold.hull(gauge) ^ full).volume() / 1e-3
+    assert plate_area - solid_area == pytest.approx(cut_area, rel=1e-6)
+    assert not load_template("fdm-pla", OFF).closures
+    assert "closure-clip" not in {b.name for b in build_coupon(load_template("fdm-pla", OFF),
+                                                                 [0.3])}

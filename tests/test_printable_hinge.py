@@ -128,7 +128,8 @@ def test_the_coupon_prints_without_islands():
     values = clearances(tpl, count=3)
     bodies = build_coupon(tpl, values)
     assert [b.name for b in bodies] == ["strip", *(f"flap-c{round(c * 100):02d}"
-                                                   for c in values)]
+                                                   for c in values),
+                                        "closure-gauge", "closure-clip"]
     asm = build_assembly(strip_stacking(1), tpl)
     for b in bodies:
         asm.builder._meshes[b.name] = b.solid  # the coupon's bodies as hand-made parts
@@ -136,5 +137,5 @@ def test_the_coupon_prints_without_islands():
     found, _ = find_islands(asm)
     assert found == []
     strip = bodies[0]
-    for flap, c in zip(bodies[1:], values, strict=True):
+    for flap, c in zip(bodies[1:-2], values, strict=True):
         assert flap.solid.min_gap(strip.solid, 2.0) == pytest.approx(c, abs=0.01)

@@ -7,6 +7,9 @@ knuckles, turning in the strip's bore that the end knuckles close (fabrication.p
 radial and axial clearance both set to that sample's value. Each flap
 carries its clearance in hundredths of a millimetre as embossed seven-segment digits; the
 sample at the template's own value has a notch in the strip in front of it.
+
+With ``hinge.closures`` on, the coupon also carries the closure fit test: a plate with the
+product's socket at a range of closure clearances and the product's clip (closure_gauge).
 """
 
 from __future__ import annotations
@@ -125,4 +128,47 @@ def build_coupon(tpl: Template, values: list[float], depth: float = 16.0) -> lis
         cuts.append(box((notch_x - 1.0, -e - depth - 1, t - 1.0), (notch_x + 1.0, -e - depth + 3,
                                                                    t + 1)))
     body = difference(union(strip, *strip_adds), *cuts)
-    return [CouponBody("strip", body), *bodies]
+    out = [CouponBody("strip", body), *bodies]
+    if tpl.closures:
+        out += closure_gauge(tpl, closure_clearances(tpl), -e - depth - margin)
+    return out
+
+
+def closure_clearances(tpl: Template, count: int = 5, step: float = 0.05) -> list[float]:
+    """``count`` closure clearances ``step`` apart centred on hinge.closure_clearance, all
+    > 0 and at most a quarter peg (what the template accepts)."""
+    c = tpl.closure_clearance
+    vals = [round(c + (i - count // 2) * step, 4) for i in range(count)]
+    return [v for v in vals if 0 < v <= tpl.closure_peg / 4 + 1e-9]
+
+
+def closure_gauge(tpl: Template, values: list[float], y1: float) -> list[CouponBody]:
+    """The closure fit test (issue 9.4): a plate (below y = ``y1``) with one socket per
+    clearance in ``values`` -- the product's socket (peg + 2 c wide, clip width + 2 c long,
+    half the panel deep) opening up, its clearance in 1/100 mm embossed beside it -- and the
+    product's flat-edge clip standing beside the plate (PartBuilder.clip_node, the same
+    description as the build's clips): push its peg into each socket and take the clearance
+    that holds. Cost: O(n) boxes, one boolean."""
+    from fabkit.fabrication.csg import moved
+    from fabkit.fabrication.parts import ClipKind, PartBuilder
+
+    t = tpl.thickness
+    pt, width, depth = tpl.closure_peg, tpl.closure_width, tpl.closure_depth
+    room = width + 2 * max(values)
+    y0 = y1 - room - 14.0
+    x, slots, digits = 3.0, [], []
+    for c in values:
+        label = f"{round(c * 100):02d}"
+        w = max(pt + 2 * c, 2 * 3.0 + 1.2)  # room for the two digits under it
+        sx = x + (w - (pt + 2 * c)) / 2
+        slots.append(box((sx, y1 - 3.0 - width - 2 * c, t - depth),
+                         (sx + pt + 2 * c, y1 - 3.0, t + 1.0)))
+        digits += seven_segment(label, x, y0 + 2.0, t, height=6.0, width=3.0)
+        x += w + 3.0
+    plate = difference(union(box((0.0, y0, 0.0), (x, y1, t)), *digits), *slots)
+    pb = PartBuilder(tpl)
+    kind = ClipKind(0, "front")
+    clip = pb.clip_node(kind)
+    b = pb.part(kind).bounding_box()
+    place = ((1.0, 0, 0, x + 5.0 - b[0]), (0, 1.0, 0, y0 - b[1]), (0, 0, 1.0, -b[2]))
+    return [CouponBody("closure-gauge", plate), CouponBody("closure-clip", moved(clip, place))]
