@@ -9,11 +9,15 @@ printable islands, the folded overlaps. ``--raster`` also times rasterised layer
 
 The cases are the exact stackings the solver finds today (EXACTNESS.md: l-14, donut-32,
 mountain-34, panel-81 at k = 2..4, table-154 at k = 5), the README build with the powder-bed
-template and with cut-edge closures on. ``--motion`` also plans and replays the unfolding
+template and with cut-edge closures off (they are on by default). ``--matrix`` runs the issue
+9.3 matrix instead (:func:`matrix`): every built-in model at k = 1..6, Eden polycubes of
+100..2000 panels and a voxelized torus STL at k = 2..6, each built or refused.
+``--motion`` also plans and replays the unfolding
 (motion's benchmark, bench/motion_bench.py, measures it; it dominates the time), ``--step``
 exports STEP for the README build (lib's, bench/run_bench.py).
 
 Usage: python bench/fab_bench.py [--out docs] [--quick] [--raster] [--motion] [--step]
+       python bench/fab_bench.py --matrix [--results FILE.jsonl] [--only NAME,...]
 """
 
 from __future__ import annotations
@@ -28,14 +32,13 @@ import tempfile
 import time
 from pathlib import Path
 
-CLOSURES = ("hinge.closures=true",)
+OPEN = ("hinge.closures=false",)
 CASES = (("mountain-34", 2, "fdm-pla", True, ()),
          *((m, k, "fdm-pla", False, ()) for m in ("l-14", "donut-32", "panel-81")
            for k in (2, 3, 4)),
          ("mountain-34", 3, "fdm-pla", False, ()), ("mountain-34", 4, "fdm-pla", False, ()),
          ("table-154", 5, "fdm-pla", False, ()),
-         ("mountain-34", 2, "sls-nylon", False, ()), ("mountain-34", 2, "fdm-pla", False, CLOSURES),
-         ("donut-32", 2, "fdm-pla", False, CLOSURES), ("panel-81", 3, "fdm-pla", False, CLOSURES))
+         ("mountain-34", 2, "sls-nylon", False, ()), ("mountain-34", 2, "fdm-pla", False, OPEN))
 """(model, piles, template, also with STEP (with --step), --set overrides)."""
 QUICK = (("mountain-34", 2, "fdm-pla", False, ()),)
 CHECK_ORDER = ("solids", "stacked", "hinge clearance", "folded", "shape", "printable", "unfold")
@@ -62,7 +65,7 @@ def run(model: str, k: int, template: str, step: bool, folder: Path, sets=(),
     peak = usage.ru_maxrss  # KiB on Linux
     info = _json(folder / "run.json")
     checks = _json(folder / "checks.json")
-    last = out.strip().splitlines()[-1] if out.strip() else err.strip()[-200:]
+    last = (out.strip().splitlines() or err.strip().splitlines() or [""])[-1]
     return {"exit": proc.returncode, "wall": wall, "peak_mib": peak / 1024,
             "timings": info.get("timings", {}), "checks": checks, "ok_line": last}
 
@@ -213,6 +216,116 @@ def raster_compare(model: str, k: int, template: str) -> list[str]:
             + (" (faster here)." if t_cs <= t_r else " (exact; the raster was faster here).")]
 
 
+MATRIX_MODELS = ("l-14", "donut-32", "mountain-34", "panel-81", "table-154", "tower-462",
+                 "fish-852", "table-1964")
+MATRIX_POLYS = (100, 250, 500, 1000, 2000)
+MATRIX_TITLE = "## The issue 9.3 matrix: every model and k builds clean or refuses"
+MATRIX_CHECKS = ("stacked", "hinge clearance", "folded", "shape", "printable")
+
+
+def matrix_cases(tmp: Path) -> list[tuple[str, str, int]]:
+    """(label, input argument, k) of the matrix, cheapest first: the built-in models at
+    k = 1..6, Eden polycubes (bench/run_bench.py's generator, seed 0; written as voxel .npy)
+    and a voxelized torus STL (trimesh, major radius 10, minor 4; fabkit's default resolution)
+    at k = 2..6."""
+    import numpy as np
+    import trimesh
+
+    sys.path.insert(0, str(Path(__file__).resolve().parent))
+    from run_bench import random_polycube_voxels
+
+    out = [(m, m, k) for m in MATRIX_MODELS for k in range(1, 7)]
+    for n in MATRIX_POLYS:
+        path = tmp / f"poly{n}-s0.npy"
+        np.save(path, random_polycube_voxels(n, 0))
+        out += [(path.stem, str(path), k) for k in range(2, 7)]
+    torus = tmp / "torus.stl"
+    trimesh.creation.torus(major_radius=10, minor_radius=4).export(torus)
+    out += [("torus.stl", str(torus), k) for k in range(2, 7)]
+    return out
+
+
+def matrix(results: Path, only: set[str] | None) -> None:
+    """Run every matrix case not yet in ``results`` (JSON lines, one per case: resumable),
+    one `fabkit build --no-motion --no-step --no-report` process at a time."""
+    done = set()
+    if results.is_file():
+        done = {(r["label"], r["k"]) for r in map(json.loads, results.read_text().splitlines())}
+    with tempfile.TemporaryDirectory() as tmp:
+        for label, arg, k in matrix_cases(Path(tmp)):
+            if (label, k) in done or (only and label not in only):
+                continue
+            r = run(arg, k, "fdm-pla", False, Path(tmp) / f"{label}-{k}")
+            c = _by_name(r["checks"])
+            row = {"label": label, "k": k, "exit": r["exit"], "wall": round(r["wall"], 1),
+                   "peak_mib": round(r["peak_mib"]), "line": r["ok_line"],
+                   "timings": r["timings"], "load": os.getloadavg()[0],
+                   "checks": {n: {"status": v.get("status"), "seconds": v.get("seconds"),
+                                  "measured": {x: y for x, y in v.get("measured", {}).items()
+                                               if not isinstance(y, dict)}}
+                              for n, v in c.items()},
+                   "panels": c.get("shape", {}).get("measured", {}).get("panels")}
+            with results.open("a") as fh:
+                fh.write(json.dumps(row) + "\n")
+            print(label, k, r["exit"], f"{r['wall']:.1f} s", r["ok_line"][:160], flush=True)
+
+
+def matrix_section(results: Path) -> list[str]:
+    """The matrix's section of docs/fabrication-benchmarks.md from ``results``."""
+    rows = [json.loads(x) for x in results.read_text().splitlines()]
+    lines = [MATRIX_TITLE, "",
+             f"`python bench/fab_bench.py --matrix` ({len(rows)} cases; fdm-pla, closures on, "
+             "exact stackings, `fabkit build --no-motion --no-step --no-report` per case, one "
+             "process at a time; load = the machine's 1-minute load average after the case, "
+             "shared by six developers: seconds are upper bounds). built = exit 0 with every "
+             "check ok; refused = exit 1 with the one line shown; anything else is a bug. "
+             "Fit / cut edge: the shape check (mm); islands: printable; overlaps: folded; "
+             "closures: engaged clips / cut edges.", "",
+             "| input | k | result | fit mm | worst cut edge mm | islands | folded overlaps | "
+             "closures | stack s | build s | " + " | ".join(f"{n} s" for n in MATRIX_CHECKS)
+             + " | wall s | peak MiB | load | refusal or verdict |",
+             "|---|---:|---|---:|---:|---:|---:|---:|---:|---:|"
+             + "---:|" * len(MATRIX_CHECKS) + "---:|---:|---:|---|"]
+    counts: dict[str, int] = {}
+    for r in rows:
+        c, t = r["checks"], r["timings"]
+        clean = r["exit"] == 0 and c and all(v["status"] == "ok" for v in c.values())
+        what = "built" if clean else ("refused" if r["exit"] == 1 and not c else
+                                      f"BUG (exit {r['exit']})")
+        counts[what.split(" ")[0]] = counts.get(what.split(" ")[0], 0) + 1
+
+        def m(name, key, fmt="{:.2f}", _c=c):
+            v = _c.get(name, {}).get("measured", {}).get(key)
+            return fmt.format(v) if isinstance(v, (int, float)) else "-"
+
+        fo = c.get("folded", {}).get("measured", {})
+        clos = (f"{fo['closures']} / {fo['closures'] + fo['open_cut_edges']}"
+                if "closures" in fo else "-")
+        secs = " | ".join(f"{c[n]['seconds']:.2f}" if n in c else "-" for n in MATRIX_CHECKS)
+        line = r["line"].replace("|", "/")
+        lines.append(f"| {r['label']} | {r['k']} | {what} | {m('shape', 'residual_max_mm')} | "
+                     f"{m('shape', 'cut_edge_max_mm')} | {m('printable', 'islands', '{:d}')} | "
+                     f"{m('folded', 'overlapping', '{:d}')} | {clos} | "
+                     f"{t.get('stack', float('nan')):.1f} | {t.get('build', float('nan')):.1f}"
+                     f" | {secs} | {r['wall']:.1f} | {r['peak_mib']} | {r['load']:.1f} | "
+                     f"{line if not clean else 'ok'} |")
+    lines += ["", "Totals: " + ", ".join(f"{v} {k}" for k, v in sorted(counts.items())) + ".",
+              ""]
+    return lines
+
+
+def write_matrix(out: Path, results: Path) -> None:
+    """Replace (or append) the matrix section of ``out``, keeping every other section."""
+    text = out.read_text().splitlines() if out.is_file() else ["# Fabrication benchmark", ""]
+    kept, skip = [], False
+    for line in text:
+        if line.startswith("## "):
+            skip = line == MATRIX_TITLE
+        if not skip:
+            kept.append(line)
+    out.write_text("\n".join(kept + [""] + matrix_section(results)))
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--out", default=str(Path(__file__).resolve().parent.parent / "docs"))
@@ -222,7 +335,17 @@ def main() -> int:
     ap.add_argument("--motion", action="store_true",
                     help="also plan and replay the unfolding (slow; motion's benchmark)")
     ap.add_argument("--step", action="store_true", help="also export STEP for the README build")
+    ap.add_argument("--matrix", action="store_true", help="the issue 9.3 matrix instead")
+    ap.add_argument("--results", default="fab-matrix.jsonl",
+                    help="the matrix's results, one JSON line per case (resumed)")
+    ap.add_argument("--only", default="", help="matrix inputs to run, comma-separated")
     args = ap.parse_args()
+    if args.matrix:
+        results = Path(args.results)
+        matrix(results, set(filter(None, args.only.split(","))) or None)
+        write_matrix(Path(args.out) / "fabrication-benchmarks.md", results)
+        print("wrote", Path(args.out) / "fabrication-benchmarks.md")
+        return 0
     cases = QUICK if args.quick else CASES
     rows = []
     with tempfile.TemporaryDirectory() as tmp:

@@ -145,4 +145,7 @@ def test_mountain_voxels_fixture_exports(tmp_path):
     asm = build_assembly(hamiltonian_stacking(surface_from_voxels(np.array(vox), "m34")),
                          load_template("sls-nylon"))
     w = export_all(asm, tmp_path, step=False)
-    assert w["stacked.3mf"] == 34 and w["bom.csv"] == 34  # one body per panel
+    # one body per panel, and a row per closure clip (a Hamiltonian stacking is not exact:
+    # only the cut edges that close get one)
+    assert w["stacked.3mf"] == 34 and w["bom.csv"] == 34 + len(asm.closures)
+    assert len(asm.closures) > 0 and w["closures.3mf"] == len(asm.closures)

@@ -277,7 +277,8 @@ def export_all(asm: Assembly, out: Path, progress: Progress = SILENT, step: bool
     opts = ExportOptions(step=step, report=False, progress=progress, out=Path(out),
                          folded=folded)
     written: dict = {}
-    for writer in (write_meshes, write_bom_csv, write_template_json, write_step_files):
+    for writer in (write_meshes, write_closures, write_bom_csv, write_template_json,
+                   write_step_files):
         written.update(writer(job, Path(out), opts))
     return written
 
