@@ -231,15 +231,15 @@ def _closures(st: Stacking, graph, axes: list[HingeAxis], frames: np.ndarray,
     return out, left_open
 
 
-def _lay_out_clips(closures: list[Closure], pb: PartBuilder, boxes: np.ndarray) -> None:
-    """Place the clips on the bed beside the stack (``boxes``: (B, 6) world boxes of the
-    stacked bodies): each standing on its end face (its frame's z up, its profile flat), in
+def _lay_out_clips(closures: list[Closure], pb: PartBuilder, lo: np.ndarray,
+                   hi: np.ndarray) -> None:
+    """Place the clips on the bed beside the stack (``lo``, ``hi``: the stacked bodies' world
+    box): each standing on its end face (its frame's z up, its profile flat), in
     columns along +y from the stack's lowest y, CLIP_SPACING beyond its highest x and apart,
     a new column when one would pass the stack's highest y. Fills ``bed``; deterministic.
     Cost: O(closures)."""
     if not closures:
         return
-    lo, hi = boxes[:, :3].min(axis=0), boxes[:, 3:].max(axis=0)
     # the clip's frame has its profile in xy and the edge along z: it stands as it is
     x, y, column = hi[0] + CLIP_SPACING, lo[1], 0.0
     for c in closures:
@@ -292,9 +292,11 @@ def build_assembly(st: Stacking, tpl: Template, progress: Progress = SILENT,
     asm = Assembly(st, tpl, pb, poses, frames, axes, bodies, kinds, piles, joined, hinge_local,
                    closures, left_open)
     if closures:
-        from fabkit.checks.collide import world_aabbs
-
         local = {repr(k): np.array(pb.part(k).bounding_box()) for k in keys}
-        _lay_out_clips(closures, pb, world_aabbs(np.stack([local[repr(k)] for k in keys]),
-                                                 asm.transforms()))
+        tr = asm.transforms()
+        corners = np.array([[(b[3:] if i & m else b[:3])[j] for j, m in enumerate((1, 2, 4))]
+                            for b in (local[repr(k)] for k in keys) for i in range(8)])
+        pts = np.einsum("bij,bj->bi", np.repeat(tr[:, :3, :3], 8, axis=0), corners) \
+            + np.repeat(tr[:, :3, 3], 8, axis=0)
+        _lay_out_clips(closures, pb, pts.min(axis=0), pts.max(axis=0))
     return asm
