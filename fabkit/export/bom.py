@@ -39,7 +39,9 @@ def bom_rows(asm: Assembly) -> list[dict]:
     for b, fig in zip(asm.printed()[0], part_figures(asm), strict=True):
         if b.kind == "closure":  # a loose clip, printed beside the stack (closures.3mf)
             c = closures[b.name]
-            rows.append({"part": b.name, "kind": "closure", "label": "", "pile": "",
+            # its pile is panel a's (the colour it gets in closures.3mf)
+            rows.append({"part": b.name, "kind": "closure", "label": "",
+                         "pile": pile_number(asm.piles[c.a]),
                          "level": "", "facing": "", "cell_x": "", "cell_y": "", "fold": "",
                          "angle_3d_deg": c.dihedral,
                          "hinges": f"closes panel-{c.a:04d} / panel-{c.b:04d} (cut edge)",
