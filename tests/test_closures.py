@@ -135,14 +135,28 @@ def test_closures_off():
     assert check_folded(asm).measured["closures"] == 0
 
 
-@pytest.mark.parametrize("key, value", [("hinge.closure_width", 60.0),
-                                        ("hinge.closure_clearance", 1.0),
-                                        ("panel.frame_width", 3.0)])
-def test_closure_sizes_that_do_not_fit_are_refused(key, value):
+@pytest.mark.parametrize("key, value", [("hinge.closure_width", -1.0),
+                                        ("hinge.closure_clearance", 1.0)])
+def test_closure_sizes_that_do_not_work_are_refused(key, value):
     from fabkit.errors import InputError
 
-    with pytest.raises(InputError, match=key.split(".")[1]):
+    with pytest.raises(InputError, match="closure"):
         load_template("fdm-pla", [f"{key}={value}"])
+
+
+def test_small_panels_get_short_clips_and_solid_bosses():
+    """A 36 mm panel with a 3 mm frame: the clip is shortened to the edge's middle and the
+    socket keeps a wall in a boss; l-14 builds and folds with every clip."""
+    tpl = load_template("fdm-pla", ["panel.edge=36", "panel.frame_width=3",
+                                    "hinge.closure_width=60"])
+    assert tpl.closure_width == pytest.approx(tpl.closure_room) and tpl.closure_width < 60
+    pb = PartBuilder(tpl)
+    assert pb.socket_boss(0) is not None
+    plain, sock = pb.part((None,) * 4), pb.part((Socket(), None, None, None))
+    assert sock.volume() > plain.volume()  # the boss is more than the slot takes
+    st = _stacking("l-14", 2)
+    asm = build_assembly(st, tpl)
+    assert len(asm.closures) == _cut_edges(st) and check_folded(asm).ok
 
 
 def test_the_clip_prints_as_one_profile():

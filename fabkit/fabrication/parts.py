@@ -268,9 +268,9 @@ class PartBuilder:
         return m
 
     # --- descriptions ----------------------------------------------------------------------
-    def slab(self, pad: Node | None = None) -> Node:
+    def slab(self, pad: Node | None = None, bosses: tuple[Node, ...] = ()) -> Node:
         """The panel slab [0, s]^2 x [0, t], a frame with two diagonal ribs when lightened (and
-        the label ``pad`` left solid)."""
+        the label ``pad`` and the closure sockets' ``bosses`` left solid)."""
         s, t, tp = self.s, self.t, self.tpl
         slab = csg.box((0, 0, 0), (s, s, t))
         if not tp.lightened:
@@ -283,8 +283,9 @@ class PartBuilder:
                           (s / 2 + length / 2, s / 2 + rw / 2, t + 2))
             pocket = csg.difference(pocket, *(csg.moved(rib, csg.rotation_z(a, (s / 2, s / 2)))
                                               for a in (45, -45)))
-        if pad is not None:
-            pocket = csg.difference(pocket, pad)
+        keep = ((pad,) if pad is not None else ()) + tuple(bosses)
+        if keep:
+            pocket = csg.difference(pocket, *keep)
         return csg.difference(slab, pocket)
 
     def side_parts(self, side: int, spec: SideSpec) -> tuple[list[Node], list[Node]]:
@@ -357,6 +358,18 @@ class PartBuilder:
         hi = np.array([l1 + k, -(ins - peg / 2 - k), depth if clearance else depth - c])
         return lo, hi
 
+    def socket_boss(self, side: int) -> Node | None:
+        """The solid kept around ``side``'s socket in a lightened panel whose frame is too
+        narrow to hold it with a minimum wall (local frame; past both faces like the ribs, cut
+        out of the pocket), or None when the frame holds it."""
+        tp = self.tpl
+        lo, hi = self.socket_box()
+        wall = tp.closure_peg / 3
+        if not tp.lightened or -(lo[1] - wall) <= float(tp.get("panel.frame_width")) + 1e-9:
+            return None
+        box = csg.box((lo[0] - wall, lo[1] - wall, -2.0), (hi[0] + wall, 1.0, self.t + 2.0))
+        return csg.moved(box, side_frame(side, self.s))
+
     def socket_node(self, side: int) -> Node:
         """The socket of ``side`` to subtract from the panel (local frame): the slot of
         :meth:`socket_box`, open through the back face."""
@@ -407,7 +420,9 @@ class PartBuilder:
         and the debossed number when ``kind`` ends with a :class:`Label`."""
         label = kind[4] if len(kind) > 4 else None
         pad, glyphs = self.label_nodes(label) if label is not None else (None, None)
-        adds, bores = [self.slab(pad)], []
+        bosses = tuple(b for a, spec in enumerate(kind[:4]) if isinstance(spec, Socket)
+                       for b in (self.socket_boss(a),) if b is not None)
+        adds, bores = [self.slab(pad, bosses)], []
         if glyphs is not None:
             bores.append(glyphs)
         for side, spec in enumerate(kind[:4]):

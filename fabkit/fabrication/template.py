@@ -208,9 +208,16 @@ class Template:
         return float(self.fields.get("hinge", {}).get(key, default))
 
     @property
+    def closure_room(self) -> float:
+        """Room for a closure clip along its edge: between the two corner keep-outs, less the
+        clearance at both ends (mm)."""
+        return self.edge - 2 * self.corner_keepout - 2 * self.closure_clearance
+
+    @property
     def closure_width(self) -> float:
-        """hinge.closure_width: a closure clip's length along its edge (mm), centred on it."""
-        return self._hinge("closure_width", 10.0)
+        """A closure clip's length along its edge (mm), centred on it: hinge.closure_width,
+        shortened to :attr:`closure_room` on small panels."""
+        return min(self._hinge("closure_width", 10.0), self.closure_room)
 
     @property
     def closure_clearance(self) -> float:
@@ -228,10 +235,12 @@ class Template:
     @property
     def closure_inset(self) -> float:
         """Distance of a socket's middle from its panel's edge: the middle of a lightened
-        panel's frame, else one minimum wall, the clearance and half a peg."""
+        panel's frame, but at least one minimum wall, the clearance and half a peg (a
+        lightened panel then keeps a solid boss around the socket, PartBuilder.slab)."""
+        least = self.closure_peg / 3 + self.closure_clearance + self.closure_peg / 2
         if self.lightened:
-            return float(self.get("panel.frame_width")) / 2
-        return self.closure_peg / 3 + self.closure_clearance + self.closure_peg / 2
+            return max(float(self.get("panel.frame_width")) / 2, least)
+        return least
 
     @property
     def closure_depth(self) -> float:
@@ -559,7 +568,7 @@ def validate_template(tpl: Template) -> None:
     if not isinstance(tpl.fields["hinge"].get("closures", False), bool):
         raise _refuse(tpl, "hinge.closures", "expected true or false")
     if tpl.closures:
-        _validate_closures(tpl, min_wall)
+        _validate_closures(tpl)
     if tpl.lightened:
         fw = tpl.get("panel.frame_width")
         if not min_wall <= fw < tpl.edge / 2:
@@ -567,28 +576,25 @@ def validate_template(tpl: Template) -> None:
                           "the edge")
 
 
-def _validate_closures(tpl: Template, min_wall: float) -> None:
-    """Refuse closure sizes that do not fit: the clip within the edge's middle (clear of the
-    corner keep-outs), its clearance from 0 to a quarter peg, the socket inside a lightened
-    panel's frame with a minimum wall on both sides. Cost: O(1)."""
-    for key, v in (("closure_width", tpl.closure_width),
-                   ("closure_clearance", tpl.closure_clearance)):
-        if not math.isfinite(v) or v < 0 or (key == "closure_width" and v <= 0):
+def _validate_closures(tpl: Template) -> None:
+    """Refuse closure sizes that do not work: a clip width or clearance that is no positive
+    number, a clearance above a quarter peg (the clip would not hold), an edge whose middle
+    holds less than two pegs of clip (small panels shorten the clip to the room there).
+    Cost: O(1)."""
+    for key, default in (("closure_width", 10.0), ("closure_clearance", 0.15)):
+        v = tpl.fields["hinge"].get(key, default)
+        if (not isinstance(v, (int, float)) or isinstance(v, bool) or not math.isfinite(v)
+                or v < 0 or (key == "closure_width" and v <= 0) or v > MAX_LENGTH_MM):
             raise _refuse(tpl, f"hinge.{key}", "must be a positive number of mm"
                           if key == "closure_width" else "must be a number of mm >= 0")
-    room = tpl.edge - 2 * tpl.corner_keepout - 2 * tpl.closure_clearance
-    if tpl.closure_width > room + 1e-9:
-        raise _refuse(tpl, "hinge.closure_width", f"the clip needs {tpl.closure_width:g} mm "
-                      f"but the edge's middle holds {max(room, 0):.3g} mm between its corner "
-                      "keep-outs; make it shorter or --set hinge.closures=false")
     if tpl.closure_clearance > tpl.closure_peg / 4 + 1e-9:
         raise _refuse(tpl, "hinge.closure_clearance", f"at most a quarter of the "
                       f"{tpl.closure_peg:g} mm peg, or the clip does not hold")
-    slot = tpl.closure_peg + 2 * tpl.closure_clearance
-    if tpl.lightened and tpl.get("panel.frame_width") < slot + 2 * min_wall - 1e-9:
-        raise _refuse(tpl, "panel.frame_width", f"a closure socket ({slot:g} mm) and two "
-                      f"{min_wall:g} mm walls need a {slot + 2 * min_wall:g} mm frame; widen "
-                      "it or --set hinge.closures=false")
+    if tpl.closure_room < 2 * tpl.closure_peg - 1e-9:
+        raise InputError(f"template {tpl.name}: hinge.closures: a closure clip needs "
+                         f"{2 * tpl.closure_peg:g} mm of edge between the corner keep-outs "
+                         f"but a {tpl.edge:g} mm panel leaves {max(tpl.closure_room, 0):.3g} "
+                         "mm; use larger panels or --set hinge.closures=false")
 
 
 def template_from_fields(fields: dict, validate: bool = True, where: str = "template") -> Template:
