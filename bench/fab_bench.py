@@ -234,14 +234,19 @@ def matrix_cases(tmp: Path) -> list[tuple[str, str, int]]:
     sys.path.insert(0, str(Path(__file__).resolve().parent))
     from run_bench import random_polycube_voxels
 
-    out = [(m, m, k) for m in MATRIX_MODELS for k in range(1, 7)]
+    polys, torus = {}, tmp / "torus.stl"
     for n in MATRIX_POLYS:
-        path = tmp / f"poly{n}-s0.npy"
-        np.save(path, random_polycube_voxels(n, 0))
-        out += [(path.stem, str(path), k) for k in range(2, 7)]
-    torus = tmp / "torus.stl"
+        polys[n] = tmp / f"poly{n}-s0.npy"
+        np.save(polys[n], random_polycube_voxels(n, 0))
     trimesh.creation.torus(major_radius=10, minor_radius=4).export(torus)
-    out += [("torus.stl", str(torus), k) for k in range(2, 7)]
+    ks = range(2, 7)
+    small = [(m, m, k) for m in MATRIX_MODELS[:5] for k in range(1, 7)]
+    out = small + [("torus.stl", str(torus), k) for k in ks]
+    for n, model in ((100, None), (250, "tower-462"), (500, "fish-852"), (1000, "table-1964"),
+                     (2000, None)):  # cheapest first: partial runs keep the small cases
+        out += [(polys[n].stem, str(polys[n]), k) for k in ks]
+        if model:
+            out += [(model, model, k) for k in range(1, 7)]
     return out
 
 
