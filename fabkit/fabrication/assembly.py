@@ -13,6 +13,11 @@ on one gap line at one height then never share a half; each cell corner hosts at
 hinge end of that cell. Within the half, every hinge keeps the template's corner keep-out
 (e + r_k + mid_gap) from the panel corner, so hinges of two edges meeting at one mesh vertex
 stay apart in the folded state too (parts.PartBuilder.span_start).
+
+Cut-edge closures (issue 9.4, ``hinge.closures``): every cut edge that closes in the 3D state
+gets a socket in both panels and a loose clip (:class:`Closure`), which is not one of
+:attr:`Assembly.bodies` (the unfolding never carries it): :meth:`Assembly.printed` adds the
+clips standing beside the stack, :meth:`Assembly.closed` adds them engaged in the shape.
 """
 
 from __future__ import annotations
