@@ -225,7 +225,7 @@ MATRIX_CHECKS = ("stacked", "hinge clearance", "folded", "shape", "printable")
 
 def matrix_cases(tmp: Path) -> list[tuple[str, str, int]]:
     """(label, input argument, k) of the matrix, cheapest first: the built-in models at
-    k = 1..6, Eden polycubes (bench/run_bench.py's generator, seed 0; written as voxel .npy)
+    k = 1..6, Eden polycubes (bench/run_bench.py's generator, seed 0; written as a voxel .npy)
     and a voxelized torus STL (trimesh, major radius 10, minor 4; fabkit's default resolution)
     at k = 2..6."""
     import numpy as np
@@ -237,7 +237,11 @@ def matrix_cases(tmp: Path) -> list[tuple[str, str, int]]:
     polys, torus = {}, tmp / "torus.stl"
     for n in MATRIX_POLYS:
         polys[n] = tmp / f"poly{n}-s0.npy"
-        np.save(polys[n], random_polycube_voxels(n, 0))
+        vox = random_polycube_voxels(n, 0)
+        vox = vox - vox.min(axis=0)
+        grid = np.zeros(vox.max(axis=0) + 1, bool)  # the .npy voxel input: a 3D boolean array
+        grid[tuple(vox.T)] = True
+        np.save(polys[n], grid)
     trimesh.creation.torus(major_radius=10, minor_radius=4).export(torus)
     ks = range(2, 7)
     small = [(m, m, k) for m in MATRIX_MODELS[:5] for k in range(1, 7)]
