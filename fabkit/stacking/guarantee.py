@@ -20,10 +20,10 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 import networkx as nx
+import numpy as np
 
 from fabkit.kinematics import DIRECTIONS, Pose, child_pose, pile_poses
 from fabkit.stacking.hamiltonian import hamiltonian_path
-from fabkit.stacking.hinges import hinge_fits
 from fabkit.stacking.pathopt import grid_neighbours
 
 
@@ -50,9 +50,10 @@ def cycle_stacking(
 
     ``piles[i]`` is a Hamiltonian path of part i, read as a cycle and cut so that its panel
     next to the bridge sits at the bridge's level (a path whose ends are not adjacent then
-    needs a second bridge for the segment after its seam, :func:`_attach_rest`). Returns
+    needs a second bridge for the segment after its seam, :class:`_Cycle`). Returns
     (poses, paths, bridges) or None when some pile finds no bridge.
-    Cost: O(sum over piles of cut * h).
+    Cost: O(sum over piles of candidates * (h + cut)) in numpy and counting; a pile's
+    candidates are scored again only after one of its grid neighbours was placed.
     """
     n = graph.number_of_nodes()
     k = len(piles)
@@ -62,6 +63,13 @@ def cycle_stacking(
         for v in p:
             part_of[v] = i
     dir_index = {d: j for j, d in enumerate(DIRECTIONS)}
+    # the cut edges between every two parts, once: (a in part i, b in part j, sides)
+    cross: dict[tuple[int, int], list[tuple[int, int, int, int]]] = {}
+    for a, b, sides in graph.edges(data="sides"):
+        i, j = part_of[a], part_of[b]
+        if i != j:
+            cross.setdefault((i, j), []).append((a, b, sides[a], sides[b]))
+            cross.setdefault((j, i), []).append((b, a, sides[b], sides[a]))
     poses: list[Pose | None] = [None] * n
     level = [0] * n
     paths: list[list[int] | None] = [None] * k
@@ -75,51 +83,20 @@ def cycle_stacking(
         poses[v] = p
     bridges: list[tuple[int, int]] = []
     placed = {start}
+    cycles = [_Cycle(graph, p) for p in piles]
+    cache: dict[int, tuple | None] = {}  # pile -> its best (key, ...) for the placed piles
     while len(placed) < k:
         best = None
         for i in sorted(set(range(k)) - placed):
             parents = [j for j in nb[i] if j in placed]
             if not parents:
                 continue
-            cyc = list(piles[i])
-            h = len(cyc)
-            where = {v: t for t, v in enumerate(cyc)}
-            placed_nbrs = [j for j in nb[i] if j in placed]
-            cands = []
-            for j in parents:
-                d = (cells[i][0] - cells[j][0], cells[i][1] - cells[j][1])
-                for u in paths[j]:
-                    pu = poses[u]
-                    for w in graph[u]:
-                        if part_of[w] != i:
-                            continue
-                        su = graph.edges[u, w]["sides"]
-                        if pu.side_direction(su[u]) != dir_index[d] or level[u] >= h:
-                            continue
-                        cands.append((u, w, su))
-            # Each candidate costs a pile folding: keep at most max_bridges of them, spread
-            # evenly over the list (deterministic), which is ordered by the parent's levels.
-            cap = max_bridges or max(30, 6000 // h)  # a fixed work budget per pile
-            if len(cands) > cap:
-                step_b = len(cands) / cap
-                cands = [cands[int(t * step_b)] for t in range(cap)]
-            for u, w, su in cands:
-                pw = child_pose(poses[u], su[u], su[w], "side")
-                lu = level[u]
-                for step in (1, -1):
-                    # cut the cycle so that w sits at u's level; a path that is not a
-                    # cycle is cut the same way and its second segment needs a bridge
-                    path = [cyc[(where[w] + step * (t - lu)) % h] for t in range(h)]
-                    pp = _segment_poses(graph, path, lu, pw)
-                    if pp is None:
-                        pp = _attach_rest(graph, path, lu, pw, cells[i], placed_nbrs,
-                                          paths, poses, cells, dir_index)
-                        if pp is None:
-                            continue
-                    score = _matches(graph, path, pp, placed_nbrs, paths, poses)
-                    key = (score, -i, -u, -w, step)
-                    if best is None or key > best[0]:
-                        best = (key, i, path, pp, (u, w))
+            if i not in cache:
+                cache[i] = _best_cut(graph, i, cycles[i], parents, cells, paths, poses,
+                                     level, cross, part_of, dir_index, max_bridges)
+            cand = cache[i]
+            if cand is not None and (best is None or cand[0] > best[0]):
+                best = cand
         if best is None:
             return None
         _, i, path, pp, bridge = best
@@ -129,69 +106,175 @@ def cycle_stacking(
             level[v] = lv
         bridges.append(bridge)
         placed.add(i)
+        for j in nb[i]:  # their placed neighbours changed: score them again
+            cache.pop(j, None)
     return poses, paths, bridges  # type: ignore[return-value]
 
 
-def _segment_poses(graph, path, x0, pose0):
-    """Poses along ``path`` from level x0 if every consecutive pair is a mesh edge, else None."""
-    if all(graph.has_edge(a, b) for a, b in zip(path, path[1:], strict=False)):
-        return pile_poses(graph, path, pose0, at=x0)
-    return None
-
-
-def _attach_rest(graph, path, x0, pose0, cell, placed_nbrs, paths, poses, cells, dir_index):
-    """Poses of a pile cut into two segments at its seam: the one holding level x0 from
-    ``pose0``, the other hung on a bridge from a placed neighbouring pile, or None."""
-    h = len(path)
-    seam = next(t for t in range(h - 1) if not graph.has_edge(path[t], path[t + 1]))
-    if any(not graph.has_edge(path[t], path[t + 1]) for t in range(seam + 1, h - 1)):
+def _best_cut(graph, i, cyc, parents, cells, paths, poses, level, cross, part_of, dir_index,
+              max_bridges):
+    """The best (key, i, path, poses, bridge) of pile i over its candidate bridges and both
+    directions of its cycle, or None: the score is the usable side folds to the placed
+    neighbouring piles (Eq. 12 counted geometrically), ties by (-i, -u, -w, step)."""
+    h = cyc.h
+    cands = []
+    for j in parents:
+        d = dir_index[(cells[i][0] - cells[j][0], cells[i][1] - cells[j][1])]
+        for u in paths[j]:
+            pu = poses[u]
+            for w in graph[u]:
+                if part_of[w] != i:
+                    continue
+                su = graph.edges[u, w]["sides"]
+                if pu.side_direction(su[u]) != d or level[u] >= h:
+                    continue
+                cands.append((u, w, su))
+    # Each candidate costs a pile folding: keep at most max_bridges of them, spread
+    # evenly over the list (deterministic), which is ordered by the parent's levels.
+    cap = max_bridges or max(30, 6000 // h)  # a fixed work budget per pile
+    if len(cands) > cap:
+        step_b = len(cands) / cap
+        cands = [cands[int(t * step_b)] for t in range(cap)]
+    # cut edges to the placed neighbouring piles, for the score and the second bridge
+    links = [(cells[j], cross.get((i, j), [])) for j in parents]
+    best = None
+    for u, w, su in cands:
+        pw = child_pose(poses[u], su[u], su[w], "side")
+        lu = level[u]
+        for step in (1, -1):
+            # cut the cycle so that w sits at u's level; a path that is not a cycle is cut
+            # the same way and its second segment needs a bridge
+            cut = cyc.cut(w, lu, step)
+            if cut is None:
+                continue
+            fold = cut.fold(lu, pw, cells[i], links, poses, level, dir_index)
+            if fold is None:
+                continue
+            score = _matches(cut, fold, links, poses, level)
+            key = (score, -i, -u, -w, step)
+            if best is None or key > best[0]:
+                best = (key, i, cut, fold, (u, w))
+    if best is None:
         return None
-    lo, hi = (0, seam + 1), (seam + 1, h)
-    own, rest = (lo, hi) if x0 <= seam else (hi, lo)
-    out: list = [None] * h
-    seg = path[own[0]:own[1]]
-    for t, p in enumerate(pile_poses(graph, seg, pose0, at=x0 - own[0])):
-        out[own[0] + t] = p
-    seg = path[rest[0]:rest[1]]
-    for j in placed_nbrs:
-        d = dir_index[(cell[0] - cells[j][0], cell[1] - cells[j][1])]
-        pj = paths[j]
-        for t in range(rest[0], min(rest[1], len(pj))):
-            u, w = pj[t], path[t]
-            if not graph.has_edge(u, w):
-                continue
-            su = graph.edges[u, w]["sides"]
-            if poses[u].side_direction(su[u]) != d:
-                continue
-            pw = child_pose(poses[u], su[u], su[w], "side")
-            for q, p in enumerate(pile_poses(graph, seg, pw, at=t - rest[0])):
-                out[rest[0] + q] = p
-            return out
-    return None
+    key, i, cut, fold, bridge = best
+    return key, i, cut.path(), cut.poses(fold), bridge
 
 
-def _matches(graph, path, pp, placed_nbrs, paths, poses) -> int:
+class _Cycle:
+    """Part i's Hamiltonian path read as a cycle, for cutting it fast: ``inc[q]`` is the
+    orientation increment s_a + s_b + 1 of the hinge cyc[q] - cyc[q + 1] (a 180-degree fold
+    turns (o, f) into (o + f (s_a + s_b + 1), -f), :func:`fabkit.kinematics.child_pose`),
+    -1 where the two panels share no mesh edge (the seam of a path)."""
+
+    def __init__(self, graph: nx.Graph, cyc: Sequence[int]) -> None:
+        self.cyc = np.asarray(cyc, dtype=np.int64)
+        self.h = h = len(cyc)
+        self.where = {v: t for t, v in enumerate(cyc)}
+        inc = np.full(h, -1, dtype=np.int64)
+        for q in range(h):
+            a, b = cyc[q], cyc[(q + 1) % h]
+            if h > 1 and graph.has_edge(a, b):
+                sides = graph.edges[a, b]["sides"]
+                inc[q] = sides[a] + sides[b] + 1
+        self.inc = inc
+
+    def cut(self, w: int, lu: int, step: int) -> _Cut | None:
+        """The cyclic sequence with w at level lu, running ``step`` (+-1); None when it holds
+        two seams (it cannot be folded as one pile plus one hung segment)."""
+        h = self.h
+        t = np.arange(h)
+        q = (self.where[w] + step * (t - lu)) % h  # path[t] = cyc[q[t]]
+        inc = self.inc[q[:-1] if step == 1 else (q[:-1] - 1) % h]
+        seams = np.flatnonzero(inc < 0)
+        if len(seams) > 1:
+            return None
+        return _Cut(self, q, inc, int(seams[0]) if len(seams) else -1, w, lu, step)
+
+
+class _Cut:
+    """One cut of a :class:`_Cycle`: level t holds cyc[q[t]]; ``seam`` is the level after
+    which the sequence is not a mesh path (-1: none)."""
+
+    def __init__(self, cycle: _Cycle, q, inc, seam: int, w: int, lu: int, step: int) -> None:
+        self.cycle, self.q, self.seam = cycle, q, seam
+        h = cycle.h
+        sign = np.where(np.arange(h - 1) % 2 == 0, 1, -1)
+        # A[t] = sum_{s < t} (-1)^s inc[s] (inc 0 across the seam, never used across it)
+        self.A = np.concatenate(([0], np.cumsum(sign * np.maximum(inc, 0))))
+        self.w, self.lu, self.step = w, lu, step
+
+    def level_of(self, v: int) -> int:
+        """The level of panel v of this pile."""
+        c = self.cycle
+        return (self.step * (c.where[v] - c.where[self.w]) + self.lu) % c.h
+
+    def path(self) -> list[int]:
+        return self.cycle.cyc[self.q].tolist()
+
+    def fold(self, lu, pw, cell, links, poses, level, dir_index):
+        """Anchors [(first level, last level, anchor level, anchor pose)] of the pile's
+        segments: the one holding level lu at ``pw``; across a seam, the other hung on the
+        first bridge from a placed neighbouring pile (in the neighbours' order, then by
+        level) whose side faces this cell; None when it has none."""
+        h = self.cycle.h
+        if self.seam < 0:
+            return [(0, h - 1, lu, pw)]
+        lo, hi = (0, self.seam), (self.seam + 1, h - 1)
+        own, rest = (lo, hi) if lu <= self.seam else (hi, lo)
+        out = [(own[0], own[1], lu, pw)]
+        for cj, edges in links:
+            d = dir_index[(cell[0] - cj[0], cell[1] - cj[1])]
+            best = None
+            for a, b, sa, sb in edges:
+                t = self.level_of(a)
+                if not rest[0] <= t <= rest[1] or level[b] != t:
+                    continue
+                if poses[b].side_direction(sb) != d:
+                    continue
+                if best is None or t < best[0]:
+                    best = (t, b, sb, sa)
+            if best is not None:
+                t, b, sb, sa = best
+                out.append((rest[0], rest[1], t, child_pose(poses[b], sb, sa, "side")))
+                return out
+        return None
+
+    def pose_at(self, fold, t: int) -> Pose:
+        """Pose of the panel at level t (the segment's anchor pose carried along its folds)."""
+        for lo, hi, a, pa in fold:
+            if lo <= t <= hi:
+                f0 = pa.f if a % 2 == 0 else -pa.f
+                o = (pa.o + f0 * int(self.A[t] - self.A[a])) % 4
+                f = pa.f if (t - a) % 2 == 0 else -pa.f
+                return Pose(pa.x, pa.y, pa.z + t - a, o, f)
+        raise ValueError(t)
+
+    def poses(self, fold) -> list[Pose]:
+        """The pose of every level, bottom first."""
+        out = []
+        for lo, hi, a, pa in fold:
+            t = np.arange(lo, hi + 1)
+            f0 = pa.f if a % 2 == 0 else -pa.f
+            o = (pa.o + f0 * (self.A[lo:hi + 1] - self.A[a])) % 4
+            f = np.where((t - a) % 2 == 0, pa.f, -pa.f)
+            out.append((lo, [Pose(pa.x, pa.y, pa.z + int(tt) - a, int(oo), int(ff))
+                             for tt, oo, ff in zip(t, o, f, strict=True)]))
+        out.sort(key=lambda s: s[0])
+        return [p for _, seg in out for p in seg]
+
+
+def _matches(cut, fold, links, poses, level) -> int:
     """Usable side-fold hinges between a candidate pile and the placed neighbouring piles."""
     total = 0
-    for j in placed_nbrs:
-        pj = paths[j]
-        for x in range(min(len(path), len(pj))):
-            a, b = path[x], pj[x]
-            if graph.has_edge(a, b):
-                tmp = {a: pp[x], b: poses[b]}
-                if hinge_fits(graph, _View(tmp), a, b):
-                    total += 1
+    for _, edges in links:
+        for a, b, sa, sb in edges:
+            t = cut.level_of(a)
+            if level[b] != t:
+                continue
+            pa = cut.pose_at(fold, t)
+            if child_pose(pa, sa, sb, "side") == poses[b]:
+                total += 1
     return total
-
-
-class _View:
-    """Minimal sequence view so hinge_fits can read two poses from a dict."""
-
-    def __init__(self, d: dict) -> None:
-        self.d = d
-
-    def __getitem__(self, i: int) -> Pose:
-        return self.d[i]
 
 
 def check_guarantee(surface, k: int, grid: tuple[int, int] | None = None,

@@ -103,13 +103,13 @@ class _Walk:
         tail = self.path[i + 1:]
         tail.reverse()
         self.path[i + 1:] = tail
-        for k in range(i + 1, len(self.path)):
-            self.pos[self.path[k]] = k
+        # dict.update over zip runs in C: the tail of a 2500-panel path costs microseconds
+        self.pos.update(zip(tail, range(i + 1, len(self.path)), strict=True))
         return True
 
     def _reverse(self) -> None:
         self.path.reverse()
-        self.pos = {v: k for k, v in enumerate(self.path)}
+        self.pos = dict(zip(self.path, range(len(self.path)), strict=True))
 
 
 def hamiltonian_path(
@@ -180,8 +180,7 @@ def close_cycle(graph: nx.Graph, path: list[int], rng: np.random.Generator,
         else:
             return None
         path[i + 1:] = path[i + 1:][::-1]
-        for t in range(i + 1, len(path)):
-            pos[path[t]] = t
+        pos.update(zip(path[i + 1:], range(i + 1, len(path)), strict=True))
     return path if graph.has_edge(path[-1], start) else None
 
 

@@ -23,6 +23,48 @@ from fabkit.kinematics import DIRECTIONS, Pose, child_pose
 from fabkit.stacking.exactness import side_allowed, step_allowed
 
 
+class Layout:
+    """What every tree grown on one set of pile paths shares (computed once, O(n + matches)):
+    each panel's pile and level, its topological matches (Eq. 11) to same-level panels of
+    grid-adjacent piles with the direction they lie in, and its pile edges with their sides."""
+
+    def __init__(self, graph: nx.Graph, paths: Sequence[Sequence[int]],
+                 cells: Sequence[tuple[int, int]]) -> None:
+        n = graph.number_of_nodes()
+        self.cells = cells
+        self.pile_of = pile_of = [0] * n
+        self.level_of = level_of = [0] * n
+        for i, path in enumerate(paths):
+            for x, v in enumerate(path):
+                pile_of[v], level_of[v] = i, x
+        where = {c: i for i, c in enumerate(cells)}
+        dir_index = {d: j for j, d in enumerate(DIRECTIONS)}
+        # side_cands[u]: (w, direction, side of u, side of w)
+        self.side_cands: list[list[tuple[int, int, int, int]]] = [[] for _ in range(n)]
+        for i, (x, y) in enumerate(cells):
+            for (dx, dy), j in ((d, where.get((x + d[0], y + d[1]))) for d in DIRECTIONS):
+                if j is None:
+                    continue
+                pi, pj = paths[i], paths[j]
+                for lvl in range(min(len(pi), len(pj))):
+                    u, w = pi[lvl], pj[lvl]
+                    if graph.has_edge(u, w):
+                        sides = graph.edges[u, w]["sides"]
+                        self.side_cands[u].append((w, dir_index[(dx, dy)], sides[u], sides[w]))
+        # pile_steps[u]: (w, level of w, side of u, side of w) for the path neighbours of u
+        # that share a mesh edge with it
+        self.pile_steps: list[list[tuple[int, int, int, int]]] = [[] for _ in range(n)]
+        for path in paths:
+            for x in range(len(path) - 1):
+                u, w = path[x], path[x + 1]
+                if graph.has_edge(u, w):
+                    sides = graph.edges[u, w]["sides"]
+                    self.pile_steps[u].append((w, x + 1, sides[u], sides[w]))
+                    self.pile_steps[w].append((u, x, sides[w], sides[u]))
+        for steps in self.pile_steps:
+            steps.sort(key=lambda s: s[1])  # the level below first, as the search did
+
+
 def grow_tree(
     graph: nx.Graph,
     paths: Sequence[Sequence[int]],
@@ -30,6 +72,7 @@ def grow_tree(
     root: int,
     root_orientation: int = 0,
     parity: int | None = None,
+    layout: Layout | None = None,
 ) -> tuple[list[Pose | None], list[tuple[int, int]]]:
     """Grow a tree of foldable hinges from ``root``; returns (poses, edges).
 
@@ -37,27 +80,14 @@ def grow_tree(
     partition: a forest is never returned as a tree). With ``parity`` r, a pile edge across a
     90-degree corner is folded only across a gap whose lower level has parity r (an exact
     stacking, fabkit.stacking.exactness); the others are left to bridges, and a bridge across a
-corner is taken only on a level of parity r (the side-fold rule). Cost: O(n + matches).
+    corner is taken only on a level of parity r (the side-fold rule). ``layout`` is the paths'
+    :class:`Layout` when the caller grows several trees on them. Cost: O(n + matches).
     """
+    lay = Layout(graph, paths, cells) if layout is None else layout
     n = graph.number_of_nodes()
-    pile_of = [0] * n
-    level_of = [0] * n
-    for i, path in enumerate(paths):
-        for x, v in enumerate(path):
-            pile_of[v], level_of[v] = i, x
-    where = {c: i for i, c in enumerate(cells)}
-    dir_index = {d: j for j, d in enumerate(DIRECTIONS)}
-    side_cands: list[list[tuple[int, int]]] = [[] for _ in range(n)]
-    for i, (x, y) in enumerate(cells):
-        for (dx, dy), j in ((d, where.get((x + d[0], y + d[1]))) for d in DIRECTIONS):
-            if j is None:
-                continue
-            pi, pj = paths[i], paths[j]
-            for lvl in range(min(len(pi), len(pj))):
-                if graph.has_edge(pi[lvl], pj[lvl]):
-                    side_cands[pi[lvl]].append((pj[lvl], dir_index[(dx, dy)]))
+    level_of = lay.level_of
     poses: list[Pose | None] = [None] * n
-    cx, cy = cells[pile_of[root]]
+    cx, cy = lay.cells[lay.pile_of[root]]
     z = level_of[root]
     poses[root] = Pose(cx, cy, z, root_orientation % 4, 1 if z % 2 == 0 else -1)
     edges: list[tuple[int, int]] = []
@@ -65,25 +95,19 @@ corner is taken only on a level of parity r (the side-fold rule). Cost: O(n + ma
     while queue:
         u = queue.popleft()
         pu = poses[u]
-        for w, d in side_cands[u]:
-            if poses[w] is None:
-                sides = graph.edges[u, w]["sides"]
-                if pu.side_direction(sides[u]) == d and (
-                        parity is None or side_allowed(graph, u, w, pu.z, parity)):
-                    poses[w] = child_pose(pu, sides[u], sides[w], "side")
-                    edges.append((u, w))
-                    queue.append(w)
-        path = paths[pile_of[u]]
+        for w, d, su, sw in lay.side_cands[u]:
+            if poses[w] is None and pu.side_direction(su) == d and (
+                    parity is None or side_allowed(graph, u, w, pu.z, parity)):
+                poses[w] = child_pose(pu, su, sw, "side")
+                edges.append((u, w))
+                queue.append(w)
         x = level_of[u]
-        for nx_ in (x - 1, x + 1):
-            if 0 <= nx_ < len(path) and poses[path[nx_]] is None and graph.has_edge(u, path[nx_]):
-                w = path[nx_]
-                if parity is not None and not step_allowed(graph, u, w, min(x, nx_), parity):
+        for w, xw, su, sw in lay.pile_steps[u]:
+            if poses[w] is None:
+                if parity is not None and not step_allowed(graph, u, w, min(x, xw), parity):
                     continue
-                sides = graph.edges[u, w]["sides"]
-                fold = "valley" if nx_ - x == pu.f else "mountain"
-                poses[w] = child_pose(pu, sides[u], sides[w], fold)
+                fold = "valley" if xw - x == pu.f else "mountain"
+                poses[w] = child_pose(pu, su, sw, fold)
                 edges.append((u, w))
                 queue.append(w)
     return poses, edges
-

@@ -28,7 +28,7 @@ from fabkit.stacking.hamiltonian import hamiltonian_path, hamiltonian_stacking
 from fabkit.stacking.hinges import best_tree, bfs_tree, usable_hinges
 from fabkit.stacking.ladder import ladder_poses, ladder_starts
 from fabkit.stacking.lockstep import lockstep_paths
-from fabkit.stacking.matching import grow_tree
+from fabkit.stacking.matching import Layout, grow_tree
 from fabkit.stacking.metrics import chain_components, position_error
 from fabkit.stacking.model import Stacking
 from fabkit.stacking.partition import balanced_partition, slab_partition
@@ -380,9 +380,10 @@ def _match(g: nx.Graph, paths, cells, n: int, exact: bool = False):
             refs.append(path[min(len(path) - 1, int(q * len(path)))])
     # a fixed work budget: 18 reference panels (every one up to k = 6 piles); with dozens of
     # piles, trying all 3 k of them cost seconds per failing construction
+    layout = Layout(g, paths, cells)
     for r in refs[:MATCH_REFS]:
         for o, parity in [(o, p) for o in range(4) for p in ((0, 1) if exact else (None,))]:
-            poses, edges = grow_tree(g, paths, cells, r, o, parity)
+            poses, edges = grow_tree(g, paths, cells, r, o, parity, layout=layout)
             if any(p is None for p in poses):
                 continue
             hinges = usable_hinges(g, poses)
