@@ -24,6 +24,7 @@ import numpy as np
 
 from fabkit.kinematics import DIRECTIONS, Pose, child_pose, pile_poses
 from fabkit.stacking.hamiltonian import hamiltonian_path
+from fabkit.stacking.matching import plan_segments
 from fabkit.stacking.pathopt import grid_neighbours
 
 
@@ -45,6 +46,7 @@ def cycle_stacking(
     cells: Sequence[tuple[int, int]],
     root_orientation: int = 0,
     max_bridges: int | None = None,
+    segments: bool = True,
 ) -> tuple[list[Pose], list[list[int]], list[tuple[int, int]]] | None:
     """Place piles one by one, each hung on its best bridge (see the module docstring).
 
@@ -52,6 +54,13 @@ def cycle_stacking(
     next to the bridge sits at the bridge's level (a path whose ends are not adjacent then
     needs a second bridge for the segment after its seam, :class:`_Cycle`). Returns
     (poses, paths, bridges) or None when some pile finds no bridge.
+
+    With ``segments`` (the default) a pile is not hung rigidly on one bridge: it is the
+    paper's E_break of Eq. 13 solved exactly for each cut of its cycle, by
+    :func:`_segment_cut` -- the pile is broken into segments, each turned by its own quarter
+    turns and hung on the bridges that then fit, so that the most side folds to the placed
+    piles are usable (each one a high-degree node, the chains short). Without, the pile is
+    one segment hung on the bridge whose cut gives the most usable side folds.
     Cost: O(sum over piles of candidates * (h + cut)) in numpy and counting; a pile's
     candidates are scored again only after one of its grid neighbours was placed.
     """
@@ -92,19 +101,21 @@ def cycle_stacking(
             if not parents:
                 continue
             if i not in cache:
-                cache[i] = _best_cut(graph, i, cycles[i], parents, cells, paths, poses,
-                                     level, cross, part_of, dir_index, max_bridges)
+                cache[i] = (_segment_cut(i, cycles[i], parents, cells, poses, level, cross,
+                                         dir_index) if segments else
+                            _best_cut(graph, i, cycles[i], parents, cells, paths, poses,
+                                      level, cross, part_of, dir_index, max_bridges))
             cand = cache[i]
             if cand is not None and (best is None or cand[0] > best[0]):
                 best = cand
         if best is None:
             return None
-        _, i, path, pp, bridge = best
+        _, i, path, pp, hung = best
         paths[i] = path
         for lv, (v, p) in enumerate(zip(path, pp, strict=True)):
             poses[v] = p
             level[v] = lv
-        bridges.append(bridge)
+        bridges.extend(hung if segments else [hung])
         placed.add(i)
         for j in nb[i]:  # their placed neighbours changed: score them again
             cache.pop(j, None)
@@ -158,6 +169,79 @@ def _best_cut(graph, i, cyc, parents, cells, paths, poses, level, cross, part_of
         return None
     key, i, cut, fold, bridge = best
     return key, i, cut.path(), cut.poses(fold), bridge
+
+
+def _segment_cut(i, cyc, parents, cells, poses, level, cross, dir_index):
+    """The best (key, i, path, poses, anchors) of pile i, or None: over every cut of its
+    cycle with a usable bridge, the segmentation of Eq. 13 with the most usable side folds to
+    the placed neighbouring piles.
+
+    A bridge (b in a placed pile, a in pile i, b's side facing pile i's cell) fixes a's pose
+    and level: it votes for the one cut of the cycle that puts a on b's level, and for one
+    quarter turn rho of a's segment (relative to the cut folded from orientation 0; facings
+    alternate with the level on every pile alike, so only the turn is free). For each voted
+    cut a dynamic programme over its votes in level order chooses where to break the pile and
+    each segment's turn: every segment holds at least one satisfied vote (it hangs on that
+    side fold), a seam (two panels of the cut that share no mesh edge) is always a break, and
+    the score is fabkit.stacking.matching.plan_segments'. Breaks go half-way
+    between the last vote of a segment and the first of the next (shorter hanging chains).
+    Key: (score, -i, -first panel's cycle index, step). Cost: O(cut edges) for the votes plus
+    O(h) numpy and O(votes) per voted cut.
+    """
+    h = cyc.h
+    votes: dict[tuple[int, int], list[tuple[int, int, Pose, tuple[int, int]]]] = {}
+    for j in parents:
+        cj = cells[j]
+        d = dir_index[(cells[i][0] - cj[0], cells[i][1] - cj[1])]
+        for a, b, sa, sb in cross.get((i, j), []):
+            lb = level[b]
+            pb = poses[b]
+            if lb >= h or pb.side_direction(sb) != d:
+                continue
+            pa = child_pose(pb, sb, sa, "side")
+            for step in (1, -1):
+                q0 = (cyc.where[a] - step * lb) % h
+                votes.setdefault((q0, step), []).append((lb, a, pa, (b, a)))
+    best = None
+    for (q0, step), vs in sorted(votes.items()):
+        cut = cyc.cut(cyc.cyc[q0], 0, step)
+        if cut is None:
+            continue
+        vs.sort(key=lambda t: (t[0], t[1]))
+        plan = _segment_plan(cut, vs)
+        if plan is None:
+            continue
+        key = (plan[0], -i, -q0, step)
+        if best is None or key > best[0]:
+            best = (key, cut, plan)
+    if best is None:
+        return None
+    key, cut, (_, segs) = best
+    fold = []
+    anchors = []
+    x, y = cells[i]
+    for lo, hi, rho, anchor in segs:
+        # the segment's first panel as its part of the cut folds it from orientation 0,
+        # turned by rho; every pile has facing (-1)^level (the start pile's)
+        base = cut.pose_at([cut.part_fold(lo)], lo)
+        fold.append((lo, hi, lo, Pose(x, y, lo, (base.o + rho) % 4, base.f)))
+        anchors.append(anchor)
+    return key, i, cut.path(), cut.poses(fold), anchors
+
+
+def _segment_plan(cut, vs):
+    """(score, [(first level, last level, turn, anchor bridge)]) of the best segmentation of
+    ``cut`` for the votes ``vs`` [(level, panel, pose, bridge)] in level order, or None when a
+    seamless part of the cut holds no vote (it could not hang). See :func:`_segment_cut`."""
+    h = cut.cycle.h
+    seam = cut.seam
+    turns = []
+    for lv, _, pa, _ in vs:
+        # each vote's turn: its pose against the cut's own fold of its part from orientation 0
+        base = cut.pose_at([cut.part_fold(lv)], lv)
+        turns.append((pa.o - base.o) % 4)
+    return plan_segments([(v[0], t, v[3]) for v, t in zip(vs, turns, strict=True)], 0, h - 1,
+                         seam)
 
 
 class _Cycle:
@@ -238,6 +322,13 @@ class _Cut:
                 out.append((rest[0], rest[1], t, child_pose(poses[b], sb, sa, "side")))
                 return out
         return None
+
+    def part_fold(self, t: int) -> tuple[int, int, int, Pose]:
+        """The seamless part holding level t as one fold segment from orientation 0 at its
+        first level, facing (-1)^level (cell (0, 0))."""
+        h, seam = self.cycle.h, self.seam
+        lo, hi = (0, h - 1) if seam < 0 else (0, seam) if t <= seam else (seam + 1, h - 1)
+        return (lo, hi, lo, Pose(0, 0, lo, 0, 1 if lo % 2 == 0 else -1))
 
     def pose_at(self, fold, t: int) -> Pose:
         """Pose of the panel at level t (the segment's anchor pose carried along its folds)."""

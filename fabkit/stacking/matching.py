@@ -111,3 +111,94 @@ def grow_tree(
                 edges.append((u, w))
                 queue.append(w)
     return poses, edges
+
+
+BREAK = 1
+"""What a break of a pile (one more segment) costs in :func:`plan_segments`' score, against
+SIDE_FOLD per usable side fold: a break only to gain a side fold, and the fewest breaks."""
+
+SIDE_FOLD = 1000
+
+
+
+def plan_segments(votes: Sequence[tuple], lo: int, hi: int,
+                  seam: int = -1) -> tuple[int, list[tuple[int, int, int, object]]] | None:
+    """The best way to break pile levels lo..hi into segments, each turned by its own quarter
+    turns and hung on side folds (the paper's E_break, Eq. 13, solved exactly).
+
+    ``votes`` [(level, turn, bridge)] or [(level, turn, bridge, weight)] in level order: the
+    bridge (a side fold to a placed panel at that level) is usable when its segment is turned
+    by ``turn`` quarter turns; ``weight`` (default SIDE_FOLD) is what it is worth, and a vote
+    with bridge None counts its weight but gives nothing to hang on.
+    Every segment must hold a usable bridge (it hangs on it); a segment boundary lies between
+    two votes of different levels, always at ``seam`` (>= 0: levels seam and seam + 1 share
+    no mesh edge), half-way between the two votes otherwise (shorter hanging chains). Score:
+    SIDE_FOLD per usable bridge minus BREAK per break. Returns (score, [(first level, last
+    level, turn, anchor bridge)]) or None when no segmentation hangs every segment (a seamless
+    part without a vote). A dynamic programme over the votes with 4 turn states.
+    Cost: O(votes * 4).
+    """
+    m = len(votes)
+    if m == 0 or (seam >= 0 and not votes[0][0] <= seam < votes[-1][0]):
+        return None  # no vote, or a part on one side of the seam without one
+    # dp[v][rho] = (score, anchored, back) for vote v in a segment of turn rho
+    dp: list[list[tuple | None]] = [[None] * 4 for _ in range(m)]
+    gains = [v[3] if len(v) > 3 else SIDE_FOLD for v in votes]
+    hangs = [v[2] is not None for v in votes]
+    for rho in range(4):
+        hit = votes[0][1] == rho
+        dp[0][rho] = (gains[0] if hit else 0, hit and hangs[0], None)
+    for v in range(1, m):
+        lv, lp = votes[v][0], votes[v - 1][0]
+        must = seam >= 0 and lp <= seam < lv  # the seam lies between: a break
+        can = lv > lp
+        prev_best = None  # the best anchored state before v, to break from
+        for rho in range(4):
+            st = dp[v - 1][rho]
+            if st is not None and st[1] and (prev_best is None or st[0] > prev_best[0]):
+                prev_best = (st[0], rho)
+        for rho in range(4):
+            hit = votes[v][1] == rho
+            gain = gains[v] if hit else 0
+            anchor = hit and hangs[v]
+            opts = []
+            st = dp[v - 1][rho]
+            if st is not None and not must:
+                opts.append((st[0] + gain, st[1] or anchor, (rho, False)))
+            if can and prev_best is not None:
+                opts.append((prev_best[0] + gain - BREAK, anchor, (prev_best[1], True)))
+            if opts:
+                dp[v][rho] = max(opts, key=lambda o: (o[0], o[1]))
+    end = None
+    for rho in range(4):
+        st = dp[m - 1][rho]
+        if st is not None and st[1] and (end is None or st[0] > end[0]):
+            end = (st[0], rho)
+    if end is None:
+        return None
+    # walk back: the turn of each vote, and the votes that start a segment
+    rho = end[1]
+    assign = [0] * m
+    starts = []
+    for v in range(m - 1, -1, -1):
+        assign[v] = rho
+        back = dp[v][rho][2]
+        if back is None:
+            break
+        rho, broke = back
+        if broke:
+            starts.append(v)
+    starts.reverse()
+    segs = []
+    first, lo_seg = 0, lo
+    for s in starts + [m]:
+        rho = assign[first]
+        anchor = next(votes[t][2] for t in range(first, s) if votes[t][1] == rho and hangs[t])
+        if s < m:
+            a, b = votes[s - 1][0], votes[s][0]
+            last = seam if a <= seam < b else (a + b) // 2
+        else:
+            last = hi
+        segs.append((lo_seg, last, rho, anchor))
+        lo_seg, first = last + 1, s
+    return end[0], segs

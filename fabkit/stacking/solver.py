@@ -148,10 +148,15 @@ def _candidates(g: nx.Graph, centers, piles: int, grid: tuple[int, int], seed: i
             for o in range(4):
                 if limit.expired():
                     return
-                r = cycle_stacking(g, [list(a) for a in part.arcs], cells_p, o)
-                if r is not None:
-                    hits += 1
-                    yield f"{name}+cycle-cut", r[0], r[1], cells_p, None
+                # the pile hung rigidly on its best bridge, and broken into segments turned
+                # onto more bridges (Eq. 13): neither wins on every model (benchmark)
+                for segments in (False, True):
+                    r = cycle_stacking(g, [list(a) for a in part.arcs], cells_p, o,
+                                       segments=segments)
+                    if r is not None:
+                        hits += 1
+                        yield (f"{name}+cycle-cut{'+breaks' if segments else ''}", r[0], r[1],
+                               cells_p, None)
             if hits:
                 break
     if limit.expired():
