@@ -69,6 +69,10 @@ QUICK_POLY_SEEDS = (0,)
 # Targets of the tree-stacking issue.
 CHAIN_TARGET = ("fish-852", 5, 0.0235)
 """fish-852 at k = 5: avg_chain_norm <= 0.0235 (half of the paper's ~0.047, Sec. 5.1.1)."""
+CHAIN_POLY = (850, 5)
+"""Issue 12.2: Eden polycubes of about 850 faces (seeds POLY_SEEDS) at k = 5 against the same
+avg_chain_norm target, and position_error at most half of their one-pile baseline (k = 1,
+also run)."""
 TIME_TARGETS = (("table-1964", 6, 10.0), ("fish-852", 5, 10.0))
 """(model, k, seconds): the solve must finish under that many seconds."""
 
@@ -190,7 +194,8 @@ def _one_line(x) -> str:
 
 
 def plan(quick: bool) -> list[tuple]:
-    """Every run as a task ``("model", name, k)`` or ``("poly", size, seed, k)``, in order."""
+    """Every run as a task ``("model", name, k)``, ``("poly", size, seed, k)`` or (issue 12.2
+    target only) ``("chain", size, seed, k)``, in order."""
     from fabkit.surface.models import list_models
 
     models = [(n, f) for n, f, _ in list_models()]
@@ -201,6 +206,8 @@ def plan(quick: bool) -> list[tuple]:
     tasks: list[tuple] = [("model", n, k) for n, _ in models for k in piles]
     sizes, seeds = (QUICK_POLY_SIZES, QUICK_POLY_SEEDS) if quick else (POLY_SIZES, POLY_SEEDS)
     tasks += [("poly", size, s, k) for size in sizes for s in seeds for k in tree_piles]
+    if not quick:
+        tasks += [("chain", CHAIN_POLY[0], s, k) for s in seeds for k in (1, CHAIN_POLY[1])]
     return tasks
 
 
@@ -227,7 +234,7 @@ def execute(task: tuple, time_limit: float = TIME_LIMIT) -> dict:
     solved: ``verify`` would reject any stacking of it)."""
     group = task[0]
     extra = {"group": group}
-    if group == "poly":
+    if group in ("poly", "chain"):
         extra.update(size=task[1], seed=task[2])
     try:
         surface = _surface(task)
@@ -280,7 +287,7 @@ def run_all(tasks: Sequence[tuple], jobs: int = 1, time_limit: float = TIME_LIMI
                 r = {"group": t[0], "name": name, "panels": 0, "k": t[-1], "status": "crash",
                      "reason": f"worker: {type(exc).__name__}: {_one_line(exc)}",
                      "seconds": 0.0}
-                if t[0] == "poly":
+                if t[0] in ("poly", "chain"):
                     r.update(size=t[1], seed=t[2])
             note(i, r)
     return results  # type: ignore[return-value]
@@ -362,8 +369,10 @@ def _col_name(k: int) -> str:
     return "Hamiltonian" if k == 1 else f"{k} piles"
 
 
-def evaluate_targets(models: list[dict], polys: list[dict]) -> list[tuple[str, str, str]]:
-    """The issue's targets (a)-(e) as (target, measured, verdict) rows."""
+def evaluate_targets(models: list[dict], polys: list[dict],
+                     chains: Sequence[dict] = ()) -> list[tuple[str, str, str]]:
+    """The issue's targets (a)-(e) as (target, measured, verdict) rows, and issue 12.2's
+    chain target (f) on fish-852 and the ~850-face polycubes ``chains``."""
     rows: list[tuple[str, str, str]] = []
     tree_runs = [r for r in models if r["k"] >= 2] + polys
     by = {s: [r for r in tree_runs if r["status"] == s] for s in STATUSES}
@@ -424,6 +433,7 @@ def evaluate_targets(models: list[dict], polys: list[dict]) -> list[tuple[str, s
         "met" if not worse and not missing else
         ("met where a tree exists" if not worse else "NOT met"),
     ))
+    rows.extend(_chain_rows(models, chains))
     for name, k, limit in TIME_TARGETS:
         r = _find(models, name, k)
         label = f"(e) {name} at k={k} under {limit:g} s"
@@ -437,6 +447,32 @@ def evaluate_targets(models: list[dict], polys: list[dict]) -> list[tuple[str, s
     return rows
 
 
+def _chain_rows(models: list[dict], chains: Sequence[dict]) -> list[tuple[str, str, str]]:
+    """(f) issue 12.2: avg_chain_norm <= the target and position_error <= half the one-pile
+    baseline's, on fish-852 and on each ~850-face polycube at k = CHAIN_POLY[1]."""
+    _, k, target = CHAIN_TARGET
+    cases = [(CHAIN_TARGET[0], _find(models, CHAIN_TARGET[0], k),
+              _find(models, CHAIN_TARGET[0], 1))]
+    for name in dict.fromkeys(r["name"] for r in chains):
+        cases.append((name, _find(list(chains), name, k), _find(list(chains), name, 1)))
+    if len(cases) == 1 and not chains:
+        return []
+    parts, met = [], True
+    for name, r, base in cases:
+        if r is None or base is None or r["status"] != "ok" or base["status"] != "ok":
+            parts.append(f"{name}: no stacking or no baseline")
+            met = False
+            continue
+        ok = r["avg_chain_norm"] <= target and r["position_error"] <= base["position_error"] / 2
+        met &= ok
+        parts.append(f"{name} ({r['panels']}): {r['avg_chain_norm']:.4g}, position_error "
+                     f"{r['position_error']:.3g} vs {base['position_error']:.3g} / 2"
+                     f"{'' if ok else ' (not met)'}")
+    return [(f"(f) issue 12.2, k={k}: avg_chain_norm <= {target} and position_error <= half "
+             "the one-pile baseline, on fish-852 and Eden polycubes of about "
+             f"{CHAIN_POLY[0]} faces", "; ".join(parts), "met" if met else "NOT met")]
+
+
 def _find(runs: list[dict], name: str, k: int) -> dict | None:
     return next((r for r in runs if r["name"] == name and r["k"] == k), None)
 
@@ -447,6 +483,7 @@ def render_markdown(results: list[dict], info: dict, quick: bool, wall: float,
     """The whole of docs/benchmarks.md as a string."""
     models = [r for r in results if r["group"] == "model"]
     polys = [r for r in results if r["group"] == "poly"]
+    chains = [r for r in results if r["group"] == "chain"]
     names = list(dict.fromkeys(r["name"] for r in models))
     piles = sorted({r["k"] for r in models})
     L: list[str] = []
@@ -477,7 +514,7 @@ def render_markdown(results: list[dict], info: dict, quick: bool, wall: float,
     ], align="ll")
     L += ["", "## Targets of the tree-stacking issue", ""]
     L += _table(["target", "measured", "verdict"],
-                [list(t) for t in evaluate_targets(models, polys)], align="lll")
+                [list(t) for t in evaluate_targets(models, polys, chains)], align="lll")
     L += ["", "## Figures of merit per model (rows = models, columns = piles)", "",
           "A cell says `refused` where the solver raised SolverFailed (see *Refusals*), "
           "`crash`, `invalid` or `bad input` where a run failed (see *Failures*).", ""]
@@ -693,7 +730,8 @@ def run(args: argparse.Namespace, log: Callable[[str], None] | None = None) -> d
             "runs": len(results), "seconds": round(wall, 1), **counts,
             "targets": [list(t) for t in evaluate_targets(
                 [r for r in results if r["group"] == "model"],
-                [r for r in results if r["group"] == "poly"])]}
+                [r for r in results if r["group"] == "poly"],
+                [r for r in results if r["group"] == "chain"])]}
 
 
 def main(argv: Sequence[str] | None = None) -> int:
