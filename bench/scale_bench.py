@@ -19,6 +19,7 @@ import json
 import math
 import os
 import platform
+import resource
 import subprocess
 import sys
 import tempfile
@@ -49,6 +50,13 @@ def _load() -> float:
     return os.getloadavg()[0]
 
 
+def _child_cpu() -> float:
+    """CPU seconds (user + system) of the finished child processes, their workers included:
+    what a run costs whatever else the machine is doing."""
+    ru = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return ru.ru_utime + ru.ru_stime
+
+
 def run_case(path: Path, k: int, workers: int | None, work: Path) -> dict:
     """One ``fabkit stack`` + ``fabkit verify``; returns the record."""
     out = work / f"{path.stem}-k{k}"
@@ -57,11 +65,12 @@ def run_case(path: Path, k: int, workers: int | None, work: Path) -> dict:
     if workers is not None:
         cmd += ["--workers", str(workers)]
     load0 = _load()
+    cpu0 = _child_cpu()
     t0 = time.perf_counter()
     r = subprocess.run(cmd, capture_output=True, text=True)
     wall = time.perf_counter() - t0
-    rec = {"input": path.stem, "k": k, "wall": wall, "exit": r.returncode,
-           "load": (load0, _load()), "error": r.stderr.strip()[-300:]}
+    rec = {"input": path.stem, "k": k, "wall": wall, "cpu": _child_cpu() - cpu0,
+           "exit": r.returncode, "load": (load0, _load()), "error": r.stderr.strip()[-300:]}
     if r.returncode != 0:
         return rec
     run = json.loads((out / "run.json").read_text())
@@ -91,16 +100,20 @@ def render(recs: list[dict], workers: int | None) -> str:
         f"Machine: {platform.machine()}, {cpu} cores, Python {platform.python_version()}; "
         f"workers: {workers or 'default (every core)'}. The load average (1 min) before and "
         "after each run is shown: on a shared machine the same command takes longer, but "
-        "gives the same bytes (budgets count work).",
+        "gives the same bytes (budgets count work). CPU s is the user + system time of the "
+        "command and its worker processes, which the load does not change: on a quiet "
+        "machine the wall time is about the CPU time divided by the cores the rounds keep "
+        "busy, plus the serial start-up, reading and baseline.",
         "",
-        "| input | panels | k | wall s | target | solve s | load | verify | max height "
+        "| input | panels | k | wall s | target | CPU s | solve s | load | verify | max height "
         "(bound) | footprint | avg_chain_norm | position_error (1 pile) | exact |",
-        "|---|---|---|---|---|---|---|---|---|---|---|---|---|",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for r in recs:
         if r["exit"] != 0:
             lines.append(f"| {r['input']} | - | {r['k']} | {r['wall']:.1f} | "
-                         f"{r.get('target') or '-'} | - | {r['load'][0]:.1f}-{r['load'][1]:.1f}"
+                         f"{r.get('target') or '-'} | {r['cpu']:.1f} | - | "
+                         f"{r['load'][0]:.1f}-{r['load'][1]:.1f}"
                          f" | exit {r['exit']}: {r['error']} | | | | | |")
             continue
         target = r.get("target")
@@ -108,7 +121,8 @@ def render(recs: list[dict], workers: int | None) -> str:
         base = f"{r['base_pe']:.3f}" if r.get("base_pe") is not None else "-"
         lines.append(
             f"| {r['input']} | {r['panels']} | {r['k']} | {r['wall']:.1f} | "
-            f"{'-' if target is None else f'< {target:g} s{met}'} | {r['seconds']:.1f}"
+            f"{'-' if target is None else f'< {target:g} s{met}'} | {r['cpu']:.1f} | "
+            f"{r['seconds']:.1f}"
             f"{' (cut)' if r['cut'] else ''} | {r['load'][0]:.1f}-{r['load'][1]:.1f} | "
             f"{'ok' if r['verify'] == 0 else 'FAILED'} | {r['max_height']} ({r['bound']}) | "
             f"{r['footprint'][0]}x{r['footprint'][1]} | {r['avg_chain_norm']:.4f} | "

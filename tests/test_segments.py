@@ -36,10 +36,6 @@ def test_plan_segments_breaks_at_a_seam_and_refuses_a_part_without_a_bridge():
     # votes on one level cannot be split: one of them is lost
     score, segs = plan_segments([(2, 0, "a"), (2, 1, "b")], 0, 5)
     assert score == SIDE_FOLD and len(segs) == 1
-    # an offer (bridge None) adds its weight but hangs nothing
-    assert plan_segments([(2, 0, None, 300)], 0, 5) is None
-    score, segs = plan_segments([(2, 0, None, 300), (3, 0, "b")], 0, 5)
-    assert score == 300 + SIDE_FOLD and segs == [(0, 5, 0, "b")]
 
 
 def test_segmented_cycle_cut_is_one_valid_tree_with_at_least_the_rigid_side_folds():

@@ -47,6 +47,7 @@ def cycle_stacking(
     root_orientation: int = 0,
     max_bridges: int | None = None,
     segments: bool = True,
+    parts: Parts | None = None,
 ) -> tuple[list[Pose], list[list[int]], list[tuple[int, int]]] | None:
     """Place piles one by one, each hung on its best bridge (see the module docstring).
 
@@ -60,25 +61,17 @@ def cycle_stacking(
     :func:`_segment_cut` -- the pile is broken into segments, each turned by its own quarter
     turns and hung on the bridges that then fit, so that the most side folds to the placed
     piles are usable (each one a high-degree node, the chains short). Without, the pile is
-    one segment hung on the bridge whose cut gives the most usable side folds.
+    one segment hung on the bridge whose cut gives the most usable side folds. ``parts``
+    (:class:`Parts` of ``piles``) when the caller cuts one partition several times.
     Cost: O(sum over piles of candidates * (h + cut)) in numpy and counting; a pile's
     candidates are scored again only after one of its grid neighbours was placed.
     """
     n = graph.number_of_nodes()
     k = len(piles)
     nb = grid_neighbours(cells)
-    part_of = [0] * n
-    for i, p in enumerate(piles):
-        for v in p:
-            part_of[v] = i
+    parts = Parts(graph, piles) if parts is None else parts
+    part_of, cross, cycles = parts.part_of, parts.cross, parts.cycles
     dir_index = {d: j for j, d in enumerate(DIRECTIONS)}
-    # the cut edges between every two parts, once: (a in part i, b in part j, sides)
-    cross: dict[tuple[int, int], list[tuple[int, int, int, int]]] = {}
-    for a, b, sides in graph.edges(data="sides"):
-        i, j = part_of[a], part_of[b]
-        if i != j:
-            cross.setdefault((i, j), []).append((a, b, sides[a], sides[b]))
-            cross.setdefault((j, i), []).append((b, a, sides[b], sides[a]))
     poses: list[Pose | None] = [None] * n
     level = [0] * n
     paths: list[list[int] | None] = [None] * k
@@ -92,7 +85,6 @@ def cycle_stacking(
         poses[v] = p
     bridges: list[tuple[int, int]] = []
     placed = {start}
-    cycles = [_Cycle(graph, p) for p in piles]
     cache: dict[int, tuple | None] = {}  # pile -> its best (key, ...) for the placed piles
     while len(placed) < k:
         best = None
@@ -120,6 +112,25 @@ def cycle_stacking(
         for j in nb[i]:  # their placed neighbours changed: score them again
             cache.pop(j, None)
     return poses, paths, bridges  # type: ignore[return-value]
+
+
+class Parts:
+    """What every cycle cut of one partition shares (computed once, O(|E| + n)): each
+    panel's part, the cut edges between every two parts as (a in part i, b in part j, side of
+    a, side of b), and each part's :class:`_Cycle`."""
+
+    def __init__(self, graph: nx.Graph, piles: Sequence[Sequence[int]]) -> None:
+        self.part_of = part_of = [0] * graph.number_of_nodes()
+        for i, p in enumerate(piles):
+            for v in p:
+                part_of[v] = i
+        self.cross: dict[tuple[int, int], list[tuple[int, int, int, int]]] = {}
+        for a, b, sides in graph.edges(data="sides"):
+            i, j = part_of[a], part_of[b]
+            if i != j:
+                self.cross.setdefault((i, j), []).append((a, b, sides[a], sides[b]))
+                self.cross.setdefault((j, i), []).append((b, a, sides[b], sides[a]))
+        self.cycles = [_Cycle(graph, p) for p in piles]
 
 
 def _best_cut(graph, i, cyc, parents, cells, paths, poses, level, cross, part_of, dir_index,

@@ -121,15 +121,13 @@ SIDE_FOLD = 1000
 
 
 
-def plan_segments(votes: Sequence[tuple], lo: int, hi: int,
+def plan_segments(votes: Sequence[tuple[int, int, object]], lo: int, hi: int,
                   seam: int = -1) -> tuple[int, list[tuple[int, int, int, object]]] | None:
     """The best way to break pile levels lo..hi into segments, each turned by its own quarter
     turns and hung on side folds (the paper's E_break, Eq. 13, solved exactly).
 
-    ``votes`` [(level, turn, bridge)] or [(level, turn, bridge, weight)] in level order: the
-    bridge (a side fold to a placed panel at that level) is usable when its segment is turned
-    by ``turn`` quarter turns; ``weight`` (default SIDE_FOLD) is what it is worth, and a vote
-    with bridge None counts its weight but gives nothing to hang on.
+    ``votes`` [(level, turn, bridge)] in level order: the bridge (a side fold to a placed
+    panel at that level) is usable when its segment is turned by ``turn`` quarter turns.
     Every segment must hold a usable bridge (it hangs on it); a segment boundary lies between
     two votes of different levels, always at ``seam`` (>= 0: levels seam and seam + 1 share
     no mesh edge), half-way between the two votes otherwise (shorter hanging chains). Score:
@@ -143,11 +141,9 @@ def plan_segments(votes: Sequence[tuple], lo: int, hi: int,
         return None  # no vote, or a part on one side of the seam without one
     # dp[v][rho] = (score, anchored, back) for vote v in a segment of turn rho
     dp: list[list[tuple | None]] = [[None] * 4 for _ in range(m)]
-    gains = [v[3] if len(v) > 3 else SIDE_FOLD for v in votes]
-    hangs = [v[2] is not None for v in votes]
     for rho in range(4):
         hit = votes[0][1] == rho
-        dp[0][rho] = (gains[0] if hit else 0, hit and hangs[0], None)
+        dp[0][rho] = (SIDE_FOLD if hit else 0, hit, None)
     for v in range(1, m):
         lv, lp = votes[v][0], votes[v - 1][0]
         must = seam >= 0 and lp <= seam < lv  # the seam lies between: a break
@@ -159,14 +155,13 @@ def plan_segments(votes: Sequence[tuple], lo: int, hi: int,
                 prev_best = (st[0], rho)
         for rho in range(4):
             hit = votes[v][1] == rho
-            gain = gains[v] if hit else 0
-            anchor = hit and hangs[v]
+            gain = SIDE_FOLD if hit else 0
             opts = []
             st = dp[v - 1][rho]
             if st is not None and not must:
-                opts.append((st[0] + gain, st[1] or anchor, (rho, False)))
+                opts.append((st[0] + gain, st[1] or hit, (rho, False)))
             if can and prev_best is not None:
-                opts.append((prev_best[0] + gain - BREAK, anchor, (prev_best[1], True)))
+                opts.append((prev_best[0] + gain - BREAK, hit, (prev_best[1], True)))
             if opts:
                 dp[v][rho] = max(opts, key=lambda o: (o[0], o[1]))
     end = None
@@ -193,7 +188,7 @@ def plan_segments(votes: Sequence[tuple], lo: int, hi: int,
     first, lo_seg = 0, lo
     for s in starts + [m]:
         rho = assign[first]
-        anchor = next(votes[t][2] for t in range(first, s) if votes[t][1] == rho and hangs[t])
+        anchor = next(votes[t][2] for t in range(first, s) if votes[t][1] == rho)
         if s < m:
             a, b = votes[s - 1][0], votes[s][0]
             last = seam if a <= seam < b else (a + b) // 2

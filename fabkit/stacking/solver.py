@@ -23,7 +23,7 @@ from fabkit.stacking.budget import NEVER, TimeLimit, as_limit
 from fabkit.stacking.build import stacking_from_poses
 from fabkit.stacking.clearance import clear_tree, conflicts, exact_face, slot_function
 from fabkit.stacking.exactness import exact_hinges, hanging_side_folds
-from fabkit.stacking.guarantee import cycle_stacking
+from fabkit.stacking.guarantee import Parts, cycle_stacking
 from fabkit.stacking.hamiltonian import hamiltonian_path, hamiltonian_stacking
 from fabkit.stacking.hinges import best_tree, bfs_tree, usable_hinges
 from fabkit.stacking.ladder import ladder_poses, ladder_starts
@@ -143,6 +143,8 @@ def _candidates(g: nx.Graph, centers, piles: int, grid: tuple[int, int], seed: i
             more = max(1, min(5, CYCLE_CUT_WORK // n))
             placements += [c for c in ranked_placements(weights, grid, more + 1)
                            if c != cells][:more]
+        arcs = [list(a) for a in part.arcs]
+        prepared = Parts(g, arcs)
         for cells_p in placements:
             hits = 0
             for o in range(4):
@@ -151,8 +153,7 @@ def _candidates(g: nx.Graph, centers, piles: int, grid: tuple[int, int], seed: i
                 # the pile hung rigidly on its best bridge, and broken into segments turned
                 # onto more bridges (Eq. 13): neither wins on every model (benchmark)
                 for segments in (False, True):
-                    r = cycle_stacking(g, [list(a) for a in part.arcs], cells_p, o,
-                                       segments=segments)
+                    r = cycle_stacking(g, arcs, cells_p, o, segments=segments, parts=prepared)
                     if r is not None:
                         hits += 1
                         yield (f"{name}+cycle-cut{'+breaks' if segments else ''}", r[0], r[1],
