@@ -80,6 +80,10 @@ first restart finds a path, and thin branching surfaces often have none, so late
 briefly). Fixed per round, so that rounds are independent and can run in parallel."""
 
 
+MIN_ROUNDS = 4
+"""Least rounds (seeds) of every variant for up to 6 piles, whatever the model's size."""
+
+
 CYCLE_CUT_WORK = 6000
 """Further placements the cycle cut tries after the best one: CYCLE_CUT_WORK / n, between 1
 and 5 (5 up to 1200 panels, 2 at 2500)."""
@@ -191,8 +195,8 @@ def solve_tree_stacking(
     Sec. 4.5 or the accordion fold of one Hamiltonian path; geometric matching by tree growth;
     each connected stacked state gives T_s as the breadth-first tree of its usable hinges, and
     the best by position error and chain length wins (:func:`_quality`). ``rounds`` defaults
-    to a fixed work budget: 4000 / n seeds, between 2 and 12. When no variant connects on
-    the compact grid (and the user gave none), the grids of
+    to a fixed work budget: 4000 / n seeds, between MIN_ROUNDS (2 above 6 piles) and 12.
+    When no variant connects on the compact grid (and the user gave none), the grids of
     :func:`~fabkit.stacking.placement.grids_to_try` are tried in turn. Raises InputError for
     impossible options and SolverFailed, naming what was tried, when nothing connects.
     ``alternatives``, when given, receives the next ``keep - 1`` best stackings in rank order
@@ -221,7 +225,10 @@ def solve_tree_stacking(
         return hamiltonian_stacking(surface, g, seed=seed, time_limit=limit,
                                     progress=progress)
     if rounds is None:
-        rounds = min(12, max(2, 4000 // n))
+        # the cycle cut's speed-up pays for two more rounds on big models up to 6 piles
+        # (table-1964 k=6 finds its best tree in the third); more piles try several grids
+        # in turn, each with every round
+        rounds = min(12, max(MIN_ROUNDS if piles <= 6 else 2, 4000 // n))
     tried: list[Attempt] = [] if attempts_log is None else attempts_log
     grids = [grid] if grid else grids_to_try(piles)
     centers = surface.centers()
