@@ -1,9 +1,10 @@
-"""Geometry defined once: the meshes (checks, STL, 3MF) and the STEP solids of every part kind
-come from one description (fabkit.fabrication.csg) and agree; STEP files repeat byte for byte."""
+"""Geometry defined once: every part kind is evaluated once (fabkit.fabrication.csg ->
+manifold3d mesh: checks, STL, 3MF) and its STEP solid is that mesh's B-rep
+(fabkit.fabrication.brep); read back by OpenCascade, the STEP solids agree with the meshes.
+STEP files repeat byte for byte and read back named, coloured and placed."""
 
 from __future__ import annotations
 
-import random
 import re
 import subprocess
 import sys
@@ -13,8 +14,8 @@ import numpy as np
 import pytest
 from helpers import strip_stacking
 
-from fabkit.export.step import StepParts, canonical_step, write_step
-from fabkit.fabrication import csg
+from fabkit.export.meshes import part_mesh
+from fabkit.export.step import StepParts, step_solids, write_step
 from fabkit.fabrication.assembly import build_assembly
 from fabkit.fabrication.coupon import build_coupon, clearances
 from fabkit.fabrication.parts import PIN, ClipKind, Label, PartBuilder, SideSpec, Socket
@@ -53,23 +54,36 @@ def _labelled(tpl) -> list[tuple]:
 
 
 def _parts(name: str):
-    """(label, mesh, B-rep solid) of every part kind of template ``name``, the way the exports
-    make them: PartBuilder.part (meshes) and StepParts.get (STEP), and the coupon's bodies."""
+    """(label, mesh) of every part kind of template ``name`` (PartBuilder.part, the meshes the
+    checks and exports use) and of the coupon's bodies."""
     tpl = load_template(name)
     pb = PartBuilder(tpl)
-    step = StepParts(pb)
     clips = [ClipKind(d, f) for d in (0, 90, -90) for f in ("front", "back")]
     keys = [*_panel_kinds(tpl), *_labelled(tpl), PIN, *clips]
-    out = [(repr(k), pb.part(k), step.get(k)) for k in keys]
-    from fabkit.fabrication.brep import to_solid
-
-    for b in build_coupon(tpl, clearances(tpl, count=3)):
-        out.append((b.name, b.solid, to_solid(b.node)))
+    out = [(repr(k), pb.part(k)) for k in keys]
+    out += [(b.name, b.solid) for b in build_coupon(tpl, clearances(tpl, count=3))]
     return out
 
 
+def _read_back(parts, tmp_path) -> list[tuple[str, object, object]]:
+    """(label, mesh, the STEP solid read back by OpenCascade) of every part, through one
+    STEP file of loose parts (export.step.step_solids, the writer of the build's files)."""
+    import build123d as bd
+
+    names = [f"part-{i:04d}" for i in range(len(parts))]
+    path = tmp_path / "parts.step"
+    step_solids(names, [part_mesh(m) for _, m in parts], path)
+    solids = {body.label: body for pile in bd.import_step(str(path)).children
+              for body in pile.children}
+    assert sorted(solids) == names
+    return [(label, mesh, solids[n]) for n, (label, mesh) in zip(names, parts, strict=True)]
+
+
 def _disagreement(mesh, solid) -> tuple[float, float]:
-    """(relative volume difference, largest bounding-box coordinate difference in mm)."""
+    """(relative volume difference, largest bounding-box coordinate difference in mm);
+    an invalid (open, self-crossing) solid disagrees by 1."""
+    if not solid.is_valid:
+        return 1.0, 1.0
     bb = solid.bounding_box()
     b_box = np.array([*bb.min, *bb.max])
     m_box = np.array(mesh.bounding_box())
@@ -88,39 +102,42 @@ def _worst(parts) -> tuple[float, float, str]:
 
 @pytest.mark.slow
 @pytest.mark.parametrize("name", template_names())
-def test_mesh_and_step_solid_of_every_part_kind_agree(name):
-    parts = _parts(name)
+def test_mesh_and_step_solid_of_every_part_kind_agree(name, tmp_path):
+    parts = _read_back(_parts(name), tmp_path)
     assert len(parts) > 20
     dv, db, where = _worst(parts)
     assert dv <= VOLUME_TOL and db <= BBOX_TOL, (dv, db, where)
 
 
-def test_agreement_fails_when_one_evaluator_changes_alone(monkeypatch):
-    """Perturb each evaluator alone: the comparison must notice."""
+def test_agreement_fails_when_the_brep_differs_from_the_mesh(monkeypatch, tmp_path):
+    """A B-rep that is not the mesh's (moved vertices, a missing face, faces merged across a
+    bend) must be noticed by the comparison."""
     import fabkit.export.step as step_mod
-    import fabkit.fabrication.parts as parts_mod
+    import fabkit.fabrication.brep as brep_mod
 
     tpl = load_template("fdm-pla")
+    pb = PartBuilder(tpl)
     kinds = _panel_kinds(tpl)[:6] + _labelled(tpl)[:1] + [PIN]
+    parts = [(repr(k), pb.part(k)) for k in kinds]
+    assert _worst(_read_back(parts, tmp_path))[0] <= VOLUME_TOL
+    real = brep_mod.brep_from_mesh
 
-    def compare():
-        pb = PartBuilder(tpl)
-        step = StepParts(pb)
-        return _worst([(repr(k), pb.part(k), step.get(k)) for k in kinds])
+    def moved(v, t):  # every vertex 1 % farther out
+        return real(np.asarray(v) * 1.01, t)
 
-    assert compare()[0] <= VOLUME_TOL
-    real_solid, real_mesh = step_mod.to_solid, csg.to_manifold
-    with monkeypatch.context() as m:  # STEP side: every hinged panel a plain slab
-        m.setattr(step_mod, "to_solid",
-                  lambda n, *a: real_solid(n.base.parts[0], *a) if isinstance(n, csg.Difference)
-                  and isinstance(n.base, csg.Union) else real_solid(n, *a))
-        dv, db, _ = compare()
-        assert dv > VOLUME_TOL or db > BBOX_TOL
-    with monkeypatch.context() as m:  # mesh side: knuckles 2 % larger
-        m.setattr(parts_mod.csg, "to_manifold",
-                  lambda n: real_mesh(n).scale((1.0, 1.02, 1.02)) if isinstance(n, csg.Prism)
-                  else real_mesh(n))
-        dv, db, _ = compare()
+    def open_shell(v, t):  # the last face dropped
+        b = real(v, t)
+        return brep_mod.Brep(b.points, b.edges, b.faces[:-1])
+
+    for fake in (moved, open_shell):
+        with monkeypatch.context() as m:
+            m.setattr(step_mod, "brep_from_mesh", fake)
+            dv, db, _ = _worst(_read_back(parts, tmp_path))
+            assert dv > VOLUME_TOL or db > BBOX_TOL, fake.__name__
+    with monkeypatch.context() as m:  # coplanarity so loose that bores' facets merge
+        m.setattr(brep_mod, "COPLANAR_COS", 0.5)
+        m.setattr(brep_mod, "PLANE_TOL", 10.0)
+        dv, db, _ = _worst(_read_back(parts, tmp_path))
         assert dv > VOLUME_TOL or db > BBOX_TOL
 
 
@@ -133,18 +150,22 @@ from fabkit.fabrication.assembly import build_assembly
 from helpers import strip_stacking
 from fabkit.fabrication.template import load_template
 asm = build_assembly(strip_stacking(4, "side"), load_template("fdm-pla"))
-write_step(Path(sys.argv[1]), asm, asm.transforms(), StepParts(asm.builder), "strip")
+write_step(Path(sys.argv[1]), asm, asm.transforms(), StepParts.of(asm), "strip")
 """
+
+
+def _entities(text: str) -> dict[int, str]:
+    data = text.split("\nDATA;\n", 1)[1].split("\nENDSEC;", 1)[0]
+    return {int(n): e for n, e in re.findall(r"^#(\d+) = (.*);$", data, re.M)}
 
 
 @pytest.mark.slow
 def test_step_is_byte_identical_on_repeat_runs(tmp_path):
-    """Twice in this process (OCC numbers occurrences from a process-wide counter) and once in
-    a fresh process (its style section comes out in hash-map order)."""
+    """Twice in this process and once in a fresh process."""
     asm = build_assembly(strip_stacking(4, "side"), load_template("fdm-pla"))
     paths = [tmp_path / f"{i}.step" for i in range(3)]
     for p in paths[:2]:
-        write_step(p, asm, asm.transforms(), StepParts(asm.builder), "strip")
+        write_step(p, asm, asm.transforms(), StepParts.of(asm), "strip")
     subprocess.run([sys.executable, "-c", _STEP_SCRIPT, str(paths[2]), str(Path(__file__).parent)],
                    check=True)
     data = [p.read_bytes() for p in paths]
@@ -155,58 +176,47 @@ def test_step_is_byte_identical_on_repeat_runs(tmp_path):
     assert set(re.findall(r"PRODUCT\('(pile-\d+)'", text)) == {f"pile-{i}" for i in range(1, 5)}
 
 
-def test_canonical_step_undoes_any_renumbering(tmp_path):
-    """A STEP file whose entities are renumbered at random canonicalises to the same bytes."""
-    asm = build_assembly(strip_stacking(2, "side"), load_template("fdm-pla"))
-    write_step(tmp_path / "a.step", asm, asm.transforms(), StepParts(asm.builder), "s")
-    text = (tmp_path / "a.step").read_text()
-    head, rest = text.split("\nDATA;\n", 1)
-    data, tail = rest.split("\nENDSEC;", 1)
-    lines = data.strip().split("\n")
-    ids = [int(ln.split(" = ")[0][1:]) for ln in lines]
-    perm = ids[:]
-    random.Random(3).shuffle(perm)
-    mapping = dict(zip(ids, perm, strict=True))
-    moved = [re.sub(r"#(\d+)", lambda m: f"#{mapping[int(m.group(1))]}", ln)
-             if "'Context #" not in ln else
-             re.sub(r"(?<!Context )#(\d+)", lambda m: f"#{mapping[int(m.group(1))]}", ln)
-             for ln in lines]
-    random.Random(4).shuffle(moved)
-    moved = [re.sub(r"NEXT_ASSEMBLY_USAGE_OCCURRENCE\('\d+'", "NEXT_ASSEMBLY_USAGE_OCCURRENCE('77'",
-                    ln) for ln in moved]
-    other = head + "\nDATA;\n" + "\n".join(moved) + "\nENDSEC;" + tail
-    assert other != text
-    assert canonical_step(other) == text
+def test_step_entities_are_numbered_in_order_and_every_reference_resolves(tmp_path):
+    """The writer numbers entities 1..N in file order, every #N it refers to exists, every
+    REAL has its decimal point, and occurrence ids are 1, 2, ... (no renumbering pass)."""
+    asm = build_assembly(strip_stacking(3, "side"), load_template("fdm-pla"))
+    write_step(tmp_path / "a.step", asm, asm.transforms(), StepParts.of(asm), "it's \u00e9")
+    text = (tmp_path / "a.step").read_text(encoding="ascii")
+    ents = _entities(text)
+    assert list(ents) == list(range(1, len(ents) + 1))
+    refs = {int(r) for e in ents.values() for r in re.findall(r"#(\d+)", re.sub(r"'[^']*'", "", e))}
+    assert refs <= set(ents)
+    assert not re.search(r"[(,]-?\d+[eE]", text.split("DATA;")[1])
+    occ = re.findall(r"NEXT_ASSEMBLY_USAGE_OCCURRENCE\('(\d+)'", text)
+    assert occ == [str(i) for i in range(1, len(occ) + 1)] and len(occ) == len(asm.bodies) + 3
+    assert "FILE_NAME('it''s \\X2\\00E9\\X0\\'" in text
 
 
-def test_canonical_step_keeps_names_colours_and_placements(tmp_path):
-    """Read back, the canonical file has the writer's piles, body names, colours, places."""
-    import io
-
+def test_step_reads_back_named_coloured_and_placed(tmp_path):
+    """Read back by OpenCascade: model -> pile-N -> bodies named like the mesh bodies, each in
+    its pile's colour, where the mesh body is (bounding boxes), one solid per body."""
     import build123d as bd
 
-    from fabkit.export.step import step_assembly
+    from fabkit.piles import pile_number, pile_rgb
 
     asm = build_assembly(strip_stacking(4, "side"), load_template("fdm-pla"))
-    comp = step_assembly(asm, asm.transforms(), StepParts(asm.builder), "strip")
-    buf = io.BytesIO()
-    bd.export_step(comp, buf, timestamp="2020-01-01T00:00:00")
-    raw = buf.getvalue().decode()
-    (tmp_path / "raw.step").write_text(raw)
-    (tmp_path / "canonical.step").write_text(canonical_step(raw))
-
-    def contents(path):
-        out = set()
-        for pile in bd.import_step(str(path)).children:
-            for body in pile.children:
-                bb = body.bounding_box()
-                out.add((pile.label, str(pile.color), body.label, str(body.color),
-                         *(round(v, 4) for v in (*bb.min, *bb.max))))
-        return out
-
-    got = contents(tmp_path / "canonical.step")
-    assert len(got) == len(asm.bodies)
-    assert got == contents(tmp_path / "raw.step")
+    tr = asm.transforms()
+    write_step(tmp_path / "a.step", asm, tr, StepParts.of(asm), "strip")
+    model = bd.import_step(str(tmp_path / "a.step"))
+    assert model.label == "strip" and len(model.solids()) == len(asm.bodies)
+    index = {b.name: i for i, b in enumerate(asm.bodies)}
+    seen = set()
+    for pile in model.children:
+        for body in pile.children:
+            i = index[body.label]
+            b = asm.bodies[i]
+            seen.add(body.label)
+            assert pile.label == f"pile-{pile_number(int(asm.piles[b.panel]))}"
+            assert np.allclose(tuple(body.color)[:3], pile_rgb(int(asm.piles[b.panel])), atol=1e-6)
+            want = asm.part(b).transform(np.ascontiguousarray(tr[i][:3, :4])).bounding_box()
+            bb = body.bounding_box()
+            assert np.abs(np.array([*bb.min, *bb.max]) - np.array(want)).max() < BBOX_TOL
+    assert seen == set(index)
 
 
 def test_step_files_do_not_depend_on_the_worker_count(tmp_path):
@@ -218,12 +228,12 @@ def test_step_files_do_not_depend_on_the_worker_count(tmp_path):
     from fabkit.export.step import write_steps
 
     asm = build_assembly(strip_stacking(3, "side"), load_template("fdm-pla"))
-    parts = StepParts(asm.builder)
     got = {}
     for workers in (1, 2):
         d = tmp_path / f"w{workers}"
         d.mkdir()
         files = {d / "stacked.step": asm.transforms(), d / "folded.step": folded_placement(asm)}
+        parts = StepParts.of(build_assembly(strip_stacking(3, "side"), load_template("fdm-pla")))
         assert write_steps(files, asm, parts, "strip", workers=workers) == [len(asm.bodies)] * 2
         got[workers] = [p.read_bytes() for p in files]
     assert got[1] == got[2] and got[1][0] != got[1][1]

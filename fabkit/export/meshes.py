@@ -18,8 +18,9 @@ _ZIP_TIME = (2020, 1, 1, 0, 0, 0)
 
 
 def part_mesh(m: Manifold) -> tuple[np.ndarray, np.ndarray]:
-    """(vertices (V, 3) float64, triangles (T, 3) int64) of a manifold."""
-    mesh = m.to_mesh()
+    """(vertices (V, 3) float64, triangles (T, 3) int64) of a manifold (its double-precision
+    mesh: the STEP B-rep is read off these coordinates)."""
+    mesh = m.to_mesh64()
     v = np.asarray(mesh.vert_properties, dtype=np.float64)[:, :3]
     t = np.asarray(mesh.tri_verts, dtype=np.int64)
     return v, t
@@ -46,6 +47,16 @@ class MeshCache:
         if k not in self.meshes:
             self.meshes[k] = part_mesh(self.part(key))
         return self.meshes[k]
+
+
+def assembly_meshes(asm) -> MeshCache:
+    """The assembly's part meshes as numpy arrays, converted from manifold3d once per part for
+    every writer (kept on the assembly: STL, 3MF, STEP and pictures read the same arrays)."""
+    got = getattr(asm, "_export_meshes", None)
+    if got is None:
+        got = MeshCache(asm.builder.part)
+        asm._export_meshes = got
+    return got
 
 
 def _placed(v: np.ndarray, m: np.ndarray) -> np.ndarray:

@@ -47,9 +47,9 @@ def body_colours(asm: Assembly) -> list[str]:
 
 
 def _cache(asm: Assembly):
-    from fabkit.export.meshes import MeshCache
+    from fabkit.export.meshes import assembly_meshes
 
-    return MeshCache(lambda k: asm.builder.pin() if k == "pin" else asm.builder.panel(k))
+    return assembly_meshes(asm)
 
 
 def write_meshes(build, out: Path, opts: ExportOptions) -> dict:
@@ -118,29 +118,24 @@ def write_template_json(build, out: Path, _opts: ExportOptions) -> dict:
 
 
 def write_step_files(build, out: Path, opts: ExportOptions) -> dict:
-    """stacked.step and folded.step (when ``opts.step``); {file: solids}."""
+    """stacked.step and folded.step (when ``opts.step``), sharing the parts' B-reps and text
+    (export.step.write_steps); {file: solids}."""
     if not opts.step:
         return {}
     from fabkit.export.orient import folded_placement
-    from fabkit.export.step import StepParts, write_steps
+    from fabkit.export.step import StepParts, products, write_steps
     from fabkit.parallel import default_workers
 
     asm = build.assembly
-    keys = [b.part for b in asm.bodies]
-    parts = StepParts(asm.builder)
+    parts = StepParts.of(asm)
     label = asm.stacking.surface.name
-    distinct = {repr(k): k for k in reversed(keys)}
-    with opts.progress.step("STEP parts", total=len(distinct)) as advance:
-        for k in sorted(distinct):
-            parts.get(distinct[k])
-            advance(1)
     files = {out / "stacked.step": asm.transforms()}
     if opts.folded:
         files[out / "folded.step"] = folded_placement(asm)
     workers = default_workers() if opts.workers is None else opts.workers
-    with opts.progress.step("STEP export", total=len(files)) as advance:
-        solids = write_steps(files, asm, parts, label, workers=workers,
-                             on_result=lambda _n: advance(1))
+    kinds = len({repr(p.key) for p in products(asm)[0]})
+    with opts.progress.step("STEP export", total=kinds) as advance:
+        solids = write_steps(files, asm, parts, label, workers=workers, on_part=advance)
     return {p.name: n for p, n in zip(files, solids, strict=True)}
 
 

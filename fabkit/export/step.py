@@ -1,285 +1,450 @@
-"""STEP export: the same parts as B-rep solids (build123d / OpenCascade).
+"""STEP export: the parts' one meshes as exact polyhedral B-reps in a named, coloured assembly.
 
-Every distinct part (panel kind, pin) is evaluated once from its one description
-(fabkit.fabrication.csg, via fabkit.fabrication.brep.to_solid), so the STEP solids are the
-solids the checks measured and the STL/3MF carry; this module only serialises. Every body is a
-located instance of it, named like the mesh bodies in its assembly occurrence (NAUO); bodies of
-one kind share one PRODUCT (whose name is that of one of them). The assembly is
-model -> pile-N -> bodies, each pile coloured. Cost: one OCC boolean per distinct part plus
-O(bodies) for the writer.
+Every distinct part (a panel kind) is the manifold3d solid the checks measured and STL / 3MF
+carry; its B-rep is that polyhedron with each planar region one face
+(:func:`fabkit.fabrication.brep.brep_from_mesh`), so the STEP solid is the checked solid by
+construction. This module writes ISO 10303-21 (AP214, AUTOMOTIVE_DESIGN) text itself, in one
+fixed order, so the bytes depend on the input alone (no hash-map order, no process counters,
+no renumbering pass). The file is: the shared contexts; every part once as a
+MANIFOLD_SOLID_BREP in its own PRODUCT (named after the first body that uses it; one product
+per part kind and pile, coloured in the pile's colour, fabkit.piles); then the assembly
+model -> pile-N -> bodies, every body a NEXT_ASSEMBLY_USAGE_OCCURRENCE named like the body
+(``panel-NNNN``) with its placement. stacked.step and folded.step share everything but the
+placements, so the parts' text is made once and written into both.
+Cost: O(triangles of the distinct parts) for the B-reps and text, O(bodies) per file.
 """
 
 from __future__ import annotations
 
-import hashlib
-import io
-import re
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-from build123d import Color, Compound, Solid, export_step
 
 from fabkit.fabrication.assembly import Assembly
-from fabkit.fabrication.brep import location, to_solid
-from fabkit.fabrication.parts import PartBuilder
+from fabkit.fabrication.brep import Brep, brep_from_mesh
 from fabkit.piles import pile_number, pile_rgb
+
+TIMESTAMP = "2020-01-01T00:00:00"  # fixed: files repeat byte for byte
+DIGITS = 9  # decimals of a coordinate in mm (1e-9 mm; OpenCascade's tolerance is 1e-7)
+
+# entities every file starts with (numbers fixed): contexts, units, the identity placement
+_CTX, _PD_CTX, _REP_CTX, _IDENTITY = 3, 4, 9, 13
+_HEAD = [
+    "APPLICATION_CONTEXT('core data for automotive mechanical design processes')",
+    "APPLICATION_PROTOCOL_DEFINITION('international standard','automotive_design',2000,#1)",
+    "PRODUCT_CONTEXT('',#1,'mechanical')",
+    "PRODUCT_DEFINITION_CONTEXT('part definition',#1,'design')",
+    "( LENGTH_UNIT() NAMED_UNIT(*) SI_UNIT(.MILLI.,.METRE.) )",
+    "( NAMED_UNIT(*) PLANE_ANGLE_UNIT() SI_UNIT($,.RADIAN.) )",
+    "( NAMED_UNIT(*) SI_UNIT($,.STERADIAN.) SOLID_ANGLE_UNIT() )",
+    "UNCERTAINTY_MEASURE_WITH_UNIT(LENGTH_MEASURE(1.E-07),#5,'distance_accuracy_value',"
+    "'confusion accuracy')",
+    "( GEOMETRIC_REPRESENTATION_CONTEXT(3) GLOBAL_UNCERTAINTY_ASSIGNED_CONTEXT((#8)) "
+    "GLOBAL_UNIT_ASSIGNED_CONTEXT((#5,#6,#7)) REPRESENTATION_CONTEXT('Context #1',"
+    "'3D Context with UNIT and UNCERTAINTY') )",
+    "CARTESIAN_POINT('',(0.,0.,0.))",
+    "DIRECTION('',(0.,0.,1.))",
+    "DIRECTION('',(1.,0.,0.))",
+    "AXIS2_PLACEMENT_3D('',#10,#11,#12)",
+]
+
+
+def step_string(s: str) -> str:
+    """``s`` as a STEP string literal: quotes and backslashes doubled, anything outside
+    printable ASCII as \\X2\\ hex (ISO 10303-21 7.3.3)."""
+    out = []
+    for ch in s:
+        if ch == "'":
+            out.append("''")
+        elif ch == "\\":
+            out.append("\\\\")
+        elif " " <= ch <= "~":
+            out.append(ch)
+        else:
+            out.append("\\X2\\" + "".join(f"{b:02X}" for b in ch.encode("utf-16-be")) + "\\X0\\")
+    return "'" + "".join(out) + "'"
+
+
+def _real(x: float) -> str:
+    """A STEP REAL (always a decimal point, upper-case exponent), shortest round trip."""
+    s = repr(x + 0.0)  # + 0.0: no "-0.0"
+    if "e" in s:
+        m, e = s.split("e")
+        return (m if "." in m else m + ".") + "E" + e
+    return s
+
+
+def _triples(a: np.ndarray) -> list[str]:
+    """"(x,y,z)" of every row of ``a`` (rounded to DIGITS decimals)."""
+    r = [_real(x) for x in np.round(a, DIGITS).ravel().tolist()]
+    return [f"({r[i]},{r[i + 1]},{r[i + 2]})" for i in range(0, len(r), 3)]
+
+
+def _unit_triples(a: np.ndarray) -> list[str]:
+    """"(x,y,z)" of every row of ``a`` made unit length (directions)."""
+    a = np.asarray(a, dtype=np.float64)
+    return _triples(a / np.linalg.norm(a, axis=1, keepdims=True))
+
+
+@dataclass(frozen=True)
+class BrepText:
+    """What a B-rep's entities need before they are numbered: the coordinates of its points
+    and of its distinct directions as text, the direction of every edge and the normal and
+    reference direction of every face (indices into ``directions``), each face's first
+    corner, its loops (signed edges, fabkit.fabrication.brep.Brep), and ``count``, the
+    number of entities :func:`brep_entities` writes."""
+
+    points: list[str]
+    directions: list[str]
+    edges: list[tuple[int, int, int]]  # (start, end, direction)
+    faces: list[tuple[int, int, int, list[list[int]]]]  # (normal, ref, corner, loops)
+    count: int
+
+
+def brep_text(b: Brep) -> BrepText:
+    """The B-rep ``b`` made ready to number (:class:`BrepText`); equal directions are written
+    once. Cost: O(points + edges + faces)."""
+    pts, edges = b.points, b.edges
+    dirs: dict[str, int] = {}
+
+    def index(texts: list[str]) -> list[int]:
+        return [dirs.setdefault(d, len(dirs)) for d in texts]
+
+    ed = index(_unit_triples(pts[edges[:, 1]] - pts[edges[:, 0]])) if len(edges) else []
+    normals = np.array([f[0] for f in b.faces])
+    firsts = [loops[0][0] for _, loops in b.faces]
+    corner = [int(edges[s - 1, 0] if s > 0 else edges[-s - 1, 1]) for s in firsts]
+    along = pts[edges[np.abs(firsts) - 1, 1]] - pts[edges[np.abs(firsts) - 1, 0]]
+    along *= np.sign(np.array(firsts))[:, None]
+    ref = along - np.einsum("ij,ij->i", along, normals)[:, None] * normals
+    fn, fr = index(_unit_triples(normals)), index(_unit_triples(ref))
+    faces = [(a, r, c, loops) for a, r, c, (_, loops)
+             in zip(fn, fr, corner, b.faces, strict=True)]
+    edge_rows = [(a, z, d) for (a, z), d in zip(edges.tolist(), ed, strict=True)]
+    count = (2 * len(pts) + 2 * len(dirs) + 4 * len(edges)
+             + sum(3 + 2 * len(f[3]) for f in faces) + 2)
+    return BrepText(_triples(pts), list(dirs), edge_rows, faces, count)
+
+
+def brep_entities(b: BrepText, base: int) -> tuple[str, int]:
+    """(the entity lines "#N = ...;" of ``b`` numbered from ``base``, the number of its
+    MANIFOLD_SOLID_BREP). One CARTESIAN_POINT per vertex (its VERTEX_POINT's, the lines'
+    and the planes' point), one DIRECTION and VECTOR per distinct direction, a LINE per edge,
+    a PLANE through its first corner per face. Cost: O(entities)."""
+    np_, nd = len(b.points), len(b.directions)
+    vb, db = base + np_, base + 2 * np_
+    xb = db + nd  # vectors
+    eb = xb + nd  # edge e: line, edge curve, oriented edge +, oriented edge -
+    out = [f"#{base + i} = CARTESIAN_POINT('',{c});" for i, c in enumerate(b.points)]
+    out += [f"#{vb + i} = VERTEX_POINT('',#{base + i});" for i in range(np_)]
+    out += [f"#{db + i} = DIRECTION('',{d});" for i, d in enumerate(b.directions)]
+    out += [f"#{xb + i} = VECTOR('',#{db + i},1.);" for i in range(nd)]
+    n = eb
+    for a, z, d in b.edges:
+        out += [f"#{n} = LINE('',#{base + a},#{xb + d});",
+                f"#{n + 1} = EDGE_CURVE('',#{vb + a},#{vb + z},#{n},.T.);",
+                f"#{n + 2} = ORIENTED_EDGE('',*,*,#{n + 1},.T.);",
+                f"#{n + 3} = ORIENTED_EDGE('',*,*,#{n + 1},.F.);"]
+        n += 4
+    face_ids = []
+    for normal, ref, corner, loops in b.faces:
+        out += [f"#{n} = AXIS2_PLACEMENT_3D('',#{base + corner},#{db + normal},#{db + ref});",
+                f"#{n + 1} = PLANE('',#{n});"]
+        plane = n + 1
+        n += 2
+        bounds = []
+        for j, loop in enumerate(loops):
+            refs = ",".join([f"#{eb + 4 * s - 2}" if s > 0 else f"#{eb - 4 * s - 1}"
+                             for s in loop])
+            kind = "FACE_OUTER_BOUND" if j == 0 else "FACE_BOUND"
+            out += [f"#{n} = EDGE_LOOP('',({refs}));", f"#{n + 1} = {kind}('',#{n},.T.);"]
+            bounds.append(f"#{n + 1}")
+            n += 2
+        out.append(f"#{n} = ADVANCED_FACE('',({','.join(bounds)}),#{plane},.T.);")
+        face_ids.append(f"#{n}")
+        n += 1
+    out += [f"#{n} = CLOSED_SHELL('',({','.join(face_ids)}));",
+            f"#{n + 1} = MANIFOLD_SOLID_BREP('',#{n});"]
+    if n + 2 != base + b.count:
+        raise AssertionError("STEP entity count mismatch")  # a bug in BrepText.count
+    return "\n".join(out), n + 1
+
+
+@dataclass(frozen=True)
+class StepPart:
+    """One PRODUCT of the file: the B-rep of part ``key`` in pile ``pile`` (its colour),
+    named after the first body that uses it."""
+
+    key: object
+    pile: int
+    name: str
 
 
 class StepParts:
-    """Exact solids of one template's parts, evaluated from the builder's descriptions
-    (:meth:`PartBuilder.describe`, the same ones the meshes come from) and cached per key."""
+    """The B-reps of an assembly's distinct parts, made ready to write (:class:`BrepText`),
+    from the meshes the checks measured (``mesh(key) -> (vertices, triangles)``, e.g.
+    fabkit.export.meshes.MeshCache.get), evaluated once per key."""
 
-    def __init__(self, pb: PartBuilder) -> None:
-        self.pb = pb
-        self._cache: dict = {}
-        self._shapes: dict = {}  # OCC shapes of sub-descriptions (the slab of every panel)
+    def __init__(self, mesh: Callable) -> None:
+        self.mesh = mesh
+        self._texts: dict[str, BrepText] = {}
 
-    def get(self, key) -> Solid:
-        if key not in self._cache:
-            self._cache[key] = to_solid(self.pb.describe(key), self._shapes)
-        return self._cache[key]
+    @classmethod
+    def of(cls, asm: Assembly) -> StepParts:
+        """The B-reps of ``asm``'s parts, from the meshes its other writers use."""
+        from fabkit.export.meshes import assembly_meshes
+
+        return cls(assembly_meshes(asm).get)
+
+    def get(self, key) -> BrepText:
+        k = repr(key)
+        if k not in self._texts:
+            self._texts[k] = brep_text(brep_from_mesh(*self.mesh(key)))
+        return self._texts[k]
+
+    def prepare(self, keys: Sequence, workers: int = 1,
+                on_part: Callable[[int], None] | None = None) -> None:
+        """:meth:`get` of every key not yet made, up to ``workers`` at once in forked
+        processes (fabkit.parallel); ``on_part(1)`` as each is done."""
+        from fabkit.parallel import ordered_map
+
+        todo = list({repr(k): k for k in keys if repr(k) not in self._texts}.values())
+        got = ordered_map(_prepare_one, todo, workers=workers, shared=self, fork=True,
+                          on_result=(lambda _r: on_part(1)) if on_part else None)
+        self._texts.update(zip((repr(k) for k in todo), got, strict=True))
 
 
-def step_assembly(asm: Assembly, transforms: np.ndarray, parts: StepParts,
-                  label: str) -> Compound:
-    """model -> pile-N (N from 1) -> named bodies (located copies of the cached parts), every
-    body in its pile's colour (fabkit.piles, the same as in 3MF, pictures and report)."""
-    by_pile: dict[int, list] = {}
-    for b, m in zip(asm.bodies, transforms, strict=True):
+def _prepare_one(parts: StepParts, key) -> BrepText:
+    return parts.get(key)
+
+
+def products(asm: Assembly) -> tuple[list[StepPart], list[int]]:
+    """(the file's part products in the order of their first body, the product of every
+    body): one per (part key, pile)."""
+    index: dict = {}
+    parts: list[StepPart] = []
+    of_body = []
+    for b in asm.bodies:
         pile = int(asm.piles[b.panel])
-        # located copies share their part's B-rep: the STEP file holds each distinct part once
-        # (one PRODUCT per part kind) and names every body in its assembly occurrence
-        # (NEXT_ASSEMBLY_USAGE_OCCURRENCE). Unique copies would cost ~25x file size and memory.
-        shape = parts.get(b.part).moved(location(m))
-        shape.label = b.name
-        shape.color = Color(*pile_rgb(pile))
-        by_pile.setdefault(pile, []).append(shape)
-    piles = []
-    for pile in sorted(by_pile):
-        c = Compound(children=by_pile[pile], label=f"pile-{pile_number(pile)}",
-                     color=Color(*pile_rgb(pile)))
-        piles.append(c)
-    return Compound(children=piles, label=label)
+        k = (repr(b.part), pile)
+        if k not in index:
+            index[k] = len(parts)
+            parts.append(StepPart(b.part, pile, b.name))
+        of_body.append(index[k])
+    return parts, of_body
 
 
-# a reference #N outside quoted strings (a string such as 'Context #1' is text)
-_REF = re.compile(r"'(?:[^']|'')*'|#(\d+)")
-_NAUO = re.compile(r"^(NEXT_ASSEMBLY_USAGE_OCCURRENCE\(')[^']*(')")
-# a presentation representation's styled items are a set: ('name', (items), context)
-_STYLE_SET = re.compile(r"^(MECHANICAL_DESIGN_GEOMETRIC_PRESENTATION_REPRESENTATION\('[^']*',\()"
-                        r"([^)]*)\),#(\d+)\)$")
+class _Lines:
+    """Entity lines with consecutive numbers from ``start``."""
+
+    def __init__(self, start: int) -> None:
+        self.next = start
+        self.lines: list[str] = []
+
+    def add(self, text: str) -> int:
+        n = self.next
+        self.lines.append(f"#{n} = {text};")
+        self.next += 1
+        return n
 
 
-def _refs(b: str) -> list[int]:
-    return [int(m.group(1)) for m in _REF.finditer(b) if m.group(1)]
+def _product(w: _Lines, name: str, rep: str) -> tuple[int, int]:
+    """A PRODUCT with its definition and shape representation ``rep`` (text with the
+    representation entity's items); returns (product definition, representation)."""
+    q = step_string(name)
+    prod = w.add(f"PRODUCT({q},{q},'',(#{_CTX}))")
+    w.add(f"PRODUCT_RELATED_PRODUCT_CATEGORY('part',$,(#{prod}))")
+    pdf = w.add(f"PRODUCT_DEFINITION_FORMATION('','',#{prod})")
+    pd = w.add(f"PRODUCT_DEFINITION('design','',#{pdf},#{_PD_CTX})")
+    pds = w.add(f"PRODUCT_DEFINITION_SHAPE('','',#{pd})")
+    r = w.add(rep)
+    w.add(f"SHAPE_DEFINITION_REPRESENTATION(#{pds},#{r})")
+    return pd, r
 
 
-def _sub_refs(b: str, f) -> str:
-    """``b`` with every reference #N replaced by f(N) (quoted strings untouched)."""
-    return _REF.sub(lambda m: f(int(m.group(1))) if m.group(1) else m.group(0), b)
+def _placement(w: _Lines, m: np.ndarray) -> int:
+    """AXIS2_PLACEMENT_3D of the rigid 4x4 ``m`` (origin, z axis, x axis)."""
+    if np.linalg.det(m[:3, :3]) <= 0:
+        raise ValueError("a body placement is not a proper rotation")
+    o = _triples(m[None, :3, 3])[0]
+    z, x = _unit_triples(np.stack([m[:3, 2], m[:3, 0]]))
+    p = w.add(f"CARTESIAN_POINT('',{o})")
+    dz = w.add(f"DIRECTION('',{z})")
+    dx = w.add(f"DIRECTION('',{x})")
+    return w.add(f"AXIS2_PLACEMENT_3D('',#{p},#{dz},#{dx})")
 
 
-def _dense(sigs: list) -> list[int]:
-    """Each signature's rank among the distinct signatures (a deterministic relabelling)."""
-    rank = {x: r for r, x in enumerate(sorted(set(sigs)))}
-    return [rank[x] for x in sigs]
+def _occurrence(w: _Lines, n: int, name: str, parent: tuple[int, int],
+                child: tuple[int, int], axis: int) -> None:
+    """``child`` (pd, rep) placed by ``axis`` in ``parent`` (pd, rep) as occurrence ``n``."""
+    q = step_string(name)
+    nauo = w.add(f"NEXT_ASSEMBLY_USAGE_OCCURRENCE('{n}',{q},'',#{parent[0]},#{child[0]},$)")
+    pds = w.add(f"PRODUCT_DEFINITION_SHAPE('Placement','Placement of an item',#{nauo})")
+    idt = w.add(f"ITEM_DEFINED_TRANSFORMATION('','',#{_IDENTITY},#{axis})")
+    rr = w.add(f"( REPRESENTATION_RELATIONSHIP('','',#{child[1]},#{parent[1]}) "
+               f"REPRESENTATION_RELATIONSHIP_WITH_TRANSFORMATION(#{idt}) "
+               "SHAPE_REPRESENTATION_RELATIONSHIP() )")
+    w.add(f"CONTEXT_DEPENDENT_SHAPE_REPRESENTATION(#{rr},#{pds})")
 
 
-def _refine(colour: list[int], down: list[list[int]], up: list[list[tuple[int, int]]]
-            ) -> list[int]:
-    """Colour refinement by referents and referrers until the partition is stable.
+@dataclass
+class StepText:
+    """Where the files' shared entities end: the (product definition, representation) of
+    every part product and the next free entity number."""
 
-    Only entities that share their colour with another one are re-signed in a round: a class
-    of one cannot split, and most entities are told apart by their content key already (re-
-    signing all of them made this 80 % of a STEP export). New colours are the ranks of the
-    sorted signatures, placed after every colour in use, so the result depends on the graph
-    alone, never on the input numbering. Cost: O(ambiguous entities x rounds)."""
-    colour = list(colour)
-    while True:
-        size: dict[int, int] = {}
-        for c in colour:
-            size[c] = size.get(c, 0) + 1
-        amb = [n for n, c in enumerate(colour) if size[c] > 1]
-        if not amb:
-            return colour
-        sig = {n: (colour[n], tuple(colour[c] for c in down[n]),
-                   tuple(sorted((colour[p], pos) for p, pos in up[n]))) for n in amb}
-        rank = {x: r for r, x in enumerate(sorted(set(sig.values())))}
-        if len(rank) == len({colour[n] for n in amb}):
-            return colour  # no class split: stable
-        base = max(colour) + 1
-        for n in amb:
-            colour[n] = base + rank[sig[n]]
-        colour = _dense(colour)
+    part_refs: list[tuple[int, int]]
+    next: int
 
 
-def canonical_step(text: str) -> str:
-    """The same STEP file with its entities numbered in one canonical order.
-
-    OpenCascade's writer numbers the style section (and the shape representations written
-    with it) in hash-map order, which changes from run to run, and numbers assembly
-    occurrences from a process-wide counter. Here every entity gets a content key: a hash of
-    its text with each reference replaced by the key of the entity referred to (occurrence
-    ids blanked, the styled-item sets of presentation representations sorted by key). The
-    entities are then numbered depth-first from the roots (entities nothing refers to) in key
-    order, references followed in their order in the text: a numbering that depends on the
-    graph alone, never on the input numbering, as long as no two roots and no two members of
-    one set share a key. Where some do, the keys are refined first by the keys of the
-    entities that refer to them until no two entities that differ in their place in the
-    graph share one (colour refinement, :func:`_refine`). Occurrence ids are then 1, 2, ...
-    in the new order. Equal files up to numbering give equal bytes. Cost: O(entities) (one
-    hash each), plus O(entities x rounds) when the refinement is needed."""
-    head, body, tail = _split_step(text)
-    kids, key, is_set = _content_keys(body)
-    referred = {c for cs in kids.values() for c in cs}
-    roots = [i for i in body if i not in referred]
-    order = key
-    if _has_ties(roots, [kids[i][:-1] for i in is_set], key):
-        order = _refined_keys(kids, key, is_set)
-        for i in is_set:
-            _sort_set(body, kids, i, order)
-    new = _depth_first_numbers(sorted(roots, key=order.__getitem__), kids)
-    return _render(head, body, new, tail)
+BATCH = 32  # parts per piece of text a worker makes
 
 
-def _split_step(text: str) -> tuple[str, dict[int, str], str]:
-    """(header, {entity number: its text without the trailing ';'}, the text after DATA)."""
-    head, rest = text.split("\nDATA;\n", 1)
-    data, tail = rest.split("\nENDSEC;\nEND-ISO-10303-21;", 1)
-    body: dict[int, str] = {}
-    for chunk in re.split(r"\n(?=#\d+ = )", data.strip()):
-        num, _, ent = chunk.partition(" = ")
-        body[int(num[1:])] = re.sub(r"\n\s*", "", ent).rstrip(";")
-    return head, body, tail
+def write_shared(outs: Sequence, asm: Assembly, parts: StepParts, workers: int = 1
+                 ) -> StepText:
+    """Write into every stream of ``outs`` the entities its files share: the contexts, the
+    B-rep of each part product (:func:`products`; made by :meth:`StepParts.prepare` before),
+    its PRODUCT and its colour. The parts' text is made up to ``workers`` batches at once in
+    forked processes, numbered before and written in order as it comes (never all of it in
+    memory), so the bytes do not depend on ``workers``. Cost: O(entities of the parts)."""
+    from fabkit.parallel import ordered_map
+
+    prods, _ = products(asm)
+    texts = [parts.get(p.key) for p in prods]
+    bases, n = [], len(_HEAD) + 1
+    for b in texts:
+        bases.append(n)
+        n += b.count
+    head = "\n".join(f"#{i} = {t};" for i, t in enumerate(_HEAD, start=1)) + "\n"
+    for fh in outs:
+        fh.write(head)
+    solids: list[int] = []
+    batches = [list(range(i, min(i + BATCH, len(prods)))) for i in range(0, len(prods), BATCH)]
+    group = max(1, 4 * workers)
+    for g in range(0, len(batches), group):  # a pool per group: bounded memory in flight
+        for text, sol in ordered_map(_text_batch, batches[g:g + group], workers=workers,
+                                     shared=(texts, bases), fork=True):
+            for fh in outs:
+                fh.write(text)
+            solids += sol
+    w = _Lines(n)
+    refs = []
+    for p, solid in zip(prods, solids, strict=True):
+        refs.append(_product(w, p.name, f"ADVANCED_BREP_SHAPE_REPRESENTATION('',(#{_IDENTITY},"
+                                        f"#{solid}),#{_REP_CTX})"))
+    styled = []
+    style_of: dict[int, int] = {}
+    for p, solid in zip(prods, solids, strict=True):
+        if p.pile not in style_of:
+            r, g, b = (_real(float(x)) for x in pile_rgb(p.pile))
+            c = w.add(f"COLOUR_RGB('',{r},{g},{b})")
+            fc = w.add(f"FILL_AREA_STYLE_COLOUR('',#{c})")
+            fa = w.add(f"FILL_AREA_STYLE('',(#{fc}))")
+            sf = w.add(f"SURFACE_STYLE_FILL_AREA(#{fa})")
+            ss = w.add(f"SURFACE_SIDE_STYLE('',(#{sf}))")
+            su = w.add(f"SURFACE_STYLE_USAGE(.BOTH.,#{ss})")
+            style_of[p.pile] = w.add(f"PRESENTATION_STYLE_ASSIGNMENT((#{su}))")
+        styled.append(w.add(f"STYLED_ITEM('color',(#{style_of[p.pile]}),#{solid})"))
+    if styled:
+        w.add("MECHANICAL_DESIGN_GEOMETRIC_PRESENTATION_REPRESENTATION('',("
+              + ",".join(f"#{s}" for s in styled) + f"),#{_REP_CTX})")
+    tail = "\n".join(w.lines) + "\n"
+    for fh in outs:
+        fh.write(tail)
+    return StepText(refs, w.next)
 
 
-def _sort_set(body: dict[int, str], kids: dict[int, list[int]], i: int, order: dict) -> None:
-    """Put the styled items of set entity ``i`` in ``order`` (in its text and its kids)."""
-    m = _STYLE_SET.match(body[i])
-    items = sorted(kids[i][:-1], key=order.__getitem__)
-    kids[i] = [*items, kids[i][-1]]
-    body[i] = m.group(1) + ",".join(f"#{c}" for c in items) + f"),#{m.group(3)})"
+def _text_batch(shared, batch: list[int]) -> tuple[str, list[int]]:
+    texts, bases = shared
+    out, solids = [], []
+    for i in batch:
+        text, solid = brep_entities(texts[i], bases[i])
+        out.append(text)
+        solids.append(solid)
+    return "\n".join(out) + "\n", solids
 
 
-def _content_keys(body: dict[int, str]) -> tuple[dict[int, list[int]], dict[int, str], set[int]]:
-    """(references of each entity, its content key, the set entities); sorts every set's
-    members by key in ``body``. Iterative post-order: every referent keyed before its
-    referrer. Cost: one hash per entity."""
-    kids = {i: _refs(b) for i, b in body.items()}
-    is_set: set[int] = set()
-    key: dict[int, str] = {}
-    for start in body:
-        stack = [start]
-        while stack:
-            i = stack[-1]
-            if i in key:
-                stack.pop()
-                continue
-            todo = [c for c in kids[i] if c not in key]
-            if todo:
-                stack.extend(todo)
-                continue
-            stack.pop()
-            if _STYLE_SET.match(body[i]):
-                _sort_set(body, kids, i, key)
-                is_set.add(i)
-            b = _NAUO.sub(r"\1\2", body[i])
-            key[i] = hashlib.sha1(_sub_refs(b, lambda c: "@" + key[c]).encode()).hexdigest()[:20]
-    return kids, key, is_set
+def assembly_text(asm: Assembly, transforms: np.ndarray, shared: StepText,
+                  label: str) -> list[str]:
+    """The entities of one file's assembly: the model product ``label``, its piles
+    (``pile-N``, N from 1) at the origin and every body an occurrence named like the body,
+    placed by ``transforms``. Cost: O(bodies)."""
+    _, of_body = products(asm)
+    w = _Lines(shared.next)
+    by_pile: dict[int, list[int]] = {}
+    for i, b in enumerate(asm.bodies):
+        by_pile.setdefault(int(asm.piles[b.panel]), []).append(i)
+    occ = 0
+    pile_axes = {p: _placement(w, np.eye(4)) for p in sorted(by_pile)}
+    root = _product(w, label, "SHAPE_REPRESENTATION('',(" + ",".join(
+        [f"#{_IDENTITY}", *(f"#{a}" for a in pile_axes.values())]) + f"),#{_REP_CTX})")
+    for pile, members in sorted(by_pile.items()):
+        axes = [_placement(w, transforms[i]) for i in members]
+        name = f"pile-{pile_number(pile)}"
+        ref = _product(w, name, "SHAPE_REPRESENTATION('',(" + ",".join(
+            [f"#{_IDENTITY}", *(f"#{a}" for a in axes)]) + f"),#{_REP_CTX})")
+        occ += 1
+        _occurrence(w, occ, name, root, ref, pile_axes[pile])
+        for i, axis in zip(members, axes, strict=True):
+            occ += 1
+            _occurrence(w, occ, asm.bodies[i].name, ref, shared.part_refs[of_body[i]], axis)
+    return w.lines
 
 
-def _has_ties(roots: list[int], sets: list[list[int]], key: dict[int, str]) -> bool:
-    """Whether two roots, or two members of one set, share a key (their order would then
-    depend on the input numbering)."""
-    return any(len({key[i] for i in group}) < len(group) for group in (roots, *sets))
+def _header(label: str) -> str:
+    return ("ISO-10303-21;\nHEADER;\nFILE_DESCRIPTION(('fabkit model'),'2;1');\n"
+            f"FILE_NAME({step_string(label)},'{TIMESTAMP}',(''),(''),'fabkit','fabkit','');\n"
+            "FILE_SCHEMA(('AUTOMOTIVE_DESIGN { 1 0 10303 214 1 1 1 1 }'));\nENDSEC;\nDATA;\n")
 
 
-def _refined_keys(kids: dict[int, list[int]], key: dict[int, str],
-                  is_set: set[int]) -> dict[int, int]:
-    """The content keys refined by the graph around each entity, as {entity: colour}.
-
-    Two sweeps first: top-down, an entity's context key hashes its content key with the
-    context keys (and reference positions) of its referrers; bottom-up, that with the new
-    keys of its referents (a set's as a set). Colour refinement (:func:`_refine`) from those
-    then has little left to split. ``key`` is in post-order (referents first). Cost: two
-    hashes per entity plus the refinement of the entities still tied."""
-    ids = list(key)
-    index = {i: n for n, i in enumerate(ids)}
-    down = [[index[c] for c in kids[i]] for i in ids]
-    up: list[list[tuple[int, int]]] = [[] for _ in ids]
-    for n, i in enumerate(ids):
-        for pos, c in enumerate(down[n]):
-            up[c].append((n, -1 if i in is_set else pos))
-    ctx = [""] * len(ids)
-    for n in range(len(ids) - 1, -1, -1):  # referrers before referents
-        ctx[n] = _hash(key[ids[n]], sorted(f"{ctx[p]}{pos}" for p, pos in up[n]))
-    both = [""] * len(ids)
-    for n, i in enumerate(ids):  # referents before referrers
-        below = [both[c] for c in down[n]]
-        both[n] = _hash(ctx[n], sorted(below) if i in is_set else below)
-    colour = _refine(_dense(both), down, up)
-    return {i: colour[index[i]] for i in ids}
+_TAIL = "ENDSEC;\nEND-ISO-10303-21;\n"
 
 
-def _hash(head: str, parts: list[str]) -> str:
-    return hashlib.sha1((head + "|" + ",".join(parts)).encode()).hexdigest()[:20]
-
-
-def _depth_first_numbers(roots: list[int], kids: dict[int, list[int]]) -> dict[int, int]:
-    """New numbers 1, 2, ... in depth-first pre-order from ``roots`` in their order."""
-    new: dict[int, int] = {}
-    for root in roots:
-        stack = [root]
-        while stack:
-            i = stack.pop()
-            if i not in new:
-                new[i] = len(new) + 1
-                stack.extend(reversed(kids[i]))
-    return new
-
-
-def _render(head: str, body: dict[int, str], new: dict[int, int], tail: str) -> str:
-    """The file with every entity under its new number, in that order, and the occurrence
-    ids 1, 2, ... in the same order."""
-    out, occurrence = [], 0
-    for i in sorted(body, key=new.__getitem__):
-        b = _sub_refs(body[i], lambda c: f"#{new[c]}")
-        if _NAUO.match(b):
-            occurrence += 1
-            b = _NAUO.sub(rf"\g<1>{occurrence}\2", b)
-        out.append(f"#{new[i]} = {b};")
-    return head + "\nDATA;\n" + "\n".join(out) + "\nENDSEC;\nEND-ISO-10303-21;" + tail
+def write_steps(files: dict[Path, np.ndarray], asm: Assembly, parts: StepParts, label: str,
+                workers: int = 1, on_part: Callable[[int], None] | None = None) -> list[int]:
+    """Write one STEP file per entry of ``files`` (path -> (B, 4, 4) transforms of the
+    bodies), all sharing the parts' text (made once and written into each,
+    :func:`write_shared`); returns the solids of each file (one per body). The bytes depend
+    on neither ``workers`` nor the run. ``on_part(1)`` as each part's B-rep is made.
+    Cost: the parts once, plus O(bodies) per file and the writes."""
+    parts.prepare([b.part for b in asm.bodies], workers=workers, on_part=on_part)
+    paths = list(files)
+    outs = [open(p, "w", encoding="ascii", newline="\n") for p in paths]  # noqa: SIM115
+    try:
+        for fh in outs:
+            fh.write(_header(label))
+        shared = write_shared(outs, asm, parts, workers=workers)
+        for fh, p in zip(outs, paths, strict=True):
+            fh.write("\n".join(assembly_text(asm, files[p], shared, label)))
+            fh.write("\n" + _TAIL)
+    finally:
+        for fh in outs:
+            fh.close()
+    return [len(asm.bodies)] * len(files)
 
 
 def write_step(path: Path, asm: Assembly, transforms: np.ndarray, parts: StepParts,
                label: str) -> int:
-    """Write the assembly as STEP (AP214 via build123d, fixed timestamp, entities in canonical
-    order: byte-identical on repeat runs); returns the number of solids. Edges carry their 3D
-    lines only, no parametric curves on the faces (every face is planar; a reader computes
-    them): 2.3x fewer entities to write and number. Cost: O(faces of the distinct parts)."""
-    comp = step_assembly(asm, transforms, parts, label)
-    buf = io.BytesIO()
-    export_step(comp, buf, write_pcurves=False, timestamp="2020-01-01T00:00:00")
-    Path(path).write_text(canonical_step(buf.getvalue().decode()))
-    return len(asm.bodies)
+    """One STEP file of ``asm`` placed by ``transforms``; returns the number of solids."""
+    return write_steps({Path(path): transforms}, asm, parts, label)[0]
 
 
-def write_steps(files: dict[Path, np.ndarray], asm: Assembly, parts: StepParts, label: str,
-                workers: int = 1, on_result=None) -> list[int]:
-    """:func:`write_step` of each file (path -> transforms of the bodies), up to ``workers``
-    files at once in forked worker processes (fabkit.parallel; they inherit the evaluated
-    parts); returns the solids of each. The bytes do not depend on ``workers`` (each file is
-    numbered canonically on its own); ``on_result`` is called as each file is done. Cost: one
-    write per file, in parallel."""
-    from fabkit.parallel import ordered_map
+def step_solids(names: Sequence[str], meshes: Sequence[tuple[np.ndarray, np.ndarray]],
+                path: Path) -> None:
+    """A STEP file of loose parts (each mesh its own body at the origin, in one pile):
+    what tests and tools read back to compare a part's B-rep with its mesh."""
+    from types import SimpleNamespace
 
-    return ordered_map(_write_one, list(files), workers=workers,
-                       shared=(files, asm, parts, label), on_result=on_result, fork=True)
+    from fabkit.fabrication.assembly import Body
 
-
-def _write_one(shared, path: Path) -> int:
-    files, asm, parts, label = shared
-    return write_step(path, asm, files[path], parts, label)
+    bodies = [Body(n, "panel", i, 0, np.eye(4), n) for i, n in enumerate(names)]
+    asm = SimpleNamespace(bodies=bodies, piles=np.zeros(len(names), dtype=int))
+    lookup = dict(zip(names, meshes, strict=True))
+    write_step(path, asm, np.repeat(np.eye(4)[None], len(names), axis=0),
+               StepParts(lambda k: lookup[k]), "parts")
 
 
-__all__ = ["StepParts", "canonical_step", "step_assembly", "write_step", "write_steps"]
+__all__ = ["BrepText", "StepPart", "StepParts", "StepText", "assembly_text", "brep_entities",
+           "brep_text", "products", "step_solids", "step_string", "write_shared", "write_step",
+           "write_steps"]

@@ -1,160 +1,247 @@
-"""Evaluator 2 of the part descriptions (fabkit.fabrication.csg): exact B-rep solids.
+"""The B-rep of a part, read off its one mesh: planar faces, their loops, edges and vertices.
 
-:func:`to_solid` turns the same description that :func:`csg.to_manifold` meshes into a
-build123d / OpenCascade solid with the same planar faces (prisms stay polygons, so the STEP
-solid is the checked solid). It works on OpenCascade shapes directly: a placement is a
-location on the shared shape (no copy), a union or difference one OCC boolean with every
-operand at once, and coplanar faces are merged once, on the finished part (not after every
-boolean). Sub-descriptions met before (the panel slab of every panel kind) are evaluated once
-when a ``cache`` is given. build123d / OCP are imported only here (slow to import).
+Every part's solid is evaluated once, by manifold3d from its description
+(:func:`fabkit.fabrication.csg.to_manifold`); the checks measure that mesh and STL / 3MF carry
+it. Its B-rep (what STEP needs) is the same polyhedron with the triangles of each planar
+region merged into one face: :func:`brep_from_mesh` groups edge-adjacent coplanar triangles,
+walks each region's boundary into loops (outer loop first, then holes), and drops the
+vertices in the middle of straight edges (where only two faces meet), so a STEP solid has as
+many faces as the part has planar facets, not triangles. No second geometry kernel is
+involved: the STEP solid is the checked solid by construction (tests/test_geometry_once.py
+reads it back with OpenCascade and compares). Every face of these parts is planar (prisms,
+boxes, polygonal bores and pins), so nothing is lost. Cost: O(triangles) in numpy plus a
+Python walk over the boundary half-edges.
 """
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
-from build123d import Location, Solid
-from OCP.Bnd import Bnd_Box
-from OCP.BRepAlgoAPI import BRepAlgoAPI_Cut, BRepAlgoAPI_Fuse
-from OCP.BRepBndLib import BRepBndLib
-from OCP.BRepBuilderAPI import (
-    BRepBuilderAPI_MakeFace,
-    BRepBuilderAPI_MakePolygon,
-    BRepBuilderAPI_Transform,
-)
-from OCP.BRepPrimAPI import BRepPrimAPI_MakeBox, BRepPrimAPI_MakePrism
-from OCP.collections import List_TopoDS_Shape
-from OCP.gp import gp_Ax2, gp_Dir, gp_Pnt, gp_Trsf, gp_Vec
-from OCP.ShapeUpgrade import ShapeUpgrade_UnifySameDomain
-from OCP.TopLoc import TopLoc_Location
-from OCP.TopoDS import TopoDS_Shape
+from scipy.sparse import coo_matrix
+from scipy.sparse.csgraph import connected_components
 
-from fabkit.fabrication.csg import Box, Difference, Moved, Node, Prism, Union
+COPLANAR_COS = 1.0 - 1e-10  # triangle normals closer than this (~1.4e-5 rad) may merge
+PLANE_TOL = 1e-6  # mm: every vertex of a merged face lies this close to its plane
+LINE_TOL = 1e-6  # mm: a dropped vertex lies this close to its edge's line
+SLIVER = 1e-7  # mm: a triangle lower than this over its longest edge has no own plane
 
 
-def _trsf(m) -> gp_Trsf:
-    t = gp_Trsf()
-    a = np.asarray(m, float)[:3, :4]
-    t.SetValues(*a.ravel().tolist())
-    return t
+@dataclass(frozen=True)
+class Brep:
+    """A closed polyhedral B-rep. ``points`` (P, 3): its vertices; ``edges`` (E, 2): vertex
+    indices (start, end) of straight edges; ``faces``: per face (unit outward normal (3,),
+    loops), each loop a list of signed edge references (e + 1: edge e from start to end,
+    -(e + 1): reversed), counter-clockwise about the normal for the outer loop (the first)
+    and clockwise for holes."""
+
+    points: np.ndarray
+    edges: np.ndarray
+    faces: list[tuple[np.ndarray, list[list[int]]]]
 
 
-def location(m) -> Location:
-    """build123d Location of a rigid 4x4 (or 3x4) transform."""
-    return Location(_trsf(m))
+def _regions(v: np.ndarray, t: np.ndarray, twin_tri: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(region label of every triangle, unit normal of every triangle's region): connected
+    components of coplanar neighbours, split into single triangles where a component is not
+    flat within PLANE_TOL; a region's normal is its largest triangle's. A sliver (height
+    under SLIVER) has no reliable normal: it joins the region of a neighbour, the one across
+    its longest edge first (it lies on that edge's line)."""
+    p = v[t]  # (T, 3, 3)
+    cr = np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0])
+    area = np.linalg.norm(cr, axis=1)
+    lengths = np.linalg.norm(p[:, [1, 2, 0]] - p, axis=2)  # edge k: vertex k -> k + 1
+    sliver = area <= SLIVER * lengths.max(axis=1)
+    n = cr / np.where(area > 0, area, 1.0)[:, None]
+    nt = len(t)
+    nb = twin_tri.reshape(nt, 3)
+    a = np.repeat(np.arange(nt), 3)
+    b = twin_tri
+    ok = (a < b) & ~sliver[a] & ~sliver[b]
+    a, b = a[ok], b[ok]
+    same = np.einsum("ij,ij->i", n[a], n[b]) > COPLANAR_COS
+    g = coo_matrix((np.ones(int(same.sum())), (a[same], b[same])), shape=(nt, nt))
+    _, label = connected_components(g, directed=False)
+    label = _adopt_slivers(label, sliver, nb, lengths)
+    for attempt in range(3):
+        rn, bad = _planes(label, n, p, area)
+        if not bad.any() or attempt == 2:
+            return label, rn
+        # not flat: each of its triangles a face of its own (still exact), slivers adopted
+        split = bad[label] & ~sliver
+        label = label.copy()
+        label[split] = label.max() + 1 + np.arange(int(split.sum()))
+        label = _adopt_slivers(label, sliver, nb, lengths)
+    raise AssertionError("unreachable")
 
 
-def to_solid(node: Node, cache: dict | None = None) -> Solid:
-    """The build123d solid of ``node`` (its coplanar faces merged). ``cache`` (a dict kept by
-    the caller) holds the OCC shapes of sub-descriptions across calls. Cost: one OCC boolean
-    per Union/Difference not in the cache, one face merge."""
-    shape = _shape(node, {} if cache is None else cache)
-    unify = ShapeUpgrade_UnifySameDomain(shape, True, True, True)
-    unify.AllowInternalEdges(False)
-    unify.Build()
-    solid = Solid.cast(unify.Shape())
-    solids = solid.solids()
-    return solids[0] if len(solids) == 1 else solid
+def _planes(label: np.ndarray, n: np.ndarray, p: np.ndarray, area: np.ndarray
+            ) -> tuple[np.ndarray, np.ndarray]:
+    """(normal of every triangle's region: its largest triangle's, per region whether a
+    vertex of it lies farther than PLANE_TOL from that plane)."""
+    order = np.lexsort((-area, label))
+    first = order[np.r_[True, label[order][1:] != label[order][:-1]]]
+    ref = np.zeros(label.max() + 1, dtype=np.int64)
+    ref[label[first]] = first
+    rn, rp = n[ref[label]], p[ref[label], 0]
+    dist = np.abs(np.einsum("tj,tkj->tk", rn, p - rp[:, None])).max(axis=1)
+    bad = np.zeros(label.max() + 1, bool)
+    bad[label[dist > PLANE_TOL]] = True
+    return rn, bad
 
 
-def _shape(node: Node, cache: dict) -> TopoDS_Shape:
-    got = cache.get(node)
-    if got is None:
-        got = _evaluate(node, cache)
-        cache[node] = got
-    return got
+def _adopt_slivers(label: np.ndarray, sliver: np.ndarray, nb: np.ndarray,
+                   lengths: np.ndarray) -> np.ndarray:
+    """``label`` with every sliver given the label of a neighbour that is not a sliver (or
+    already adopted), tried longest edge first; -1 marks labels still to give."""
+    label = label.copy()
+    todo = np.flatnonzero(sliver)
+    label[todo] = -1
+    pref = np.argsort(-lengths, axis=1)
+    while len(todo):
+        before = len(todo)
+        for i in todo.tolist():
+            for k in pref[i].tolist():
+                if label[nb[i, k]] >= 0:
+                    label[i] = label[nb[i, k]]
+                    break
+        todo = todo[label[todo] < 0]
+        if len(todo) == before:
+            raise ValueError("mesh is all slivers: no face to put them in")
+    return label
 
 
-def _evaluate(node: Node, cache: dict) -> TopoDS_Shape:
-    """The OCC shape of one node from its children's (a box, a prism, a placement, or one
-    boolean)."""
-    if isinstance(node, Box):
-        return BRepPrimAPI_MakeBox(gp_Pnt(*node.lo), gp_Pnt(*node.hi)).Shape()
-    if isinstance(node, Prism):
-        poly = BRepBuilderAPI_MakePolygon()
-        for u, v in node.outline:
-            poly.Add(gp_Pnt(u, v, node.z0))
-        poly.Close()
-        face = BRepBuilderAPI_MakeFace(poly.Wire(), True).Face()
-        return BRepPrimAPI_MakePrism(face, gp_Vec(0.0, 0.0, node.z1 - node.z0)).Shape()
-    if isinstance(node, Moved):
-        return _moved(_shape(node.node, cache), np.reshape(node.matrix, (3, 4)).copy())
-    if isinstance(node, Union):
-        first, *rest = [_shape(p, cache) for p in node.parts]
-        return _boolean(BRepAlgoAPI_Fuse(), first, rest)
-    if isinstance(node, Difference):
-        if isinstance(node.base, Union):
-            split = _by_placement(node, cache)
-            if split is not None:
-                first, *rest = split
-                return _boolean(BRepAlgoAPI_Fuse(), first, rest)
-        cuts = [_shape(c, cache) for c in node.cuts]
-        return _boolean(BRepAlgoAPI_Cut(), _shape(node.base, cache), cuts)
-    raise TypeError(f"not a CSG node: {type(node).__name__}")
-
-
-def _by_placement(node: Difference, cache: dict) -> list[TopoDS_Shape] | None:
-    """(P_1 u ... u P_n) - C as pieces to fuse, grouped by placement: the parts and cuts
-    placed by one matrix M (a hinged side's knuckles, tabs and bore) become one piece
-    M (parts - cuts), evaluated in the local frame, so equal sides of different panel kinds
-    are evaluated once (cache); parts placed otherwise (the slab) stay as they are. Exact
-    when no cut meets a part of another group (a difference distributes over a union),
-    checked on bounding boxes; None (evaluate as written) otherwise."""
-    groups: dict = {}
-    for p in node.base.parts:
-        groups.setdefault(p.matrix if isinstance(p, Moved) else None, ([], []))[0].append(p)
-    for c in node.cuts:
-        if not isinstance(c, Moved) or c.matrix not in groups:
-            return None
-        groups[c.matrix][1].append(c)
-    boxes = {m: [_bbox(_shape(c, cache)) for c in cuts] for m, (_, cuts) in groups.items()}
-    for m, (parts, _) in groups.items():
-        for p in parts:
-            box = _bbox(_shape(p, cache))
-            if any(not box.IsOut(b) for h, bs in boxes.items() if h != m for b in bs):
-                return None
-    pieces = []
-    for m, (parts, cuts) in groups.items():
-        if m is None or not cuts:
-            pieces += [_shape(p, cache) for p in parts]
+def brep_from_mesh(v: np.ndarray, t: np.ndarray) -> Brep:
+    """The B-rep of the closed, oriented triangle mesh (vertices ``v`` (V, 3), triangles ``t``
+    (T, 3), counter-clockwise seen from outside, every edge shared by exactly two triangles;
+    manifold3d's meshes are). Faces are in the order of their first triangle, loops and edges
+    in the order met: deterministic for a given mesh. Cost: O(T log T)."""
+    v = np.asarray(v, dtype=np.float64)
+    t = np.asarray(t, dtype=np.int64)
+    nv, nt = len(v), len(t)
+    tail = t.reshape(-1)  # half-edge h = 3 i + k runs t[i, k] -> t[i, (k + 1) % 3]
+    head = t[:, [1, 2, 0]].reshape(-1)
+    key = tail * nv + head
+    order = np.argsort(key)
+    pos = np.searchsorted(key[order], head * nv + tail)
+    twin = order[np.minimum(pos, len(order) - 1)]
+    if not np.array_equal(key[twin], head * nv + tail):
+        raise ValueError("mesh is not closed: an edge has no reverse")
+    label, region_normal = _regions(v, t, twin // 3)
+    _, first, label = np.unique(label, return_index=True, return_inverse=True)  # 0..R-1
+    label = label.reshape(-1)
+    hl = np.repeat(label, 3)
+    boundary = hl != hl[twin]
+    nxt_in_tri = 3 * (np.arange(3 * nt) // 3) + (np.arange(3 * nt) % 3 + 1) % 3
+    # next boundary half-edge of the same region after h: turn about h's head inside the region
+    bh = np.flatnonzero(boundary)
+    c = nxt_in_tri[bh]
+    todo = ~boundary[c]
+    while todo.any():
+        c[todo] = nxt_in_tri[twin[c[todo]]]
+        todo = ~boundary[c]
+    nxt = np.full(3 * nt, -1, dtype=np.int64)
+    nxt[bh] = c
+    # vertices kept: where other than two boundary edges meet (corners of the faces)
+    kept = np.bincount(tail[bh], minlength=nv) != 2
+    bh_l, nxt_l = bh.tolist(), nxt.tolist()
+    tail_l, head_l, twin_l = tail.tolist(), head.tolist(), twin.tolist()
+    for _ in range(3):
+        segs = _segments(bh_l, nxt_l, tail_l, head_l, kept)
+        off = _off_line(v, segs, tail_l, head_l)
+        if not len(off):
+            break
+        kept[off] = True  # a vertex off its chain's line stays a corner (near-coplanar faces)
+    seg_of = {}
+    for s, hs in enumerate(segs):
+        for h in hs:
+            seg_of[h] = s
+    points_idx = sorted({tail_l[hs[0]] for hs in segs})
+    point_no = {p: i for i, p in enumerate(points_idx)}
+    edge_of: dict[int, int] = {}
+    edges: list[tuple[int, int]] = []
+    signed: list[int] = []
+    for s, hs in enumerate(segs):
+        back = seg_of[twin_l[hs[-1]]]
+        if back in edge_of:
+            signed.append(-(edge_of[back] + 1))
             continue
-        local = Difference(Union(tuple(p.node for p in parts)), tuple(c.node for c in cuts))
-        pieces.append(_shape(Moved(local, m), cache))
-    return pieces
+        edge_of[s] = len(edges)
+        edges.append((point_no[tail_l[hs[0]]], point_no[head_l[hs[-1]]]))
+        signed.append(len(edges))
+    # loops: segments chained by nxt; faces: regions, loops grouped, outer (largest area) first
+    start_seg = {hs[0]: s for s, hs in enumerate(segs)}
+    seen = [False] * len(segs)
+    hl_l = hl.tolist()
+    by_region: dict[int, list[list[int]]] = {}
+    for s0 in range(len(segs)):
+        if seen[s0]:
+            continue
+        loop, s = [], s0
+        while not seen[s]:
+            seen[s] = True
+            loop.append(s)
+            s = start_seg[nxt_l[segs[s][-1]]]
+        by_region.setdefault(hl_l[segs[s0][0]], []).append(loop)
+    faces = []
+    for lab in sorted(by_region, key=lambda r: first[r]):
+        loops = by_region[lab]
+        normal = region_normal[first[lab]]
+        if len(loops) > 1:
+            areas = [_loop_area(v[[tail_l[segs[s][0]] for s in lp]], normal) for lp in loops]
+            loops = [loops[i] for i in sorted(range(len(loops)), key=lambda i: -areas[i])]
+        faces.append((normal, [[signed[s] for s in lp] for lp in loops]))
+    return Brep(v[points_idx], np.asarray(edges, dtype=np.int64).reshape(-1, 2), faces)
 
 
-def _bbox(shape: TopoDS_Shape) -> Bnd_Box:
-    box = Bnd_Box()
-    BRepBndLib.Add_s(shape, box)  # enlarged by the shape's tolerance: errs towards meeting
-    return box
+def _segments(bh: list[int], nxt: list[int], tail: list[int], head: list[int],
+              kept: np.ndarray) -> list[list[int]]:
+    """The boundary cut at kept vertices: the half-edges of every straight segment, in the
+    order of their first half-edge; a loop with no kept vertex gets all its vertices kept
+    first."""
+    keep = kept.tolist()
+    out = []
+    covered = 0
+    for h0 in bh:
+        if not keep[tail[h0]]:
+            continue
+        hs, h = [h0], h0
+        while not keep[head[h]]:
+            h = nxt[h]
+            hs.append(h)
+        covered += len(hs)
+        out.append(hs)
+    if covered < len(bh):  # closed chains without a corner: every vertex becomes one
+        inside = {h for hs in out for h in hs}
+        kept[[tail[h] for h in bh if h not in inside]] = True
+        return _segments(bh, nxt, tail, head, kept)
+    return out
 
 
-def _moved(shape: TopoDS_Shape, m: np.ndarray) -> TopoDS_Shape:
-    """``shape`` placed by the rigid 3x4 ``m``: a location on the same shape when ``m`` is a
-    proper rotation; a mirror (OCC locations must be proper) is first applied as a copy in
-    the local z = 0 plane, then placed by the proper m diag(1, 1, -1)."""
-    if np.linalg.det(m[:, :3]) < 0:
-        mirror = gp_Trsf()
-        mirror.SetMirror(gp_Ax2(gp_Pnt(0, 0, 0), gp_Dir(0, 0, 1)))
-        shape = BRepBuilderAPI_Transform(shape, mirror, True).Shape()
-        m[:, 2] = -m[:, 2]
-    return shape.Moved(TopLoc_Location(_trsf(m)))
+def _off_line(v: np.ndarray, segs: list[list[int]], tail: list[int], head: list[int]
+              ) -> np.ndarray:
+    """Inner vertices (heads of all but a segment's last half-edge) farther than LINE_TOL
+    from the line through their segment's ends."""
+    inner, ends = [], []
+    for hs in segs:
+        if len(hs) > 1:
+            a, z = tail[hs[0]], head[hs[-1]]
+            for h in hs[:-1]:
+                inner.append(head[h])
+                ends.append((a, z))
+    if not inner:
+        return np.zeros(0, dtype=np.int64)
+    e = np.asarray(ends)
+    a, d = v[e[:, 0]], v[e[:, 1]] - v[e[:, 0]]
+    d /= np.linalg.norm(d, axis=1, keepdims=True)
+    r = v[inner] - a
+    dist = np.linalg.norm(r - np.einsum("ij,ij->i", r, d)[:, None] * d, axis=1)
+    return np.asarray(inner)[dist > LINE_TOL]
 
 
-def _boolean(op, base: TopoDS_Shape, tools: list[TopoDS_Shape]) -> TopoDS_Shape:
-    """``base`` fused with / cut by every one of ``tools`` in one OCC boolean."""
-    if not tools:
-        return base
-    args, tls = List_TopoDS_Shape(), List_TopoDS_Shape()
-    args.Append(base)
-    for t in tools:
-        tls.Append(t)
-    op.SetArguments(args)
-    op.SetTools(tls)
-    op.SetRunParallel(True)
-    op.Build()
-    if not op.IsDone():
-        raise RuntimeError("OpenCascade boolean failed")
-    return op.Shape()
+def _loop_area(p: np.ndarray, normal: np.ndarray) -> float:
+    """Signed area of the polygon ``p`` (its corners in order) about ``normal`` (positive:
+    counter-clockwise)."""
+    return 0.5 * float(np.dot(np.cross(p, np.roll(p, -1, axis=0)).sum(0), normal))
 
 
-__all__ = ["location", "to_solid"]
+__all__ = ["Brep", "brep_from_mesh"]

@@ -2,10 +2,10 @@
 
 Every part kind (panel kinds, the hinge's bodies, coupon bodies) is described ONCE as a tree of
 frozen dataclasses -- boxes, prisms (a polygon extruded along its local z), rigid placements,
-unions and differences. Two small evaluators turn a description into a solid:
-:func:`to_manifold` (manifold3d meshes: checks, STL, 3MF) here, and
-:func:`fabkit.fabrication.brep.to_solid` (build123d B-rep: STEP). Both evaluate the same
-polygons, so the STEP solid and the checked mesh are the same solid (compared in
+unions and differences. One evaluator turns a description into a solid: :func:`to_manifold`
+(manifold3d meshes: checks, STL, 3MF); the STEP B-rep is read off that mesh
+(:func:`fabkit.fabrication.brep.brep_from_mesh`: its planar regions as faces), so the STEP
+solid and the checked mesh are the same solid (read back and compared in
 tests/test_geometry_once.py); writers only serialise.
 
 Descriptions are hashable (frozen, tuples only), so they are also the natural cache key.

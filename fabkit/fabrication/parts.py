@@ -1,8 +1,8 @@
 """Solid parts: lightened panels with hooks and knuckles, and the one pin part of every hinge.
 
-Every part kind is described once (:mod:`fabkit.fabrication.csg`) in its own local frame; the
-manifold3d mesh (checks, STL, 3MF) and the build123d solid (STEP) are both evaluated from that
-description, built once per distinct kind and placed by rigid transforms
+Every part kind is described once (:mod:`fabkit.fabrication.csg`) in its own local frame; its
+manifold3d mesh (checks, STL, 3MF; the STEP B-rep is read off it, fabkit.fabrication.brep) is
+evaluated from that description once per distinct kind and placed by rigid transforms
 (kinematics.stacked_frame / unfold_frames).
 
 Panel local frame (kinematics): vertex 0 at the origin, vertex 1 at (s, 0, 0), vertex 3 at
