@@ -217,8 +217,19 @@ def seven_segment(text: str, height: float, stroke: float, origin: tuple[float, 
 
 
 # --- evaluator 1: manifold3d ---------------------------------------------------------------
-def to_manifold(node: Node) -> Manifold:
-    """The manifold3d solid of ``node``. Cost: one batched boolean per Union/Difference."""
+def to_manifold(node: Node, cache: dict | None = None) -> Manifold:
+    """The manifold3d solid of ``node``. Cost: one batched boolean per Union/Difference; with
+    a ``cache`` (description -> solid, kept by the caller) a Union or Difference met before
+    is not evaluated again (descriptions are hashable: equal trees, one solid)."""
+    if cache is not None and isinstance(node, (Union, Difference)):
+        got = cache.get(node)
+        if got is None:
+            got = cache[node] = _evaluate(node, cache)
+        return got
+    return _evaluate(node, cache)
+
+
+def _evaluate(node: Node, cache: dict | None) -> Manifold:
     if isinstance(node, Box):
         lo, hi = np.asarray(node.lo), np.asarray(node.hi)
         return Manifold.cube(tuple((hi - lo).tolist())).translate(tuple(lo.tolist()))
@@ -227,12 +238,12 @@ def to_manifold(node: Node) -> Manifold:
         return Manifold.extrude(cs, node.z1 - node.z0).translate((0.0, 0.0, node.z0))
     if isinstance(node, Moved):
         m = np.asarray(node.matrix, dtype=float).reshape(3, 4)
-        return to_manifold(node.node).transform(np.ascontiguousarray(m))
+        return to_manifold(node.node, cache).transform(np.ascontiguousarray(m))
     if isinstance(node, Union):
-        return Manifold.batch_boolean([to_manifold(p) for p in node.parts], OpType.Add)
+        return Manifold.batch_boolean([to_manifold(p, cache) for p in node.parts], OpType.Add)
     if isinstance(node, Difference):
-        cut = Manifold.batch_boolean([to_manifold(c) for c in node.cuts], OpType.Add)
-        return to_manifold(node.base) - cut
+        cut = Manifold.batch_boolean([to_manifold(c, cache) for c in node.cuts], OpType.Add)
+        return to_manifold(node.base, cache) - cut
     raise TypeError(f"not a CSG node: {type(node).__name__}")
 
 

@@ -161,6 +161,7 @@ class PartBuilder:
         self.nseg = tpl.segments
         self._nodes: dict = {}
         self._meshes: dict = {}
+        self._evaluated: dict = {}  # sub-descriptions' solids (the unnumbered panel of a kind)
 
     # --- labels ---------------------------------------------------------------------------
     def tab_reach(self) -> float:
@@ -417,14 +418,14 @@ class PartBuilder:
 
     def panel_node(self, kind: PanelKind) -> Node:
         """Description of the panel body of ``kind``: slab or frame, hooks, knuckles, bores,
-        and the debossed number when ``kind`` ends with a :class:`Label`."""
+        and the debossed number when ``kind`` ends with a :class:`Label` -- cut last, from
+        the same panel without it, so that every numbered panel of one kind shares that
+        panel's evaluation (:meth:`part`: one small boolean per number)."""
         label = kind[4] if len(kind) > 4 else None
         pad, glyphs = self.label_nodes(label) if label is not None else (None, None)
         bosses = tuple(b for a, spec in enumerate(kind[:4]) if isinstance(spec, Socket)
                        for b in (self.socket_boss(a),) if b is not None)
         adds, bores = [self.slab(pad, bosses)], []
-        if glyphs is not None:
-            bores.append(glyphs)
         for side, spec in enumerate(kind[:4]):
             if spec is None:
                 continue
@@ -434,7 +435,8 @@ class PartBuilder:
             a, b = self.side_parts(side, spec)
             adds += a
             bores += b
-        return csg.difference(csg.union(*adds), *bores)
+        body = csg.difference(csg.union(*adds), *bores)
+        return body if glyphs is None else csg.difference(body, glyphs)
 
     def pin_range(self) -> tuple[float, float]:
         """The pin's span along the canonical axis: c_a short of both closed bore ends."""
@@ -474,7 +476,7 @@ class PartBuilder:
         """The manifold3d mesh of part ``key`` (evaluated from :meth:`describe`), cached."""
         got = self._meshes.get(key)
         if got is None:
-            got = csg.to_manifold(self.describe(key))
+            got = csg.to_manifold(self.describe(key), self._evaluated)
             self._meshes[key] = got
         return got
 
