@@ -217,6 +217,9 @@ def check_hinges(asm: Assembly, progress: Progress = SILENT) -> CheckResult:
     search = 2 * max(tp.radial_clearance, tp.axial_clearance) + 1.0
     floor = float(tp.get("process.min_clearance"))
     need_r, need_a = max(tp.radial_clearance, floor), max(tp.axial_clearance, floor)
+    # how far inside a panel's edge anything measured here can lie: the hinge zone (the
+    # axis lies e outside the edge, the tabs reach in) plus the search distance, and 1 mm
+    reach = max(tp.knuckle_radius + 0.01 - tp.offset, asm.builder.tab_reach()) + search + 1.0
     with progress.step("hinge clearance", total=len(asm.axes)) as advance:
         for h, ax in enumerate(asm.axes):
             thinge = frames[h]
@@ -226,12 +229,16 @@ def check_hinges(asm: Assembly, progress: Progress = SILENT) -> CheckResult:
             po, pi = asm.bodies[outer], asm.bodies[inner]
             rel_o = np.linalg.solve(thinge, tr[outer])
             rel_i = np.linalg.solve(thinge, tr[inner])
-            key = (repr(po.part), repr(pi.part),
+            # a panel's number lies far inside its edges: measured without it, hinges of one
+            # kind and configuration are measured once (every numbered panel is its own part)
+            ko, so = asm.builder.unnumbered(po.part, reach)
+            ki, si = asm.builder.unnumbered(pi.part, reach)
+            key = (repr(ko), repr(ki),
                    tuple(np.round(rel_o[:3], 6).ravel()), tuple(np.round(rel_i[:3], 6).ravel()))
             got = cache.get(key)
             if got is None:
-                mo = asm.part(po).transform(np.ascontiguousarray(rel_o[:3, :4]))
-                mi = asm.part(pi).transform(np.ascontiguousarray(rel_i[:3, :4]))
+                mo = so.transform(np.ascontiguousarray(rel_o[:3, :4]))
+                mi = si.transform(np.ascontiguousarray(rel_i[:3, :4]))
                 r = shaft.min_gap(mo, search)
                 a_caps = caps.min_gap(mo, search)
                 a_kn = (mo ^ zone).min_gap((mi ^ zone) - core, search)

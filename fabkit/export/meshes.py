@@ -15,6 +15,7 @@ import numpy as np
 from manifold3d import Manifold
 
 _ZIP_TIME = (2020, 1, 1, 0, 0, 0)
+ZIP_LEVEL = 1
 
 
 def part_mesh(m: Manifold) -> tuple[np.ndarray, np.ndarray]:
@@ -27,12 +28,19 @@ def part_mesh(m: Manifold) -> tuple[np.ndarray, np.ndarray]:
 
 
 def is_closed(tris: np.ndarray) -> bool:
-    """True when every directed edge has its reverse exactly once (closed, oriented, manifold)."""
+    """True when every directed edge has its reverse exactly once (closed, oriented, manifold).
+    Cost: O(T log T) in numpy."""
+    tris = np.asarray(tris, dtype=np.int64)
+    if not len(tris):
+        return True
     e = np.concatenate([tris[:, [0, 1]], tris[:, [1, 2]], tris[:, [2, 0]]])
-    fwd = {tuple(x) for x in e.tolist()}
-    if len(fwd) != len(e):
-        return False
-    return all((b, a) in fwd for a, b in fwd)
+    n = int(e.max()) + 1
+    fwd = np.sort(e[:, 0] * n + e[:, 1])
+    if (fwd[1:] == fwd[:-1]).any():
+        return False  # a directed edge twice
+    back = e[:, 1] * n + e[:, 0]
+    pos = np.minimum(np.searchsorted(fwd, back), len(fwd) - 1)
+    return bool((fwd[pos] == back).all())
 
 
 class MeshCache:
@@ -178,7 +186,8 @@ def write_3mf(path: Path, names: Sequence[str], keys: Sequence, transforms: np.n
                            ("3D/3dmodel.model", model), (SLIC3R_CONFIG, config)):
             info = zipfile.ZipInfo(name, date_time=_ZIP_TIME)
             info.compress_type = zipfile.ZIP_DEFLATED
-            z.writestr(info, data)
+            # level 1: the mesh text deflates 4x faster than at the default 6, ~20 % larger
+            z.writestr(info, data, compresslevel=ZIP_LEVEL)
     return len(volumes)
 
 

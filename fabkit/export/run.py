@@ -18,6 +18,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from fabkit.export.folder import MARKER, atomic_output_dir, write_json
 from fabkit.fabrication.assembly import Assembly
 from fabkit.piles import pile_hex
@@ -72,9 +74,10 @@ def write_meshes(build, out: Path, opts: ExportOptions) -> dict:
         for state, tr in states:
             written[f"{state}.stl"] = write_stl(out / f"{state}.stl", keys, tr, cache)
             advance(1)
-            bad = [k for k, (_, t) in cache.meshes.items() if not is_closed(t)]
-            if bad:
-                raise RuntimeError(f"part mesh not closed: {bad[0]}")
+            if state == "stacked":  # every part once (both states place the same meshes)
+                bad = [k for k, (_, t) in cache.meshes.items() if not is_closed(t)]
+                if bad:
+                    raise RuntimeError(f"part mesh not closed: {bad[0]}")
             written[f"{state}.3mf"] = write_3mf(out / f"{state}.3mf", names, keys, tr, cache,
                                                 colours)
             advance(1)
@@ -156,24 +159,55 @@ def write_checks_json(build, out: Path, _opts: ExportOptions) -> dict:
     return {"checks.json": len(build.checks.results)}
 
 
+class _Placed:
+    """A part's mesh placed as one body, with what report.render_solids reads of a trimesh
+    (vertices, faces, face_normals, bounding_box): the part's unit normals are computed once
+    and turned per body, so 2000 bodies cost no trimesh objects (issue 9.6)."""
+
+    _BOX = np.array([[0, 2, 1], [1, 2, 3], [4, 5, 6], [5, 7, 6], [0, 1, 4], [1, 5, 4],
+                     [2, 6, 3], [3, 6, 7], [0, 4, 2], [2, 4, 6], [1, 3, 5], [3, 7, 5]])
+
+    def __init__(self, vertices: np.ndarray, faces: np.ndarray, face_normals: np.ndarray):
+        self.vertices, self.faces, self.face_normals = vertices, faces, face_normals
+
+    @property
+    def bounding_box(self) -> _Placed:
+        lo, hi = self.vertices.min(axis=0), self.vertices.max(axis=0)
+        corners = np.array([[(hi if k >> a & 1 else lo)[a] for a in range(3)] for k in range(8)])
+        tri = corners[self._BOX]
+        n = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+        out = np.sign(np.einsum("ij,ij->i", n, tri.mean(axis=1) - (lo + hi) / 2))
+        n = n * out[:, None] / np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-300)
+        return _Placed(corners, self._BOX, n)
+
+
+def _unit_normals(v: np.ndarray, t: np.ndarray) -> np.ndarray:
+    n = np.cross(v[t[:, 1]] - v[t[:, 0]], v[t[:, 2]] - v[t[:, 0]])
+    ln = np.linalg.norm(n, axis=1, keepdims=True)
+    return np.divide(n, ln, out=np.zeros_like(n), where=ln > 0)
+
+
 def write_solid_pictures(build, out: Path, opts: ExportOptions) -> dict:
     """solids-stacked.png and solids-folded.png (when ``opts.report``), coloured by pile."""
     if not opts.report:
         return {}
-    import trimesh
-
     from fabkit.piles import pile_rgb
     from fabkit.report import render_solids
 
     asm = build.assembly
     cache = _cache(asm)
     keys = [b.part for b in asm.bodies]
+    normals: dict = {}
 
     def meshes(transforms):
         out_meshes = []
         for key, m in zip(keys, transforms, strict=True):
             v, tri = cache.get(key)
-            out_meshes.append(trimesh.Trimesh(v @ m[:3, :3].T + m[:3, 3], tri, process=False))
+            k = repr(key)
+            if k not in normals:
+                normals[k] = _unit_normals(v, tri)
+            r = m[:3, :3]
+            out_meshes.append(_Placed(v @ r.T + m[:3, 3], tri, normals[k] @ r.T))
         return out_meshes
 
     colours = [pile_rgb(int(asm.piles[b.panel])) for b in asm.bodies]

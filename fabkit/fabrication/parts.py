@@ -162,6 +162,7 @@ class PartBuilder:
         self._nodes: dict = {}
         self._meshes: dict = {}
         self._evaluated: dict = {}  # sub-descriptions' solids (the unnumbered panel of a kind)
+        self._bodies: dict = {}  # (sides, pad) -> the panel's description without its number
 
     # --- labels ---------------------------------------------------------------------------
     def tab_reach(self) -> float:
@@ -423,20 +424,40 @@ class PartBuilder:
         panel's evaluation (:meth:`part`: one small boolean per number)."""
         label = kind[4] if len(kind) > 4 else None
         pad, glyphs = self.label_nodes(label) if label is not None else (None, None)
-        bosses = tuple(b for a, spec in enumerate(kind[:4]) if isinstance(spec, Socket)
-                       for b in (self.socket_boss(a),) if b is not None)
-        adds, bores = [self.slab(pad, bosses)], []
-        for side, spec in enumerate(kind[:4]):
-            if spec is None:
-                continue
-            if isinstance(spec, Socket):
-                bores.append(self.socket_node(side))
-                continue
-            a, b = self.side_parts(side, spec)
-            adds += a
-            bores += b
-        body = csg.difference(csg.union(*adds), *bores)
+        body = self._bodies.get((kind[:4], pad))
+        if body is None:  # described once per kind (and pad), shared by its numbered panels
+            bosses = tuple(b for a, spec in enumerate(kind[:4]) if isinstance(spec, Socket)
+                           for b in (self.socket_boss(a),) if b is not None)
+            adds, bores = [self.slab(pad, bosses)], []
+            for side, spec in enumerate(kind[:4]):
+                if spec is None:
+                    continue
+                if isinstance(spec, Socket):
+                    bores.append(self.socket_node(side))
+                    continue
+                a, b = self.side_parts(side, spec)
+                adds += a
+                bores += b
+            body = self._bodies[kind[:4], pad] = csg.difference(csg.union(*adds), *bores)
         return body if glyphs is None else csg.difference(body, glyphs)
+
+    def unnumbered(self, key, reach: float) -> tuple:
+        """(a key, the solid) of part ``key`` without its number when the number (glyphs
+        and pad) lies farther than ``reach`` mm inside every edge of the panel, so that
+        anything measured within ``reach`` of the edges (the hinges) is the same on it;
+        otherwise ``key`` and its own solid. Panels of one kind then share one solid.
+        Cost: the kind's solid once."""
+        if not isinstance(key, tuple) or len(key) <= 4 or not isinstance(key[4], Label):
+            return key, self.part(key)
+        lay, s = self.label_layout(key[4].digits), self.s
+        x0, y0 = lay.origin
+        margin = min(x0, y0, s - x0 - lay.width, s - y0 - lay.height)
+        if lay.pad > 0:
+            margin = min(margin, (s - lay.pad) / 2)
+        if margin <= reach:
+            return key, self.part(key)
+        node = self.describe(key)  # Difference(the panel without its number, glyphs)
+        return ("unnumbered", key[:4]), csg.to_manifold(node.base, self._evaluated)
 
     def pin_range(self) -> tuple[float, float]:
         """The pin's span along the canonical axis: c_a short of both closed bore ends."""
