@@ -1,15 +1,21 @@
-"""STEP export benchmark: the two STEP files of a build, timed alone -> a block of
-docs/fabrication-benchmarks.md (between ``<!-- step-bench start -->`` and ``end``).
+"""Build-speed benchmark (issue 9.6): whole `fabkit build` runs as a user starts them, timed
+with start-up -> a block of docs/fabrication-benchmarks.md (between
+``<!-- step-bench start -->`` and ``end``).
 
-For each case: stack and build in this process (not timed), then time the STEP writer of
-the build folder (``fabkit.export.run.write_step_files``: the parts' B-reps, stacked.step and
-folded.step) and report wall seconds, CPU seconds of this process and of its worker
-processes, entities, bytes and solids of stacked.step. ``--label`` names the code measured
-(run it once on the old code with ``PYTHONPATH`` pointing there for a before/after table;
-rows accumulate in ``--rows`` as JSON; ``--cases ""`` only writes the table of the rows).
+Each case is one `fabkit build MODEL --piles K [--inexact] [--no-step] --out TMP` in a fresh
+process under ``/usr/bin/time -v`` (wall seconds with start-up, user + system CPU seconds of
+the process and its workers, peak resident memory), plus the build's own split from run.json
+(stack, build, plan, checks, export) and the size of stacked.step. The machine's load
+average is recorded before and after each run: it is shared, so wall seconds taken under load
+are upper bounds, and CPU seconds (which do not grow with load much) say what an idle
+2-core machine would take at best. Targets: the README build (mountain-34, 2 piles, every
+check, STEP, 3MF, STL, report, unfolding plan) under 15 s wall; ~2000 panels (table-1964,
+6 piles; it has no exact stacking, so --inexact) build + all checks + STL and 3MF under 60 s,
+with STEP under 120 s, peak memory under 4 GiB.
 
-Usage: python bench/step_bench.py [--cases mountain-34:2,table-154:5,table-1964:6:inexact]
-       [--label after] [--rows /tmp/step-rows.json] [--out docs]
+Usage: python bench/step_bench.py [--cases mountain-34:2,table-1964:6:inexact:no-step,...]
+       [--label after] [--rows /tmp/speed-rows.json] [--out docs]
+(``--cases ""`` only writes the table of the accumulated rows.)
 """
 
 from __future__ import annotations
@@ -19,49 +25,81 @@ import json
 import os
 import platform
 import re
-import resource
 import subprocess
 import sys
 import tempfile
-import time
 from pathlib import Path
 
-DEFAULT = "mountain-34:2,table-154:5,table-1964:6:inexact"
+DEFAULT = "mountain-34:2,table-1964:6:inexact:no-step,table-1964:6:inexact"
 START, END = "<!-- step-bench start -->", "<!-- step-bench end -->"
+GIB = 1024 ** 3
 
 
-def measure(model: str, k: int, exact: bool) -> dict:
-    """Stack, build, then time the STEP files of one case. Returns the row's figures."""
-    import fabkit
-    from fabkit.export.run import ExportOptions, write_step_files
+def command(model: str, k: int, flags: list[str], out: str) -> list[str]:
+    """The `fabkit build` command line of a case."""
+    argv = ["fabkit", "build", model, "--piles", str(k)]
+    if "inexact" in flags:
+        argv.append("--inexact")
+    if "no-step" in flags:
+        argv.append("--no-step")
+    return [*argv, "--out", out]
 
-    b = fabkit.build(fabkit.stack(fabkit.load(model), piles=k, seed=0, exact=exact))
-    kinds = len({repr(x.part) for x in b.assembly.bodies})
+
+def target(model: str, flags: list[str]) -> float | None:
+    """The issue's wall-seconds target of a case (None: none)."""
+    if model == "mountain-34":
+        return 15.0
+    if model == "table-1964":
+        return 60.0 if "no-step" in flags else 120.0
+    return None
+
+
+def measure(model: str, k: int, flags: list[str]) -> dict:
+    """Run one case under /usr/bin/time -v; returns the row's figures."""
     with tempfile.TemporaryDirectory() as d:
-        own, kids = time.process_time(), resource.getrusage(resource.RUSAGE_CHILDREN)
-        t0 = time.perf_counter()
-        written = write_step_files(b, Path(d), ExportOptions())
-        wall = time.perf_counter() - t0
-        kids2 = resource.getrusage(resource.RUSAGE_CHILDREN)
-        text = (Path(d) / "stacked.step").read_text()
-    return {"model": model, "piles": k, "exact": exact, "bodies": len(b.assembly.bodies),
-            "kinds": kinds, "wall": round(wall, 2), "cpu": round(time.process_time() - own, 2),
-            "workers_cpu": round(kids2.ru_utime + kids2.ru_stime - kids.ru_utime
-                                 - kids.ru_stime, 2),
-            "entities": len(re.findall(r"^#\d+ = ", text, re.M)), "bytes": len(text),
-            "solids": written["stacked.step"], "load": os.getloadavg()[0]}
+        out = str(Path(d) / "out")
+        argv = command(model, k, flags, out)
+        load0 = os.getloadavg()[0]
+        p = subprocess.run(["/usr/bin/time", "-v", sys.executable, "-m", "fabkit", *argv[1:]],
+                           capture_output=True, text=True)
+        load1 = os.getloadavg()[0]
+        err = p.stderr
+
+        def field(name: str) -> str:
+            return re.search(rf"{re.escape(name)}: (.*)", err).group(1).strip()
+
+        wall = 0.0
+        for part in field("Elapsed (wall clock) time (h:mm:ss or m:ss)").split(":"):
+            wall = wall * 60 + float(part)
+        run = json.loads((Path(out) / "run.json").read_text()) \
+            if (Path(out) / "run.json").exists() else {}
+        step = Path(out) / "stacked.step"
+        return {"model": model, "piles": k, "flags": flags, "command": " ".join(argv[:-2]),
+                "exit": p.returncode, "wall": round(wall, 2),
+                "cpu": round(float(field("User time (seconds)"))
+                             + float(field("System time (seconds)")), 2),
+                "rss_mib": round(int(field("Maximum resident set size (kbytes)")) / 1024),
+                "timings": run.get("timings", {}),
+                "step_mb": round(step.stat().st_size / 1e6, 1) if step.exists() else None,
+                "load": [round(load0, 1), round(load1, 1)], "target": target(model, flags)}
 
 
 def table(rows: list[dict]) -> str:
-    head = ("| code | model | piles | bodies | part kinds | STEP export wall s | CPU s (this "
-            "process + workers) | stacked.step entities | MB | load avg |\n"
-            "|---|---|---:|---:|---:|---:|---:|---:|---:|---:|")
+    head = ("| code | command | exit | wall s (with start-up) | CPU s (user + sys) | target s "
+            "| peak MiB | stack / build / plan / checks / export s (run.json) | stacked.step MB "
+            "| load avg before, after |\n"
+            "|---|---|---:|---:|---:|---:|---:|---|---:|---:|")
     lines = [head]
     for r in rows:
-        lines.append(f"| {r['label']} | {r['model']}{'' if r['exact'] else ' (inexact)'} | "
-                     f"{r['piles']} | {r['bodies']} | {r['kinds']} | {r['wall']:.1f} | "
-                     f"{r['cpu']:.1f} + {r['workers_cpu'] + 0.0:.1f} | {r['entities']} | "
-                     f"{r['bytes'] / 1e6:.1f} | {r['load']:.1f} |")
+        t = r["timings"]
+        split = " / ".join(f"{t[k]:.1f}" if k in t else "-"
+                           for k in ("stack", "build", "plan", "checks", "export"))
+        tgt = "-" if r["target"] is None else f"{r['target']:.0f}"
+        mb = "-" if r["step_mb"] is None else f"{r['step_mb']:.1f}"
+        rss = "-" if r.get("rss_mib") is None else str(r["rss_mib"])
+        lines.append(f"| {r['label']} | `{r['command']}` | {r['exit']} | {r['wall']:.1f} | "
+                     f"{r['cpu']:.1f} | {tgt} | {rss} | {split} | {mb} | "
+                     f"{r['load'][0]:.1f}, {r['load'][1]:.1f} |")
     return "\n".join(lines)
 
 
@@ -71,11 +109,12 @@ def main() -> int:
     ap.add_argument("--label", default="after")
     ap.add_argument("--rows", default=None, help="JSON file the rows accumulate in")
     ap.add_argument("--out", default=None, help="docs folder to write the block into")
+    ap.add_argument("--note", default="", help="text put under the table (by hand)")
     a = ap.parse_args()
     rows = json.loads(Path(a.rows).read_text()) if a.rows and Path(a.rows).exists() else []
     for case in filter(None, a.cases.split(",")):
-        model, k, *flag = case.split(":")
-        r = measure(model, int(k), exact="inexact" not in flag)
+        model, k, *flags = case.split(":")
+        r = measure(model, int(k), flags)
         r["label"] = a.label
         rows.append(r)
         print(json.dumps(r), flush=True)
@@ -84,12 +123,15 @@ def main() -> int:
     if a.out:
         commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True,
                                 text=True, cwd=Path(__file__).parent).stdout.strip()
-        block = (f"{START}\n## STEP export\n\n`python bench/step_bench.py` ({platform.machine()}, "
-                 f"{os.cpu_count()} cores, at {commit}): the STEP writer of the build folder "
-                 "alone (B-reps of the part kinds, stacked.step and folded.step), after stacking "
-                 "and building in the same process. The load average is the machine's (shared "
-                 "by several developers) when the row finished: wall seconds under load are "
-                 "upper bounds; CPU seconds are steadier.\n\n" + table(rows) + f"\n{END}")
+        block = (f"{START}\n## Build speed (issue 9.6)\n\n`python bench/step_bench.py --out docs`"
+                 f" ({platform.machine()}, {os.cpu_count()} cores, table written at {commit}): "
+                 "each row one `fabkit build` in a fresh process under `/usr/bin/time -v`, "
+                 "wall seconds with start-up, CPU seconds of the process and its workers, "
+                 "peak memory; the split is the build's own (run.json). The machine is shared "
+                 "by several developers: the load average before and after each run says how "
+                 "much of the 2 cores the run had, so wall seconds under load are upper bounds "
+                 "and CPU seconds the steadier figure.\n\n" + table(rows)
+                 + (f"\n\n{a.note}" if a.note else "") + f"\n{END}")
         doc = Path(a.out) / "fabrication-benchmarks.md"
         text = doc.read_text()
         if START in text:
