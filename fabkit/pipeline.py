@@ -632,10 +632,10 @@ def build_model(surface: QuadSurface, piles: int | str | None = None,
                              panel=panel, grid=grid, seed=seed, time_limit=time_limit,
                              progress=progress, workers=workers, exact=exact)
     over = list(overrides or [])
-    if panel is not None:
-        from fabkit.printers import edge_overrides
+    if panel is not None:  # its numbers must fit the panel too (the refusal says what does)
+        from fabkit.printers import edge_overrides, label_digits
 
-        over = edge_overrides(template, over, panel)
+        over = edge_overrides(template, over, panel, label_digits(surface.n_faces))
     result = stack(surface, 2 if piles is None else piles, seed=seed, grid=grid,
                    time_limit=time_limit, progress=progress, workers=workers, exact=exact,
                    max_height=max_height)

@@ -127,10 +127,11 @@ def grids_for(piles: int) -> list[tuple[int, int]]:
     return sorted(out, key=lambda g: (g[0] + g[1], g[0] * g[1], -g[0]))
 
 
-def with_edge(tpl_name: str, overrides: list[str], edge: float) -> Template:
+def with_edge(tpl_name: str, overrides: list[str], edge: float,
+              digits: int | None = None) -> Template:
     """The template at panel edge ``edge``, scaled down where it must be (:func:`edge_overrides`;
     validated; InputError names the field)."""
-    return load_template(tpl_name, edge_overrides(tpl_name, overrides, edge))
+    return load_template(tpl_name, edge_overrides(tpl_name, overrides, edge, digits))
 
 
 MIN_KNUCKLE_MM = 0.8
@@ -145,7 +146,13 @@ def _given(tpl_name: str, overrides: list[str]) -> set[str]:
             if raw.get(sec, {}).get(k) != v}
 
 
-def edge_overrides(tpl_name: str, overrides: list[str], edge: float) -> list[str]:
+def label_digits(n: int) -> int:
+    """Digits of the longest panel number of an n-panel build (panels 0 .. n - 1)."""
+    return len(str(max(n - 1, 0)))
+
+
+def edge_overrides(tpl_name: str, overrides: list[str], edge: float,
+                   digits: int | None = None) -> list[str]:
     """``overrides`` with ``panel.edge`` = ``edge`` and, when the template as given is refused at
     that edge, the small-panel scaling (issue 11.3): every field the user did not set that
     grows with the panel scales with it, down to the process minimums -- pin (min_pin_diameter),
@@ -156,14 +163,16 @@ def edge_overrides(tpl_name: str, overrides: list[str], edge: float) -> list[str
     edge between both corner keep-outs (Template.centred / edge_room), the pile gap goes to
     its least (e just above t + g/2), the knuckles to 3 and the knuckles' length to what fits
     (at least MIN_KNUCKLE_MM). A template that holds at the edge only centred is scaled too.
-    InputError when even that is refused, naming the smallest panel that builds.
+    ``digits``: the build's longest panel number, whose label must fit the panel too (None:
+    not checked). InputError when even that is refused, naming the smallest panel that builds
+    (with the labels of ``digits``).
     Deterministic; cost: a few template validations (a refusal: about 12 scalings more)."""
     try:
-        return _edge_overrides(tpl_name, overrides, edge)
+        return _edge_overrides(tpl_name, overrides, edge, digits)
     except InputError as exc:
         if not (math.isfinite(edge) and edge > 0):
             raise
-        least = smallest_edge(tpl_name, overrides)
+        least = smallest_edge(tpl_name, overrides, digits)
         if least <= edge:
             raise
         why = str(exc).split("; use ")[0]  # its own advice is for the unscaled hinge
@@ -172,7 +181,19 @@ def edge_overrides(tpl_name: str, overrides: list[str], edge: float) -> list[str
                          f"builds is {least:g} mm: use --panel {least:g} or more") from None
 
 
-def _edge_overrides(tpl_name: str, overrides: list[str], edge: float) -> list[str]:
+def _edge_overrides(tpl_name: str, overrides: list[str], edge: float,
+                    digits: int | None = None) -> list[str]:
+    out = _scaled_overrides(tpl_name, overrides, edge)
+    if digits:
+        tpl = load_template(tpl_name, out)
+        if tpl.labels:
+            from fabkit.fabrication.parts import PartBuilder
+
+            PartBuilder(tpl).label_layout(digits)  # InputError when the numbers do not fit
+    return out
+
+
+def _scaled_overrides(tpl_name: str, overrides: list[str], edge: float) -> list[str]:
     over = [o for o in overrides if o.partition("=")[0].strip() not in ("panel.edge", "edge")]
     over.append(f"panel.edge={edge:g}")
     try:
@@ -212,10 +233,17 @@ def _edge_overrides(tpl_name: str, overrides: list[str], edge: float) -> list[st
         put("panel.rib_width", up(max(min_wall, float(base.get("panel.rib_width")) * r)))
     t = now()
     if float(t.get("hinge.knuckle_diameter")) == 0:
-        # r_k = (t + g - c_a - 0.1) / 2 must hold r_p + c_r + wall, and the tab r_k - g/2 - 0.4
+        # r_k = (t + g - room) / 2 must hold r_p + c_r + wall, and the tab r_k - g/2 - 0.4;
+        # room between the knuckles of hinges one pitch apart: c_a + 0.1 as the derived
+        # diameter leaves, but at least g + 0.1 (the stacked check wants g between unjoined
+        # bodies; measured on sls-nylon: the derived r_k left 0.45 of the 0.5 mm at 20.5 mm)
+        room = max(t.axial_clearance + 0.1, t.gap + 0.1)
         need = max(t.bore_radius + float(t.get("hinge.wall")), min_wall + t.gap / 2 + 0.4)
-        t_min = 2 * need + t.axial_clearance + 0.1 - t.gap
-        put("panel.thickness", up(max(t_min, base.thickness * r)))
+        put("panel.thickness", up(max(2 * need + room - t.gap, base.thickness * r)))
+        if room > t.axial_clearance + 0.1 + 1e-9:
+            tt = now()
+            put("hinge.knuckle_diameter",
+                math.floor((tt.pitch - room) * 20 + 1e-6) / 20)
     t = now()
     n, ca = t.knuckles, t.axial_clearance
     half = math.floor((t.hinge_room - 2 * (t.cap_length + ca) - (n - 1) * ca) / n * 20
@@ -225,11 +253,24 @@ def _edge_overrides(tpl_name: str, overrides: list[str], edge: float) -> list[st
         # gap line then take opposite halves, the solver's slot rule, stacking/clearance.py)
         put("hinge.knuckle_length", min(half, t.knuckle_length))
         t = now()
+    if t.hinge_length > t.hinge_room + 1e-9 and "hinge.corner_keepout" not in given:
+        # the exact-stacking corner keep-out (Template.exact_corner_keepout: perpendicular
+        # axes cross e beyond the corner) frees most of the half edge; knuckles as long as fit
+        put("hinge.corner_keepout", up(t.exact_corner_keepout))
+        t = now()
+        n, ca = t.knuckles, t.axial_clearance
+        kl = math.floor((t.hinge_room - 2 * (t.cap_length + ca) - (n - 1) * ca) / n * 20
+                        + 1e-6) / 20
+        if kl >= MIN_KNUCKLE_MM:
+            put("hinge.knuckle_length", min(kl, t.knuckle_length))
+            t = now()
     if t.hinge_length > t.hinge_room + 1e-9:  # the centred layout (Template.centred)
         if float(t.get("panel.pile_gap")) == 0:
             put("panel.pile_gap", up(2 * (t.thickness + t.gap / 2) + 0.01))
         if t.knuckles > 3:
             put("hinge.knuckles", 3)
+        if "hinge.corner_keepout" in new:  # a narrower pile gap moves the crossing inwards
+            put("hinge.corner_keepout", up(now().exact_corner_keepout))
         t = now()
         n, ca = t.knuckles, t.axial_clearance
         kl = (t.edge_room - 2 * (t.cap_length + ca) - (n - 1) * ca) / n
@@ -241,27 +282,27 @@ def _edge_overrides(tpl_name: str, overrides: list[str], edge: float) -> list[st
     return out
 
 
-def smallest_edge(tpl_name: str, overrides: list[str]) -> float:
+def smallest_edge(tpl_name: str, overrides: list[str], digits: int | None = None) -> float:
     """Smallest panel edge (0.5 mm steps) the template accepts with the other fields as given
-    or scaled (:func:`edge_overrides`): the buildability rules only get easier with a larger
-    edge. Cost: about 12 scalings."""
+    or scaled (:func:`edge_overrides`), its numbers of ``digits`` digits included: the
+    buildability rules only get easier with a larger edge. Cost: about 12 scalings."""
     lo, hi = 0.5, float(load_template(tpl_name, overrides).edge)
-    if _valid(tpl_name, overrides, lo):
+    if _valid(tpl_name, overrides, lo, digits):
         return lo
     while hi - lo > 0.5:  # invariant: lo refused, hi accepted
         mid = math.floor((lo + hi) / 2 * 2) / 2
         if mid <= lo:
             break
-        if _valid(tpl_name, overrides, mid):
+        if _valid(tpl_name, overrides, mid, digits):
             hi = mid
         else:
             lo = mid
     return hi
 
 
-def _valid(tpl_name: str, overrides: list[str], edge: float) -> bool:
+def _valid(tpl_name: str, overrides: list[str], edge: float, digits: int | None) -> bool:
     try:
-        load_template(tpl_name, _edge_overrides(tpl_name, overrides, edge))
+        load_template(tpl_name, _edge_overrides(tpl_name, overrides, edge, digits))
         return True
     except InputError:
         return False
@@ -327,7 +368,8 @@ def choose_fit(n: int, tpl_name: str, overrides: list[str], bed: Bed,
                                      if k not in exclude]
     base = load_template(tpl_name, overrides)
     fixed = edge is not None
-    first = with_edge(tpl_name, overrides, edge) if fixed else base
+    dg = label_digits(n)
+    first = with_edge(tpl_name, overrides, edge, dg) if fixed else base
     for k in counts:
         levels = predicted_levels(n, k) + extra_levels
         for g in grids_for(k):
@@ -337,7 +379,7 @@ def choose_fit(n: int, tpl_name: str, overrides: list[str], bed: Bed,
                 return FitChoice(k, g, first.edge, levels, size,
                                  f"{k} pile{'s' * (k != 1)} on a {g[0]}x{g[1]} grid: the "
                                  f"fewest that fit {bed.text()} at {why} ({first.edge:g} mm)")
-    s_min = smallest_edge(tpl_name, overrides)
+    s_min = smallest_edge(tpl_name, overrides, dg)
     if not fixed:
         best = None
         smallest = with_edge(tpl_name, overrides, s_min)
@@ -365,7 +407,7 @@ def choose_fit(n: int, tpl_name: str, overrides: list[str], bed: Bed,
 def _cannot_fit(n: int, tpl_name: str, overrides: list[str], bed: Bed, counts: list[int],
                 edge: float, fixed: bool, extra_levels: int = 0) -> str:
     """The refusal: what would fit instead (the smallest bed, or how many plates)."""
-    tpl = with_edge(tpl_name, overrides, edge)
+    tpl = with_edge(tpl_name, overrides, edge, label_digits(n))
     options = []
     for k in counts:
         levels = predicted_levels(n, k) + extra_levels
@@ -375,20 +417,65 @@ def _cannot_fit(n: int, tpl_name: str, overrides: list[str], bed: Bed, counts: l
             options.append((max(need), need, k, g))
     _, need, k, g = min(options)
     x, y, z = need
-    # plates of whole piles: split the footprint over the bed's area and the height over its
-    # height (a rough count: plate splitting is not built)
-    w, d = bed.width - 2 * MARGIN_MM, bed.depth - 2 * MARGIN_MM
-    across = min(math.ceil((x - 2 * MARGIN_MM) / w) * math.ceil((y - 2 * MARGIN_MM) / d),
-                 math.ceil((x - 2 * MARGIN_MM) / d) * math.ceil((y - 2 * MARGIN_MM) / w))
-    plates = max(2, across * math.ceil(z / bed.height))
     what = "at the panel edge you gave" if fixed else "even at the template's smallest panel"
     x, y, z = (math.ceil(v) for v in (x, y, z))  # rounded up: the bed named does fit
+    split = plate_split(n, tpl, bed, counts, extra_levels)
+    if split is None:
+        plates = ("no split into plates of whole piles helps: even the shortest pile "
+                  f"({split_levels(n, counts, extra_levels)} levels) is taller than the bed")
+    else:
+        plates = (f"or {split.plates} plates of this bed ({split.piles} piles on a "
+                  f"{split.grid[0]}x{split.grid[1]} grid, at most {split.per_plate[0]}x"
+                  f"{split.per_plate[1]} whole piles per plate; splitting into plates is not "
+                  "built yet)")
     return (f"{bed.text()}: the stack of {n} panels does not fit {what} ({edge:g} mm) in up to "
             f"{max(counts)} piles; it needs a bed of at least {x} x {y} x {z} mm "
-            f"({k} piles on a {g[0]}x{g[1]} grid), or about {plates} plates of this bed "
-            "(splitting into plates is not built yet); use a larger printer, a thinner "
+            f"({k} piles on a {g[0]}x{g[1]} grid), {plates}; use a larger printer, a thinner "
             "template (--set panel.thickness=...), or a coarser model (--pitch / --resolution)"
             + ("" if not fixed else ", or drop --panel"))
+
+
+@dataclass(frozen=True)
+class PlateSplit:
+    """Plates of whole piles: ``piles`` on ``grid``, cut into ``plates`` blocks of at most
+    ``per_plate`` (w, d) piles, each block's stack fitting the bed on its own."""
+
+    plates: int
+    piles: int
+    grid: tuple[int, int]
+    per_plate: tuple[int, int]
+    levels: int
+
+
+def split_levels(n: int, counts: list[int], extra_levels: int = 0) -> int:
+    """Levels of the shortest pile any of ``counts`` gives n panels (predicted)."""
+    return min(predicted_levels(n, k) for k in counts) + extra_levels
+
+
+def plate_split(n: int, tpl: Template, bed: Bed, counts: list[int],
+                extra_levels: int = 0) -> PlateSplit | None:
+    """The fewest plates of whole piles (then the fewest piles) that print n panels on
+    ``bed`` at ``tpl``'s panel: for each pile count its predicted levels must stand on the
+    bed, each plate holds the largest block of w x d cells whose stack (with its own outer
+    knuckles and the margin) fits, and the k-pile grid is cut into such blocks. None when
+    no pile count is low enough. Cost: O(len(counts) * grids * bed cells)."""
+    best = None
+    for k in counts:
+        levels = predicted_levels(n, k) + extra_levels
+        if stack_size(tpl, (1, 1), levels)[2] > bed.height + 1e-9:
+            continue
+        blocks = [(w, d) for w in range(1, k + 1) for d in range(1, k + 1)
+                  if fits(stack_size(tpl, (w, d), levels), bed)]
+        if not blocks:
+            continue
+        for g in grids_for(k)[:3]:
+            for w, d in blocks:
+                for gw, gd in (g, g[::-1]):
+                    count = math.ceil(gw / w) * math.ceil(gd / d)
+                    key = (count, k, -w * d)
+                    if best is None or key < best[0]:
+                        best = (key, PlateSplit(count, k, (gw, gd), (w, d), levels))
+    return None if best is None else best[1]
 
 
 # --- what a build reports ------------------------------------------------------------------------

@@ -76,12 +76,12 @@ def test_choose_fit_fewest_piles_then_smaller_panels_then_refuses():
     low = choose_fit(34, "fdm-pla", [], Bed(256, 256, 120))  # one pile is 222 mm tall
     assert low.piles > 1 and low.size[2] <= 120
     s_min = smallest_edge("fdm-pla", [])
-    assert 15 < s_min < 25  # scaled to the process minimums (issue 11.3): 19 mm
+    assert 10 < s_min < 20  # scaled to the process minimums (issue 11.3): 12 mm
     # under 60 mm tall, 34 panels need 5 piles: 3x2 cells of 50 mm panels need 206 mm
     bed = Bed(203, 140, 60)
     narrow = choose_fit(34, "fdm-pla", [], bed)
     assert narrow.piles >= 5 and s_min <= narrow.edge < 50 and fits(narrow.size, bed)
-    with pytest.raises(InputError, match=r"needs a bed of at least .* or about \d+ plates"):
+    with pytest.raises(InputError, match=r"needs a bed of at least .* or \d+ plates"):
         choose_fit(34, "fdm-pla", [], Bed(50, 50, 50))
     with pytest.raises(InputError, match="at the panel edge you gave"):
         choose_fit(34, "fdm-pla", [], Bed(150, 150, 150), edge=80)
@@ -158,3 +158,41 @@ def test_a_stack_solved_taller_than_predicted_moves_the_choice_on():
     # had the one pile come out 6 levels taller (262 mm), the next try adds them everywhere
     again = choose_fit(34, "fdm-pla", [], bed, exclude={1}, extra_levels=6)
     assert again.piles == 2 and again.levels == 18 + 6 and fits(again.size, bed)
+
+
+def test_a_refusal_counts_the_plates_of_whole_piles_that_would_print_it():
+    """Too big for one plate: the refusal names the fewest plates of whole piles whose blocks
+    each fit the bed on their own (printers.plate_split), and the block really fits while a
+    block one pile wider or deeper does not."""
+    import re
+
+    from fabkit.printers import label_digits, plate_split, stack_size, with_edge
+
+    bed = Bed(180, 180, 180)
+    with pytest.raises(InputError) as exc:
+        choose_fit(1964, "fdm-pla", [], bed)
+    text = str(exc.value)
+    m = re.search(r"or (\d+) plates of this bed \((\d+) piles on a (\d+)x(\d+) grid, at most "
+                  r"(\d+)x(\d+) whole piles per plate", text)
+    assert m, text
+    plates, k, gw, gd, w, d = map(int, m.groups())
+    tpl = with_edge("fdm-pla", [], smallest_edge("fdm-pla", [], label_digits(1964)), 4)
+    split = plate_split(1964, tpl, bed, list(range(1, 65)))
+    assert (split.plates, split.piles, split.grid, split.per_plate) == (plates, k, (gw, gd),
+                                                                         (w, d))
+    assert plates >= 2 and -(-gw // w) * -(-gd // d) == plates and gw * gd >= k
+    assert fits(stack_size(tpl, (w, d), split.levels), bed)
+    assert not fits(stack_size(tpl, (w + 1, d), split.levels), bed) or w == gw
+    assert not fits(stack_size(tpl, (w, d + 1), split.levels), bed) or d == gd
+    # one plate of the bed the refusal names instead holds the whole stack
+    x, y, z = map(int, re.search(r"at least (\d+) x (\d+) x (\d+) mm", text).groups())
+    assert choose_fit(1964, "fdm-pla", [], Bed(x, y, z)).piles >= 1
+
+
+def test_no_plate_split_when_even_the_shortest_pile_is_too_tall():
+    from fabkit.printers import plate_split, with_edge
+
+    tpl = with_edge("fdm-pla", [], 20)
+    assert plate_split(400, tpl, Bed(300, 300, 20), list(range(1, 65))) is None
+    with pytest.raises(InputError, match="no split into plates of whole piles helps"):
+        choose_fit(400, "fdm-pla", [], Bed(300, 300, 20))

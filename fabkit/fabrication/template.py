@@ -157,9 +157,28 @@ class Template:
         hinges of two edges meeting at that vertex can then have coplanar, perpendicular axes
         that cross near the panel corner (measured: g/2 beyond it). A pin of radius r_k that
         starts K from the corner clears a perpendicular one whose axis crosses anywhere up to e
-        inside the corner by mid_gap. Cost: O(1).
+        inside the corner by mid_gap. ``hinge.corner_keepout`` > 0 gives K instead (not below
+        :attr:`exact_corner_keepout`; the small-panel scaling, fabkit.printers, sets it).
+        Cost: O(1).
         """
-        return self.offset + self.knuckle_radius + self.mid_gap
+        given = float(self.fields["hinge"].get("corner_keepout", 0.0))
+        return given if given > 0 else self.offset + self.knuckle_radius + self.mid_gap
+
+    @property
+    def exact_corner_keepout(self) -> float:
+        """The least corner keep-out for EXACT stackings (EXACTNESS.md; the default since
+        session 3). There every panel sits on its model face (front g/2 behind it) and every
+        hinge axis lies on its panel's front or back side line: on the model edge line (front,
+        g/2 in front of the front face) or t + g deeper (back; flat hinges may take either).
+        Two perpendicular axes of edges that meet at a mesh vertex then cross at most t + g
+        from the vertex, i.e. at least c = e - t - g beyond both panel corners (measured on
+        donut-32 and mountain-34: flat back-side hinges beside a 90-degree edge; c may be
+        negative, inside the corner). Pins of radius r_k that start K from their corners are
+        (K + c) sqrt 2 apart at their closest ends, so K >= (2 r_k + mid_gap) / sqrt 2 - c
+        keeps mid_gap between them; at least mid_gap. An inexact stacking (--inexact) may
+        cross further inside: the folded check finds it. Cost: O(1)."""
+        c = self.offset - self.thickness - self.gap
+        return max(self.mid_gap, (2 * self.knuckle_radius + self.mid_gap) / math.sqrt(2) - c)
 
     @property
     def hinge_room(self) -> float:
@@ -529,6 +548,14 @@ def validate_template(tpl: Template) -> None:
     if tpl.tab_thickness < min_wall:
         raise _refuse(tpl, "panel.thickness", f"the hook that carries a knuckle would be "
                       f"{tpl.tab_thickness:.3g} mm thick, under the {min_wall} mm minimum wall")
+    given = tpl.fields["hinge"].get("corner_keepout", 0.0)
+    if (not isinstance(given, (int, float)) or isinstance(given, bool) or given < 0
+            or not math.isfinite(given)):
+        raise _refuse(tpl, "hinge.corner_keepout", "must be a number >= 0 (0 = derived)")
+    if 0 < given < tpl.exact_corner_keepout - 1e-9:
+        raise _refuse(tpl, "hinge.corner_keepout", f"below {tpl.exact_corner_keepout:.3g} mm, "
+                      "the least that keeps perpendicular hinges at a corner apart even in an "
+                      "exact stacking; raise it or set 0 (derived)")
     room = tpl.edge_room
     if tpl.hinge_length > room + 1e-9:
         raise _refuse(tpl, "hinge.knuckle_length", f"the hinge ({tpl.knuckles} knuckles, caps "
