@@ -1,6 +1,6 @@
 """Printer benchmark (issue 11.7): does ``fabkit build`` fit the user's printer?
 
-Three groups of cases, each the whole ``fabkit build`` command as a user runs it (a
+Four groups of cases, each the whole ``fabkit build`` command as a user runs it (a
 subprocess: start-up, stacking, parts, checks, exports), its run folder read back:
 
 - ``presets``: ``fabkit build MODEL --printer NAME`` for every preset (fabkit.printers) and
@@ -9,15 +9,18 @@ subprocess: start-up, stacking, parts, checks, exports), its run folder read bac
   high) with ``--bed 180x180x180``;
 - ``ball``: an 822-panel voxel ball (x^2 + y^2 + z^2 <= 6.5^2, the issue's held-out size)
   with ``--bed 256x256x256``, target under 120 s and every check passed; also with
-  ``--inexact``, for what the bed gives without exactness.
+  ``--inexact``, for what the bed gives without exactness;
+- ``small``: small panels (issue 11.3), ``--panel MM`` with each template on the small models
+  (sls-nylon 15 mm, fdm-pla 20 and 12 mm).
 
 Per case: exit code (and the one-line refusal), the piles, grid and panel edge the build
 chose, the stack's size and whether it fits, every check's status, wall seconds and the load
 average before/after (the machine may be shared; budgets count work, so results do not depend
 on it). Writes ``docs/printer-benchmarks.md``.
 
-    PYTHONPATH=. python bench/printer_bench.py [--groups presets,chair,ball] [--models l-14,...]
-        [--printers prusa-mini,...] [--motion] [--step] [--out docs/printer-benchmarks.md]
+    PYTHONPATH=. python bench/printer_bench.py [--groups presets,chair,ball,small]
+        [--models l-14,...] [--printers prusa-mini,...] [--motion] [--step]
+        [--out docs/printer-benchmarks.md]
 """
 
 from __future__ import annotations
@@ -42,6 +45,12 @@ BALL_RADIUS = 6.5  # 822 panels
 BALL_BED = "256x256x256"
 BALL_TARGET_S = 120.0
 CHAIR_BED = "180x180x180"
+SMALL = (("sls-nylon", 15, "l-14", 4), ("sls-nylon", 15, "donut-32", 2),
+         ("sls-nylon", 15, "mountain-34", 2), ("sls-nylon", 15, "panel-81", 4),
+         ("sls-nylon", 15, "table-154", 5), ("fdm-pla", 20, "donut-32", 2),
+         ("fdm-pla", 20, "mountain-34", 2), ("fdm-pla", 20, "panel-81", 4),
+         ("fdm-pla", 12, "mountain-34", 2), ("fdm-pla", 12, "panel-81", 4))
+"""(template, panel mm, model, piles) of the ``small`` group."""
 
 
 def voxel_ball(r: float) -> np.ndarray:
@@ -136,13 +145,19 @@ def render(recs: list[dict], argv: list[str], motion: bool, step: bool) -> str:
             f"{r['piles']} ({r.get('grid') or '-'}) | {r['edge']:g} x {r['thickness']:g} | "
             f"{stack} | {'yes' if r['fits'] else 'NO'} | {_checks(r['status'])} | {wall} | "
             f"{load} |")
+    bad = [r for r in recs if r["exit"] != 0 or "failed" in r.get("status", {}).values()]
+    lines += ["", f"Not met: {len(bad)} of {len(recs)} cases" + (":" if bad else ".")]
+    for r in bad:
+        why = (", ".join(k for k, v in r["status"].items() if v == "failed") + " failed"
+               if "status" in r else r["error"].replace("|", "/"))
+        lines.append(f"- `fabkit build {r['input']} {r['target']}`: exit {r['exit']}, {why}")
     return "\n".join(lines) + "\n"
 
 
 def main(argv: list[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--groups", default="presets,chair,ball")
+    ap.add_argument("--groups", default="presets,chair,ball,small")
     ap.add_argument("--models", default=",".join(MODELS))
     ap.add_argument("--printers", default=",".join(PRINTERS))
     ap.add_argument("--motion", action="store_true", help="also the motion check and plan")
@@ -165,6 +180,11 @@ def main(argv: list[str] | None = None) -> int:
             # what the same bed gives when exactness is not asked for (thin-panel trees: the
             # shape check then measures how far the thick panels miss the shape)
             cases.append(("ball-inexact", str(path), ["--bed", BALL_BED, "--inexact"], None))
+        if "small" in groups:
+            for tpl, edge, model, k in SMALL:
+                cases.append((f"{model}@{tpl}-{edge:g}", model,
+                              ["--piles", str(k), "--panel", f"{edge:g}", "--template", tpl],
+                              None))
         if "presets" in groups:
             for model in args.models.split(","):
                 for name in args.printers.split(","):

@@ -193,6 +193,29 @@ def _edge_overrides(tpl_name: str, overrides: list[str], edge: float,
     return out
 
 
+def panel_advice(tpl_name: str, overrides: list[str], exc: InputError) -> str:
+    """The refusal ``exc`` of a template whose ``--set panel.edge=S`` leaves no room for its
+    hinge, with the advice that works: ``--panel S``, which scales thickness and hinge with the
+    panel (tried first: only named when it builds). Other refusals come back as they are."""
+    edge = None
+    for o in overrides:
+        k, _, v = o.partition("=")
+        if k.strip() in ("panel.edge", "edge"):
+            try:
+                edge = float(v)
+            except ValueError:
+                edge = None
+    if edge is None or not (math.isfinite(edge) and edge > 0):
+        return str(exc)
+    rest = [o for o in overrides if o.partition("=")[0].strip() not in ("panel.edge", "edge")]
+    try:
+        edge_overrides(tpl_name, rest, edge)
+    except InputError:
+        return str(exc)
+    return (f"{exc}; or give --panel {edge:g} instead of --set panel.edge={edge:g}: it scales "
+            "the thickness and hinge with the panel")
+
+
 def _scaled_overrides(tpl_name: str, overrides: list[str], edge: float) -> list[str]:
     over = [o for o in overrides if o.partition("=")[0].strip() not in ("panel.edge", "edge")]
     over.append(f"panel.edge={edge:g}")
@@ -282,28 +305,32 @@ def _scaled_overrides(tpl_name: str, overrides: list[str], edge: float) -> list[
     return out
 
 
-def smallest_edge(tpl_name: str, overrides: list[str], digits: int | None = None) -> float:
+def smallest_edge(tpl_name: str, overrides: list[str], digits: int | None = None,
+                  half: bool = False) -> float:
     """Smallest panel edge (0.5 mm steps) the template accepts with the other fields as given
-    or scaled (:func:`edge_overrides`), its numbers of ``digits`` digits included: the
-    buildability rules only get easier with a larger edge. Cost: about 12 scalings."""
+    or scaled (:func:`edge_overrides`), its numbers of ``digits`` digits included; ``half``:
+    with every hinge on its half edge (not centred: hinges of opposite piles on one gap line
+    never meet; the automatic fit stops there). The buildability rules only get easier with
+    a larger edge. Cost: about 12 scalings."""
     lo, hi = 0.5, float(load_template(tpl_name, overrides).edge)
-    if _valid(tpl_name, overrides, lo, digits):
+    if _valid(tpl_name, overrides, lo, digits, half):
         return lo
     while hi - lo > 0.5:  # invariant: lo refused, hi accepted
         mid = math.floor((lo + hi) / 2 * 2) / 2
         if mid <= lo:
             break
-        if _valid(tpl_name, overrides, mid, digits):
+        if _valid(tpl_name, overrides, mid, digits, half):
             hi = mid
         else:
             lo = mid
     return hi
 
 
-def _valid(tpl_name: str, overrides: list[str], edge: float, digits: int | None) -> bool:
+def _valid(tpl_name: str, overrides: list[str], edge: float, digits: int | None,
+           half: bool = False) -> bool:
     try:
-        load_template(tpl_name, _edge_overrides(tpl_name, overrides, edge, digits))
-        return True
+        tpl = load_template(tpl_name, _edge_overrides(tpl_name, overrides, edge, digits))
+        return not (half and tpl.centred)
     except InputError:
         return False
 
@@ -358,7 +385,8 @@ def choose_fit(n: int, tpl_name: str, overrides: list[str], bed: Bed,
     already tried and found too tall once solved; ``extra_levels``: levels those solved
     stacks had beyond :func:`predicted_levels`, added to every prediction. Order of
     preference: the template's edge (or the fixed one) in the fewest piles that fit; else
-    the largest edge that fits over all pile counts, not below the template's smallest.
+    the largest edge that fits over all pile counts, not below the template's smallest with
+    every hinge on its half edge (smallest_edge(half=True); --panel may go lower, centred).
     Raises InputError saying what would fit (the smallest bed for the smallest panel, or how
     many plates) when nothing does.
     Cost: O(max_piles^2) size formulas and about 12 template validations.
@@ -379,7 +407,8 @@ def choose_fit(n: int, tpl_name: str, overrides: list[str], bed: Bed,
                 return FitChoice(k, g, first.edge, levels, size,
                                  f"{k} pile{'s' * (k != 1)} on a {g[0]}x{g[1]} grid: the "
                                  f"fewest that fit {bed.text()} at {why} ({first.edge:g} mm)")
-    s_min = smallest_edge(tpl_name, overrides, dg)
+    # not below the half-edge layout: a centred one may meet its neighbour pile's hinges
+    s_min = smallest_edge(tpl_name, overrides, dg, half=True)
     if not fixed:
         best = None
         smallest = with_edge(tpl_name, overrides, s_min)

@@ -196,3 +196,19 @@ def test_no_plate_split_when_even_the_shortest_pile_is_too_tall():
     assert plate_split(400, tpl, Bed(300, 300, 20), list(range(1, 65))) is None
     with pytest.raises(InputError, match="no split into plates of whole piles helps"):
         choose_fit(400, "fdm-pla", [], Bed(300, 300, 20))
+
+
+def test_the_automatic_fit_keeps_hinges_on_their_half_edges():
+    """A centred layout may meet the neighbour pile's hinges (mountain-34 on a 60 mm cube took
+    13.5 mm centred panels and failed the stacked check), so the fit stops at the smallest
+    half-edge panel and refuses below it."""
+    from fabkit.printers import label_digits, with_edge
+
+    half = smallest_edge("fdm-pla", [], label_digits(34), half=True)
+    assert half > smallest_edge("fdm-pla", [], label_digits(34))
+    assert not with_edge("fdm-pla", [], half).centred
+    assert with_edge("fdm-pla", [], half - 0.5).centred
+    with pytest.raises(InputError, match=f"smallest panel \\({half:g} mm\\)"):
+        choose_fit(34, "fdm-pla", [], Bed(60, 60, 60))
+    got = choose_fit(34, "fdm-pla", [], Bed(90, 90, 90))
+    assert got.edge >= half and not with_edge("fdm-pla", [], got.edge).centred

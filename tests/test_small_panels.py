@@ -154,3 +154,22 @@ def test_sls_builds_with_15_mm_panels_and_every_check_holds(tmp_path, model, pil
         assert status[name] == "ok", (name, status)
     assert status["printable"] in ("ok", "finding")
     assert json.loads((out / "template.json").read_text())["panel"]["edge"] == 15
+
+
+@pytest.mark.parametrize("name, edge", [("fdm-pla", 20), ("sls-nylon", 15)])
+def test_set_panel_edge_refusal_gives_advice_that_builds(name, edge, tmp_path, capsys):
+    """--set panel.edge=S (no scaling) is refused; both pieces of its advice build: the
+    unscaled template at the panel it names, and --panel S (scaled)."""
+    import re
+
+    from fabkit.cli import main
+
+    out = tmp_path / "o"
+    code = main(["build", "mountain-34", "-t", name, "--set", f"panel.edge={edge}", "--out",
+                 str(out), "--quiet"])
+    err = capsys.readouterr().err.strip()
+    assert code == 2 and not out.exists() and len(err.splitlines()) == 1
+    assert f"--panel {edge:g} instead of --set panel.edge={edge:g}" in err
+    least = float(re.search(r"use panels of at least ([0-9.]+) mm \(panel.edge\)", err).group(1))
+    load_template(name, [f"panel.edge={least:g}"])
+    load_template(name, edge_overrides(name, [], edge))

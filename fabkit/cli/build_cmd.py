@@ -16,6 +16,7 @@ from fabkit.cli.stack_cmd import (
     check_input_outside_out,
     check_stack_options,
 )
+from fabkit.errors import InputError
 from fabkit.pipeline import DEFAULT_MODEL, DEFAULT_TEMPLATE
 
 
@@ -65,7 +66,7 @@ def run(args) -> int:
     from fabkit.export.folder import check_output_dir
     from fabkit.fabrication.template import load_template
     from fabkit.pipeline import build_model, build_summary_lines, load
-    from fabkit.printers import edge_overrides, resolve_bed
+    from fabkit.printers import edge_overrides, panel_advice, resolve_bed
 
     auto_piles = args.piles is None
     if auto_piles:
@@ -76,7 +77,10 @@ def run(args) -> int:
     bed = resolve_bed(args.bed, args.printer)
     if args.panel is not None:  # the edge, and the small-panel scaling where it must
         args.overrides = edge_overrides(args.template, args.overrides, args.panel)
-    load_template(args.template, args.overrides)  # refuse a bad template before any work
+    try:
+        load_template(args.template, args.overrides)  # refuse a bad template before any work
+    except InputError as exc:
+        raise InputError(panel_advice(args.template, args.overrides, exc)) from None
     progress = TerminalProgress(enabled=not (args.quiet or args.json))
     surface = load(args.input, pitch=args.pitch, resolution=args.resolution)
     b = build_model(surface, None if auto_piles else args.piles, args.template,
