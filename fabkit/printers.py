@@ -511,7 +511,12 @@ def plate_split(n: int, tpl: Template, bed: Bed, counts: list[int],
 def scale_figures(asm, bed: Bed | None, plates: int = 1) -> dict:
     """Panel edge and thickness, the shape's size (folded, in the input's orientation), the
     stack's size (mm, hinges included), the bed and whether the stack fits it with the
-    margin, the number of plates: for run.json, the report and the summary. Cost: O(bodies)."""
+    margin, the closure clips (closures.3mf, laid out beside the stack: their block's size and
+    whether stack and clips fit the bed together) and the number of plates: 1, or 2 when the
+    clips do not fit beside the stack (they are their own print job, closures.3mf). For
+    run.json, the report and the summary. Cost: O(bodies)."""
+    import numpy as np
+
     from fabkit.export.orient import folded_placement, placed_bounds
 
     lo, hi = placed_bounds(asm, asm.transforms())
@@ -519,12 +524,30 @@ def scale_figures(asm, bed: Bed | None, plates: int = 1) -> dict:
     flo, fhi = placed_bounds(asm, folded_placement(asm))
     shape = [round(float(v), 2) for v in fhi - flo]
     tpl = asm.template
+    clips = len(getattr(asm, "closures", None) or [])
+    clip_size = both = None
+    if clips:
+        boxes = []
+        for c in asm.closures:
+            b = np.asarray(asm.builder.part(c.part).bounding_box(), dtype=float)
+            corners = np.array([[x, y, z, 1.0] for x in b[[0, 3]] for y in b[[1, 4]]
+                                for z in b[[2, 5]]])
+            boxes.append((corners @ np.asarray(c.bed).T)[:, :3])
+        pts = np.concatenate(boxes)
+        clo, chi = pts.min(axis=0), pts.max(axis=0)
+        clip_size = [round(float(v), 2) for v in chi - clo]
+        both = [round(float(v), 2) for v in np.maximum(hi, chi) - np.minimum(lo, clo)]
     out = {"panel_edge_mm": tpl.edge, "panel_thickness_mm": tpl.thickness,
            "shape_size_mm": shape, "stack_size_mm": stack, "plates": plates,
-           "bed_mm": None, "printer": None, "fits": None, "margin_mm": MARGIN_MM}
+           "clips": clips, "clips_size_mm": clip_size, "stack_and_clips_size_mm": both,
+           "bed_mm": None, "printer": None, "fits": None, "clips_fit_beside": None,
+           "margin_mm": MARGIN_MM}
     if bed is not None:
-        out.update(bed_mm=[bed.width, bed.depth, bed.height], printer=bed.printer,
-                   fits=fits(tuple(stack), bed))
+        ok = fits(tuple(stack), bed)
+        beside = None if both is None else fits(tuple(both), bed)
+        out.update(bed_mm=[bed.width, bed.depth, bed.height], printer=bed.printer, fits=ok,
+                   clips_fit_beside=beside,
+                   plates=plates + (1 if ok and beside is False else 0))
     return out
 
 
@@ -541,6 +564,13 @@ def scale_line(fig: dict) -> str:
         bed = Bed(*fig["bed_mm"], fig["printer"])
         line += (f"bed {bed.text()}: " + ("fits" if fig["fits"] else "DOES NOT FIT")
                  + f" ({fig['margin_mm']:g} mm margin)")
+    if fig.get("clips"):
+        line += f"; {fig['clips']} clips (closures.3mf, {mm(fig['clips_size_mm'])})"
+        if fig.get("clips_fit_beside") is True:
+            line += " fit beside the stack"
+        elif fig.get("clips_fit_beside") is False:
+            line += (f" do not fit beside it (together {mm(fig['stack_and_clips_size_mm'])}):"
+                     " print them as their own plate")
     return line + f"; {fig['plates']} plate{'s' * (fig['plates'] != 1)}"
 
 

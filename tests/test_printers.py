@@ -212,3 +212,27 @@ def test_the_automatic_fit_keeps_hinges_on_their_half_edges():
         choose_fit(34, "fdm-pla", [], Bed(60, 60, 60))
     got = choose_fit(34, "fdm-pla", [], Bed(90, 90, 90))
     assert got.edge >= half and not with_edge("fdm-pla", [], got.edge).centred
+
+
+def test_closure_clips_beside_the_stack_count_as_a_plate_when_they_do_not_fit():
+    """The clips (closures.3mf) lie beside the stack on the bed: scale_figures measures their
+    block, and a bed that takes the stack but not stack and clips together prints 2 plates."""
+    import fabkit.pipeline as P
+    from fabkit.printers import scale_figures
+
+    b = P.build(P.stack(P.load("l-14"), 2, workers=1), "fdm-pla")
+    asm = b.assembly
+    assert asm.closures
+    fig = scale_figures(asm, None)
+    sx, sy, sz = fig["stack_size_mm"]
+    bx, by, bz = fig["stack_and_clips_size_mm"]
+    assert fig["clips"] == len(asm.closures) and bx > sx and fig["plates"] == 1
+    roomy = Bed(bx + 11, by + 11, bz + 1)
+    tight = Bed(sx + 11, sy + 11, sz + 1)  # the stack alone, not the clips beside it
+    assert fits((sx, sy, sz), tight) and not fits((bx, by, bz), tight)
+    one, two = scale_figures(asm, roomy), scale_figures(asm, tight)
+    assert (one["clips_fit_beside"], one["plates"]) == (True, 1)
+    assert (two["fits"], two["clips_fit_beside"], two["plates"]) == (True, False, 2)
+    from fabkit.printers import scale_line
+
+    assert "print them as their own plate; 2 plates" in scale_line(two)

@@ -348,6 +348,12 @@ def _scale_table(scale, fit, material=None) -> str:
                      "not given (--bed WxDxH or --printer NAME)")),
             ("fits", "-" if fits is None else ("yes" if fits else "NO")
              + f" ({scale.get('margin_mm')} mm margin)"),
+            ("closure clips", (f"{scale.get('clips')} in closures.3mf, "
+                               f"{mm(scale.get('clips_size_mm'))}"
+                               + {True: ": they fit beside the stack",
+                                  False: ": not beside the stack, their own plate"}.get(
+                                   scale.get("clips_fit_beside"), "")
+                               if scale.get("clips") else "none")),
             ("plates", str(scale.get("plates")))]
     if isinstance(fit, dict):
         rows.append(("chosen", str(fit.get("reason"))))
