@@ -517,8 +517,9 @@ def build(result: StackResult, template: str = DEFAULT_TEMPLATE,
           bed: Bed | None = None) -> Build:
     """The template's solids of ``result``'s best stacking that folds cleanly.
 
-    Builds the best stacking; when its folded 3D state has overlapping bodies, tries the
-    solver's next-best stackings (``result.alternatives``) in rank order and takes the first
+    Builds the best stacking; when its folded 3D state has overlapping bodies (or, with
+    centred small-panel hinges, its stacked state: :func:`_clean`), tries the solver's
+    next-best stackings (``result.alternatives``) in rank order and takes the first
     that folds cleanly (``stacking_rank``); when none does, keeps the best (its checks then
     fail and name the pairs). ``overrides``: ``section.field=value`` strings. ``bed``: the
     build volume the scale figures judge the fit against (:func:`build_for_bed` chooses the
@@ -526,7 +527,6 @@ def build(result: StackResult, template: str = DEFAULT_TEMPLATE,
     that cannot be built.
     Cost: one boolean per distinct panel kind, plus a folded check per stacking tried.
     """
-    from fabkit.checks.solids import check_folded
     from fabkit.fabrication.assembly import build_assembly
     from fabkit.fabrication.template import load_template
     from fabkit.stacking.exactness import exactness
@@ -538,10 +538,10 @@ def build(result: StackResult, template: str = DEFAULT_TEMPLATE,
     with progress.step("build"):
         st, rank = result.stacking, 1
         asm = build_assembly(st, tpl, progress)
-        if not check_folded(asm).ok:
+        if not _clean(asm):
             for r, alt in enumerate(result.alternatives, start=2):
                 alt_asm = build_assembly(alt, tpl, progress)
-                if check_folded(alt_asm).ok:
+                if _clean(alt_asm):
                     st, asm, rank = alt, alt_asm, r
                     break
         metrics, exact = result.metrics, result.exact
@@ -557,6 +557,18 @@ def build(result: StackResult, template: str = DEFAULT_TEMPLATE,
     return Build(result, st, metrics, asm, tpl, template, overrides, rank, exact, timings,
                  bed=bed, scale=scale,
                  material=material_figures(asm, scale["stack_size_mm"][2]))
+
+
+def _clean(asm) -> bool:
+    """True when ``asm`` folds cleanly and, for a template with centred hinges (small panels,
+    Template.centred), is clean stacked too: centred hinges of opposite piles on one gap line
+    at one height meet (panel-81 in 4 piles at 15 mm sls-nylon: the solver's first two
+    stackings, its third is clean). Cost: a folded check, plus a stacked check when centred."""
+    from fabkit.checks.solids import check_folded, check_stacked
+
+    if not check_folded(asm).ok:
+        return False
+    return not asm.template.centred or check_stacked(asm).ok
 
 
 def build_for_bed(surface: QuadSurface, bed: Bed, template: str = DEFAULT_TEMPLATE,
