@@ -110,7 +110,11 @@ def test_build_reports_scale_and_fits_the_printer(tmp_path, capsys):
     assert "scale: panel 50 mm edge, 6.25 mm thick" in text and "fits" in text
     run = json.loads((out / "run.json").read_text())
     sc = run["scale"]
-    assert sc["fits"] is True and sc["bed_mm"] == [180, 180, 180] and sc["plates"] == 1
+    assert sc["fits"] is True and sc["bed_mm"] == [180, 180, 180]
+    # the stack is one plate; the closure clips beside it a second when they do not fit there
+    assert sc["clips"] > 0 and isinstance(sc["clips_fit_beside"], bool)
+    assert sc["plates"] == (1 if sc["clips_fit_beside"] else 2)
+    assert f"{sc['plates']} plate" in text
     assert max(sc["stack_size_mm"]) + 0 <= 180 and min(sc["shape_size_mm"]) > 0
     assert run["fit"]["piles"] == run["metrics"]["piles"]
 
