@@ -81,6 +81,7 @@ def test_two_hinges_in_one_slot_fail_the_stacked_check():
     bad = _with_conflict(st, g)
     assert bad is not None
     assert verify_stacking(bad) == [] and exactness(bad, g).exact  # valid and exact ...
+    assert exactness(bad, g).hanging  # ... with a side fold that breaks the side-fold rule
     pairs = conflicts(g, poses_of(bad.stacked), _edges(bad))
     assert pairs
     result = check_stacked(build_assembly(bad, load_template("fdm-pla", [])))

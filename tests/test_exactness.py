@@ -145,6 +145,7 @@ def test_hanging_side_folds_found_on_the_face_that_is_down():
     face = exactness(st, g).axis_face
     side90 = [e for e in edges if poses[e[0]].z == poses[e[1]].z and g.edges[e]["dihedral"]]
     assert side90 and hanging_side_folds(g, poses, edges) == []
+    assert exactness(st, g).hanging == () and "0 of them hanging" in exactness(st, g).line()
     other = "back" if face == "front" else "front"
     assert hanging_side_folds(g, poses, edges, other) == side90
     # and H_exact of the other parity drops them (the tree choice never sees them)

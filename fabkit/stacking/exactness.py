@@ -40,7 +40,7 @@ from dataclasses import dataclass
 
 import networkx as nx
 
-from fabkit.kinematics import Pose, axis_face, folds_from_poses
+from fabkit.kinematics import Pose, axis_face, folds_from_poses, poses_of
 from fabkit.stacking.model import Stacking
 
 
@@ -113,7 +113,9 @@ class Exactness:
     in the stacked state; ``side``: 90-degree tree hinges that are side folds. ``exact`` when
     valley or mountain is zero. ``axis_face``: "front" (valley, or none) or "back" (mountain);
     for a mixed tree the majority's face (ties: front). ``wrong``: the (parent, child) hinges
-    of the minority, whose axes cannot sit on the axis face.
+    of the minority, whose axes cannot sit on the axis face. ``hanging``: the 90-degree side
+    folds on panels whose axis face is down (their knuckles hang under the panels: the
+    side-fold rule; the exact solver returns none).
     """
 
     exact: bool
@@ -122,18 +124,21 @@ class Exactness:
     mountain: int
     side: int
     wrong: tuple[tuple[int, int], ...]
+    hanging: tuple[tuple[int, int], ...] = ()
 
     def as_dict(self) -> dict:
         """JSON-ready form (for run.json and ``fabkit verify --json``)."""
         return {"exact": self.exact, "axis_face": self.axis_face, "valley_90": self.valley,
                 "mountain_90": self.mountain, "side_90": self.side,
-                "wrong_hinges": [list(h) for h in self.wrong]}
+                "wrong_hinges": [list(h) for h in self.wrong],
+                "hanging_side_90": [list(h) for h in self.hanging]}
 
     def line(self) -> str:
         """One human line: exact or not, the axis face and the counts."""
         if self.exact:
             return (f"exact: yes (axis face {self.axis_face}; 90-degree hinges: "
-                    f"{self.valley} valley, {self.mountain} mountain, {self.side} side)")
+                    f"{self.valley} valley, {self.mountain} mountain, {self.side} side, "
+                    f"{len(self.hanging)} of them hanging under their panels)")
         return (f"exact: no ({self.valley} valley and {self.mountain} mountain 90-degree "
                 f"hinges; {len(self.wrong)} cannot sit on the {self.axis_face} face)")
 
@@ -151,7 +156,14 @@ def exactness(st: Stacking, graph: nx.Graph | None = None) -> Exactness:
     face = axis_face(g, [(h.parent, h.child, h.fold) for h in st.hinges
                          if g.has_edge(h.parent, h.child)])
     wrong = by_fold["valley"] if face == "back" else by_fold["mountain"]
-    return Exactness(nv == 0 or nm == 0, face, nv, nm, len(by_fold["side"]), tuple(wrong))
+    try:
+        poses = poses_of(st.stacked)
+    except ValueError:  # not stacked squares: verify says so; nothing to say about sides
+        poses = None
+    hanging = () if poses is None else tuple(
+        (p, c) for p, c in by_fold["side"] if (face == "front") != (poses[p].f > 0))
+    return Exactness(nv == 0 or nm == 0, face, nv, nm, len(by_fold["side"]), tuple(wrong),
+                     hanging)
 
 
 __all__ = ["Exactness", "exact_hinges", "exactness", "gap_parity", "hanging_side_folds",
