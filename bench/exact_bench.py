@@ -2,7 +2,8 @@
 """What exactness costs: the solver with and without the exactness rule -> docs/benchmarks.md.
 
     PYTHONPATH=. /work/venv/bin/python bench/exact_bench.py [--models a,b] [--polys 100,500]
-        [--piles 1,2,3] [--out docs] [--save-results FILE]
+        [--piles 1,2,3] [--torus N] [--ball R --ball-piles 12,24] [--out docs]
+        [--save-results FILE] [--render ROWS.json ...]
 
 For every built-in model at k = 1..6 and Eden polycubes (bench/run_bench.py's generator,
 seed 0) at k = 2..6 it runs ``solve_tree_stacking(exact=True)`` and ``exact=False`` (seed 0)
@@ -32,12 +33,13 @@ POLYS = (100, 250, 500, 1000, 2000)
 
 NOTES = """What fails and why (measured while writing the exact solver, seed 0):
 
-- **Not in this table** (the shared machine ran at load 9-16; the rows above took 23 min):
-  tower-462 k=6, fish-852 k=5/6, table-1964 k=6 and polycubes of 1000 and 2000 panels. Their
-  exact solves are refused like the rows above (tower-462 k=6 in a separate seed-0 solve;
-  single ladder runs on the others end at 25-60 % of fish-852 and 65-77 % of table-1964).
+- **How this table was run** (the shared machine at load 14-19 throughout, several sessions'
+  test suites beside it): the built-in models up to table-154, poly100/250 and the torus with
+  both solvers; tower-462 k=3..6, poly500/850 k=3..6, fish-852 k=5/6, table-1964 k=6 and the
+  822-panel voxel ball (bench/scale_bench.py's r = 6.5, issue 11.7) at k = 12/16/24 with the
+  exact solver only (`--no-inexact`; the inexact figures of those are in the tables above).
   Refusals marked "the time limit of 60 s cut the run short" are the load's: on a quiet
-  machine those solves run all their rounds (and may then still refuse).
+  machine those solves run all their rounds (single ladder runs, below, do not join either).
 
 - **One pile** is impossible when the model has more than two facets (maximal planar regions)
   of odd size: every visit of a pile path to a facet enters and leaves it at steps of one
@@ -45,16 +47,44 @@ NOTES = """What fails and why (measured while writing the exact solver, seed 0):
   (l-14: 6 odd facets, donut-32: 8, mountain-34: 10, table-154: 14, tower-462: 30, fish-852:
   72; panel-81 (flat) and table-1964 (0 odd facets) are not excluded). The solver says so in
   one line.
+- **The side-fold rule** (fabkit.stacking.exactness): a side fold across a 90-degree edge has
+  its axis on the axis face, which is up on levels of parity r and down on the others, where
+  the hinge's knuckles hang under the panels (the printable check's islands; on level 0 they
+  reach under the bed). So 90-degree side folds only on levels of parity r: with the gap rule,
+  a panel on a level of the other parity may cross a corner only downwards. The ladder's rungs,
+  the walk's side steps, the bridges and H_exact(r) all keep it; since it, every exact stacking
+  of the table prints without islands. What it cost (seed 0, against the table of e30f907
+  without it): table-154 k=3 no longer stacks (0 of 148 ladder runs join), r = 1 almost never
+  joins a model with corners (level 0 may then cross flat edges only: 0 of 24 runs on donut-32
+  k=4 and table-154 k=4), so 3 of the 4 runs per seed use r = 0; heights and chains: the table.
 - **The exact ladder** (piles grown level by level; a panel hangs on its own pile's panel below
   -- across a corner only at gaps of parity r -- or, by a side fold, on a grid-adjacent pile's
-  panel of the same level) joins every small model at k = 2..6, table-154 at k = 3..6. Two
-  prunes made table-154 k = 3, 4 possible (before: 0 of 48 runs joined; after: about 1 in 7
-  at k = 4): a pocket of unclaimed panels that no live pile top touches can never be entered
-  (before, a single-panel test that never fired), and a new top cannot serve more dead-end
-  neighbours than its one rail and the open rungs of its level. On larger models the walkers
+  panel of the same level) joins every small model at k = 2..6, table-154 at k = 4..6. Two
+  prunes made table-154 k = 3, 4 possible before the side-fold rule (before: 0 of 48 runs
+  joined; after: about 1 in 7 at k = 4): a pocket of unclaimed panels that no live pile top
+  touches can never be entered (before, a single-panel test that never fired), and a new top
+  cannot serve more dead-end neighbours than its one rail and the open rungs of its level. On
+  larger models the walkers
   still strand panels: runs reach 90-95 % of tower-462, 25-60 % of fish-852, 65-77 % of
   table-1964, and chronological backtracking (or jumping back to the stuck pile's own last
   choice, tried: no better) within the node budget does not undo a trap made levels earlier.
+- **Large models, tried this session and dropped** (best share of panels placed by single
+  ladder runs, seeds 0..7, with the side-fold rule): tower-462 k=4 0-92 % as shipped; with a
+  breadth-first sweep order from the start as a tie-break after Warnsdorff 96 %, before it
+  92 %; keeping the piles' tops close (3D distance) 81-93 %; 4 or 12 levels more height
+  97 / 90 % (not the capacity: the strands); a 6x larger node budget with beam 2 94 %; a
+  prune that every unclaimed region fits the piles whose tops touch it 84 %; forbidding small
+  pockets (3 or 8 panels) except in the end-game (the 822-panel ball at k=12: 20 % against
+  36 %). poly250 k=4 reaches 46-58 %, the 822-panel ball at k=12 36 %, tower-462 at k=6 / 12
+  96 / 95 %, fish-852 k=5 10-44 % (4 runs), table-1964 k=6 25-80 % (3 runs), poly100 k=6 77 %
+  (60 runs; most die on level 0, whose k panels must form a net in the pile grid's
+  directions). Why (snapshots at the deepest point): the k walkers cut the unclaimed surface
+  into regions each touched by one pile's top (poly250 k=4 at 36-53 %: 3-4 regions of 12-84
+  panels), or, near the end, leave each pile its own pocket (tower-462 k=4 at 440 of 462: 9,
+  3, 8 and 2 panels, one pile each, 7 levels left per pile). A greedy level-by-level walk with
+  chronological backtracking does not plan where the piles go; a construction that does
+  (pile regions and their order first, e.g. a Hamiltonian cycle through a flat matching, cut at
+  the odd facets' panels, with the side folds placed where those cuts fall) is the next step.
 - **What the parity rule forces.** At a gap of the wrong parity a pile can only continue by a
   flat edge, so the 180-degree hinges there form a matching of flat edges inside the facets
   ("dominoes"); a panel left out of it (at least one per odd facet: table-154 14, tower-462
@@ -106,18 +136,27 @@ def run(surface, k: int, exact: bool) -> dict:
 
 
 def clean(st) -> str:
-    """The stacked and folded checks of the solver's own stacking (fdm-pla, no fallback to
-    another stacking): "ok", or which of them failed."""
+    """The stacked, folded, shape and printable checks of the solver's own stacking (fdm-pla,
+    no fallback to another stacking): "ok", or which of them failed (printable with its
+    islands)."""
+    from fabkit.checks.printable import check_printable
+    from fabkit.checks.shape import check_shape
     from fabkit.checks.solids import check_folded, check_stacked
     from fabkit.fabrication.assembly import build_assembly
     from fabkit.fabrication.template import load_template
 
     asm = build_assembly(st, load_template("fdm-pla", []))
-    bad = [c.name for c in (check_stacked(asm), check_folded(asm)) if not c.ok]
+    bad = []
+    for c in (check_stacked(asm), check_folded(asm), check_shape(asm), check_printable(asm)):
+        if not c.ok:
+            islands = c.measured.get("islands") if c.name == "printable" else None
+            bad.append(c.name + (f" ({islands} islands)" if islands else ""))
     return "ok" if not bad else " + ".join(bad) + " failed"
 
 
 def cell(r: dict, checks: bool = False) -> list[str]:
+    if r["status"] == "not run":
+        return ["not run"] + ["-"] * (6 if checks else 5)
     if r["status"] != "ok":
         return ["no"] + ["-"] * (5 if checks else 4) + [f"{r['seconds']:.1f}"]
     return (["yes" if r["exact"] else "no"] + ([r.get("clean", "-")] if checks else [])
@@ -132,14 +171,14 @@ def render(rows: list[dict], load: tuple[float, float], wall: float) -> str:
            "level gap of one parity, fabkit.stacking.exactness; construction: the exact ladder, "
            "fabkit.stacking.ladder) against `exact=False` (the solver as before), seed 0. "
            "`exact`: the returned tree is exact (for `exact=True` a refusal says no exact "
-           "stacking was found, and 'no'); `stacked/folded`: the stacked and folded checks "
-           "(fdm-pla) of that very stacking, no fallback to another one; `h`: max pile "
+           "stacking was found, and 'no'); `checks`: the stacked, folded, shape and printable "
+           "checks (fdm-pla) of that very stacking, no fallback to another one; `h`: max pile "
            "height / ceil(n/k)+1; `pe`: "
            "position_error; `s`: wall seconds of the solve on a shared 2-core machine, `load`: "
            "its 1-minute load average when the row started "
            f"(load average {load[0]:.1f} at the start, {load[1]:.1f} at the end; "
            f"{wall:.0f} s for the table). Written by `bench/exact_bench.py`.", "",
-           "| model | n | k | exact: exact | stacked/folded | h | chains | avg_chain_norm | pe "
+           "| model | n | k | exact: exact | checks | h | chains | avg_chain_norm | pe "
            "| s | inexact: exact | h | chains | avg_chain_norm | pe | s | load |",
            "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
@@ -149,7 +188,7 @@ def render(rows: list[dict], load: tuple[float, float], wall: float) -> str:
     joined = sum(r["exact"]["status"] == "ok" for r in rows)
     clean_n = sum(r["exact"].get("clean") == "ok" for r in rows)
     out += ["", f"Exact stackings found: {joined} of {len(rows)} runs ({clean_n} of them "
-            "stacked and folded clean); the inexact solver's "
+            "pass the stacked, folded, shape and printable checks); the inexact solver's "
             f"result happened to be exact in "
             f"{sum(r['inexact'].get('exact', False) for r in rows)}. Refusals:", ""]
     out += [f"- {r['name']} k={r['k']}: {r['exact']['reason']}" for r in rows
@@ -199,6 +238,12 @@ def main(argv=None) -> int:
     p.add_argument("--torus", type=int, default=12, metavar="N",
                    help="also a voxelized torus STL (trimesh, major/minor radius 10/4) at "
                         "resolution N, k = 2..6; 0: none")
+    p.add_argument("--ball", type=float, default=0.0, metavar="R",
+                   help="also a voxel ball of radius R (bench/scale_bench.py's; 6.5: about 800 "
+                        "panels, issue 11.7) at --ball-piles; 0: none")
+    p.add_argument("--ball-piles", default="12,16,24")
+    p.add_argument("--no-inexact", action="store_true",
+                   help="skip the inexact solves (their columns say 'not run')")
     p.add_argument("--out", default=str(Path(__file__).parent.parent / "docs"))
     p.add_argument("--save-results")
     p.add_argument("--load", nargs=2, type=float, metavar=("START", "END"),
@@ -219,12 +264,20 @@ def main(argv=None) -> int:
               for k in ks if k >= 2]
     if a.torus:
         tasks += [(torus(a.torus), k) for k in ks if k >= 2]
+    if a.ball:
+        from scale_bench import voxel_ball
+
+        from fabkit.surface import surface_from_voxels
+
+        ball = surface_from_voxels(voxel_ball(a.ball), f"ball-r{a.ball:g}")
+        tasks += [(ball, int(k)) for k in a.ball_piles.split(",") if k]
     load0, t0 = os.getloadavg()[0], time.perf_counter()
     rows = []
     for surface, k in tasks:
         row = {"name": surface.name, "n": surface.n_faces, "k": k,
                "load": round(os.getloadavg()[0], 1),
-               "exact": run(surface, k, True), "inexact": run(surface, k, False)}
+               "exact": run(surface, k, True),
+               "inexact": {"status": "not run"} if a.no_inexact else run(surface, k, False)}
         rows.append(row)
         print(json.dumps(row), flush=True)
         if a.save_results:
