@@ -100,17 +100,17 @@ class Narrow:
     decides):
 
     1. **Joined pairs** (bodies on the two panels of one hinge, whose relative motion is a
-       rotation about that hinge's axis, the pin and the knuckles turning about it): the body
-       nearer the axis stays, at every angle, inside the cylinder about the axis of its
-       largest vertex radius (circumscribed polygon, over its axial extent). One boolean of
-       the other body with that cylinder, once per pair, bounds the intersection at *every*
-       angle: at most ``limit`` there means no frame of the pair needs a boolean.
+       rotation about that hinge's axis, the pin and the knuckles turning about it): the
+       split certificate of :meth:`_split`, once per pair -- cut at a radius between the
+       hinge and the panels, the hinge pieces are bounded at *every* angle by booleans with
+       prisms about the axis per common axial slab (rotation keeps cylinders and slabs), and
+       per frame only the first body's panel part, away from the knuckles, is tested with FCL
+       against the other body. No frame of the pair needs a boolean unless that meets.
     2. **Other pairs**: FCL's triangle-level collision test (``python-fcl``, OBB-RSS trees
        built once per part). No triangle pair meeting and neither body's probe vertex inside
        the other's box means the solids are disjoint (volume 0) -- no boolean. On far pairs
-       it costs 50-100 us against 500-1000 us for the boolean; on joined pairs, whose
-       knuckles are 0.3 mm apart all along, it costs as much as the boolean, so those go to
-       the boolean directly.
+       it costs 50-100 us against 500-1000 us for the boolean (on whole joined pairs, whose
+       knuckles are 0.3 mm apart all along, it would cost as much as the boolean: hence 1.).
     3. Otherwise the manifold3d boolean intersection volume, cached by (part a, part b,
        relative placement rounded to 1e-6 mm): congruent configurations are measured once.
 
@@ -133,7 +133,7 @@ class Narrow:
         self._fcl: dict = {}
         self._fcl_obj: dict = {}
         self._probe: dict = {}
-        self._cert: dict = {}
+        self._splits: dict = {}
         self._use_fcl = use_fcl and _fcl is not None
         self._rk = [repr(k) for k in bodies.keys]
 
@@ -162,53 +162,118 @@ class Narrow:
         that is at most ``limit`` (0.0 when the solids are proved apart)."""
         j = self.joint(a, b)
         if j is not None:
-            v = self._certificate(a, b, ta, tb, j)
-            if v <= limit:
+            if a > b:
+                a, b, ta, tb = b, a, tb, ta
+            split = self._split(a, b, ta, tb, j) if self._use_fcl else None
+            if (split is not None and split.bound <= limit
+                    and not self._touch_far(split, b, ta, tb)):
                 self.certified += 1
-                return v
+                return split.bound
             return self.volume(a, b, ta, tb)
         if self._use_fcl and not self._touch(a, b, ta, tb):
             return 0.0
         return self.volume(a, b, ta, tb)
 
-    def _certificate(self, a: int, b: int, ta: np.ndarray, tb: np.ndarray, j: Joint) -> float:
-        """A bound, valid at every angle of the joint, on the intersection volume of a and b:
-        the volume of the farther body inside the nearer body's enclosing cylinder."""
-        key = (a, b) if a < b else (b, a)
-        got = self._cert.get(key)
-        if got is not None:
-            return got
-        u = j.direction / np.linalg.norm(j.direction)
-        ext = []
-        for i in (a, b):
-            # the joint axis in i's part frame; the vertices' radii and axial extent about it
-            inv = np.linalg.inv(self.t0[i])
-            p = inv[:3, :3] @ j.point + inv[:3, 3]
-            d = inv[:3, :3] @ u
-            v = self._vertices(i)
-            rel = v - p
-            z = rel @ d
-            r = np.linalg.norm(rel - z[:, None] * d, axis=1)
-            ext.append((float(r.max()), float(z.min()), float(z.max()), p, d))
-        near, far = (0, 1) if ext[0][0] <= ext[1][0] else (1, 0)
-        tn, tf = (ta, tb)[near], (ta, tb)[far]
-        r, z0, z1, p, d = ext[near]
-        cyl = _cylinder(p, d, r / math.cos(math.pi / _SEGMENTS) + 1e-4, z0 - 1e-4, z1 + 1e-4)
-        rel = relative(tf, tn)  # near's part frame -> far's part frame
-        self.booleans += 1
-        got = float((self._part(self.bodies.keys[(a, b)[far]])
-                     ^ cyl.transform(np.ascontiguousarray(rel[:3, :4]))).volume())
-        self._cert[key] = got
-        return got
+    def _split(self, a: int, b: int, ta: np.ndarray, tb: np.ndarray, j: Joint) -> _Split | None:
+        """The joined pair's split certificate (computed once per pair, valid at every angle
+        of the joint), or None when no radius separates the hinge from the panels.
 
-    def _vertices(self, i: int) -> np.ndarray:
-        rk = repr(self.bodies.keys[i])
-        got = self._probe.get(("v", rk))
-        if got is None:
-            got = np.asarray(self._part(self.bodies.keys[i]).to_mesh64().vert_properties,
-                             float)[:, :3]
-            self._probe[("v", rk)] = got
-        return got
+        The relative motion of a and b is a rotation about the joint's axis, which maps every
+        cylinder about the axis and every slab across it onto itself. Cut a by a prism P about
+        the axis (circumscribed about the circle of radius r0) into a_near (inside, within the
+        radius r1 of its farthest vertex) and a_far (outside). At every angle
+        vol(a ^ b) = vol(a_near ^ b_near) + vol(a_far ^ b), b_near = b inside the prism about
+        the circle r1. The first term is bounded once: per pair of connected pieces of a_near
+        and b_near whose axial extents overlap, cut both to the common slab; the piece whose
+        farthest vertex is at radius r stays in the circle r at every angle, so the other's
+        volume inside the prism about it bounds their intersection. The second term is tested
+        per frame (FCL on a_far, far from the hinge: cheap), the boolean where FCL cannot
+        decide. Cost once per pair: 4-12 booleans."""
+        key = (a, b)
+        if key in self._splits:
+            return self._splits[key]
+        self._splits[key] = None
+        u = j.direction / np.linalg.norm(j.direction)
+        inv = np.linalg.inv(self.t0[a])
+        p = inv[:3, :3] @ j.point + inv[:3, 3]
+        d = inv[:3, :3] @ u
+        frame = _axis_frame(p, d)  # axis coordinates -> a's part frame
+        to_axis = np.linalg.inv(frame)
+        rel = relative(ta, tb)  # b's part frame -> a's part frame, now
+        ma = self._part(self.bodies.keys[a]).transform(np.ascontiguousarray(to_axis[:3, :4]))
+        mb = self._part(self.bodies.keys[b]).transform(
+            np.ascontiguousarray((to_axis @ rel)[:3, :4]))
+        va = np.asarray(ma.to_mesh64().vert_properties, float)[:, :3]
+        vb = np.asarray(mb.to_mesh64().vert_properties, float)[:, :3]
+        lo = min(va[:, 2].min(), vb[:, 2].min()) - 1.0
+        hi = max(va[:, 2].max(), vb[:, 2].max()) + 1.0
+        for r0 in _split_radii(va, vb):
+            self.booleans += 2
+            prism = _prism(r0, lo, hi)
+            a_near, a_far = ma ^ prism, ma - prism
+            if a_near.is_empty():
+                continue
+            r1 = float(_radii(a_near).max())
+            self.booleans += 1
+            b_near = mb ^ _prism(r1, lo, hi)
+            bound = self._near_bound(a_near, b_near, lo, hi)
+            if bound is None:
+                continue
+            far = a_far.transform(np.ascontiguousarray(frame[:3, :4]))
+            got = _Split(bound, far, _fcl_model(far) if self._use_fcl else None,
+                         _component_probes(far), np.array(far.bounding_box(), float))
+            self._splits[key] = got
+            return got
+        return None
+
+    def _near_bound(self, a_near: Manifold, b_near: Manifold, lo: float,
+                    hi: float) -> float | None:
+        """The bound of :meth:`_split` on vol(a_near ^ b_near) at every angle (axis = z),
+        or None when it exceeds the pieces' budget (the radius does not separate them)."""
+        pa = [(c, *_z_extent(c)) for c in a_near.decompose()]
+        pb = [(c, *_z_extent(c)) for c in b_near.decompose()]
+        total = 0.0
+        for ca, a0, a1 in pa:
+            for cb, b0, b1 in pb:
+                z0, z1 = max(a0, b0), min(a1, b1)
+                if z1 <= z0:
+                    continue  # axial extents apart: never meet, at any angle
+                slab = Manifold.cube([2 * _BIG, 2 * _BIG, z1 - z0]).translate(
+                    [-_BIG, -_BIG, z0])
+                self.booleans += 2
+                sa, sb = ca ^ slab, cb ^ slab
+                if sa.is_empty() or sb.is_empty():
+                    continue
+                ra, rb = float(_radii(sa).max()), float(_radii(sb).max())
+                self.booleans += 1
+                if ra <= rb:
+                    v = float((sb ^ _prism(ra, lo, hi)).volume())
+                else:
+                    v = float((sa ^ _prism(rb, lo, hi)).volume())
+                total += v
+                if total > _NEAR_LIMIT:
+                    return None
+        return total
+
+    def _touch_far(self, split: _Split, b: int, ta: np.ndarray, tb: np.ndarray) -> bool:
+        """False when ``split.far`` (a's part outside the hinge prism, placed by ta) and body
+        b (placed by tb) are proved disjoint (FCL and the nesting probes, as :meth:`_touch`)."""
+        if split.model is None:
+            return False  # a has nothing outside the prism: the bound is the whole answer
+        self.fcl_tests += 1
+        oa = _fcl.CollisionObject(split.model, _fcl.Transform(ta[:3, :3], ta[:3, 3]))
+        ob = self._fcl_object(b)
+        ob.setTransform(_fcl.Transform(tb[:3, :3], tb[:3, 3]))
+        if _fcl.collide(oa, ob, _FCL_REQUEST, _fcl.CollisionResult()):
+            return True
+        rel = relative(tb, ta)  # a's part frame -> b's
+        q = split.probes @ rel[:3, :3].T + rel[:3, 3]
+        box = self.bodies.box[b]
+        if len(q) and ((q >= box[:3]) & (q <= box[3:])).all(axis=1).any():
+            return True
+        rel = relative(ta, tb)
+        q = self._probes(b) @ rel[:3, :3].T + rel[:3, 3]
+        return bool(((q >= split.box[:3]) & (q <= split.box[3:])).all(axis=1).any())
 
     def _touch(self, a: int, b: int, ta: np.ndarray, tb: np.ndarray) -> bool:
         """False when the two placed parts are proved disjoint: FCL finds no triangle pair
@@ -236,14 +301,7 @@ class Narrow:
             rk = repr(self.bodies.keys[i])
             model = self._fcl.get(rk)
             if model is None:
-                mesh = self._part(self.bodies.keys[i]).to_mesh64()
-                model = _fcl.BVHModel()
-                v = np.asarray(mesh.vert_properties, float)[:, :3]
-                t = np.asarray(mesh.tri_verts, np.int64)
-                model.beginModel(len(v), len(t))
-                model.addSubModel(v, t)
-                model.endModel()
-                self._fcl[rk] = model
+                model = self._fcl[rk] = _fcl_model(self._part(self.bodies.keys[i]))
             obj = self._fcl_obj[i] = _fcl.CollisionObject(model, _fcl.Transform())
         return obj
 
@@ -251,9 +309,7 @@ class Narrow:
         rk = repr(self.bodies.keys[i])
         got = self._probe.get(("p", rk))
         if got is None:
-            comps = self._part(self.bodies.keys[i]).decompose()
-            got = np.array([np.asarray(c.to_mesh64().vert_properties, float)[0, :3]
-                            for c in comps]).reshape(-1, 3)
+            got = _component_probes(self._part(self.bodies.keys[i]))
             self._probe[("p", rk)] = got
         return got
 
@@ -269,23 +325,88 @@ def relative(ta: np.ndarray, tb: np.ndarray) -> np.ndarray:
 
 
 _SEGMENTS = 64
-"""Sides of the polygon of the enclosing cylinders (circumscribed: radius / cos(pi / n))."""
+"""Sides of the prisms about a hinge axis (circumscribed about their circle)."""
+_BIG = 1.0e4
+"""mm: half-width of the slabs across an axis (beyond any body)."""
+_NEAR_LIMIT = 0.05
+"""mm^3: largest bound of the hinge pieces' intersection a split certificate accepts."""
 
 
-def _cylinder(point: np.ndarray, direction: np.ndarray, radius: float, z0: float,
-              z1: float) -> Manifold:
-    """The polygonal cylinder about the line (point, direction): axial range z0..z1 from
-    point, the polygon's corners at ``radius``."""
+@dataclass
+class _Split:
+    """A joined pair's certificate (:meth:`Narrow._split`): ``bound`` on the intersection of
+    the pieces near the axis at every angle; ``far``, the first body's part outside the
+    axis prism (its part frame), with its FCL model, nesting probes and box."""
+
+    bound: float
+    far: Manifold
+    model: object
+    probes: np.ndarray
+    box: np.ndarray
+
+
+def _axis_frame(point: np.ndarray, direction: np.ndarray) -> np.ndarray:
+    """4x4 from axis coordinates (the axis is z, through the origin) to the given frame."""
     u = direction / np.linalg.norm(direction)
     helper = np.eye(3)[int(np.argmin(np.abs(u)))]
     x = np.cross(helper, u)
     x /= np.linalg.norm(x)
-    y = np.cross(u, x)
     m = np.eye(4)
-    m[:3, 0], m[:3, 1], m[:3, 2] = x, y, u
-    m[:3, 3] = point + u * z0
-    return Manifold.cylinder(z1 - z0, radius, radius, _SEGMENTS).transform(
-        np.ascontiguousarray(m[:3, :4]))
+    m[:3, 0], m[:3, 1], m[:3, 2], m[:3, 3] = x, np.cross(u, x), u, point
+    return m
+
+
+def _prism(radius: float, z0: float, z1: float) -> Manifold:
+    """The prism about the z axis circumscribed about the circle ``radius``, z0..z1."""
+    r = radius / math.cos(math.pi / _SEGMENTS) + 1e-6
+    return Manifold.cylinder(z1 - z0, r, r, _SEGMENTS).translate([0.0, 0.0, z0])
+
+
+def _radii(m: Manifold) -> np.ndarray:
+    """Distances of m's vertices from the z axis (the largest bounds every point of m)."""
+    v = np.asarray(m.to_mesh64().vert_properties, float)[:, :3]
+    return np.hypot(v[:, 0], v[:, 1])
+
+
+def _z_extent(m: Manifold) -> tuple[float, float]:
+    """(min z, max z) of a connected solid: its projection on the axis, exactly."""
+    v = np.asarray(m.to_mesh64().vert_properties, float)[:, 2]
+    return float(v.min()), float(v.max())
+
+
+def _split_radii(va: np.ndarray, vb: np.ndarray, tries: int = 3) -> list[float]:
+    """Radii to cut a joined pair at: the middles of the widest gaps between the two bodies'
+    vertex radii about the axis (the hinge's knuckles and pin inside, the panels outside),
+    widest first, within a quarter of the smaller body's reach."""
+    ra, rb = np.hypot(va[:, 0], va[:, 1]), np.hypot(vb[:, 0], vb[:, 1])
+    reach = 0.25 * min(ra.max(), rb.max())
+    r = np.unique(np.round(np.concatenate([ra, rb]), 4))
+    r = r[r <= reach]
+    if len(r) < 2:
+        return []
+    gaps = np.diff(r)
+    best = np.argsort(-gaps, kind="stable")[:tries]
+    return [float((r[i] + r[i + 1]) / 2) for i in best if gaps[i] >= 0.2]
+
+
+def _fcl_model(m: Manifold):
+    """An FCL BVH model of m (None without python-fcl or for an empty m)."""
+    if _fcl is None or m.is_empty():
+        return None
+    mesh = m.to_mesh64()
+    model = _fcl.BVHModel()
+    v = np.asarray(mesh.vert_properties, float)[:, :3]
+    t = np.asarray(mesh.tri_verts, np.int64)
+    model.beginModel(len(v), len(t))
+    model.addSubModel(v, t)
+    model.endModel()
+    return model
+
+
+def _component_probes(m: Manifold) -> np.ndarray:
+    """One vertex of every connected component of m (the nesting probes)."""
+    return np.array([np.asarray(c.to_mesh64().vert_properties, float)[0, :3]
+                     for c in m.decompose()]).reshape(-1, 3)
 
 
 try:  # python-fcl: the disjointness test of far pairs (the boolean decides without it)

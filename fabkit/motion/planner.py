@@ -212,8 +212,9 @@ class Scene:
                     x, y = int(pa[t]), int(pb[t])
                     v = self.narrow.overlap(int(mov[x]), int(sta[y]), wm[i, x], w_sta[y],
                                             PLAN_VOLUME)
-                    if v > PLAN_VOLUME and (hit is None or v > hit.volume):
+                    if v > PLAN_VOLUME:  # the first collision of the frame decides
                         hit = _Hit(k, angles[k - 1], int(mov[x]), int(sta[y]), v)
+                        break
                 search.work += self.narrow.booleans + self.narrow.fcl_tests - before
                 if hit is not None:
                     return angles, hit
