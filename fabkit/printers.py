@@ -517,11 +517,11 @@ def scale_figures(asm, bed: Bed | None, plates: int = 1) -> dict:
     run.json, the report and the summary. Cost: O(bodies)."""
     import numpy as np
 
-    from fabkit.export.orient import folded_placement, placed_bounds
+    from fabkit.export.orient import input_placement, placed_bounds
 
     lo, hi = placed_bounds(asm, asm.transforms())
     stack = [round(float(v), 2) for v in hi - lo]
-    flo, fhi = placed_bounds(asm, folded_placement(asm))
+    flo, fhi = placed_bounds(asm, input_placement(asm))
     shape = [round(float(v), 2) for v in fhi - flo]
     tpl = asm.template
     clips = len(getattr(asm, "closures", None) or [])

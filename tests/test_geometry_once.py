@@ -227,13 +227,16 @@ def test_step_files_do_not_depend_on_the_worker_count(tmp_path):
     from fabkit.export.orient import folded_placement
     from fabkit.export.step import write_steps
 
-    asm = build_assembly(strip_stacking(3, "side"), load_template("fdm-pla"))
+    # one pile: the folded strip differs from the print (a flat strip of side folds unfolds
+    # where it lies, so its folded.step is its stacked.step)
+    asm = build_assembly(strip_stacking(3, "valley"), load_template("fdm-pla"))
     got = {}
     for workers in (1, 2):
         d = tmp_path / f"w{workers}"
         d.mkdir()
         files = {d / "stacked.step": asm.transforms(), d / "folded.step": folded_placement(asm)}
-        parts = StepParts.of(build_assembly(strip_stacking(3, "side"), load_template("fdm-pla")))
+        parts = StepParts.of(build_assembly(strip_stacking(3, "valley"),
+                                            load_template("fdm-pla")))
         assert write_steps(files, asm, parts, "strip", workers=workers) == [len(asm.bodies)] * 2
         got[workers] = [p.read_bytes() for p in files]
     assert got[1] == got[2] and got[1][0] != got[1][1]

@@ -19,10 +19,11 @@ import trimesh
 from helpers import strip_stacking
 
 from fabkit.export.meshes import MeshCache, read_3mf_bodies
-from fabkit.export.orient import _face_frames, folded_placement
+from fabkit.export.orient import folded_placement, placed_bounds
 from fabkit.export.run import export_all
 from fabkit.fabrication.assembly import build_assembly
 from fabkit.fabrication.template import load_template
+from fabkit.motion.upright import face_frames
 from fabkit.stacking.hamiltonian import hamiltonian_stacking
 from fabkit.surface.readers import load_surface
 
@@ -154,13 +155,21 @@ def test_prusaslicer_loses_the_stack_of_the_old_per_body_3mf(strip, tmp_path):
 
 
 def test_folded_files_keep_the_inputs_orientation(l14):
+    """Up stays up: every panel of the folded files is turned like its input face, all by one
+    turn about the vertical (none when a panel allows it); the files are where the
+    unfolding ends (test_motion replays that), the root panel where the print has it."""
     asm, out = l14
     st = asm.stacking
-    want = _face_frames(np.asarray(st.surface.vertices, float), np.asarray(st.surface.faces))
+    want = face_frames(np.asarray(st.surface.vertices, float), np.asarray(st.surface.faces))
     placed = folded_placement(asm)
     panels = placed[:st.n, :3, :3]
-    assert np.allclose(panels, want, atol=1e-9)  # every panel turned like its input face
-    assert trimesh.load(out / "folded.stl").bounds[0, 2] == pytest.approx(0, abs=1e-6)
-    # negative: the unfolding as it comes (root where the stacked state put it) is turned
+    turn = panels[0] @ want[0].T
+    assert np.allclose(turn[:, 2], [0, 0, 1], atol=1e-9)  # a turn about the vertical
+    assert np.allclose(panels, turn @ want, atol=1e-9)  # the same for every panel
+    lo, hi = placed_bounds(asm, placed)
+    assert np.allclose(trimesh.load(out / "folded.stl").bounds, [lo, hi], atol=1e-3)
+    # negative: the 3D state as the stacking's root leaves it is not upright
     raw = asm.transforms(1.0)[:st.n, :3, :3]
-    assert not np.allclose(raw, want, atol=1e-3)
+    raw_turn = raw[0] @ want[0].T
+    assert not np.allclose(raw, raw_turn @ want, atol=1e-3) or not np.allclose(
+        raw_turn[:, 2], [0, 0, 1], atol=1e-3)

@@ -17,9 +17,8 @@ Only the files are used, as the spec says anyone can: ``unfold.json``, ``stacked
    the other (volume 0), or, for two bodies of one hinge, the boolean of one with the
    cylinder about the axis that holds the other at every angle is within the limit;
 4. the end is the shape: the last frame puts every body where folded.3mf has it within
-   0.05 mm. folded.3mf may stand the shape elsewhere (turned upright, on the bed): the one
-   rigid motion taking the plan's root body onto its folded.3mf copy is applied first, and
-   reported.
+   0.05 mm, as the files are (no rigid fit: the build roots the unfolding on a panel that
+   keeps the shape upright, fabkit.motion.upright, and writes folded.3mf where it ends).
 
 3MF forms read (build-folder.md): one named object per body (a mesh, or components placed by
 their transforms), one object whose components reference named objects, and one mesh object
@@ -251,18 +250,6 @@ def _manifold(b: MeshBody) -> Manifold:
                          tri_verts=np.ascontiguousarray(b.triangles, dtype=np.uint32)))
 
 
-def _kabsch(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """4x4 rigid motion taking points a onto b (least squares, proper rotation)."""
-    ca, cb = a.mean(axis=0), b.mean(axis=0)
-    u, _, vt = np.linalg.svd((a - ca).T @ (b - cb))
-    d = np.sign(np.linalg.det(vt.T @ u.T)) or 1.0
-    r = vt.T @ np.diag([1.0, 1.0, d]) @ u.T
-    m = np.eye(4)
-    m[:3, :3] = r
-    m[:3, 3] = cb - r @ ca
-    return m
-
-
 def replay(f: Folder) -> CheckResult:
     """Check the plan of ``f`` (see the module docstring); "unfold" in checks.json. Cost:
     O(bodies) per frame for the step bound, O(moving x static) for the broad phase, and per
@@ -353,17 +340,11 @@ def replay(f: Folder) -> CheckResult:
                         overlaps.append((v, c0 + n + fr, a, b))
             n = m
         prev = cur[-1]
-    # 4. the end against folded.3mf, after the one rigid motion of the root body
+    # 4. the end against folded.3mf, as it is (the spec: no rigid fit in between)
     end = prev
-    root_i = next(i for i, n in enumerate(names) if n == plan.root)
-    rv = mesh[root_i].vertices
-    fv = f.folded[plan.root].vertices
     dev = np.zeros(len(names))
-    align = np.eye(4)
-    if len(fv) == len(rv):
-        align = _kabsch(rv @ end[root_i, :3, :3].T + end[root_i, :3, 3], fv)
     for i, n in enumerate(names):
-        m = align @ end[i]
+        m = end[i]
         got = mesh[i].vertices @ m[:3, :3].T + m[:3, 3]
         want = f.folded[n].vertices
         if len(got) == len(want):
@@ -373,7 +354,6 @@ def replay(f: Folder) -> CheckResult:
 
             dev[i] = max(float(cKDTree(want).query(got)[0].max()),
                          float(cKDTree(got).query(want)[0].max()))
-    turn = float(np.degrees(np.arccos(np.clip((np.trace(align[:3, :3]) - 1) / 2, -1, 1))))
     worst = []
     for step, k, b in sorted(jumps, key=lambda x: (-x[0], x[1]))[:WORST // 2]:
         worst.append(f"frame {k - 1} -> {k}: {names[b]} moves {step:.3g} mm "
@@ -390,8 +370,6 @@ def replay(f: Folder) -> CheckResult:
         "max_overlap_mm3": round(max((v for v, *_ in overlaps), default=0.0), 4),
         "overlap_limit_mm3": MAX_OVERLAP_MM3,
         "end_max_mm": round(float(dev.max(initial=0.0)), 4), "end_limit_mm": END_TOL_MM,
-        "folded_turned_deg": round(turn, 3),
-        "folded_moved_mm": round(float(np.linalg.norm(align[:3, 3])), 3),
         "pairs_tested": pairs_tested, "booleans": narrow.booleans,
         "fcl_tests": narrow.fcl_tests, "hinge_pairs_bounded": narrow.certified,
     })
@@ -419,4 +397,7 @@ def folder_from_assembly(asm, plan: Plan) -> Folder:
             out[b.name] = MeshBody(v @ m[:3, :3].T + m[:3, 3], t)
         return out
 
-    return Folder(plan, bodies(asm.transforms()), bodies(asm.transforms(1.0)))
+    from fabkit.motion.upright import folded_transforms
+
+    root = next(b.panel for b in asm.bodies if b.name == plan.root)
+    return Folder(plan, bodies(asm.transforms()), bodies(folded_transforms(asm, root)))

@@ -56,7 +56,7 @@ def _cache(asm: Assembly):
 
 def write_meshes(build, out: Path, opts: ExportOptions) -> dict:
     """stacked.stl/.3mf and folded.stl/.3mf; {file: triangles or parts}. The folded files
-    stand in the input's own orientation, on the bed (export.orient.folded_placement).
+    stand where unfold.json's last frame has them, upright (export.orient.folded_placement).
     Raises RuntimeError if a part mesh is not closed (a bug)."""
     from fabkit.export.meshes import is_closed, write_3mf, write_stl
     from fabkit.export.orient import folded_placement
@@ -69,7 +69,7 @@ def write_meshes(build, out: Path, opts: ExportOptions) -> dict:
     written: dict = {}
     states = [("stacked", asm.transforms())]
     if opts.folded:
-        states.append(("folded", folded_placement(asm)))  # input's orientation, on bed
+        states.append(("folded", folded_placement(asm)))  # the unfolding's end, upright
     with opts.progress.step("mesh exports", total=2 * len(states)) as advance:
         for state, tr in states:
             written[f"{state}.stl"] = write_stl(out / f"{state}.stl", keys, tr, cache)

@@ -60,6 +60,7 @@ from fabkit.kinematics import axis_rotations
 from fabkit.motion.collide import BodySet, Joint, Narrow, candidate_triples, local_boxes
 from fabkit.motion.plan import Blocker, Plan, PlanHinge, PlanStep
 from fabkit.motion.tree import HingeTree
+from fabkit.motion.upright import unfold_root
 from fabkit.progress import SILENT, Progress
 
 STEP_MM = 1.95
@@ -121,9 +122,12 @@ class Scene:
         self.t0 = asm.transforms()
         self.carrier = np.array([b.panel for b in asm.bodies], dtype=np.int64)
         ax = asm.axes
-        self.tree = HingeTree.build(asm.stacking.n, asm.stacking.root, [a.parent for a in ax],
-                                    [a.child for a in ax], np.stack([a.point for a in ax]),
-                                    np.stack([a.direction for a in ax]))
+        # the search runs on the stacking's tree (root first from its centre: subtrees still
+        # folded are compact); the unfolding written out keeps another panel fixed (upright,
+        # fabkit.motion.upright). Angles and collisions do not depend on which panel is
+        # fixed; a move's frames do: they are cut for the side that turns in the output
+        self.tree = rooted_tree(asm, asm.stacking.root)
+        self.out_tree = rooted_tree(asm, unfold_root(asm))
         joints = {}
         for a in ax:
             joints[(a.parent, a.child)] = joints[(a.child, a.parent)] = Joint(
@@ -142,6 +146,9 @@ class Scene:
         self.parent_hinge[self.tree.child] = np.arange(len(ax))
         self.moving = [np.flatnonzero(inside[h][self.carrier]) for h in range(len(ax))]
         self.static = [np.flatnonzero(~inside[h][self.carrier]) for h in range(len(ax))]
+        flipped = self.out_tree.parent != self.tree.parent
+        self.away = [self.static[h] if flipped[h] else self.moving[h] for h in range(len(ax))]
+        self.out_subtrees = self.out_tree.subtree_panels()
         lo, hi = self.bodies.box[:, :3], self.bodies.box[:, 3:]
         self.corners = np.stack([np.where(np.array([i & 1, i & 2, i & 4], bool), hi, lo)
                                  for i in range(8)], axis=1)  # (B, 8, 3) local box corners
@@ -161,8 +168,11 @@ class Scene:
         direc = m[p, :3, :3] @ self.tree.direction[h]
         u = direc / np.linalg.norm(direc)
         mov, sta = self.moving[h], self.static[h]
-        # R: farthest corner of a moving body's box from the axis
-        wc = np.einsum("bij,bkj->bki", w[mov, :3, :3], self.corners[mov]) + w[mov, None, :3, 3]
+        # R: farthest corner from the axis of a body's box on the side that turns in the
+        # output (the side away from its fixed panel)
+        away = self.away[h]
+        wc = (np.einsum("bij,bkj->bki", w[away, :3, :3], self.corners[away])
+              + w[away, None, :3, 3])
         rel = wc - point
         radial = np.linalg.norm(rel - (rel @ u)[..., None] * u, axis=-1)
         r_max = float(radial.max())
@@ -219,6 +229,27 @@ class Scene:
                 if hit is not None:
                     return angles, hit
         return angles, None
+
+
+def rooted_tree(asm: Assembly, root: int) -> HingeTree:
+    """The stacking's hinges as a tree rooted on panel ``root`` (the unfolding's fixed panel,
+    :func:`fabkit.motion.upright.unfold_root`): the hinges on the path from ``root`` to the
+    stacking's root change parent and child, and their axis direction, so that every angle
+    keeps its meaning (R(-d, a) = R(d, a)^-1: the same relative turn seen from the other
+    panel). Column order and angles stay the stacking's. Cost: O(F)."""
+    ax = asm.axes
+    parent = [a.parent for a in ax]
+    child = [a.child for a in ax]
+    direction = np.stack([np.asarray(a.direction, float) for a in ax])
+    by_child = {c: h for h, c in enumerate(child)}
+    panel = root
+    while panel != asm.stacking.root:
+        h = by_child[panel]
+        panel = parent[h]
+        parent[h], child[h] = child[h], parent[h]
+        direction[h] = -direction[h]
+    return HingeTree.build(asm.stacking.n, root, parent, child,
+                           np.stack([a.point for a in ax]), direction)
 
 
 def _batches(n: int) -> list[tuple[int, int]]:
@@ -453,16 +484,17 @@ def _to_plan(scene: Scene, s: _Search) -> Plan:
     asm = scene.asm
     names = [b.name for b in asm.bodies]
     hinges = []
-    for h, ax in enumerate(asm.axes):
-        p0 = [round(float(x), 6) for x in ax.point]
-        p1 = [round(float(x), 6) for x in np.asarray(ax.point) + np.asarray(ax.direction)]
-        hinges.append(PlanHinge(hinge_name(asm, h), names[ax.parent], names[ax.child],
-                                (tuple(p0), tuple(p1))))
+    tree = scene.out_tree
+    for h in range(len(asm.axes)):
+        p0 = [round(float(x), 6) for x in tree.point[h]]
+        p1 = [round(float(x), 6) for x in tree.point[h] + tree.direction[h]]
+        hinges.append(PlanHinge(hinge_name(asm, h), names[int(tree.parent[h])],
+                                names[int(tree.child[h])], (tuple(p0), tuple(p1))))
     steps = [PlanStep(_describe(scene, h, a0, a1), start, end)
              for h, a0, a1, start, end in s.steps]
     frames = np.degrees(np.array(s.rows))
     bodies = [(b.name, names[b.panel]) for b in asm.bodies]
-    return Plan(names[asm.stacking.root], bodies, hinges, steps, frames,
+    return Plan(names[tree.root], bodies, hinges, steps, frames,
                 {"frames": len(frames), "steps": len(steps)})
 
 
@@ -470,15 +502,16 @@ def _describe(scene: Scene, h: int, a0: float, a1: float) -> str:
     """The instruction of one move, in words: what turns, about which hinge, how far."""
     asm = scene.asm
     ax = asm.axes[h]
+    parent, child_i = int(scene.out_tree.parent[h]), int(scene.out_tree.child[h])
     piles = asm.piles
-    pp, pc = int(piles[ax.parent]) + 1, int(piles[ax.child]) + 1
-    sub = scene.subtrees[h]
+    pp, pc = int(piles[parent]) + 1, int(piles[child_i]) + 1
+    sub = scene.out_subtrees[h]
     turned = abs(math.degrees(a1 - a0))
     moving_piles = sorted({int(piles[i]) + 1 for i in sub.tolist()})
     whole = [k for k in moving_piles
              if int((piles[sub] == k - 1).sum()) == int((piles == k - 1).sum())]
     name = hinge_name(asm, h)
-    child = asm.bodies[ax.child].name
+    child = asm.bodies[child_i].name
     if len(sub) == 1:
         what = child
     else:
@@ -486,7 +519,7 @@ def _describe(scene: Scene, h: int, a0: float, a1: float) -> str:
     if whole and pc != pp and pc in whole:
         head = f"Lift pile {pc} off pile {pp}: turn {what} about {name}"
     else:
-        head = f"Open {name} (pile {pc}, level {asm.poses[ax.child].z}): turn {what}"
+        head = f"Open {name} (pile {pc}, level {asm.poses[child_i].z}): turn {what}"
     if abs(a1) < abs(a0) - 1e-9:
         return (f"Fold {name} back by {turned:.0f} degrees ({what} turning) to make room; "
                 "it is opened again later")
