@@ -24,9 +24,11 @@ HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))
 
 TARGETS = (("mountain-34", 2), ("donut-32", 2), ("donut-32", 4), ("panel-81", 4),
-           ("table-154", 4, True), ("table-154", 5), ("tower-462", 3))
-"""Issue 10.6's models: (name, k) or (name, k, inexact) (table-154 stacks exactly at k 5-6)."""
+           ("table-154", 4), ("table-154", 4, True), ("table-154", 5), ("tower-462", 3, True))
+"""Issue 10.6's models: (name, k) or (name, k, inexact): tower-462 has no exact stacking yet
+(stacking/exactness), so its row is the ``--inexact`` stacking, and so is each polycube's."""
 POLY = tuple((size, k) for size in (100, 200, 300, 500) for k in (2, 3, 4, 5, 6))
+"""Eden polycubes (bench/run_bench.random_polycube, seed 0): target faces and k, inexact."""
 QUICK = (("donut-32", 2),)
 START, END = "<!-- motion-bench start -->", "<!-- motion-bench end -->"
 
@@ -125,7 +127,7 @@ def main() -> None:
     else:
         cases = list(QUICK if args.quick else TARGETS)
         if args.poly:
-            cases += [(f"poly{size}-s0", k) for size, k in POLY]
+            cases += [(f"poly{size}-s0", k, True) for size, k in POLY]
     load = ", ".join(f"{x:.1f}" for x in os.getloadavg())
     rows = []
     for name, k, *inexact in cases:
