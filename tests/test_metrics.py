@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import json
-import time
+import math
 
 import networkx as nx
 import numpy as np
@@ -158,19 +158,23 @@ def test_trees_with_cycles_and_hinges_across_no_edge_are_refused():
         position_error(s, Tree.from_parents([-1, 0, 0, 0]))  # 3 shares no edge with 0
 
 
-def test_speed_at_2000_panels():
+def test_metrics_at_2000_panels():
+    """A long chain and a bushy tree over 2040 panels: the metrics are defined and agree with
+    the tree's shape (their speed is bench/component_bench.py's)."""
     s = surface_from_voxels(np.array([[x, y, z] for x in range(30) for y in range(30)
                                       for z in range(2)]))
     g = dual_graph(s)
     n = s.n_faces
     assert n > 2000
-    for tree in (nx.dfs_tree(g, 0), nx.bfs_tree(g, 0)):  # a long chain and a bushy tree
-        edges = list(tree.edges())
-        t0 = time.perf_counter()
-        tree = Tree.from_edges(n, edges, 0)
-        position_error(s, tree, trials=16)
-        t1 = time.perf_counter()
-        chain_components(tree)
-        _ = tree.depth
-        t2 = time.perf_counter()
-        assert t1 - t0 < 0.3 and t2 - t1 < 0.05  # budget 0.1 s / 10 ms, slack for loaded CI
+    chain = Tree.from_edges(n, list(nx.dfs_tree(g, 0).edges()), 0)
+    bush = Tree.from_edges(n, list(nx.bfs_tree(g, 0).edges()), 0)
+    errors = []
+    for tree in (chain, bush):
+        pe = position_error(s, tree, trials=16)
+        assert math.isfinite(pe) and pe > 0
+        errors.append(pe)
+        chains = chain_components(tree)
+        on_chains = sorted(i for c in chains for i in c)  # each panel of degree < 3 once
+        assert on_chains == [i for i in range(n) if tree.degrees[i] < 3]
+    assert chain.depth > bush.depth  # the DFS tree is the deeper one
+    assert errors[0] > errors[1]  # ... and its errors accumulate along it

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import json
 import re
-import time
 
 import pytest
 
@@ -42,14 +41,9 @@ def test_model_is_valid_connected_and_hamiltonian(name):
 
 
 @pytest.mark.parametrize("name", list(EXPECTED))
-def test_model_is_fast_and_deterministic(name):
-    a = model(name)
-    best = float("inf")
-    for _ in range(3):
-        t = time.perf_counter()
-        b = model(name)
-        best = min(best, time.perf_counter() - t)
-    assert best < 0.2
+def test_model_is_deterministic(name):
+    """The same arrays on every call (its speed is bench/component_bench.py's)."""
+    a, b = model(name), model(name)
     assert (a.vertices == b.vertices).all() and (a.faces == b.faces).all()
     assert a.faces is not b.faces  # fresh arrays: callers may not spoil the registry
 

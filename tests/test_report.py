@@ -5,7 +5,6 @@ from __future__ import annotations
 import json
 import re
 import shutil
-import time
 
 import numpy as np
 import pytest
@@ -77,15 +76,17 @@ def _big_stacking():
     return hamiltonian_stacking(surface_from_voxels(np.array(vox), "block"), time_limit=30)
 
 
-def test_pictures_fast_at_2000_panels(tmp_path):
+def test_pictures_at_2000_panels(tmp_path):
+    """The three pictures of a ~1600-panel stacking are drawn (their speed is
+    bench/component_bench.py's)."""
     from fabkit.report.pictures import render_model, render_stacked, render_tree
 
     st = _big_stacking()
     assert st.n > 1600
     for fn in (render_model, render_stacked, render_tree):
-        t0 = time.perf_counter()
         fn(st, tmp_path / f"{fn.__name__}.png")
-        assert time.perf_counter() - t0 < 3.0, fn.__name__
+        assert len(np.unique(imread(tmp_path / f"{fn.__name__}.png").reshape(-1, 4)[::7],
+                             axis=0)) > 20, fn.__name__
 
 
 def test_render_solids(tmp_path):
@@ -101,9 +102,8 @@ def test_render_solids(tmp_path):
     # many triangles: drawn as bounding boxes, still quick
     spheres = [trimesh.creation.icosphere(subdivisions=4).apply_translation((2 * i, 0, 0))
                for i in range(30)]
-    t0 = time.perf_counter()
-    render_solids(spheres, [], tmp_path / "s")
-    assert time.perf_counter() - t0 < 3.0
+    (png,) = render_solids(spheres, [], tmp_path / "s")
+    assert len(np.unique(imread(png).reshape(-1, 4)[::5], axis=0)) > 20
 
 
 def _compose(data: dict, t: float) -> np.ndarray:
