@@ -39,6 +39,9 @@ from fabkit.surface.readers import load_surface
 SOLVE = settings(max_examples=30, deadline=None, derandomize=True, database=None,
                  suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much])
 TIME_LIMIT = 3.0
+WORK_ONLY = 600.0
+"""A time limit the small models never reach on any machine: their result is then fixed by
+the solver's work budgets alone, not by how loaded the machine is."""
 
 DIRS = [(1, 0, 0), (-1, 0, 0), (0, 1, 0), (0, -1, 0), (0, 0, 1), (0, 0, -1)]
 
@@ -143,7 +146,7 @@ def test_random_panels_with_holes_stack_or_are_refused(text, k, seed):
 def _valid_file() -> dict:
     from fabkit.surface.models import model
 
-    st = solve_tree_stacking(model("mountain-34"), 2, seed=0, time_limit=10)
+    st = solve_tree_stacking(model("mountain-34"), 2, seed=0, time_limit=WORK_ONLY)
     d = json.loads(dumps_stacking(st))
     assert verify_dict(d) == []
     return d
@@ -264,7 +267,7 @@ def template_overrides(draw) -> tuple[str, list[str]]:
 def _small_stacking(name: str, k: int):
     from fabkit.surface.models import model
 
-    return solve_tree_stacking(model(name), k, seed=0, time_limit=10, exact=True)
+    return solve_tree_stacking(model(name), k, seed=0, time_limit=WORK_ONLY, exact=True)
 
 
 SMALL = [("l-14", 2), ("mountain-34", 2)]
