@@ -15,6 +15,7 @@ import networkx as nx
 import numpy as np
 
 from fabkit.surface.quad import QuadSurface
+from fabkit.unionfind import DisjointSets
 
 
 def dual_graph(surface: QuadSurface) -> nx.Graph:
@@ -38,6 +39,16 @@ def _dihedral(n0: np.ndarray, c0: np.ndarray, n1: np.ndarray, c1: np.ndarray) ->
         return 0
     # Convex when the other face's centre lies behind this face's front (back sides approach).
     return 90 if float(np.dot(n0, c1 - c0)) < 0 else -90
+
+
+def facet_labels(g: nx.Graph) -> list[int]:
+    """The facet of each panel: facets are the maximal planar regions, the components of G's
+    flat (dihedral 0) edges; panels of one facet share a label. Cost: O(F) (union-find)."""
+    sets = DisjointSets(g.number_of_nodes())
+    for u, w, d in g.edges(data=True):
+        if d["dihedral"] == 0:
+            sets.union(u, w)
+    return [sets.find(v) for v in range(g.number_of_nodes())]
 
 
 def connected_pieces(g: nx.Graph) -> list[list[int]]:

@@ -33,11 +33,13 @@ run's own tree is clear -- a witness the final tree choice can fall back on.
 
 from __future__ import annotations
 
+from collections import Counter
 from collections.abc import Sequence
 
 import networkx as nx
 import numpy as np
 
+from fabkit.graph import facet_labels
 from fabkit.kinematics import DIRECTIONS, Pose, child_pose
 from fabkit.stacking.clearance import Slot, exact_face, hinge_slot
 from fabkit.stacking.pathopt import grid_neighbours
@@ -49,19 +51,12 @@ def ladder_starts(graph: nx.Graph, k: int, r: int) -> list[int]:
     """Panels a k-pile ladder of gap parity ``r`` can start from, in id order. With r = 1
     level 0 has the wrong parity: its rungs may cross flat edges only (the side-fold rule), so
     its k panels lie in one facet of at least k panels; with r = 0 any panel. Cost: O(n)."""
-    from fabkit.unionfind import DisjointSets
-
     n = graph.number_of_nodes()
     if r == 0:
         return list(range(n))
-    sets = DisjointSets(n)
-    for u, w, d in graph.edges(data=True):
-        if d["dihedral"] == 0:
-            sets.union(u, w)
-    size: dict[int, int] = {}
-    for v in range(n):
-        size[sets.find(v)] = size.get(sets.find(v), 0) + 1
-    return [v for v in range(n) if size[sets.find(v)] >= k]
+    facet = facet_labels(graph)
+    size = Counter(facet)
+    return [v for v in range(n) if size[facet[v]] >= k]
 
 
 def ladder_poses(

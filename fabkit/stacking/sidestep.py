@@ -18,11 +18,13 @@ panel is an exact stacking; the final tree is then chosen from all of H_exact(r)
 
 from __future__ import annotations
 
+from collections import Counter
 from collections.abc import Sequence
 
 import networkx as nx
 import numpy as np
 
+from fabkit.graph import facet_labels
 from fabkit.kinematics import DIRECTIONS, Pose, child_pose
 from fabkit.stacking.walk import dual_tables
 
@@ -166,18 +168,7 @@ def _search(graph, tables, cellset, height, r, start, pose0, rng, budget):
 
 def odd_facets(graph: nx.Graph) -> int:
     """Facets (maximal planar regions: components of the flat dual edges) of odd size."""
-    from fabkit.unionfind import DisjointSets
-
-    n = graph.number_of_nodes()
-    sets = DisjointSets(n)
-    for u, w, d in graph.edges(data=True):
-        if d["dihedral"] == 0:
-            sets.union(u, w)
-    sizes: dict[int, int] = {}
-    for v in range(n):
-        root = sets.find(v)
-        sizes[root] = sizes.get(root, 0) + 1
-    return sum(1 for s in sizes.values() if s % 2)
+    return sum(1 for s in Counter(facet_labels(graph)).values() if s % 2)
 
 
 def exact_one_pile(surface, graph: nx.Graph, seed: int = 0, max_nodes: int = 200_000):
