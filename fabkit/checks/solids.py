@@ -207,8 +207,8 @@ def check_hinges(asm: Assembly, progress: Progress = SILENT) -> CheckResult:
     shaft, caps = asm.builder.pin_parts()
     zone = _hinge_box(asm)
     # the inner knuckles without the pin: the zone less the bore's cylinder
-    core = Manifold.cylinder(tp.hinge_length + 0.04, tp.pin_radius + tp.radial_clearance / 2,
-                             circular_segments=tp.segments).rotate((0, 90, 0)).translate(
+    core = Manifold.cylinder(tp.hinge_length + 0.04, tp.pin_radius + tp.radial_clearance / 2, -1.0,
+                             tp.segments).rotate((0, 90, 0)).translate(
                                  (-0.02, 0, 0))
     tr = asm.transforms()
     frames = asm.hinge_transforms(tr)
