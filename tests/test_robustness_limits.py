@@ -4,8 +4,6 @@ front, with the reason and the limit, before any solver work."""
 from __future__ import annotations
 
 import json
-import subprocess
-import sys
 import time
 
 import numpy as np
@@ -14,8 +12,24 @@ from fabkit.cli import main
 from fabkit.errors import InputError
 from fabkit.surface import readers
 
-SLACK = 1.5
-"""Seconds a run may overrun its --time-limit (the attempt under way is finished)."""
+STEP = 0.0015
+"""Seconds the test's clock runs per reading: the 0.5 s limit passes at its 334th reading,
+in the first of the four rounds, after its accordion (a count of readings, the same on any
+machine)."""
+
+
+class _SlowClock:
+    """A clock that runs ``step`` seconds per reading: a machine as slow or as loaded as it
+    gets, as far as the time limit can tell (the limit is the only reader of the clock that
+    can change what a run does)."""
+
+    def __init__(self, step: float) -> None:
+        self.now = 0.0
+        self.step = step
+
+    def __call__(self) -> float:
+        self.now += self.step
+        return self.now
 
 
 def _box_shell(n: int) -> np.ndarray:
@@ -23,28 +37,40 @@ def _box_shell(n: int) -> np.ndarray:
     return g[((g == 0) | (g == n - 1)).any(axis=1)]
 
 
-def test_tiny_time_limit_on_a_big_model_is_honoured(tmp_path):
-    """table-1964 in 4 piles with --time-limit 0.5: a valid result or a clear failure, and
-    the solver (run.json 'seconds') and the whole command stop soon after the budget."""
-    limit = 0.5
+def test_tiny_time_limit_on_a_big_model_is_honoured(tmp_path, monkeypatch, capsys):
+    """table-1964 in 4 piles with --time-limit 0.5 on a clock that passes the limit after a
+    fixed number of readings (no wall time is measured, so the load cannot fail this): a verified
+    stacking that says it was cut short (run.json 'time_limit_hit', the terminal), or a clear
+    one-line failure naming the limit; and the solver stopped early: it started fewer rounds
+    than its work budget."""
+    from fabkit.stacking import solver
+
+    monkeypatch.setattr(time, "perf_counter", _SlowClock(STEP))
+    tried: list = []
+    real = solver.solve_tree_stacking
+
+    def logged(*args, **kwargs):
+        kwargs["attempts_log"] = tried
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(solver, "solve_tree_stacking", logged)
     out = tmp_path / "run"
-    t0 = time.monotonic()
-    r = subprocess.run([sys.executable, "-m", "fabkit", "stack", "table-1964", "--piles", "4",
-                        "--inexact",
-                        "--time-limit", str(limit), "--out", str(out), "--no-report",
-                        "--quiet"], capture_output=True, text=True, timeout=120, cwd=tmp_path)
-    wall = time.monotonic() - t0
-    assert "Traceback" not in r.stderr, r.stderr
-    if r.returncode == 0:
+    code = main(["stack", "table-1964", "--piles", "4", "--inexact", "--time-limit", "0.5",
+                 "--workers", "1", "--out", str(out), "--no-report"])
+    cap = capsys.readouterr()
+    assert "Traceback" not in cap.err, cap.err
+    if code == 0:
+        monkeypatch.undo()
         assert main(["verify", str(out / "stacking.json"), "--quiet"]) == 0
-        seconds = json.loads((out / "run.json").read_text())["seconds"]
-        assert seconds <= limit + SLACK, f"solver ran {seconds:.2f} s on --time-limit {limit}"
+        assert json.loads((out / "run.json").read_text())["time_limit_hit"] is True
+        assert "time limit of 0.5 s hit" in cap.out
     else:
-        assert r.returncode == 1, r.stderr
-        assert r.stderr.count("\n") == 1 and r.stderr.startswith("fabkit: error:"), r.stderr
+        assert code == 1, cap.err
+        last = cap.err.splitlines()[-1]
+        assert last.startswith("fabkit: error:") and "time limit of 0.5 s" in last, cap.err
         assert not out.exists()
-    # start-up and reading (~1.5 s) + the budget + slack + the baseline (same budget)
-    assert wall <= 1.5 + 2 * (limit + SLACK) + 1.0, f"the command took {wall:.1f} s"
+    # the work budget is MIN_ROUNDS rounds (seeds) of every variant: the cut run started fewer
+    assert 1 <= len({a.seed for a in tried}) < solver.MIN_ROUNDS, tried
 
 
 def test_too_many_panels_refused_up_front_with_the_limit(tmp_path, capsys):
