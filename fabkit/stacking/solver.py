@@ -21,6 +21,7 @@ from fabkit.progress import SILENT, Progress
 from fabkit.stacking.accordion import accordion_poses
 from fabkit.stacking.budget import NEVER, TimeLimit, as_limit
 from fabkit.stacking.build import stacking_from_poses
+from fabkit.stacking.chaintree import chain_tree
 from fabkit.stacking.clearance import clear_tree, conflicts, exact_face, slot_function
 from fabkit.stacking.exactness import exact_hinges, hanging_side_folds
 from fabkit.stacking.guarantee import Parts, cycle_stacking
@@ -359,7 +360,7 @@ def _tree_of(g: nx.Graph, poses, exact: bool = False, witness: Tree | None = Non
         if bfs_tree(n, hinges, start) is None:
             continue
         if r is None:
-            tree = best_tree(n, hinges, start)
+            tree = chain_tree(n, hinges, best_tree(n, hinges, start))
         else:
             tree = clear_tree(n, hinges, start, slot_function(g, poses, exact_face(poses, r)))
             if tree is None and witness is not None:
@@ -405,13 +406,15 @@ def _match(g: nx.Graph, paths, cells, n: int, exact: bool = False):
             tree = best_tree(n, hinges, r)
             key = (tree.depth, sum(tree.depths))
             if best is None or key < best[0]:
-                best = (key, poses, tree)
+                best = (key, poses, tree, hinges)
         # the first two piles' reference panels usually suffice; the rest only if none connected
         if best is not None and len(refs) > 6 and r == refs[5]:
             break
     if best is None:
         return None
-    return best[1], best[2]
+    _, poses, tree, hinges = best
+    # the chain-aware swaps keep a thin tree's hinges; an exact tree stays as grown
+    return poses, (tree if exact else chain_tree(n, hinges, tree))
 
 
 def solve(

@@ -1,0 +1,55 @@
+"""The final tree chosen for short chains from the usable hinges (fabkit.stacking.chaintree)."""
+
+from __future__ import annotations
+
+from fabkit.stacking.chaintree import chain_count, chain_tree
+from fabkit.stacking.metrics import tree_metrics
+from fabkit.tree import Tree
+
+
+def _ladder(length: int, rungs: list[int]) -> tuple[int, list[tuple[int, int]]]:
+    """Two piles as paths 0..L-1 and L..2L-1 joined by side folds at the levels ``rungs``."""
+    edges = [(i, i + 1) for i in range(length - 1)]
+    edges += [(length + i, length + i + 1) for i in range(length - 1)]
+    edges += [(i, length + i) for i in rungs]
+    return 2 * length, edges
+
+
+def test_chain_count_is_the_number_of_chain_components():
+    n, h = _ladder(20, [3, 9, 15])
+    for drops in ({(5, 6), (30, 31)}, {(3, 4), (9, 10)}, {(23, 24), (30, 31)},
+                  {(9, 29), (34, 35)}):
+        t = Tree.from_edges(n, [e for e in h if e not in drops])
+        assert chain_count(t) == tree_metrics(t)["chains"]
+    assert chain_count(Tree.from_edges(10, [(i, i + 1) for i in range(9)])) == 1
+
+
+def test_two_side_folds_keep_four_high_degree_panels():
+    """Piles joined at levels 5 and 14: the breadth-first tree from level 0 cuts the second
+    side fold's cycle at that side fold's panel (3 high-degree panels); the swap cuts the
+    cycle inside a chain instead: all 4 panels of both side folds keep 3 hinges."""
+    n, h = _ladder(20, [5, 14])
+    bfs = Tree.from_edges(n, [e for e in h if e != (33, 34)], root=0)
+    assert tree_metrics(bfs)["hdn"] == 3
+    t = chain_tree(n, h, bfs)
+    assert tree_metrics(t)["hdn"] == 4
+    assert chain_count(t) > chain_count(bfs)
+    assert set(t.edges()) <= {(min(e), max(e)) for e in h} | {(max(e), min(e)) for e in h}
+    assert len(t.edges()) == n - 1
+
+
+def test_a_tree_without_other_hinges_is_returned_as_it_is():
+    n, h = _ladder(10, [4])
+    t = Tree.from_edges(n, h, root=0)
+    assert chain_tree(n, h, t) is t
+
+
+def test_never_fewer_components_and_deterministic():
+    n, h = _ladder(40, [2, 3, 4, 11, 19, 20, 27, 33])
+    from fabkit.stacking.hinges import best_tree
+
+    start = best_tree(n, h, 0)
+    t1 = chain_tree(n, h, start)
+    t2 = chain_tree(n, list(reversed(h)), start)
+    assert chain_count(t1) >= chain_count(start)
+    assert t1.parent == t2.parent
