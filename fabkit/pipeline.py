@@ -384,6 +384,7 @@ class Build:
     bed: Bed | None = None  # the printer's build volume (--bed / --printer)
     fit: dict | None = None  # what printers.choose_fit chose for the bed, and why
     scale: dict = field(default_factory=dict)  # printers.scale_figures
+    plates: list = field(default_factory=list)  # printers.lay_out_plates, for a bed
     material: dict = field(default_factory=dict)  # material.material_figures
 
     @property
@@ -418,7 +419,7 @@ class Build:
             self.motion_record = {"planned": False, "note": "--no-motion: no unfolding plan"}
         t = time.perf_counter()
         self.checks = run_report(self.assembly, CheckOptions(progress=progress, motion=motion,
-                                                             extra=extra))
+                                                             extra=extra, plates=self.plates))
         self.motion = motion
         self.timings["checks"] = time.perf_counter() - t
         return self.checks
@@ -444,7 +445,7 @@ class Build:
         pipeline.py is lib's, this is the one place the build changes its stacking after
         :func:`build`)."""
         from fabkit.material import material_figures
-        from fabkit.printers import scale_figures
+        from fabkit.printers import lay_out_plates, scale_figures
         from fabkit.stacking.exactness import exactness
         from fabkit.stacking.metrics import compute_metrics
 
@@ -453,7 +454,8 @@ class Build:
         self.stacking = replace(st, metrics=self.metrics)
         self.assembly = replace(asm, stacking=self.stacking)
         self.stacking_rank = rank
-        self.scale = scale_figures(self.assembly, self.bed)
+        self.plates = lay_out_plates(self.assembly, self.bed) if self.bed is not None else []
+        self.scale = scale_figures(self.assembly, self.bed, self.plates)
         self.material = material_figures(self.assembly, self.scale["stack_size_mm"][2])
 
     def argv(self, out: str | Path | None = None, step: bool = True,
@@ -551,11 +553,12 @@ def build(result: StackResult, template: str = DEFAULT_TEMPLATE,
             asm = replace(asm, stacking=st)
     timings = {"stack": result.seconds, "build": time.perf_counter() - t}
     from fabkit.material import material_figures
-    from fabkit.printers import scale_figures
+    from fabkit.printers import lay_out_plates, scale_figures
 
-    scale = scale_figures(asm, bed)
+    plates = lay_out_plates(asm, bed) if bed is not None else []  # places the clips
+    scale = scale_figures(asm, bed, plates)
     return Build(result, st, metrics, asm, tpl, template, overrides, rank, exact, timings,
-                 bed=bed, scale=scale,
+                 bed=bed, scale=scale, plates=plates,
                  material=material_figures(asm, scale["stack_size_mm"][2]))
 
 
@@ -586,19 +589,21 @@ def build_for_bed(surface: QuadSurface, bed: Bed, template: str = DEFAULT_TEMPLA
     (``exact``: exact stackings only) is skipped. Raises InputError saying what would fit
     when nothing does. Cost: one solve and build per try (usually one).
     """
-    from fabkit.printers import choose_fit, edge_overrides, predicted_levels
+    from fabkit.printers import choose_fit, cut_edges, edge_overrides, predicted_levels
 
     base = [o for o in (overrides or []) if not o.startswith("panel.edge=")]
     if panel is not None:
         base.append(f"panel.edge={panel:g}")
     n = surface.n_faces
+    clips, dihedrals = cut_edges(surface)  # the closure clips that print with the stack
     tried: dict[int, int] = {}  # pile count -> levels of its solved stack, too tall
     unsolved: set[int] = set()  # pile counts the solver refused
     while True:
         extra = max([lv - predicted_levels(n, k) for k, lv in tried.items()] + [0])
         try:
             fit = choose_fit(n, template, base, bed, piles=piles, edge=panel,
-                             exclude=set(tried) | unsolved, extra_levels=extra)
+                             exclude=set(tried) | unsolved, extra_levels=extra,
+                             clips=clips, dihedrals=dihedrals)
         except InputError as exc:
             if not tried:
                 raise

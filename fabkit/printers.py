@@ -14,12 +14,19 @@ from __future__ import annotations
 import math
 import re
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 from fabkit.errors import InputError
 from fabkit.fabrication.template import Template, load_template
 
+if TYPE_CHECKING:
+    import numpy as np
+
 MARGIN_MM = 5.0
 """Free border kept between the stack (hinges included) and each edge of the bed."""
+
+ALL_DIHEDRALS = (0, 90, -90)
+"""The model dihedrals a closure clip is made for (parts.ClipKind)."""
 
 MAX_AUTO_PILES = 64
 """Largest pile count the automatic choice tries (the solver's range, issue 12.1)."""
@@ -365,7 +372,9 @@ def _largest_scaled_edge(tpl_name: str, overrides: list[str], top: float, smalle
 
 @dataclass(frozen=True)
 class FitChoice:
-    """What :func:`choose_fit` chose: piles, grid, panel edge, the predicted stack, and why."""
+    """What :func:`choose_fit` chose: piles, grid, panel edge, the predicted stack, and why;
+    ``clips_beside``: whether the closure clips are predicted to lie beside the stack on its
+    plate (None: no clips)."""
 
     piles: int
     grid: tuple[int, int]
@@ -373,20 +382,41 @@ class FitChoice:
     levels: int
     size: tuple[float, float, float]
     reason: str
+    clips_beside: bool | None = None
+
+
+def cut_edges(surface) -> tuple[int, tuple[int, ...]]:
+    """(count, dihedrals) of the model edges no tree hinge takes, known before any stacking:
+    the dual graph's edges less the n - 1 of a spanning tree (each closes with a clip when the
+    template has closures), and the model dihedrals among 0 / +-90 that its edges have.
+    Cost: one dual graph."""
+    from fabkit.graph import dual_graph
+
+    g = dual_graph(surface)
+    dihedrals = sorted({int(round(float(d))) for _, _, d in g.edges(data="dihedral")}
+                       & set(ALL_DIHEDRALS))
+    return max(g.number_of_edges() - (surface.n_faces - 1), 0), tuple(dihedrals)
 
 
 def choose_fit(n: int, tpl_name: str, overrides: list[str], bed: Bed,
                piles: int | None = None, edge: float | None = None,
                max_piles: int = MAX_AUTO_PILES, exclude: set[int] | None = None,
-               extra_levels: int = 0) -> FitChoice:
-    """Piles, grid and panel edge for n panels so that the stack fits ``bed``.
+               extra_levels: int = 0, clips: int = 0,
+               dihedrals: tuple[int, ...] = ALL_DIHEDRALS) -> FitChoice:
+    """Piles, grid and panel edge for n panels so that the stack fits ``bed``, and with it,
+    where they can, its ``clips`` closure clips (:func:`cut_edges`; counted only when the
+    template has closures) on the same plate (:func:`clips_beside`, the largest clip of
+    ``dihedrals`` for every one: the real clips then fit too).
 
     ``piles`` / ``edge`` fix those (the user's --piles / --panel); ``exclude``: pile counts
     already tried and found too tall once solved; ``extra_levels``: levels those solved
     stacks had beyond :func:`predicted_levels`, added to every prediction. Order of
-    preference: the template's edge (or the fixed one) in the fewest piles that fit; else
-    the largest edge that fits over all pile counts, not below the template's smallest with
-    every hinge on its half edge (smallest_edge(half=True); --panel may go lower, centred).
+    preference: the largest panel edge first -- the template's (or the fixed one), else the
+    largest that fits over all pile counts, not below the template's smallest with every
+    hinge on its half edge (smallest_edge(half=True); --panel may go lower, centred) -- and
+    at that edge one plate for everything before fewer piles: the clips never make the
+    panels smaller; when they do not fit beside the stack they print on plates of their own
+    (:func:`lay_out_plates`).
     Raises InputError saying what would fit (the smallest bed for the smallest panel, or how
     many plates) when nothing does.
     Cost: O(max_piles^2) size formulas and about 12 template validations.
@@ -398,15 +428,45 @@ def choose_fit(n: int, tpl_name: str, overrides: list[str], bed: Bed,
     fixed = edge is not None
     dg = label_digits(n)
     first = with_edge(tpl_name, overrides, edge, dg) if fixed else base
+    feet: dict[float, tuple[float, float, float]] = {}
+
+    def beside(tpl: Template, size: tuple[float, float, float]) -> bool | None:
+        if clips <= 0 or not tpl.closures:
+            return None
+        if tpl.edge not in feet:
+            feet[tpl.edge] = clip_footprint(tpl, dihedrals)
+        return clips_beside(size, bed, clips, feet[tpl.edge])
+
+    def note(ok: bool | None) -> str:
+        if ok is None:
+            return ""
+        return (f", its {clips} clips beside it" if ok else
+                f"; its {clips} clips do not fit beside the stack: they print on plates of "
+                "their own")
+
+    alone = None
     for k in counts:
         levels = predicted_levels(n, k) + extra_levels
         for g in grids_for(k):
             size = stack_size(first, g, levels)
-            if fits(size, bed):
-                why = ("the panel edge you gave" if fixed else "the template's panel edge")
-                return FitChoice(k, g, first.edge, levels, size,
-                                 f"{k} pile{'s' * (k != 1)} on a {g[0]}x{g[1]} grid: the "
-                                 f"fewest that fit {bed.text()} at {why} ({first.edge:g} mm)")
+            if not fits(size, bed):
+                continue
+            ok = beside(first, size)
+            if ok is False:
+                if alone is None:
+                    alone = (k, g, levels, size)
+                continue
+            why = ("the panel edge you gave" if fixed else "the template's panel edge")
+            return FitChoice(k, g, first.edge, levels, size,
+                             f"{k} pile{'s' * (k != 1)} on a {g[0]}x{g[1]} grid: the "
+                             f"fewest that fit {bed.text()} at {why} ({first.edge:g} mm)"
+                             + note(ok), ok)
+    if alone is not None:
+        k, g, levels, size = alone
+        why = ("the panel edge you gave" if fixed else "the template's panel edge")
+        return FitChoice(k, g, first.edge, levels, size,
+                         f"{k} pile{'s' * (k != 1)} on a {g[0]}x{g[1]} grid: the fewest that "
+                         f"fit {bed.text()} at {why} ({first.edge:g} mm)" + note(False), False)
     # not below the half-edge layout: a centred one may meet its neighbour pile's hinges
     s_min = smallest_edge(tpl_name, overrides, dg, half=True)
     if not fixed:
@@ -419,16 +479,20 @@ def choose_fit(n: int, tpl_name: str, overrides: list[str], bed: Bed,
             for g in grids_for(k)[:3]:
                 s = _largest_scaled_edge(tpl_name, overrides, base.edge, smallest, g, levels,
                                          bed)
-                if s is not None and (best is None or s > best[0]):
-                    best = (s, k, g, levels)
+                if s is None or (best is not None and s < best[0]):
+                    continue
+                tpl = with_edge(tpl_name, overrides, s)
+                ok = beside(tpl, stack_size(tpl, g, levels))
+                if best is None or (s, ok is not False) > (best[0], best[4] is not False):
+                    best = (s, k, g, levels, ok)
         if best is not None:
-            s, k, g, levels = best
+            s, k, g, levels, ok = best
             tpl = with_edge(tpl_name, overrides, s)
             return FitChoice(k, g, s, levels, stack_size(tpl, g, levels),
                              f"{k} pile{'s' * (k != 1)} on a {g[0]}x{g[1]} grid with "
                              f"{s:g} mm panels: the largest panel that fits {bed.text()} "
                              f"(the template's {base.edge:g} mm does not fit in up to "
-                             f"{max(counts)} piles)")
+                             f"{max(counts)} piles)" + note(ok), ok)
     raise InputError(_cannot_fit(n, tpl_name, overrides, bed, counts,
                                  edge if fixed else s_min, fixed, extra_levels))
 
@@ -507,13 +571,216 @@ def plate_split(n: int, tpl: Template, bed: Bed, counts: list[int],
     return None if best is None else best[1]
 
 
+# --- the plates: what prints where on the bed ----------------------------------------------------
+PLATE_GAP_MM = 20.0
+"""Between two plates' beds where the files lay them side by side (closures.3mf)."""
+
+
+def clip_footprint(tpl: Template, dihedrals=ALL_DIHEDRALS) -> tuple[float, float, float]:
+    """(x, y, z) mm of a box that holds any closure clip of ``tpl`` for the given model
+    ``dihedrals`` standing on the bed as closures.3mf prints it (its own frame: the profile
+    in x, y, the edge along z; parts.PartBuilder.clip_node): the largest x and the largest y
+    over the clip kinds, so that a layout of this box for every clip is never beaten by the
+    real clips. Cost: O(kinds), no boolean."""
+    from fabkit.fabrication.parts import ClipKind, PartBuilder
+
+    pb = PartBuilder(tpl)
+    best = [0.0, 0.0, 0.0]
+    for d in dihedrals:
+        for face in ("front", "back"):
+            boxes = pb.clip_boxes(ClipKind(int(d), face))
+            lo = [min(min(b[0][1], b[1][1]) for b in boxes),
+                  min(min(-b[0][2], -b[1][2]) for b in boxes),
+                  min(min(b[0][0], b[1][0]) for b in boxes)]
+            hi = [max(max(b[0][1], b[1][1]) for b in boxes),
+                  max(max(-b[0][2], -b[1][2]) for b in boxes),
+                  max(max(b[0][0], b[1][0]) for b in boxes)]
+            best = [max(v, float(h - lo_)) for v, h, lo_ in zip(best, hi, lo, strict=True)]
+    return (best[0], best[1], best[2])
+
+
+def free_regions(stack_xy: tuple[float, float], room_xy: tuple[float, float],
+                 spacing: float) -> list[tuple[float, float, float, float]]:
+    """The bed's room beside a stack of ``stack_xy`` (x, y) mm laid in the corner (0, 0) of
+    ``room_xy`` (the bed less its margin), as rectangles (x0, y0, x1, y1) in the order the
+    clips fill them: the strip beyond the stack's far x (the whole depth), then the strip
+    beyond its far y (the stack's width); ``spacing`` from the stack."""
+    (x, y), (w, d) = stack_xy, room_xy
+    return [(x + spacing, 0.0, w, d), (0.0, y + spacing, x, d)]
+
+
+def pack_columns(sizes: list[tuple[float, float]],
+                 regions: list[tuple[float, float, float, float]],
+                 spacing: float) -> list[tuple[float, float]]:
+    """Lower-left corners (x, y) of boxes of ``sizes`` (x, y) laid in order into ``regions``
+    (x0, y0, x1, y1): in columns along +y, ``spacing`` apart, a new column beyond the widest
+    box of the last one when the next box would pass the region's y1, the next region when a
+    new column would pass its x1. Returns the corners of the boxes placed, in order: the
+    first box that fits nowhere ends the list (the rest are not placed). Deterministic; cost:
+    O(boxes + regions)."""
+    out: list[tuple[float, float]] = []
+    r, eps = 0, 1e-9
+    if not regions:
+        return out
+    x, y, col, used = regions[0][0], regions[0][1], 0.0, False
+    for w, d in sizes:
+        while r < len(regions):
+            x0, y0, x1, y1 = regions[r]
+            if x + w <= x1 + eps and y + d <= y1 + eps:
+                break
+            if used:  # a new column
+                x, y, col, used = x + col + spacing, y0, 0.0, False
+                continue
+            r += 1
+            if r < len(regions):
+                x, y, col, used = regions[r][0], regions[r][1], 0.0, False
+        if r >= len(regions):
+            break
+        out.append((x, y))
+        y, col, used = y + d + spacing, max(col, w), True
+    return out
+
+
+def clip_capacity(stack_xy: tuple[float, float], room_xy: tuple[float, float],
+                  foot: tuple[float, float], spacing: float) -> int:
+    """How many boxes of ``foot`` (x, y) :func:`pack_columns` lays beside the stack
+    (:func:`free_regions`): per region, columns times rows. Cost: O(1)."""
+    w, d = foot[0], foot[1]
+    n = 0
+    for x0, y0, x1, y1 in free_regions(stack_xy, room_xy, spacing):
+        if x1 - x0 < w - 1e-9 or y1 - y0 < d - 1e-9:
+            continue
+        n += int((x1 - x0 + spacing + 1e-9) // (w + spacing)) * int(
+            (y1 - y0 + spacing + 1e-9) // (d + spacing))
+    return n
+
+
+def _rooms(bed: Bed, margin: float) -> list[tuple[float, float]]:
+    """The bed less its margin as (x, y) in the files' coordinates: as it is, then turned."""
+    w, d = bed.width - 2 * margin, bed.depth - 2 * margin
+    return [(w, d)] if abs(w - d) < 1e-9 else [(w, d), (d, w)]
+
+
+def clips_beside(size: tuple[float, float, float], bed: Bed, clips: int,
+                 foot: tuple[float, float, float], margin: float = MARGIN_MM) -> bool:
+    """True when a stack of ``size`` fits ``bed`` and ``clips`` clips of ``foot`` lie beside
+    it on the same bed (either way round: :func:`clip_capacity`)."""
+    from fabkit.fabrication.assembly import CLIP_SPACING
+
+    if not fits(size, bed, margin):
+        return False
+    if clips <= 0:
+        return True
+    return any(size[0] <= w + 1e-9 and size[1] <= d + 1e-9
+               and clip_capacity(size[:2], (w, d), foot[:2], CLIP_SPACING) >= clips
+               for w, d in _rooms(bed, margin)) and foot[2] <= bed.height + 1e-9
+
+
+@dataclass(frozen=True)
+class Plate:
+    """One print job: ``bodies`` (names, as in the 3MF and the BOM) on a bed of ``size``
+    (x, y, z mm, turned when that is how the stack fits) whose corner lies at ``origin``
+    (x, y) in the files' coordinates (stacked.3mf and closures.3mf); ``what`` it holds."""
+
+    number: int
+    what: str
+    bodies: tuple[str, ...]
+    origin: tuple[float, float]
+    size: tuple[float, float, float]
+
+    def to_dict(self) -> dict:
+        return {"plate": self.number, "what": self.what, "bodies": len(self.bodies),
+                "bed_origin_mm": [round(v, 3) for v in self.origin],
+                "bed_mm": [round(v, 3) for v in self.size]}
+
+
+def body_boxes(asm, bodies: list, transforms) -> np.ndarray:
+    """(B, 2, 3) world boxes (lo, hi) of ``bodies`` at ``transforms``: each part's box
+    corners placed (exact for the stacked state's quarter turns). Cost: O(bodies)."""
+    import numpy as np
+
+    local: dict = {}
+    out = np.empty((len(bodies), 2, 3))
+    for i, (b, m) in enumerate(zip(bodies, transforms, strict=True)):
+        k = repr(b.part)
+        if k not in local:
+            bb = np.asarray(asm.builder.part(b.part).bounding_box(), dtype=float)
+            local[k] = np.array([[x, y, z, 1.0] for x in bb[[0, 3]] for y in bb[[1, 4]]
+                                 for z in bb[[2, 5]]])
+        pts = (local[k] @ np.asarray(m, dtype=float).T)[:, :3]
+        out[i, 0], out[i, 1] = pts.min(axis=0), pts.max(axis=0)
+    return out
+
+
+def lay_out_plates(asm, bed: Bed, margin: float = MARGIN_MM) -> list[Plate]:
+    """Lay everything that prints onto plates of ``bed`` and place the closure clips there
+    (sets each ``Closure.bed``): plate 1 holds the stack in the corner of the bed less its
+    ``margin`` (the bed turned when only that way round the stack fits, or more clips lie
+    beside it) and as many clips as :func:`pack_columns` lays beside it (:func:`free_regions`);
+    the clips left over fill plates of their own, laid in the files' coordinates one bed
+    beyond the other along +x (:data:`PLATE_GAP_MM` apart). A stack too large for the bed
+    still gets plate 1 (the plates check then fails on it). Returns the plates; deterministic.
+    Cost: O(bodies + clips)."""
+    import numpy as np
+
+    from fabkit.fabrication.assembly import CLIP_SPACING
+
+    boxes = body_boxes(asm, asm.bodies, asm.transforms())
+    lo, hi = boxes[:, 0].min(axis=0), boxes[:, 1].max(axis=0)
+    sx, sy = float(hi[0] - lo[0]), float(hi[1] - lo[1])
+    clips = list(asm.closures)
+    local = [np.asarray(asm.builder.part(c.part).bounding_box(), dtype=float) for c in clips]
+    sizes = [(float(b[3] - b[0]), float(b[4] - b[1])) for b in local]
+    best = None
+    for w, d in _rooms(bed, margin):
+        if sx > w + 1e-9 or sy > d + 1e-9:
+            continue
+        placed = pack_columns(sizes, free_regions((sx, sy), (w, d), CLIP_SPACING),
+                              CLIP_SPACING)
+        if best is None or len(placed) > len(best[2]):
+            best = (w, d, placed)
+    if best is None:  # the stack does not fit: it still is plate 1, as the bed has it
+        best = (bed.width - 2 * margin, bed.depth - 2 * margin, [])
+    w, d, placed = best
+
+    def put(i: int, x: float, y: float) -> None:
+        m = np.eye(4)
+        m[:3, 3] = (x - local[i][0], y - local[i][1], lo[2] - local[i][2])
+        clips[i].bed = m
+
+    for i, (x, y) in enumerate(placed):
+        put(i, float(lo[0]) + x, float(lo[1]) + y)
+    origin = (float(lo[0]) - margin, float(lo[1]) - margin)
+    size = (w + 2 * margin, d + 2 * margin, bed.height)
+    names = tuple(b.name for b in asm.bodies) + tuple(c.name for c in clips[:len(placed)])
+    what = "stack" + (" and clips" if placed else "")
+    plates = [Plate(1, what, names, origin, size)]
+    rest = list(range(len(placed), len(clips)))
+    room = (bed.width - 2 * margin, bed.depth - 2 * margin)
+    x_at = origin[0] + size[0] + PLATE_GAP_MM
+    while rest:
+        got = pack_columns([sizes[i] for i in rest], [(0.0, 0.0, *room)], CLIP_SPACING)
+        if not got:  # a clip larger than the bed: alone on a plate (the check fails on it)
+            got = [(0.0, 0.0)]
+        for i, (x, y) in zip(rest, got, strict=False):
+            put(i, x_at + margin + x, origin[1] + margin + y)
+        on = rest[:len(got)]
+        plates.append(Plate(len(plates) + 1, "clips", tuple(clips[i].name for i in on),
+                            (x_at, origin[1]), (bed.width, bed.depth, bed.height)))
+        rest = rest[len(got):]
+        x_at += bed.width + PLATE_GAP_MM
+    return plates
+
+
 # --- what a build reports ------------------------------------------------------------------------
-def scale_figures(asm, bed: Bed | None, plates: int = 1) -> dict:
+def scale_figures(asm, bed: Bed | None, plates: list[Plate] | None = None) -> dict:
     """Panel edge and thickness, the shape's size (folded, in the input's orientation), the
     stack's size (mm, hinges included), the bed and whether the stack fits it with the
-    margin, the closure clips (closures.3mf, laid out beside the stack: their block's size and
-    whether stack and clips fit the bed together) and the number of plates: 1, or 2 when the
-    clips do not fit beside the stack (they are their own print job, closures.3mf). For
+    margin, the closure clips (closures.3mf: their block's size, whether they all lie beside
+    the stack on its plate, and the size of the stack and the clips there together) and the
+    plates. ``plates``: the build's (:func:`lay_out_plates`, "plate_list" lists them);
+    without them, with a bed, the clips as :func:`fabkit.fabrication.assembly.build_assembly`
+    laid them out count a second plate when stack and clips do not fit together. For
     run.json, the report and the summary. Cost: O(bodies)."""
     import numpy as np
 
@@ -524,30 +791,36 @@ def scale_figures(asm, bed: Bed | None, plates: int = 1) -> dict:
     flo, fhi = placed_bounds(asm, input_placement(asm))
     shape = [round(float(v), 2) for v in fhi - flo]
     tpl = asm.template
-    clips = len(getattr(asm, "closures", None) or [])
+    closures = list(getattr(asm, "closures", None) or [])
+    on_first = set(plates[0].bodies) if plates else {c.name for c in closures}
     clip_size = both = None
-    if clips:
-        boxes = []
-        for c in asm.closures:
-            b = np.asarray(asm.builder.part(c.part).bounding_box(), dtype=float)
-            corners = np.array([[x, y, z, 1.0] for x in b[[0, 3]] for y in b[[1, 4]]
-                                for z in b[[2, 5]]])
-            boxes.append((corners @ np.asarray(c.bed).T)[:, :3])
-        pts = np.concatenate(boxes)
-        clo, chi = pts.min(axis=0), pts.max(axis=0)
+    if closures:
+        boxes = body_boxes(asm, asm.closure_bodies(), [c.bed for c in closures])
+        clo, chi = boxes[:, 0].min(axis=0), boxes[:, 1].max(axis=0)
         clip_size = [round(float(v), 2) for v in chi - clo]
-        both = [round(float(v), 2) for v in np.maximum(hi, chi) - np.minimum(lo, clo)]
+        near = [i for i, c in enumerate(closures) if c.name in on_first]
+        if near:
+            blo = np.minimum(lo, boxes[near, 0].min(axis=0))
+            bhi = np.maximum(hi, boxes[near, 1].max(axis=0))
+            both = [round(float(v), 2) for v in bhi - blo]
     out = {"panel_edge_mm": tpl.edge, "panel_thickness_mm": tpl.thickness,
-           "shape_size_mm": shape, "stack_size_mm": stack, "plates": plates,
-           "clips": clips, "clips_size_mm": clip_size, "stack_and_clips_size_mm": both,
+           "shape_size_mm": shape, "stack_size_mm": stack, "plates": len(plates or [1]),
+           "clips": len(closures), "clips_size_mm": clip_size, "stack_and_clips_size_mm": both,
            "bed_mm": None, "printer": None, "fits": None, "clips_fit_beside": None,
            "margin_mm": MARGIN_MM}
     if bed is not None:
         ok = fits(tuple(stack), bed)
-        beside = None if both is None else fits(tuple(both), bed)
+        if plates:
+            beside = (None if not closures else
+                      all(c.name in on_first for c in closures))
+            count = len(plates)
+        else:
+            beside = None if both is None else fits(tuple(both), bed)
+            count = 1 + (1 if ok and beside is False else 0)
         out.update(bed_mm=[bed.width, bed.depth, bed.height], printer=bed.printer, fits=ok,
-                   clips_fit_beside=beside,
-                   plates=plates + (1 if ok and beside is False else 0))
+                   clips_fit_beside=beside, plates=count)
+    if plates:
+        out["plate_list"] = [p.to_dict() for p in plates]
     return out
 
 
@@ -568,6 +841,11 @@ def scale_line(fig: dict) -> str:
         line += f"; {fig['clips']} clips (closures.3mf, {mm(fig['clips_size_mm'])})"
         if fig.get("clips_fit_beside") is True:
             line += " fit beside the stack"
+        elif fig.get("clips_fit_beside") is False and fig.get("plate_list"):
+            own = [p for p in fig["plate_list"] if p["what"] == "clips"]
+            alone = sum(p["bodies"] for p in own)
+            line += (f": {fig['clips'] - alone} beside the stack, {alone} on {len(own)} "
+                     f"plate{'s' * (len(own) != 1)} of their own")
         elif fig.get("clips_fit_beside") is False:
             line += (f" do not fit beside it (together {mm(fig['stack_and_clips_size_mm'])}):"
                      " print them as their own plate")

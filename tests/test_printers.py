@@ -111,10 +111,9 @@ def test_build_reports_scale_and_fits_the_printer(tmp_path, capsys):
     run = json.loads((out / "run.json").read_text())
     sc = run["scale"]
     assert sc["fits"] is True and sc["bed_mm"] == [180, 180, 180]
-    # the stack is one plate; the closure clips beside it a second when they do not fit there
-    assert sc["clips"] > 0 and isinstance(sc["clips_fit_beside"], bool)
-    assert sc["plates"] == (1 if sc["clips_fit_beside"] else 2)
-    assert f"{sc['plates']} plate" in text
+    # one plate: the 15 closure clips lie beside the stack (issue 11.1), the check says so
+    assert sc["clips"] == 15 and sc["clips_fit_beside"] is True and sc["plates"] == 1
+    assert "; 1 plate" in text and "plates          ok" in text
     assert max(sc["stack_size_mm"]) + 0 <= 180 and min(sc["shape_size_mm"]) > 0
     assert run["fit"]["piles"] == run["metrics"]["piles"]
 
@@ -240,3 +239,126 @@ def test_closure_clips_beside_the_stack_count_as_a_plate_when_they_do_not_fit():
     from fabkit.printers import scale_line
 
     assert "print them as their own plate; 2 plates" in scale_line(two)
+
+
+# --- plates (issue 11.1): everything that prints, laid out on the bed, and checked -----------
+def _l14_build():
+    import fabkit.pipeline as P
+
+    return P.build(P.stack(P.load("l-14"), 2, workers=1), "fdm-pla")
+
+
+def test_column_packing_stays_in_its_regions_and_matches_the_capacity_formula():
+    from fabkit.printers import clip_capacity, free_regions, pack_columns
+
+    stack, room, foot, sp = (133.0, 70.0), (170.0, 170.0), (22.8, 20.35), 5.0
+    regions = free_regions(stack, room, sp)
+    placed = pack_columns([foot] * 500, regions, sp)
+    assert len(placed) == clip_capacity(stack, room, foot, sp) > 15
+    for x, y in placed:  # each box inside one region, clear of the stack by the spacing
+        assert any(x0 - 1e-9 <= x and x + foot[0] <= x1 + 1e-9 and y0 - 1e-9 <= y
+                   and y + foot[1] <= y1 + 1e-9 for x0, y0, x1, y1 in regions)
+        assert x >= stack[0] + sp - 1e-9 or y >= stack[1] + sp - 1e-9
+    boxes = sorted(placed)
+    for i, a in enumerate(boxes):  # and apart from each other
+        for b in boxes[i + 1:]:
+            assert (abs(a[0] - b[0]) >= foot[0] + sp - 1e-9
+                    or abs(a[1] - b[1]) >= foot[1] + sp - 1e-9)
+    assert pack_columns([(200.0, 1.0)], regions, sp) == []  # fits nowhere: not placed
+
+
+def test_the_clip_footprint_holds_every_real_clip():
+    import numpy as np
+
+    from fabkit.fabrication.parts import ClipKind, PartBuilder
+    from fabkit.printers import clip_footprint
+
+    tpl = load_template("fdm-pla")
+    foot = clip_footprint(tpl)
+    pb = PartBuilder(tpl)
+    sizes = []
+    for d in (0, 90, -90):
+        for face in ("front", "back"):
+            b = np.asarray(pb.part(ClipKind(d, face)).bounding_box())
+            sizes.append(b[3:] - b[:3])
+            assert all(sizes[-1] <= np.array(foot) + 1e-6)
+    assert np.allclose(np.max(sizes, axis=0), foot, atol=1e-6)  # and is no larger
+
+
+def test_l14_on_prusa_mini_is_one_plate_with_its_clips_beside_the_stack():
+    """The issue's case: the 15 clips of l-14 lie in the bed's free room beside the 2-pile
+    stack, so prusa-mini prints it as one plate, and the plates check holds."""
+    from fabkit.checks.plates import check_plates
+    from fabkit.printers import cut_edges, lay_out_plates
+
+    bed = PRINTERS["prusa-mini"].bed()
+    clips = cut_edges(load_surface("l-14"))[0]
+    assert clips == 15
+    fit = choose_fit(14, "fdm-pla", [], bed, exclude={1}, clips=clips)  # k=1: no stacking
+    assert (fit.piles, fit.edge, fit.clips_beside) == (2, 50, True)
+    assert "its 15 clips beside it" in fit.reason
+    b = _l14_build()
+    plates = lay_out_plates(b.assembly, bed)
+    assert len(plates) == 1 and plates[0].what == "stack and clips"
+    res = check_plates(b.assembly, plates)
+    assert res.ok and res.measured["bodies"] == 14 + 15 and res.measured["max_excess_mm"] <= 0
+    fig = scale_figures(b.assembly, bed, plates)
+    assert (fig["plates"], fig["clips_fit_beside"]) == (1, True)
+    assert fits(tuple(fig["stack_and_clips_size_mm"]), bed)
+
+
+def test_the_plates_check_fails_when_a_body_leaves_its_plate():
+    """Negative tests: a clip moved off the bed, a bed too small for the stack, a body on no
+    plate, and a plate naming a body that is not printed all fail the check."""
+    from dataclasses import replace
+
+    from fabkit.checks.plates import check_plates
+    from fabkit.printers import lay_out_plates
+
+    b = _l14_build()
+    asm = b.assembly
+    plates = lay_out_plates(asm, PRINTERS["prusa-mini"].bed())
+    assert check_plates(asm, plates).ok
+    c = asm.closures[3]
+    keep = c.bed.copy()
+    c.bed = keep.copy()
+    c.bed[0, 3] += 180.0  # off the bed along x
+    res = check_plates(asm, plates)
+    assert not res.ok and res.status == "failed" and c.name in res.worst[0]
+    assert "along x" in res.worst[0]
+    c.bed = keep
+    small = [replace(plates[0], size=(120.0, 120.0, 180.0))]  # the 133 mm stack leaves it
+    assert not check_plates(asm, small).ok
+    low = [replace(plates[0], size=(180.0, 180.0, 40.0))]  # the 52 mm stack is too tall
+    res = check_plates(asm, low)
+    assert not res.ok and "along z" in res.worst[0]
+    missing = [replace(plates[0], bodies=plates[0].bodies[:-1])]
+    assert "on 0 plates" in " ".join(check_plates(asm, missing).worst)
+    extra = [replace(plates[0], bodies=(*plates[0].bodies, "panel-9999"))]
+    assert not check_plates(asm, extra).ok
+
+
+def test_clips_that_do_not_fit_beside_the_stack_take_plates_of_their_own():
+    """A bed that holds the stack with no room beside it: the clips fill plates of their own,
+    each on its own bed in the files' coordinates, every body on one plate (check holds), and
+    the scale figures count them."""
+    from fabkit.checks.plates import check_plates
+    from fabkit.printers import lay_out_plates, scale_line
+
+    b = _l14_build()
+    asm = b.assembly
+    sx, sy, sz = scale_figures(asm, None)["stack_size_mm"]
+    bed = Bed(sx + 2 * MARGIN_MM + 1, sy + 2 * MARGIN_MM + 1, sz + 1)
+    plates = lay_out_plates(asm, bed)
+    assert len(plates) >= 2 and plates[0].what == "stack"
+    assert all(p.what == "clips" for p in plates[1:])
+    assert sum(len(p.bodies) for p in plates[1:]) == len(asm.closures)
+    assert check_plates(asm, plates).ok
+    fig = scale_figures(asm, bed, plates)
+    assert (fig["plates"], fig["clips_fit_beside"]) == (len(plates), False)
+    assert f"0 beside the stack, {len(asm.closures)} on {len(plates) - 1} plate" in \
+        scale_line(fig)
+    # the fit says so too: the clips never make the panels smaller
+    fit = choose_fit(14, "fdm-pla", [], bed, piles=2, clips=len(asm.closures))
+    assert fit.clips_beside is False and fit.edge == 50
+    assert "do not fit beside the stack" in fit.reason

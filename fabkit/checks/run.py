@@ -47,6 +47,7 @@ class CheckOptions:
     motion: bool = True
     folded: bool = True
     extra: dict = field(default_factory=dict)  # e.g. a plan or a printer, by the check's name
+    plates: list | None = None  # printers.Plate of a build for a bed (the plates check)
 
 
 Check = Callable[[Assembly, "CheckOptions"], "CheckResult | None"]
@@ -83,9 +84,19 @@ def _unfold(_asm: Assembly, o: CheckOptions) -> CheckResult | None:
     return o.extra.get("unfold") if o.motion else None
 
 
-CHECKS: list[Check] = [_solids, _stacked, _hinges, _folded, _shape, _printable, _unfold]
+def _plates(asm: Assembly, o: CheckOptions) -> CheckResult | None:
+    """Every printed body on its plate's bed (fabkit.checks.plates), for a build for a bed."""
+    if not o.plates:
+        return None
+    from fabkit.checks.plates import check_plates
+
+    return check_plates(asm, o.plates)
+
+
+CHECKS: list[Check] = [_solids, _stacked, _hinges, _folded, _shape, _printable, _unfold,
+                       _plates]
 """The checks of a build, in the order they run and are listed: solids, stacked, hinge
-clearance, folded, shape, printable, unfold. Append a function ``(asm, options) ->
+clearance, folded, shape, printable, unfold, plates. Append a function ``(asm, options) ->
 CheckResult | None`` (None: skipped by the options)."""
 
 
