@@ -47,8 +47,10 @@ BALL_TARGET_S = 120.0
 CHAIR_BED = "180x180x180"
 SMALL = (("sls-nylon", 15, "l-14", 4), ("sls-nylon", 15, "donut-32", 2),
          ("sls-nylon", 15, "mountain-34", 2), ("sls-nylon", 15, "panel-81", 4),
-         ("sls-nylon", 15, "table-154", 5), ("fdm-pla", 20, "donut-32", 2),
+         ("sls-nylon", 15, "table-154", 5), ("sls-nylon", 15, "table-154", 6),
+         ("fdm-pla", 20, "l-14", 4), ("fdm-pla", 20, "donut-32", 2),
          ("fdm-pla", 20, "mountain-34", 2), ("fdm-pla", 20, "panel-81", 4),
+         ("fdm-pla", 20, "table-154", 5),
          ("fdm-pla", 12, "mountain-34", 2), ("fdm-pla", 12, "panel-81", 4))
 """(template, panel mm, model, piles) of the ``small`` group."""
 
@@ -100,9 +102,23 @@ def run_case(name: str, source: str, target: list[str], work: Path, motion: bool
     rec.update(panels=run["metrics"]["panels"], piles=run["metrics"]["piles"],
                grid=fit.get("grid"), edge=sc.get("panel_edge_mm"),
                thickness=sc.get("panel_thickness_mm"), stack=sc.get("stack_size_mm"),
-               fits=sc.get("fits"), plates=sc.get("plates"),
+               fits=sc.get("fits"), plates=sc.get("plates"), clips=sc.get("clips"),
+               beside=sc.get("clips_fit_beside"),
                status={c["name"]: c["status"] for c in checks})
     return rec
+
+
+def _fits(v) -> str:
+    return "-" if v is None else "yes" if v else "NO"
+
+
+def _plates(r: dict) -> str:
+    """Plates, and the clips: how many, beside the stack or not (no bed: "-")."""
+    if r.get("fits") is None:
+        return "-"
+    clips = r.get("clips") or 0
+    where = {True: "beside", False: "not all beside"}.get(r.get("beside"), "")
+    return f"{r.get('plates')}" + (f" ({clips} {where})" if clips else "")
 
 
 def _checks(status: dict) -> str:
@@ -127,8 +143,8 @@ def render(recs: list[dict], argv: list[str], motion: bool, step: bool) -> str:
         "machine the same command takes longer but gives the same bytes.",
         "",
         "| case | input | panels | options | exit | piles (grid) | panel mm | stack mm | "
-        "fits | checks | wall s | load |",
-        "|---|---|---|---|---|---|---|---|---|---|---|---|",
+        "fits | plates (clips) | checks | wall s | load |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for r in recs:
         load = f"{r['load'][0]:.1f}-{r['load'][1]:.1f}"
@@ -137,13 +153,13 @@ def render(recs: list[dict], argv: list[str], motion: bool, step: bool) -> str:
         wall = f"{r['wall']:.1f}" + ("" if goal is None else f" (target < {goal:g}: {met})")
         if "status" not in r:
             lines.append(f"| {r['case']} | {r['input']} | - | `{r['target']}` | {r['exit']}: "
-                         f"{r['error'].replace('|', '/')} | | | | | | {wall} | {load} |")
+                         f"{r['error'].replace('|', '/')} | | | | | | | {wall} | {load} |")
             continue
         stack = " x ".join(f"{v:.0f}" for v in r["stack"]) if r.get("stack") else "-"
         lines.append(
             f"| {r['case']} | {r['input']} | {r['panels']} | `{r['target']}` | {r['exit']} | "
             f"{r['piles']} ({r.get('grid') or '-'}) | {r['edge']:g} x {r['thickness']:g} | "
-            f"{stack} | {'yes' if r['fits'] else 'NO'} | {_checks(r['status'])} | {wall} | "
+            f"{stack} | {_fits(r['fits'])} | {_plates(r)} | {_checks(r['status'])} | {wall} | "
             f"{load} |")
     bad = [r for r in recs if r["exit"] != 0 or "failed" in r.get("status", {}).values()]
     lines += ["", f"Not met: {len(bad)} of {len(recs)} cases" + (":" if bad else ".")]

@@ -37,3 +37,4 @@ def test_one_case_is_measured_and_rendered(bench, tmp_path):
     text = bench.render([rec, bad], ["--groups", "presets"], False, False)
     rows = [ln for ln in text.splitlines() if ln.startswith("| l-14@") or ln.startswith("| tiny")]
     assert len(rows) == 2 and "| yes |" in rows[0] and "needs a bed" in rows[1]
+    assert "| 1 (15 beside) |" in rows[0]  # one plate: the clips beside the stack
