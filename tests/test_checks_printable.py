@@ -101,3 +101,48 @@ def test_islands_are_listed_with_body_area_and_air():
     (island,) = check_printable(asm).measured["island_list"]["most_air_first"]
     assert island["body"] == "panel-0001" and island["feature"] == "panel"
     assert island["air_mm"] == pytest.approx(10.0, abs=0.2) and island["area_mm2"] > 2000
+
+
+def _islands(asm, bracketing: bool):
+    """find_islands with numbered panels sliced from their kinds (bracketing) or each on its
+    own (PartBuilder.brackets_pay forced off)."""
+    if not bracketing:
+        asm.builder.brackets_pay = lambda keys: False
+    try:
+        islands, work = find_islands(asm)
+    finally:
+        asm.builder.__dict__.pop("brackets_pay", None)
+    return [(s.body, s.layer, round(s.area_mm2, 6), s.air_mm, s.feature) for s in islands], work
+
+
+def test_numbered_panels_sliced_from_their_kind_find_the_same_islands():
+    """Eight numbered panels in one pile (few kinds): only the layers the numbers reach are
+    sliced on each panel. Tampered so that the even panels' numbers (and pads) sit by the rim,
+    over the pocket of the panel below, the glyph counters that face down float: found alike
+    with and without the kinds' slices."""
+    from fabkit.fabrication.parts import Label, PartBuilder
+
+    class RimNumbers(PartBuilder):
+        def label_nodes(self, label):
+            if int(label.text) % 2:
+                return super().label_nodes(label)
+            pad, glyphs = super().label_nodes(Label("8", 1))
+            down = np.eye(4)
+            down[1, 3] = -15.0
+            return csg.moved(pad, down), csg.moved(glyphs, down)
+
+    tpl = load_template("fdm-pla", ["label.height=6"])
+    st = strip_stacking(8, "valley")
+    for builder in (None, RimNumbers(tpl)):
+        asm = build_assembly(st, tpl, builder=builder)
+        shared, work = _islands(asm, bracketing=True)
+        own, work_own = _islands(asm, bracketing=False)
+        assert shared == own
+        assert work["sliced"] < work_own["sliced"]
+        assert {k: v for k, v in work.items() if k != "sliced"} == \
+            {k: v for k, v in work_own.items() if k != "sliced"}
+        if builder is not None:
+            assert {asm.bodies[b].name for b, *_ in shared} & {"panel-0002", "panel-0004",
+                                                               "panel-0006"}
+        else:
+            assert not [s for s in shared if s[4] == "panel"]

@@ -149,3 +149,20 @@ def test_mountain_voxels_fixture_exports(tmp_path):
     # only the cut edges that close get one)
     assert w["stacked.3mf"] == 34 and w["bom.csv"] == 34 + len(asm.closures)
     assert len(asm.closures) > 0 and w["closures.3mf"] == len(asm.closures)
+
+
+def test_placed_bounds_are_the_placed_meshes_box():
+    """export.orient.placed_bounds takes each part's box on its convex hull (a numbered panel:
+    its kind's when the digits lie inside it): the same box as the placed meshes' own."""
+    from fabkit.export.orient import placed_bounds
+
+    for st in (strip_stacking(8, "valley"),
+               hamiltonian_stacking(surface_from_voxels(np.array([(0, 0, 0), (1, 0, 0), (0, 1, 0)]),
+                                                     "l-14"))):
+        asm = build_assembly(st, load_template("fdm-pla"))
+        for tr in (asm.transforms(), asm.transforms(1.0)):
+            lo, hi = placed_bounds(asm, tr)
+            boxes = np.array([asm.part(b).transform(np.ascontiguousarray(m[:3, :4]))
+                              .bounding_box() for b, m in zip(asm.bodies, tr, strict=True)])
+            np.testing.assert_array_equal(lo, boxes[:, :3].min(axis=0))
+            np.testing.assert_array_equal(hi, boxes[:, 3:].max(axis=0))

@@ -12,6 +12,14 @@ is not needed there.
 Congruence cache: a pair's result depends only on the two parts and their relative placement.
 Pairs are keyed by (part a, part b, T_a^-1 T_b rounded to 1e-6 mm) and measured once; a
 regular stacking has few distinct pair configurations, so large models stay fast.
+
+Bracketing: every numbered panel is its own part, so no two pairs of numbered panels are
+congruent. A part with a ``bracket`` (outer, inner: part(inner) <= part <= part(outer) as point
+sets; fabrication.parts.PartBuilder.bracket, the kind without its number and with the whole
+label region cut out) is measured on both bounds, which are shared by the kind: removing
+material only widens a gap and shrinks an overlap, so the pair's gap lies between the outer
+and the inner pair's and its overlap between the inner and the outer pair's. When the two
+agree (within BRACKET_TOL) that is the pair's measure; otherwise the pair itself is measured.
 """
 
 from __future__ import annotations
@@ -24,6 +32,7 @@ from manifold3d import Manifold
 
 VOLUME_TOL = 1e-3  # mm^3: boolean overlap volume counted as no overlap (touching faces)
 GAP_TOL = 1e-4  # mm: measured gap may fall this far below the target (floating point)
+BRACKET_TOL = 1e-9  # mm, mm^3: bounds that agree this closely fix a bracketed pair's measure
 
 
 def world_aabbs(local: np.ndarray, transforms: np.ndarray) -> np.ndarray:
@@ -73,19 +82,43 @@ class PairMeasure:
 
 
 class PairMeter:
-    """Measures pairs of placed parts, with the congruence cache. ``parts[key]`` -> Manifold."""
+    """Measures pairs of placed parts, with the congruence cache. ``part(key)`` -> Manifold;
+    ``bracket(key)`` -> (outer, inner) part keys or None (module doc: bracketing). Counters:
+    ``evaluated`` distinct configurations measured, ``booleans`` intersection volumes,
+    ``bracketed`` pairs settled by their bounds, ``unbracketed`` pairs whose bounds
+    disagreed (measured themselves)."""
 
-    def __init__(self, part: Callable[[object], Manifold], search: float, touch: float) -> None:
+    def __init__(self, part: Callable[[object], Manifold], search: float, touch: float,
+                 bracket: Callable[[object], tuple | None] | None = None) -> None:
         self.part = part
         self.search = search
         self.touch = touch
+        self.bracket = bracket
         self.cache: dict = {}
         self.evaluated = 0
         self.booleans = 0
+        self.bracketed = 0
+        self.unbracketed = 0
 
     def measure(self, key_a, key_b, ta: np.ndarray, tb: np.ndarray) -> PairMeasure:
         rel = np.linalg.solve(ta, tb)
-        ck = (repr(key_a), repr(key_b), tuple(np.round(rel[:3], 6).ravel().tolist()))
+        rk = tuple(np.round(rel[:3], 6).ravel().tolist())
+        if self.bracket is not None:
+            ba, bb = self.bracket(key_a), self.bracket(key_b)
+            if ba is not None or bb is not None:
+                oa, ia = ba or (key_a, key_a)
+                ob, ib = bb or (key_b, key_b)
+                outer = self._measure(oa, ob, rel, rk)
+                inner = self._measure(ia, ib, rel, rk)
+                if (abs(outer.gap - inner.gap) <= BRACKET_TOL
+                        and abs(outer.overlap - inner.overlap) <= BRACKET_TOL):
+                    self.bracketed += 1
+                    return outer
+                self.unbracketed += 1
+        return self._measure(key_a, key_b, rel, rk)
+
+    def _measure(self, key_a, key_b, rel: np.ndarray, rk: tuple) -> PairMeasure:
+        ck = (repr(key_a), repr(key_b), rk)
         got = self.cache.get(ck)
         if got is not None:
             return got

@@ -21,7 +21,10 @@ Speed: every body's local z axis is the world's +-z in the stacked state, so a b
 are its part's slices at heights fixed by (part, facing, height modulo h) -- sliced once per
 such key (manifold3d ``Manifold.slice``) with the own-layer support worked out there; the
 support that other bodies give is measured once per congruent pair configuration (like
-collide.PairMeter). CrossSection booleans throughout (rasterising was slower: see
+collide.PairMeter). Every numbered panel is its own part, but its number cuts only a few
+layers at its back face: its other layers are its kind's without the number (sliced once per
+kind and key), and only the layers the number can reach are sliced on the panel itself.
+CrossSection booleans throughout (rasterising was slower: see
 docs/fabrication-benchmarks.md).
 """
 
@@ -45,6 +48,7 @@ OVERHANG_DEG = 45.0
 EMPTY_LAYERS = 2  # other material up to this many empty layers below still supports
 LISTED = 200  # islands listed one by one in checks.json (most air under them first)
 AIR_SCAN_BODIES = 256  # work budget: bodies looked at per island when measuring its air
+REACH_EPS = 1e-5  # mm: a layer this close to where a panel's number can cut is sliced anew
 
 
 @dataclass
@@ -54,7 +58,19 @@ class _Key:
     layers: list[CrossSection]  # world-up order, in the part's local xy
     comps: list[list[CrossSection]]  # connected regions of each layer
     own: list[list[bool]]  # whether each region rests on the layer below (45 deg overhang)
-    shadow: CrossSection  # union of all layers (the part's footprint)
+    parts: list | None = None  # what the footprint joins (sections or _Keys; None: the layers)
+    _shadow: CrossSection | None = None
+
+    @property
+    def shadow(self) -> CrossSection:
+        """The union of all layers (the part's footprint), joined when first asked for (only
+        bodies under an island are)."""
+        if self._shadow is None:
+            parts = [p.shadow if isinstance(p, _Key) else p
+                     for p in (self.layers if self.parts is None else self.parts)]
+            self._shadow = (CrossSection.batch_boolean(parts, OpType.Add) if parts
+                            else CrossSection())
+        return self._shadow
 
 
 @dataclass
@@ -100,6 +116,11 @@ class _Slicer:
     def __init__(self, asm: Assembly, h: float, bodies: list, transforms: np.ndarray) -> None:
         self.asm, self.h, self.tr, self.bodies = asm, h, transforms, bodies
         self.cache: dict[tuple, _Key] = {}
+        self.kinds: dict[tuple, _Key] = {}  # numbered panels' kinds without the number
+        self.rest: dict[tuple, _Key] = {}  # a kind's layers a number misses (their union)
+        self.sliced = 0  # Manifold.slice calls
+        self.bracketing = asm.builder.brackets_pay({repr(b.part): b.part for b in bodies}
+                                                   .values())
         self.grow = h * math.tan(math.radians(OVERHANG_DEG))
         boxes = world_aabbs(local_boxes(asm, bodies), transforms)
         self.boxes = boxes
@@ -130,18 +151,68 @@ class _Slicer:
         return got
 
     def _slice(self, i: int, k: tuple) -> _Key:
-        part = self.asm.part(self.bodies[i])
+        """Body i's slices at key ``k``. A numbered panel's layers are its kind's without
+        the number (PartBuilder.bracket, sliced once per kind and key) except those whose
+        height lies where the number can cut (PartBuilder.label_reach): only these are
+        sliced on the numbered part itself, and their regions and the next layer's support
+        worked out again (a plane that misses the digits cuts both solids alike)."""
+        pb = self.asm.builder
+        key = self.bodies[i].part
         _, f, base, n = k
-        layers = [part.slice(base + f * j * self.h) for j in range(n)]
+        heights = [base + f * j * self.h for j in range(n)]
+        br = pb.bracket(key) if self.bracketing else None
+        if br is None:
+            return self._key_of(self._cut(pb.part(key), heights))
+        kk = (repr(br[0]), f, base, n)
+        like = self.kinds.get(kk)
+        if like is None:
+            like = self.kinds[kk] = self._key_of(self._cut(pb.part(br[0]), heights))
+        reach = pb.label_reach(key)
+        redo = [] if reach is None else [j for j, z in enumerate(heights)
+                                         if reach[0] - REACH_EPS <= z <= reach[1] + REACH_EPS]
+        if not redo:
+            return like
+        part = pb.part(key)
+        layers = list(like.layers)
+        for j in redo:
+            layers[j] = self._cut(part, [heights[j]])[0]
+        key = self._key_of(layers, like, set(range(n)) - set(redo))
+        key.parts = [self._rest(kk, like, tuple(redo))] + [layers[j] for j in redo]
+        return key
+
+    def _rest(self, kk: tuple, like: _Key, redo: tuple) -> _Key:
+        """A kind's layers that a number misses (once per kind, key and set of layers the
+        number reaches): their union is its ``shadow``, joined when first needed."""
+        got = self.rest.get((kk, redo))
+        if got is None:
+            got = self.rest[kk, redo] = _Key([sec for j, sec in enumerate(like.layers)
+                                              if j not in redo], [], [])
+        return got
+
+    def _cut(self, part, heights: list[float]) -> list[CrossSection]:
+        self.sliced += len(heights)
+        return [part.slice(z) for z in heights]
+
+    def _key_of(self, layers: list[CrossSection], like: _Key | None = None,
+                same: set[int] = frozenset()) -> _Key:
+        """The slice key of ``layers``: each layer's regions and whether each rests on the
+        layer below, taken from ``like`` for the layers in ``same`` (the same sections;
+        the support too when the layer below is the same as well)."""
         comps, own = [], []
         below = None
-        for sec in layers:
-            cs = [c for c in sec.decompose() if c.area() > AREA_TOL] if not sec.is_empty() else []
-            own.append([below is not None and self._rests(c, below) for c in cs])
+        for j, sec in enumerate(layers):
+            if j in same:
+                cs = like.comps[j]
+            else:
+                cs = ([c for c in sec.decompose() if c.area() > AREA_TOL]
+                      if not sec.is_empty() else [])
+            if j in same and (j == 0 or j - 1 in same):
+                own.append(like.own[j])
+            else:
+                own.append([below is not None and self._rests(c, below) for c in cs])
             comps.append(cs)
             below = sec if not sec.is_empty() else None
-        shadow = CrossSection.batch_boolean(layers, OpType.Add) if layers else CrossSection()
-        return _Key(layers, comps, own, shadow)
+        return _Key(layers, comps, own)
 
     def _rests(self, comp: CrossSection, below: CrossSection) -> bool:
         """Whether ``comp`` rests on ``below`` within the overhang angle: it overlaps the
@@ -247,6 +318,7 @@ def find_islands(asm: Assembly, progress: Progress = SILENT) -> tuple[list[Islan
     islands.sort(key=lambda s: (s.layer, s.body))
     work = {"distinct_slice_keys": len(sl.cache),
             "slices": int(sum(len(k.layers) for k in sl.cache.values())),
+            "sliced": sl.sliced,
             "candidate_regions": int(sum(len(r) for r in cand.values())),
             "distinct_pair_configurations": evaluated,
             "layers": int((sl.first + sl.count).max()) if nb else 0}

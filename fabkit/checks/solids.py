@@ -87,20 +87,28 @@ def _plain(x):
 def local_boxes(asm: Assembly, bodies: list | None = None) -> np.ndarray:
     """(B, 6) bounding box (min xyz, max xyz) of every body (default the assembly's; or
     ``bodies``, e.g. with the closure clips) in its part's frame, one bounding_box() per
-    distinct part. Cost: O(B)."""
+    distinct part (PartBuilder.bounds: a numbered panel's is its kind's). Cost: O(B)."""
     bodies = asm.bodies if bodies is None else bodies
     cache: dict = {}
     out = np.empty((len(bodies), 6))
     for i, b in enumerate(bodies):
         k = repr(b.part)
         if k not in cache:
-            cache[k] = np.array(asm.part(b).bounding_box())
+            cache[k] = asm.builder.bounds(b.part)
         out[i] = cache[k]
     return out
 
 
 def _keys(bodies: list) -> list:
     return [b.part for b in bodies]
+
+
+def _bracket(asm: Assembly, bodies: list):
+    """PartBuilder.bracket when measuring numbered panels on their bounds pays for
+    ``bodies`` (collide.PairMeter, PartBuilder.brackets_pay), else None."""
+    pb = asm.builder
+    return pb.bracket if pb.brackets_pay({repr(b.part): b.part for b in bodies}.values()) \
+        else None
 
 
 def _part_of(asm: Assembly):
@@ -144,7 +152,8 @@ def pair_check(asm: Assembly, bodies: list, transforms: np.ndarray, need_gap: fl
     """Broad + narrow phase over ``bodies`` at ``transforms``: returns pairs, gaps, overlaps."""
     boxes = world_aabbs(local_boxes(asm, bodies), transforms)
     pairs = candidate_pairs(boxes, need_gap)
-    meter = PairMeter(_part_of(asm), search=max(need_gap * 2, 0.5), touch=GAP_TOL)
+    meter = PairMeter(_part_of(asm), search=max(need_gap * 2, 0.5), touch=GAP_TOL,
+                      bracket=_bracket(asm, bodies))
     with progress.step(step, total=len(pairs)) as advance:
         gaps, vols = measure_pairs(meter, _keys(bodies), transforms, pairs, advance)
     return pairs, gaps, vols, meter
@@ -175,7 +184,8 @@ def check_stacked(asm: Assembly, progress: Progress = SILENT) -> CheckResult:
     free = gaps[~joined]
     measured = {
         "bodies": len(bodies), "closures": len(asm.closures), "pairs": int(len(pairs)),
-        "distinct_configurations": meter.evaluated,
+        "distinct_configurations": meter.evaluated, "bracketed": meter.bracketed,
+        "unbracketed": meter.unbracketed,
         "booleans": meter.booleans, "overlapping": int(over.sum()),
         "max_overlap_mm3": float(vols.max()) if len(vols) else 0.0,
         "volume_tol_mm3": VOLUME_TOL,
@@ -304,7 +314,7 @@ def overlap_check(asm: Assembly, bodies: list, tr: np.ndarray, progress: Progres
     """Broad + narrow phase over ``bodies`` at placements ``tr``, for overlaps only."""
     boxes = world_aabbs(local_boxes(asm, bodies), tr)
     pairs = candidate_pairs(boxes, 0.0)
-    meter = PairMeter(_part_of(asm), search=0.05, touch=GAP_TOL)
+    meter = PairMeter(_part_of(asm), search=0.05, touch=GAP_TOL, bracket=_bracket(asm, bodies))
     with progress.step(step, total=len(pairs)) as advance:
         gaps, vols = measure_pairs(meter, _keys(bodies), tr, pairs, advance)
     return pairs, gaps, vols, meter
@@ -340,6 +350,7 @@ def check_folded(asm: Assembly, progress: Progress = SILENT) -> CheckResult:
             worst.append(f"{c.name}: not engaged, panel {c.b}'s socket is {off:.3g} mm from "
                          f"the clip's peg (at most {tol:g}, the closure clearance)")
     measured = {"pairs": int(len(pairs)), "distinct_configurations": meter.evaluated,
+                "bracketed": meter.bracketed, "unbracketed": meter.unbracketed,
                 "overlapping": int(len(over)),
                 "max_overlap_mm3": float(vols.max()) if len(vols) else 0.0,
                 "touching": int((gaps <= GAP_TOL).sum()) - int(len(over)),

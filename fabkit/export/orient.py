@@ -16,13 +16,54 @@ from fabkit.motion.upright import folded_transforms, input_rotation
 
 def placed_bounds(asm: Assembly, transforms: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """(lo, hi) corners of the axis-aligned box around every body placed by ``transforms``
-    (exact: manifold3d's box of the placed vertices). Cost: O(vertices)."""
+    (exact: manifold3d's box of the placed vertices, taken on each part's convex hull, whose
+    vertices are the part's own that can be extreme). Cost: O(hull vertices) per body."""
     lo, hi = np.full(3, np.inf), np.full(3, -np.inf)
+    hulls = part_hulls(asm)
     for b, tr in zip(asm.bodies, transforms, strict=True):
-        box = asm.part(b).transform(np.ascontiguousarray(tr[:3, :4])).bounding_box()
+        box = hulls.get(b.part).transform(np.ascontiguousarray(tr[:3, :4])).bounding_box()
         lo = np.minimum(lo, box[:3])
         hi = np.maximum(hi, box[3:])
     return lo, hi
+
+
+class _Hulls:
+    """Convex hulls of the assembly's parts, one per distinct part; a numbered panel shares
+    its body's (PartBuilder.bracket) when the body less the whole label region has the same
+    hull (the digits then lie inside it)."""
+
+    def __init__(self, builder) -> None:
+        self.builder = builder
+        self.hulls: dict = {}
+
+    def get(self, key):
+        k = repr(key)
+        got = self.hulls.get(k)
+        if got is None:
+            br = self.builder.bracket(key)
+            if br is not None:
+                outer, inner = (self.get(q) for q in br)
+                if _same_points(outer, inner):
+                    got = outer
+            if got is None:
+                got = self.builder.part(key).hull()
+            self.hulls[k] = got
+        return got
+
+
+def _same_points(a, b) -> bool:
+    pa = np.asarray(a.to_mesh64().vert_properties, dtype=np.float64)[:, :3]
+    pb = np.asarray(b.to_mesh64().vert_properties, dtype=np.float64)[:, :3]
+    return pa.shape == pb.shape and np.array_equal(pa[np.lexsort(pa.T)], pb[np.lexsort(pb.T)])
+
+
+def part_hulls(asm: Assembly) -> _Hulls:
+    """The parts' convex hulls (:class:`_Hulls`), kept on the assembly."""
+    got = getattr(asm, "_hulls", None)
+    if got is None or got.builder is not asm.builder:
+        got = _Hulls(asm.builder)
+        asm._hulls = got
+    return got
 
 
 def folded_placement(asm: Assembly) -> np.ndarray:

@@ -297,7 +297,7 @@ def build_assembly(st: Stacking, tpl: Template, progress: Progress = SILENT,
     asm = Assembly(st, tpl, pb, poses, frames, axes, bodies, kinds, piles, joined, hinge_local,
                    closures, left_open)
     if closures:
-        local = {repr(k): np.array(pb.part(k).bounding_box()) for k in keys}
+        local = {repr(k): pb.bounds(k) for k in keys}  # numbered panels: their kind's box
         tr = asm.transforms()
         corners = np.array([[(b[3:] if i & m else b[:3])[j] for j, m in enumerate((1, 2, 4))]
                             for b in (local[repr(k)] for k in keys) for i in range(8)])

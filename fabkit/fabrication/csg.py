@@ -216,6 +216,28 @@ def seven_segment(text: str, height: float, stroke: float, origin: tuple[float, 
     return union(*boxes)
 
 
+def node_bounds(node: Node) -> tuple[np.ndarray, np.ndarray]:
+    """(lo, hi) of a box that holds the solid of ``node`` (exact for boxes, prisms and their
+    rigid placements and unions; a difference: its base's). Cost: O(nodes)."""
+    if isinstance(node, Box):
+        return np.asarray(node.lo, float), np.asarray(node.hi, float)
+    if isinstance(node, Prism):
+        uv = np.asarray(node.outline, float)
+        return (np.array([*uv.min(axis=0), node.z0]), np.array([*uv.max(axis=0), node.z1]))
+    if isinstance(node, Moved):
+        lo, hi = node_bounds(node.node)
+        m = np.asarray(node.matrix, float).reshape(3, 4)
+        corners = np.array([[(hi if i >> a & 1 else lo)[a] for a in range(3)] for i in range(8)])
+        w = corners @ m[:, :3].T + m[:, 3]
+        return w.min(axis=0), w.max(axis=0)
+    if isinstance(node, Union):
+        boxes = [node_bounds(p) for p in node.parts]
+        return (np.min([b[0] for b in boxes], axis=0), np.max([b[1] for b in boxes], axis=0))
+    if isinstance(node, Difference):
+        return node_bounds(node.base)
+    raise TypeError(f"not a CSG node: {type(node).__name__}")
+
+
 # --- evaluator 1: manifold3d ---------------------------------------------------------------
 def to_manifold(node: Node, cache: dict | None = None) -> Manifold:
     """The manifold3d solid of ``node``. Cost: one batched boolean per Union/Difference; with
@@ -249,5 +271,6 @@ def _evaluate(node: Node, cache: dict | None) -> Manifold:
 
 __all__ = ["SEGMENTS", "Box", "Difference", "Moved", "Node", "Prism", "Union", "box",
            "clip_halfplane", "clip_outline", "cylinder_x", "difference", "glyph_metrics", "moved",
+           "node_bounds",
            "prism_x", "regular_polygon", "rotation_z", "seven_segment", "text_width",
            "to_manifold", "union"]

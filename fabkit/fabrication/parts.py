@@ -112,6 +112,19 @@ class LabelLayout:
     pad: float
 
 
+@dataclass(frozen=True)
+class Bracket:
+    """The part key of a bound of numbered panels (:meth:`PartBuilder.bracket`): the
+    ``body``-th distinct panel body that numbers are cut from, without its number, or with
+    ``carved`` the same body less the whole region the numbers are cut in. As point sets,
+    carved <= every numbered panel cut from that body <= the body: what is measured alike on
+    both bounds is measured so on each of those panels, with booleans per body instead of per
+    number."""
+
+    body: int
+    carved: bool = False
+
+
 PanelKind = tuple  # (SideSpec | Socket | None,) * 4, optionally followed by a Label
 PIN = "pin"  # the part key of the canonical pin rod (fused into the inner panel; measuring piece)
 SEAM = 0.05  # mm: how far a tab reaches past its knuckle's flat (coplanar unions leave slivers)
@@ -163,6 +176,12 @@ class PartBuilder:
         self._meshes: dict = {}
         self._evaluated: dict = {}  # sub-descriptions' solids (the unnumbered panel of a kind)
         self._bodies: dict = {}  # (sides, pad) -> the panel's description without its number
+        self._boxes: dict = {}  # part key -> bounding box (bounds)
+        self._bracket: dict = {}  # part key -> (outer, inner) Bracket keys or None
+        self._bodies_cut: dict = {}  # (body, region) -> its number in Bracket keys
+        self._bracket_nodes: dict = {}  # Bracket -> its description
+        self._regions: dict = {}  # outer Bracket -> the region its numbers are cut in
+        self._reach: dict = {}  # outer Bracket -> heights where numbers can cut (label_reach)
 
     # --- labels ---------------------------------------------------------------------------
     def tab_reach(self) -> float:
@@ -200,6 +219,15 @@ class PartBuilder:
         origin = (csg._f((s - width) / 2), csg._f((s - height) / 2))
         return LabelLayout(digits, csg._f(height), k, tp.label_depth, origin,
                            csg._f(width), csg._f(pad))
+
+    def label_region(self, digits: int) -> Node:
+        """The box (local frame) that holds the glyphs of every number of up to ``digits``
+        digits (:meth:`label_nodes`: the text box, from w = -1 to the deboss depth), 1e-6 mm
+        larger on every side than the glyphs' reach."""
+        lay, m = self.label_layout(digits), 1e-6
+        x0, y0 = lay.origin
+        return csg.box((x0 - m, y0 - m, -1.0 - m),
+                       (x0 + lay.width + m, y0 + lay.height + m, lay.depth + m))
 
     def label_nodes(self, label: Label) -> tuple[Node | None, Node]:
         """(pad to keep out of the pocket or None, glyphs to cut) of ``label`` in the panel's
@@ -424,12 +452,19 @@ class PartBuilder:
         panel's evaluation (:meth:`part`: one small boolean per number)."""
         label = kind[4] if len(kind) > 4 else None
         pad, glyphs = self.label_nodes(label) if label is not None else (None, None)
-        body = self._bodies.get((kind[:4], pad))
+        body = self.panel_body(kind[:4], pad)
+        return body if glyphs is None else csg.difference(body, glyphs)
+
+    def panel_body(self, sides: tuple, pad: Node | None) -> Node:
+        """Description of a panel with the four side specs ``sides`` and no number (the label
+        ``pad`` left solid when lightened), cached: shared by every numbered panel of the
+        kind."""
+        body = self._bodies.get((sides, pad))
         if body is None:  # described once per kind (and pad), shared by its numbered panels
-            bosses = tuple(b for a, spec in enumerate(kind[:4]) if isinstance(spec, Socket)
+            bosses = tuple(b for a, spec in enumerate(sides) if isinstance(spec, Socket)
                            for b in (self.socket_boss(a),) if b is not None)
             adds, bores = [self.slab(pad, bosses)], []
-            for side, spec in enumerate(kind[:4]):
+            for side, spec in enumerate(sides):
                 if spec is None:
                     continue
                 if isinstance(spec, Socket):
@@ -438,26 +473,93 @@ class PartBuilder:
                 a, b = self.side_parts(side, spec)
                 adds += a
                 bores += b
-            body = self._bodies[kind[:4], pad] = csg.difference(csg.union(*adds), *bores)
-        return body if glyphs is None else csg.difference(body, glyphs)
+            body = self._bodies[sides, pad] = csg.difference(csg.union(*adds), *bores)
+        return body
+
+    @staticmethod
+    def numbered(key) -> bool:
+        """Whether part ``key`` is a numbered panel (a PanelKind ending with a Label)."""
+        return isinstance(key, tuple) and len(key) > 4 and isinstance(key[4], Label)
+
+    def bracket(self, key) -> tuple[Bracket, Bracket] | None:
+        """(outer, inner) part keys with part(inner) <= part(key) <= part(outer) as point
+        sets, for a numbered panel whose description is a body less its digits: the body,
+        and the body less the region the digits are cut in (the build's label box when it
+        holds them, as it does for every number of the layout, so that the panels of one
+        kind share both; else the box of the digits themselves); None for any other part.
+        Cost: O(description) once per key."""
+        if key in self._bracket:
+            return self._bracket[key]
+        got = None
+        node = self.describe(key) if self.numbered(key) else None
+        if isinstance(node, csg.Difference):
+            lo, hi = csg.node_bounds(csg.union(*node.cuts))
+            region = self.label_region(key[4].digits)
+            if not ((csg.node_bounds(region)[0] <= lo).all()
+                    and (hi <= csg.node_bounds(region)[1]).all()):
+                region = csg.box(lo - 1e-6, hi + 1e-6)
+            n = self._bodies_cut.setdefault((node.base, region), len(self._bodies_cut))
+            outer, inner = Bracket(n), Bracket(n, carved=True)
+            self._bracket_nodes[outer] = node.base
+            self._bracket_nodes[inner] = csg.difference(node.base, region)
+            self._regions[outer] = region
+            got = (outer, inner)
+        self._bracket[key] = got
+        return got
+
+    def brackets_pay(self, keys) -> bool:
+        """Whether measuring on :meth:`bracket` bounds pays for the parts ``keys``: their
+        numbered panels are cut from at most half as many distinct bodies (on a small model
+        every panel is its own kind, and the bounds would only double the work)."""
+        outer = [b[0] for b in (self.bracket(k) for k in keys) if b is not None]
+        return len(outer) >= 2 * len(set(outer)) > 0
+
+    def bounds(self, key) -> np.ndarray:
+        """(6,) bounding box (min xyz, max xyz) of part ``key`` in its frame, cached. A
+        numbered panel's is its body's when both bounds of :meth:`bracket` have the same box
+        (its digits then reach no extreme), so numbered panels need no boolean here."""
+        got = self._boxes.get(key)
+        if got is None:
+            br = self.bracket(key)
+            if br is not None:
+                outer, inner = (self.bounds(k) for k in br)
+                if np.array_equal(outer, inner):
+                    got = outer
+            if got is None:
+                got = np.array(self.part(key).bounding_box(), dtype=float)
+            self._boxes[key] = got
+        return got
+
+    def label_reach(self, key) -> tuple[float, float] | None:
+        """(lo, hi): the local heights w between which a numbered panel ``key`` can differ
+        from its body without the number (the digits remove material only inside their
+        region, so only inside the body's solid there: the box of that intersection); None
+        when it differs nowhere or ``key`` has no :meth:`bracket`. Cost: one boolean per
+        body."""
+        br = self.bracket(key)
+        if br is None:
+            return None
+        outer = br[0]
+        if outer not in self._reach:
+            inside = self.part(outer) ^ csg.to_manifold(self._regions[outer])
+            box = inside.bounding_box()
+            self._reach[outer] = None if inside.is_empty() else (float(box[2]), float(box[5]))
+        return self._reach[outer]
 
     def unnumbered(self, key, reach: float) -> tuple:
-        """(a key, the solid) of part ``key`` without its number when the number (glyphs
-        and pad) lies farther than ``reach`` mm inside every edge of the panel, so that
-        anything measured within ``reach`` of the edges (the hinges) is the same on it;
-        otherwise ``key`` and its own solid. Panels of one kind then share one solid.
-        Cost: the kind's solid once."""
-        if not isinstance(key, tuple) or len(key) <= 4 or not isinstance(key[4], Label):
+        """(a key, the solid) of part ``key`` without its number when the region its digits
+        are cut in (:meth:`bracket`) lies farther than ``reach`` mm inside every edge of the
+        panel, so that anything measured within ``reach`` of the edges (the hinges) is the
+        same on it; otherwise ``key`` and its own solid. Panels of one kind then share one
+        solid. Cost: the kind's solid once."""
+        br = self.bracket(key)
+        if br is None:
             return key, self.part(key)
-        lay, s = self.label_layout(key[4].digits), self.s
-        x0, y0 = lay.origin
-        margin = min(x0, y0, s - x0 - lay.width, s - y0 - lay.height)
-        if lay.pad > 0:
-            margin = min(margin, (s - lay.pad) / 2)
-        if margin <= reach:
+        lo, hi = csg.node_bounds(self._regions[br[0]])
+        s = self.s
+        if min(lo[0], lo[1], s - hi[0], s - hi[1]) <= reach:
             return key, self.part(key)
-        node = self.describe(key)  # Difference(the panel without its number, glyphs)
-        return ("unnumbered", key[:4]), csg.to_manifold(node.base, self._evaluated)
+        return br[0], self.part(br[0])
 
     def pin_range(self) -> tuple[float, float]:
         """The pin's span along the canonical axis: c_a short of both closed bore ends."""
@@ -488,7 +590,8 @@ class PartBuilder:
         got = self._nodes.get(key)
         if got is None:
             got = (self.pin_node() if key == PIN else self.clip_node(key)
-                   if isinstance(key, ClipKind) else self.panel_node(key))
+                   if isinstance(key, ClipKind) else self._bracket_nodes[key]
+                   if isinstance(key, Bracket) else self.panel_node(key))
             self._nodes[key] = got
         return got
 

@@ -1,0 +1,97 @@
+"""Pair measures (checks/collide.py): numbered panels measured on their bounds (bracketing)
+give what the panels themselves give, and a pair the bounds cannot settle is measured itself."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from helpers import strip_stacking
+
+from fabkit.checks.collide import VOLUME_TOL, PairMeter, candidate_pairs, world_aabbs
+from fabkit.checks.solids import check_stacked, local_boxes
+from fabkit.fabrication import csg
+from fabkit.fabrication.assembly import build_assembly
+from fabkit.fabrication.parts import Label
+from fabkit.fabrication.template import load_template
+
+
+@pytest.fixture(scope="module")
+def pile():
+    """Eight numbered panels in one pile: few kinds, so the bounds pay (brackets_pay)."""
+    asm = build_assembly(strip_stacking(8, "valley"), load_template("fdm-pla"))
+    assert asm.builder.brackets_pay([b.part for b in asm.bodies])
+    return asm
+
+
+def _measures(asm, tr, search, bracket):
+    pb = asm.builder
+    pairs = candidate_pairs(world_aabbs(local_boxes(asm), tr), search / 2)
+    meter = PairMeter(pb.part, search=search, touch=1e-4,
+                      bracket=pb.bracket if bracket else None)
+    got = [meter.measure(asm.bodies[i].part, asm.bodies[j].part, tr[i], tr[j])
+           for i, j in pairs.tolist()]
+    return np.array([(m.gap, m.overlap) for m in got]), meter
+
+
+@pytest.mark.parametrize("t", [0.0, 1.0])
+def test_bracketed_measures_are_the_numbered_panels_own(pile, t):
+    tr = pile.transforms(t)
+    search = 0.6 if t == 0 else 0.05
+    plain, _ = _measures(pile, tr, search, bracket=False)
+    bounded, meter = _measures(pile, tr, search, bracket=True)
+    assert len(plain) and meter.bracketed == len(plain) and meter.unbracketed == 0
+    np.testing.assert_allclose(bounded, plain, rtol=0, atol=1e-9)
+    # the bounds are shared by the kind: fewer distinct configurations than numbered pairs
+    assert meter.evaluated < 2 * len(plain)
+
+
+def _probe(pile, where: str):
+    """A 0.2 mm cube inside panel 0's label region: in the middle of its "0" (material: the
+    label pad) or in the groove of its top bar (air)."""
+    pb = pile.builder
+    key = pile.bodies[0].part
+    assert key[4] == Label("0", 1)
+    lay = pb.label_layout(1)
+    x = lay.origin[0] + lay.width / 2
+    y = lay.origin[1] + (lay.height / 2 if where == "counter" else lay.height - lay.stroke / 2)
+    return csg.to_manifold(csg.box((x - 0.1, y - 0.1, 0.2), (x + 0.1, y + 0.1, 0.4))), key
+
+
+@pytest.mark.parametrize("where", ["counter", "groove"])
+def test_a_body_in_the_label_region_is_measured_on_the_panel_itself(pile, where):
+    """The bounds disagree there (the kind is solid, the carved bound empty): the pair must be
+    measured on the numbered panel. In the glyph's counter the probe overlaps the panel (the
+    check must see it), in the groove it does not."""
+    probe, key = _probe(pile, where)
+    parts = {"probe": probe}
+    pb = pile.builder
+
+    def part(k):
+        return parts[k] if k == "probe" else pb.part(k)
+
+    eye = np.eye(4)
+    meter = PairMeter(part, search=0.6, touch=1e-4, bracket=pb.bracket)
+    got = meter.measure(key, "probe", eye, eye)
+    assert meter.unbracketed == 1 and meter.bracketed == 0
+    own = PairMeter(part, search=0.6, touch=1e-4).measure(key, "probe", eye, eye)
+    assert (got.gap, got.overlap) == (own.gap, own.overlap)
+    if where == "counter":
+        assert got.overlap > VOLUME_TOL and got.gap == 0.0
+    else:
+        assert got.overlap <= VOLUME_TOL and got.gap > 0.0
+
+
+def test_a_numbered_panel_moved_into_its_neighbour_still_fails(pile):
+    asm = build_assembly(strip_stacking(8, "valley"), load_template("fdm-pla"))
+    asm.frames[3, 2, 3] -= asm.template.gap + 0.5  # into panel 2 below it
+    r = check_stacked(asm)
+    assert not r.ok and r.measured["overlapping"] >= 1
+    assert r.measured["bracketed"] > 0  # settled on the bounds: they agree on the overlap
+    assert any("panel-0003" in w for w in r.worst)
+
+
+def test_bounds_of_numbered_panels_are_their_own(pile):
+    pb = pile.builder
+    for b in pile.bodies:
+        np.testing.assert_array_equal(pb.bounds(b.part),
+                                      np.array(pb.part(b.part).bounding_box()))
