@@ -358,3 +358,39 @@ def test_narrow_finds_a_body_wholly_inside_another(built):
     far = eye.copy()
     far[:3, 3] = [30.0, 0.0, 0.0]
     assert narrow.overlap(0, 1, eye, far, 1.0) == 0.0 and narrow.booleans == 1
+
+
+def test_a_blocked_move_is_not_tested_again_until_its_pair_moves():
+    """The planner's memo of blocked moves (Scene.sweep): the same move with the colliding
+    pair where it was is answered without a test, with the same collision; once the hinge's
+    parent has turned against the obstacle's carrier the move is tested again."""
+    from fabkit.motion.planner import _Search
+
+    asm = _blocked_accordion()
+    scene = Scene(asm)
+    s = _Search(np.zeros(len(scene.final)))
+    h = next(h for h in range(len(scene.final)) if int(scene.tree.parent[h]) != scene.tree.root)
+    q = np.zeros(len(scene.final))
+    first = scene.sweep(q, h, float(scene.final[h]), False, s)
+    assert first[1] is not None and scene.skipped == 0
+    work = s.work
+    again = scene.sweep(q, h, float(scene.final[h]), False, s)
+    assert scene.skipped == 1 and s.work == work and again[0] == first[0]
+    assert (again[1].a, again[1].b, again[1].frame) == (first[1].a, first[1].b, first[1].frame)
+    # the parent panel turned a little (about its own hinge): the pair moved, test again
+    g = int(scene.parent_hinge[int(scene.tree.parent[h])])
+    q2 = q.copy()
+    q2[g] = math.copysign(math.radians(5.0), scene.final[g])
+    scene.sweep(q2, h, float(scene.final[h]), False, s)
+    assert scene.skipped == 1 and s.work > work
+
+
+def test_the_planner_tries_root_first_then_top_first():
+    """Two hinge orders: root first (restarted with its blocking hinges first), then the
+    piles peeled from the top (restarted the same way), in one work budget."""
+    with pytest.raises(MotionBlocked) as e:
+        plan_unfolding(_blocked_accordion(), budget=20_000)
+    names = [t["order"] for t in e.value.partial.stats["tried"]]
+    bases = [n.split(",")[0] for n in names]
+    assert names[0] == "root first" and "top first" in bases
+    assert bases == sorted(bases)  # every root-first try before the top-first ones

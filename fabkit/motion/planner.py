@@ -14,13 +14,35 @@ idea, searched greedily in the order of the tree:
   moment (carried by the parent). A move goes either all the way to the hinge's 3D angle, or,
   when that collides, to the last 45-degree waypoint before the first collision ("parking": a
   panel standing at 90 degrees is out of the pile's way), to be finished later.
-- **Order**: hinges are tried root first (breadth-first in the tree): a subtree still folded
-  is compact, so it sweeps a small volume; the first move that is free is taken, and after
-  every accepted move the list is tried again from the start. If this greedy order gets stuck,
-  the search starts again with the hinges that blocked moved to the front of the order (they
-  turn while there is more room), up to three times. Leaves first (every subtree unfolded
-  before it turns) was measured worse: mountain-34 k=2 28 of 32 turning hinges against 31 of
-  32 root first, donut-32 k=2 28 of 31 against 27.
+- **Order**: the first move that is free is taken, and after every accepted move the list
+  is tried again from the start, in one of two orders. *Root first* (breadth-first in the
+  tree): a subtree still folded is compact, so it sweeps a small volume; it plans the small
+  models (mountain-34, donut-32, panel-81). *Top first* (the child panel's level in the
+  stack, highest first: the piles peeled from the top, the sequential pile-by-pile order):
+  on tall piles whose branches interleave it opens far more. Why root first gets stuck there
+  (table-154 k=4, exact: four piles of 35-40 levels, 6.5 mm a level on 63 mm panels, the root
+  at level 18): the tree climbs each pile in short branches that enter it sideways from the
+  next pile (36 flat side hinges and 12 at 90 degrees tie the piles level by level), so a
+  pile holds, bottom to top, pieces of different subtrees; a lower piece must swing up
+  through the piece above it (panel-0002 at level 23 against panel-0000 at 24: 1.2e3 mm^3
+  after 2 degrees), the upper piece down through the lower one (a 90-degree side hinge can
+  only turn its own way). Root first turns the big lower subtrees first and parks them
+  standing in the upper pieces' way; it stalled at 60 of 153 hinges (93 opened), top first
+  opens 132 with the same budget. Root first runs first (its plans of the small models
+  are kept as they were), within ROOT_FIRST_BUDGET; when it gets stuck the search starts
+  again with the hinges that blocked moved to the front of the order (they turn while there
+  is more room), up to three times; then top first, restarted the same way, in the rest of
+  the budget. Leaves first (every subtree unfolded before it turns) was
+  measured worse: mountain-34 k=2 28 of 32 turning hinges against 31 of 32 root first,
+  donut-32 k=2 28 of 31 against 27; ordering by the panels' current height (re-sorted after
+  every move) 103 of 153 on table-154 k=4. Group moves (the hinges whose axes lie on one line
+  turning their subtrees as one block, tried before or after the single moves) were built
+  and measured: on table-154 k=4 such groups exist (20 lines with 2-3 hinges) but, tried
+  after the single moves, none was ever free; tried first, 7 fired and the search then
+  opened 105 instead of 132, so they are not part of the planner.
+- **Memo of blocked moves**: a move found blocked is blocked still while its frames and the
+  colliding pair's placements relative to the hinge's parent are unchanged (the collision at
+  that frame is the same), so it is not tested again (about half the retries on table-154).
 - **Frames**: a move whose moving bodies reach at most R mm from its axis is cut into equal
   steps between consecutive 45-degree waypoints, as few as keep every point within 1.95 mm
   of its place in the previous frame (R from the corners of each body's box, a bound on every
@@ -69,9 +91,13 @@ PLAN_VOLUME = 0.9
 """mm^3: an intersection above this is a collision for the planner (the replay fails > 1)."""
 WAYPOINT = math.pi / 4
 """Parking angles are multiples of 45 degrees."""
-DEFAULT_BUDGET = 150_000
-"""Work units (frame tests + booleans) for the whole search, restarts included: about a minute
-on an idle core (a unit is one frame's broad phase or one manifold3d boolean, 0.2-0.5 ms)."""
+DEFAULT_BUDGET = 250_000
+"""Work units (frame tests + booleans) for the whole search, both orders and restarts
+included: 45-70 s of CPU at 100-154 panels when no plan is found (a unit is one frame's broad
+phase or one manifold3d boolean, 0.2-0.5 ms); the models that plan use a fraction of it."""
+ROOT_FIRST_BUDGET = 150_000
+"""Of the budget, the root-first order and its restarts may use this much; top first (and
+its restarts) has the rest."""
 RESTARTS = 3
 """Searches after the first, each with the hinges that blocked before moved to the front."""
 MAX_REPAIRS = 2
@@ -144,6 +170,8 @@ class Scene:
             inside[h, panels] = True
         self.parent_hinge = np.full(asm.stacking.n, -1, dtype=np.int64)
         self.parent_hinge[self.tree.child] = np.arange(len(ax))
+        self._blocked: dict = {}  # (hinge, in order, target) -> a blocked move (sweep)
+        self.skipped = 0
         self.moving = [np.flatnonzero(inside[h][self.carrier]) for h in range(len(ax))]
         self.static = [np.flatnonzero(~inside[h][self.carrier]) for h in range(len(ax))]
         flipped = self.out_tree.parent != self.tree.parent
@@ -166,19 +194,46 @@ class Scene:
         p = int(self.tree.parent[h])
         point = m[p, :3, :3] @ self.tree.point[h] + m[p, :3, 3]
         direc = m[p, :3, :3] @ self.tree.direction[h]
+        a = float(q[h])
+        angles = self._angles(w, point, direc, self.away[h], a, target)
+        # a move found blocked before is blocked still while its frames and the colliding
+        # pair's placements relative to the hinge's parent are the same (the collision at
+        # that frame is the same): no test. In order (parking), only when no waypoint lies
+        # before that frame (an earlier collision could not make parking possible)
+        key = (h, sequential, target)
+        got = self._blocked.get(key)
+        if got is not None and got[0] == angles:
+            hit, ra, rb = got[1], got[2], got[3]
+            inv = np.linalg.inv(m[p])
+            if (np.abs(inv @ m[self.carrier[hit.a]] - ra).max() < 1e-9
+                    and np.abs(inv @ m[self.carrier[hit.b]] - rb).max() < 1e-9):
+                self.skipped += 1
+                return angles, _Hit(hit.frame, hit.angle, hit.a, hit.b, hit.volume)
+        hit = self._first_hit(w, point, direc, self.moving[h], self.static[h],
+                              [x - a for x in angles], sequential, search)
+        if hit is not None:
+            hit.angle = angles[hit.frame - 1]
+            if not sequential or not any(_on_waypoint(x) for x in angles[:hit.frame - 1]):
+                inv = np.linalg.inv(m[p])
+                self._blocked[key] = (angles, hit, inv @ m[self.carrier[hit.a]],
+                                      inv @ m[self.carrier[hit.b]])
+        return angles, hit
+
+    def _angles(self, w: np.ndarray, point: np.ndarray, direc: np.ndarray,
+                away: np.ndarray, a: float, target: float) -> list[float]:
+        """The frame angles of a turn from ``a`` to ``target`` about the world axis (point,
+        direc): through every 45-degree waypoint (a parked hinge stops on one), between two
+        waypoints as few equal steps as keep every point of the bodies ``away`` (the side that
+        turns in the output) within STEP_MM of its place in the frame before."""
         u = direc / np.linalg.norm(direc)
-        mov, sta = self.moving[h], self.static[h]
         # R: farthest corner from the axis of a body's box on the side that turns in the
         # output (the side away from its fixed panel)
-        away = self.away[h]
         wc = (np.einsum("bij,bkj->bki", w[away, :3, :3], self.corners[away])
               + w[away, None, :3, 3])
         rel = wc - point
         radial = np.linalg.norm(rel - (rel @ u)[..., None] * u, axis=-1)
         r_max = float(radial.max())
-        a = float(q[h])
         span = target - a
-        # frames pass through every 45-degree waypoint (a parked hinge stops on one)
         per = max(1, math.ceil(WAYPOINT * r_max / STEP_MM))
         sign = 1.0 if span > 0 else -1.0
         marks = [a] + [sign * WAYPOINT * j for j in range(1, 9)
@@ -188,8 +243,18 @@ class Scene:
         for lo, hi in zip(marks, marks[1:], strict=False):
             m = max(1, math.ceil(abs(hi - lo) / WAYPOINT * per))
             angles += [lo + (hi - lo) * j / m for j in range(1, m + 1)]
-        n = len(angles)
         angles[-1] = target
+        return angles
+
+    def _first_hit(self, w: np.ndarray, point: np.ndarray, direc: np.ndarray,
+                   mov: np.ndarray, sta: np.ndarray, turns: list[float], sequential: bool,
+                   search: _Search) -> _Hit | None:
+        """The first collision found when the bodies ``mov`` turn rigidly by each of ``turns``
+        (radians) about the world axis (point, direc) while ``sta`` stay: coarse to fine (or
+        in order when ``sequential``), None if every frame is free. ``_Hit.angle`` is the
+        turn there."""
+        n = len(turns)
+        u = direc / np.linalg.norm(direc)
         # broad phase for the whole move: static bodies outside the swept annulus never meet
         cen = np.einsum("bij,bj->bi", w[:, :3, :3], self.bodies.centre) + w[:, :3, 3]
         rad = self.bodies.radius
@@ -205,7 +270,7 @@ class Scene:
         if not sequential:
             ks.sort(key=lambda k: (-(k & -k).bit_length(), k))
         w_sta = w[sta]
-        rots = axis_rotations(point, direc, np.array(angles) - a)
+        rots = axis_rotations(point, direc, np.array(turns))
         w_mov = w[mov]
         # the frames in test order, in batches (a colliding move is usually rejected in the
         # first): per batch, the (frame, moving, static) triples whose boxes meet at once
@@ -223,12 +288,12 @@ class Scene:
                     v = self.narrow.overlap(int(mov[x]), int(sta[y]), wm[i, x], w_sta[y],
                                             PLAN_VOLUME)
                     if v > PLAN_VOLUME:  # the first collision of the frame decides
-                        hit = _Hit(k, angles[k - 1], int(mov[x]), int(sta[y]), v)
+                        hit = _Hit(k, turns[k - 1], int(mov[x]), int(sta[y]), v)
                         break
                 search.work += self.narrow.booleans + self.narrow.fcl_tests - before
                 if hit is not None:
-                    return angles, hit
-        return angles, None
+                    return hit
+        return None
 
 
 def rooted_tree(asm: Assembly, root: int) -> HingeTree:
@@ -420,42 +485,52 @@ def plan_unfolding(asm: Assembly, budget: int = DEFAULT_BUDGET,
     """A collision-free unfolding of ``asm`` from the stacked state to the 3D state.
 
     Returns a :class:`Plan` (frames in degrees, steps in words). Raises
-    :class:`MotionBlocked` with the blocking hinges when neither order finds one within
-    ``budget`` work units each. Cost: about (frames x candidate pairs) booleans, each
-    0.1-1 ms; the congruence cache removes repeated configurations.
+    :class:`MotionBlocked` with the blocking hinges (of the attempt that opened the most)
+    when no order finds one within ``budget`` work units in all. Cost: about (frames x
+    candidate pairs) booleans, each 0.1-1 ms; the congruence cache removes repeated
+    configurations.
     """
     scene = Scene(asm)
     best = None
     tried = []
-    promoted: list[int] = []
     spent = 0
     bfs = list(scene.tree.order)
-    for _ in range(RESTARTS + 1):
-        order = promoted + [h for h in bfs if h not in promoted]
-        name = "root first" if not promoted else f"root first, {len(promoted)} promoted"
-        with progress.step(f"motion plan ({name})", total=len(scene.final)) as advance:
-            done = [0]
+    rank = {h: i for i, h in enumerate(bfs)}
+    level = [p.z for p in asm.poses]
+    top = sorted(bfs, key=lambda h: (-level[int(scene.tree.child[h])], rank[h]))
+    # root first, restarted with the hinges that blocked it in front (up to RESTARTS times),
+    # within ROOT_FIRST_BUDGET; then top first, restarted the same way, in what is left
+    for base, order0, cap in (("root first", bfs, min(budget, ROOT_FIRST_BUDGET)),
+                              ("top first", top, budget)):
+        promoted: list[int] = []
+        for _ in range(RESTARTS + 1):
+            if spent >= cap:
+                break
+            order = promoted + [h for h in order0 if h not in promoted]
+            name = base if not promoted else f"{base}, {len(promoted)} promoted"
+            with progress.step(f"motion plan ({name})", total=len(scene.final)) as advance:
+                done = [0]
 
-            def cb(k, advance=advance, done=done):
-                advance(k - done[0])
-                done[0] = k
+                def cb(k, advance=advance, done=done):
+                    advance(k - done[0])
+                    done[0] = k
 
-            s, info = _search(scene, order, budget - spent, cb)
-        spent += s.work
-        tried.append({"order": name, "work": s.work,
-                      "open": len(scene.final) - len(info["pending"])})
-        if not info["pending"]:
-            plan = _to_plan(scene, s)
-            plan.stats.update({"order": name, "work": s.work, "tried": tried,
-                               "booleans": scene.narrow.booleans})
-            return plan
-        if best is None or len(info["pending"]) < len(best[1]["pending"]):
-            best = (s, info)
-        new = [h for h in bfs if h in info["pending"] and h not in promoted]
-        if not new or spent >= budget:
-            break
-        promoted = new + promoted  # the hinges that blocked last time go first
-    s, info = best
+                s, info = _search(scene, order, cap - spent, cb)
+            spent += s.work
+            tried.append({"order": name, "work": s.work,
+                          "open": len(scene.final) - len(info["pending"])})
+            if not info["pending"]:
+                plan = _to_plan(scene, s)
+                plan.stats.update({"order": name, "work": s.work, "tried": tried,
+                                   "booleans": scene.narrow.booleans})
+                return plan
+            if best is None or len(info["pending"]) < len(best[1]["pending"]):
+                best = (s, info)
+            new = [h for h in order0 if h in info["pending"] and h not in promoted]
+            if not new:
+                break
+            promoted = new + promoted  # the hinges that blocked last time go first
+    s, info = best[0], best[1]
     blockers = [_blocker(scene, s, h, info["blocked"].get(h)) for h in info["pending"]]
     plan = _to_plan(scene, s)
     plan.stats.update({"order": None, "work": s.work, "tried": tried})
