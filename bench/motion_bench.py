@@ -68,12 +68,16 @@ def case(name: str, k: int, replay: bool, inexact: bool = False) -> dict:
     plan, res_u, record, rank, asm = plan_with_alternatives(asm, b._alternatives())
     row.update(seconds=time.perf_counter() - t0, cpu=time.process_time() - c0)
     if plan is None:
-        row.update(status=f"blocked: {res_u.measured.get('blocked')} of "
-                   f"{res_u.measured.get('hinges')} hinges",
+        total = res_u.measured.get("hinges")
+        blocked = res_u.measured.get("blocked")
+        row["opened"] = (f"{total - blocked}/{total}" if isinstance(total, int)
+                         and isinstance(blocked, int) else "")
+        row.update(status=f"blocked: {blocked} of {total} hinges",
                    work=res_u.measured.get("work"),
                    first=(record.get("blocked") or [record.get("note", "")])[0],
                    tried=len(record.get("alternatives_tried") or []))
         return row
+    row["opened"] = f"{len(asm.axes)}/{len(asm.axes)}"
     row.update(status="plan" + (f" (stacking {rank})" if rank else ""), frames=plan.n_frames,
                steps=len(plan.steps), work=plan.stats["work"])
     if replay:
@@ -97,14 +101,16 @@ def table(rows: list[dict], commit: str, load: str) -> str:
              "budget, the solver's next-best stackings when the first is blocked); replay: "
              "`checks/replay.py` on the plan in memory (2 mm steps, exact collisions per frame, "
              "the end against the folded state).", "",
-             "| case | panels | bodies | result | steps | frames | plan s (CPU) | work | replay "
-             "| replay s (CPU) | max step mm | note |",
-             "|---|---|---|---|---|---|---|---|---|---|---|---|"]
+             "| case | stacking | panels | bodies | result | hinges opened | steps | frames "
+             "| plan s (CPU) | work | replay | replay s (CPU) | max step mm | note |",
+             "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
         def f(k, fmt="{}", r=r):
             v = r.get(k)
             return "" if v is None else fmt.format(v)
-        lines.append(f"| {r['case']} | {f('panels')} | {f('bodies')} | {r.get('status')} | "
+        kind = "inexact" if r["case"].endswith("inexact") else "exact"
+        lines.append(f"| {r['case']} | {kind} | {f('panels')} | {f('bodies')} | "
+                     f"{r.get('status')} | {f('opened')} | "
                      f"{f('steps')} | {f('frames')} | {f('seconds', '{:.1f}')} "
                      f"({f('cpu', '{:.1f}')}) | {f('work')} | {f('replay')} | "
                      f"{f('replay_seconds', '{:.1f}')} ({f('replay_cpu', '{:.1f}')}) | "
