@@ -519,7 +519,9 @@ def build(result: StackResult, template: str = DEFAULT_TEMPLATE,
           bed: Bed | None = None) -> Build:
     """The template's solids of ``result``'s best stacking that folds cleanly.
 
-    Builds the best stacking; when its folded 3D state has overlapping bodies (or, with
+    Builds the best stacking (with centred small-panel hinges, the first one with one hinge
+    per cell boundary and gap, printers.centred_choice, which raises InputError saying what
+    works when none has); when its folded 3D state has overlapping bodies (or, with
     centred small-panel hinges, its stacked state: :func:`_clean`), tries the solver's
     next-best stackings (``result.alternatives``) in rank order and takes the first
     that folds cleanly (``stacking_rank``); when none does, keeps the best (its checks then
@@ -539,6 +541,13 @@ def build(result: StackResult, template: str = DEFAULT_TEMPLATE,
     t = time.perf_counter()
     with progress.step("build"):
         st, rank = result.stacking, 1
+        if tpl.centred:  # small panels: one hinge per boundary and gap, or say what works
+            from fabkit.printers import centred_choice
+
+            rank, st = centred_choice(result, tpl, overrides, lambda k: (lambda r: [
+                r.stacking, *r.alternatives])(stack(result.surface, k, seed=result.seed,
+                                                    time_limit=result.time_limit,
+                                                    exact=not result.inexact)))
         asm = build_assembly(st, tpl, progress)
         if not _clean(asm):
             for r, alt in enumerate(result.alternatives, start=2):
@@ -547,7 +556,7 @@ def build(result: StackResult, template: str = DEFAULT_TEMPLATE,
                     st, asm, rank = alt, alt_asm, r
                     break
         metrics, exact = result.metrics, result.exact
-        if rank > 1:
+        if st is not result.stacking:
             metrics, exact = compute_metrics(st), exactness(st).as_dict()
             st = replace(st, metrics=metrics)
             asm = replace(asm, stacking=st)

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import math
 import re
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
@@ -569,6 +570,60 @@ def plate_split(n: int, tpl: Template, bed: Bed, counts: list[int],
                     if best is None or key < best[0]:
                         best = (key, PlateSplit(count, k, (gw, gd), (w, d), levels))
     return None if best is None else best[1]
+
+
+# --- centred hinges (small panels) ----------------------------------------------------------------
+SCALED_FIELDS = ("panel.edge", "hinge.pin_diameter", "hinge.cap_length", "panel.frame_width",
+                 "panel.rib_width", "panel.thickness", "hinge.knuckle_diameter",
+                 "hinge.knuckle_length", "hinge.corner_keepout", "panel.pile_gap",
+                 "hinge.knuckles")
+"""The fields :func:`edge_overrides` may scale with the panel."""
+
+
+def centred_choice(result, tpl: Template, overrides: list[str],
+                   restack: Callable[[int], list] | None = None) -> tuple[int, object]:
+    """(rank, stacking) to build with a template whose hinges are centred on their edges
+    (Template.centred: small panels): the first of the solver's stackings (``result``'s,
+    rank order) whose tree has one hinge per cell boundary and gap, itself or regrown on the
+    same stacked state (fabkit.stacking.centred.centred_clear). When none has, raises
+    InputError saying what works: the nearest pile counts (k + 1, k - 1, k + 2, k - 2, from
+    2) whose stackings (``restack(k)``: the solver's, rank order) have one, and the smallest
+    panel with every hinge on its half edge, where facing hinges never meet.
+    Cost: O(n) per stacking; on a refusal up to 4 solves."""
+    from fabkit.graph import dual_graph
+    from fabkit.stacking.centred import centred_clear, centred_conflicts
+
+    stackings = [result.stacking, *result.alternatives]
+    g = dual_graph(result.stacking.surface)
+    for rank, st in enumerate(stackings, start=1):
+        got = centred_clear(st, g)
+        if got is not None:
+            return rank, got
+    k = int(result.piles)
+    works = []
+    for other in (k + 1, k - 1, k + 2, k - 2):
+        if other < 2 or other > result.stacking.n or restack is None:
+            continue
+        try:
+            alts = restack(other)
+        except Exception:  # noqa: BLE001 -- no stacking in that many piles: not advice
+            continue
+        if any(centred_clear(st, g) is not None for st in alts):
+            works.append(other)
+            break
+    pairs = len(centred_conflicts(result.stacking, g))
+    base = [o for o in overrides if o.partition("=")[0].strip() not in SCALED_FIELDS]
+    half = smallest_edge(tpl.name, base, label_digits(result.stacking.n), half=True)
+    name = result.stacking.surface.name
+    advice = (f"use --piles {works[0]} (its stacking has room for them), or " if works else
+              "use ")
+    which = (f"in each of the solver's {len(stackings)} stackings" if len(stackings) > 1
+             else "in the solver's stacking")
+    raise InputError(
+        f"{name}: with {tpl.edge:g} mm panels template {tpl.name} centres its hinges on their "
+        f"edges, and {which} in {k} piles two hinges of facing piles lie on one cell boundary "
+        f"at one height ({pairs} such pair{'s' * (pairs != 1)} in the best), where they "
+        f"meet; {advice}--panel {half:g} or more (every hinge on its half edge)")
 
 
 # --- the plates: what prints where on the bed ----------------------------------------------------
