@@ -583,6 +583,10 @@ def _clean(asm) -> bool:
     return not asm.template.centred or check_stacked(asm).ok
 
 
+MAX_UNSOLVED = 3
+"""Pile counts build_for_bed asks the solver for before it gives up (each is a whole solve)."""
+
+
 def build_for_bed(surface: QuadSurface, bed: Bed, template: str = DEFAULT_TEMPLATE,
                   overrides: list[str] | None = None, piles: int | None = None,
                   panel: float | None = None, grid: str | None = None, seed: int = 0,
@@ -595,8 +599,10 @@ def build_for_bed(surface: QuadSurface, bed: Bed, template: str = DEFAULT_TEMPLA
     ``grid``) and panel edge (unless ``panel``); the build then measures the solved stack,
     and when it came out taller than predicted, tries again with the levels it had beyond
     the prediction added (at most ``max_tries`` solves); a pile count the solver cannot stack
-    (``exact``: exact stackings only) is skipped. Raises InputError saying what would fit
-    when nothing does. Cost: one solve and build per try (usually one).
+    (``exact``: exact stackings only) is skipped, and after :data:`MAX_UNSOLVED` such counts
+    the build stops (printers.unsolved_line says what was tried and what is left). Raises
+    InputError saying what would fit when nothing does. Cost: one solve and build per try
+    (usually one).
     """
     from fabkit.printers import choose_fit, cut_edges, edge_overrides, predicted_levels
 
@@ -624,10 +630,14 @@ def build_for_bed(surface: QuadSurface, bed: Bed, template: str = DEFAULT_TEMPLA
                            grid=grid or f"{fit.grid[0]}x{fit.grid[1]}",
                            time_limit=time_limit, progress=progress, workers=workers,
                            exact=exact)
-        except FabkitError:
-            if piles is not None or len(unsolved) >= max_tries:
+        except FabkitError as exc:
+            if piles is not None:
                 raise
             unsolved.add(fit.piles)
+            if len(unsolved) >= min(max_tries, MAX_UNSOLVED):
+                from fabkit.printers import unsolved_line
+
+                raise type(exc)(unsolved_line(str(exc), sorted(unsolved), bed, exact)) from None
             continue
         b = build(result, template, over, progress=progress, bed=bed)
         b.fit = {"piles": fit.piles, "grid": f"{fit.grid[0]}x{fit.grid[1]}",

@@ -572,6 +572,22 @@ def plate_split(n: int, tpl: Template, bed: Bed, counts: list[int],
     return None if best is None else best[1]
 
 
+def unsolved_line(error: str, tried: list[int], bed: Bed, exact: bool) -> str:
+    """The one line of a build for ``bed`` whose solver stacked none of the pile counts
+    ``tried`` (the fewest that fit): the solver's own line for the last, what was tried, and
+    for an exact build what is left: --inexact builds one whose thick panels miss the shape
+    (its shape check fails)."""
+    first = error.split("; try ")[0]
+    counts = ", ".join(str(k) for k in tried)
+    line = (f"{first}; for {bed.text()} the build tried {counts} piles (the fewest that fit "
+            "this bed) and no stacking was found")
+    if exact:
+        line += ("; nothing that fits this bed builds exactly today (docs/benchmarks.md lists "
+                 "the models the exact solver stacks); --inexact builds one, but its thick "
+                 "panels then miss the shape (the shape check fails, in mm)")
+    return line
+
+
 # --- centred hinges (small panels) ----------------------------------------------------------------
 SCALED_FIELDS = ("panel.edge", "hinge.pin_diameter", "hinge.cap_length", "panel.frame_width",
                  "panel.rib_width", "panel.thickness", "hinge.knuckle_diameter",
@@ -627,6 +643,10 @@ def centred_choice(result, tpl: Template, overrides: list[str],
 
 
 # --- the plates: what prints where on the bed ----------------------------------------------------
+BED_SPACING_MM = 3.0
+"""Between two clips, and between the clips and the stack, on a plate (the slicer's objects
+stay apart; the stacked check wants only the template's gap)."""
+
 PLATE_GAP_MM = 20.0
 """Between two plates' beds where the files lay them side by side (closures.3mf)."""
 
@@ -720,14 +740,12 @@ def clips_beside(size: tuple[float, float, float], bed: Bed, clips: int,
                  foot: tuple[float, float, float], margin: float = MARGIN_MM) -> bool:
     """True when a stack of ``size`` fits ``bed`` and ``clips`` clips of ``foot`` lie beside
     it on the same bed (either way round: :func:`clip_capacity`)."""
-    from fabkit.fabrication.assembly import CLIP_SPACING
-
     if not fits(size, bed, margin):
         return False
     if clips <= 0:
         return True
     return any(size[0] <= w + 1e-9 and size[1] <= d + 1e-9
-               and clip_capacity(size[:2], (w, d), foot[:2], CLIP_SPACING) >= clips
+               and clip_capacity(size[:2], (w, d), foot[:2], BED_SPACING_MM) >= clips
                for w, d in _rooms(bed, margin)) and foot[2] <= bed.height + 1e-9
 
 
@@ -771,27 +789,30 @@ def lay_out_plates(asm, bed: Bed, margin: float = MARGIN_MM) -> list[Plate]:
     """Lay everything that prints onto plates of ``bed`` and place the closure clips there
     (sets each ``Closure.bed``): plate 1 holds the stack in the corner of the bed less its
     ``margin`` (the bed turned when only that way round the stack fits, or more clips lie
-    beside it) and as many clips as :func:`pack_columns` lays beside it (:func:`free_regions`);
+    beside it) and as many clips as :func:`pack_columns` lays beside it (:func:`free_regions`,
+    :data:`BED_SPACING_MM` apart, widest first);
     the clips left over fill plates of their own, laid in the files' coordinates one bed
     beyond the other along +x (:data:`PLATE_GAP_MM` apart). A stack too large for the bed
     still gets plate 1 (the plates check then fails on it). Returns the plates; deterministic.
     Cost: O(bodies + clips)."""
     import numpy as np
 
-    from fabkit.fabrication.assembly import CLIP_SPACING
-
+    sp = BED_SPACING_MM
     boxes = body_boxes(asm, asm.bodies, asm.transforms())
     lo, hi = boxes[:, 0].min(axis=0), boxes[:, 1].max(axis=0)
     sx, sy = float(hi[0] - lo[0]), float(hi[1] - lo[1])
     clips = list(asm.closures)
     local = [np.asarray(asm.builder.part(c.part).bounding_box(), dtype=float) for c in clips]
-    sizes = [(float(b[3] - b[0]), float(b[4] - b[1])) for b in local]
+    box = [(float(b[3] - b[0]), float(b[4] - b[1])) for b in local]
+    # widest first, so that a column holds clips of one kind (ties: edge order)
+    order = sorted(range(len(clips)), key=lambda i: (-round(box[i][0], 6),
+                                                     -round(box[i][1], 6), i))
+    sizes = [box[i] for i in order]
     best = None
     for w, d in _rooms(bed, margin):
         if sx > w + 1e-9 or sy > d + 1e-9:
             continue
-        placed = pack_columns(sizes, free_regions((sx, sy), (w, d), CLIP_SPACING),
-                              CLIP_SPACING)
+        placed = pack_columns(sizes, free_regions((sx, sy), (w, d), sp), sp)
         if best is None or len(placed) > len(best[2]):
             best = (w, d, placed)
     if best is None:  # the stack does not fit: it still is plate 1, as the bed has it
@@ -803,23 +824,24 @@ def lay_out_plates(asm, bed: Bed, margin: float = MARGIN_MM) -> list[Plate]:
         m[:3, 3] = (x - local[i][0], y - local[i][1], lo[2] - local[i][2])
         clips[i].bed = m
 
-    for i, (x, y) in enumerate(placed):
+    for i, (x, y) in zip(order, placed, strict=False):
         put(i, float(lo[0]) + x, float(lo[1]) + y)
     origin = (float(lo[0]) - margin, float(lo[1]) - margin)
     size = (w + 2 * margin, d + 2 * margin, bed.height)
-    names = tuple(b.name for b in asm.bodies) + tuple(c.name for c in clips[:len(placed)])
+    names = tuple(b.name for b in asm.bodies) + tuple(
+        clips[i].name for i in sorted(order[:len(placed)]))
     what = "stack" + (" and clips" if placed else "")
     plates = [Plate(1, what, names, origin, size)]
-    rest = list(range(len(placed), len(clips)))
+    rest = order[len(placed):]
     room = (bed.width - 2 * margin, bed.depth - 2 * margin)
     x_at = origin[0] + size[0] + PLATE_GAP_MM
     while rest:
-        got = pack_columns([sizes[i] for i in rest], [(0.0, 0.0, *room)], CLIP_SPACING)
+        got = pack_columns([box[i] for i in rest], [(0.0, 0.0, *room)], sp)
         if not got:  # a clip larger than the bed: alone on a plate (the check fails on it)
             got = [(0.0, 0.0)]
         for i, (x, y) in zip(rest, got, strict=False):
             put(i, x_at + margin + x, origin[1] + margin + y)
-        on = rest[:len(got)]
+        on = sorted(rest[:len(got)])
         plates.append(Plate(len(plates) + 1, "clips", tuple(clips[i].name for i in on),
                             (x_at, origin[1]), (bed.width, bed.depth, bed.height)))
         rest = rest[len(got):]

@@ -362,3 +362,26 @@ def test_clips_that_do_not_fit_beside_the_stack_take_plates_of_their_own():
     fit = choose_fit(14, "fdm-pla", [], bed, piles=2, clips=len(asm.closures))
     assert fit.clips_beside is False and fit.edge == 50
     assert "do not fit beside the stack" in fit.reason
+
+
+def test_a_bed_build_stops_after_three_pile_counts_the_solver_cannot_stack(monkeypatch):
+    """Each unsolved pile count is a whole solve (tower-462 on prusa-mini took 237 s for 8),
+    so the build for a bed stops after MAX_UNSOLVED and its one line says what was tried and
+    what is left."""
+    import fabkit.pipeline as P
+    from fabkit.errors import SolverFailed
+
+    calls = []
+
+    def no_stacking(surface, k, **_kw):
+        calls.append(k)
+        raise SolverFailed(f"m: no exact stacking in {k} piles found: runs left panels "
+                           "unplaced; try another --piles, or --inexact (thin panels only)")
+
+    monkeypatch.setattr(P, "stack", no_stacking)
+    with pytest.raises(SolverFailed) as exc:
+        P.build_for_bed(P.load("mountain-34"), Bed(256, 256, 256))
+    assert len(calls) == P.MAX_UNSOLVED == len(set(calls))
+    msg = str(exc.value)
+    assert f"tried {', '.join(map(str, sorted(calls)))} piles" in msg
+    assert "--inexact builds one" in msg and "; try another" not in msg
