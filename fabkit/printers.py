@@ -776,8 +776,8 @@ def body_boxes(asm, bodies: list, transforms) -> np.ndarray:
     out = np.empty((len(bodies), 2, 3))
     for i, (b, m) in enumerate(zip(bodies, transforms, strict=True)):
         k = repr(b.part)
-        if k not in local:
-            bb = np.asarray(asm.builder.part(b.part).bounding_box(), dtype=float)
+        if k not in local:  # the builder's box: a numbered panel's without a boolean
+            bb = np.asarray(asm.builder.bounds(b.part), dtype=float)
             local[k] = np.array([[x, y, z, 1.0] for x in bb[[0, 3]] for y in bb[[1, 4]]
                                  for z in bb[[2, 5]]])
         pts = (local[k] @ np.asarray(m, dtype=float).T)[:, :3]
@@ -802,7 +802,7 @@ def lay_out_plates(asm, bed: Bed, margin: float = MARGIN_MM) -> list[Plate]:
     lo, hi = boxes[:, 0].min(axis=0), boxes[:, 1].max(axis=0)
     sx, sy = float(hi[0] - lo[0]), float(hi[1] - lo[1])
     clips = list(asm.closures)
-    local = [np.asarray(asm.builder.part(c.part).bounding_box(), dtype=float) for c in clips]
+    local = [np.asarray(asm.builder.bounds(c.part), dtype=float) for c in clips]
     box = [(float(b[3] - b[0]), float(b[4] - b[1])) for b in local]
     # widest first, so that a column holds clips of one kind (ties: edge order)
     order = sorted(range(len(clips)), key=lambda i: (-round(box[i][0], 6),
