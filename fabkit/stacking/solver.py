@@ -23,6 +23,7 @@ from fabkit.stacking.budget import NEVER, TimeLimit, as_limit
 from fabkit.stacking.build import stacking_from_poses
 from fabkit.stacking.chaintree import chain_tree
 from fabkit.stacking.clearance import clear_tree, conflicts, exact_face, slot_function
+from fabkit.stacking.dominoes import domino_snakes
 from fabkit.stacking.exactness import exact_hinges, hanging_side_folds
 from fabkit.stacking.guarantee import Parts, cycle_stacking
 from fabkit.stacking.hamiltonian import hamiltonian_path, hamiltonian_stacking
@@ -106,6 +107,13 @@ def _candidates(g: nx.Graph, centers, piles: int, grid: tuple[int, int], seed: i
     """
     n = g.number_of_nodes()
     if exact:
+        # the domino accordion first: models whose facets are all even (table-1964); the
+        # ladder only where it gave nothing (it never joined such a model)
+        snakes = domino_snakes(g, piles, grid, seed)
+        for poses, witness, _ in snakes:
+            yield "domino", poses, None, None, witness
+        if snakes:
+            return
         cells = [(x, y) for y in range(grid[1]) for x in range(grid[0])][:piles]
         rng = np.random.default_rng(seed)
         for a in range(LADDER_STARTS):

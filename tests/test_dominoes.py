@@ -1,0 +1,115 @@
+"""The domino accordion (fabkit.stacking.dominoes): alternating cycles and their snake folds."""
+
+from __future__ import annotations
+
+from collections import Counter
+
+import numpy as np
+import pytest
+
+from fabkit.graph import dual_graph
+from fabkit.stacking.dominoes import (
+    alternating_cycles,
+    domino_snakes,
+    is_alternating_cycle,
+    snake_poses,
+)
+from fabkit.stacking.exactness import exactness
+from fabkit.stacking.model import Hinge, Stacking
+from fabkit.stacking.solver import solve_tree_stacking
+from fabkit.stacking.verify import verify_stacking as verify
+from fabkit.surface.models import model
+from fabkit.surface.voxels import surface_from_voxels
+
+
+def box(dx: int, dy: int, dz: int):
+    """A voxel box: every facet is a dx x dy, dy x dz or dx x dz rectangle (all even here)."""
+    vox = np.array([(x, y, z) for x in range(dx) for y in range(dy) for z in range(dz)])
+    return surface_from_voxels(vox, f"box-{dx}x{dy}x{dz}")
+
+
+@pytest.fixture(scope="module")
+def box40():
+    s = box(2, 2, 4)
+    return s, dual_graph(s)
+
+
+def test_alternating_cycle_of_a_box(box40):
+    s, g = box40
+    tf = alternating_cycles(g, 0)
+    assert tf is not None and tf.count() == 1
+    cyc = tf.tour()
+    assert is_alternating_cycle(g, cyc)
+    assert sorted(cyc) == list(range(s.n_faces))
+
+
+def test_tampered_cycle_is_refused(box40):
+    _, g = box40
+    cyc = alternating_cycles(g, 0).tour()
+    # one step shifted: the dominoes now sit at odd positions, across corners somewhere
+    shifted = cyc[1:] + cyc[:1]
+    assert not is_alternating_cycle(g, shifted)
+    assert snake_poses(g, shifted, 2, (2, 1)) == []
+    swapped = list(cyc)
+    swapped[0], swapped[2] = swapped[2], swapped[0]
+    assert not is_alternating_cycle(g, swapped)
+    assert snake_poses(g, swapped, 3, (3, 1)) == []
+
+
+def test_odd_facets_have_no_dominoes():
+    g = dual_graph(model("l-14"))
+    assert alternating_cycles(g, 0) is None
+    assert domino_snakes(g, 2, (2, 1)) == []
+
+
+@pytest.mark.parametrize("k,grid", [(2, (2, 1)), (3, (3, 1)), (4, (2, 2))])
+def test_snake_is_exact_and_valid(box40, k, grid):
+    s, g = box40
+    n = s.n_faces
+    snakes = domino_snakes(g, k, grid, seed=0)
+    assert snakes
+    for poses, tree, r in snakes:
+        st = Stacking(surface=s, root=tree.root, hinges=tuple(
+            Hinge(p, c, f) for (p, c), f in zip(tree.edges(), _folds(poses, tree), strict=True)),
+            stacked=np.stack([p.corners() for p in poses]), metrics={})
+        assert verify(st) == []
+        ex = exactness(st, g)
+        assert ex.exact and not ex.hanging
+        # piles stand on level 0 without holes, at most ceil(n/k) + 1 high, inside the grid
+        cells = Counter((p.x, p.y) for p in poses)
+        assert len(cells) == k
+        assert max(cells.values()) <= -(-n // k) + 1
+        for c, h in cells.items():
+            assert sorted(p.z for p in poses if (p.x, p.y) == c) == list(range(h))
+        assert max(p.x for p in poses) < grid[0] and max(p.y for p in poses) < grid[1]
+        assert r in (0, 1)
+
+
+def _folds(poses, tree):
+    from fabkit.kinematics import folds_from_poses
+
+    return folds_from_poses(poses, tree.edges())
+
+
+def test_solver_uses_the_domino_snake(box40):
+    s, g = box40
+    log = []
+    st = solve_tree_stacking(s, 4, graph=g, exact=True, attempts_log=log, time_limit=None)
+    assert exactness(st, g).exact
+    assert verify(st) == []
+    assert any(a.method == "domino" and a.connected for a in log)
+
+
+def test_tampered_stacking_is_not_exact(box40):
+    s, g = box40
+    st = solve_tree_stacking(s, 2, graph=g, exact=True, time_limit=None)
+    corner = [i for i, h in enumerate(st.hinges) if h.fold != "side"
+              and g.edges[h.parent, h.child]["dihedral"] != 0]
+    assert corner
+    i = corner[0]
+    h = st.hinges[i]
+    flipped = Hinge(h.parent, h.child, "valley" if h.fold == "mountain" else "mountain")
+    bad = Stacking(surface=s, root=st.root, hinges=st.hinges[:i] + (flipped,) + st.hinges[i + 1:],
+                   stacked=st.stacked, metrics={})
+    assert not exactness(bad, g).exact or verify(bad)
+    assert verify(bad)  # the fold no longer matches the stacked levels (rule 5)
