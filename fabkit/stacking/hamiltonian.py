@@ -93,8 +93,8 @@ class _Walk:
                 self._reverse()
                 return True
             return False
-        good = [i for i in options
-                if any(w not in self.pos for w in self.adj[self.path[i + 1]])]
+        # path[i + 1] has a neighbour off the path: free_deg counts exactly those
+        good = [i for i in options if self.free_deg[self.path[i + 1]] > 0]
         pick = good if good else options
         i = pick[int(rng.integers(len(pick)))]
         if not good and rng.random() < 0.2:
@@ -159,29 +159,36 @@ def close_cycle(graph: nx.Graph, path: list[int], rng: np.random.Generator,
     """Turn a Hamiltonian path into a Hamiltonian cycle by Posa rotations of its end.
 
     Returns the cycle as a path whose last panel is adjacent to its first, or None if ``tries``
-    rotations did not close it. Cost: O(tries * n).
+    rotations did not close it. The neighbours of the path's panels are read once into plain
+    lists (in the graph's order, so the choices are those of a walk over ``graph``).
+    Cost: O(|E| of the path's panels) + O(tries * (deg + n)), the n of list reversals in C.
     """
     if len(path) < 3:
         return None
     keep = set(path)
+    nbrs = {v: [u for u in graph[v] if u in keep] for v in path}
     path = list(path)
     start = path[0]
+    at_start = set(nbrs[start])
     pos = {v: k for k, v in enumerate(path)}
+    last = len(path) - 2
     for _ in range(tries):
         end = path[-1]
-        if graph.has_edge(end, start):
+        if end in at_start:
             return path
-        options = [pos[u] for u in graph[end] if u in keep and 0 < pos[u] < len(path) - 2]
-        closing = [i for i in options if graph.has_edge(path[i + 1], start)]
+        options = [i for i in (pos[u] for u in nbrs[end]) if 0 < i < last]
+        closing = [i for i in options if path[i + 1] in at_start]
         if closing:
             i = closing[0]
         elif options:
             i = options[int(rng.integers(len(options)))]
         else:
             return None
-        path[i + 1:] = path[i + 1:][::-1]
-        pos.update(zip(path[i + 1:], range(i + 1, len(path)), strict=True))
-    return path if graph.has_edge(path[-1], start) else None
+        tail = path[i + 1:]
+        tail.reverse()
+        path[i + 1:] = tail
+        pos.update(zip(tail, range(i + 1, len(path)), strict=True))
+    return path if path[-1] in at_start else None
 
 
 def hamiltonian_stacking(

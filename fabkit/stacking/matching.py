@@ -21,6 +21,7 @@ import networkx as nx
 
 from fabkit.kinematics import DIRECTIONS, Pose, child_pose
 from fabkit.stacking.exactness import side_allowed, step_allowed
+from fabkit.unionfind import DisjointSets
 
 
 class Layout:
@@ -63,6 +64,20 @@ class Layout:
                     self.pile_steps[w].append((u, x, sides[w], sides[u]))
         for steps in self.pile_steps:
             steps.sort(key=lambda s: s[1])  # the level below first, as the search did
+
+    def may_connect(self) -> bool:
+        """Whether the pile edges and topological matches join all panels: :func:`grow_tree`
+        grows along those alone (a match only when it faces the right way), so when they do
+        not, no root or orientation gives a spanning tree. Cost: O(n + matches)."""
+        n = len(self.pile_of)
+        sets = DisjointSets(n)
+        parts = n
+        for u in range(n):
+            for w, *_ in self.pile_steps[u] + self.side_cands[u]:
+                if sets.find(u) != sets.find(w):
+                    sets.union(u, w)
+                    parts -= 1
+        return parts == 1
 
 
 def grow_tree(

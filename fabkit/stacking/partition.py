@@ -134,11 +134,16 @@ def slab_partition(
     Hamiltonian cycle when the search closes one (else a path). Returns None if no axis gives
     k connected slabs with Hamiltonian paths. Cost: O(axes * (n log n + |E|)) + path searches.
     """
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+
     n = len(centers)
     sizes = part_sizes(n, k)
     bounds = np.cumsum([0] + sizes)
     mid = centers.mean(axis=0)
-    extent = np.ptp(centers, axis=0)
+    edges = np.asarray(list(graph.edges), dtype=np.int64).reshape(-1, 2)
+    eu, ev = edges[:, 0], edges[:, 1]
+    size_arr = np.asarray(sizes, dtype=np.int64)
     options = []
     for axis in SLAB_AXES:
         a = np.asarray(axis, dtype=float)
@@ -153,18 +158,16 @@ def slab_partition(
         part_of = np.empty(n, dtype=np.int64)
         for i in range(k):
             part_of[order[bounds[i]:bounds[i + 1]]] = i
-        pl = part_of.tolist()
-        ok = True
-        for i in range(k):
-            nodes = order[bounds[i]:bounds[i + 1]].tolist()
-            sub = graph.subgraph(nodes)
-            if not nx.is_connected(sub) or (len(nodes) > 2 and min(d for _, d in sub.degree()) < 2):
-                ok = False
-                break
-        if ok:
+        # every slab connected, and no panel of a slab of 3+ panels with under 2 neighbours in
+        # it (numpy over the edge list: the same test as per-slab subgraphs, in one pass)
+        inner = part_of[eu] == part_of[ev]
+        iu, iv = eu[inner], ev[inner]
+        deg = np.bincount(iu, minlength=n) + np.bincount(iv, minlength=n)
+        parts = connected_components(coo_matrix((np.ones(len(iu)), (iu, iv)), shape=(n, n)),
+                                     directed=False)[0]
+        if parts == k and bool((deg[size_arr[part_of] > 2] >= 2).all()):
             span = float(np.ptp(h))
-            options.append((inner_edges(graph, pl), span, axis, order))
-    del extent
+            options.append((int(inner.sum()), span, axis, order))
     options.sort(key=lambda o: (-o[0], -o[1]))
     rng = np.random.default_rng(seed)
     for _, _, _, order in options[:4]:

@@ -403,6 +403,8 @@ def _match(g: nx.Graph, paths, cells, n: int, exact: bool = False):
     # a fixed work budget: 18 reference panels (every one up to k = 6 piles); with dozens of
     # piles, trying all 3 k of them cost seconds per failing construction
     layout = Layout(g, paths, cells)
+    if not layout.may_connect():
+        return None  # no root and orientation can grow a spanning tree: skip the 72 tries
     for r in refs[:MATCH_REFS]:
         for o, parity in [(o, p) for o in range(4) for p in ((0, 1) if exact else (None,))]:
             poses, edges = grow_tree(g, paths, cells, r, o, parity, layout=layout)
