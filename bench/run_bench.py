@@ -59,6 +59,9 @@ SOLVER_SEED = 0
 TIME_LIMIT = 60.0
 EXACT_BLOCK = ("<!-- exact:begin -->", "<!-- exact:end -->")
 """Markers of the exactness table (bench/exact_bench.py), kept when this file is rewritten."""
+KEPT_BLOCKS = (("<!-- chains:begin -->", "<!-- chains:end -->"), EXACT_BLOCK)
+"""Blocks of docs/benchmarks.md written by hand or by other scripts (the chain experiments of
+issue 12.2, the exactness table), kept in this order when the file is rewritten."""
 """Seconds given to each solve (the solver's own budget)."""
 
 QUICK_MAX_FACES = 81
@@ -731,9 +734,10 @@ def run(args: argparse.Namespace, log: Callable[[str], None] | None = None) -> d
                          args.time_limit, max(1, args.jobs), plots)
     old = out / "benchmarks.md"
     text = old.read_text() if old.exists() else ""
-    if EXACT_BLOCK[0] in text and EXACT_BLOCK[1] in text:  # bench/exact_bench.py's table
-        a, b = text.index(EXACT_BLOCK[0]), text.index(EXACT_BLOCK[1]) + len(EXACT_BLOCK[1])
-        md = md.rstrip("\n") + "\n\n" + text[a:b] + "\n"
+    for begin, end in KEPT_BLOCKS:  # bench/exact_bench.py's table, the chain notes
+        if begin in text and end in text:
+            a, b = text.index(begin), text.index(end) + len(end)
+            md = md.rstrip("\n") + "\n\n" + text[a:b] + "\n"
     tmp = out / ".benchmarks.md.tmp"
     tmp.write_text(md)
     os.replace(tmp, out / "benchmarks.md")
