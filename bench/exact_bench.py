@@ -33,13 +33,51 @@ POLYS = (100, 250, 500, 1000, 2000)
 
 NOTES = """What fails and why (measured while writing the exact solver, seed 0):
 
+- **The domino accordion** (fabkit.stacking.dominoes, session 5): at a gap of the wrong parity a
+  pile continues only over a flat edge, so a pile run is a path whose every other edge is a flat
+  domino. For a model whose facets are all even (table-1964; no other built-in) the construction
+  is one Hamiltonian cycle alternating dominoes and other edges, folded in a snake over the grid
+  (equal pair heights, level-0 side folds flat at r = 1): table-1964 k = 2..6 exact and verified
+  (rows above; it had none), every other model unchanged (it returns nothing at once when a
+  facet is odd). The table-1964 rows were run this session at load ~10 with `--models table-1964
+  --polys "" --piles 2,3,4,5,6 --torus 0 --no-inexact --no-checks` (checks "not run": minutes
+  per k); `fabkit build table-1964 --piles 4 --out /tmp/x4 --no-step --no-motion` passes every
+  check (solids, stacked, hinge clearance, folded, shape, printable: 0 islands), 147 s CPU / 404
+  s wall at load 10. Its trees are chains (avg_chain_norm 0.25 at k = 4, depth 980): H_exact(r)
+  of a snake holds few hinges beyond the path itself, so the final tree is hardly bushier than
+  the witness. How the cycle is found, and what did not work (table-1964, seed by seed, CPU
+  seconds): rotation-extension keeping the alternation (the end may rotate only about a panel at
+  its own position parity, and inside a bipartite facet every neighbour has the other parity)
+  stalls at 729-1960 of 1964 panels (4 starts, 40 000 rotations); with fixed dominoes no
+  rotation is possible in a facet at all (stuck at 142); LKH (elkai) on the 0/1 cost matrix with
+  the dominoes fixed: cost 998 against 982 (no alternating tour for that matching) in 17 s CPU;
+  CP-SAT AddCircuit on the split graph (each panel a flat and a free end): no answer in 168 s
+  CPU (proves table-154 infeasible at once: its odd facets). What works: dominoes per facet
+  (Hopcroft-Karp), a blossom matching N of the other edges, so M + N is a 2-factor of
+  alternating cycles (219 on table-1964), joined by square moves (two N edges or two parallel
+  dominoes of a square in two cycles: 219 -> 24), exchanges of M and N on cycles inside one
+  facet, and targeted joins: a square (p, q, y, x) between a small cycle and its neighbour
+  becomes joinable once pq and xy are N edges, made so by swapping N (and, for a domino, M)
+  along a short alternating cycle (depth 8). Left over at 60 passes: 4-10 cycles (the 2 x 2 leg
+  ends: their rim pairs were dominoes); keeping new dominoes off the rims beside facets of <= 8
+  panels and 150 passes: 1-4 cycles, seed 5 gives one (1.4 s CPU); the solver tries seeds
+  seed..seed+7. A 2-factor with 2-5 cycles does not chain into a path either (each cycle is left
+  next to where it was entered). Snake layouts: n cuts x both ways round x pair heights x the 8
+  symmetries of pile 1, O(k) each (pile m's poses are the one-pile fold moved by a square
+  symmetry, a side fold being the 180-degree fold mirrored); the first two that fit the grid and
+  keep room for the level-0 hinges are used, the tree then chosen from H_exact(r). Not done: odd
+  facets (tower-462 30, fish-852 72, the polycubes, the ball): a panel of an odd facet can only
+  sit at a level-0 junction with r = 0 or at a path end inside a snake, far fewer places than
+  odd facets; side-hung leaves and restarted pile segments are next.
+
 - **How this table was run** (the shared machine at load 14-19 throughout, several sessions'
-  test suites beside it): the built-in models up to table-154, poly100/250 and the torus with
-  both solvers; tower-462 k=3..6, poly500/850 k=3..6, fish-852 k=5/6, table-1964 k=6 and the
-  822-panel voxel ball (bench/scale_bench.py's r = 6.5, issue 11.7) at k = 12/16/24 with the
-  exact solver only (`--no-inexact`; the inexact figures of those are in the tables above).
-  Refusals marked "the time limit of 60 s cut the run short" are the load's: on a quiet
-  machine those solves run all their rounds (single ladder runs, below, do not join either).
+  test suites beside it; the table-1964 rows: above): the built-in models up to table-154,
+  poly100/250 and the torus with both solvers; tower-462 k=3..6, poly500/850 k=3..6, fish-852
+  k=5/6 and the 822-panel voxel ball (bench/scale_bench.py's r = 6.5, issue 11.7) at k =
+  12/16/24 with the exact solver only (`--no-inexact`; the inexact figures of those are in the
+  tables above). Refusals marked "the time limit of 60 s cut the run short" are the load's: on a
+  quiet machine those solves run all their rounds (single ladder runs, below, do not join
+  either).
 
 - **One pile** is impossible when the model has more than two facets (maximal planar regions)
   of odd size: every visit of a pile path to a facet enters and leaves it at steps of one
@@ -107,8 +145,9 @@ NOTES = """What fails and why (measured while writing the exact solver, seed 0):
   whose stuck piles start floating segments fixed later by side folds (no run joined)."""
 
 
-def run(surface, k: int, exact: bool) -> dict:
-    """One solve with its figures; never raises."""
+def run(surface, k: int, exact: bool, checks: bool = True) -> dict:
+    """One solve with its figures (``checks``: with the solid checks of :func:`clean`, else
+    the checks column says "not run"); never raises."""
     from fabkit.errors import FabkitError
     from fabkit.graph import dual_graph
     from fabkit.stacking.exactness import exactness
@@ -131,7 +170,7 @@ def run(surface, k: int, exact: bool) -> dict:
            "limit": math.ceil(surface.n_faces / k) + 1, "chains": m["chains"],
            "avg_chain_norm": m["avg_chain_norm"], "position_error": m["position_error"]}
     if exact:
-        out["clean"] = clean(st)
+        out["clean"] = clean(st) if checks else "not run"
     return out
 
 
@@ -168,8 +207,10 @@ def cell(r: dict, checks: bool = False) -> list[str]:
 def render(rows: list[dict], load: tuple[float, float], wall: float) -> str:
     out = [BEGIN, "## Exactness: what it costs (issue 9.1)", "",
            "`solve_tree_stacking(exact=True)` (every 90-degree 180-degree tree hinge across a "
-           "level gap of one parity, fabkit.stacking.exactness; construction: the exact ladder, "
-           "fabkit.stacking.ladder) against `exact=False` (the solver as before), seed 0. "
+           "level gap of one parity, fabkit.stacking.exactness; constructions: the domino "
+           "accordion, fabkit.stacking.dominoes, for models whose facets are all even, else "
+           "the exact ladder, fabkit.stacking.ladder) against `exact=False` (the solver as "
+           "before), seed 0. "
            "`exact`: the returned tree is exact (for `exact=True` a refusal says no exact "
            "stacking was found, and 'no'); `checks`: the stacked, folded, shape and printable "
            "checks (fdm-pla) of that very stacking, no fallback to another one; `h`: max pile "
@@ -242,6 +283,9 @@ def main(argv=None) -> int:
                    help="also a voxel ball of radius R (bench/scale_bench.py's; 6.5: about 800 "
                         "panels, issue 11.7) at --ball-piles; 0: none")
     p.add_argument("--ball-piles", default="12,16,24")
+    p.add_argument("--no-checks", action="store_true",
+                   help="skip the solid checks of the exact stackings (minutes each on 2000 "
+                        "panels; their column says 'not run')")
     p.add_argument("--no-inexact", action="store_true",
                    help="skip the inexact solves (their columns say 'not run')")
     p.add_argument("--out", default=str(Path(__file__).parent.parent / "docs"))
@@ -276,7 +320,7 @@ def main(argv=None) -> int:
     for surface, k in tasks:
         row = {"name": surface.name, "n": surface.n_faces, "k": k,
                "load": round(os.getloadavg()[0], 1),
-               "exact": run(surface, k, True),
+               "exact": run(surface, k, True, checks=not a.no_checks),
                "inexact": {"status": "not run"} if a.no_inexact else run(surface, k, False)}
         rows.append(row)
         print(json.dumps(row), flush=True)
