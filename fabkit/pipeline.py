@@ -555,6 +555,10 @@ def build(result: StackResult, template: str = DEFAULT_TEMPLATE,
                 if _clean(alt_asm):
                     st, asm, rank = alt, alt_asm, r
                     break
+        # the chosen stacking's numbered panels, on every core (the rejected ones never are)
+        from fabkit.parallel import default_workers
+
+        asm.builder.evaluate([b.part for b in asm.bodies], default_workers(), progress)
         metrics, exact = result.metrics, result.exact
         if st is not result.stacking:
             metrics, exact = compute_metrics(st), exactness(st).as_dict()

@@ -95,3 +95,26 @@ def test_bounds_of_numbered_panels_are_their_own(pile):
     for b in pile.bodies:
         np.testing.assert_array_equal(pb.bounds(b.part),
                                       np.array(pb.part(b.part).bounding_box()))
+
+
+def test_numbered_panels_evaluated_by_workers_are_the_same(monkeypatch):
+    """PartBuilder.evaluate: the numbered panels' meshes and solids do not depend on the
+    number of worker processes, and the meshes are those of the panels' own evaluation."""
+    from fabkit.export.meshes import part_mesh
+    from fabkit.fabrication import parts
+
+    monkeypatch.setattr(parts, "PARALLEL_PANELS", 1)
+    got = []
+    for workers in (1, 2):
+        asm = build_assembly(strip_stacking(8, "valley"), load_template("fdm-pla"))
+        keys = [b.part for b in asm.bodies]
+        asm.builder.evaluate(keys, workers)
+        got.append([(asm.builder.mesh_arrays(k), asm.builder.part(k).volume()) for k in keys])
+    direct = build_assembly(strip_stacking(8, "valley"), load_template("fdm-pla")).builder
+    for ((v1, t1), vol1), ((v2, t2), vol2), k in zip(*got, keys, strict=True):
+        np.testing.assert_array_equal(v1, v2)
+        np.testing.assert_array_equal(t1, t2)
+        assert vol1 == vol2
+        dv, dt = part_mesh(direct.part(k))
+        np.testing.assert_array_equal(v1, dv)
+        np.testing.assert_array_equal(t1, dt)

@@ -166,3 +166,19 @@ def test_placed_bounds_are_the_placed_meshes_box():
                               .bounding_box() for b, m in zip(asm.bodies, tr, strict=True)])
             np.testing.assert_array_equal(lo, boxes[:, :3].min(axis=0))
             np.testing.assert_array_equal(hi, boxes[:, 3:].max(axis=0))
+
+
+def test_mesh_files_do_not_depend_on_the_workers(tmp_path, monkeypatch):
+    """write_meshes writes the stacked and folded files in one process each: same bytes."""
+    from fabkit.export import run
+
+    monkeypatch.setattr(run, "PARALLEL_BODIES", 1)
+    asm = build_assembly(strip_stacking(3, "side"), load_template("fdm-pla"))
+    files = {}
+    for workers in (1, 2):
+        out = tmp_path / f"w{workers}"
+        out.mkdir()
+        job = type("Job", (), {"assembly": asm})()
+        run.write_meshes(job, out, run.ExportOptions(step=False, report=False, workers=workers))
+        files[workers] = {p.name: p.read_bytes() for p in sorted(out.iterdir())}
+    assert files[1] == files[2] and len(files[1]) == 4

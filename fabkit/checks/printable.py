@@ -119,6 +119,7 @@ class _Slicer:
         self.kinds: dict[tuple, _Key] = {}  # numbered panels' kinds without the number
         self.rest: dict[tuple, _Key] = {}  # a kind's layers a number misses (their union)
         self.sliced = 0  # Manifold.slice calls
+        self._belows: dict = {}  # id(layer) -> [layer, its regions, its grown regions]
         self.bracketing = asm.builder.brackets_pay({repr(b.part): b.part for b in bodies}
                                                    .values())
         self.grow = h * math.tan(math.radians(OVERHANG_DEG))
@@ -218,10 +219,15 @@ class _Slicer:
         """Whether ``comp`` rests on ``below`` within the overhang angle: it overlaps the
         region below grown by h tan(45) (the plain overlap first: it settles most regions
         without the costlier offset)."""
-        if (comp ^ below).area() > AREA_TOL:
+        got = self._belows.get(id(below))
+        if got is None or got[0] is not below:
+            got = self._belows[id(below)] = [below, _parts(below), None]
+        box = comp.bounds()
+        if _overlap(comp, got[1], box) > AREA_TOL:
             return True
-        grown = below.offset(self.grow, JoinType.Miter, 2.0)
-        return (comp ^ grown).area() > AREA_TOL
+        if got[2] is None:
+            got[2] = _parts(below.offset(self.grow, JoinType.Miter, 2.0))
+        return _overlap(comp, got[2], box) > AREA_TOL
 
     def place(self, i: int) -> np.ndarray:
         """2x3 affine from body i's local xy to the world's."""
@@ -233,6 +239,19 @@ class _Slicer:
         rot = np.einsum("ab,nbc->nac", ri, self.rot2[js])
         tr = (self.t2[js] - self.t2[i]) @ ri.T
         return np.ascontiguousarray(np.concatenate([rot, tr[:, :, None]], axis=2))
+
+
+def _parts(sec: CrossSection) -> list[tuple[CrossSection, tuple]]:
+    """The connected regions of ``sec`` (disjoint) with their bounds."""
+    return [(c, tuple(c.bounds())) for c in sec.decompose()]
+
+
+def _overlap(comp: CrossSection, parts: list, box: tuple) -> float:
+    """Area of ``comp`` inside the section of ``parts`` (its disjoint regions, :func:`_parts`):
+    summed over the regions whose bounds meet ``box`` (comp's; the others miss it)."""
+    x0, y0, x1, y1 = box
+    return sum((comp ^ c).area() for c, (a0, b0, a1, b1) in parts
+               if a0 <= x1 and x0 <= a1 and b0 <= y1 and y0 <= b1)
 
 
 def _rel_key(rel: np.ndarray) -> tuple:

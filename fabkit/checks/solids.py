@@ -211,7 +211,8 @@ def check_hinges(asm: Assembly, progress: Progress = SILENT) -> CheckResult:
     clearance = min_gap(pin shaft, outer panel); axial clearance = min(min_gap(pin end faces,
     outer panel), min_gap(outer knuckles, inner knuckles less the pin) inside the hinge zone).
     Reported min/median/max over hinges against c_r and c_a. Cost: O(H) min_gaps, with the
-    congruence cache (identical configurations measured once)."""
+    congruence cache (identical configurations measured once: each panel pruned to the box
+    of what is measured, PartBuilder.near)."""
     t0 = time.perf_counter()
     tp = asm.template
     shaft, caps = asm.builder.pin_parts()
@@ -227,9 +228,19 @@ def check_hinges(asm: Assembly, progress: Progress = SILENT) -> CheckResult:
     search = 2 * max(tp.radial_clearance, tp.axial_clearance) + 1.0
     floor = float(tp.get("process.min_clearance"))
     need_r, need_a = max(tp.radial_clearance, floor), max(tp.axial_clearance, floor)
-    # how far inside a panel's edge anything measured here can lie: the hinge zone (the
-    # axis lies e outside the edge, the tabs reach in) plus the search distance, and 1 mm
-    reach = max(tp.knuckle_radius + 0.01 - tp.offset, asm.builder.tab_reach()) + search + 1.0
+    # everything measured here lies in the hinge zone or within the search distance of it:
+    # each panel is measured pruned to that box (PartBuilder.near), so hinges whose panels
+    # differ only farther away (their other sides, their numbers) are measured once
+    r_z = tp.knuckle_radius + 0.01 + search + 0.5
+    box = np.array([[x, y, z, 1.0] for x in (-0.01 - search - 0.5,
+                                             tp.hinge_length + 0.01 + search + 0.5)
+                    for y in (-r_z, r_z) for z in (-r_z, r_z)]).T
+
+    def near(body, rel):
+        pts = (np.linalg.inv(rel) @ box)[:3]
+        lo = np.floor(pts.min(axis=1) * 1e6) / 1e6
+        hi = np.ceil(pts.max(axis=1) * 1e6) / 1e6
+        return asm.builder.near(body.part, lo, hi)
     with progress.step("hinge clearance", total=len(asm.axes)) as advance:
         for h, ax in enumerate(asm.axes):
             thinge = frames[h]
@@ -239,11 +250,9 @@ def check_hinges(asm: Assembly, progress: Progress = SILENT) -> CheckResult:
             po, pi = asm.bodies[outer], asm.bodies[inner]
             rel_o = np.linalg.solve(thinge, tr[outer])
             rel_i = np.linalg.solve(thinge, tr[inner])
-            # a panel's number lies far inside its edges: measured without it, hinges of one
-            # kind and configuration are measured once (every numbered panel is its own part)
-            ko, so = asm.builder.unnumbered(po.part, reach)
-            ki, si = asm.builder.unnumbered(pi.part, reach)
-            key = (repr(ko), repr(ki),
+            ko, so = near(po, rel_o)
+            ki, si = near(pi, rel_i)
+            key = (ko, ki,
                    tuple(np.round(rel_o[:3], 6).ravel()), tuple(np.round(rel_i[:3], 6).ravel()))
             got = cache.get(key)
             if got is None:

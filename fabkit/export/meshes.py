@@ -44,16 +44,20 @@ def is_closed(tris: np.ndarray) -> bool:
 
 
 class MeshCache:
-    """Triangle meshes of distinct parts, keyed like the assembly's part keys."""
+    """Triangle meshes of distinct parts, keyed like the assembly's part keys. ``known(key)``:
+    a part's mesh as evaluated, or None (PartBuilder.mesh_arrays: numbered panels evaluated
+    in worker processes, whose rebuilt manifolds list their triangles in another order)."""
 
-    def __init__(self, part) -> None:
+    def __init__(self, part, known=None) -> None:
         self.part = part
+        self.known = known
         self.meshes: dict[str, tuple[np.ndarray, np.ndarray]] = {}
 
     def get(self, key) -> tuple[np.ndarray, np.ndarray]:
         k = repr(key)
         if k not in self.meshes:
-            self.meshes[k] = part_mesh(self.part(key))
+            got = self.known(key) if self.known is not None else None
+            self.meshes[k] = got if got is not None else part_mesh(self.part(key))
         return self.meshes[k]
 
 
@@ -62,7 +66,7 @@ def assembly_meshes(asm) -> MeshCache:
     every writer (kept on the assembly: STL, 3MF, STEP and pictures read the same arrays)."""
     got = getattr(asm, "_export_meshes", None)
     if got is None:
-        got = MeshCache(asm.builder.part)
+        got = MeshCache(asm.builder.part, asm.builder.mesh_arrays)
         asm._export_meshes = got
     return got
 

@@ -58,30 +58,48 @@ def write_meshes(build, out: Path, opts: ExportOptions) -> dict:
     """stacked.stl/.3mf and folded.stl/.3mf; {file: triangles or parts}. The folded files
     stand where unfold.json's last frame has them, upright (export.orient.folded_placement).
     Raises RuntimeError if a part mesh is not closed (a bug)."""
-    from fabkit.export.meshes import is_closed, write_3mf, write_stl
+    from fabkit.export.meshes import is_closed
     from fabkit.export.orient import folded_placement
+    from fabkit.parallel import default_workers, ordered_map
 
     asm = build.assembly
     keys = [b.part for b in asm.bodies]
     names = [b.name for b in asm.bodies]
     colours = body_colours(asm)
     cache = _cache(asm)
+    for k in keys:  # every part once (both states place the same meshes)
+        cache.get(k)
+    bad = [k for k, (_, t) in cache.meshes.items() if not is_closed(t)]
+    if bad:
+        raise RuntimeError(f"part mesh not closed: {bad[0]}")
     written: dict = {}
     states = [("stacked", asm.transforms())]
     if opts.folded:
         states.append(("folded", folded_placement(asm)))  # the unfolding's end, upright
+    # the states' files are independent: one process each (forked: the meshes are shared);
+    # the bytes do not depend on the worker count
+    workers = default_workers() if opts.workers is None else opts.workers
     with opts.progress.step("mesh exports", total=2 * len(states)) as advance:
-        for state, tr in states:
-            written[f"{state}.stl"] = write_stl(out / f"{state}.stl", keys, tr, cache)
-            advance(1)
-            if state == "stacked":  # every part once (both states place the same meshes)
-                bad = [k for k, (_, t) in cache.meshes.items() if not is_closed(t)]
-                if bad:
-                    raise RuntimeError(f"part mesh not closed: {bad[0]}")
-            written[f"{state}.3mf"] = write_3mf(out / f"{state}.3mf", names, keys, tr, cache,
-                                                colours)
-            advance(1)
+        for got in ordered_map(_write_state, states, workers=workers if
+                               len(keys) >= PARALLEL_BODIES else 1,
+                               shared=(out, keys, names, colours, cache), fork=True,
+                               on_result=lambda _r: advance(2)):
+            written.update(got)
     return written
+
+
+PARALLEL_BODIES = 256
+"""Bodies from which write_meshes writes the stacked and folded files in two processes."""
+
+
+def _write_state(shared, item) -> dict:
+    """stacked.stl/.3mf or folded.stl/.3mf (``item``: state name, transforms) into ``out``."""
+    from fabkit.export.meshes import write_3mf, write_stl
+
+    out, keys, names, colours, cache = shared
+    state, tr = item
+    return {f"{state}.stl": write_stl(out / f"{state}.stl", keys, tr, cache),
+            f"{state}.3mf": write_3mf(out / f"{state}.3mf", names, keys, tr, cache, colours)}
 
 
 def write_closures(build, out: Path, _opts: ExportOptions) -> dict:

@@ -238,6 +238,40 @@ def node_bounds(node: Node) -> tuple[np.ndarray, np.ndarray]:
     raise TypeError(f"not a CSG node: {type(node).__name__}")
 
 
+def pruned(node: Node, lo, hi) -> Node | None:
+    """``node`` without the pieces whose boxes (:func:`node_bounds`) miss the box [lo, hi]:
+    a description whose solid is the same inside that box (a union's part or a difference's
+    cut that misses it changes nothing there), or None when nothing of ``node`` meets it.
+    Cost: O(nodes)."""
+    lo, hi = np.asarray(lo, float), np.asarray(hi, float)
+    if isinstance(node, (Box, Prism)):
+        a, b = node_bounds(node)
+        return node if (a <= hi).all() and (b >= lo).all() else None
+    if isinstance(node, Moved):
+        a, b = node_bounds(node)
+        if not ((a <= hi).all() and (b >= lo).all()):
+            return None
+        m = np.eye(4)
+        m[:3] = np.asarray(node.matrix, float).reshape(3, 4)
+        inv = np.linalg.inv(m)
+        corners = np.array([[(hi if i >> k & 1 else lo)[k] for k in range(3)] for i in range(8)])
+        w = corners @ inv[:3, :3].T + inv[:3, 3]
+        inner = pruned(node.node, w.min(axis=0) - 1e-9, w.max(axis=0) + 1e-9)
+        if inner is None:
+            return None
+        return node if inner is node.node else Moved(inner, node.matrix)
+    if isinstance(node, Union):
+        parts = [q for q in (pruned(p, lo, hi) for p in node.parts) if q is not None]
+        return None if not parts else parts[0] if len(parts) == 1 else Union(tuple(parts))
+    if isinstance(node, Difference):
+        base = pruned(node.base, lo, hi)
+        if base is None:
+            return None
+        cuts = [q for q in (pruned(c, lo, hi) for c in node.cuts) if q is not None]
+        return Difference(base, tuple(cuts)) if cuts else base
+    raise TypeError(f"not a CSG node: {type(node).__name__}")
+
+
 # --- evaluator 1: manifold3d ---------------------------------------------------------------
 def to_manifold(node: Node, cache: dict | None = None) -> Manifold:
     """The manifold3d solid of ``node``. Cost: one batched boolean per Union/Difference; with
@@ -251,6 +285,22 @@ def to_manifold(node: Node, cache: dict | None = None) -> Manifold:
     return _evaluate(node, cache)
 
 
+def _flat_union(node: Union) -> Manifold | None:
+    """A union of boxes that share one z range (the digits of a label) as the 2D union of
+    their rectangles extruded over that range: the same solid, at a fraction of the cost of
+    a 3D union of boxes (issue 9.6: one per numbered panel); None for any other union."""
+    parts = node.parts
+    if not all(isinstance(p, Box) for p in parts):
+        return None
+    z0, z1 = parts[0].lo[2], parts[0].hi[2]
+    if any(p.lo[2] != z0 or p.hi[2] != z1 for p in parts) or not z1 > z0:
+        return None
+    rects = [CrossSection.square((p.hi[0] - p.lo[0], p.hi[1] - p.lo[1])).translate(
+        (p.lo[0], p.lo[1])) for p in parts]
+    return Manifold.extrude(CrossSection.batch_boolean(rects, OpType.Add), z1 - z0).translate(
+        (0.0, 0.0, z0))
+
+
 def _evaluate(node: Node, cache: dict | None) -> Manifold:
     if isinstance(node, Box):
         lo, hi = np.asarray(node.lo), np.asarray(node.hi)
@@ -262,6 +312,9 @@ def _evaluate(node: Node, cache: dict | None) -> Manifold:
         m = np.asarray(node.matrix, dtype=float).reshape(3, 4)
         return to_manifold(node.node, cache).transform(np.ascontiguousarray(m))
     if isinstance(node, Union):
+        flat = _flat_union(node)
+        if flat is not None:
+            return flat
         return Manifold.batch_boolean([to_manifold(p, cache) for p in node.parts], OpType.Add)
     if isinstance(node, Difference):
         cut = Manifold.batch_boolean([to_manifold(c, cache) for c in node.cuts], OpType.Add)
@@ -271,6 +324,6 @@ def _evaluate(node: Node, cache: dict | None) -> Manifold:
 
 __all__ = ["SEGMENTS", "Box", "Difference", "Moved", "Node", "Prism", "Union", "box",
            "clip_halfplane", "clip_outline", "cylinder_x", "difference", "glyph_metrics", "moved",
-           "node_bounds",
+           "node_bounds", "pruned",
            "prism_x", "regular_polygon", "rotation_z", "seven_segment", "text_width",
            "to_manifold", "union"]

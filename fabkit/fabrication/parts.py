@@ -54,12 +54,30 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from manifold3d import Manifold
+from manifold3d import Manifold, Mesh64
 
 from fabkit.errors import InputError
 from fabkit.fabrication import csg
 from fabkit.fabrication.csg import Node
 from fabkit.fabrication.template import Template
+from fabkit.progress import SILENT, Progress
+
+PARALLEL_PANELS = 256
+"""Numbered panels from which PartBuilder.evaluate uses worker processes (fewer: one)."""
+
+
+def _mesh_batch(builder: PartBuilder, keys: list) -> list[tuple[np.ndarray, np.ndarray]]:
+    """The meshes of the numbered panels ``keys`` (a worker's share of
+    PartBuilder.evaluate): each evaluated from its description, its body from the cache."""
+    out = []
+    for k in keys:
+        node = builder.describe(k)
+        m = csg.to_manifold(node, builder._evaluated)
+        builder._evaluated.pop(node, None)  # kept as its rebuilt mesh, not twice
+        mesh = m.to_mesh64()
+        out.append((np.array(mesh.vert_properties, dtype=np.float64)[:, :3].copy(),
+                    np.array(mesh.tri_verts, dtype=np.int64)))
+    return out
 
 
 @dataclass(frozen=True)
@@ -174,7 +192,7 @@ class PartBuilder:
         self.nseg = tpl.segments
         self._nodes: dict = {}
         self._meshes: dict = {}
-        self._evaluated: dict = {}  # sub-descriptions' solids (the unnumbered panel of a kind)
+        self._evaluated: dict = {}  # sub-descriptions' solids (a kind's panel without its number)
         self._bodies: dict = {}  # (sides, pad) -> the panel's description without its number
         self._boxes: dict = {}  # part key -> bounding box (bounds)
         self._bracket: dict = {}  # part key -> (outer, inner) Bracket keys or None
@@ -182,6 +200,10 @@ class PartBuilder:
         self._bracket_nodes: dict = {}  # Bracket -> its description
         self._regions: dict = {}  # outer Bracket -> the region its numbers are cut in
         self._reach: dict = {}  # outer Bracket -> heights where numbers can cut (label_reach)
+        self._near: dict = {}  # (part key, box) -> (id, solid) of the pruned part (near)
+        self._near_ids: dict = {}  # pruned description -> its id
+        self._near_solids: dict = {}  # id -> solid
+        self._arrays: dict = {}  # numbered panel -> its mesh as evaluated (evaluate)
 
     # --- labels ---------------------------------------------------------------------------
     def tab_reach(self) -> float:
@@ -546,20 +568,29 @@ class PartBuilder:
             self._reach[outer] = None if inside.is_empty() else (float(box[2]), float(box[5]))
         return self._reach[outer]
 
-    def unnumbered(self, key, reach: float) -> tuple:
-        """(a key, the solid) of part ``key`` without its number when the region its digits
-        are cut in (:meth:`bracket`) lies farther than ``reach`` mm inside every edge of the
-        panel, so that anything measured within ``reach`` of the edges (the hinges) is the
-        same on it; otherwise ``key`` and its own solid. Panels of one kind then share one
-        solid. Cost: the kind's solid once."""
+    def near(self, key, lo, hi) -> tuple[int, Manifold]:
+        """(an id, the solid) of part ``key`` pruned to the box [lo, hi] of its frame
+        (csg.pruned: the same solid inside the box; a numbered panel's digits prune away
+        when their region misses it). Equal pruned descriptions get one id and one solid,
+        so parts that differ only far from the box (other sides, numbers) are measured
+        there once. Cost: O(description) per (part, box), one boolean per distinct pruned
+        description."""
+        lo, hi = tuple(map(float, lo)), tuple(map(float, hi))
         br = self.bracket(key)
-        if br is None:
-            return key, self.part(key)
-        lo, hi = csg.node_bounds(self._regions[br[0]])
-        s = self.s
-        if min(lo[0], lo[1], s - hi[0], s - hi[1]) <= reach:
-            return key, self.part(key)
-        return br[0], self.part(br[0])
+        if br is not None:
+            a, b = csg.node_bounds(self._regions[br[0]])
+            if (a > np.array(hi)).any() or (b < np.array(lo)).any():
+                key = br[0]  # the number lies outside the box: its body is the same there
+        ck = (key, lo, hi)
+        got = self._near.get(ck)
+        if got is None:
+            node = csg.pruned(self.describe(key), lo, hi)
+            nid = self._near_ids.setdefault(node, len(self._near_ids))
+            if nid not in self._near_solids:
+                self._near_solids[nid] = (Manifold() if node is None
+                                          else csg.to_manifold(node, self._evaluated))
+            got = self._near[ck] = (nid, self._near_solids[nid])
+        return got
 
     def pin_range(self) -> tuple[float, float]:
         """The pin's span along the canonical axis: c_a short of both closed bore ends."""
@@ -617,6 +648,38 @@ class PartBuilder:
         if "pin_parts" not in self._meshes:
             self._meshes["pin_parts"] = tuple(csg.to_manifold(n) for n in self.pin_nodes())
         return self._meshes["pin_parts"]
+
+    def evaluate(self, keys, workers: int = 1, progress: Progress = SILENT) -> None:
+        """Evaluate the numbered panels among ``keys`` (each its own boolean: its body less its
+        digits) in up to ``workers`` processes (fabkit.parallel.ordered_map; from
+        :data:`PARALLEL_PANELS` panels on). Every numbered panel, whatever ``workers``, is
+        then the manifold rebuilt from its mesh, and :meth:`mesh_arrays` is that mesh as
+        evaluated, so checks and files do not depend on the worker count. Cost: one boolean
+        per numbered panel, split over the workers."""
+        from fabkit.parallel import ordered_map
+
+        todo = [k for k in dict.fromkeys(keys) if self.numbered(k) and k not in self._arrays]
+        if not todo:
+            return
+        for k in todo:  # the bodies the digits are cut from: once here, inherited by workers
+            node = self.describe(k)
+            base = node.base if isinstance(node, csg.Difference) else node
+            csg.to_manifold(base, self._evaluated).num_tri()
+        batches = [todo[i:i + 32] for i in range(0, len(todo), 32)]
+        workers = workers if len(todo) >= PARALLEL_PANELS else 1
+        with progress.step("numbered panels", total=len(todo)) as advance:
+            for batch, got in zip(batches, ordered_map(
+                    _mesh_batch, batches, workers=workers, shared=self, fork=True,
+                    on_result=lambda r: advance(len(r))), strict=True):
+                for k, (v, t) in zip(batch, got, strict=True):
+                    self._arrays[k] = (v, t)
+                    self._meshes[k] = Manifold(Mesh64(vert_properties=v,
+                                                      tri_verts=t.astype(np.uint64)))
+
+    def mesh_arrays(self, key) -> tuple[np.ndarray, np.ndarray] | None:
+        """(vertices (V, 3) float64, triangles (T, 3) int64) of part ``key`` as evaluated by
+        :meth:`evaluate`, or None when it was not."""
+        return self._arrays.get(key)
 
     @property
     def kinds_built(self) -> int:
