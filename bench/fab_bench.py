@@ -16,8 +16,12 @@ template and with cut-edge closures off (they are on by default). ``--matrix`` r
 (motion's benchmark, bench/motion_bench.py, measures it; it dominates the time), ``--step``
 exports STEP for the README build (lib's, bench/run_bench.py).
 
+``--targets`` runs only the issue 9.6 build-speed commands (:data:`TARGETS`, as typed, with
+start-up, CPU seconds and the load average) into their own section.
+
 Usage: python bench/fab_bench.py [--out docs] [--quick] [--raster] [--motion] [--step]
        python bench/fab_bench.py --matrix [--results FILE.jsonl] [--only NAME,...]
+       python bench/fab_bench.py --targets
 """
 
 from __future__ import annotations
@@ -335,6 +339,83 @@ def write_matrix(out: Path, results: Path) -> None:
     out.write_text("\n".join(kept + [""] + matrix_section(results)))
 
 
+TARGETS_TITLE = "## Build-speed targets (issue 9.6)"
+TARGETS = (("README build: mountain-34 k=2, full (plan, STEP, report)",
+            ["mountain-34", "--piles", "2"], 15.0),
+           ("table-1964 k=6 --inexact, no STEP (report on)",
+            ["table-1964", "--piles", "6", "--inexact", "--no-step", "--no-motion"], 60.0),
+           ("table-1964 k=6 exact, no STEP (report on)",
+            ["table-1964", "--piles", "6", "--no-step", "--no-motion"], 60.0),
+           ("table-1964 k=6 --inexact, with STEP (report on)",
+            ["table-1964", "--piles", "6", "--inexact", "--no-motion"], 120.0))
+"""(what, `fabkit build` arguments, wall-second target): the issue 9.6 commands as a user types
+them (table-1964 --inexact, the figure the issue was judged on, whose shape check fails, and
+the exact stacking, domino accordion, exact's since this session)."""
+
+
+def run_target(args: list[str], folder: Path) -> dict:
+    """One `fabkit build ARGS --out folder` process: wall and CPU seconds (its own and its
+    workers', from wait4), peak MiB (the largest single process), the load average before and
+    after, and run.json's step timings."""
+    argv = [sys.executable, "-m", "fabkit", "build", *args, "--out", str(folder), "--quiet"]
+    load0 = os.getloadavg()[0]
+    t0 = time.perf_counter()
+    with tempfile.TemporaryFile("w+") as out_f:
+        proc = subprocess.Popen(argv, stdout=out_f, stderr=out_f, text=True)
+        _, status, usage = os.wait4(proc.pid, 0)
+        wall = time.perf_counter() - t0
+        out_f.seek(0)
+        last = (out_f.read().strip().splitlines() or [""])[-1]
+    info = _json(folder / "run.json")
+    return {"exit": os.waitstatus_to_exitcode(status), "wall": wall,
+            "cpu": usage.ru_utime + usage.ru_stime, "peak_mib": usage.ru_maxrss / 1024,
+            "load": (load0, os.getloadavg()[0]), "timings": info.get("timings", {}),
+            "line": last}
+
+
+def write_targets(out: Path) -> None:
+    """Run :data:`TARGETS` one after the other and replace (or append) their section of
+    ``out``, keeping every other section."""
+    rows = []
+    with tempfile.TemporaryDirectory() as tmp:
+        for n, (what, args, target) in enumerate(TARGETS):
+            r = run_target(args, Path(tmp) / str(n))
+            print(what, f"{r['wall']:.1f} s wall, {r['cpu']:.1f} s CPU, "
+                  f"{r['peak_mib']:.0f} MiB, load {r['load'][0]:.1f}-{r['load'][1]:.1f}",
+                  flush=True)
+            t = r["timings"]
+            steps = " | ".join(f"{t[x]:.1f}" if x in t else "-"
+                               for x in ("stack", "build", "plan", "checks", "export"))
+            met = "met" if r["wall"] < target else "NOT met"
+            rows.append(f"| {what} | `fabkit build {' '.join(args)}` | {r['exit']} | {steps} | "
+                        f"{r['wall']:.1f} | {r['cpu']:.1f} | {r['peak_mib']:.0f} | "
+                        f"{r['load'][0]:.1f} / {r['load'][1]:.1f} | {target:g} s: {met} |")
+    lines = [TARGETS_TITLE, "",
+             "Written by `bench/fab_bench.py --targets` "
+             f"({time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}, {os.cpu_count()} cores, "
+             "shared): each command as its own process, start-up included. Step seconds from "
+             "run.json (wall); CPU = user + system of the process and its workers; peak = "
+             "the largest single process (the workers are forked); load = the 1-minute load "
+             "average before / after the run (under load, wall seconds are upper bounds).", "",
+             "| what | command | exit | stack s | build s | plan s | checks s | export s | wall s "
+             "| CPU s | peak MiB | load | target |",
+             "|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---|---|", *rows, ""]
+    text = out.read_text().splitlines() if out.is_file() else ["# Fabrication benchmark", ""]
+    kept, skip, placed = [], False, False
+    for line in text:
+        if line.startswith("## "):
+            skip = line == TARGETS_TITLE
+            if line == "## Time and memory" or skip:  # the targets go before the big table
+                if not placed:
+                    kept += lines
+                    placed = True
+        if not skip:
+            kept.append(line)
+    if not placed:
+        kept += [""] + lines
+    out.write_text("\n".join(kept))
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--out", default=str(Path(__file__).resolve().parent.parent / "docs"))
@@ -348,7 +429,13 @@ def main() -> int:
     ap.add_argument("--results", default="fab-matrix.jsonl",
                     help="the matrix's results, one JSON line per case (resumed)")
     ap.add_argument("--only", default="", help="matrix inputs to run, comma-separated")
+    ap.add_argument("--targets", action="store_true",
+                    help="only the issue 9.6 build-speed commands (their own section)")
     args = ap.parse_args()
+    if args.targets:
+        write_targets(Path(args.out) / "fabrication-benchmarks.md")
+        print("wrote", Path(args.out) / "fabrication-benchmarks.md")
+        return 0
     if args.matrix:
         results = Path(args.results)
         matrix(results, set(filter(None, args.only.split(","))) or None)
