@@ -699,7 +699,7 @@ def load_build(folder: str | Path, progress: Progress = SILENT) -> Build:
     from fabkit.fabrication.template import template_from_fields
     from fabkit.stacking.metrics import compute_metrics
 
-    read_run(d / "run.json")  # every file read back is validated before any work
+    run = read_run(d / "run.json")  # every file read back is validated before any work
     if (d / "unfold.json").is_file():  # replayed last, after the parts: its size first
         from fabkit.exchange.unfold_json import check_unfold_size
         check_unfold_size(d / "unfold.json")
@@ -712,7 +712,11 @@ def load_build(folder: str | Path, progress: Progress = SILENT) -> Build:
         raise InputError(f"{d / 'stacking.json'}: {exc}; run 'fabkit verify' on it") from None
     metrics = st.metrics or compute_metrics(st)
     result = StackResult(st, metrics, None, [], 0.0, int(metrics["piles"]))
-    return Build(result, st, metrics, asm, tpl, tpl.name, [], 1)
+    from fabkit.printers import bed_of_record, lay_out_plates
+
+    bed = bed_of_record(run.get("scale"), d / "run.json")  # a build for a bed: its plates
+    return Build(result, st, metrics, asm, tpl, tpl.name, [], 1, bed=bed,
+                 plates=lay_out_plates(asm, bed) if bed is not None else [])
 
 
 def build_summary_lines(b: Build) -> list[str]:

@@ -91,6 +91,22 @@ def parse_bed(text: str) -> Bed:
     return Bed(*sizes)
 
 
+def bed_of_record(scale, where) -> Bed | None:
+    """The bed of a run.json's "scale" (``bed_mm``, ``printer``), None when it has none;
+    InputError naming ``where`` when the record is not three positive sizes in mm."""
+    if not isinstance(scale, dict) or scale.get("bed_mm") is None:
+        return None
+    v, name = scale.get("bed_mm"), scale.get("printer")
+    ok = (isinstance(v, list) and len(v) == 3 and all(
+        isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x)
+        and 0 < x < 100_000 for x in v) and (name is None or isinstance(name, str)))
+    if not ok:
+        raise InputError(f"{where}: scale.bed_mm must be three sizes in mm (0 < v < 100000) "
+                         "and scale.printer a name or null; give the run.json fabkit wrote "
+                         "(or remove it)")
+    return Bed(float(v[0]), float(v[1]), float(v[2]), name)
+
+
 def resolve_bed(bed: str | None, printer: str | None) -> Bed | None:
     """The build volume of ``--bed`` or ``--printer`` (None when neither is given)."""
     if bed and printer:

@@ -385,3 +385,22 @@ def test_a_bed_build_stops_after_three_pile_counts_the_solver_cannot_stack(monke
     msg = str(exc.value)
     assert f"tried {', '.join(map(str, sorted(calls)))} piles" in msg
     assert "--inexact builds one" in msg and "; try another" not in msg
+
+
+def test_fabkit_check_of_a_bed_build_checks_its_plates(tmp_path, capsys):
+    """fabkit check rebuilds the plates from run.json's bed (the clips where closures.3mf has
+    them), and a run.json whose bed is not three sizes is refused in one line."""
+    out = tmp_path / "run"
+    assert main(["build", "l-14", "--printer", "prusa-mini", "--out", str(out), "--no-step",
+                 "--no-report", "--no-motion"]) == 0
+    capsys.readouterr()
+    assert main(["check", str(out), "--no-motion"]) == 0
+    assert "plates          ok" in capsys.readouterr().out
+    checks = json.loads((out / "checks.json").read_text())
+    assert [c["status"] for c in checks["checks"] if c["name"] == "plates"] == ["ok"]
+    run = json.loads((out / "run.json").read_text())
+    run["scale"]["bed_mm"] = [180, -1, 180]
+    (out / "run.json").write_text(json.dumps(run))
+    assert main(["check", str(out), "--no-motion"]) == 2
+    err = capsys.readouterr().err
+    assert "scale.bed_mm must be three sizes" in err and "Traceback" not in err
