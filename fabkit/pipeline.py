@@ -444,8 +444,6 @@ class Build:
         its metrics, exactness, scale and material figures (motion planning, issue 10.4;
         pipeline.py is lib's, this is the one place the build changes its stacking after
         :func:`build`)."""
-        from fabkit.material import material_figures
-        from fabkit.printers import lay_out_plates, scale_figures
         from fabkit.stacking.exactness import exactness
         from fabkit.stacking.metrics import compute_metrics
 
@@ -454,9 +452,7 @@ class Build:
         self.stacking = replace(st, metrics=self.metrics)
         self.assembly = replace(asm, stacking=self.stacking)
         self.stacking_rank = rank
-        self.plates = lay_out_plates(self.assembly, self.bed) if self.bed is not None else []
-        self.scale = scale_figures(self.assembly, self.bed, self.plates)
-        self.material = material_figures(self.assembly, self.scale["stack_size_mm"][2])
+        self.plates, self.scale, self.material = _print_figures(self.assembly, self.bed)
 
     def argv(self, out: str | Path | None = None, step: bool = True,
              report: bool = True) -> list[str]:
@@ -544,10 +540,12 @@ def build(result: StackResult, template: str = DEFAULT_TEMPLATE,
         if tpl.centred:  # small panels: one hinge per boundary and gap, or say what works
             from fabkit.printers import centred_choice
 
-            rank, st = centred_choice(result, tpl, overrides, lambda k: (lambda r: [
-                r.stacking, *r.alternatives])(stack(result.surface, k, seed=result.seed,
-                                                    time_limit=result.time_limit,
-                                                    exact=not result.inexact)))
+            def stackings(k: int) -> list:  # the solver's stackings for k piles, best first
+                r = stack(result.surface, k, seed=result.seed, time_limit=result.time_limit,
+                          exact=not result.inexact)
+                return [r.stacking, *r.alternatives]
+
+            rank, st = centred_choice(result, tpl, overrides, stackings)
         asm = build_assembly(st, tpl, progress)
         if not _clean(asm):
             for r, alt in enumerate(result.alternatives, start=2):
@@ -565,14 +563,21 @@ def build(result: StackResult, template: str = DEFAULT_TEMPLATE,
             st = replace(st, metrics=metrics)
             asm = replace(asm, stacking=st)
     timings = {"stack": result.seconds, "build": time.perf_counter() - t}
+    plates, scale, material = _print_figures(asm, bed)
+    return Build(result, st, metrics, asm, tpl, template, overrides, rank, exact, timings,
+                 bed=bed, scale=scale, plates=plates, material=material)
+
+
+def _print_figures(asm, bed: Bed | None) -> tuple[list, dict, dict]:
+    """(plates, scale, material) of the assembly ``asm`` for ``bed``: the plates with the
+    clips placed (printers.lay_out_plates; [] without a bed), the scale figures and the
+    material figures -- the one place :func:`build` and Build._take compute them."""
     from fabkit.material import material_figures
     from fabkit.printers import lay_out_plates, scale_figures
 
     plates = lay_out_plates(asm, bed) if bed is not None else []  # places the clips
     scale = scale_figures(asm, bed, plates)
-    return Build(result, st, metrics, asm, tpl, template, overrides, rank, exact, timings,
-                 bed=bed, scale=scale, plates=plates,
-                 material=material_figures(asm, scale["stack_size_mm"][2]))
+    return plates, scale, material_figures(asm, scale["stack_size_mm"][2])
 
 
 def _clean(asm) -> bool:
