@@ -461,6 +461,12 @@ def choose_fit(n: int, tpl_name: str, overrides: list[str], bed: Bed,
                 f"; its {clips} clips do not fit beside the stack: they print on plates of "
                 "their own")
 
+    def fewest(k: int, g: tuple[int, int], levels: int, size, ok: bool | None) -> FitChoice:
+        why = "the panel edge you gave" if fixed else "the template's panel edge"
+        return FitChoice(k, g, first.edge, levels, size,
+                         f"{k} pile{'s' * (k != 1)} on a {g[0]}x{g[1]} grid: the fewest that "
+                         f"fit {bed.text()} at {why} ({first.edge:g} mm)" + note(ok), ok)
+
     alone = None
     for k in counts:
         levels = predicted_levels(n, k) + extra_levels
@@ -471,19 +477,11 @@ def choose_fit(n: int, tpl_name: str, overrides: list[str], bed: Bed,
             ok = beside(first, size)
             if ok is False:
                 if alone is None:
-                    alone = (k, g, levels, size)
+                    alone = (k, g, levels, size, ok)
                 continue
-            why = ("the panel edge you gave" if fixed else "the template's panel edge")
-            return FitChoice(k, g, first.edge, levels, size,
-                             f"{k} pile{'s' * (k != 1)} on a {g[0]}x{g[1]} grid: the "
-                             f"fewest that fit {bed.text()} at {why} ({first.edge:g} mm)"
-                             + note(ok), ok)
+            return fewest(k, g, levels, size, ok)
     if alone is not None:
-        k, g, levels, size = alone
-        why = ("the panel edge you gave" if fixed else "the template's panel edge")
-        return FitChoice(k, g, first.edge, levels, size,
-                         f"{k} pile{'s' * (k != 1)} on a {g[0]}x{g[1]} grid: the fewest that "
-                         f"fit {bed.text()} at {why} ({first.edge:g} mm)" + note(False), False)
+        return fewest(*alone)
     # not below the half-edge layout: a centred one may meet its neighbour pile's hinges
     s_min = smallest_edge(tpl_name, overrides, dg, half=True)
     if not fixed:
