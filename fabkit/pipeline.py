@@ -717,11 +717,12 @@ def load_build(folder: str | Path, progress: Progress = SILENT) -> Build:
         raise InputError(f"{d / 'stacking.json'}: {exc}; run 'fabkit verify' on it") from None
     metrics = st.metrics or compute_metrics(st)
     result = StackResult(st, metrics, None, [], 0.0, int(metrics["piles"]))
-    from fabkit.printers import bed_of_record, lay_out_plates
+    from fabkit.printers import bed_of_record
 
     bed = bed_of_record(run.get("scale"), d / "run.json")  # a build for a bed: its plates
-    return Build(result, st, metrics, asm, tpl, tpl.name, [], 1, bed=bed,
-                 plates=lay_out_plates(asm, bed) if bed is not None else [])
+    plates, scale, material = _print_figures(asm, bed)
+    return Build(result, st, metrics, asm, tpl, tpl.name, [], 1, bed=bed, scale=scale,
+                 plates=plates, material=material)
 
 
 def build_summary_lines(b: Build) -> list[str]:

@@ -17,7 +17,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
-from fabkit.errors import InputError
+from fabkit.errors import FabkitError, InputError
 from fabkit.fabrication.template import Template, load_template
 
 if TYPE_CHECKING:
@@ -452,7 +452,8 @@ def choose_fit(n: int, tpl_name: str, overrides: list[str], bed: Bed,
             return None
         if tpl.edge not in feet:
             feet[tpl.edge] = clip_footprint(tpl, dihedrals)
-        return clips_beside(size, bed, clips, feet[tpl.edge])
+        return clips_beside(size, bed, clips, feet[tpl.edge], gap=tpl.gap,
+                            kinds=len(dihedrals))
 
     def note(ok: bool | None) -> str:
         if ok is None:
@@ -636,7 +637,7 @@ def centred_choice(result, tpl: Template, overrides: list[str],
             continue
         try:
             alts = restack(other)
-        except Exception:  # noqa: BLE001 -- no stacking in that many piles: not advice
+        except FabkitError:  # no stacking in that many piles: not advice (a bug propagates)
             continue
         if any(centred_clear(st, g) is not None for st in alts):
             works.append(other)
@@ -750,16 +751,30 @@ def _rooms(bed: Bed, margin: float) -> list[tuple[float, float]]:
     return [(w, d)] if abs(w - d) < 1e-9 else [(w, d), (d, w)]
 
 
+def tower_size(height: float, clip_height: float, gap: float) -> int:
+    """How many clips of ``clip_height`` (mm, along z as printed) one tower of clips holds
+    within ``height``: the clips stand on each other ``gap`` apart (the template's gap g, the
+    interface the stacked panels print over; checks.printable's other-material rule), so n
+    of them are n h + (n - 1) g tall. At least 1 (a clip taller than ``height`` stands
+    alone: the plates check then fails on it). Cost: O(1)."""
+    return max(1, int((height + gap + 1e-9) // (clip_height + gap)))
+
+
 def clips_beside(size: tuple[float, float, float], bed: Bed, clips: int,
-                 foot: tuple[float, float, float], margin: float = MARGIN_MM) -> bool:
+                 foot: tuple[float, float, float], margin: float = MARGIN_MM,
+                 gap: float = 0.0, kinds: int = 1) -> bool:
     """True when a stack of ``size`` fits ``bed`` and ``clips`` clips of ``foot`` lie beside
-    it on the same bed (either way round: :func:`clip_capacity`)."""
+    it on the same bed (either way round: :func:`clip_capacity`), in towers as tall as the bed
+    allows (:func:`tower_size`, ``gap`` apart; ``kinds``: the clip kinds, each tower of one
+    kind, so up to ``kinds - 1`` towers more than the clips need)."""
     if not fits(size, bed, margin):
         return False
     if clips <= 0:
         return True
+    per = tower_size(bed.height, foot[2], gap)
+    towers = -(-clips // per) + max(kinds, 1) - 1
     return any(size[0] <= w + 1e-9 and size[1] <= d + 1e-9
-               and clip_capacity(size[:2], (w, d), foot[:2], BED_SPACING_MM) >= clips
+               and clip_capacity(size[:2], (w, d), foot[:2], BED_SPACING_MM) >= towers
                for w, d in _rooms(bed, margin)) and foot[2] <= bed.height + 1e-9
 
 
@@ -799,63 +814,97 @@ def body_boxes(asm, bodies: list, transforms) -> np.ndarray:
     return out
 
 
+def clip_towers(asm, height: float) -> list[list[int]]:
+    """The closure clips (indices into ``asm.closures``) grouped into towers of at most
+    :func:`tower_size` clips within ``height`` mm: one kind per tower (the same part, so each
+    clip's first layer lies wholly over the one below it, ``tpl.gap`` under it), widest kind
+    first, then by kind, each kind's clips in edge order. Deterministic; cost: O(clips)."""
+    import numpy as np
+
+    clips = list(asm.closures)
+    by_kind: dict[str, list[int]] = {}
+    for i, c in enumerate(clips):
+        by_kind.setdefault(repr(c.part), []).append(i)
+    boxes = {k: np.asarray(asm.builder.bounds(clips[ix[0]].part), dtype=float)
+             for k, ix in by_kind.items()}
+    order = sorted(by_kind, key=lambda k: (-round(float(boxes[k][3] - boxes[k][0]), 6),
+                                           -round(float(boxes[k][4] - boxes[k][1]), 6), k))
+    gap = asm.template.gap
+    out: list[list[int]] = []
+    for k in order:
+        per = tower_size(height, float(boxes[k][5] - boxes[k][2]), gap)
+        ix = by_kind[k]
+        out += [ix[j:j + per] for j in range(0, len(ix), per)]
+    return out
+
+
 def lay_out_plates(asm, bed: Bed, margin: float = MARGIN_MM) -> list[Plate]:
     """Lay everything that prints onto plates of ``bed`` and place the closure clips there
     (sets each ``Closure.bed``): plate 1 holds the stack in the corner of the bed less its
     ``margin`` (the bed turned when only that way round the stack fits, or more clips lie
-    beside it) and as many clips as :func:`pack_columns` lays beside it (:func:`free_regions`,
-    :data:`BED_SPACING_MM` apart, widest first);
-    the clips left over fill plates of their own, laid in the files' coordinates one bed
-    beyond the other along +x (:data:`PLATE_GAP_MM` apart). A stack too large for the bed
-    still gets plate 1 (the plates check then fails on it). Returns the plates; deterministic.
-    Cost: O(bodies + clips)."""
+    beside it) and as many towers of clips (:func:`clip_towers`: clips of one kind standing
+    on each other the template's gap apart) as :func:`pack_columns` lays beside it
+    (:func:`free_regions`, :data:`BED_SPACING_MM` apart, widest first). The towers are as tall
+    as the stack (the clips then add no layer to the print) when that puts every clip on
+    plate 1, else as tall as the bed; the towers left over fill plates of their own, laid in
+    the files' coordinates one bed beyond the other along +x (:data:`PLATE_GAP_MM` apart).
+    A stack too large for the bed still gets plate 1 (the plates check then fails on it).
+    Returns the plates; deterministic. Cost: O(bodies + clips)."""
     import numpy as np
 
     sp = BED_SPACING_MM
     boxes = body_boxes(asm, asm.bodies, asm.transforms())
     lo, hi = boxes[:, 0].min(axis=0), boxes[:, 1].max(axis=0)
-    sx, sy = float(hi[0] - lo[0]), float(hi[1] - lo[1])
+    sx, sy, sz = (float(v) for v in hi - lo)
     clips = list(asm.closures)
     local = [np.asarray(asm.builder.bounds(c.part), dtype=float) for c in clips]
     box = [(float(b[3] - b[0]), float(b[4] - b[1])) for b in local]
-    # widest first, so that a column holds clips of one kind (ties: edge order)
-    order = sorted(range(len(clips)), key=lambda i: (-round(box[i][0], 6),
-                                                     -round(box[i][1], 6), i))
-    sizes = [box[i] for i in order]
-    best = None
-    for w, d in _rooms(bed, margin):
-        if sx > w + 1e-9 or sy > d + 1e-9:
-            continue
-        placed = pack_columns(sizes, free_regions((sx, sy), (w, d), sp), sp)
-        if best is None or len(placed) > len(best[2]):
-            best = (w, d, placed)
+    gap = asm.template.gap
+
+    def plan(height: float):
+        towers = clip_towers(asm, height)
+        sizes = [box[t[0]] for t in towers]
+        best = None
+        for w, d in _rooms(bed, margin):
+            if sx > w + 1e-9 or sy > d + 1e-9:
+                continue
+            placed = pack_columns(sizes, free_regions((sx, sy), (w, d), sp), sp)
+            if best is None or len(placed) > len(best[2]):
+                best = (w, d, placed)
+        return towers, best
+
+    towers, best = plan(sz)
+    if clips and best is not None and len(best[2]) < len(towers):
+        towers, best = plan(bed.height)  # taller towers: fewer plates
     if best is None:  # the stack does not fit: it still is plate 1, as the bed has it
         best = (bed.width - 2 * margin, bed.depth - 2 * margin, [])
     w, d, placed = best
 
-    def put(i: int, x: float, y: float) -> None:
-        m = np.eye(4)
-        m[:3, 3] = (x - local[i][0], y - local[i][1], lo[2] - local[i][2])
-        clips[i].bed = m
+    def put(tower: list[int], x: float, y: float) -> None:
+        for j, i in enumerate(tower):
+            m = np.eye(4)
+            m[:3, 3] = (x - local[i][0], y - local[i][1],
+                        lo[2] + j * (local[i][5] - local[i][2] + gap) - local[i][2])
+            clips[i].bed = m
 
-    for i, (x, y) in zip(order, placed, strict=False):
-        put(i, float(lo[0]) + x, float(lo[1]) + y)
+    for t, (x, y) in zip(towers, placed, strict=False):
+        put(t, float(lo[0]) + x, float(lo[1]) + y)
     origin = (float(lo[0]) - margin, float(lo[1]) - margin)
     size = (w + 2 * margin, d + 2 * margin, bed.height)
     names = tuple(b.name for b in asm.bodies) + tuple(
-        clips[i].name for i in sorted(order[:len(placed)]))
+        clips[i].name for i in sorted(i for t in towers[:len(placed)] for i in t))
     what = "stack" + (" and clips" if placed else "")
     plates = [Plate(1, what, names, origin, size)]
-    rest = order[len(placed):]
+    rest = towers[len(placed):]
     room = (bed.width - 2 * margin, bed.depth - 2 * margin)
     x_at = origin[0] + size[0] + PLATE_GAP_MM
     while rest:
-        got = pack_columns([box[i] for i in rest], [(0.0, 0.0, *room)], sp)
+        got = pack_columns([box[t[0]] for t in rest], [(0.0, 0.0, *room)], sp)
         if not got:  # a clip larger than the bed: alone on a plate (the check fails on it)
             got = [(0.0, 0.0)]
-        for i, (x, y) in zip(rest, got, strict=False):
-            put(i, x_at + margin + x, origin[1] + margin + y)
-        on = sorted(rest[:len(got)])
+        for t, (x, y) in zip(rest, got, strict=False):
+            put(t, x_at + margin + x, origin[1] + margin + y)
+        on = sorted(i for t in rest[:len(got)] for i in t)
         plates.append(Plate(len(plates) + 1, "clips", tuple(clips[i].name for i in on),
                             (x_at, origin[1]), (bed.width, bed.depth, bed.height)))
         rest = rest[len(got):]

@@ -398,9 +398,141 @@ def test_fabkit_check_of_a_bed_build_checks_its_plates(tmp_path, capsys):
     assert "plates          ok" in capsys.readouterr().out
     checks = json.loads((out / "checks.json").read_text())
     assert [c["status"] for c in checks["checks"] if c["name"] == "plates"] == ["ok"]
+    import fabkit.pipeline as P
+
+    run = json.loads((out / "run.json").read_text())
+    b = P.load_build(out)  # the plates, scale and material the one way the build has them
+    assert json.loads(json.dumps(b.scale)) == run["scale"]
+    assert json.loads(json.dumps(b.material)) == run["material"]
     run = json.loads((out / "run.json").read_text())
     run["scale"]["bed_mm"] = [180, -1, 180]
     (out / "run.json").write_text(json.dumps(run))
     assert main(["check", str(out), "--no-motion"]) == 2
     err = capsys.readouterr().err
     assert "scale.bed_mm must be three sizes" in err and "Traceback" not in err
+
+
+# --- clip towers (issue 11.1): clips stand on each other, the gap g apart --------------------
+def _towers(asm):
+    """{(x, y): [closure indices, bottom up]} of the clips as laid out on the bed."""
+    out: dict = {}
+    for i, c in enumerate(asm.closures):
+        out.setdefault((round(float(c.bed[0, 3]), 6), round(float(c.bed[1, 3]), 6)),
+                       []).append(i)
+    return {k: sorted(v, key=lambda i: asm.closures[i].bed[2, 3]) for k, v in out.items()}
+
+
+def test_clips_stand_in_towers_of_one_kind_and_every_check_holds():
+    """The clips stand in towers as tall as the stack (prusa-mini, l-14: 5 of 10 mm each in a
+    52 mm stack's height: 4 towers for 15 clips of 2 kinds), one kind per tower, each clip the
+    template's gap above the one under it; solids, stacked, printable and plates all hold on
+    that layout."""
+    import numpy as np
+
+    from fabkit.checks.plates import check_plates
+    from fabkit.checks.printable import check_printable
+    from fabkit.checks.solids import check_solids, check_stacked
+    from fabkit.printers import lay_out_plates, tower_size
+
+    asm = _l14_build().assembly
+    tpl = asm.template
+    plates = lay_out_plates(asm, PRINTERS["prusa-mini"].bed())
+    assert len(plates) == 1
+    towers = _towers(asm)
+    h = float(np.asarray(asm.builder.bounds(asm.closures[0].part))[5]
+              - np.asarray(asm.builder.bounds(asm.closures[0].part))[2])
+    per = tower_size(scale_figures(asm, None)["stack_size_mm"][2], h, tpl.gap)
+    kinds: dict = {}
+    for c in asm.closures:
+        kinds[repr(c.part)] = kinds.get(repr(c.part), 0) + 1
+    assert per == 5 and max(len(t) for t in towers.values()) == per
+    assert len(towers) == sum(-(-n // per) for n in kinds.values()) < len(asm.closures) / 3
+    for t in towers.values():
+        assert len({repr(asm.closures[i].part) for i in t}) == 1
+        z = [float(asm.closures[i].bed[2, 3]) for i in t]
+        assert np.allclose(np.diff(z), h + tpl.gap)
+    for res in (check_solids(asm), check_stacked(asm), check_printable(asm),
+                check_plates(asm, plates)):
+        assert res.ok, (res.name, res.worst[:3])
+
+
+def test_a_tampered_tower_fails_its_checks():
+    """Negative tests on the towers: a clip lifted 1 mm (more than two empty layers under it)
+    is an island (printable fails), one lowered into the gap is too close to the clip under
+    it (stacked fails), one lifted past the bed's height leaves its plate (plates fails), and
+    a stretched placement is no rigid motion (solids fails)."""
+    from fabkit.checks.plates import check_plates
+    from fabkit.checks.printable import check_printable
+    from fabkit.checks.solids import check_solids, check_stacked
+    from fabkit.printers import lay_out_plates
+
+    asm = _l14_build().assembly
+    plates = lay_out_plates(asm, PRINTERS["prusa-mini"].bed())
+    t = next(v for v in _towers(asm).values() if len(v) >= 3)
+    c = asm.closures[t[2]]
+    keep = c.bed.copy()
+    c.bed = keep.copy()
+    c.bed[2, 3] += 1.0
+    res = check_printable(asm)
+    assert not res.ok and c.name in " ".join(res.worst) and "(closure)" in res.worst[0]
+    c.bed = keep.copy()
+    c.bed[2, 3] -= 0.2  # 0.1 mm over the clip under it: less than the gap g = 0.3
+    res = check_stacked(asm)
+    assert not res.ok and c.name in " ".join(res.worst)
+    c.bed = keep.copy()
+    c.bed[2, 3] += 180.0
+    res = check_plates(asm, plates)
+    assert not res.ok and c.name in res.worst[0] and "along z" in res.worst[0]
+    c.bed = keep.copy()
+    c.bed[2, 2] = 1.01
+    assert not check_solids(asm).ok
+    c.bed = keep
+    assert all(f.ok for f in (check_printable(asm), check_stacked(asm),
+                              check_plates(asm, plates), check_solids(asm)))
+
+
+def test_the_fit_never_promises_clips_beside_the_stack_that_the_layout_cannot_lay():
+    """choose_fit's prediction (clips_beside: the largest clip kind for every clip, in towers
+    as tall as the bed) against lay_out_plates on the built l-14: wherever it says the clips
+    lie beside the stack, they do (one plate), on beds from roomy to the stack's own size."""
+    from fabkit.printers import ALL_DIHEDRALS, clip_footprint, clips_beside, lay_out_plates
+
+    asm = _l14_build().assembly
+    tpl = asm.template
+    sx, sy, sz = scale_figures(asm, None)["stack_size_mm"]
+    foot = clip_footprint(tpl)
+    said = []
+    for extra in (0.0, 12.0, 24.0, 30.0, 60.0):
+        for height in (sz + 1, 2 * sz, 180.0):
+            bed = Bed(sx + 2 * MARGIN_MM + extra, sy + 2 * MARGIN_MM + 1, height)
+            ok = clips_beside((sx, sy, sz), bed, len(asm.closures), foot, gap=tpl.gap,
+                              kinds=len(ALL_DIHEDRALS))
+            said.append(ok)
+            if ok:
+                assert len(lay_out_plates(asm, bed)) == 1, bed
+    assert True in said and False in said
+
+
+def test_centred_choice_reads_only_fabkit_errors_as_no_stacking(monkeypatch):
+    """A restack that finds no stacking (SolverFailed) is no advice; any other exception is a
+    bug and propagates instead of being read as "no stacking"."""
+    import fabkit.pipeline as P
+    import fabkit.stacking.centred as C
+    from fabkit.errors import SolverFailed
+    from fabkit.printers import centred_choice, edge_overrides
+
+    r = P.stack(P.load("l-14"), 2, workers=1)
+    monkeypatch.setattr(C, "centred_clear", lambda st, g=None: None)  # no stacking has room
+    over = edge_overrides("sls-nylon", [], 15)
+    tpl = load_template("sls-nylon", over)
+
+    def none(k):
+        raise SolverFailed(f"no stacking in {k} piles")
+
+    def bug(k):
+        raise ValueError("a bug")
+
+    with pytest.raises(InputError, match=r"; use --panel \d"):
+        centred_choice(r, tpl, over, none)
+    with pytest.raises(ValueError, match="a bug"):
+        centred_choice(r, tpl, over, bug)

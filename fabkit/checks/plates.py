@@ -1,12 +1,14 @@
 """The plates check (issue 11.1): everything that prints stands on its plate's bed.
 
 A build for a bed (``--bed`` / ``--printer``) lays what it prints onto plates
-(:func:`fabkit.printers.lay_out_plates`): the stack and the closure clips beside it, clips left
-over on plates of their own. This check takes the placed bodies as the files have them (the
-stacked bodies, and the clips where closures.3mf puts them) and measures, for every body, how
-far its box leaves its plate's bed less the margin (x, y) or the bed's height (z, from the bed
-at z = 0). It fails when a body leaves its plate, when a body is on no plate or on two, or when
-a plate names a body that is not printed: the stated fit ("fits", "plates") is then not true.
+(:func:`fabkit.printers.lay_out_plates`): the stack and the closure clips beside it, standing
+in towers (clips of one kind on each other, the template's gap apart: the stacked and
+printable checks see them so too), towers left over on plates of their own. This check takes
+the placed bodies as the files have them (the stacked bodies, and the clips where
+closures.3mf puts them) and measures, for every body, how far its box leaves its plate's bed
+less the margin (x, y) or the bed's height (z, from the bed at z = 0). It fails when a body
+leaves its plate, when a body is on no plate or on two, or when a plate names a body that is
+not printed: the stated fit ("fits", "plates") is then not true.
 """
 
 from __future__ import annotations
