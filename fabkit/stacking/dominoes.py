@@ -41,6 +41,7 @@ from collections.abc import Sequence
 import networkx as nx
 import numpy as np
 
+from fabkit.blossom import max_cardinality_matching
 from fabkit.graph import facet_labels
 from fabkit.kinematics import Pose
 from fabkit.stacking.walk import DualTables, dual_tables
@@ -321,7 +322,7 @@ def alternating_cycles(graph: nx.Graph, seed: int = 0, passes: int = 150) -> Two
     None when the model has no dominoes (an odd facet) or no matching of the other edges.
 
     Construction: dominoes M (:func:`flat_matching`), a perfect matching N of the other edges
-    (networkx's blossom matching), so M + N is a set of disjoint alternating cycles; then
+    (fabkit.blossom, Edmonds' algorithm), so M + N is a set of disjoint alternating cycles; then
     square moves merge them -- around a mesh vertex of valence 4 with panels a, b, c, d, two
     N edges ab, cd become bc, da, or two dominoes ab, cd become the flat bc, da (both keep
     every cycle alternating; on two cycles they join them) -- and, where no merge is left,
@@ -348,13 +349,9 @@ def alternating_cycles(graph: nx.Graph, seed: int = 0, passes: int = 150) -> Two
         if (a, b) in rim and size[label0[d]] <= SMALL_FACET:
             guard.update({(a, b), (b, a)})
     flat = [{u for u in f if (v, u) not in guard} for v, f in enumerate(tables.flat)]
-    h = nx.Graph()
-    h.add_nodes_from(range(n))
-    h.add_edges_from((u, w) for u, w in graph.edges if mate[u] != w)
-    other = [-1] * n
-    for a, b in nx.max_weight_matching(h, maxcardinality=True):
-        other[a], other[b] = b, a
-    if any(o < 0 for o in other):
+    other = max_cardinality_matching(
+        [[u for u in tables.adj[v] if u != mate[v]] for v in range(n)], perfect=True)
+    if other is None:
         return None
     tf = TwoFactor(mate, other)
     label = facet_labels(graph)
@@ -397,7 +394,7 @@ def alternating_cycles(graph: nx.Graph, seed: int = 0, passes: int = 150) -> Two
 
 CYCLE_SEEDS = 8
 """Seeds of :func:`alternating_cycles` a snake run tries until one gives a single cycle (each
-costs about 2 s on 2000 panels)."""
+costs about 1 s on 2000 panels)."""
 
 SLACK = 2
 """How far below ceil(n / k) + 1 a pair of piles may be cut (in steps of 2 levels)."""
