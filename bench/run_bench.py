@@ -59,9 +59,11 @@ SOLVER_SEED = 0
 TIME_LIMIT = 60.0
 EXACT_BLOCK = ("<!-- exact:begin -->", "<!-- exact:end -->")
 """Markers of the exactness table (bench/exact_bench.py), kept when this file is rewritten."""
-KEPT_BLOCKS = (("<!-- chains:begin -->", "<!-- chains:end -->"), EXACT_BLOCK)
+KEPT_BLOCKS = (("<!-- chains:begin -->", "<!-- chains:end -->"),
+               ("<!-- plannable:begin -->", "<!-- plannable:end -->"), EXACT_BLOCK)
 """Blocks of docs/benchmarks.md written by hand or by other scripts (the chain experiments of
-issue 12.2, the exactness table), kept in this order when the file is rewritten."""
+issue 12.2, the plannability table of bench/plannable_bench.py, the exactness table), kept in
+this order when the file is rewritten."""
 """Seconds given to each solve (the solver's own budget)."""
 
 QUICK_MAX_FACES = 81

@@ -183,6 +183,7 @@ class StackResult:
     time_limit_hit: bool = False  # the time limit cut the solver or baseline short
     exact: dict = field(default_factory=dict)  # stacking.exactness of ``stacking``
     inexact: bool = False  # the solver was allowed trees that are not exact (--inexact)
+    plannable: bool = False  # plannability was a constraint of the search (--plannable)
     exports: dict = field(default_factory=dict)  # {file: count} of the last export
 
     @property
@@ -206,6 +207,8 @@ class StackResult:
             argv += ["--tree", os.path.abspath(self.tree)]
         if self.inexact:
             argv.append("--inexact")
+        if self.plannable:
+            argv.append("--plannable")
         return argv
 
     def argv(self, out: str | Path | None = None, report: bool = True) -> list[str]:
@@ -230,7 +233,7 @@ class StackResult:
             "model": self.surface.name,
             "options": {"piles": self.piles, "grid": self.grid, "seed": self.seed,
                         "time_limit": self.time_limit, "tree": self.tree,
-                        "exact": not self.inexact,
+                        "exact": not self.inexact, "plannable": self.plannable,
                         "max_height": self.max_height,
                         "pitch": origin.get("pitch"), "resolution": origin.get("resolution")},
             "seconds": round(self.seconds, 3),
@@ -261,14 +264,16 @@ class StackResult:
 def stack(surface: QuadSurface, piles: int | str = 2, seed: int = 0, grid: str | None = None,
           time_limit: float = DEFAULT_TIME_LIMIT, progress: Progress = SILENT,
           tree: str | Path | None = None, workers: int | None = None,
-          exact: bool = True, max_height: int | None = None) -> StackResult:
+          exact: bool = True, max_height: int | None = None,
+          plannable: bool = False) -> StackResult:
     """Tree stacking of ``surface`` into ``piles`` piles (paper Sec. 4), measured.
 
     ``grid`` "WxD" fixes the pile grid (default: the most compact footprint, then the k x 1
     row); ``tree`` stacks a given unfolding (JSON file, branch and bound of Sec. 3.1) instead;
     ``workers`` processes run the solver's independent rounds (default: every core; the result
     does not depend on it, so the rerunnable command line leaves it out); ``piles="auto"``
-    with ``max_height`` takes the fewest piles that fit (:func:`pile_count`).
+    with ``max_height`` takes the fewest piles that fit (:func:`pile_count`); ``plannable``
+    makes the unfolding plan a constraint of the search (solver, issue 12.3).
     Returns a :class:`StackResult` with the figures of merit, the Hamiltonian baseline (k > 1)
     and the next-best stackings. Raises InputError for impossible options, SolverFailed when
     no variant joins the piles. Cost: the solver's (seconds for thousands of panels) plus a
@@ -308,7 +313,7 @@ def stack(surface: QuadSurface, piles: int | str = 2, seed: int = 0, grid: str |
         st = solve_tree_stacking(surface, piles, graph=g, grid=grid_wd, seed=seed,
                                  time_limit=limit, progress=progress,
                                  alternatives=alternatives, keep=STACKINGS_TRIED,
-                                 workers=workers, exact=exact)
+                                 workers=workers, exact=exact, plannable=plannable)
     seconds = time.perf_counter() - t0
     with progress.step("figures of merit"):
         metrics = compute_metrics(st)
@@ -326,7 +331,8 @@ def stack(surface: QuadSurface, piles: int | str = 2, seed: int = 0, grid: str |
         hit = hit or base_limit.hit
     return StackResult(st, metrics, baseline, alternatives, seconds, piles, seed, grid,
                        time_limit, str(tree) if tree else None, max_height, time_limit_hit=hit,
-                       exact=exactness(st, g).as_dict(), inexact=not exact)
+                       exact=exactness(st, g).as_dict(), inexact=not exact,
+                       plannable=plannable)
 
 
 def summary_lines(name: str, m: dict, baseline: dict | None, seconds: float,
@@ -542,7 +548,7 @@ def build(result: StackResult, template: str = DEFAULT_TEMPLATE,
 
             def stackings(k: int) -> list:  # the solver's stackings for k piles, best first
                 r = stack(result.surface, k, seed=result.seed, time_limit=result.time_limit,
-                          exact=not result.inexact)
+                          exact=not result.inexact, plannable=result.plannable)
                 return [r.stacking, *r.alternatives]
 
             rank, st = centred_choice(result, tpl, overrides, stackings)
@@ -601,7 +607,7 @@ def build_for_bed(surface: QuadSurface, bed: Bed, template: str = DEFAULT_TEMPLA
                   panel: float | None = None, grid: str | None = None, seed: int = 0,
                   time_limit: float = DEFAULT_TIME_LIMIT, progress: Progress = SILENT,
                   workers: int | None = None, max_tries: int = 8,
-                  exact: bool = True) -> Build:
+                  exact: bool = True, plannable: bool = False) -> Build:
     """Stack and build ``surface`` so that the printed stack fits ``bed``.
 
     :func:`fabkit.printers.choose_fit` picks the piles (unless ``piles``), grid (unless
@@ -638,7 +644,7 @@ def build_for_bed(surface: QuadSurface, bed: Bed, template: str = DEFAULT_TEMPLA
             result = stack(surface, fit.piles, seed=seed,
                            grid=grid or f"{fit.grid[0]}x{fit.grid[1]}",
                            time_limit=time_limit, progress=progress, workers=workers,
-                           exact=exact)
+                           exact=exact, plannable=plannable)
         except FabkitError as exc:
             if piles is not None:
                 raise
@@ -665,7 +671,7 @@ def build_model(surface: QuadSurface, piles: int | str | None = None,
                 bed: Bed | None = None, panel: float | None = None, grid: str | None = None,
                 seed: int = 0, time_limit: float = DEFAULT_TIME_LIMIT,
                 progress: Progress = SILENT, workers: int | None = None, exact: bool = True,
-                max_height: int | None = None) -> Build:
+                max_height: int | None = None, plannable: bool = False) -> Build:
     """Stack and build ``surface``: what ``fabkit build`` runs. With ``bed`` the printer fit
     chooses the piles (``piles`` None or "auto": as many as the fit needs) through
     :func:`build_for_bed`; otherwise ``piles`` (None: 2; "auto": :func:`pile_count` with
@@ -675,7 +681,8 @@ def build_model(surface: QuadSurface, piles: int | str | None = None,
         return build_for_bed(surface, bed, template, overrides,
                              piles=None if piles in (None, "auto") else int(piles),
                              panel=panel, grid=grid, seed=seed, time_limit=time_limit,
-                             progress=progress, workers=workers, exact=exact)
+                             progress=progress, workers=workers, exact=exact,
+                             plannable=plannable)
     over = list(overrides or [])
     if panel is not None:  # its numbers must fit the panel too (the refusal says what does)
         from fabkit.printers import edge_overrides, label_digits
@@ -683,7 +690,7 @@ def build_model(surface: QuadSurface, piles: int | str | None = None,
         over = edge_overrides(template, over, panel, label_digits(surface.n_faces))
     result = stack(surface, 2 if piles is None else piles, seed=seed, grid=grid,
                    time_limit=time_limit, progress=progress, workers=workers, exact=exact,
-                   max_height=max_height)
+                   max_height=max_height, plannable=plannable)
     return build(result, template, over, progress=progress)
 
 

@@ -53,3 +53,36 @@ def test_never_fewer_components_and_deterministic():
     t2 = chain_tree(n, list(reversed(h)), start)
     assert chain_count(t1) >= chain_count(start)
     assert t1.parent == t2.parent
+
+
+def test_a_costly_hinge_is_swapped_out_for_a_free_one():
+    """Piles joined at levels 2 (a turning side fold: cost 1) and 7 (free): the tree that
+    holds the costly rung takes the free one instead, whatever it does to the chains; no
+    swap brings the costly rung back."""
+    n, h = _ladder(10, [2, 7])
+    t = Tree.from_edges(n, [e for e in h if e != (7, 17)], root=0)
+    out = chain_tree(n, h, t, cost={(2, 12)})
+    edges = set(out.edges()) | {(b, a) for a, b in out.edges()}
+    assert (2, 12) not in edges and (7, 17) in edges
+    assert len(out.edges()) == n - 1
+
+
+def test_without_a_cost_the_costly_hinge_stays():
+    """The negative of the test above: with no cost the chain swaps keep both rungs (one more
+    chain component), so the turning side fold is still in the tree."""
+    n, h = _ladder(10, [2, 7])
+    t = Tree.from_edges(n, [e for e in h if e != (7, 17)], root=0)
+    out = chain_tree(n, h, t)
+    edges = set(out.edges()) | {(b, a) for a, b in out.edges()}
+    assert (2, 12) in edges
+
+
+def test_no_free_hinge_closes_the_cycle_then_the_cost_is_kept():
+    """Both rungs costly: the cost cannot drop, and the chain swaps still run (as without a
+    cost: the second rung comes in when it gains components only by swapping a costly one
+    out, never as an extra costly hinge)."""
+    n, h = _ladder(10, [2, 7])
+    t = Tree.from_edges(n, [e for e in h if e != (7, 17)], root=0)
+    out = chain_tree(n, h, t, cost={(2, 12), (7, 17)})
+    edges = {(min(e), max(e)) for e in out.edges()}
+    assert len(edges & {(2, 12), (7, 17)}) == 1

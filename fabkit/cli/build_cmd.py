@@ -86,7 +86,8 @@ def run(args) -> int:
     b = build_model(surface, None if auto_piles else args.piles, args.template,
                     args.overrides, bed=bed, panel=args.panel, grid=args.grid,
                     seed=args.seed, time_limit=args.time_limit, progress=progress,
-                    workers=args.workers, exact=not args.inexact, max_height=args.max_height)
+                    workers=args.workers, exact=not args.inexact, max_height=args.max_height,
+                    plannable=args.plannable)
     report = b.check(motion=not args.no_motion, progress=progress)
     files = b.export(args.out, step=not args.no_step, report=not args.no_report,
                      progress=progress)

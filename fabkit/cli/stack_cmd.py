@@ -30,6 +30,11 @@ def add_stack_options(p: argparse.ArgumentParser, default_piles: int = 2) -> Non
                    help="allow trees whose 90-degree folds mix valley and mountain (fine for "
                    "thin panels; thick panels then miss the shape). Default: exact stackings "
                    "only, and a clear refusal when none is found")
+    p.add_argument("--plannable", action="store_true",
+                   help="make the unfolding plan a constraint of the search: the stacking with "
+                   "the fewest pile pieces entered by a turning side fold wins, before "
+                   "position error and chain length (issue 12.3; docs/benchmarks.md has what "
+                   "it costs)")
     p.add_argument("--time-limit", type=float, default=DEFAULT_TIME_LIMIT, metavar="S",
                    help=f"cut the solver short after S seconds (default {DEFAULT_TIME_LIMIT:g}); "
                    "the result then says so, since budgets otherwise count work and give the "
@@ -141,7 +146,7 @@ def run(args) -> int:
     result = stack(surface, args.piles, seed=args.seed, grid=args.grid,
                    time_limit=args.time_limit, progress=progress, tree=args.tree,
                    workers=args.workers, exact=not args.inexact,
-                   max_height=args.max_height)
+                   max_height=args.max_height, plannable=args.plannable)
     files = result.export(args.out, report=not args.no_report, progress=progress)
     lines = result.summary_lines() + [f"wrote {args.out}/: " + ", ".join(files)]
     emit(args, "\n".join(lines), {"out": str(args.out), "files": files,

@@ -19,11 +19,17 @@ H not in the tree in, take out the edge of its cycle that gains the most compone
 adds the least to the sum of depths (the position error grows with depth, Sec. 2.3), and
 repeats while a swap gains (components first, then depth). Every tree it returns is still a
 spanning tree of H.
+
+With a hinge ``cost`` (the plannability constraint of issue 12.3: the turning side folds,
+fabkit.stacking.plannable), a swap is ranked by the cost it saves first: a costly tree hinge
+is swapped out for a free hinge of H that closes a cycle through it even when that loses chain
+components, and no swap brings a costly hinge in unless it takes one out.
 """
 
 from __future__ import annotations
 
 from collections.abc import Sequence
+from collections.abc import Set as AbstractSet
 
 from fabkit.tree import Tree
 
@@ -59,7 +65,8 @@ def _local(nodes, deg, adj_t) -> int:
 
 
 def chain_tree(n: int, hinges: Sequence[tuple[int, int]], tree: Tree,
-               passes: int = MAX_PASSES) -> Tree:
+               passes: int = MAX_PASSES,
+               cost: AbstractSet[tuple[int, int]] | None = None) -> Tree:
     """A spanning tree of ``hinges`` (usable hinges H, which ``tree`` spans) with at least as
     many chain components as ``tree``, and for as many, no greater sum of depths; hung from
     its centre.
@@ -84,7 +91,7 @@ def chain_tree(n: int, hinges: Sequence[tuple[int, int]], tree: Tree,
         for e in extra:
             if e in edges:
                 continue
-            swap = _best_swap(cur, e, *views)
+            swap = _best_swap(cur, e, *views, cost=cost)
             if swap is None:
                 continue
             edges.discard(swap)
@@ -109,11 +116,14 @@ def _views(t: Tree) -> tuple[list[int], list[int], list[list[int]]]:
 
 
 def _best_swap(t: Tree, e: tuple[int, int], deg: list[int], size: list[int],
-               adj_t: list[list[int]]) -> tuple[int, int] | None:
+               adj_t: list[list[int]],
+               cost: AbstractSet[tuple[int, int]] | None = None) -> tuple[int, int] | None:
     """The tree edge to swap out for ``e`` (see :func:`chain_tree`), or None when no swap
-    gains components or, for as many, lowers the depth sum. Cost: O(cycle)."""
+    saves cost, gains components or, for as many, lowers the depth sum. Cost: O(cycle)."""
     par, dep = t.parent, t.depths
     u, w = e
+    costly = cost if cost is not None else frozenset()
+    cost_e = 1 if e in costly else 0
     # the two halves of the cycle: u .. lca and w .. lca, each listed from its end upwards
     a, b = u, w
     up_u, up_w = [u], [w]
@@ -153,9 +163,10 @@ def _best_swap(t: Tree, e: tuple[int, int], deg: list[int], size: list[int],
             deg[w] -= 1
             deg[x] += 1
             deg[y] += 1
-            key = (after - before, -shift)
-            if key > (0, 0) and (best is None or key > best[0]):
-                best = (key, (min(x, y), max(x, y)))
+            f = (min(x, y), max(x, y))
+            key = ((1 if f in costly else 0) - cost_e, after - before, -shift)
+            if key > (0, 0, 0) and (best is None or key > best[0]):
+                best = (key, f)
     return None if best is None else best[1]
 
 

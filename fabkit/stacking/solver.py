@@ -9,6 +9,7 @@ cuts the rounds short and says so. A forest is never returned.
 
 from __future__ import annotations
 
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 import networkx as nx
@@ -16,6 +17,7 @@ import numpy as np
 
 from fabkit.errors import InputError, SolverFailed
 from fabkit.graph import dual_graph
+from fabkit.kinematics import Pose
 from fabkit.parallel import ordered_map
 from fabkit.progress import SILENT, Progress
 from fabkit.stacking.accordion import accordion_poses
@@ -41,9 +43,15 @@ from fabkit.stacking.placement import (
     place_piles,
     ranked_placements,
 )
+from fabkit.stacking.plannable import turning_hinges, turning_side_folds
 from fabkit.stacking.sidestep import exact_one_pile
 from fabkit.surface.quad import QuadSurface
 from fabkit.tree import Tree, tree_centre
+
+PlanScore = Callable[[nx.Graph, Sequence[Pose], Tree], float]
+"""A plannability score of a tree in its stacked state (lower is better, 0 = nothing in the
+way); the default is :func:`fabkit.stacking.plannable.turning_side_folds`. It must be a
+module-level function (it is sent to the worker processes)."""
 
 LADDER_STARTS = 4
 """Exact ladder runs per seed (start panel, root turn and, in the last, gap parity r vary;
@@ -196,6 +204,8 @@ def solve_tree_stacking(
     exact: bool = False,
     workers: int = 1,
     hint: bool = True,
+    plannable: bool = False,
+    plan_score: PlanScore = turning_side_folds,
 ) -> Stacking:
     """A k-pile tree stacking T_s, Q_s of ``surface`` (Sec. 4); k = 1 is Hamiltonian stacking.
 
@@ -222,6 +232,12 @@ def solve_tree_stacking(
     neither r is not used; k = 1 is the exact one-pile walk (fabkit.stacking.sidestep).
     When no exact stacking is found, ``hint`` lets the refusal name a pile count that has one
     (:func:`_exact_hint`, a small fixed work budget).
+    With ``plannable`` (issue 12.3) the unfolding plan is a constraint inside the search:
+    every candidate's rank starts with ``plan_score`` (fewest pile pieces entered by a turning
+    side fold, fabkit.stacking.plannable), so the stacking returned is the most plannable one
+    found and the position error and chains rank only among equals; the final tree of the
+    usable hinges avoids turning side folds wherever another hinge closes the cycle
+    (fabkit.stacking.chaintree ``cost``). Without it, the stackings are as before.
     """
     g = dual_graph(surface) if graph is None else graph
     n = surface.n_faces
@@ -243,7 +259,7 @@ def solve_tree_stacking(
     centers = surface.centers()
     best = None
     ranked: list[tuple] = []  # (quality, order, poses, tree) of every connected attempt
-    shared = (surface, g, centers, piles, exact)
+    shared = (surface, g, centers, piles, exact, plan_score if plannable else None)
     with progress.step("tree stacking", total=rounds * len(grids)) as advance:
         for gr in grids:
             # the rounds are independent (own seed, fixed budgets): run them on every core
@@ -324,7 +340,7 @@ def _round(shared, task) -> tuple[list[tuple[Attempt, tuple | None]], bool]:
 
     Returns ([(attempt, (quality, poses, tree) or None)] in the variants' order, whether
     the time limit cut it short)."""
-    surface, g, centers, piles, exact = shared
+    surface, g, centers, piles, exact, score = shared
     grid, s, attempts, limit = task
     n = surface.n_faces
     out: list[tuple[Attempt, tuple | None]] = []
@@ -335,22 +351,26 @@ def _round(shared, task) -> tuple[list[tuple[Attempt, tuple | None]], bool]:
         if poses is None and paths is None:
             found = None  # an exact ladder run that left panels
         elif poses is None:
-            found = _match(g, paths, cells, n, exact)
+            found = _match(g, paths, cells, n, exact, score)
         else:
-            found = _tree_of(g, poses, exact, witness)
+            found = _tree_of(g, poses, exact, witness, score)
         matches = count_matches(g, paths, cells) if paths is not None else 0
         if found is None:
             out.append((Attempt(s, matches, False, -1, method), None))
             continue
         poses, tree = found
         q = _quality(surface, tree)
-        out.append((Attempt(s, matches, True, q[1], method), (q, poses, tree)))
+        depth = q[1]
+        if score is not None:  # plannability first (issue 12.3)
+            q = (score(g, poses, tree), *q)
+        out.append((Attempt(s, matches, True, depth, method), (q, poses, tree)))
         if limit.expired():
             break
     return out, limit.hit
 
 
-def _tree_of(g: nx.Graph, poses, exact: bool = False, witness: Tree | None = None):
+def _tree_of(g: nx.Graph, poses, exact: bool = False, witness: Tree | None = None,
+             score: PlanScore | None = None):
     """T_s of a complete stacked state: breadth-first tree of its usable hinges, or None.
 
     With ``exact``, of H_exact(0) and H_exact(1) the one whose tree is shallowest, grown so
@@ -358,7 +378,9 @@ def _tree_of(g: nx.Graph, poses, exact: bool = False, witness: Tree | None = Non
     not span, the construction's own clear tree ``witness`` (if it lies in H_exact(r)).
     A tree whose hinges still share a slot, or with a 90-degree side fold hanging under its
     panels, for its actual axis face (a tree with no 90-degree 180-degree fold has the face
-    "front" whatever r) is not used."""
+    "front" whatever r) is not used. With a plannability ``score``, the thin tree avoids
+    turning side folds (chaintree ``cost``) and the exact one of the two r with the lower
+    score wins."""
     n = g.number_of_nodes()
     usable = usable_hinges(g, poses)
     best = None
@@ -368,17 +390,28 @@ def _tree_of(g: nx.Graph, poses, exact: bool = False, witness: Tree | None = Non
         if bfs_tree(n, hinges, start) is None:
             continue
         if r is None:
-            tree = chain_tree(n, hinges, best_tree(n, hinges, start))
+            cost = turning_hinges(g, poses, hinges) if score is not None else None
+            tree = chain_tree(n, hinges, best_tree(n, hinges, start), cost=cost)
         else:
             tree = clear_tree(n, hinges, start, slot_function(g, poses, exact_face(poses, r)))
             if tree is None and witness is not None:
                 edges = {(min(e), max(e)) for e in hinges}
                 if all((min(e), max(e)) in edges for e in witness.edges()):
                     tree = witness
+            if tree is not None and score is not None:
+                # the plannability swaps inside H_exact(r): kept when they lower the score
+                # and every hinge still has its own slot
+                alt = chain_tree(n, hinges, tree, cost=turning_hinges(g, poses, hinges))
+                if (score(g, poses, alt) < score(g, poses, tree)
+                        and not conflicts(g, poses, alt.edges())
+                        and not hanging_side_folds(g, poses, alt.edges())):
+                    tree = alt
             if (tree is None or conflicts(g, poses, tree.edges())
                     or hanging_side_folds(g, poses, tree.edges())):
                 continue
         key = (tree.depth, sum(tree.depths))
+        if score is not None:
+            key = (score(g, poses, tree), *key)
         if best is None or key < best[0]:
             best = (key, tree)
     if best is None:
@@ -390,10 +423,13 @@ MATCH_REFS = 18
 """Most reference panels :func:`_match` grows trees from (each in 4 orientations)."""
 
 
-def _match(g: nx.Graph, paths, cells, n: int, exact: bool = False):
+def _match(g: nx.Graph, paths, cells, n: int, exact: bool = False,
+           score: PlanScore | None = None):
     """Grow trees from a few reference panels and orientations; the shallowest connected one.
 
-    With ``exact``, trees are grown for both gap parities r and chosen from H_exact(r)."""
+    With ``exact``, trees are grown for both gap parities r and chosen from H_exact(r). With a
+    plannability ``score``, the one with the lowest score first, and its final thin tree
+    avoids turning side folds (chaintree ``cost``)."""
     best = None
     # reference panels: the middle level of each pile, and a quarter and three quarters up
     refs = []
@@ -415,6 +451,8 @@ def _match(g: nx.Graph, paths, cells, n: int, exact: bool = False):
                 hinges = exact_hinges(g, poses, hinges, parity)
             tree = best_tree(n, hinges, r)
             key = (tree.depth, sum(tree.depths))
+            if score is not None:
+                key = (score(g, poses, tree), *key)
             if best is None or key < best[0]:
                 best = (key, poses, tree, hinges)
         # the first two piles' reference panels usually suffice; the rest only if none connected
@@ -424,7 +462,10 @@ def _match(g: nx.Graph, paths, cells, n: int, exact: bool = False):
         return None
     _, poses, tree, hinges = best
     # the chain-aware swaps keep a thin tree's hinges; an exact tree stays as grown
-    return poses, (tree if exact else chain_tree(n, hinges, tree))
+    if exact:
+        return poses, tree
+    cost = turning_hinges(g, poses, hinges) if score is not None else None
+    return poses, chain_tree(n, hinges, tree, cost=cost)
 
 
 def solve(
@@ -436,10 +477,12 @@ def solve(
     progress: Progress = SILENT,
     exact: bool = False,
     workers: int = 1,
+    plannable: bool = False,
 ) -> Stacking:
     """The library entry point: stack ``surface`` into ``piles`` piles (see solve_tree_stacking)."""
     return solve_tree_stacking(surface, piles, grid=grid, seed=seed, time_limit=time_limit,
-                               progress=progress, exact=exact, workers=workers)
+                               progress=progress, exact=exact, workers=workers,
+                               plannable=plannable)
 
 
 __all__ = ["Attempt", "best_tree", "solve", "solve_tree_stacking"]

@@ -1,0 +1,65 @@
+"""Plannability as a solver constraint (fabkit.stacking.plannable, issue 12.3)."""
+
+from __future__ import annotations
+
+from fabkit.exchange.stacking_json import dumps_stacking
+from fabkit.graph import dual_graph
+from fabkit.kinematics import Pose, poses_of
+from fabkit.stacking.plannable import turning_hinges, turning_side, turning_side_folds
+from fabkit.stacking.solver import solve_tree_stacking
+from fabkit.stacking.verify import verify_stacking
+from fabkit.surface.models import model
+
+
+def _edges_by_dihedral(g):
+    corner = next((u, w) for u, w, d in sorted(g.edges(data=True)) if d["dihedral"] != 0)
+    flat = next((u, w) for u, w, d in sorted(g.edges(data=True)) if d["dihedral"] == 0)
+    return corner, flat
+
+
+def test_a_side_fold_across_a_corner_turns_and_a_flat_or_pile_hinge_does_not():
+    g = dual_graph(model("mountain-34"))
+    (a, b), (c, d) = _edges_by_dihedral(g)
+    level = [Pose(0, 0, 3, 0, 1)] * g.number_of_nodes()
+    assert turning_side(g, level, a, b)  # same level, 90-degree edge: a turning side fold
+    assert not turning_side(g, level, c, d)  # same level but flat: never turns
+    stepped = list(level)
+    stepped[b] = Pose(0, 0, 4, 0, 1)
+    assert not turning_side(g, stepped, a, b)  # a pile hinge (next level)
+    assert turning_hinges(g, level, [(b, a), (c, d)]) == {(min(a, b), max(a, b))}
+
+
+def test_the_score_counts_the_turning_side_folds_of_the_tree():
+    g = dual_graph(model("mountain-34"))
+    tree = solve_tree_stacking(model("mountain-34"), 2, seed=0, exact=False)
+    p = poses_of(tree.stacked)
+    assert turning_side_folds(g, p, tree.tree) == sum(
+        1 for u, w in tree.tree.edges() if p[u].z == p[w].z and g.edges[u, w]["dihedral"])
+
+
+def test_the_constraint_returns_the_most_plannable_stacking_found():
+    """donut-32 k=4 (thin panels): the default's best tree has turning side folds; with the
+    constraint the returned stacking has no more than it, and no more than any of the
+    next-best ones (the rank starts with the score); it is still one verified tree."""
+    s = model("donut-32")
+    g = dual_graph(s)
+    alts: list = []
+    plain = solve_tree_stacking(s, 4, seed=0, exact=False)
+    st = solve_tree_stacking(s, 4, seed=0, exact=False, plannable=True, alternatives=alts)
+    assert verify_stacking(st) == []
+
+    def score(x):
+        return turning_side_folds(g, poses_of(x.stacked), x.tree)
+
+    assert score(st) <= score(plain)
+    assert all(score(st) <= score(a) for a in alts)
+    assert score(plain) > 0 and dumps_stacking(st) != dumps_stacking(plain)
+
+
+def test_the_constraint_off_is_the_default_and_workers_do_not_change_it():
+    s = model("l-14")
+    assert dumps_stacking(solve_tree_stacking(s, 3, seed=0, exact=False)) == dumps_stacking(
+        solve_tree_stacking(s, 3, seed=0, exact=False, plannable=False))
+    one = dumps_stacking(solve_tree_stacking(s, 3, seed=0, plannable=True, workers=1))
+    two = dumps_stacking(solve_tree_stacking(s, 3, seed=0, plannable=True, workers=2))
+    assert one == two
