@@ -57,6 +57,7 @@ def solve(surface, g, k: int, inexact: bool, plannable: bool) -> dict:
     from fabkit import pipeline
     from fabkit.errors import FabkitError
     from fabkit.kinematics import poses_of
+    from fabkit.motion.plannability import plannability
     from fabkit.stacking.exactness import exactness
     from fabkit.stacking.filedata import stacking_to_dict
     from fabkit.stacking.plannable import turning_side_folds
@@ -67,7 +68,10 @@ def solve(surface, g, k: int, inexact: bool, plannable: bool) -> dict:
     except FabkitError as exc:
         return {"status": "refused", "cpu": time.process_time() - c0, "why": str(exc)[:60]}
     st, m = r.stacking, r.metrics
-    return {"status": "ok", "cpu": time.process_time() - c0, "result": r,
+    cpu = time.process_time() - c0
+    f = plannability(st, g)
+    return {"status": "ok", "cpu": cpu, "result": r, "load": f.load, "stuck": len(f.stuck),
+            "likely": f.likely,
             "exact": exactness(st, g).exact,
             "score": turning_side_folds(g, poses_of(st.stacked), st.tree),
             "chain": m["avg_chain_norm"], "pe": m["position_error"],
@@ -99,8 +103,9 @@ def cases(quick: bool) -> list[tuple[str, int, bool]]:
 def row_text(name, n, k, inexact, a, b, planned) -> str:
     def part(r):
         if r["status"] != "ok":
-            return f"refused | - | - | - | - | {r['cpu']:.1f}"
-        return (f"{'yes' if r['exact'] else 'no'} | {r['score']} | {r['chain']:.4f} | "
+            return f"refused | - | - | - | - | - | {r['cpu']:.1f}"
+        return (f"{'yes' if r['exact'] else 'no'} | {r['load']:.1f}/{r['stuck']}"
+                f"{' likely' if r['likely'] else ''} | {r['score']} | {r['chain']:.4f} | "
                 f"{r['pe']:.4f} | {r['h']} | {r['cpu']:.1f}")
     same = ("same" if a["status"] == b["status"] == "ok" and a["bytes"] == b["bytes"]
             else "-" if a["status"] != "ok" and b["status"] != "ok" else "changed")
@@ -118,10 +123,14 @@ def summary(rows) -> list[str]:
         for label, i in (("without", 0), ("with", 1)):
             got = [r[i] for r in rs if r[i]["status"] == "ok"]
             ex = sum(1 for r in got if r["exact"])
-            pl = sum(1 for r in got if r["score"] == 0)
+            pl = sum(1 for r in got if r["likely"])
+            nostuck = sum(1 for r in got if r["stuck"] == 0)
+            zero = sum(1 for r in got if r["score"] == 0)
+            mean = sum(r["load"] for r in got) / max(1, len(got))
             lines.append(f"- {kind} runs, {label} the constraint: {len(got)} of {len(rs)} "
-                         f"stacked; exact {ex}/{len(rs)}, plannable (score 0) {pl}/{len(rs)}, "
-                         f"score total {sum(r['score'] for r in got)}")
+                         f"stacked; exact {ex}/{len(rs)}; plannable by the forecast (likely) "
+                         f"{pl}/{len(rs)}, no stuck hinge {nostuck}/{len(rs)}, mean swing load "
+                         f"{mean:.1f}; no turning side fold {zero}/{len(rs)}")
         changed = sum(1 for a, b in rs if a["status"] == b["status"] == "ok"
                       and a["bytes"] != b["bytes"])
         lines.append(f"- {kind}: {changed} of {len(rs)} stackings changed by the constraint")
@@ -133,19 +142,23 @@ def block(rows, commit: str, load0: str, load1: str, wall: float) -> str:
             f"Written by `bench/plannable_bench.py` on `{commit}` ({platform.machine()}, "
             f"{os.cpu_count()} cores, load average {load0} at the start, {load1} at the end, "
             f"{wall:.0f} s). Each case solved twice, seed 0, one worker: without the "
-            "constraint (the default) and with `--plannable` (fabkit.stacking.plannable: the "
-            "candidates ranked by the plannability score first, the final tree of the usable "
-            "hinges avoiding turning side folds). `exact`: the stacking keeps the thick-panel "
-            "rule (fabkit.stacking.exactness; exact runs refuse otherwise); `score`: pile "
-            "pieces entered from another pile by a turning (90-degree) side fold, 0 = "
-            "plannable by this score; `h`: max pile height / ceil(n/k)+1; `s`: CPU seconds of "
+            "constraint (the default) and with `--plannable` (`pipeline.stack(plannable=True)`: "
+            "the candidates ranked first by the motion planner's forecast, "
+            "fabkit.motion.plannability (stuck hinges, swing load), the final tree of the "
+            "usable hinges the better by it of the chain tree and the one avoiding turning side "
+            "folds, fabkit.stacking.plannable). `exact`: the stacking keeps the thick-panel "
+            "rule (fabkit.stacking.exactness; exact runs refuse otherwise); `forecast`: swing "
+            "load / stuck hinges, `likely` when no hinge is stuck and the load is at most 11.24 "
+            "(the highest load a plan was found at); `tsf`: tree hinges that are turning "
+            "(90-degree) side folds; `h`: max pile height / ceil(n/k)+1; `s`: CPU seconds of "
             "the solve. `plan`: the build's planner (fdm-pla, default work budget) on that "
             "stacking alone, hinges opened of all (blank: not run; `same`: the stacking did not "
             "change).", "",
-            "| model | n | k | mode | exact | score | avg_chain_norm | pe | h | s | "
-            "+plannable: exact | score | avg_chain_norm | pe | h | s | stacking | plan | "
-            "+plannable: plan |",
-            "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
+            "| model | n | k | mode | exact | forecast | tsf | avg_chain_norm | pe | h | s | "
+            "+plannable: exact | forecast | tsf | avg_chain_norm | pe | h | s | stacking | "
+            "plan | +plannable: plan |",
+            "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"
+            "---|"]
     body = [row_text(*r) for r in rows]
     return "\n".join(head + body + [""] + summary(rows) + ["", END]) + "\n"
 

@@ -261,6 +261,17 @@ class StackResult:
                              ExportOptions(report=report, progress=progress))
 
 
+def plan_forecast_key(surface: QuadSurface, graph, poses, tree) -> tuple:
+    """The motion planner's plannability forecast of a candidate tree
+    (fabkit.motion.plannability: (stuck hinges, swing load), lower is more plannable), in the
+    solver's ``plan_score`` form: what ``--plannable`` ranks by (issue 12.3). Composed here
+    because the solver (core) cannot import motion. Cost: O(H n), ~0.1 s at 850 panels."""
+    from fabkit.motion.plannability import plannability
+    from fabkit.stacking.build import stacking_from_poses
+
+    return plannability(stacking_from_poses(surface, poses, tree), graph).key
+
+
 def stack(surface: QuadSurface, piles: int | str = 2, seed: int = 0, grid: str | None = None,
           time_limit: float = DEFAULT_TIME_LIMIT, progress: Progress = SILENT,
           tree: str | Path | None = None, workers: int | None = None,
@@ -273,7 +284,8 @@ def stack(surface: QuadSurface, piles: int | str = 2, seed: int = 0, grid: str |
     ``workers`` processes run the solver's independent rounds (default: every core; the result
     does not depend on it, so the rerunnable command line leaves it out); ``piles="auto"``
     with ``max_height`` takes the fewest piles that fit (:func:`pile_count`); ``plannable``
-    makes the unfolding plan a constraint of the search (solver, issue 12.3).
+    makes the unfolding plan a constraint of the search (solver, issue 12.3), ranked by the
+    motion planner's forecast (:func:`plan_forecast_key`).
     Returns a :class:`StackResult` with the figures of merit, the Hamiltonian baseline (k > 1)
     and the next-best stackings. Raises InputError for impossible options, SolverFailed when
     no variant joins the piles. Cost: the solver's (seconds for thousands of panels) plus a
@@ -313,7 +325,8 @@ def stack(surface: QuadSurface, piles: int | str = 2, seed: int = 0, grid: str |
         st = solve_tree_stacking(surface, piles, graph=g, grid=grid_wd, seed=seed,
                                  time_limit=limit, progress=progress,
                                  alternatives=alternatives, keep=STACKINGS_TRIED,
-                                 workers=workers, exact=exact, plannable=plannable)
+                                 workers=workers, exact=exact, plannable=plannable,
+                                 plan_score=plan_forecast_key)
     seconds = time.perf_counter() - t0
     with progress.step("figures of merit"):
         metrics = compute_metrics(st)

@@ -30,7 +30,9 @@ def test_an_inexact_build_fails_its_shape_check_and_says_what_to_try(tmp_path, c
     text = capsys.readouterr().out
     assert code == 1, text
     lines = text.splitlines()
-    assert "failed: shape" in lines and any(s.startswith("try: shape:") for s in lines)
+    failed = next(s for s in lines if s.startswith("failed: "))
+    assert "shape" in failed.split(": ", 1)[1].split(", ")
+    assert any(s.startswith("try: shape:") for s in lines)
     checks = json.loads((out / "checks.json").read_text())
     assert next(c for c in checks["checks"] if c["name"] == "shape")["status"] == "failed"
     assert main(["verify", str(out / "stacking.json"), "--quiet"]) == 0

@@ -63,3 +63,23 @@ def test_the_constraint_off_is_the_default_and_workers_do_not_change_it():
     one = dumps_stacking(solve_tree_stacking(s, 3, seed=0, plannable=True, workers=1))
     two = dumps_stacking(solve_tree_stacking(s, 3, seed=0, plannable=True, workers=2))
     assert one == two
+
+
+def test_the_build_ranks_by_the_motion_forecast():
+    """pipeline.stack(plannable=True) passes the motion planner's forecast as the solver's
+    score: the stacking it returns has a forecast key no worse than the default's, and
+    plan_forecast_key is that forecast's key."""
+    from fabkit import pipeline
+    from fabkit.motion.plannability import plannability
+
+    s = model("donut-32")
+    g = dual_graph(s)
+    plain = pipeline.stack(s, 4, exact=False, workers=1)
+    planned = pipeline.stack(s, 4, exact=False, workers=1, plannable=True)
+    assert verify_stacking(planned.stacking) == []
+    assert plannability(planned.stacking, g).key <= plannability(plain.stacking, g).key
+    st = planned.stacking
+    assert pipeline.plan_forecast_key(s, g, poses_of(st.stacked), st.tree) == \
+        plannability(st, g).key
+    assert planned.plannable and "--plannable" in planned.stack_argv()
+    assert "--plannable" not in plain.stack_argv()

@@ -167,3 +167,38 @@ def test_cli_every_built_in_model_one_pile(tmp_path, capsys):
                      "--quiet"]) == 0, name
         assert main(["verify", str(out / "stacking.json"), "--quiet"]) == 0, name
     capsys.readouterr()
+
+
+def test_thin_graph_is_the_dual_graph_with_every_edge_flat():
+    from fabkit.stacking.solver import _thin_graph
+
+    g = dual_graph(model("mountain-34"))
+    before = sorted(d["dihedral"] for _, _, d in g.edges(data=True))
+    thin = _thin_graph(g)
+    assert sorted(thin.edges) == sorted(g.edges)
+    assert all(d["dihedral"] == 0 for _, _, d in thin.edges(data=True))
+    assert sorted(d["dihedral"] for _, _, d in g.edges(data=True)) == before  # a copy
+    assert any(before)  # the model has corners, so the copy really differs
+
+
+def test_the_thin_ladder_joins_a_model_with_corners_in_one_verified_tree():
+    """mountain-34 (90-degree corners between most facets): the thin ladder searched on the
+    flattened graph gives a stacked state of the real model, and its tree (from the real
+    graph's usable hinges) is one verified tree."""
+    log: list = []
+    st = solve_tree_stacking(model("mountain-34"), 3, seed=0, exact=False, attempts_log=log)
+    assert verify_stacking(st) == []
+    assert any(a.method == "thin-ladder" and a.connected for a in log)
+
+
+@pytest.mark.slow
+def test_issue_12_2_chain_target_on_fish_852():
+    """fish-852 at k = 5 (thin panels): avg_chain_norm at most 0.0235 and position_error at
+    most half of the one-pile baseline's (issue 12.2)."""
+    s = model("fish-852")
+    st = solve_tree_stacking(s, 5, seed=0, exact=False)
+    m = compute_metrics(st)
+    base = compute_metrics(hamiltonian_stacking(s))
+    assert verify_stacking(st) == []
+    assert m["avg_chain_norm"] <= 0.0235
+    assert m["position_error"] <= base["position_error"] / 2

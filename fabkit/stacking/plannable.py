@@ -16,7 +16,9 @@ inside the search (:func:`turning_side_folds`, lower is better): the candidate r
 it first (fabkit.stacking.solver) and the final tree choice from the usable hinges avoids
 such hinges where another hinge of H closes the same cycle (fabkit.stacking.chaintree, the
 ``cost`` of a hinge). A caller may rank by another tree score instead (the solver's
-``plan_score``), e.g. the motion planner's own.
+``plan_score``): ``fabkit.pipeline`` passes the motion planner's forecast
+(fabkit.motion.plannability: stuck hinges, then the swing load), which this package cannot
+import (motion sits above the core).
 """
 
 from __future__ import annotations
@@ -26,6 +28,7 @@ from collections.abc import Iterable, Sequence
 import networkx as nx
 
 from fabkit.kinematics import Pose
+from fabkit.surface.quad import QuadSurface
 from fabkit.tree import Tree
 
 
@@ -50,4 +53,12 @@ def turning_side_folds(graph: nx.Graph, poses: Sequence[Pose], tree: Tree) -> in
     return sum(1 for u, w in tree.edges() if turning_side(graph, poses, u, w))
 
 
-__all__ = ["turning_hinges", "turning_side", "turning_side_folds"]
+def turning_score(surface: QuadSurface, graph: nx.Graph, poses: Sequence[Pose],
+                  tree: Tree) -> int:
+    """:func:`turning_side_folds` in the solver's ``plan_score`` form (the surface is not
+    needed). Cost: O(n)."""
+    del surface  # the form of the solver's plan_score; this score reads the graph only
+    return turning_side_folds(graph, poses, tree)
+
+
+__all__ = ["turning_hinges", "turning_score", "turning_side", "turning_side_folds"]

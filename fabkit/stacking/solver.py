@@ -2,15 +2,18 @@
 
 partition (4.1) -> pile placement (4.2) -> path optimisation (4.3) -> geometric matching and
 bridges (4.4) -> T_s as a breadth-first tree of the usable hinges from its centre (the
-reference node v_r). A fixed number of rounds with other seeds runs (a work budget, so the
-answer is the same on any machine, :mod:`fabkit.stacking.budget`); the user's time limit only
-cuts the rounds short and says so. A forest is never returned.
+reference node v_r); beside them the accordion fold and, for thin panels, the thin ladder
+(piles grown level by level with side-fold rungs). A fixed number of rounds with other seeds
+runs (a work budget, so the answer is the same on any machine, :mod:`fabkit.stacking.budget`);
+the user's time limit only cuts the rounds short and says so. A forest is never returned.
 """
 
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from functools import partial
+from typing import Any
 
 import networkx as nx
 import numpy as np
@@ -43,15 +46,17 @@ from fabkit.stacking.placement import (
     place_piles,
     ranked_placements,
 )
-from fabkit.stacking.plannable import turning_hinges, turning_side_folds
+from fabkit.stacking.plannable import turning_hinges, turning_score
 from fabkit.stacking.sidestep import exact_one_pile
 from fabkit.surface.quad import QuadSurface
 from fabkit.tree import Tree, tree_centre
 
-PlanScore = Callable[[nx.Graph, Sequence[Pose], Tree], float]
-"""A plannability score of a tree in its stacked state (lower is better, 0 = nothing in the
-way); the default is :func:`fabkit.stacking.plannable.turning_side_folds`. It must be a
-module-level function (it is sent to the worker processes)."""
+PlanScore = Callable[[QuadSurface, nx.Graph, Sequence[Pose], Tree], Any]
+"""A plannability key of a tree in its stacked state (lower is more plannable; any values
+that compare with each other, e.g. a number or a tuple); the default is
+:func:`fabkit.stacking.plannable.turning_score`, ``fabkit.pipeline`` passes the motion
+planner's forecast. It must be a module-level function (it is sent to the worker
+processes)."""
 
 LADDER_STARTS = 4
 """Exact ladder runs per seed (start panel, root turn and, in the last, gap parity r vary;
@@ -94,6 +99,16 @@ MIN_ROUNDS = 4
 """Least rounds (seeds) of every variant for up to 6 piles, whatever the model's size."""
 
 
+THIN_LADDER_WORK = 3400
+"""Thin ladder runs per round (:func:`_thin_graph`): THIN_LADDER_WORK / n, at most
+LADDER_STARTS, none above THIN_LADDER_PANELS panels or 6 piles. Each run is the exact ladder's
+search within its fixed node budget (0.2-0.6 s on the ~850-panel models, 4 runs a round
+there); above 1500 panels that budget rarely joins every panel (ball-2526 k=6: 0 of 4 runs,
+table-1964 k=6: 1 of 4), so the big models and the many-pile grids keep their budget for
+the other variants."""
+
+THIN_LADDER_PANELS = 1500
+
 CYCLE_CUT_WORK = 6000
 """Further placements the cycle cut tries after the best one: CYCLE_CUT_WORK / n, between 1
 and 5 (5 up to 1200 panels, 2 at 2500)."""
@@ -111,7 +126,11 @@ def _candidates(g: nx.Graph, centers, piles: int, grid: tuple[int, int], seed: i
     The accordion fold of one Hamiltonian path comes first: it is quick and almost always
     joins the piles, so a short time ``limit`` still leaves a valid result; the variants after
     it are tried unless the limit cut the run short. ``path_attempts`` bounds the search for
-    the global Hamiltonian path. Deterministic for a seed unless the limit is hit.
+    the global Hamiltonian path. The last variant (up to THIN_LADDER_PANELS panels and 6
+    piles) is the thin ladder: the exact ladder's level-by-level search on the dual graph with
+    every edge flat (:func:`_thin_graph`), whose rungs put side folds on almost every level of
+    every pile pair (the short chains of issue 12.2). Deterministic for a seed unless the
+    limit is hit.
     """
     n = g.number_of_nodes()
     if exact:
@@ -187,6 +206,35 @@ def _candidates(g: nx.Graph, centers, piles: int, grid: tuple[int, int], seed: i
     paths = lockstep_paths(g, cells, seed=seed)
     if paths is not None:
         yield "lockstep", None, paths, cells, None
+    runs = (min(LADDER_STARTS, THIN_LADDER_WORK // n)
+            if n <= THIN_LADDER_PANELS and piles <= 6 else 0)
+    if runs and not limit.expired():
+        # the ladder's rungs are side folds on (almost) every level of every pile pair: the
+        # short chains of issue 12.2 (docs/benchmarks.md, "Shorter chains")
+        thin = _thin_graph(g)
+        rng = np.random.default_rng(seed)
+        for a in range(runs):
+            if limit.expired():
+                return
+            start = int(rng.integers(n))
+            run = ladder_poses(thin, cells, -(-n // piles) + 1, 0, seed=seed + a,
+                               start=start, orientation=a % 4)
+            if run is not None:
+                yield "thin-ladder", run[0], None, None, None
+
+
+def _thin_graph(g: nx.Graph) -> nx.Graph:
+    """The dual graph with every edge flat (dihedral 0): the exact ladder's search
+    (fabkit.stacking.ladder) on it is a *thin-panel ladder*. Thin panels have no level-parity
+    rule and no side-fold rule (both exist for the thickness, fabkit.stacking.exactness), so
+    every rail step and every rung may cross any mesh edge; poses follow from the panels'
+    sides alone (kinematics.child_pose), so the run is a valid stacked state of the real
+    model, and its tree is chosen from the real graph's usable hinges (:func:`_tree_of`).
+    Cost: O(|E|) (a copy)."""
+    thin = g.copy()
+    for u, w in thin.edges:
+        thin.edges[u, w]["dihedral"] = 0
+    return thin
 
 
 def solve_tree_stacking(
@@ -205,7 +253,7 @@ def solve_tree_stacking(
     workers: int = 1,
     hint: bool = True,
     plannable: bool = False,
-    plan_score: PlanScore = turning_side_folds,
+    plan_score: PlanScore = turning_score,
 ) -> Stacking:
     """A k-pile tree stacking T_s, Q_s of ``surface`` (Sec. 4); k = 1 is Hamiltonian stacking.
 
@@ -233,11 +281,13 @@ def solve_tree_stacking(
     When no exact stacking is found, ``hint`` lets the refusal name a pile count that has one
     (:func:`_exact_hint`, a small fixed work budget).
     With ``plannable`` (issue 12.3) the unfolding plan is a constraint inside the search:
-    every candidate's rank starts with ``plan_score`` (fewest pile pieces entered by a turning
-    side fold, fabkit.stacking.plannable), so the stacking returned is the most plannable one
-    found and the position error and chains rank only among equals; the final tree of the
-    usable hinges avoids turning side folds wherever another hinge closes the cycle
-    (fabkit.stacking.chaintree ``cost``). Without it, the stackings are as before.
+    every candidate's rank starts with ``plan_score`` (by default the pile pieces entered by a
+    turning side fold, fabkit.stacking.plannable; fabkit.pipeline passes the motion planner's
+    forecast), so the stacking returned is the most plannable one found and the position error
+    and chains rank only among equals; the final tree of the usable hinges is the better by
+    that score of the chain tree and the chain tree that avoids turning side folds wherever
+    another hinge closes the cycle (fabkit.stacking.chaintree ``cost``). Without it, the
+    stackings are as before.
     """
     g = dual_graph(surface) if graph is None else graph
     n = surface.n_faces
@@ -340,7 +390,8 @@ def _round(shared, task) -> tuple[list[tuple[Attempt, tuple | None]], bool]:
 
     Returns ([(attempt, (quality, poses, tree) or None)] in the variants' order, whether
     the time limit cut it short)."""
-    surface, g, centers, piles, exact, score = shared
+    surface, g, centers, piles, exact, plan_score = shared
+    score = None if plan_score is None else partial(plan_score, surface)
     grid, s, attempts, limit = task
     n = surface.n_faces
     out: list[tuple[Attempt, tuple | None]] = []
@@ -370,7 +421,7 @@ def _round(shared, task) -> tuple[list[tuple[Attempt, tuple | None]], bool]:
 
 
 def _tree_of(g: nx.Graph, poses, exact: bool = False, witness: Tree | None = None,
-             score: PlanScore | None = None):
+             score: Callable | None = None):
     """T_s of a complete stacked state: breadth-first tree of its usable hinges, or None.
 
     With ``exact``, of H_exact(0) and H_exact(1) the one whose tree is shallowest, grown so
@@ -378,8 +429,9 @@ def _tree_of(g: nx.Graph, poses, exact: bool = False, witness: Tree | None = Non
     not span, the construction's own clear tree ``witness`` (if it lies in H_exact(r)).
     A tree whose hinges still share a slot, or with a 90-degree side fold hanging under its
     panels, for its actual axis face (a tree with no 90-degree 180-degree fold has the face
-    "front" whatever r) is not used. With a plannability ``score``, the thin tree avoids
-    turning side folds (chaintree ``cost``) and the exact one of the two r with the lower
+    "front" whatever r) is not used. With a plannability ``score`` ((graph, poses, tree) ->
+    key), the thin tree is chosen by it (:func:`_thin_tree`), the exact tree takes the swaps
+    that avoid turning side folds when they lower it, and of the two r the one with the lower
     score wins."""
     n = g.number_of_nodes()
     usable = usable_hinges(g, poses)
@@ -390,8 +442,7 @@ def _tree_of(g: nx.Graph, poses, exact: bool = False, witness: Tree | None = Non
         if bfs_tree(n, hinges, start) is None:
             continue
         if r is None:
-            cost = turning_hinges(g, poses, hinges) if score is not None else None
-            tree = chain_tree(n, hinges, best_tree(n, hinges, start), cost=cost)
+            tree = _thin_tree(g, poses, hinges, best_tree(n, hinges, start), score)
         else:
             tree = clear_tree(n, hinges, start, slot_function(g, poses, exact_face(poses, r)))
             if tree is None and witness is not None:
@@ -424,12 +475,11 @@ MATCH_REFS = 18
 
 
 def _match(g: nx.Graph, paths, cells, n: int, exact: bool = False,
-           score: PlanScore | None = None):
+           score: Callable | None = None):
     """Grow trees from a few reference panels and orientations; the shallowest connected one.
 
     With ``exact``, trees are grown for both gap parities r and chosen from H_exact(r). With a
-    plannability ``score``, the one with the lowest score first, and its final thin tree
-    avoids turning side folds (chaintree ``cost``)."""
+    plannability ``score``, the final thin tree is chosen by it (:func:`_thin_tree`)."""
     best = None
     # reference panels: the middle level of each pile, and a quarter and three quarters up
     refs = []
@@ -451,8 +501,6 @@ def _match(g: nx.Graph, paths, cells, n: int, exact: bool = False,
                 hinges = exact_hinges(g, poses, hinges, parity)
             tree = best_tree(n, hinges, r)
             key = (tree.depth, sum(tree.depths))
-            if score is not None:
-                key = (score(g, poses, tree), *key)
             if best is None or key < best[0]:
                 best = (key, poses, tree, hinges)
         # the first two piles' reference panels usually suffice; the rest only if none connected
@@ -464,8 +512,21 @@ def _match(g: nx.Graph, paths, cells, n: int, exact: bool = False,
     # the chain-aware swaps keep a thin tree's hinges; an exact tree stays as grown
     if exact:
         return poses, tree
-    cost = turning_hinges(g, poses, hinges) if score is not None else None
-    return poses, chain_tree(n, hinges, tree, cost=cost)
+    return poses, _thin_tree(g, poses, hinges, tree, score)
+
+
+def _thin_tree(g: nx.Graph, poses, hinges, tree: Tree, score=None) -> Tree:
+    """The final thin tree from the usable ``hinges``: the chain-aware swaps of ``tree``
+    (fabkit.stacking.chaintree); with a plannability ``score`` ((graph, poses, tree) -> key),
+    of that tree and the one whose swaps avoid turning side folds first (the chaintree
+    ``cost``) the one with the lower (score, depth). Cost: one or two chain_tree runs and
+    two scores."""
+    n = g.number_of_nodes()
+    plain = chain_tree(n, hinges, tree)
+    if score is None:
+        return plain
+    avoid = chain_tree(n, hinges, tree, cost=turning_hinges(g, poses, hinges))
+    return min((plain, avoid), key=lambda t: (score(g, poses, t), t.depth, sum(t.depths)))
 
 
 def solve(
