@@ -142,7 +142,41 @@ NOTES = """What fails and why (measured while writing the exact solver, seed 0):
 - Tried and dropped: the exact accordion with side steps as a free walk over the pile grid
   (exact on small models at k >= 3 but its piles have holes and raised bottoms, which do not
   print); a reserved flat partner for the next wrong-parity gap (fewer successes); a ladder
-  whose stuck piles start floating segments fixed later by side folds (no run joined)."""
+  whose stuck piles start floating segments fixed later by side folds (no run joined).
+- **Session 6, odd facets: tried, nothing new exact, not landed** (seed runs, CPU seconds at load
+  3-8). (1) *Position fill*: the pile heights fixed first (levels 0 .. h_i - 1, summing to n, so
+  the piles stand on the bed whatever the tree), then a depth-first search placing one panel at
+  a time, hinged up, down or sideways on a placed one (pose by Eq. 1-5, the parity and side-fold
+  rules, a free hinge slot), served in the order: a panel whose neighbours are all placed or a
+  position whose neighbours are all filled, then the last panel's walk on (Warnsdorff, then the
+  position with the fewest empty neighbours), else a new branch; prunes: a region of unplaced
+  panels, or of empty positions, that no hinge can enter any more is lost. It stacks the small
+  models (donut-32 k=2 in 8 of 10 runs, panel-81 k=2 6/10, mountain-34 k=2 1/10) but nothing the
+  ladder refuses; best panels placed per run (2000-20 000 placements each): poly100 k=2..6 79-93
+  of 102 (150 runs at k=6: none), table-154 k=2/3 125/145 of 154, tower-462 k=3 416 of 462 (the
+  ladder this session: 0 of 30 runs at each of k=3..6), fish-852 k=6 527 of 852, the torus at
+  resolution 24 (1688 panels) k=6 791. Varied without gain: serving one-panel facets first, the
+  climb rule of the ladder, filling strictly bottom-up, branches from the lowest level, the hinge
+  slots ignored (identical runs: room for hinges is not what blocks), starts in the tower's
+  merlons. (2)
+  *CP-SAT* (ortools 9.15, one worker; cell, level and turn of each panel as integers, one table
+  constraint per hinge kind and direction, one parent per panel, depths against cycles): no
+  answer on a 42-panel polycube at k=4 in 30 deterministic seconds per parity (120-150 s wall),
+  where the fill finds one at once. (3) *What more than one pile still forces*: every level gap
+  of parity != r must be crossed by a flat 180-degree hinge (the tree is connected and side folds
+  keep the level), so a pile taller than 2 nu + 2 is impossible when nu is the most disjoint flat
+  pairs of the model (one voxel cube, nu = 0: k >= 3); no benchmark model is refused by it at k =
+  2..6. (4) *Tiny models*: Eden polycubes of 22-36 panels (6-14 odd facets), 16 fill runs each
+  (beam 6, 20 000 placements, both parities): solved at k=2 (piles 11-18 high) 0 of 16 models,
+  k=3 3 of 16, k=4 3 of 16, k=6 (4-6 high) 15 of 16. But poly100 gave none even at k = 8..34
+  (13 down to 3 levels; best 89 of 102, beam 6 and 20 000 placements at k = 20 and 34): the
+  search does not scale with n, so the tiny figures say that short piles are easier, not that
+  tall ones are impossible. An exact tree of a model with many one-panel facets is a stack of
+  short segments (each such panel ends one: on a level of parity r it may only hang up and
+  sideways, on the other only as a leaf on the panel below), every segment entered by a side
+  fold whose panel is forced by its neighbour's pose, so a search has to plan hundreds of such
+  entries at once; a construction that plans them (as the domino accordion plans its
+  junctions) is still missing."""
 
 
 def run(surface, k: int, exact: bool, checks: bool = True) -> dict:
