@@ -229,9 +229,15 @@ def write_solid_pictures(build, out: Path, opts: ExportOptions) -> dict:
         return out_meshes
 
     colours = [pile_rgb(int(asm.piles[b.panel])) for b in asm.bodies]
+    # the painter's order of the bodies: their panels' slab centres (panel frame: the slab is
+    # [0, s] x [0, s] x [0, t], kinematics.stacked_frame)
+    dims = asm.template.dimensions()
+    mid = np.array([dims.edge / 2, dims.edge / 2, dims.thickness / 2, 1.0])
+    own = np.array([b.panel for b in asm.bodies])
+    centres = tuple((asm.panel_frames(t)[own] @ mid)[:, :3] for t in (0.0, 1.0))
     with opts.progress.step("pictures"):
         paths = render_solids(meshes(asm.transforms()), meshes(asm.transforms(1.0)), out,
-                              colors=colours)
+                              colors=colours, centres=centres)
     return {Path(p).name: None for p in paths}
 
 

@@ -361,10 +361,24 @@ MAX_TRIANGLES = 60000
 """Above this many front-facing triangles, bodies are drawn as their bounding boxes."""
 
 
-def _solids_scene(meshes: Sequence, view: np.ndarray, colors: np.ndarray) -> tuple[Scene, str]:
+def _solids_scene(meshes: Sequence, view: np.ndarray, colors: np.ndarray,
+                  centres: np.ndarray | None = None) -> tuple[Scene, str]:
+    """The bodies' front-facing triangles, painted body by body (far bodies first, by the depth
+    of ``centres[i]``, default the body's bounding-box centre) and inside a body far triangles
+    first.
+
+    Why bodies first: the panels' faces are extruded 2D outlines whose triangles are long and
+    thin (a side wall is two 50 x 6 mm triangles, a face with digits and grooves a fan of
+    slivers), so the depth of one triangle's centroid says little about what hides what. Sorted
+    one by one, the hidden top face of a panel slivered through the side wall of the panel
+    above it (streaks of the next panel's colour across the piles' sides). Panels are compact
+    slabs kept apart (the gap between levels, the pile gap), so the depth of their slab centres
+    is the painter's order; a bounding box is a worse centre (the knuckles on one edge shift it
+    by about as much as one level moves it), hence ``centres``.
+    """
     scene = Scene(view)
     d = view[2]
-    tris, cols, nrms = [], [], []
+    tris, cols, nrms, depth = [], [], [], []
     total = 0
     for m in meshes:
         nf = m.face_normals
@@ -379,41 +393,51 @@ def _solids_scene(meshes: Sequence, view: np.ndarray, colors: np.ndarray) -> tup
         front = nf @ d > 0
         if not front.any():
             continue
-        tris.append(np.asarray(v)[np.asarray(f)[front]])
-        nrms.append(nf[front])
-        cols.append(np.tile(colors[i % len(colors)], (int(front.sum()), 1)))
+        v = np.asarray(v, dtype=float)
+        t = v[np.asarray(f)[front]]
+        order = np.argsort(t.mean(axis=1) @ d, kind="stable")
+        tris.append(t[order])
+        nrms.append(nf[front][order])
+        cols.append(np.tile(colors[i % len(colors)], (len(t), 1)))
+        c = (v.min(axis=0) + v.max(axis=0)) / 2 if centres is None else centres[i]
+        depth.append(np.full(len(t), float(np.asarray(c, dtype=float) @ d)))
     if not tris:
         return scene, ""
     pts = np.concatenate(tris)
     fc = shade(np.concatenate([np.concatenate(cols), np.ones((len(pts), 1))], axis=1),
                np.concatenate(nrms), view)
-    scene.add_polygons(pts, fc, fc, width=0.25)
+    # equal depth keys keep this order in Scene.draw (a stable sort): each body stays whole
+    scene.add_polygons(pts, fc, fc, width=0.25, depth=np.concatenate(depth))
     return scene, " (bounding boxes: too many triangles to draw)" if simplified else ""
 
 
 def render_solids(meshes_stacked: Sequence, meshes_folded: Sequence, out_dir: Path | str,
                   colors: Sequence | np.ndarray | None = None,
-                  name: str = "") -> list[Path]:
+                  name: str = "",
+                  centres: tuple[np.ndarray, np.ndarray] | None = None) -> list[Path]:
     """Write ``solids-stacked.png`` and ``solids-folded.png``: the printable bodies.
 
     ``meshes_*`` are lists of ``trimesh.Trimesh`` (one body each, same order in both states;
     an empty list skips that picture). ``colors`` is an optional (len, 3) RGB in 0..1 per body
-    (for example by pile), default one palette colour per body. Back faces are culled; above
+    (for example by pile), default one palette colour per body. ``centres``: optional (stacked,
+    folded) (len, 3) points that order the bodies far to near (the panels' slab centres; default
+    the bounding-box centres, see :func:`_solids_scene`). Back faces are culled; above
     :data:`MAX_TRIANGLES` visible triangles the bodies are drawn as bounding boxes so that
     2000 panels take a few seconds. Returns the paths written.
     """
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     written = []
-    for label, meshes, (az, el) in (("stacked", meshes_stacked, (-56.0, 24.0)),
-                                     ("folded", meshes_folded, (-58.0, 28.0))):
+    for j, (label, meshes, (az, el)) in enumerate((("stacked", meshes_stacked, (-56.0, 24.0)),
+                                                   ("folded", meshes_folded, (-58.0, 28.0)))):
         meshes = list(meshes)
         if not meshes:
             continue
         cols = (np.asarray(colors, dtype=float).reshape(-1, 3) if colors is not None
                 else palette(min(len(meshes), 10)))
         view = view_matrix(az, el)
-        scene, note = _solids_scene(meshes, view, cols)
+        scene, note = _solids_scene(meshes, view, cols,
+                                    None if centres is None else np.asarray(centres[j]))
         fig, axes = new_figure(9, 7.2)
         scene.draw(axes[0])
         state = "stacked state (as printed)" if label == "stacked" else "folded 3D state"
