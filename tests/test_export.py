@@ -182,3 +182,21 @@ def test_mesh_files_do_not_depend_on_the_workers(tmp_path, monkeypatch):
         run.write_meshes(job, out, run.ExportOptions(step=False, report=False, workers=workers))
         files[workers] = {p.name: p.read_bytes() for p in sorted(out.iterdir())}
     assert files[1] == files[2] and len(files[1]) == 4
+
+
+def test_solid_pictures_do_not_depend_on_the_workers(tmp_path, monkeypatch):
+    """write_solid_pictures draws the stacked and folded pictures in one process each: the
+    same PNG bytes as in one process."""
+    from fabkit.export import run
+
+    monkeypatch.setattr(run, "PARALLEL_BODIES", 1)
+    asm = build_assembly(strip_stacking(3, "side"), load_template("fdm-pla"))
+    files = {}
+    for workers in (1, 2):
+        out = tmp_path / f"w{workers}"
+        out.mkdir()
+        job = type("Job", (), {"assembly": asm})()
+        got = run.write_solid_pictures(job, out, run.ExportOptions(step=False, workers=workers))
+        assert sorted(got) == ["solids-folded.png", "solids-stacked.png"]
+        files[workers] = {p.name: p.read_bytes() for p in sorted(out.iterdir())}
+    assert files[1] == files[2] and len(files[1]) == 2

@@ -206,39 +206,46 @@ def _unit_normals(v: np.ndarray, t: np.ndarray) -> np.ndarray:
 
 
 def write_solid_pictures(build, out: Path, opts: ExportOptions) -> dict:
-    """solids-stacked.png and solids-folded.png (when ``opts.report``), coloured by pile."""
+    """solids-stacked.png and solids-folded.png (when ``opts.report``), coloured by pile; from
+    PARALLEL_BODIES bodies the two pictures are drawn in two forked processes (the same bytes)."""
     if not opts.report:
         return {}
+    from fabkit.parallel import default_workers, ordered_map
     from fabkit.piles import pile_rgb
-    from fabkit.report import render_solids
 
     asm = build.assembly
-    cache = _cache(asm)
-    keys = [b.part for b in asm.bodies]
-    normals: dict = {}
-
-    def meshes(transforms):
-        out_meshes = []
-        for key, m in zip(keys, transforms, strict=True):
-            v, tri = cache.get(key)
-            k = repr(key)
-            if k not in normals:
-                normals[k] = _unit_normals(v, tri)
-            r = m[:3, :3]
-            out_meshes.append(_Placed(v @ r.T + m[:3, 3], tri, normals[k] @ r.T))
-        return out_meshes
-
     colours = [pile_rgb(int(asm.piles[b.panel])) for b in asm.bodies]
-    # the painter's order of the bodies: their panels' slab centres (panel frame: the slab is
-    # [0, s] x [0, s] x [0, t], kinematics.stacked_frame)
+    workers = default_workers() if opts.workers is None else opts.workers
+    with opts.progress.step("pictures"):
+        got = ordered_map(_solid_picture, [0.0, 1.0],
+                          workers=workers if len(asm.bodies) >= PARALLEL_BODIES else 1,
+                          shared=(asm, out, colours), fork=True)
+    return {Path(p).name: None for paths in got for p in paths}
+
+
+def _solid_picture(shared, t: float) -> list:
+    """solids-stacked.png (``t`` 0) or solids-folded.png (``t`` 1): the bodies placed at
+    fraction t of the unfolding, in the painter's order of their panels' slab centres (the
+    panel frame's slab is [0, s] x [0, s] x [0, t], kinematics.stacked_frame)."""
+    from fabkit.report import render_solids
+
+    asm, out, colours = shared
+    cache = _cache(asm)
+    normals: dict = {}
+    placed = []
+    for b, m in zip(asm.bodies, asm.transforms(t), strict=True):
+        v, tri = cache.get(b.part)
+        k = repr(b.part)
+        if k not in normals:
+            normals[k] = _unit_normals(v, tri)
+        r = m[:3, :3]
+        placed.append(_Placed(v @ r.T + m[:3, 3], tri, normals[k] @ r.T))
     dims = asm.template.dimensions()
     mid = np.array([dims.edge / 2, dims.edge / 2, dims.thickness / 2, 1.0])
     own = np.array([b.panel for b in asm.bodies])
-    centres = tuple((asm.panel_frames(t)[own] @ mid)[:, :3] for t in (0.0, 1.0))
-    with opts.progress.step("pictures"):
-        paths = render_solids(meshes(asm.transforms()), meshes(asm.transforms(1.0)), out,
-                              colors=colours, centres=centres)
-    return {Path(p).name: None for p in paths}
+    centres = (asm.panel_frames(t)[own] @ mid)[:, :3]
+    stacked, folded = (placed, []) if t == 0.0 else ([], placed)
+    return render_solids(stacked, folded, out, colors=colours, centres=(centres, centres))
 
 
 def write_stacking_json(job, out: Path, _opts: ExportOptions) -> dict:
