@@ -67,6 +67,9 @@ def case(name: str, k: int, replay: bool, inexact: bool = False) -> dict:
     t0, c0 = time.perf_counter(), time.process_time()
     plan, res_u, record, rank, asm = plan_with_alternatives(asm, b._alternatives())
     row.update(seconds=time.perf_counter() - t0, cpu=time.process_time() - c0)
+    fc = record.get("forecast") or {}
+    row.update(load=fc.get("load"), stuck=fc.get("stuck"),
+               spent=record.get("spent_all", record.get("spent")))
     if plan is None:
         total = res_u.measured.get("hinges")
         blocked = res_u.measured.get("blocked")
@@ -101,18 +104,24 @@ def table(rows: list[dict], commit: str, load: str) -> str:
              "budget, the solver's next-best stackings when the first is blocked); replay: "
              "`checks/replay.py` on the plan in memory (2 mm steps, exact collisions per frame, "
              "the end against the folded state).", "",
-             "| case | stacking | panels | bodies | result | hinges opened | steps | frames "
-             "| plan s (CPU) | work | replay | replay s (CPU) | max step mm | note |",
-             "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
+             "Forecast: `fabkit.motion.plannability` of the stacking planned (the first one "
+             "when none plans): its swing load L (plans were found up to L = 11.24) and "
+             "stuck hinges. Work: the planning step's units, all stackings tried (at most "
+             "`unfolding.PLAN_WORK`).", "",
+             "| case | stacking | panels | bodies | forecast L (stuck) | result | hinges opened "
+             "| steps | frames | plan s (CPU) | work | replay | replay s (CPU) | max step mm "
+             "| note |",
+             "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
         def f(k, fmt="{}", r=r):
             v = r.get(k)
             return "" if v is None else fmt.format(v)
         kind = "inexact" if r["case"].endswith("inexact") else "exact"
-        lines.append(f"| {r['case']} | {kind} | {f('panels')} | {f('bodies')} | "
+        fc = "" if r.get("load") is None else f"{r['load']:.2f} ({r.get('stuck')})"
+        lines.append(f"| {r['case']} | {kind} | {f('panels')} | {f('bodies')} | {fc} | "
                      f"{r.get('status')} | {f('opened')} | "
                      f"{f('steps')} | {f('frames')} | {f('seconds', '{:.1f}')} "
-                     f"({f('cpu', '{:.1f}')}) | {f('work')} | {f('replay')} | "
+                     f"({f('cpu', '{:.1f}')}) | {f('spent')} | {f('replay')} | "
                      f"{f('replay_seconds', '{:.1f}')} ({f('replay_cpu', '{:.1f}')}) | "
                      f"{f('max_step')} | {r.get('first', '')} |")
     lines += ["", END]

@@ -16,7 +16,13 @@ import time
 from fabkit.checks.solids import CheckResult
 from fabkit.fabrication.assembly import Assembly
 from fabkit.motion.plan import Plan
-from fabkit.motion.planner import DEFAULT_BUDGET, MotionBlocked, plan_unfolding
+from fabkit.motion.plannability import LOAD_PLANNED, plannability
+from fabkit.motion.planner import (
+    DEFAULT_BUDGET,
+    ROOT_FIRST_BUDGET,
+    MotionBlocked,
+    plan_unfolding,
+)
 from fabkit.progress import SILENT, Progress
 
 PLAN_MAX_PANELS = 500
@@ -25,6 +31,21 @@ ALTERNATIVES_TRIED = 3
 """Next-best stackings planned when the first is blocked (issue 10.4)."""
 ALTERNATIVE_BUDGET = 60_000
 """Work budget of the planner for each of those (the first stacking has the full one)."""
+PLAN_WORK = 200_000
+"""Work units of the whole planning step: the first stacking's search and the next-best
+stackings' share it, so a blocked build spends at most this much (30-57 s of CPU at the
+3.5-7 thousand units per CPU second measured; issue 10's 60 s)."""
+UNLIKELY_BUDGET = 60_000
+"""Work budget of a stacking whose plannability forecast is far from any planned one (swing
+load at least UNLIKELY_LOAD): half root first, half top first; the planner has planned no
+such stacking (motion.plannability), so it is given enough to name the blocking hinges."""
+UNLIKELY_LOAD = 2 * LOAD_PLANNED
+"""Swing load from which a stacking is planned with UNLIKELY_BUDGET (22.5: the planned
+stackings measured 9.3-11.2, the stalled tall ones 24.6-118)."""
+UNLIKELY_WORK = 2 * UNLIKELY_BUDGET
+"""PLAN_WORK when the first stacking is such a one (about 35 s of CPU at most)."""
+MIN_ALTERNATIVE = 20_000
+"""An alternative is not started with less work than this left of PLAN_WORK."""
 
 
 def plan_for_build(asm: Assembly, progress: Progress = SILENT,
@@ -50,26 +71,40 @@ def plan_for_build(asm: Assembly, progress: Progress = SILENT,
                                             "limit_panels": PLAN_MAX_PANELS}, [note],
                           fails=False, seconds=time.perf_counter() - t0)
         return None, res, {"planned": False, "note": note}
+    forecast = plannability(asm.stacking).as_dict()
+    unlikely = forecast["load"] >= UNLIKELY_LOAD
+    if unlikely:
+        budget = min(budget, UNLIKELY_BUDGET)
     try:
-        plan = plan_unfolding(asm, budget=budget, progress=progress)
+        plan = plan_unfolding(asm, budget=budget, progress=progress,
+                              root_first=budget // 2 if unlikely else ROOT_FIRST_BUDGET)
     except MotionBlocked as exc:
         lines = [b.line() for b in exc.blockers]
         note = (f"no unfolding plan: {exc.total - exc.done} of {exc.total} hinges could not "
                 f"be opened within the work budget ({budget})")
+        why = (f"forecast (motion.plannability): swing load {forecast['load']:.1f}, plans "
+               f"were found up to {LOAD_PLANNED:g}; {forecast['interleaved']} interleaved "
+               "pile pieces" + (f"; searched with the reduced budget for loads from "
+                               f"{UNLIKELY_LOAD:.1f}" if unlikely else ""))
         res = CheckResult("unfold", False, {
             "planned": False, "hinges": exc.total, "opened": exc.done,
             "blocked": exc.total - exc.done, "work": exc.partial.stats.get("work"),
-            "budget": budget}, [note] + lines, seconds=time.perf_counter() - t0)
+            "spent": exc.partial.stats.get("spent"), "budget": budget,
+            "forecast_load": forecast["load"]}, [note] + lines + [why],
+            seconds=time.perf_counter() - t0)
         return None, res, {"planned": False, "note": note, "blocked": lines,
+                           "spent": exc.partial.stats.get("spent"), "forecast": forecast,
                            "seconds": {"plan": round(time.perf_counter() - t0, 3)}}
     t1 = time.perf_counter()
     with progress.step("unfold replay"):
         res = replay(folder_from_assembly(asm, plan))
-    res.measured.update(planner_work=plan.stats.get("work"), order=plan.stats.get("order"))
+    res.measured.update(planner_work=plan.stats.get("work"), order=plan.stats.get("order"),
+                        forecast_load=forecast["load"])
     res.seconds = time.perf_counter() - t0
     record = {"planned": True, "steps": len(plan.steps), "frames": plan.n_frames,
               "order": plan.stats.get("order"), "work": plan.stats.get("work"),
-              "budget": budget, "seconds": {"plan": round(t1 - t0, 3),
+              "spent": plan.stats.get("spent"), "budget": budget, "forecast": forecast,
+              "seconds": {"plan": round(t1 - t0, 3),
                                             "replay": round(time.perf_counter() - t1, 3)}}
     return plan, res, record
 
@@ -97,35 +132,46 @@ def replay_for_check(d, progress: Progress = SILENT) -> CheckResult:
 
 
 def plan_with_alternatives(asm: Assembly, alternatives, progress: Progress = SILENT,
-                           budget: int = DEFAULT_BUDGET):
+                           budget: int = DEFAULT_BUDGET, total: int = PLAN_WORK):
     """:func:`plan_for_build` of ``asm``; when it is blocked, of the solver's next-best
     stackings in rank order (at most :data:`ALTERNATIVES_TRIED`, each with
-    :data:`ALTERNATIVE_BUDGET` work units), the first that plans winning.
+    :data:`ALTERNATIVE_BUDGET` work units and all together no more than ``total`` with the
+    first's, :data:`UNLIKELY_WORK` when the first's forecast is unlikely; none is started
+    with less than :data:`MIN_ALTERNATIVE` left), the first that plans winning. A stacking
+    whose forecast swing load is at least :data:`UNLIKELY_LOAD` is searched with
+    :data:`UNLIKELY_BUDGET` at most.
 
     ``alternatives``: (rank, make) pairs, ``make()`` the rank's assembly or None when it
     does not fold cleanly (not counted as tried). Returns (plan or None, "unfold" result,
     run.json "motion" record, the rank planned (None: the first), its assembly). When none
     plans, the result is the first stacking's, naming its blocking hinges, and the record
-    lists what each alternative reached. Cost: up to ``budget`` + 3 x 60 000 work units."""
-    plan, res, record = plan_for_build(asm, progress, budget)
+    lists what each alternative reached. Cost: at most ``total`` work units (PLAN_WORK)."""
+    plan, res, record = plan_for_build(asm, progress, min(budget, total))
     if plan is not None or not record.get("blocked"):
         return plan, res, record, None, asm
+    if record["forecast"]["load"] >= UNLIKELY_LOAD:
+        total = min(total, UNLIKELY_WORK)
+    spent = int(record.get("spent") or budget)
     tried = []
     for rank, make in alternatives:
-        if len(tried) >= ALTERNATIVES_TRIED:
+        left = min(ALTERNATIVE_BUDGET, total - spent)
+        if len(tried) >= ALTERNATIVES_TRIED or left < MIN_ALTERNATIVE:
             break
         alt = make()
         if alt is None:
             continue
-        p2, r2, rec2 = plan_for_build(alt, progress, ALTERNATIVE_BUDGET)
+        p2, r2, rec2 = plan_for_build(alt, progress, left)
+        spent += int(rec2.get("spent") or left)
         tried.append({"stacking_rank": rank, "planned": p2 is not None,
                       "blocked": len(rec2.get("blocked") or [])})
         if p2 is not None:
             rec2["first_blocked"] = record["blocked"]
+            rec2["spent_all"] = spent
             rec2["alternatives_tried"] = tried
             r2.measured["stacking_rank"] = rank
             return p2, r2, rec2, rank, alt
     record["alternatives_tried"] = tried
+    record["spent_all"] = spent
     if tried:
         res.worst.append(f"the next {len(tried)} stackings of the solver do not plan either "
                          f"(ranks {', '.join(str(t['stacking_rank']) for t in tried)})")

@@ -259,6 +259,50 @@ def test_a_blocked_stacking_falls_back_to_the_next_that_plans(built, monkeypatch
     assert record["alternatives_tried"][0]["planned"] is False
 
 
+def test_the_planning_step_keeps_to_its_total_work(built):
+    """A blocked first stacking that leaves less than MIN_ALTERNATIVE of the total: no
+    next-best stacking is made or planned, and the refusal names the blocking hinges, the
+    work spent and the forecast (negative); with that much left, the next one is planned."""
+    import fabkit.unfolding as uf
+
+    asm, _, _ = built
+    made = []
+
+    def alts():
+        yield 2, (lambda: made.append(2) or asm)
+
+    _, _, first = uf.plan_for_build(_blocked_accordion(), budget=20_000)
+    spent = first["spent"]
+    assert 0 < spent <= 20_000 and first["forecast"]["turning"] == 2
+    plan, res, record, rank, got = uf.plan_with_alternatives(
+        _blocked_accordion(), alts(), budget=20_000, total=spent + uf.MIN_ALTERNATIVE - 1)
+    assert plan is None and rank is None and made == []
+    assert record["alternatives_tried"] == [] and record["spent_all"] == spent
+    assert any("panel-0009" in w for w in res.worst)
+    assert res.worst[-1].startswith("forecast (motion.plannability): swing load")
+    # with room for one more, the same call plans the next stacking
+    plan, res, record, rank, got = uf.plan_with_alternatives(
+        _blocked_accordion(), alts(), budget=20_000, total=spent + uf.MIN_ALTERNATIVE)
+    assert plan is not None and rank == 2 and made == [2]
+    assert record["spent_all"] <= spent + uf.MIN_ALTERNATIVE
+
+
+def test_a_stacking_forecast_unlikely_gets_the_reduced_budget(monkeypatch):
+    """A forecast swing load from UNLIKELY_LOAD on (here every load, the threshold set to 0):
+    the search has UNLIKELY_BUDGET and the refusal says so; the planning step's total is
+    UNLIKELY_WORK."""
+    import fabkit.unfolding as uf
+
+    monkeypatch.setattr(uf, "UNLIKELY_LOAD", 0.0)
+    monkeypatch.setattr(uf, "UNLIKELY_BUDGET", 5_000)
+    plan, res, record = uf.plan_for_build(_blocked_accordion(), budget=20_000)
+    assert plan is None and res.measured["budget"] == 5_000 and record["spent"] <= 5_000
+    assert "reduced budget" in res.worst[-1]
+    monkeypatch.setattr(uf, "UNLIKELY_LOAD", 1e9)
+    plan, res, record = uf.plan_for_build(_blocked_accordion(), budget=20_000)
+    assert res.measured["budget"] == 20_000 and "reduced" not in res.worst[-1]
+
+
 def test_large_models_skip_the_planner_with_a_note(built, monkeypatch):
     import fabkit.unfolding as bs
 
@@ -394,3 +438,4 @@ def test_the_planner_tries_root_first_then_top_first():
     bases = [n.split(",")[0] for n in names]
     assert names[0] == "root first" and "top first" in bases
     assert bases == sorted(bases)  # every root-first try before the top-first ones
+

@@ -91,13 +91,16 @@ PLAN_VOLUME = 0.9
 """mm^3: an intersection above this is a collision for the planner (the replay fails > 1)."""
 WAYPOINT = math.pi / 4
 """Parking angles are multiples of 45 degrees."""
-DEFAULT_BUDGET = 250_000
-"""Work units (frame tests + booleans) for the whole search, both orders and restarts
-included: 45-70 s of CPU at 100-154 panels when no plan is found (a unit is one frame's broad
-phase or one manifold3d boolean, 0.2-0.5 ms); the models that plan use a fraction of it."""
-ROOT_FIRST_BUDGET = 150_000
+DEFAULT_BUDGET = 150_000
+"""Work units (frame tests + booleans) for the whole search of one stacking, both orders and
+restarts included: 20-40 s of CPU when no plan is found (a unit is one frame's broad phase or
+one manifold3d boolean; measured 3.5-7 thousand units per CPU second, the fewer the more
+bodies). It was 250 000; fabkit.unfolding gives less to a stacking its plannability forecast
+rates far from plannable, and bounds the whole planning step (PLAN_WORK)."""
+ROOT_FIRST_BUDGET = 120_000
 """Of the budget, the root-first order and its restarts may use this much; top first (and
-its restarts) has the rest."""
+its restarts) has the rest. donut-32 k=2 needs 110 024 (its first root-first search stalls
+after 93 722 units, the restart with the 3 hinges that blocked in front plans it)."""
 RESTARTS = 3
 """Searches after the first, each with the hinges that blocked before moved to the front."""
 MAX_REPAIRS = 2
@@ -481,12 +484,13 @@ def _commit(s: _Search, h: int, angles: list[float]) -> None:
 
 
 def plan_unfolding(asm: Assembly, budget: int = DEFAULT_BUDGET,
-                   progress: Progress = SILENT) -> Plan:
+                   progress: Progress = SILENT, root_first: int = ROOT_FIRST_BUDGET) -> Plan:
     """A collision-free unfolding of ``asm`` from the stacked state to the 3D state.
 
     Returns a :class:`Plan` (frames in degrees, steps in words). Raises
     :class:`MotionBlocked` with the blocking hinges (of the attempt that opened the most)
-    when no order finds one within ``budget`` work units in all. Cost: about (frames x
+    when no order finds one within ``budget`` work units in all (``root_first`` of them at
+    most for the root-first order and its restarts). Cost: about (frames x
     candidate pairs) booleans, each 0.1-1 ms; the congruence cache removes repeated
     configurations.
     """
@@ -500,7 +504,7 @@ def plan_unfolding(asm: Assembly, budget: int = DEFAULT_BUDGET,
     top = sorted(bfs, key=lambda h: (-level[int(scene.tree.child[h])], rank[h]))
     # root first, restarted with the hinges that blocked it in front (up to RESTARTS times),
     # within ROOT_FIRST_BUDGET; then top first, restarted the same way, in what is left
-    for base, order0, cap in (("root first", bfs, min(budget, ROOT_FIRST_BUDGET)),
+    for base, order0, cap in (("root first", bfs, min(budget, root_first)),
                               ("top first", top, budget)):
         promoted: list[int] = []
         for _ in range(RESTARTS + 1):
@@ -521,8 +525,8 @@ def plan_unfolding(asm: Assembly, budget: int = DEFAULT_BUDGET,
                           "open": len(scene.final) - len(info["pending"])})
             if not info["pending"]:
                 plan = _to_plan(scene, s)
-                plan.stats.update({"order": name, "work": s.work, "tried": tried,
-                                   "booleans": scene.narrow.booleans})
+                plan.stats.update({"order": name, "work": s.work, "spent": spent,
+                                   "tried": tried, "booleans": scene.narrow.booleans})
                 return plan
             if best is None or len(info["pending"]) < len(best[1]["pending"]):
                 best = (s, info)
@@ -533,7 +537,7 @@ def plan_unfolding(asm: Assembly, budget: int = DEFAULT_BUDGET,
     s, info = best[0], best[1]
     blockers = [_blocker(scene, s, h, info["blocked"].get(h)) for h in info["pending"]]
     plan = _to_plan(scene, s)
-    plan.stats.update({"order": None, "work": s.work, "tried": tried})
+    plan.stats.update({"order": None, "work": s.work, "spent": spent, "tried": tried})
     raise MotionBlocked(blockers, len(scene.final) - len(info["pending"]), len(scene.final),
                         plan)
 
