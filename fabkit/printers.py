@@ -790,10 +790,19 @@ class Plate:
     origin: tuple[float, float]
     size: tuple[float, float, float]
 
-    def to_dict(self) -> dict:
-        return {"plate": self.number, "what": self.what, "bodies": len(self.bodies),
-                "bed_origin_mm": [round(v, 3) for v in self.origin],
-                "bed_mm": [round(v, 3) for v in self.size]}
+    def files(self) -> tuple[str, str]:
+        """Its own print files (export.run.write_plates), written when a build has more than
+        one plate: ``plate-N.3mf``, ``plate-N.stl``."""
+        return f"plate-{self.number}.3mf", f"plate-{self.number}.stl"
+
+    def to_dict(self, files: bool = False) -> dict:
+        """For run.json's "plate_list"; ``files``: name its own files (several plates)."""
+        out = {"plate": self.number, "what": self.what, "bodies": len(self.bodies),
+               "bed_origin_mm": [round(v, 3) for v in self.origin],
+               "bed_mm": [round(v, 3) for v in self.size]}
+        if files:
+            out["files"] = list(self.files())
+        return out
 
 
 def body_boxes(asm, bodies: list, transforms) -> np.ndarray:
@@ -960,7 +969,7 @@ def scale_figures(asm, bed: Bed | None, plates: list[Plate] | None = None) -> di
         out.update(bed_mm=[bed.width, bed.depth, bed.height], printer=bed.printer, fits=ok,
                    clips_fit_beside=beside, plates=count)
     if plates:
-        out["plate_list"] = [p.to_dict() for p in plates]
+        out["plate_list"] = [p.to_dict(files=len(plates) > 1) for p in plates]
     return out
 
 

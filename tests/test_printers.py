@@ -536,3 +536,44 @@ def test_centred_choice_reads_only_fabkit_errors_as_no_stacking(monkeypatch):
         centred_choice(r, tpl, over, none)
     with pytest.raises(ValueError, match="a bug"):
         centred_choice(r, tpl, over, bug)
+
+
+def test_a_build_on_several_plates_writes_each_plate_as_its_own_files(tmp_path):
+    """A bed that holds the stack but not its clips: plate-N.3mf / plate-N.stl per plate, each
+    the plate's bodies by name (as run.json's plate_list says) in its own bed's coordinates,
+    inside the bed less the margin; together every printed body once. One plate: no plate
+    files (stacked.3mf with closures.3mf is that plate)."""
+    import numpy as np
+
+    import fabkit.pipeline as P
+    from fabkit.export.meshes import read_3mf_bodies
+
+    r = P.stack(P.load("l-14"), 2, workers=1)
+    sx, sy, sz = scale_figures(P.build(r, "fdm-pla").assembly, None)["stack_size_mm"]
+    bed = Bed(sx + 2 * MARGIN_MM + 1, sy + 2 * MARGIN_MM + 1, sz + 1)
+    b = P.build(r, "fdm-pla", bed=bed)
+    out = tmp_path / "run"
+    b.check(motion=False)
+    files = b.export(out, step=False, report=False)
+    assert len(b.plates) >= 2
+    run = json.loads((out / "run.json").read_text())
+    listed = run["scale"]["plate_list"]
+    seen = []
+    for p, rec in zip(b.plates, listed, strict=True):
+        f3, fs = p.files()
+        assert rec["files"] == [f3, fs] and f3 in files and fs in files and f3 in run["files"]
+        got = read_3mf_bodies(out / f3)
+        assert sorted(got) == sorted(p.bodies)
+        pts = np.concatenate([v for v, _ in got.values()])
+        assert pts.min(axis=0)[:2].min() >= MARGIN_MM - 1e-6 and pts.min(axis=0)[2] >= -1e-6
+        assert pts.max(axis=0)[0] <= bed.width - MARGIN_MM + 1e-6
+        assert pts.max(axis=0)[1] <= bed.depth - MARGIN_MM + 1e-6
+        assert pts.max(axis=0)[2] <= bed.height + 1e-6
+        assert (out / fs).stat().st_size == 84 + 50 * sum(len(t) for _, t in got.values())
+        seen += list(got)
+    assert sorted(seen) == sorted(x.name for x in b.assembly.printed()[0])
+    one = P.build(r, "fdm-pla", bed=PRINTERS["prusa-mini"].bed())
+    assert len(one.plates) == 1
+    one.check(motion=False)
+    assert not [f for f in one.export(tmp_path / "one", step=False, report=False)
+                if f.startswith("plate-")]

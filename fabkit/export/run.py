@@ -124,6 +124,38 @@ def write_closures(build, out: Path, _opts: ExportOptions) -> dict:
                                       object_name="closures")}
 
 
+def write_plates(build, out: Path, _opts: ExportOptions) -> dict:
+    """plate-N.3mf and plate-N.stl for every plate of a build for a bed that prints on more
+    than one plate (printers.lay_out_plates): each one print job, the plate's bodies (the
+    stack's, the clips') as one object whose parts carry their names, in that plate's own bed
+    coordinates (its corner at x = y = 0, the bed at z = 0), so that a slicer takes each file
+    as it is. One plate: stacked.3mf with closures.3mf is that plate, and no plate file is
+    written. {file: triangles or parts}. Cost: one mesh write per plate body."""
+    plates = getattr(build, "plates", None) or []
+    if len(plates) < 2:
+        return {}
+    from fabkit.export.meshes import write_3mf, write_stl
+
+    asm = build.assembly
+    bodies, tr = asm.printed()
+    index = {b.name: i for i, b in enumerate(bodies)}
+    pile = [int(asm.piles[b.panel]) for b in bodies]  # a clip: its panel a's pile
+    cache = _cache(asm)
+    written: dict = {}
+    for p in plates:
+        ix = [index[name] for name in p.bodies]
+        move = np.eye(4)
+        move[0, 3], move[1, 3] = -p.origin[0], -p.origin[1]
+        at = move @ tr[ix]
+        keys = [bodies[i].part for i in ix]
+        names = [bodies[i].name for i in ix]
+        f3, fs = p.files()
+        written[fs] = write_stl(out / fs, keys, at, cache)
+        written[f3] = write_3mf(out / f3, names, keys, at, cache,
+                                [pile_hex(pile[i]) for i in ix], object_name=f"plate-{p.number}")
+    return written
+
+
 def write_bom_csv(build, out: Path, _opts: ExportOptions) -> dict:
     """bom.csv, one row per body; {file: rows}."""
     from fabkit.export.bom import write_bom
@@ -290,11 +322,10 @@ def write_report_html(job, out: Path, opts: ExportOptions) -> dict:
     return {"report.html": None}
 
 
-BUILD_WRITERS: list[Writer] = [write_meshes, write_closures, write_bom_csv, write_template_json,
-                               write_step_files, write_unfold_json, write_checks_json,
-                               write_solid_pictures,
-                               write_stacking_json, write_stack_pictures, write_run_json,
-                               write_report_html]
+BUILD_WRITERS: list[Writer] = [write_meshes, write_closures, write_plates, write_bom_csv,
+                               write_template_json, write_step_files, write_unfold_json,
+                               write_checks_json, write_solid_pictures, write_stacking_json,
+                               write_stack_pictures, write_run_json, write_report_html]
 """The files of a build folder, in the order written (run.json and report.html last: they
 list and show the others)."""
 
