@@ -30,6 +30,7 @@ import json
 import math
 import os
 import platform
+import resource
 import subprocess
 import sys
 import tempfile
@@ -87,11 +88,15 @@ def run_case(name: str, source: str, target: list[str], work: Path, motion: bool
     if not step:
         cmd.append("--no-step")
     load0 = _load()
+    c0 = resource.getrusage(resource.RUSAGE_CHILDREN)
     t0 = time.perf_counter()
     r = subprocess.run(cmd, capture_output=True, text=True)
     wall = time.perf_counter() - t0
+    c1 = resource.getrusage(resource.RUSAGE_CHILDREN)
+    cpu = (c1.ru_utime - c0.ru_utime) + (c1.ru_stime - c0.ru_stime)  # the build and workers
     rec = {"case": name, "input": source if "/" not in source else Path(source).stem,
-           "target": " ".join(target), "wall": wall, "exit": r.returncode, "goal": goal,
+           "target": " ".join(target), "wall": wall, "cpu": cpu, "exit": r.returncode,
+           "goal": goal,
            "load": (load0, _load()),
            "error": (r.stderr.strip().splitlines() or [""])[-1][:400]}
     if not (out / "run.json").is_file():
@@ -143,14 +148,15 @@ def render(recs: list[dict], argv: list[str], motion: bool, step: bool) -> str:
         "machine the same command takes longer but gives the same bytes.",
         "",
         "| case | input | panels | options | exit | piles (grid) | panel mm | stack mm | "
-        "fits | plates (clips) | checks | wall s | load |",
+        "fits | plates (clips) | checks | wall s / CPU s | load |",
         "|---|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for r in recs:
         load = f"{r['load'][0]:.1f}-{r['load'][1]:.1f}"
         goal = r.get("goal")
         met = "" if goal is None else "met" if r["wall"] < goal and r["exit"] == 0 else "NOT met"
-        wall = f"{r['wall']:.1f}" + ("" if goal is None else f" (target < {goal:g}: {met})")
+        wall = (f"{r['wall']:.1f}" + ("" if goal is None else f" (target < {goal:g}: {met})")
+                + (f" / {r['cpu']:.0f}" if r.get("cpu") is not None else ""))
         if "status" not in r:
             lines.append(f"| {r['case']} | {r['input']} | - | `{r['target']}` | {r['exit']}: "
                          f"{r['error'].replace('|', '/')} | | | | | | | {wall} | {load} |")

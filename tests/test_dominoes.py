@@ -113,3 +113,39 @@ def test_tampered_stacking_is_not_exact(box40):
                    stacked=st.stacked, metrics={})
     assert not exactness(bad, g).exact or verify(bad)
     assert verify(bad)  # the fold no longer matches the stacked levels (rule 5)
+
+
+def test_pile_height_lists_are_capped_and_cut_where_they_cannot_sum():
+    """_heights: the same lists as the plain depth-first enumeration, cut to HEIGHT_LISTS;
+    in many piles (table-1964 in 43: over 10^8 lists, a build for a 210 mm bed that never
+    returned) it answers at once."""
+    from fabkit.stacking import dominoes as D
+
+    def plain(n, k, h_max, parity):
+        lo = max(1, h_max - 2 * D.SLACK)
+        opts = [h for h in range(lo, h_max + 1) if h % 2 == parity]
+        out = []
+
+        def rec(prefix, left):
+            if len(prefix) == k // 2:
+                if (k % 2 == 1 and 1 <= left <= h_max) or (k % 2 == 0 and left == 0):
+                    out.append([h for x in prefix for h in (x, x)] + ([left] if k % 2 else []))
+                return
+            for h in opts:
+                if 2 * h <= left:
+                    rec(prefix + [h], left - 2 * h)
+
+        rec([], n)
+        return out
+
+    for n in (14, 32, 34, 154, 462, 822, 1964):
+        for k in range(1, 11):
+            for parity in (0, 1):
+                h_max = -(-n // k) + 1
+                got = D._heights(n, k, h_max, parity)
+                assert got == plain(n, k, h_max, parity)[:D.HEIGHT_LISTS]
+                assert all(sum(hs) == n and len(hs) == k for hs in got)
+    for k in (37, 38, 43, 52, 64):  # uncut, these took hours
+        for parity in (0, 1):
+            got = D._heights(1964, k, -(-1964 // k) + 1, parity)
+            assert len(got) <= D.HEIGHT_LISTS and all(sum(hs) == 1964 for hs in got)

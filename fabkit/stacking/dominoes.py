@@ -414,16 +414,33 @@ def _solve(p: Pose, o: int, f: int) -> tuple[int, int]:
     return (0, (o - p.o) % 4) if f == p.f else (1, (o + p.o) % 4)
 
 
+HEIGHT_LISTS = 16
+"""At most this many pile-height lists per parity (:func:`_heights`): their number grows
+exponentially with the pairs (table-1964 in 43 piles: over 10^8), and each is tried at every
+cut of the cycle. Up to 6 piles there are at most 3."""
+
+
 def _heights(n: int, k: int, h_max: int, parity: int) -> list[list[int]]:
     """Pile heights of a snake: equal pairs (piles 2j, 2j + 1) of the given parity between
-    h_max - 2 SLACK and h_max, the last pile alone when k is odd, summing to n."""
+    h_max - 2 SLACK and h_max, the last pile alone when k is odd, summing to n; the first
+    :data:`HEIGHT_LISTS` in depth-first order (branches that can no longer sum to n are cut:
+    cost O(HEIGHT_LISTS * k * SLACK))."""
     pairs = k // 2
     lo = max(1, h_max - 2 * SLACK)
     opts = [h for h in range(lo, h_max + 1) if h % 2 == parity]
     out: list[list[int]] = []
+    if not opts:
+        return out
+    last_lo, last_hi = (1, h_max) if k % 2 == 1 else (0, 0)
 
     def rec(prefix: list[int], left: int) -> None:
-        if len(prefix) == pairs:
+        if len(out) >= HEIGHT_LISTS:
+            return
+        rest = pairs - len(prefix)
+        if not 2 * rest * opts[0] + last_lo <= left <= 2 * rest * opts[-1] + last_hi or (
+                k % 2 == 0 and (left - 2 * rest * opts[0]) % 4):
+            return  # cannot sum to n any more (pairs add 2 h, h of one parity: steps of 4)
+        if rest == 0:
             if k % 2 == 1 and 1 <= left <= h_max:
                 out.append([h for x in prefix for h in (x, x)] + [left])
             elif k % 2 == 0 and left == 0:
