@@ -32,6 +32,12 @@ ALL_DIHEDRALS = (0, 90, -90)
 MAX_AUTO_PILES = 64
 """Largest pile count the automatic choice tries (the solver's range, issue 12.1)."""
 
+ONE_PLATE_SHRINK = 0.8
+"""How much smaller than the largest panel edge that fits the bed the automatic choice makes
+the panels (the printed shape) so that the stack and its clips print as one plate, one print
+job instead of two or more: down to this fraction of it (the 822-panel ball on a 256 mm bed:
+37.5 mm panels take 2 plates, a smaller edge one)."""
+
 
 @dataclass(frozen=True)
 class Bed:
@@ -431,9 +437,10 @@ def choose_fit(n: int, tpl_name: str, overrides: list[str], bed: Bed,
     preference: the largest panel edge first -- the template's (or the fixed one), else the
     largest that fits over all pile counts, not below the template's smallest with every
     hinge on its half edge (smallest_edge(half=True); --panel may go lower, centred) -- and
-    at that edge one plate for everything before fewer piles: the clips never make the
-    panels smaller; when they do not fit beside the stack they print on plates of their own
-    (:func:`lay_out_plates`).
+    at that edge one plate for everything before fewer piles; when no pile count gives one
+    plate there, the largest panel edge down to :data:`ONE_PLATE_SHRINK` of it (and not
+    below the half-edge minimum) at which one does (not with a fixed edge); else the clips
+    print on plates of their own (:func:`lay_out_plates`).
     Raises InputError saying what would fit (the smallest bed for the smallest panel, or how
     many plates) when nothing does.
     Cost: O(max_piles^2) size formulas and about 12 template validations.
@@ -481,10 +488,41 @@ def choose_fit(n: int, tpl_name: str, overrides: list[str], bed: Bed,
                     alone = (k, g, levels, size, ok)
                 continue
             return fewest(k, g, levels, size, ok)
+    least: list[float] = []
+
+    def half_edge() -> float:  # not below the half-edge layout: a centred one may meet its
+        if not least:           # neighbour pile's hinges
+            least.append(smallest_edge(tpl_name, overrides, dg, half=True))
+        return least[0]
+
+    def one_plate(top: float) -> FitChoice | None:
+        # the largest panel below ``top`` (0.5 mm steps, not below ONE_PLATE_SHRINK * top or
+        # the half-edge minimum) at which some pile count prints stack and clips on one plate
+        if fixed or clips <= 0 or not base.closures:
+            return None
+        s = math.floor(top * 2 - 1e-6) / 2
+        low = max(half_edge(), ONE_PLATE_SHRINK * top)
+        while s >= low - 1e-9:
+            tpl = with_edge(tpl_name, overrides, s)
+            for k in counts:
+                levels = predicted_levels(n, k) + extra_levels
+                if stack_size(tpl, (1, 1), levels)[2] > bed.height + 1e-9:
+                    continue
+                for g in grids_for(k)[:3]:
+                    size = stack_size(tpl, g, levels)
+                    if fits(size, bed) and beside(tpl, size):
+                        return FitChoice(
+                            k, g, s, levels, size,
+                            f"{k} pile{'s' * (k != 1)} on a {g[0]}x{g[1]} grid with {s:g} mm "
+                            f"panels: the largest panel at which the stack and its {clips} "
+                            f"clips print as one plate of {bed.text()} (at {top:g} mm the "
+                            "clips would need plates of their own)", True)
+            s -= 0.5
+        return None
+
     if alone is not None:
-        return fewest(*alone)
-    # not below the half-edge layout: a centred one may meet its neighbour pile's hinges
-    s_min = smallest_edge(tpl_name, overrides, dg, half=True)
+        return one_plate(first.edge) or fewest(*alone)
+    s_min = half_edge()
     if not fixed:
         best = None
         smallest = with_edge(tpl_name, overrides, s_min)
@@ -503,6 +541,9 @@ def choose_fit(n: int, tpl_name: str, overrides: list[str], bed: Bed,
                     best = (s, k, g, levels, ok)
         if best is not None:
             s, k, g, levels, ok = best
+            got = one_plate(s) if ok is False else None
+            if got is not None:
+                return got
             tpl = with_edge(tpl_name, overrides, s)
             return FitChoice(k, g, s, levels, stack_size(tpl, g, levels),
                              f"{k} pile{'s' * (k != 1)} on a {g[0]}x{g[1]} grid with "

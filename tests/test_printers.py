@@ -577,3 +577,22 @@ def test_a_build_on_several_plates_writes_each_plate_as_its_own_files(tmp_path):
     one.check(motion=False)
     assert not [f for f in one.export(tmp_path / "one", step=False, report=False)
                 if f.startswith("plate-")]
+
+
+def test_a_slightly_smaller_panel_is_chosen_when_it_prints_everything_as_one_plate():
+    """No room beside the 50 mm stack for its clips, but at a smaller edge (within
+    ONE_PLATE_SHRINK) stack and clips fit one plate: the fit takes the largest such edge and
+    says why; with the edge fixed (--panel) it keeps it and the clips take a plate of their
+    own."""
+    from fabkit.printers import ONE_PLATE_SHRINK, cut_edges
+
+    sx, sy, sz = stack_size(load_template("fdm-pla"), (2, 1), 8)  # l-14 in 2 piles
+    bed = Bed(sx + 2 * MARGIN_MM + 1, sy + 2 * MARGIN_MM + 15, sz + 1)
+    clips = cut_edges(load_surface("l-14"))[0]
+    at50 = choose_fit(14, "fdm-pla", [], bed, piles=2, edge=50, clips=clips)
+    assert (at50.edge, at50.clips_beside) == (50, False)
+    got = choose_fit(14, "fdm-pla", [], bed, piles=2, clips=clips)
+    assert got.clips_beside is True and ONE_PLATE_SHRINK * 50 <= got.edge < 50
+    assert "print as one plate" in got.reason and "at 50 mm the clips would need" in got.reason
+    bigger = choose_fit(14, "fdm-pla", [], bed, piles=2, edge=got.edge + 0.5, clips=clips)
+    assert bigger.clips_beside is False  # the largest edge that gives one plate
