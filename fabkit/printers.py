@@ -895,11 +895,12 @@ def lay_out_plates(asm, bed: Bed, margin: float = MARGIN_MM) -> list[Plate]:
     beside it) and as many towers of clips (:func:`clip_towers`: clips of one kind standing
     on each other the template's gap apart) as :func:`pack_columns` lays beside it
     (:func:`free_regions`, :data:`BED_SPACING_MM` apart, widest first). The towers are as tall
-    as the stack (the clips then add no layer to the print) when that puts every clip on
-    plate 1, else as tall as the bed; the towers left over fill plates of their own, laid in
-    the files' coordinates one bed beyond the other along +x (:data:`PLATE_GAP_MM` apart).
-    A stack too large for the bed still gets plate 1 (the plates check then fails on it).
-    Returns the plates; deterministic. Cost: O(bodies + clips)."""
+    as the stack (the clips then add no layer to the print; never taller than the bed) when
+    that puts every clip on plate 1, else as tall as the bed; the towers left over fill
+    plates of their own, laid in the files' coordinates one bed beyond the other along +x
+    (:data:`PLATE_GAP_MM` apart). A stack too large for the bed still gets plate 1 (the
+    plates check then fails on it). Returns the plates; deterministic. Cost: O(bodies +
+    clips)."""
     import numpy as np
 
     sp = BED_SPACING_MM
@@ -923,7 +924,7 @@ def lay_out_plates(asm, bed: Bed, margin: float = MARGIN_MM) -> list[Plate]:
                 best = (w, d, placed)
         return towers, best
 
-    towers, best = plan(sz)
+    towers, best = plan(min(sz, bed.height))
     if clips and best is not None and len(best[2]) < len(towers):
         towers, best = plan(bed.height)  # taller towers: fewer plates
     if best is None:  # the stack does not fit: it still is plate 1, as the bed has it

@@ -596,3 +596,16 @@ def test_a_slightly_smaller_panel_is_chosen_when_it_prints_everything_as_one_pla
     assert "print as one plate" in got.reason and "at 50 mm the clips would need" in got.reason
     bigger = choose_fit(14, "fdm-pla", [], bed, piles=2, edge=got.edge + 0.5, clips=clips)
     assert bigger.clips_beside is False  # the largest edge that gives one plate
+
+
+def test_towers_are_never_taller_than_the_bed():
+    """A stack taller than the bed (the plates check fails on it) still gets clip towers the
+    bed can print: at most the bed's height."""
+    from fabkit.printers import body_boxes, lay_out_plates
+
+    asm = _l14_build().assembly
+    bed = Bed(400, 400, 25)  # the 52 mm stack is too tall for it
+    lay_out_plates(asm, bed)
+    boxes = body_boxes(asm, asm.closure_bodies(), [c.bed for c in asm.closures])
+    assert boxes[:, 1, 2].max() <= 25 + 1e-6 and boxes[:, 0, 2].min() >= -1e-6
+    assert boxes[:, 1, 2].max() > 20  # two clips a tower
