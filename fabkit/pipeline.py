@@ -60,19 +60,32 @@ STACKINGS_TRIED = 4
 
 # --- load ------------------------------------------------------------------------------------
 def load(source: str | Path, pitch: float | None = None,
-         resolution: int | None = None) -> QuadSurface:
+         resolution: int | None = None, subdivide: int = 1) -> QuadSurface:
     """The validated surface of a built-in model name or an input file.
 
     ``pitch`` (mm per panel edge) or ``resolution`` (panels along the longest side) voxelize
-    a triangle mesh. The surface remembers how it was read (``surface.origin``), so that a
-    run's command line can be rerun. Raises InputError (one line) for bad input.
-    Cost: reading plus O(F) validation (see ``fabkit.surface.readers.load_surface``).
+    a triangle mesh; ``subdivide`` = m splits every panel into m x m (the same shape; m = 2
+    makes every facet even, fabkit.surface.subdivide). The surface remembers how it was read
+    (``surface.origin``), so that a run's command line can be rerun. Raises InputError (one
+    line) for bad input. Cost: reading plus O(F m^2) (see
+    ``fabkit.surface.readers.load_surface``).
     """
+    from fabkit.surface.limits import MAX_PANELS
     from fabkit.surface.readers import load_surface
+    from fabkit.surface.subdivide import check_subdivide
+    from fabkit.surface.subdivide import subdivide as split
 
+    check_subdivide(subdivide)
     surface = load_surface(source, pitch=pitch, resolution=resolution)
+    if subdivide > 1:
+        if surface.n_faces * subdivide ** 2 > MAX_PANELS:
+            raise InputError(f"--subdivide {subdivide}: {surface.n_faces} panels would become "
+                             f"{surface.n_faces * subdivide ** 2}, more than {MAX_PANELS}; "
+                             "give a smaller M or a coarser model")
+        surface = split(surface, subdivide)
     return replace(surface, origin={"source": _input_arg(source), "pitch": pitch,
-                                    "resolution": resolution})
+                                    "resolution": resolution, "subdivide": subdivide})
+
 
 
 def _input_arg(source: str | Path) -> str:
@@ -88,11 +101,15 @@ def _input_arg(source: str | Path) -> str:
 def check_stack_options(piles: int | str, seed: int = 0, grid: str | None = None,
                         time_limit: float = DEFAULT_TIME_LIMIT, pitch: float | None = None,
                         resolution: int | None = None, workers: int | None = None,
-                        max_height: int | None = None) -> tuple[int, int] | None:
+                        max_height: int | None = None,
+                        subdivide: int = 1) -> tuple[int, int] | None:
     """Refuse impossible options before any work (InputError); returns the parsed grid
     (None for no grid, or for ``piles="auto"``, whose grid is checked once k is known)."""
     if max_height is not None and max_height < 1:
         raise InputError(f"--max-height {max_height}: must be at least 1 level")
+    from fabkit.surface.subdivide import check_subdivide
+
+    check_subdivide(subdivide)
     if piles == "auto":
         if max_height is None:
             raise InputError("--piles auto: needs the height limit; give --max-height N "
@@ -201,6 +218,8 @@ class StackResult:
             argv += ["--pitch", f"{origin['pitch']:g}"]
         if origin.get("resolution") is not None:
             argv += ["--resolution", str(origin["resolution"])]
+        if (origin.get("subdivide") or 1) > 1:
+            argv += ["--subdivide", str(origin["subdivide"])]
         if self.max_height is not None:
             argv += ["--max-height", str(self.max_height)]
         if self.tree:
@@ -235,7 +254,8 @@ class StackResult:
                         "time_limit": self.time_limit, "tree": self.tree,
                         "exact": not self.inexact, "plannable": self.plannable,
                         "max_height": self.max_height,
-                        "pitch": origin.get("pitch"), "resolution": origin.get("resolution")},
+                        "pitch": origin.get("pitch"), "resolution": origin.get("resolution"),
+                        "subdivide": origin.get("subdivide") or 1},
             "seconds": round(self.seconds, 3),
             "time_limit_hit": self.time_limit_hit,
             "metrics": self.metrics,

@@ -82,7 +82,8 @@ def run(args) -> int:
     except InputError as exc:
         raise InputError(panel_advice(args.template, args.overrides, exc)) from None
     progress = TerminalProgress(enabled=not (args.quiet or args.json))
-    surface = load(args.input, pitch=args.pitch, resolution=args.resolution)
+    surface = load(args.input, pitch=args.pitch, resolution=args.resolution,
+                   subdivide=args.subdivide)
     b = build_model(surface, None if auto_piles else args.piles, args.template,
                     args.overrides, bed=bed, panel=args.panel, grid=args.grid,
                     seed=args.seed, time_limit=args.time_limit, progress=progress,

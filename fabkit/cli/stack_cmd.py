@@ -46,6 +46,10 @@ def add_stack_options(p: argparse.ArgumentParser, default_piles: int = 2) -> Non
                    help="panel edge for voxelizing a triangle mesh")
     p.add_argument("--resolution", type=int_option, metavar="N",
                    help="panels along the longest side of a triangle mesh (default 12)")
+    p.add_argument("--subdivide", type=int_option, default=1, metavar="M",
+                   help="split every panel into M x M (the same shape, panels of 1/M the "
+                   "edge); 2 makes every facet even, so models with odd facets (towers, "
+                   "balls, polycubes) get exact stackings")
 
 
 def check_input_outside_out(args) -> None:
@@ -80,7 +84,7 @@ def check_stack_options(args) -> None:
     from fabkit.pipeline import check_stack_options as check
 
     check(args.piles, args.seed, args.grid, args.time_limit, args.pitch, args.resolution,
-          args.workers, args.max_height)
+          args.workers, args.max_height, args.subdivide)
 
 
 def resolve_piles(args, surface) -> None:
@@ -128,7 +132,8 @@ def run(args) -> int:
         check_output_dir(Path(args.out))  # refuse a bad --out before the work, not after
         check_input_outside_out(args)
     progress = TerminalProgress(enabled=not (args.quiet or args.json))
-    surface = load(args.input, pitch=args.pitch, resolution=args.resolution)
+    surface = load(args.input, pitch=args.pitch, resolution=args.resolution,
+                   subdivide=args.subdivide)
     resolve_piles(args, surface)
     if args.check:
         from fabkit.pipeline import parse_grid

@@ -45,6 +45,7 @@ from fabkit.blossom import max_cardinality_matching
 from fabkit.graph import facet_labels
 from fabkit.kinematics import Pose
 from fabkit.stacking.walk import DualTables, dual_tables
+from fabkit.stacking.windows import join_cycles
 from fabkit.tree import Tree
 
 
@@ -328,7 +329,8 @@ def alternating_cycles(graph: nx.Graph, seed: int = 0, passes: int = 150) -> Two
     every cycle alternating; on two cycles they join them) -- and, where no merge is left,
     moves inside one cycle (kept unless they split it) and the exchange of M and N on a cycle
     inside one facet reshape the cycles next to the smallest one until a merge appears.
-    ``passes`` over the squares bound the work (deterministic for the seed).
+    ``passes`` over the squares bound the work (deterministic for the seed). Cycles the moves
+    leave are joined by exact re-solves of small windows (fabkit.stacking.windows).
     Cost: O(passes * squares) plus O(n) per reshaping move.
     """
     n = graph.number_of_nodes()
@@ -387,6 +389,10 @@ def alternating_cycles(graph: nx.Graph, seed: int = 0, passes: int = 150) -> Two
         for small in sorted(tf.members, key=lambda c: (len(tf.members[c]), c))[:-1]:
             if small in tf.members and _join(tf, flat, by_edge, tables.adj, label, small):
                 break
+    if tf.count() > 1:  # the local moves are stuck: re-solve windows exactly
+        joined = join_cycles(tables.adj, tables.flat, tf.mate, tf.other, seed)
+        if joined is not None:
+            tf = TwoFactor(*joined)
     return tf
 
 

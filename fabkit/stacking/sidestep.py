@@ -190,7 +190,7 @@ def exact_one_pile(surface, graph: nx.Graph, seed: int = 0, max_nodes: int = 200
         raise SolverFailed(
             f"{surface.name}: no exact stacking in 1 pile: it has {odd} facets with an odd number "
             "of panels and a pile path has 2 ends (each odd facet needs one); try --piles 2 "
-            "or more")
+            "or more, or --subdivide 2 (2 x 2 panels make every facet even)")
     for r in (0, 1):
         poses = walk_poses(graph, [(0, 0)], n, r, seed=seed, max_nodes=max_nodes)
         if poses is not None:

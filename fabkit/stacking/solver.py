@@ -47,7 +47,7 @@ from fabkit.stacking.placement import (
     ranked_placements,
 )
 from fabkit.stacking.plannable import turning_hinges, turning_score
-from fabkit.stacking.sidestep import exact_one_pile
+from fabkit.stacking.sidestep import exact_one_pile, odd_facets
 from fabkit.surface.quad import QuadSurface
 from fabkit.tree import Tree, tree_centre
 
@@ -336,6 +336,10 @@ def solve_tree_stacking(
             other = None if limit.hit or not hint else _exact_hint(surface, g, piles, seed)
             try_k = (f"--piles {other} (an exact stacking was found there)" if other
                      else "another --piles (more piles give more side folds)")
+            odd = odd_facets(g)
+            if odd:  # 2 x 2 panels make every facet even: the domino accordion applies
+                try_k = (f"--subdivide 2 (the model has {odd} facets of odd size; 2 x 2 "
+                         f"panels make them even, and even facets stack exactly), {try_k}")
             raise SolverFailed(
                 f"{surface.name}: no exact stacking in {piles} piles found: {len(tried)} "
                 f"runs of the exact ladder on grids {grids} left panels unplaced{cut}; try "

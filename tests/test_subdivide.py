@@ -1,0 +1,67 @@
+"""Finer panels on the same shape (fabkit.surface.subdivide) and --subdivide."""
+
+from __future__ import annotations
+
+from collections import Counter
+
+import numpy as np
+import pytest
+
+import fabkit
+from fabkit.errors import InputError
+from fabkit.graph import dual_graph, facet_labels
+from fabkit.stacking.exactness import exactness
+from fabkit.stacking.verify import verify_stacking
+from fabkit.surface.models import model
+from fabkit.surface.quad import validate
+from fabkit.surface.subdivide import subdivide
+
+
+@pytest.mark.parametrize("name", ["l-14", "donut-32", "panel-81", "table-154"])
+def test_same_shape_four_times_the_panels_every_facet_even(name):
+    s = model(name)
+    s2 = subdivide(s, 2)
+    validate(s2)
+    assert s2.n_faces == 4 * s.n_faces
+    assert np.array_equal(s2.extents(), 2 * s.extents())
+    # every new panel lies inside its old panel, with the old panel's normal
+    old = np.repeat(s.centers() * 2, 4, axis=0)
+    assert np.all(np.abs(s2.centers() - old).max(axis=1) <= 0.5 + 1e-9)
+    assert np.array_equal(s2.normals(), np.repeat(s.normals(), 4, axis=0))
+    sizes = Counter(facet_labels(dual_graph(s2))).values()
+    assert all(v % 2 == 0 for v in sizes)
+    assert len(sizes) == len(Counter(facet_labels(dual_graph(s))))
+
+
+def test_three_keeps_odd_facets_odd_and_one_is_the_identity():
+    s = model("l-14")
+    assert subdivide(s, 1) is s
+    s3 = subdivide(s, 3)
+    validate(s3)
+    assert s3.n_faces == 9 * s.n_faces
+    assert any(v % 2 for v in Counter(facet_labels(dual_graph(s3))).values())
+
+
+@pytest.mark.parametrize("m", [0, 5, -1, True])
+def test_bad_m_is_refused(m):
+    with pytest.raises(InputError, match="--subdivide"):
+        subdivide(model("l-14"), m)
+
+
+def test_load_records_the_split_and_a_rerun_repeats_it():
+    s = fabkit.load("l-14", subdivide=2)
+    assert s.n_faces == 56 and s.origin["subdivide"] == 2
+    res = fabkit.stack(s, piles=2, seed=0)
+    assert "--subdivide" in res.argv() and res.record()["options"]["subdivide"] == 2
+
+
+def test_an_odd_facet_model_stacks_exactly_once_subdivided():
+    # l-14 has 6 odd facets: no exact stacking in 1 pile (proof: 2 path ends), and the
+    # refusal names --subdivide; split 2 x 2 it stacks exactly, verified, in 1 and 2 piles
+    with pytest.raises(fabkit.errors.SolverFailed, match="--subdivide 2"):
+        fabkit.stack(fabkit.load("l-14"), piles=1)
+    s = fabkit.load("l-14", subdivide=2)
+    for k in (1, 2):
+        st = fabkit.stack(s, piles=k, seed=0).stacking
+        assert verify_stacking(st) == []
+        assert exactness(st).exact
