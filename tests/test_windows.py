@@ -5,7 +5,12 @@ from __future__ import annotations
 import pytest
 
 from fabkit.graph import dual_graph
-from fabkit.stacking.dominoes import TwoFactor, alternating_cycles, is_alternating_cycle
+from fabkit.stacking.dominoes import (
+    TwoFactor,
+    alternating_cycles,
+    domino_snakes,
+    is_alternating_cycle,
+)
 from fabkit.stacking.walk import dual_tables
 from fabkit.stacking.windows import cycles_of, join_cycles, resolve_window
 from fabkit.surface.models import model
@@ -74,9 +79,17 @@ def test_disconnected_cycles_are_not_joined():
 @pytest.mark.parametrize("name", ["l-14", "donut-32", "mountain-34"])
 def test_alternating_cycles_of_subdivided_models(name):
     # models with odd facets have no dominoes; split 2 x 2 every facet is even, and the local
-    # moves plus the window re-solves reach one cycle
-    g = dual_graph(subdivide(model(name), 2))
+    # moves plus the window re-solves reach one alternating Hamiltonian cycle
     assert alternating_cycles(dual_graph(model(name)), 0) is None
-    tf = alternating_cycles(g, 0)
-    assert tf is not None and tf.count() == 1
-    assert is_alternating_cycle(g, tf.tour())
+    g = dual_graph(subdivide(model(name), 2))
+    t = dual_tables(g)
+    for seed in range(4):
+        tf = alternating_cycles(g, seed)
+        joined = join_cycles(t.adj, t.flat, tf.mate, tf.other, seed)
+        assert joined is not None
+        assert is_alternating_cycle(g, TwoFactor(*joined).tour())
+
+
+def test_the_snake_of_a_subdivided_model():
+    g = dual_graph(subdivide(model("l-14"), 2))
+    assert domino_snakes(g, 2, (2, 1), 0)

@@ -329,8 +329,7 @@ def alternating_cycles(graph: nx.Graph, seed: int = 0, passes: int = 150) -> Two
     every cycle alternating; on two cycles they join them) -- and, where no merge is left,
     moves inside one cycle (kept unless they split it) and the exchange of M and N on a cycle
     inside one facet reshape the cycles next to the smallest one until a merge appears.
-    ``passes`` over the squares bound the work (deterministic for the seed). Cycles the moves
-    leave are joined by exact re-solves of small windows (fabkit.stacking.windows).
+    ``passes`` over the squares bound the work (deterministic for the seed).
     Cost: O(passes * squares) plus O(n) per reshaping move.
     """
     n = graph.number_of_nodes()
@@ -389,10 +388,6 @@ def alternating_cycles(graph: nx.Graph, seed: int = 0, passes: int = 150) -> Two
         for small in sorted(tf.members, key=lambda c: (len(tf.members[c]), c))[:-1]:
             if small in tf.members and _join(tf, flat, by_edge, tables.adj, label, small):
                 break
-    if tf.count() > 1:  # the local moves are stuck: re-solve windows exactly
-        joined = join_cycles(tables.adj, tables.flat, tf.mate, tf.other, seed)
-        if joined is not None:
-            tf = TwoFactor(*joined)
     return tf
 
 
@@ -582,20 +577,29 @@ def domino_snakes(graph: nx.Graph, k: int, grid: tuple[int, int],
     """The exact stackings of the domino accordion for the solver's exact variant list:
     :func:`snake_poses` of the first single cycle :func:`alternating_cycles` gives with seeds
     ``seed``, ``seed`` + 1, ... (at most CYCLE_SEEDS), or [] at once when a facet is odd or
-    n is odd (no dominoes: fabkit.stacking.sidestep.odd_facets). Cost: up to CYCLE_SEEDS
-    cycle searches of O(passes * squares)."""
+    n is odd (no dominoes: fabkit.stacking.sidestep.odd_facets). When every seed leaves
+    several cycles (narrow parts: merlons, a model split by fabkit.surface.subdivide), the
+    fewest are joined by exact window re-solves (fabkit.stacking.windows.join_cycles).
+    Cost: up to CYCLE_SEEDS cycle searches of O(passes * squares), then the bounded join."""
     from fabkit.stacking.sidestep import odd_facets
 
     n = graph.number_of_nodes()
     if n % 2 or n < 4 or k < 2 or odd_facets(graph):
         return []
+    fewest = None
     for j in range(CYCLE_SEEDS):
         tf = alternating_cycles(graph, seed + j)
         if tf is None:
             return []
         if tf.count() == 1:
             return snake_poses(graph, tf.tour(), k, grid, seed=seed)
-    return []
+        if fewest is None or tf.count() < fewest.count():
+            fewest = tf
+    tables = dual_tables(graph)
+    joined = join_cycles(tables.adj, tables.flat, fewest.mate, fewest.other, seed)
+    if joined is None:
+        return []
+    return snake_poses(graph, TwoFactor(*joined).tour(), k, grid, seed=seed)
 
 
 __all__ = ["TwoFactor", "alternating_cycles", "domino_snakes", "is_alternating_cycle",
