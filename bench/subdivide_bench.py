@@ -2,12 +2,15 @@
 
 Usage:
     PYTHONPATH=. /work/venv/bin/python bench/subdivide_bench.py [--models a,b] [--polys 100,500]
-        [--piles 2,3,4,5,6] [--ball R] [--no-checks] [--out docs]
+        [--piles 2,3,4,5,6] [--torus N] [--ball R] [--no-checks] [--results rows.jsonl]
+        [--out docs]
 
 Every model is split 2 x 2 (fabkit.surface.subdivide: the same shape, every facet even) and
 stacked with ``exact=True``, seed 0, as bench/exact_bench.py does (its ``run``: solve,
 exactness, verify, and the stacked, folded, shape and printable checks of that very stacking
-unless --no-checks). Writes the marked subdivide block of docs/benchmarks.md.
+unless --no-checks). Writes the marked subdivide block of docs/benchmarks.md; with --results
+the rows are appended to that file (one JSON object a line) and the block shows all of them,
+so a matrix can be run in parts.
 """
 
 from __future__ import annotations
@@ -49,7 +52,7 @@ def render(rows: list[dict], load: tuple[float, float], wall: float) -> str:
 
 def main(argv=None) -> int:
     sys.path.insert(0, str(Path(__file__).parent))
-    from exact_bench import run
+    from exact_bench import run, torus
     from run_bench import random_polycube
 
     from fabkit.surface.models import model
@@ -59,7 +62,10 @@ def main(argv=None) -> int:
     p.add_argument("--models", default=",".join(MODELS))
     p.add_argument("--polys", default="100,250,500")
     p.add_argument("--piles", default="2,3,4,5,6")
+    p.add_argument("--torus", type=int, default=0, metavar="N",
+                   help="also bench/exact_bench.py's voxelized torus STL at resolution N")
     p.add_argument("--ball", type=float, default=0.0, metavar="R")
+    p.add_argument("--results", help="append the rows to this JSON-lines file and show all")
     p.add_argument("--ball-piles", default="12,24")
     p.add_argument("--no-checks", action="store_true")
     p.add_argument("--out", default=str(Path(__file__).parent.parent / "docs"))
@@ -67,6 +73,8 @@ def main(argv=None) -> int:
     ks = [int(x) for x in a.piles.split(",")]
     base = [model(m) for m in a.models.split(",") if m]
     base += [random_polycube(int(s), 0) for s in a.polys.split(",") if s]
+    if a.torus:
+        base.append(torus(a.torus))
     tasks = [(s, k) for s in base for k in ks]
     if a.ball:
         from scale_bench import voxel_ball
@@ -84,6 +92,11 @@ def main(argv=None) -> int:
                "exact": run(s2, k, True, checks=not a.no_checks)}
         rows.append(row)
         print(json.dumps(row), flush=True)
+        if a.results:
+            with open(a.results, "a") as f:
+                f.write(json.dumps(row) + "\n")
+    if a.results:
+        rows = [json.loads(line) for line in Path(a.results).read_text().splitlines() if line]
     block = render(rows, (load0, os.getloadavg()[0]), time.perf_counter() - t0)
     path = Path(a.out) / "benchmarks.md"
     text = path.read_text() if path.exists() else ""

@@ -116,6 +116,7 @@ def resolve_window(adj: Sequence[Iterable[int]], flat: Sequence[set[int]],
     solver.parameters.num_workers = 1
     solver.parameters.random_seed = seed
     solver.parameters.max_deterministic_time = work
+    solver.parameters.catch_sigint_signal = False  # Ctrl-C stops the run, not just this solve
     if solver.Solve(model) not in (cp_model.OPTIMAL, cp_model.FEASIBLE):
         return None
     panel = {i: key for key, i in index.items()}
