@@ -65,3 +65,13 @@ def test_an_odd_facet_model_stacks_exactly_once_subdivided():
         st = fabkit.stack(s, piles=k, seed=0).stacking
         assert verify_stacking(st) == []
         assert exactness(st).exact
+
+
+def test_the_refusal_of_an_odd_facet_model_names_subdivide():
+    # tower-462 (30 odd facets) in 2 piles with one round: no exact stacking; the line names
+    # --subdivide 2, and an even model's refusal does not
+    from fabkit.errors import SolverFailed
+    from fabkit.stacking.solver import solve_tree_stacking
+
+    with pytest.raises(SolverFailed, match=r"--subdivide 2 \(the model has 30 facets"):
+        solve_tree_stacking(model("tower-462"), 2, rounds=1, exact=True, hint=False)

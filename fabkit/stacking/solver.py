@@ -337,13 +337,12 @@ def solve_tree_stacking(
             try_k = (f"--piles {other} (an exact stacking was found there)" if other
                      else "another --piles (more piles give more side folds)")
             odd = odd_facets(g)
-            if odd:  # 2 x 2 panels make every facet even: the domino accordion applies
-                try_k = (f"--subdivide 2 (the model has {odd} facets of odd size; 2 x 2 "
-                         f"panels make them even, and even facets stack exactly), {try_k}")
+            split = (f", --subdivide 2 (the model has {odd} facets of odd size; 2 x 2 panels "
+                     "make them even, and even facets stack exactly)" if odd else "")
             raise SolverFailed(
                 f"{surface.name}: no exact stacking in {piles} piles found: {len(tried)} "
                 f"runs of the exact ladder on grids {grids} left panels unplaced{cut}; try "
-                f"{try_k}, another --seed, or --inexact (thin panels only)")
+                f"{try_k}, another --seed{split}, or --inexact (thin panels only)")
         raise SolverFailed(
             f"{surface.name}: no variant joined all {piles} piles into one tree "
             f"({len(tried)} attempts on grids {grids}){cut}; "
