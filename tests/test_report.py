@@ -264,3 +264,17 @@ def test_cli_report(stack_runs, tmp_path, capsys):
     with pytest.raises(SystemExit):
         main(["report", "--help"])
     assert "fabkit report out/m34" in capsys.readouterr().out
+
+
+def test_file_list_sizes_do_not_depend_on_the_seconds(tmp_path):
+    """run.json / checks.json carry the run's seconds, so their sizes may differ between two
+    identical runs: the page lists them without a size; any other file keeps its size."""
+    from fabkit.report.html import _files
+
+    for name, text in (("run.json", '{"seconds": 1.5}'), ("stacking.json", "{}")):
+        (tmp_path / name).write_text(text)
+    before = _files(tmp_path, ["report.html"])
+    (tmp_path / "run.json").write_text('{"seconds": 1.523456789' + " " * 200 + "}")
+    assert _files(tmp_path, ["report.html"]) == before
+    (tmp_path / "stacking.json").write_text("{" + " " * 2000 + "}")
+    assert _files(tmp_path, ["report.html"]) != before

@@ -274,6 +274,10 @@ def _checks_table(checks: list[dict] | str | None) -> str:
     return head + '<table class="checks"><tbody>' + "".join(rows) + "</tbody></table>"
 
 
+UNSIZED = ("report.html", "run.json", "checks.json")
+"""Files the page lists without a size (their bytes depend on the page itself or on time)."""
+
+
 def _size(n: int) -> str:
     for unit in ("B", "kB", "MB", "GB"):
         if n < 1024 or unit == "GB":
@@ -288,8 +292,9 @@ def _files(folder: Path, extra: list[str]) -> str:
     items = []
     for name in names:
         p = folder / name
-        # the page's own size changes as it is rewritten: left out, for identical bytes
-        size = _size(p.stat().st_size) if p.exists() and name != "report.html" else ""
+        # left out, for identical bytes: the page's own size changes as it is rewritten, and
+        # run.json / checks.json carry the run's seconds, whose digits move their size
+        size = (_size(p.stat().st_size) if p.exists() and name not in UNSIZED else "")
         items.append(f'<li><a href="{html.escape(name)}">{html.escape(name)}</a> '
                      f'<span class="hint">{size}</span></li>')
     return '<ul class="files">' + "".join(items) + "</ul>"
