@@ -272,11 +272,11 @@ def render(rows: list[dict], load: tuple[float, float], wall: float) -> str:
     return "\n".join(out) + "\n"
 
 
-def write_block(path: Path, block: str) -> None:
-    """Replace the marked block of ``path`` (or append it)."""
+def write_block(path: Path, block: str, begin: str = BEGIN, end: str = END) -> None:
+    """Replace the block of ``path`` between the markers ``begin`` and ``end`` (or append it)."""
     text = path.read_text() if path.exists() else ""
-    if BEGIN in text and END in text:
-        a, b = text.index(BEGIN), text.index(END) + len(END)
+    if begin in text and end in text:
+        a, b = text.index(begin), text.index(end) + len(end)
         text = text[:a] + block.rstrip("\n") + text[b:]
     else:
         text = text.rstrip("\n") + "\n\n" + block
@@ -298,6 +298,17 @@ def torus(resolution: int):
         path = Path(d) / "torus.stl"
         trimesh.creation.torus(major_radius=10, minor_radius=4).export(path)
         return load_surface(str(path), resolution=resolution)
+
+
+def ball_tasks(r: float, piles: str) -> list:
+    """(surface, k) of the voxel ball of radius ``r`` (bench/scale_bench.py's) at each k of
+    the comma list ``piles``."""
+    from scale_bench import voxel_ball
+
+    from fabkit.surface import surface_from_voxels
+
+    ball = surface_from_voxels(voxel_ball(r), f"ball-r{r:g}")
+    return [(ball, int(k)) for k in piles.split(",") if k]
 
 
 def main(argv=None) -> int:
@@ -343,12 +354,7 @@ def main(argv=None) -> int:
     if a.torus:
         tasks += [(torus(a.torus), k) for k in ks if k >= 2]
     if a.ball:
-        from scale_bench import voxel_ball
-
-        from fabkit.surface import surface_from_voxels
-
-        ball = surface_from_voxels(voxel_ball(a.ball), f"ball-r{a.ball:g}")
-        tasks += [(ball, int(k)) for k in a.ball_piles.split(",") if k]
+        tasks += ball_tasks(a.ball, a.ball_piles)
     load0, t0 = os.getloadavg()[0], time.perf_counter()
     rows = []
     for surface, k in tasks:

@@ -52,7 +52,7 @@ def render(rows: list[dict], load: tuple[float, float], wall: float) -> str:
 
 def main(argv=None) -> int:
     sys.path.insert(0, str(Path(__file__).parent))
-    from exact_bench import run, torus
+    from exact_bench import ball_tasks, run, torus, write_block
     from run_bench import random_polycube
 
     from fabkit.surface.models import model
@@ -77,12 +77,7 @@ def main(argv=None) -> int:
         base.append(torus(a.torus))
     tasks = [(s, k) for s in base for k in ks]
     if a.ball:
-        from scale_bench import voxel_ball
-
-        from fabkit.surface import surface_from_voxels
-
-        ball = surface_from_voxels(voxel_ball(a.ball), f"ball-r{a.ball:g}")
-        tasks += [(ball, int(k)) for k in a.ball_piles.split(",") if k]
+        tasks += ball_tasks(a.ball, a.ball_piles)
     load0, t0 = os.getloadavg()[0], time.perf_counter()
     rows = []
     for s, k in tasks:
@@ -98,16 +93,7 @@ def main(argv=None) -> int:
     if a.results:
         rows = [json.loads(line) for line in Path(a.results).read_text().splitlines() if line]
     block = render(rows, (load0, os.getloadavg()[0]), time.perf_counter() - t0)
-    path = Path(a.out) / "benchmarks.md"
-    text = path.read_text() if path.exists() else ""
-    if BEGIN in text and END in text:
-        i, j = text.index(BEGIN), text.index(END) + len(END)
-        text = text[:i] + block.rstrip("\n") + text[j:]
-    else:
-        text = text.rstrip("\n") + "\n\n" + block
-    tmp = path.with_suffix(".md.tmp")
-    tmp.write_text(text)
-    os.replace(tmp, path)
+    write_block(Path(a.out) / "benchmarks.md", block, BEGIN, END)
     return 0
 
 
