@@ -168,8 +168,9 @@ def test_placed_bounds_are_the_placed_meshes_box():
             np.testing.assert_array_equal(hi, boxes[:, 3:].max(axis=0))
 
 
-def test_mesh_files_do_not_depend_on_the_workers(tmp_path, monkeypatch):
-    """write_meshes writes the stacked and folded files in one process each: same bytes."""
+def _files_by_workers(tmp_path, monkeypatch, write) -> dict[int, dict[str, bytes]]:
+    """The files ``write(job, out, workers)`` writes with 1 and 2 workers (a 3-panel strip),
+    by worker count."""
     from fabkit.export import run
 
     monkeypatch.setattr(run, "PARALLEL_BODIES", 1)
@@ -178,9 +179,17 @@ def test_mesh_files_do_not_depend_on_the_workers(tmp_path, monkeypatch):
     for workers in (1, 2):
         out = tmp_path / f"w{workers}"
         out.mkdir()
-        job = type("Job", (), {"assembly": asm})()
-        run.write_meshes(job, out, run.ExportOptions(step=False, report=False, workers=workers))
+        write(type("Job", (), {"assembly": asm})(), out, workers)
         files[workers] = {p.name: p.read_bytes() for p in sorted(out.iterdir())}
+    return files
+
+
+def test_mesh_files_do_not_depend_on_the_workers(tmp_path, monkeypatch):
+    """write_meshes writes the stacked and folded files in one process each: same bytes."""
+    from fabkit.export import run
+
+    files = _files_by_workers(tmp_path, monkeypatch, lambda job, out, w: run.write_meshes(
+        job, out, run.ExportOptions(step=False, report=False, workers=w)))
     assert files[1] == files[2] and len(files[1]) == 4
 
 
@@ -189,14 +198,9 @@ def test_solid_pictures_do_not_depend_on_the_workers(tmp_path, monkeypatch):
     same PNG bytes as in one process."""
     from fabkit.export import run
 
-    monkeypatch.setattr(run, "PARALLEL_BODIES", 1)
-    asm = build_assembly(strip_stacking(3, "side"), load_template("fdm-pla"))
-    files = {}
-    for workers in (1, 2):
-        out = tmp_path / f"w{workers}"
-        out.mkdir()
-        job = type("Job", (), {"assembly": asm})()
+    def write(job, out, workers):
         got = run.write_solid_pictures(job, out, run.ExportOptions(step=False, workers=workers))
         assert sorted(got) == ["solids-folded.png", "solids-stacked.png"]
-        files[workers] = {p.name: p.read_bytes() for p in sorted(out.iterdir())}
+
+    files = _files_by_workers(tmp_path, monkeypatch, write)
     assert files[1] == files[2] and len(files[1]) == 2
