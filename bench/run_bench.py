@@ -35,6 +35,7 @@ import json
 import math
 import os
 import platform
+import re
 import resource
 import statistics
 import subprocess
@@ -57,13 +58,11 @@ POLY_SIZES = (250, 500, 1000, 2000)
 POLY_SEEDS = (0, 1, 2, 3, 4)
 SOLVER_SEED = 0
 TIME_LIMIT = 60.0
-EXACT_BLOCK = ("<!-- exact:begin -->", "<!-- exact:end -->")
-"""Markers of the exactness table (bench/exact_bench.py), kept when this file is rewritten."""
-KEPT_BLOCKS = (("<!-- chains:begin -->", "<!-- chains:end -->"),
-               ("<!-- plannable:begin -->", "<!-- plannable:end -->"), EXACT_BLOCK)
-"""Blocks of docs/benchmarks.md written by hand or by other scripts (the chain experiments of
-issue 12.2, the plannability table of bench/plannable_bench.py, the exactness table), kept in
-this order when the file is rewritten."""
+KEPT_BLOCK = re.compile(r"<!-- ([\w-]+):begin -->.*?<!-- \1:end -->", re.S)
+"""A block of docs/benchmarks.md written by hand or by another script (the chain experiments
+of issue 12.2, bench/plannable_bench.py, bench/exact_bench.py, bench/subdivide_bench.py),
+between its ``<!-- name:begin -->`` and ``<!-- name:end -->`` markers: every one is kept, in
+its order, when the file is rewritten."""
 """Seconds given to each solve (the solver's own budget)."""
 
 QUICK_MAX_FACES = 81
@@ -736,10 +735,8 @@ def run(args: argparse.Namespace, log: Callable[[str], None] | None = None) -> d
                          args.time_limit, max(1, args.jobs), plots)
     old = out / "benchmarks.md"
     text = old.read_text() if old.exists() else ""
-    for begin, end in KEPT_BLOCKS:  # bench/exact_bench.py's table, the chain notes
-        if begin in text and end in text:
-            a, b = text.index(begin), text.index(end) + len(end)
-            md = md.rstrip("\n") + "\n\n" + text[a:b] + "\n"
+    for block in KEPT_BLOCK.finditer(text):
+        md = md.rstrip("\n") + "\n\n" + block.group(0) + "\n"
     tmp = out / ".benchmarks.md.tmp"
     tmp.write_text(md)
     os.replace(tmp, out / "benchmarks.md")

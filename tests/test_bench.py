@@ -70,6 +70,23 @@ def test_rerender_from_saved_results(bench, quick_out, tmp_path):
     assert body(a) == body(b)
 
 
+def test_rewrite_keeps_every_marked_block(bench, quick_out, tmp_path):
+    """Blocks other scripts write into benchmarks.md (exact_bench, subdivide_bench, the chain
+    notes) survive a rewrite, each once and in its order; text outside markers does not."""
+    out = tmp_path / "keep"
+    out.mkdir()
+    blocks = ["<!-- exact:begin -->\nE\n<!-- exact:end -->",
+              "<!-- subdivide:begin -->\nS | x\n<!-- subdivide:end -->"]
+    old = "zz-old-zz\n\n" + blocks[0] + "\nzz-between-zz\n" + blocks[1]
+    (out / "benchmarks.md").write_text(old)
+    bench.run(bench.build_parser().parse_args(["--quick", "--out", str(out), "--from-results",
+                                               str(quick_out / "results.json")]))
+    md = (out / "benchmarks.md").read_text()
+    assert md.index(blocks[0]) < md.index(blocks[1])
+    assert all(md.count(b) == 1 for b in blocks)
+    assert "zz-old-zz" not in md and "zz-between-zz" not in md
+
+
 def test_polycube_is_deterministic_and_near_its_size(bench):
     v1 = bench.random_polycube_voxels(250, 3)
     assert np.array_equal(v1, bench.random_polycube_voxels(250, 3))
