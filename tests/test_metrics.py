@@ -17,6 +17,7 @@ from fabkit.stacking.metrics import (
     chain_components,
     compute_metrics,
     position_error,
+    root_spread,
     round_float,
 )
 from fabkit.stacking.model import Hinge, Stacking
@@ -148,6 +149,37 @@ def test_position_error_deterministic_and_chain_worse_than_star():
     assert a != position_error(s, chain, trials=16, seed=8)
     b = position_error(s, star, trials=16, seed=7)
     assert a > 2 * b > 0
+
+
+def test_root_spread_is_the_first_order_squared_displacement_from_every_root():
+    """root_spread (re-rooting over subtree moments) against the direct first-order figure:
+    for each root, each hinge turned alone by a tiny angle eps moves the panels beyond it by
+    eps * their distance from its axis; the sum of the squared distances over hinges and
+    panels. And on a chain the middle panel is the best root, an end the worst."""
+    s = surface_from_voxels(np.array([[x, y, z] for x in range(3) for y in range(2)
+                                      for z in range(2)]))
+    g = dual_graph(s)
+    n = s.n_faces
+    edges = list(nx.dfs_tree(g, 0).edges())
+    got = root_spread(s, Tree.from_edges(n, edges, 0))
+    eps = 1e-6
+    for r in range(n):
+        t = Tree.from_edges(n, edges, r)
+        assert root_spread(s, t) == pytest.approx(got, rel=1e-9)  # the same for any root
+        total = 0.0
+        for c in range(n):
+            if c == r:
+                continue
+            off = np.zeros((1, n))
+            off[0, c] = eps
+            total += float((centre_displacements(s, t, off)[0] / eps) ** 2 @ np.ones(n))
+        assert got[r] == pytest.approx(total, rel=1e-4)
+    path = snake(5, 5)
+    chain = Tree.from_edges(25, zip(path, path[1:], strict=False), path[0])
+    spread = root_spread(grid(5, 5), chain)
+    assert int(np.argmin(spread)) == path[12] and spread[path[0]] == spread.max()
+    with pytest.raises(ValueError, match="a tree on 4 panels"):
+        root_spread(s, Tree.from_edges(4, [(0, 1), (1, 2), (2, 3)], 0))
 
 
 def test_trees_with_cycles_and_hinges_across_no_edge_are_refused():

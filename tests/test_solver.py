@@ -202,3 +202,37 @@ def test_issue_12_2_chain_target_on_fish_852():
     assert verify_stacking(st) == []
     assert m["avg_chain_norm"] <= 0.0235
     assert m["position_error"] <= base["position_error"] / 2
+
+
+def test_a_round_stops_its_thin_ladder_runs_after_enough_joined():
+    """The thin ladder's budget is per joined run: on mountain-34 k=3 (34 panels: up to
+    2 * LADDER_STARTS runs a round) the round stops after THIN_LADDER_JOINS joined runs."""
+    from fabkit.stacking.solver import LADDER_STARTS, THIN_LADDER_JOINS, THIN_LADDER_WORK
+
+    assert THIN_LADDER_WORK // 34 >= 2 * LADDER_STARTS > THIN_LADDER_JOINS
+    log: list = []
+    solve_tree_stacking(model("mountain-34"), 3, seed=0, rounds=1, attempts_log=log)
+    thin = [a for a in log if a.method == "thin-ladder"]
+    assert len(thin) == THIN_LADDER_JOINS and all(a.connected for a in thin)
+
+
+def test_rerooting_adds_the_tree_hung_from_a_better_root():
+    """A one-pile chain hung from an end: _rerooted adds the same hinges hung from a root of
+    lower quality figure (position error), keeps the original entry, and adds nothing for
+    a tree already hung from its best root."""
+    from fabkit.stacking.solver import _quality, _rerooted
+    from fabkit.tree import Tree
+
+    s = model("table-154")
+    g = dual_graph(s)
+    path = hamiltonian_path(g, seed=0)
+    n = s.n_faces
+    chain = Tree.from_edges(n, list(zip(path, path[1:], strict=False)), path[0])
+    ranked = [(_quality(s, chain), 0, None, chain)]
+    out = _rerooted(s, g, ranked)
+    assert out[0] == ranked[0] and len(out) == 2
+    q, order, _, tree = out[1]
+    assert order == 1 and q < ranked[0][0] and tree.root != path[0]
+    assert sorted(map(sorted, tree.edges())) == sorted(map(sorted, chain.edges()))
+    again = _rerooted(s, g, [(q, 0, None, tree)])
+    assert len(again) == 1

@@ -2,10 +2,11 @@
 
 partition (4.1) -> pile placement (4.2) -> path optimisation (4.3) -> geometric matching and
 bridges (4.4) -> T_s as a breadth-first tree of the usable hinges from its centre (the
-reference node v_r); beside them the accordion fold and, for thin panels, the thin ladder
-(piles grown level by level with side-fold rungs). A fixed number of rounds with other seeds
-runs (a work budget, so the answer is the same on any machine, :mod:`fabkit.stacking.budget`);
-the user's time limit only cuts the rounds short and says so. A forest is never returned.
+reference node v_r; for thin panels the root of least position error near it); beside them
+the accordion fold and, for thin panels, the thin ladder (piles grown level by level with
+side-fold rungs). A fixed number of rounds with other seeds runs (a work budget, so the
+answer is the same on any machine, :mod:`fabkit.stacking.budget`); the user's time limit only
+cuts the rounds short and says so. A forest is never returned.
 """
 
 from __future__ import annotations
@@ -36,7 +37,7 @@ from fabkit.stacking.hinges import best_tree, bfs_tree, usable_hinges
 from fabkit.stacking.ladder import ladder_poses, ladder_starts
 from fabkit.stacking.lockstep import lockstep_paths
 from fabkit.stacking.matching import Layout, grow_tree
-from fabkit.stacking.metrics import chain_components, position_error
+from fabkit.stacking.metrics import chain_components, position_error, root_spread
 from fabkit.stacking.model import Stacking
 from fabkit.stacking.partition import balanced_partition, slab_partition
 from fabkit.stacking.pathopt import count_matches, zipper_paths
@@ -99,13 +100,18 @@ MIN_ROUNDS = 4
 """Least rounds (seeds) of every variant for up to 6 piles, whatever the model's size."""
 
 
-THIN_LADDER_WORK = 3400
-"""Thin ladder runs per round (:func:`_thin_graph`): THIN_LADDER_WORK / n, at most
-LADDER_STARTS, none above THIN_LADDER_PANELS panels or 6 piles. Each run is the exact ladder's
-search within its fixed node budget (0.2-0.6 s on the ~850-panel models, 4 runs a round
-there); above 1500 panels that budget rarely joins every panel (ball-2526 k=6: 0 of 4 runs,
-table-1964 k=6: 1 of 4), so the big models and the many-pile grids keep their budget for
-the other variants."""
+THIN_LADDER_WORK = 6800
+"""Most thin ladder runs per round (:func:`_thin_graph`): THIN_LADDER_WORK / n, at most
+2 * LADDER_STARTS, none above THIN_LADDER_PANELS panels or 6 piles; a round stops earlier once
+THIN_LADDER_JOINS runs joined every panel. Each run is the exact ladder's search within its
+fixed node budget (0.1-0.45 s on the ~850-panel models, up to 8 runs a round there; a run
+that fails costs its whole budget); above 1500 panels that budget rarely joins every panel
+(ball-2526 k=6: 0 of 4 runs, table-1964 k=6: 1 of 4), so the big models and the many-pile
+grids keep their budget for the other variants."""
+
+THIN_LADDER_JOINS = 3
+"""Joined thin ladder runs after which a round stops (a budget per joined run: the position
+error of the joined runs spreads by +-10 %, poly850-s4 joins 1 run in 3, fish-852 4 in 5)."""
 
 THIN_LADDER_PANELS = 1500
 
@@ -129,8 +135,8 @@ def _candidates(g: nx.Graph, centers, piles: int, grid: tuple[int, int], seed: i
     the global Hamiltonian path. The last variant (up to THIN_LADDER_PANELS panels and 6
     piles) is the thin ladder: the exact ladder's level-by-level search on the dual graph with
     every edge flat (:func:`_thin_graph`), whose rungs put side folds on almost every level of
-    every pile pair (the short chains of issue 12.2). Deterministic for a seed unless the
-    limit is hit.
+    every pile pair (the short chains of issue 12.2); its runs stop once THIN_LADDER_JOINS
+    joined. Deterministic for a seed unless the limit is hit.
     """
     n = g.number_of_nodes()
     if exact:
@@ -206,20 +212,22 @@ def _candidates(g: nx.Graph, centers, piles: int, grid: tuple[int, int], seed: i
     paths = lockstep_paths(g, cells, seed=seed)
     if paths is not None:
         yield "lockstep", None, paths, cells, None
-    runs = (min(LADDER_STARTS, THIN_LADDER_WORK // n)
+    runs = (min(2 * LADDER_STARTS, THIN_LADDER_WORK // n)
             if n <= THIN_LADDER_PANELS and piles <= 6 else 0)
     if runs and not limit.expired():
         # the ladder's rungs are side folds on (almost) every level of every pile pair: the
         # short chains of issue 12.2 (docs/benchmarks.md, "Shorter chains")
         thin = _thin_graph(g)
         rng = np.random.default_rng(seed)
+        joined = 0
         for a in range(runs):
-            if limit.expired():
+            if limit.expired() or joined >= THIN_LADDER_JOINS:
                 return
             start = int(rng.integers(n))
             run = ladder_poses(thin, cells, -(-n // piles) + 1, 0, seed=seed + a,
                                start=start, orientation=a % 4)
             if run is not None:
+                joined += 1
                 yield "thin-ladder", run[0], None, None, None
 
 
@@ -261,7 +269,9 @@ def solve_tree_stacking(
     slabs or by arcs of a Hamiltonian cycle, piles by the lockstep zipper, the cycle cut of
     Sec. 4.5 or the accordion fold of one Hamiltonian path; geometric matching by tree growth;
     each connected stacked state gives T_s as the breadth-first tree of its usable hinges, and
-    the best by position error and chain length wins (:func:`_quality`). ``rounds`` defaults
+    the best by position error and chain length wins (:func:`_quality`); for thin panels up
+    to THIN_LADDER_PANELS panels and 6 piles the best ROOT_POLISH trees are also tried hung
+    from other roots (:func:`_rerooted`). ``rounds`` defaults
     to a fixed work budget: 4000 / n seeds, between MIN_ROUNDS (2 above 6 piles) and 12.
     When no variant connects on the compact grid (and the user gave none), the grids of
     :func:`~fabkit.stacking.placement.grids_to_try` are tried in turn. Raises InputError for
@@ -348,6 +358,13 @@ def solve_tree_stacking(
             f"({len(tried)} attempts on grids {grids}){cut}; "
             "try --grid with another shape, fewer --piles, or another --seed"
         )
+    if not exact and n <= THIN_LADDER_PANELS and piles <= 6:
+        # the thin tree's root (the panel fixed when it folds out) is a free choice too; on
+        # the thin ladder's domain only (above it the polish's serial second would fall on
+        # the scale targets' critical path, issue 12.6)
+        ranked = _rerooted(surface, g, ranked, plan_score if plannable else None)
+        q, _, poses, tree = min(ranked, key=lambda t: (t[0], t[1]))
+        best = (q, poses, tree)
     _, poses, tree = best
     if alternatives is not None:
         seen = {best[0]}
@@ -358,6 +375,48 @@ def solve_tree_stacking(
                 seen.add(q)
                 alternatives.append(stacking_from_poses(surface, p2, t2))
     return stacking_from_poses(surface, poses, tree)
+
+
+ROOT_POLISH = 4
+"""Best-ranked thin stackings whose trees are re-rooted by :func:`_rerooted`."""
+
+ROOT_CANDIDATES = 8
+"""Roots tried per re-rooted tree: its centre and the panels of least first-order spread."""
+
+
+def _rerooted(surface: QuadSurface, g: nx.Graph, ranked: list[tuple],
+              plan_score: PlanScore | None = None) -> list[tuple]:
+    """``ranked`` ((quality, order, poses, tree) of every connected attempt) with, for each of
+    its ROOT_POLISH best, the same tree hung from its best root added (when that differs).
+
+    The position error (Sec. 2.3) is measured from the tree's root, the panel that stays
+    fixed: a panel far from the root in the tree moves with the noise of every hinge between.
+    The centre (least depth) is not always the most accurate root (on the thin ladder trees
+    of ~850 panels the error varies 2x with the root, and the centre is up to 12 % above the
+    best root). The candidates are the centre and the ROOT_CANDIDATES - 1 panels of least
+    first-order spread (:func:`fabkit.stacking.metrics.root_spread`), ranked by the same
+    quality as every attempt (:func:`_quality`, plannability first when ``plan_score``); the
+    original entries stay, so no stacking ranks worse. Cost: ROOT_POLISH * (ROOT_CANDIDATES
+    position errors + O(n)), about 0.3 s at 850 panels."""
+    n = surface.n_faces
+    top = sorted(ranked, key=lambda t: (t[0], t[1]))[:ROOT_POLISH]
+    out = list(ranked)
+    for q, _, poses, tree in top:
+        spread = root_spread(surface, tree)
+        roots = [tree.root] + [int(r) for r in np.argsort(spread, kind="stable")
+                               if int(r) != tree.root][:ROOT_CANDIDATES - 1]
+        edges = tree.edges()
+        best = None
+        for r in roots[1:]:
+            alt = Tree.from_edges(n, edges, r)
+            qa = _quality(surface, alt)
+            if plan_score is not None:
+                qa = (plan_score(surface, g, poses, alt), *qa)
+            if qa < q and (best is None or qa < best[0]):
+                best = (qa, alt)
+        if best is not None:
+            out.append((best[0], len(out), poses, best[1]))
+    return out
 
 
 HINT_PILES = 3
