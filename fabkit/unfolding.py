@@ -42,8 +42,10 @@ such stacking (motion.plannability), so it is given enough to name the blocking 
 UNLIKELY_LOAD = 2 * LOAD_PLANNED
 """Swing load from which a stacking is planned with UNLIKELY_BUDGET (22.5: the planned
 stackings measured 9.3-11.2, the stalled tall ones 24.6-118)."""
-UNLIKELY_WORK = 2 * UNLIKELY_BUDGET
-"""PLAN_WORK when the first stacking is such a one (about 35 s of CPU at most)."""
+UNLIKELY_WORK = UNLIKELY_BUDGET
+"""PLAN_WORK when the first stacking is such a one: its own search only, no next-best
+stacking (they come from the same solver run, with loads as far from planned; session 6:
+none of them planned, and tower-462 k=3 spent 71.9 s CPU on two of them, over 60 s)."""
 MIN_ALTERNATIVE = 20_000
 """An alternative is not started with less work than this left of PLAN_WORK."""
 

@@ -439,3 +439,40 @@ def test_the_planner_tries_root_first_then_top_first():
     assert names[0] == "root first" and "top first" in bases
     assert bases == sorted(bases)  # every root-first try before the top-first ones
 
+
+
+def test_swept_pairs_keep_every_pair_that_meets_at_some_angle():
+    """collide.swept_pairs (the planner's per-move broad phase): spheres turning about the z
+    axis against fixed ones; every pair whose spheres meet at one of 360 angles is kept, and
+    candidate_triples restricted to the kept pairs returns the same triples as without."""
+    from manifold3d import Manifold
+
+    from fabkit.kinematics import axis_rotations
+    from fabkit.motion.collide import BodySet, candidate_triples, local_boxes, swept_pairs
+
+    rng = np.random.default_rng(3)
+    keys = ["a"] * 12 + ["b"] * 30
+    part = {"a": Manifold.cube([4, 2, 1], True), "b": Manifold.cube([3, 3, 3], True)}
+    bodies = BodySet(keys, part.__getitem__, local_boxes(keys, part.__getitem__))
+    w = np.tile(np.eye(4), (len(keys), 1, 1))
+    w[:, :3, 3] = rng.uniform(-12, 12, (len(keys), 3))
+    mov, sta = np.arange(12), np.arange(12, 42)
+    c = w[:, :3, 3]
+    rad = bodies.radius
+    qa, qb = swept_pairs(c[mov, 2], np.hypot(c[mov, 0], c[mov, 1]), c[sta, 2],
+                         np.hypot(c[sta, 0], c[sta, 1]), rad[mov][:, None] + rad[sta][None])
+    kept = set(zip(qa.tolist(), qb.tolist(), strict=True))
+    assert 0 < len(kept) < len(mov) * len(sta)
+    rots = axis_rotations(np.zeros(3), np.array([0.0, 0.0, 1.0]),
+                          np.radians(np.arange(360.0)))
+    wm = rots[:, None] @ w[mov][None]
+    cm = wm[..., :3, 3]
+    d = np.linalg.norm(cm[:, :, None] - c[sta][None, None], axis=-1)
+    meets = (d <= (rad[mov][:, None] + rad[sta][None])[None]).any(axis=0)
+    ia, ib = np.nonzero(meets)
+    assert set(zip(ia.tolist(), ib.tolist(), strict=True)) <= kept
+    full = candidate_triples(bodies, wm, mov, w[sta][None], sta)
+    cut = candidate_triples(bodies, wm, mov, w[sta][None], sta, pairs=(qa, qb))
+    assert len(full[0]) > 0
+    assert all(np.array_equal(x, y) for x, y in zip(full, cut, strict=True))
+

@@ -298,7 +298,7 @@ class Narrow:
         tree is built once per part."""
         obj = self._fcl_obj.get(i)
         if obj is None:
-            rk = repr(self.bodies.keys[i])
+            rk = self._rk[i]
             model = self._fcl.get(rk)
             if model is None:
                 model = self._fcl[rk] = _fcl_model(self._part(self.bodies.keys[i]))
@@ -306,7 +306,7 @@ class Narrow:
         return obj
 
     def _probes(self, i: int) -> np.ndarray:
-        rk = repr(self.bodies.keys[i])
+        rk = self._rk[i]
         got = self._probe.get(("p", rk))
         if got is None:
             got = _component_probes(self._part(self.bodies.keys[i]))
@@ -419,23 +419,37 @@ except ImportError:  # pragma: no cover - a dependency; the boolean alone stays 
 
 
 def candidate_triples(bodies: BodySet, ta: np.ndarray, ia: np.ndarray, tb: np.ndarray,
-                      ib: np.ndarray, margin: float = 0.0,
-                      chunk: int = 4_000_000) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+                      ib: np.ndarray, margin: float = 0.0, chunk: int = 4_000_000,
+                      pairs: tuple[np.ndarray, np.ndarray] | None = None,
+                      ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(frame, index into ia, index into ib) triples whose bounding spheres and then oriented
     boxes meet, for bodies ia placed by ta (F, A, 4, 4) and ib by tb (F, B, 4, 4) (or
-    (1, B, 4, 4): not moving), every frame at once. Cost O(F A B) float operations, in chunks
+    (1, B, 4, 4): not moving), every frame at once, in (frame, ia, ib) order. ``pairs``: the
+    only (index into ia, index into ib) pairs that may meet, in (ia, ib) order (a bound for
+    the whole motion, :func:`swept_pairs`); the triples are the same as without it, found
+    in O(F P) instead of O(F A B). Cost O(F A B) (or O(A B + F P)) float operations, in chunks
     of about ``chunk`` sphere tests."""
     f_n = len(ta)
     ca = np.einsum("faij,aj->fai", ta[..., :3, :3], bodies.centre[ia]) + ta[..., :3, 3]
     cb = np.einsum("fbij,bj->fbi", tb[..., :3, :3], bodies.centre[ib]) + tb[..., :3, 3]
-    reach = bodies.radius[ia][:, None] + bodies.radius[ib][None, :] + margin
-    step = max(1, chunk // max(1, len(ia) * len(ib)))
+    if pairs is None:
+        reach = bodies.radius[ia][:, None] + bodies.radius[ib][None, :] + margin
+        step = max(1, chunk // max(1, len(ia) * len(ib)))
+    else:
+        qa, qb = pairs
+        reach = bodies.radius[ia][qa] + bodies.radius[ib][qb] + margin
+        step = max(1, chunk // max(1, len(qa)))
     out_f, out_a, out_b = [], [], []
     for f0 in range(0, f_n, step):
         f1 = min(f_n, f0 + step)
         cbs = cb[f0:f1] if len(cb) > 1 else cb
-        d2 = ((ca[f0:f1, :, None, :] - cbs[:, None, :, :]) ** 2).sum(-1)
-        ff, pa, pb = np.nonzero(d2 <= reach[None] ** 2)
+        if pairs is None:
+            d2 = ((ca[f0:f1, :, None, :] - cbs[:, None, :, :]) ** 2).sum(-1)
+            ff, pa, pb = np.nonzero(d2 <= reach[None] ** 2)
+        else:
+            d2 = ((ca[f0:f1][:, qa] - cbs[:, qb]) ** 2).sum(-1)
+            ff, pp = np.nonzero(d2 <= reach[None] ** 2)
+            pa, pb = qa[pp], qb[pp]
         if len(ff) == 0:
             continue
         ff = ff + f0
@@ -449,3 +463,14 @@ def candidate_triples(bodies: BodySet, ta: np.ndarray, ia: np.ndarray, tb: np.nd
         z = np.zeros(0, np.int64)
         return z, z, z
     return np.concatenate(out_f), np.concatenate(out_a), np.concatenate(out_b)
+
+
+def swept_pairs(axial_a: np.ndarray, radial_a: np.ndarray, axial_b: np.ndarray,
+                radial_b: np.ndarray, reach: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The pairs (i, j), in (i, j) order, of spheres a_i turning about an axis and fixed
+    spheres b_j that can meet at some angle: a centre at axial coordinate z and distance r
+    from the axis stays on the circle (z, r), whose nearest point to a fixed centre (z', r')
+    is hypot(z - z', r - r') away, so a pair farther apart than ``reach[i, j]`` (the sum of
+    the radii) never meets. Cost O(A B)."""
+    d2 = (axial_a[:, None] - axial_b[None]) ** 2 + (radial_a[:, None] - radial_b[None]) ** 2
+    return np.nonzero(d2 <= (reach + 1e-6) ** 2)

@@ -43,6 +43,13 @@ idea, searched greedily in the order of the tree:
 - **Memo of blocked moves**: a move found blocked is blocked still while its frames and the
   colliding pair's placements relative to the hinge's parent are unchanged (the collision at
   that frame is the same), so it is not tested again (about half the retries on table-154).
+  After a move only the memos it may have changed are retested, read from the tree without
+  a placement computed: a turned hinge changes a memo exactly when its subtree holds some
+  but not all of the carriers the memo depends on (the hinge's parent, the side whose
+  reach cuts the frames, the colliding pair). With the broad phase's per-pair bound (a
+  moving centre stays on its circle about the axis: only the pairs that can meet are
+  tested per frame) this cut the planning CPU by a quarter (table-154 k=4, 17.5 -> 13.4 s)
+  to a half (tower-462 k=3, 25.6 -> 13.7 s) with the same plans and refusals.
 - **Frames**: a move whose moving bodies reach at most R mm from its axis is cut into equal
   steps between consecutive 45-degree waypoints, as few as keep every point within 1.95 mm
   of its place in the previous frame (R from the corners of each body's box, a bound on every
@@ -79,7 +86,14 @@ import numpy as np
 
 from fabkit.fabrication.assembly import Assembly
 from fabkit.kinematics import axis_rotations
-from fabkit.motion.collide import BodySet, Joint, Narrow, candidate_triples, local_boxes
+from fabkit.motion.collide import (
+    BodySet,
+    Joint,
+    Narrow,
+    candidate_triples,
+    local_boxes,
+    swept_pairs,
+)
 from fabkit.motion.plan import Blocker, Plan, PlanHinge, PlanStep
 from fabkit.motion.tree import HingeTree
 from fabkit.motion.upright import unfold_root
@@ -174,11 +188,15 @@ class Scene:
         self.parent_hinge = np.full(asm.stacking.n, -1, dtype=np.int64)
         self.parent_hinge[self.tree.child] = np.arange(len(ax))
         self._blocked: dict = {}  # (hinge, in order, target) -> a blocked move (sweep)
+        self.inside = inside  # (hinge, panel): the panel turns with the hinge
         self.skipped = 0
         self.moving = [np.flatnonzero(inside[h][self.carrier]) for h in range(len(ax))]
         self.static = [np.flatnonzero(~inside[h][self.carrier]) for h in range(len(ax))]
         flipped = self.out_tree.parent != self.tree.parent
         self.away = [self.static[h] if flipped[h] else self.moving[h] for h in range(len(ax))]
+        # the panels a move's frames depend on: the parent's, the carriers of the side away
+        self.depends = [np.union1d(self.carrier[self.away[h]], [self.tree.parent[h]])
+                        for h in range(len(ax))]
         self.out_subtrees = self.out_tree.subtree_panels()
         lo, hi = self.bodies.box[:, :3], self.bodies.box[:, 3:]
         self.corners = np.stack([np.where(np.array([i & 1, i & 2, i & 4], bool), hi, lo)
@@ -193,34 +211,60 @@ class Scene:
               search: _Search) -> tuple[list[float], _Hit | None]:
         """Turn hinge h from q[h] to ``target``: the frame angles and the first collision found
         (coarse to fine, or in order when ``sequential``), None if every frame is free."""
-        m, w = self.world(q)
-        p = int(self.tree.parent[h])
-        point = m[p, :3, :3] @ self.tree.point[h] + m[p, :3, 3]
-        direc = m[p, :3, :3] @ self.tree.direction[h]
-        a = float(q[h])
-        angles = self._angles(w, point, direc, self.away[h], a, target)
         # a move found blocked before is blocked still while its frames and the colliding
         # pair's placements relative to the hinge's parent are the same (the collision at
         # that frame is the same): no test. In order (parking), only when no waypoint lies
         # before that frame (an earlier collision could not make parking possible)
         key = (h, sequential, target)
         got = self._blocked.get(key)
-        if got is not None and got[0] == angles:
-            hit, ra, rb = got[1], got[2], got[3]
-            inv = np.linalg.inv(m[p])
-            if (np.abs(inv @ m[self.carrier[hit.a]] - ra).max() < 1e-9
-                    and np.abs(inv @ m[self.carrier[hit.b]] - rb).max() < 1e-9):
-                self.skipped += 1
-                return angles, _Hit(hit.frame, hit.angle, hit.a, hit.b, hit.volume)
+        same = 0 if got is None else self._unmoved(got, h, q)
+        if same == 2:
+            hit = got[1]
+            self.skipped += 1
+            return list(got[0]), _Hit(hit.frame, hit.angle, hit.a, hit.b, hit.volume)
+        m, w = self.world(q)
+        p = int(self.tree.parent[h])
+        point = m[p, :3, :3] @ self.tree.point[h] + m[p, :3, 3]
+        direc = m[p, :3, :3] @ self.tree.direction[h]
+        a = float(q[h])
+        angles = self._angles(w, point, direc, self.away[h], a, target)
+        if same == 1 and got[0] == angles:
+            hit = got[1]
+            self.skipped += 1
+            got[2] = q.copy()
+            return angles, _Hit(hit.frame, hit.angle, hit.a, hit.b, hit.volume)
         hit = self._first_hit(w, point, direc, self.moving[h], self.static[h],
                               [x - a for x in angles], sequential, search)
         if hit is not None:
             hit.angle = angles[hit.frame - 1]
             if not sequential or not any(_on_waypoint(x) for x in angles[:hit.frame - 1]):
-                inv = np.linalg.inv(m[p])
-                self._blocked[key] = (angles, hit, inv @ m[self.carrier[hit.a]],
-                                      inv @ m[self.carrier[hit.b]])
+                self._blocked[key] = [angles, hit, q.copy()]
         return angles, hit
+
+    def _unmoved(self, got: list, h: int, q: np.ndarray) -> int:
+        """How the hinges turned since the memo ``got`` of a blocked move of h was last
+        confirmed (at got[2]) left the bodies it depends on: 2 where they were relative to
+        one another (h's parent panel, the bodies whose reach cuts the frames, the
+        colliding pair), 1 the colliding pair only (the frames are to be compared), 0 moved.
+        A hinge moves some of a set of bodies relative to the others exactly when its
+        subtree holds some of their carriers but not all (it lies on the tree path between
+        two of them); read from the tree, with no placement computed. Cost:
+        O(H + changed hinges x panels)."""
+        changed = np.flatnonzero(q != got[2])
+        if len(changed) == 0:
+            return 2
+        if h in changed:
+            return 0
+        hit = got[1]
+        pair = [int(self.tree.parent[h]), *self.carrier[[hit.a, hit.b]].tolist()]
+        v = self.inside[np.ix_(changed, pair)]
+        if (v.any(axis=1) & ~v.all(axis=1)).any():
+            return 0
+        v = self.inside[np.ix_(changed, self.depends[h])]
+        if (v.any(axis=1) & ~v.all(axis=1)).any():
+            return 1
+        got[2] = q.copy()
+        return 2
 
     def _angles(self, w: np.ndarray, point: np.ndarray, direc: np.ndarray,
                 away: np.ndarray, a: float, target: float) -> list[float]:
@@ -269,6 +313,15 @@ class Scene:
         keep = ((axial[sta] + rad[sta] >= lo_a) & (axial[sta] - rad[sta] <= hi_a)
                 & (radc[sta] + rad[sta] >= lo_r) & (radc[sta] - rad[sta] <= hi_r))
         sta = sta[keep]
+        # and per pair: a moving centre stays on its circle about the axis
+        qa, qb = swept_pairs(axial[mov], radc[mov], axial[sta], radc[sta],
+                             rad[mov][:, None] + rad[sta][None, :])
+        if len(qa) == 0:
+            search.work += n  # every frame is free (counted as tested, one unit each)
+            return None
+        ua, qa = np.unique(qa, return_inverse=True)
+        ub, qb = np.unique(qb, return_inverse=True)
+        mov, sta, pairs = mov[ua], sta[ub], (qa, qb)  # in order: the same triples
         ks = list(range(1, n + 1))
         if not sequential:
             ks.sort(key=lambda k: (-(k & -k).bit_length(), k))
@@ -280,7 +333,8 @@ class Scene:
         for b0, b1 in _batches(n):
             kb = np.array(ks[b0:b1])
             wm = rots[kb - 1][:, None] @ w_mov[None]
-            ff, pa, pb = candidate_triples(self.bodies, wm, mov, w_sta[None], sta)
+            ff, pa, pb = candidate_triples(self.bodies, wm, mov, w_sta[None], sta,
+                                            pairs=pairs)
             cut = np.searchsorted(ff, np.arange(len(kb) + 1))  # triples in frame order
             for i, k in enumerate(kb.tolist()):
                 before = self.narrow.booleans + self.narrow.fcl_tests
