@@ -16,6 +16,7 @@ Cost: O(triangles of the distinct parts) for the B-reps and text, O(bodies) per 
 
 from __future__ import annotations
 
+import re
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -76,16 +77,54 @@ def _real(x: float) -> str:
     return s
 
 
+_BARE_MANTISSA = re.compile(r"(?<![\d.])(\d)e")
+
+
 def _triples(a: np.ndarray) -> list[str]:
-    """"(x,y,z)" of every row of ``a`` (rounded to DIGITS decimals)."""
-    r = [_real(x) for x in np.round(a, DIGITS).ravel().tolist()]
-    return [f"({r[i]},{r[i + 1]},{r[i + 2]})" for i in range(0, len(r), 3)]
+    """"(x,y,z)" of every row of ``a`` (rounded to DIGITS decimals), each number as
+    :func:`_real` writes it (:func:`_rounded_triples`)."""
+    return _rounded_triples(np.round(np.asarray(a, dtype=np.float64).reshape(-1, 3), DIGITS))
+
+
+def _rounded_triples(a: np.ndarray) -> list[str]:
+    """"(x,y,z)" of every row of the (N, 3) array ``a``, each number as :func:`_real` writes
+    it. The whole array is formatted by one ``repr`` of its list (the same shortest
+    round-trip digits per float, in C) and patched to STEP REALs with two string passes:
+    10x faster than a ``_real`` call per number."""
+    if not len(a):
+        return []
+    text = repr((a + 0.0).tolist())[2:-2].replace(", ", ",")  # + 0.0: no "-0.0"
+    if "e" in text:  # 1e-05 -> 1.E-05, 1.5e-05 -> 1.5E-05 (as _real)
+        text = _BARE_MANTISSA.sub(r"\1.e", text).replace("e", "E")
+    return ["(" + row + ")" for row in text.split("],[")]
+
+
+def _unit(a: np.ndarray) -> np.ndarray:
+    """The rows of ``a`` made unit length and rounded to DIGITS decimals (directions)."""
+    a = np.asarray(a, dtype=np.float64).reshape(-1, 3)
+    return np.round(a / np.linalg.norm(a, axis=1, keepdims=True), DIGITS) + 0.0
 
 
 def _unit_triples(a: np.ndarray) -> list[str]:
     """"(x,y,z)" of every row of ``a`` made unit length (directions)."""
-    a = np.asarray(a, dtype=np.float64)
-    return _triples(a / np.linalg.norm(a, axis=1, keepdims=True))
+    return _rounded_triples(_unit(a))
+
+
+def _distinct_rows(a: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(the distinct rows of ``a`` in the order they first occur, the index of every row's
+    among them). Equal floats are equal text, so this is the text's dedup done on numbers."""
+    if not len(a):
+        return a, np.zeros(0, dtype=np.int64)
+    order = np.lexsort(a.T[::-1])  # stable: a group's first row is its first occurrence
+    srt = a[order]
+    new = np.r_[True, (srt[1:] != srt[:-1]).any(axis=1)]
+    group = np.cumsum(new) - 1  # group of every sorted row
+    firsts = order[new]  # the first occurrence of every group
+    rank = np.empty(len(firsts), dtype=np.int64)
+    rank[np.argsort(firsts)] = np.arange(len(firsts))
+    index = np.empty(len(a), dtype=np.int64)
+    index[order] = rank[group]
+    return a[np.sort(firsts)], index
 
 
 @dataclass(frozen=True)
@@ -98,7 +137,7 @@ class BrepText:
 
     points: list[str]
     directions: list[str]
-    edges: list[tuple[int, int, int]]  # (start, end, direction)
+    edges: np.ndarray  # (E, 3) int: start, end, direction
     faces: list[tuple[int, int, int, list[list[int]]]]  # (normal, ref, corner, loops)
     count: int
 
@@ -107,25 +146,25 @@ def brep_text(b: Brep) -> BrepText:
     """The B-rep ``b`` made ready to number (:class:`BrepText`); equal directions are written
     once. Cost: O(points + edges + faces)."""
     pts, edges = b.points, b.edges
-    dirs: dict[str, int] = {}
-
-    def index(texts: list[str]) -> list[int]:
-        return [dirs.setdefault(d, len(dirs)) for d in texts]
-
-    ed = index(_unit_triples(pts[edges[:, 1]] - pts[edges[:, 0]])) if len(edges) else []
     normals = np.array([f[0] for f in b.faces])
     firsts = [loops[0][0] for _, loops in b.faces]
     corner = [int(edges[s - 1, 0] if s > 0 else edges[-s - 1, 1]) for s in firsts]
     along = pts[edges[np.abs(firsts) - 1, 1]] - pts[edges[np.abs(firsts) - 1, 0]]
     along *= np.sign(np.array(firsts))[:, None]
     ref = along - np.einsum("ij,ij->i", along, normals)[:, None] * normals
-    fn, fr = index(_unit_triples(normals)), index(_unit_triples(ref))
+    # every direction (edges, then face normals, then reference directions) once, in the
+    # order first met; formatted after the dedup (few distinct: mostly the axes)
+    units = [_unit(pts[edges[:, 1]] - pts[edges[:, 0]]), _unit(normals), _unit(ref)]
+    rows, index = _distinct_rows(np.concatenate(units))
+    index = index.tolist()
+    ne, nf = len(units[0]), len(units[1])
+    ed, fn, fr = index[:ne], index[ne:ne + nf], index[ne + nf:]
     faces = [(a, r, c, loops) for a, r, c, (_, loops)
              in zip(fn, fr, corner, b.faces, strict=True)]
-    edge_rows = [(a, z, d) for (a, z), d in zip(edges.tolist(), ed, strict=True)]
-    count = (2 * len(pts) + 2 * len(dirs) + 4 * len(edges)
+    edge_rows = np.column_stack([edges.reshape(-1, 2), np.asarray(ed, dtype=np.int64)])
+    count = (2 * len(pts) + 2 * len(rows) + 4 * len(edges)
              + sum(3 + 2 * len(f[3]) for f in faces) + 2)
-    return BrepText(_triples(pts), list(dirs), edge_rows, faces, count)
+    return BrepText(_triples(pts), _rounded_triples(rows), edge_rows, faces, count)
 
 
 def brep_entities(b: BrepText, base: int) -> tuple[str, int]:
@@ -137,17 +176,22 @@ def brep_entities(b: BrepText, base: int) -> tuple[str, int]:
     vb, db = base + np_, base + 2 * np_
     xb = db + nd  # vectors
     eb = xb + nd  # edge e: line, edge curve, oriented edge +, oriented edge -
-    out = [f"#{base + i} = CARTESIAN_POINT('',{c});" for i, c in enumerate(b.points)]
-    out += [f"#{vb + i} = VERTEX_POINT('',#{base + i});" for i in range(np_)]
-    out += [f"#{db + i} = DIRECTION('',{d});" for i, d in enumerate(b.directions)]
-    out += [f"#{xb + i} = VECTOR('',#{db + i},1.);" for i in range(nd)]
-    n = eb
-    for a, z, d in b.edges:
-        out += [f"#{n} = LINE('',#{base + a},#{xb + d});",
-                f"#{n + 1} = EDGE_CURVE('',#{vb + a},#{vb + z},#{n},.T.);",
-                f"#{n + 2} = ORIENTED_EDGE('',*,*,#{n + 1},.T.);",
-                f"#{n + 3} = ORIENTED_EDGE('',*,*,#{n + 1},.F.);"]
-        n += 4
+    # the per-entity rows as one %-format each over whole columns: the same text as an
+    # f-string per line, several times faster
+    ip, idr = range(base, vb), range(db, xb)
+    out = [_rows("#%d = CARTESIAN_POINT('',%s);", ip, b.points),
+           _rows("#%d = VERTEX_POINT('',#%d);", range(vb, db), ip),
+           _rows("#%d = DIRECTION('',%s);", idr, b.directions),
+           _rows("#%d = VECTOR('',#%d,1.);", range(xb, eb), idr)]
+    n = eb + 4 * len(b.edges)
+    if len(b.edges):
+        e = np.asarray(b.edges, dtype=np.int64).reshape(-1, 3)
+        m = eb + 4 * np.arange(len(e))
+        cols = np.column_stack([m, base + e[:, 0], xb + e[:, 2], m + 1, vb + e[:, 0],
+                                vb + e[:, 1], m, m + 2, m + 1, m + 3, m + 1])
+        out.append(("#%d = LINE('',#%d,#%d);\n#%d = EDGE_CURVE('',#%d,#%d,#%d,.T.);\n"
+                    "#%d = ORIENTED_EDGE('',*,*,#%d,.T.);\n#%d = ORIENTED_EDGE('',*,*,#%d,.F.);\n"
+                    * len(e))[:-1] % tuple(cols.ravel().tolist()))
     face_ids = []
     for normal, ref, corner, loops in b.faces:
         out += [f"#{n} = AXIS2_PLACEMENT_3D('',#{base + corner},#{db + normal},#{db + ref});",
@@ -169,7 +213,17 @@ def brep_entities(b: BrepText, base: int) -> tuple[str, int]:
             f"#{n + 1} = MANIFOLD_SOLID_BREP('',#{n});"]
     if n + 2 != base + b.count:
         raise AssertionError("STEP entity count mismatch")  # a bug in BrepText.count
-    return "\n".join(out), n + 1
+    return "\n".join([x for x in out if x]), n + 1
+
+
+def _rows(pattern: str, *columns) -> str:
+    """``pattern`` (one line, a %-format) filled from the columns row by row, the lines
+    joined by newlines ("" for no rows)."""
+    count = len(columns[0])
+    if not count:
+        return ""
+    values = [x for row in zip(*columns, strict=True) for x in row]
+    return ((pattern + "\n") * count)[:-1] % tuple(values)
 
 
 @dataclass(frozen=True)

@@ -143,105 +143,137 @@ def brep_from_mesh(v: np.ndarray, t: np.ndarray) -> Brep:
     nxt[bh] = c
     # vertices kept: where other than two boundary edges meet (corners of the faces)
     kept = np.bincount(tail[bh], minlength=nv) != 2
-    bh_l, nxt_l = bh.tolist(), nxt.tolist()
-    tail_l, head_l, twin_l = tail.tolist(), head.tolist(), twin.tolist()
+    pos = np.full(3 * nt, -1, dtype=np.int64)
+    pos[bh] = np.arange(len(bh))
+    succ = pos[nxt[bh]]  # the boundary's next half-edge, as positions in bh (a permutation)
     for _ in range(3):
-        segs = _segments(bh_l, nxt_l, tail_l, head_l, kept)
-        off = _off_line(v, segs, tail_l, head_l)
+        seg = _segments(bh, succ, tail, head, kept)
+        off = _off_line(v, seg, tail[bh], head[bh])
         if not len(off):
             break
         kept[off] = True  # a vertex off its chain's line stays a corner (near-coplanar faces)
-    seg_of = {}
-    for s, hs in enumerate(segs):
-        for h in hs:
-            seg_of[h] = s
-    points_idx = sorted({tail_l[hs[0]] for hs in segs})
-    point_no = {p: i for i, p in enumerate(points_idx)}
-    edge_of: dict[int, int] = {}
-    edges: list[tuple[int, int]] = []
-    signed: list[int] = []
-    for s, hs in enumerate(segs):
-        back = seg_of[twin_l[hs[-1]]]
-        if back in edge_of:
-            signed.append(-(edge_of[back] + 1))
-            continue
-        edge_of[s] = len(edges)
-        edges.append((point_no[tail_l[hs[0]]], point_no[head_l[hs[-1]]]))
-        signed.append(len(edges))
-    # loops: segments chained by nxt; faces: regions, loops grouped, outer (largest area) first
-    start_seg = {hs[0]: s for s, hs in enumerate(segs)}
-    seen = [False] * len(segs)
-    hl_l = hl.tolist()
-    by_region: dict[int, list[list[int]]] = {}
-    for s0 in range(len(segs)):
-        if seen[s0]:
-            continue
-        loop, s = [], s0
-        while not seen[s]:
-            seen[s] = True
-            loop.append(s)
-            s = start_seg[nxt_l[segs[s][-1]]]
-        by_region.setdefault(hl_l[segs[s0][0]], []).append(loop)
+    seg_id, first_pos, last_pos = seg
+    first_h, last_h = bh[first_pos], bh[last_pos]
+    ns = len(first_pos)
+    points_idx = np.unique(tail[first_h])
+    back = seg_id[pos[twin[last_h]]]  # the segment along the same edge the other way
+    # a segment makes a new edge unless its twin (met first) made it: the twins pair up
+    new = np.arange(ns) < back
+    edge_no = np.cumsum(new) - 1
+    signed = np.where(new, edge_no + 1, -(edge_no[back] + 1)).tolist()
+    edges = np.column_stack([np.searchsorted(points_idx, tail[first_h[new]]),
+                             np.searchsorted(points_idx, head[last_h[new]])])
+    # loops: segments chained by nxt, each from its least segment, in the order of that one;
+    # faces: regions in the order of their first triangle, each with its loops, outer
+    # (largest area) first
+    lead, step = _cycles(seg_id[succ[last_pos]])
+    order = np.lexsort((step, lead))
+    starts = np.flatnonzero(step[order] == 0)  # where each loop begins in ``order``
+    loop_region = hl[first_h[order[starts]]]
+    by_face = np.lexsort((starts, first[loop_region]))  # loops grouped by face, in order
+    face_of = loop_region[by_face]
+    face_start = np.flatnonzero(np.r_[True, face_of[1:] != face_of[:-1]]).tolist()
+    ends = np.r_[starts[1:], ns]
+    sums = np.add.reduceat(_cross_rolled(v[tail[first_h[order]]], starts), starts, axis=0)
+    seq = np.asarray(signed)[order].tolist()
+    spans = list(zip(starts.tolist(), ends.tolist(), strict=True))
+    by_face_l, face_of_l = by_face.tolist(), face_of.tolist()
     faces = []
-    for lab in sorted(by_region, key=lambda r: first[r]):
-        loops = by_region[lab]
-        normal = region_normal[first[lab]]
+    for f, j0 in enumerate(face_start):
+        j1 = face_start[f + 1] if f + 1 < len(face_start) else len(by_face_l)
+        loops = by_face_l[j0:j1]
+        normal = region_normal[first[face_of_l[j0]]]
         if len(loops) > 1:
-            areas = [_loop_area(v[[tail_l[segs[s][0]] for s in lp]], normal) for lp in loops]
+            areas = [0.5 * float(np.dot(sums[k], normal)) for k in loops]
             loops = [loops[i] for i in sorted(range(len(loops)), key=lambda i: -areas[i])]
-        faces.append((normal, [[signed[s] for s in lp] for lp in loops]))
-    return Brep(v[points_idx], np.asarray(edges, dtype=np.int64).reshape(-1, 2), faces)
+        faces.append((normal, [seq[spans[k][0]:spans[k][1]] for k in loops]))
+    return Brep(v[points_idx], edges.astype(np.int64).reshape(-1, 2), faces)
 
 
-def _segments(bh: list[int], nxt: list[int], tail: list[int], head: list[int],
-              kept: np.ndarray) -> list[list[int]]:
-    """The boundary cut at kept vertices: the half-edges of every straight segment, in the
-    order of their first half-edge; a loop with no kept vertex gets all its vertices kept
-    first."""
-    keep = kept.tolist()
-    out = []
-    covered = 0
-    for h0 in bh:
-        if not keep[tail[h0]]:
-            continue
-        hs, h = [h0], h0
-        while not keep[head[h]]:
-            h = nxt[h]
-            hs.append(h)
-        covered += len(hs)
-        out.append(hs)
-    if covered < len(bh):  # closed chains without a corner: every vertex becomes one
-        inside = {h for hs in out for h in hs}
-        kept[[tail[h] for h in bh if h not in inside]] = True
-        return _segments(bh, nxt, tail, head, kept)
-    return out
+def _cycles(follow: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(the least element of every element's cycle of the permutation ``follow``, the steps
+    from it to the element along ``follow``). Cost: O(n log n) in numpy (pointer jumping)."""
+    n = len(follow)
+    lead, jump = np.arange(n), follow.copy()
+    while True:  # the least over 2^k steps ahead, k = 0, 1, ...: until it holds still
+        nxt = np.minimum(lead, lead[jump])
+        if np.array_equal(nxt, lead):
+            break
+        lead, jump = nxt, jump[jump]
+    prev = np.empty(n, dtype=np.int64)
+    prev[follow] = np.arange(n)
+    done = lead == np.arange(n)
+    anc = np.where(done, np.arange(n), prev)
+    step = (~done).astype(np.int64)
+    while True:
+        up = anc != lead
+        if not up.any():
+            return lead, step
+        step = step + np.where(up, step[anc], 0)
+        anc = np.where(up, anc[anc], anc)
 
 
-def _off_line(v: np.ndarray, segs: list[list[int]], tail: list[int], head: list[int]
-              ) -> np.ndarray:
+def _cross_rolled(p: np.ndarray, starts: np.ndarray) -> np.ndarray:
+    """p[i] x p[i + 1] for the polygons laid end to end in ``p`` (each from ``starts``,
+    its last corner crossed with its first): numpy.cross component by component, so
+    a polygon's sum is the floats :func:`numpy.cross` would give."""
+    nxt = np.arange(len(p)) + 1
+    ends = np.r_[starts[1:], len(p)]
+    nxt[ends - 1] = starts
+    q = p[nxt]
+    cr = np.empty_like(p)
+    cr[:, 0] = p[:, 1] * q[:, 2] - p[:, 2] * q[:, 1]
+    cr[:, 1] = p[:, 2] * q[:, 0] - p[:, 0] * q[:, 2]
+    cr[:, 2] = p[:, 0] * q[:, 1] - p[:, 1] * q[:, 0]
+    return cr
+
+
+def _segments(bh: np.ndarray, succ: np.ndarray, tail: np.ndarray, head: np.ndarray,
+              kept: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The boundary (half-edges ``bh``, ascending; ``succ``: the position in ``bh`` of each
+    one's next) cut at kept vertices into straight segments, numbered in the order of their
+    first half-edge: (the segment of every position, each segment's first and last
+    position). A loop with no kept vertex gets all its vertices kept first (``kept`` is
+    updated in place). Cost: O(B log B) in numpy (pointer jumping along the loops)."""
+    nb = len(bh)
+    prev = np.empty(nb, dtype=np.int64)
+    prev[succ] = np.arange(nb)
+    while True:
+        start = kept[tail[bh]]
+        anc = np.where(start, np.arange(nb), prev)  # nearest segment start, going back
+        for _ in range(max(1, int(nb).bit_length() + 1)):
+            up = ~start[anc]
+            if not up.any():
+                break
+            anc = np.where(up, anc[anc], anc)
+        loose = ~start[anc]
+        if not loose.any():
+            break
+        kept[tail[bh[loose]]] = True  # closed chains without a corner: every vertex is one
+    first_pos = np.flatnonzero(start)
+    seg_id = np.cumsum(start)[anc] - 1
+    last_pos = np.flatnonzero(kept[head[bh]])  # a segment ends where the next one starts
+    last_pos = last_pos[np.argsort(seg_id[last_pos], kind="stable")]
+    return seg_id, first_pos, last_pos
+
+
+def _off_line(v: np.ndarray, seg: tuple[np.ndarray, np.ndarray, np.ndarray],
+              tail: np.ndarray, head: np.ndarray) -> np.ndarray:
     """Inner vertices (heads of all but a segment's last half-edge) farther than LINE_TOL
-    from the line through their segment's ends."""
-    inner, ends = [], []
-    for hs in segs:
-        if len(hs) > 1:
-            a, z = tail[hs[0]], head[hs[-1]]
-            for h in hs[:-1]:
-                inner.append(head[h])
-                ends.append((a, z))
-    if not inner:
+    from the line through their segment's ends (``seg``: :func:`_segments`; ``tail``,
+    ``head``: the vertices of the boundary half-edges by position)."""
+    seg_id, first_pos, last_pos = seg
+    inner_pos = np.ones(len(seg_id), dtype=bool)
+    inner_pos[last_pos] = False
+    if not inner_pos.any():
         return np.zeros(0, dtype=np.int64)
-    e = np.asarray(ends)
-    a, d = v[e[:, 0]], v[e[:, 1]] - v[e[:, 0]]
+    s = seg_id[inner_pos]
+    inner = head[inner_pos]
+    a, d = v[tail[first_pos[s]]], v[head[last_pos[s]]] - v[tail[first_pos[s]]]
     d /= np.linalg.norm(d, axis=1, keepdims=True)
     r = v[inner] - a
     dist = np.linalg.norm(r - np.einsum("ij,ij->i", r, d)[:, None] * d, axis=1)
-    return np.asarray(inner)[dist > LINE_TOL]
-
-
-def _loop_area(p: np.ndarray, normal: np.ndarray) -> float:
-    """Signed area of the polygon ``p`` (its corners in order) about ``normal`` (positive:
-    counter-clockwise)."""
-    return 0.5 * float(np.dot(np.cross(p, np.roll(p, -1, axis=0)).sum(0), normal))
+    return inner[dist > LINE_TOL]
 
 
 __all__ = ["Brep", "brep_from_mesh"]
