@@ -222,12 +222,13 @@ class _Slicer:
         got = self._belows.get(id(below))
         if got is None or got[0] is not below:
             got = self._belows[id(below)] = [below, _parts(below), None]
-        box = comp.bounds()
-        if _overlap(comp, got[1], box) > AREA_TOL:
+        box = tuple(comp.bounds())
+        if _surely_overlaps(comp.area(), box, got[1]) or _overlap(comp, got[1], box) > AREA_TOL:
             return True
         if got[2] is None:
             got[2] = _parts(below.offset(self.grow, JoinType.Miter, 2.0))
-        return _overlap(comp, got[2], box) > AREA_TOL
+        return (_surely_overlaps(comp.area(), box, got[2])
+                or _overlap(comp, got[2], box) > AREA_TOL)
 
     def place(self, i: int) -> np.ndarray:
         """2x3 affine from body i's local xy to the world's."""
@@ -241,17 +242,40 @@ class _Slicer:
         return np.ascontiguousarray(np.concatenate([rot, tr[:, :, None]], axis=2))
 
 
-def _parts(sec: CrossSection) -> list[tuple[CrossSection, tuple]]:
-    """The connected regions of ``sec`` (disjoint) with their bounds."""
-    return [(c, tuple(c.bounds())) for c in sec.decompose()]
+def _parts(sec: CrossSection) -> list[tuple[CrossSection, tuple, float]]:
+    """The connected regions of ``sec`` (disjoint) with their bounds and areas."""
+    return [(c, tuple(c.bounds()), c.area()) for c in sec.decompose()]
 
 
 def _overlap(comp: CrossSection, parts: list, box: tuple) -> float:
     """Area of ``comp`` inside the section of ``parts`` (its disjoint regions, :func:`_parts`):
     summed over the regions whose bounds meet ``box`` (comp's; the others miss it)."""
     x0, y0, x1, y1 = box
-    return sum((comp ^ c).area() for c, (a0, b0, a1, b1) in parts
+    return sum((comp ^ c).area() for c, (a0, b0, a1, b1), _ in parts
                if a0 <= x1 and x0 <= a1 and b0 <= y1 and y0 <= b1)
+
+
+SURE_MARGIN = 1e-2
+"""mm^2: how far above AREA_TOL a lower bound on an overlap must be to settle it without the
+boolean (a CrossSection area is off by far less: 1e-8 mm per mm of outline)."""
+
+
+def _surely_overlaps(area: float, box: tuple, parts: list) -> bool:
+    """Whether a region of area ``area`` and bounds ``box`` surely overlaps the section of
+    ``parts`` (:func:`_parts`) by more than AREA_TOL, from areas and bounds alone: inside the
+    common box I of the region's box and a part's box B, the region covers at least its area
+    less its box outside I, the part likewise, so they share at least
+    area + a - |box| - |B| + |I|. Settles a region standing on the same outline one layer
+    down (a prism's next slice, a knuckle's, a panel's under its digits) without a boolean;
+    False says nothing."""
+    x0, y0, x1, y1 = box
+    need = AREA_TOL + SURE_MARGIN
+    own = area - (x1 - x0) * (y1 - y0)
+    for _, (a0, b0, a1, b1), a in parts:
+        w, h = min(x1, a1) - max(x0, a0), min(y1, b1) - max(y0, b0)
+        if w > 0 and h > 0 and own + a - (a1 - a0) * (b1 - b0) + w * h > need:
+            return True
+    return False
 
 
 def _rel_key(rel: np.ndarray) -> tuple:
