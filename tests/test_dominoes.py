@@ -149,3 +149,63 @@ def test_pile_height_lists_are_capped_and_cut_where_they_cannot_sum():
         for parity in (0, 1):
             got = D._heights(1964, k, -(-1964 // k) + 1, parity)
             assert len(got) <= D.HEIGHT_LISTS and all(sum(hs) == 1964 for hs in got)
+
+
+def _snake_stacking(s, poses, tree):
+    return Stacking(surface=s, root=tree.root, hinges=tuple(
+        Hinge(p, c, f) for (p, c), f in zip(tree.edges(), _folds(poses, tree), strict=True)),
+        stacked=np.stack([p.corners() for p in poses]), metrics={})
+
+
+@pytest.mark.parametrize("dims,k,grid", [((2, 4, 6), 12, (5, 5)), ((4, 4, 6), 16, (6, 6)),
+                                         ((2, 6, 8), 9, (4, 4))])
+def test_grid_walk_folds_many_piles_exactly(dims, k, grid):
+    """Above WALK_PILES the snake is the grid walk: every pile on its own cell inside the
+    grid, standing on level 0 without holes, at most ceil(n/k) + 1 high; valid and exact."""
+    s = box(*dims)
+    g = dual_graph(s)
+    n = s.n_faces
+    snakes = domino_snakes(g, k, grid, seed=0)
+    assert snakes
+    for poses, tree, _ in snakes:
+        st = _snake_stacking(s, poses, tree)
+        assert verify(st) == []
+        ex = exactness(st, g)
+        assert ex.exact and not ex.hanging
+        cells = Counter((p.x, p.y) for p in poses)
+        assert len(cells) == k
+        assert max(cells.values()) <= -(-n // k) + 1
+        for c, h in cells.items():
+            assert sorted(p.z for p in poses if (p.x, p.y) == c) == list(range(h))
+        assert max(p.x for p in poses) < grid[0] and max(p.y for p in poses) < grid[1]
+    again = domino_snakes(g, k, grid, seed=0)  # deterministic
+    assert [(p, list(t.parent), r) for p, t, r in again] == \
+        [(p, list(t.parent), r) for p, t, r in snakes]
+
+
+def test_grid_walk_keeps_to_its_budget_and_the_grid():
+    """No walk without budget; a grid with fewer cells than piles gives none; the pair
+    heights' sum test matches brute force."""
+    from fabkit.stacking import dominoes as D
+
+    s = box(2, 4, 6)
+    g = dual_graph(s)
+    cyc = alternating_cycles(g, 0).tour()
+    assert snake_poses(g, cyc, 12, (3, 3)) == []
+    old = D.WALK_NODES
+    try:
+        D.WALK_NODES = 0
+        assert snake_poses(g, cyc, 12, (5, 5)) == []
+    finally:
+        D.WALK_NODES = old
+    assert snake_poses(g, cyc, 12, (5, 5))
+    for left in range(0, 60):
+        for rest in range(0, 4):
+            for lo, hi in ((3, 7), (4, 8), (5, 5)):
+                for last in (0, 6):
+                    sums = {0}
+                    for _ in range(rest):
+                        sums = {x + 2 * h for x in sums for h in range(lo, hi + 1, 2)}
+                    tails = [0] if last == 0 else range(1, last + 1)
+                    want = any(left == x + t for x in sums for t in tails)
+                    assert D._sums_reach(left, rest, lo, hi, last) == want, (left, rest, lo, hi)

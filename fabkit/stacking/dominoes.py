@@ -26,6 +26,13 @@ whose piles walk over distinct cells of the W x D grid. It only needs each facet
 even number of panels (the model has no odd facet, fabkit.stacking.sidestep.odd_facets):
 table-1964 has none.
 
+With many piles (more than WALK_PILES) a fixed list of heights almost never walks, since each
+junction's direction is forced: the grid walk (:func:`_walk`) chooses the pair heights one
+pair at a time instead, each choice placing the pair's two junctions and so their directions,
+depth-first with backtracking inside a node budget. The walk is a forced random walk, so it
+needs room: about one free cell for every two piles (table-1964 in 37 piles: none found on a
+7 x 6 or 8 x 6 grid, 1-2 % of the starts on 8 x 7 and 8 x 8).
+
 The poses are computed once for the cycle folded into one tall pile; a pile of the snake is
 that fold moved by one of the eight symmetries of the square (a side fold is the 180-degree
 fold mirrored across the hinge line, and Eq. 1-5 commute with the symmetries), so a candidate
@@ -476,9 +483,12 @@ def snake_poses(graph: nx.Graph, cycle: Sequence[int], k: int, grid: tuple[int, 
     whose junctions step to distinct cells inside the grid, keep the side-fold rule (a side
     fold on level 0 at r = 1 is flat) and leave room for the hinges at the level-0 junctions
     (the side fold and the piles' hinges over gap 0 on different cell sides). Offsets are
-    tried from a ``seed``-chosen one on. Cost: O(n) to fold the cycle, O(k) per candidate.
+    tried from a ``seed``-chosen one on. Up to WALK_PILES piles the height lists of
+    :func:`_heights` are tried at every cut; above it, or where those find nothing, the grid
+    walk (:func:`_walk`) from each cut within WALK_NODES pair choices. Cost: O(n) to fold the
+    cycle, O(k) per candidate, O(W D) per walk step.
     """
-    from fabkit.kinematics import DIRECTIONS, child_pose
+    from fabkit.kinematics import child_pose
 
     n = len(cycle)
     if not is_alternating_cycle(graph, cycle):
@@ -496,72 +506,114 @@ def snake_poses(graph: nx.Graph, cycle: Sequence[int], k: int, grid: tuple[int, 
             su, sw = sides[(seq2[i - 1], seq2[i])]
             ps.append(child_pose(ps[-1], su, sw, "valley"))
         walks.append((seq2, ps))
-    heights = {r: _heights(n, k, h_max, 0 if r == 1 else 1) for r in (0, 1)}
     rng = np.random.default_rng(seed)
     first = int(rng.integers(n))
     syms = [(kind, q) for kind in (0, 1) for q in range(4)]
     out: list[tuple[list[Pose], Tree, int]] = []
+
+    def keep(got) -> bool:
+        poses, path = got
+        out.append((poses, Tree.from_edges(n, zip(path, path[1:], strict=False)), r))
+        return len(out) >= want
+
+    if k <= WALK_PILES:
+        heights = {r: _heights(n, k, h_max, 0 if r == 1 else 1) for r in (0, 1)}
+        for step in range(n):
+            off = (first + step) % n
+            r = 1 if off % 2 == 0 else 0
+            for seq2, ps in walks:
+                for hs in heights[r]:
+                    for s1 in syms:
+                        got = _layout(tables, seq2, ps, off, hs, s1, r, (w_grid, d_grid),
+                                      child_pose)
+                        if got is None:
+                            continue
+                        if keep(got):
+                            return out
+                        break  # one symmetry per cut and heights is enough
+        if out:
+            return out
+    budget = [WALK_NODES]
     for step in range(n):
         off = (first + step) % n
         r = 1 if off % 2 == 0 else 0
         for seq2, ps in walks:
-            for hs in heights[r]:
-                for s1 in syms:
-                    got = _layout(tables, seq2, ps, off, hs, s1, r, (w_grid, d_grid),
-                                  DIRECTIONS, child_pose)
-                    if got is None:
-                        continue
-                    poses, path = got
-                    tree = Tree.from_edges(n, zip(path, path[1:], strict=False))
-                    out.append((poses, tree, r))
-                    if len(out) >= want:
+            for s1 in syms:
+                if budget[0] <= 0:
+                    return out
+                got = _walk(tables, seq2, ps, off, s1, r, (w_grid, d_grid), k, h_max, budget,
+                            child_pose)
+                if got is not None:
+                    if keep(_place(seq2, ps, off, *got)):
                         return out
-                    break  # one symmetry per cut and heights is enough
+                    break
+            else:
+                continue
+            break  # one walk per cut
     return out
 
 
-def _layout(tables, seq2, ps, off, hs, s1, r, grid, directions, child_pose):
-    """The poses of one snake candidate, or None (see :func:`snake_poses`)."""
-    n = len(seq2) // 2
+def _junction(tables, seq2, ps, off, b, sym, cell, h_here, h_next, top, r, child_pose):
+    """The side fold after index ``b`` (the last panel of a pile of height ``h_here`` on
+    ``cell`` whose poses are the one-pile poses moved by ``sym``; at the top of the pile when
+    ``top``, else on level 0): (next pile's cell, its symmetry), or None when the fold breaks a
+    rule -- a corner side fold on level 0 at r = 1 would hang (the side-fold rule), or a
+    hinge over gap 0 beside it (the pile's own, or the next pile's when ``h_next`` > 1) would
+    take the side fold's slot on the cell side (fabkit.stacking.clearance). Cost: O(1)."""
+    from fabkit.kinematics import DIRECTIONS
+
     sides = tables.sides
+    u, w = seq2[off + b], seq2[off + b + 1]
+    o, f = _act(sym, ps[off + b])
+    cx, cy = cell
+    pu = Pose(cx, cy, h_here - 1 if top else 0, o, f)
+    su, sw = sides[(u, w)]
+    j = pu.side_direction(su)
+    if not top:
+        if r == 1 and tables.corner(u, w):
+            return None  # a corner side fold on level 0 would hang (side-fold rule)
+        if h_here > 1 and pu.side_direction(sides[(u, seq2[off + b - 1])][0]) == j:
+            return None  # the pile's hinge over gap 0 takes the side fold's slot
+    dx, dy = DIRECTIONS[j]
+    q = child_pose(pu, su, sw, "side")
+    if not top and h_next > 1 and \
+            q.side_direction(sides[(w, seq2[off + b + 2])][0]) == (j + 2) % 4:
+        return None
+    return (cx + dx, cy + dy), _solve(ps[off + b + 1], q.o, q.f)
+
+
+def _layout(tables, seq2, ps, off, hs, s1, r, grid, child_pose):
+    """The poses of one snake candidate, or None (see :func:`snake_poses`)."""
     cells = [(0, 0)]
     syms = [s1]
     a = 0
     k = len(hs)
     for m in range(k - 1):
         b = a + hs[m] - 1  # last index of pile m
-        u, w = seq2[off + b], seq2[off + b + 1]
-        o, f = _act(syms[m], ps[off + b])
-        cx, cy = cells[m]
-        top = m % 2 == 0
-        z = hs[m] - 1 if top else 0
-        pu = Pose(cx, cy, z, o, f)
-        su, sw = sides[(u, w)]
-        j = pu.side_direction(su)
-        if not top:
-            if r == 1 and tables.corner(u, w):
-                return None  # a corner side fold on level 0 would hang (side-fold rule)
-            if hs[m] > 1 and pu.side_direction(sides[(u, seq2[off + b - 1])][0]) == j:
-                return None  # the pile's hinge over gap 0 takes the side fold's slot
-        dx, dy = directions[j]
-        nxt = (cx + dx, cy + dy)
-        if nxt in cells:
+        got = _junction(tables, seq2, ps, off, b, syms[m], cells[m], hs[m], hs[m + 1],
+                        m % 2 == 0, r, child_pose)
+        if got is None or got[0] in cells:
             return None
-        q = child_pose(pu, su, sw, "side")
-        if not top and hs[m + 1] > 1 and \
-                q.side_direction(sides[(w, seq2[off + b + 2])][0]) == (j + 2) % 4:
-            return None
-        cells.append(nxt)
-        syms.append(_solve(ps[off + b + 1], q.o, q.f))
+        cells.append(got[0])
+        syms.append(got[1])
         a = b + 1
     xs = [c[0] for c in cells]
     ys = [c[1] for c in cells]
     if max(xs) - min(xs) >= grid[0] or max(ys) - min(ys) >= grid[1]:
         return None
+    return _place(seq2, ps, off, hs, cells, syms)
+
+
+def _place(seq2, ps, off, hs, cells, syms):
+    """(poses, path) of a snake whose pile m stands on ``cells[m]`` (moved so that the
+    smallest x and y are 0) with ``hs[m]`` panels, moved by ``syms[m]``. Cost: O(n)."""
+    n = len(seq2) // 2
+    mx = min(c[0] for c in cells)
+    my = min(c[1] for c in cells)
     poses: list[Pose | None] = [None] * n
     a = 0
-    for m in range(k):
-        cx, cy = cells[m][0] - min(xs), cells[m][1] - min(ys)
+    for m in range(len(hs)):
+        cx, cy = cells[m][0] - mx, cells[m][1] - my
         for t in range(hs[m]):
             i = a + t
             o, f = _act(syms[m], ps[off + i])
@@ -570,6 +622,150 @@ def _layout(tables, seq2, ps, off, hs, s1, r, grid, directions, child_pose):
         a += hs[m]
     path = [seq2[off + i] for i in range(n)]
     return poses, path
+
+
+# --- the grid walk: many piles ---------------------------------------------------------------
+
+WALK_PILES = 6
+"""Up to this many piles the snake tries the :func:`_heights` lists at every cut (a few lists,
+each laid out in O(k)); above it, and where those find nothing, the grid walk
+(:func:`_walk`) chooses the heights pair by pair."""
+
+WALK_SLACK = 4
+"""How far below ceil(n / k) + 1 a pair of the grid walk may be cut (in steps of 2 levels)."""
+
+WALK_NODES = 200_000
+"""Work budget of the grid walk of one snake run: pair choices tried, over all starts."""
+
+WALK_START_NODES = 1000
+"""Pair choices one start (cut, direction, symmetry of pile 1) of the grid walk may try."""
+
+
+def _sums_reach(left: int, rest: int, lo: int, hi: int, last: int) -> bool:
+    """Can ``rest`` pairs of heights in lo, lo + 2, ..., hi (2 h panels each) plus, when
+    ``last`` > 0, one pile of 1..``last`` panels hold exactly ``left`` panels? Cost: O(1)."""
+    smin, smax = rest * lo, rest * hi  # sums S of the pairs' h: smin, smin + 2, ..., smax
+    if last == 0:
+        if left % 2:
+            return False
+        a = b = left // 2
+    else:
+        a, b = -((last - left) // 2), (left - 1) // 2  # 1 <= left - 2 S <= last
+    a, b = max(a, smin), min(b, smax)
+    if a > b:
+        return False
+    if (a - smin) % 2:
+        a += 1
+    return a <= b
+
+
+def _walk(tables, seq2, ps, off, s1, r, grid, k, h_max, budget, child_pose):
+    """A grid walk of the snake from cut ``off`` with pile 1 moved by ``s1`` on cell (0, 0) of
+    the W x D ``grid``: (heights, cells, symmetries) or None.
+
+    Depth-first over the pairs of piles (2j, 2j + 1): each pair's height h (parity 1 - r,
+    between h_max - 2 WALK_SLACK and h_max, the rest still able to sum to n) puts the
+    pair's two side folds at cycle positions a + h - 1 (top) and a + 2 h - 1 (level 0), and
+    the pose there forces their direction (Eq. 1-2, :func:`_junction`); a choice is kept only
+    when both cells are free and inside the grid and the free cells reachable from the last
+    one can still take the piles left. Choices are tried in Warnsdorff's order (the cell with
+    the fewest free neighbours first, then the height nearest the even share). ``budget`` is
+    a one-element list of pair choices still allowed (shared by all starts of a run); one
+    start tries at most WALK_START_NODES. Cost: O(choices * W * D)."""
+    from fabkit.kinematics import DIRECTIONS
+
+    n = len(seq2) // 2
+    w_grid, d_grid = grid
+    pairs = k // 2
+    last = h_max if k % 2 else 0
+    parity = 0 if r == 1 else 1
+    lo = max(2, h_max - 2 * WALK_SLACK)
+    lo += (lo - parity) % 2
+    hi = h_max - (h_max - parity) % 2
+    if lo > hi or not _sums_reach(n, pairs, lo, hi, last):
+        return None
+    used = {(0, 0)}
+    cells = [(0, 0)]
+    syms = [s1]
+    hs: list[int] = []
+    left_here = [WALK_START_NODES]
+
+    def free(c) -> bool:
+        return 0 <= c[0] < w_grid and 0 <= c[1] < d_grid and c not in used
+
+    def exits(c) -> int:
+        return sum(free((c[0] + dx, c[1] + dy)) for dx, dy in DIRECTIONS)
+
+    def room(c) -> int:
+        """How many more piles a walk from head ``c`` can still take: the free cells it
+        reaches, less the dead ends (one way in) beyond the one it may end in."""
+        seen, todo, dead = {c}, [c], 0
+        while todo:
+            x, y = todo.pop()
+            for dx, dy in DIRECTIONS:
+                e = (x + dx, y + dy)
+                if e not in seen and free(e):
+                    seen.add(e)
+                    todo.append(e)
+                    ways = sum(free((e[0] + ex, e[1] + ey)) or (e[0] + ex, e[1] + ey) == c
+                               for ex, ey in DIRECTIONS)
+                    dead += ways <= 1
+        return len(seen) - 1 - max(0, dead - 1)
+
+    def rec(a: int, left: int) -> bool:
+        m = len(hs)  # the pair's first pile
+        rest = pairs - m // 2
+        if rest == 0:
+            if last:
+                hs.append(left)
+            return True
+        share = left / (k - m)
+        choices = []
+        for h in range(lo, hi + 1, 2):
+            if budget[0] <= 0 or left_here[0] <= 0:
+                return False
+            if not _sums_reach(left - 2 * h, rest - 1, lo, hi, last):
+                continue
+            budget[0] -= 1
+            left_here[0] -= 1
+            one = _junction(tables, seq2, ps, off, a + h - 1, syms[m], cells[m], h, h, True,
+                            r, child_pose)
+            if one is None or not free(one[0]):
+                continue
+            if rest == 1 and not last:
+                choices.append((0, 0, h, one, None))
+                continue
+            h_next = left - 2 * h if rest == 1 else lo
+            used.add(one[0])
+            two = _junction(tables, seq2, ps, off, a + 2 * h - 1, one[1], one[0], h, h_next,
+                            False, r, child_pose)
+            if two is not None and free(two[0]):
+                used.add(two[0])
+                if room(two[0]) >= k - m - 3:
+                    choices.append((exits(two[0]), abs(h - share), h, one, two))
+                used.discard(two[0])
+            used.discard(one[0])
+        choices.sort(key=lambda c: c[:3])
+        for _, _, h, one, two in choices:
+            hs.extend((h, h))
+            for step in (one, two):
+                if step is not None:
+                    used.add(step[0])
+                    cells.append(step[0])
+                    syms.append(step[1])
+            if rec(a + 2 * h, left - 2 * h):
+                return True
+            hs[-2:] = []
+            for step in (one, two):
+                if step is not None:
+                    used.discard(step[0])
+                    cells.pop()
+                    syms.pop()
+        return False
+
+    if not rec(0, n):
+        return None
+    return hs, cells, syms
 
 
 def domino_snakes(graph: nx.Graph, k: int, grid: tuple[int, int],
