@@ -652,13 +652,20 @@ def build_for_bed(surface: QuadSurface, bed: Bed, template: str = DEFAULT_TEMPLA
     InputError saying what would fit when nothing does. Cost: one solve and build per try
     (usually one).
     """
-    from fabkit.printers import choose_fit, cut_edges, edge_overrides, predicted_levels
+    from fabkit.printers import (
+        choose_fit,
+        cut_edges,
+        edge_overrides,
+        predicted_levels,
+        snake_room,
+    )
 
     base = [o for o in (overrides or []) if not o.startswith("panel.edge=")]
     if panel is not None:
         base.append(f"panel.edge={panel:g}")
     n = surface.n_faces
     clips, dihedrals = cut_edges(surface)  # the closure clips that print with the stack
+    room = snake_room(surface, exact)  # a many-pile domino snake walks on a roomier grid
     tried: dict[int, int] = {}  # pile count -> levels of its solved stack, too tall
     unsolved: set[int] = set()  # pile counts the solver refused
     while True:
@@ -666,7 +673,7 @@ def build_for_bed(surface: QuadSurface, bed: Bed, template: str = DEFAULT_TEMPLA
         try:
             fit = choose_fit(n, template, base, bed, piles=piles, edge=panel,
                              exclude=set(tried) | unsolved, extra_levels=extra,
-                             clips=clips, dihedrals=dihedrals)
+                             clips=clips, dihedrals=dihedrals, room=room)
         except InputError as exc:
             if not tried:
                 raise

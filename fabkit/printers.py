@@ -150,10 +150,35 @@ def predicted_levels(n: int, piles: int) -> int:
     return -(-n // piles) + (1 if piles > 1 else 0)
 
 
-def grids_for(piles: int) -> list[tuple[int, int]]:
-    """Grids W x D that hold k piles with no empty row or column, compact ones first."""
-    out = [(w, d) for d in range(1, piles + 1) for w in range(1, piles + 1)
-           if w * d >= piles and (w - 1) * d < piles and w * (d - 1) < piles]
+SNAKE_ROOM = 1.5
+"""Cells per pile of the grid a many-pile domino snake gets (:func:`snake_room`): its grid
+walk is a forced random walk (fabkit.stacking.dominoes._walk) and needs room -- table-1964
+in 37 piles walks on none of its 1 800 starts on 8 x 6 and on about 1 % of them on 8 x 7
+(docs/printer-benchmarks.md)."""
+
+
+def snake_room(surface, exact: bool = True) -> float:
+    """Cells per pile the fit gives the grid: :data:`SNAKE_ROOM` when an exact build of
+    ``surface`` is the domino snake (no odd facet, fabkit.stacking.dominoes), else 1 (the
+    compact grid). Cost: one dual graph."""
+    if not exact or surface.n_faces % 2:
+        return 1.0
+    from fabkit.graph import dual_graph
+    from fabkit.stacking.sidestep import odd_facets
+
+    return 1.0 if odd_facets(dual_graph(surface)) else SNAKE_ROOM
+
+
+def grids_for(piles: int, room: float = 1.0) -> list[tuple[int, int]]:
+    """Grids W x D that hold k piles with no empty row or column, compact ones first; with
+    ``room`` > 1 and more piles than the domino snake's height lists serve
+    (dominoes.WALK_PILES, 6), grids of at least ``room`` k cells with no row or column to
+    spare (room for its grid walk)."""
+    from fabkit.stacking.dominoes import WALK_PILES
+
+    cells = piles if room <= 1 or piles <= WALK_PILES else math.ceil(room * piles)
+    out = [(w, d) for d in range(1, cells + 1) for w in range(1, cells + 1)
+           if w * d >= cells and (w - 1) * d < cells and w * (d - 1) < cells]
     return sorted(out, key=lambda g: (g[0] + g[1], g[0] * g[1], -g[0]))
 
 
@@ -425,7 +450,7 @@ def choose_fit(n: int, tpl_name: str, overrides: list[str], bed: Bed,
                piles: int | None = None, edge: float | None = None,
                max_piles: int = MAX_AUTO_PILES, exclude: set[int] | None = None,
                extra_levels: int = 0, clips: int = 0,
-               dihedrals: tuple[int, ...] = ALL_DIHEDRALS) -> FitChoice:
+               dihedrals: tuple[int, ...] = ALL_DIHEDRALS, room: float = 1.0) -> FitChoice:
     """Piles, grid and panel edge for n panels so that the stack fits ``bed``, and with it,
     where they can, its ``clips`` closure clips (:func:`cut_edges`; counted only when the
     template has closures) on the same plate (:func:`clips_beside`, the largest clip of
@@ -440,7 +465,8 @@ def choose_fit(n: int, tpl_name: str, overrides: list[str], bed: Bed,
     at that edge one plate for everything before fewer piles; when no pile count gives one
     plate there, the largest panel edge down to :data:`ONE_PLATE_SHRINK` of it (and not
     below the half-edge minimum) at which one does (not with a fixed edge); else the clips
-    print on plates of their own (:func:`lay_out_plates`).
+    print on plates of their own (:func:`lay_out_plates`). ``room``: cells per pile of the
+    grids above 6 piles (:func:`snake_room`, :func:`grids_for`).
     Raises InputError saying what would fit (the smallest bed for the smallest panel, or how
     many plates) when nothing does.
     Cost: O(max_piles^2) size formulas and about 12 template validations.
@@ -478,7 +504,7 @@ def choose_fit(n: int, tpl_name: str, overrides: list[str], bed: Bed,
     alone = None
     for k in counts:
         levels = predicted_levels(n, k) + extra_levels
-        for g in grids_for(k):
+        for g in grids_for(k, room):
             size = stack_size(first, g, levels)
             if not fits(size, bed):
                 continue
@@ -508,7 +534,7 @@ def choose_fit(n: int, tpl_name: str, overrides: list[str], bed: Bed,
                 levels = predicted_levels(n, k) + extra_levels
                 if stack_size(tpl, (1, 1), levels)[2] > bed.height + 1e-9:
                     continue
-                for g in grids_for(k)[:3]:
+                for g in grids_for(k, room)[:3]:
                     size = stack_size(tpl, g, levels)
                     if fits(size, bed) and beside(tpl, size):
                         return FitChoice(
@@ -530,7 +556,7 @@ def choose_fit(n: int, tpl_name: str, overrides: list[str], bed: Bed,
             levels = predicted_levels(n, k) + extra_levels
             if stack_size(smallest, (1, 1), levels)[2] > bed.height + 1e-9:
                 continue  # too tall even with the smallest (thinnest) panels
-            for g in grids_for(k)[:3]:
+            for g in grids_for(k, room)[:3]:
                 s = _largest_scaled_edge(tpl_name, overrides, base.edge, smallest, g, levels,
                                          bed)
                 if s is None or (best is not None and s < best[0]):
@@ -551,17 +577,17 @@ def choose_fit(n: int, tpl_name: str, overrides: list[str], bed: Bed,
                              f"(the template's {base.edge:g} mm does not fit in up to "
                              f"{max(counts)} piles)" + note(ok), ok)
     raise InputError(_cannot_fit(n, tpl_name, overrides, bed, counts,
-                                 edge if fixed else s_min, fixed, extra_levels))
+                                 edge if fixed else s_min, fixed, extra_levels, room))
 
 
 def _cannot_fit(n: int, tpl_name: str, overrides: list[str], bed: Bed, counts: list[int],
-                edge: float, fixed: bool, extra_levels: int = 0) -> str:
+                edge: float, fixed: bool, extra_levels: int = 0, room: float = 1.0) -> str:
     """The refusal: what would fit instead (the smallest bed, or how many plates)."""
     tpl = with_edge(tpl_name, overrides, edge, label_digits(n))
     options = []
     for k in counts:
         levels = predicted_levels(n, k) + extra_levels
-        for g in grids_for(k)[:2]:
+        for g in grids_for(k, room)[:2]:
             x, y, z = stack_size(tpl, g, levels)
             need = (max(x, y) + 2 * MARGIN_MM, min(x, y) + 2 * MARGIN_MM, z)
             options.append((max(need), need, k, g))
@@ -569,7 +595,7 @@ def _cannot_fit(n: int, tpl_name: str, overrides: list[str], bed: Bed, counts: l
     x, y, z = need
     what = "at the panel edge you gave" if fixed else "even at the template's smallest panel"
     x, y, z = (math.ceil(v) for v in (x, y, z))  # rounded up: the bed named does fit
-    split = plate_split(n, tpl, bed, counts, extra_levels)
+    split = plate_split(n, tpl, bed, counts, extra_levels, room)
     if split is None:
         plates = ("no split into plates of whole piles helps: even the shortest pile "
                   f"({split_levels(n, counts, extra_levels)} levels) is taller than the bed")
@@ -578,8 +604,11 @@ def _cannot_fit(n: int, tpl_name: str, overrides: list[str], bed: Bed, counts: l
                   f"{split.grid[0]}x{split.grid[1]} grid, at most {split.per_plate[0]}x"
                   f"{split.per_plate[1]} whole piles per plate; splitting into plates is not "
                   "built yet)")
+    roomy = "" if room <= 1 or k <= 6 else (
+        f", with {room:g} grid cells per pile: the exact stacking of this model, the domino "
+        "snake, needs the room above 6 piles")
     return (f"{bed.text()}: the stack of {n} panels does not fit {what} ({edge:g} mm) in up to "
-            f"{max(counts)} piles; it needs a bed of at least {x} x {y} x {z} mm "
+            f"{max(counts)} piles{roomy}; it needs a bed of at least {x} x {y} x {z} mm "
             f"({k} piles on a {g[0]}x{g[1]} grid), {plates}; use a larger printer, a thinner "
             "template (--set panel.thickness=...), or a coarser model (--pitch / --resolution)"
             + ("" if not fixed else ", or drop --panel"))
@@ -603,7 +632,7 @@ def split_levels(n: int, counts: list[int], extra_levels: int = 0) -> int:
 
 
 def plate_split(n: int, tpl: Template, bed: Bed, counts: list[int],
-                extra_levels: int = 0) -> PlateSplit | None:
+                extra_levels: int = 0, room: float = 1.0) -> PlateSplit | None:
     """The fewest plates of whole piles (then the fewest piles) that print n panels on
     ``bed`` at ``tpl``'s panel: for each pile count its predicted levels must stand on the
     bed, each plate holds the largest block of w x d cells whose stack (with its own outer
@@ -618,7 +647,7 @@ def plate_split(n: int, tpl: Template, bed: Bed, counts: list[int],
                   if fits(stack_size(tpl, (w, d), levels), bed)]
         if not blocks:
             continue
-        for g in grids_for(k)[:3]:
+        for g in grids_for(k, room)[:3]:
             for w, d in blocks:
                 for gw, gd in (g, g[::-1]):
                     count = math.ceil(gw / w) * math.ceil(gd / d)

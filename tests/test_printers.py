@@ -15,14 +15,17 @@ from fabkit.fabrication.template import load_template
 from fabkit.printers import (
     MARGIN_MM,
     PRINTERS,
+    SNAKE_ROOM,
     Bed,
     choose_fit,
+    cut_edges,
     fits,
     grids_for,
     parse_bed,
     resolve_bed,
     scale_figures,
     smallest_edge,
+    snake_room,
     stack_size,
     with_edge,
 )
@@ -68,6 +71,25 @@ def test_fits_keeps_the_margin_and_turns():
 def test_grids_have_no_empty_rows():
     assert grids_for(1) == [(1, 1)]
     assert grids_for(4)[0] == (2, 2) and (4, 1) in grids_for(4) and (3, 2) not in grids_for(4)
+
+
+def test_a_many_pile_domino_snake_gets_a_roomier_grid():
+    """Above 6 piles the domino snake's grid walk needs about room k cells (snake_room):
+    only exact builds of models without odd facets get them; up to 6 piles nothing changes."""
+    assert grids_for(37, 1.5)[0] == (8, 7) and grids_for(37)[0] == (8, 5)
+    assert grids_for(6, 1.5) == grids_for(6) and grids_for(37, 1.0) == grids_for(37)
+    table = load_surface("table-1964")
+    assert snake_room(table) == SNAKE_ROOM and snake_room(table, exact=False) == 1.0
+    assert snake_room(load_surface("l-14")) == 1.0  # odd facets: the ladder, compact grids
+    clips, dihedrals = cut_edges(table)
+    fit = choose_fit(1964, "fdm-pla", [], resolve_bed(None, "bambu-x1"), clips=clips,
+                     dihedrals=dihedrals, room=SNAKE_ROOM)
+    assert (fit.piles, fit.grid) == (37, (8, 7)) and fits(fit.size, resolve_bed(None, "bambu-x1"))
+    with pytest.raises(InputError, match="domino snake, needs the room above 6 piles"):
+        choose_fit(1964, "fdm-pla", [], resolve_bed(None, "prusa-mk4"), clips=clips,
+                   dihedrals=dihedrals, room=SNAKE_ROOM)
+    assert choose_fit(1964, "fdm-pla", [], resolve_bed(None, "prusa-mk4"), clips=clips,
+                      dihedrals=dihedrals).grid == (8, 6)  # compact: the walk never found one
 
 
 def test_choose_fit_fewest_piles_then_smaller_panels_then_refuses():
