@@ -9,7 +9,8 @@ subprocess: start-up, stacking, parts, checks, exports), its run folder read bac
   high) with ``--bed 180x180x180``;
 - ``ball``: an 822-panel voxel ball (x^2 + y^2 + z^2 <= 6.5^2, the issue's held-out size)
   with ``--bed 256x256x256``, target under 120 s and every check passed; also with
-  ``--inexact``, for what the bed gives without exactness;
+  ``--inexact``, for what the bed gives without exactness, and with ``--subdivide 2`` (its
+  facets are odd: 3288 panels, the exact domino snake);
 - ``small``: small panels (issue 11.3), ``--panel MM`` with each template on the small models
   (sls-nylon 15 mm, fdm-pla 20 and 12 mm).
 
@@ -19,8 +20,8 @@ average before/after (the machine may be shared; budgets count work, so results 
 on it). Writes ``docs/printer-benchmarks.md``.
 
     PYTHONPATH=. python bench/printer_bench.py [--groups presets,chair,ball,small]
-        [--models l-14,...] [--printers prusa-mini,...] [--motion] [--step]
-        [--out docs/printer-benchmarks.md]
+        [--models l-14,...] [--printers prusa-mini,...] [--subdivide tower-462,...]
+        [--motion] [--step] [--results rows.jsonl] [--out docs/printer-benchmarks.md]
 """
 
 from __future__ import annotations
@@ -184,10 +185,20 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--printers", default=",".join(PRINTERS))
     ap.add_argument("--motion", action="store_true", help="also the motion check and plan")
     ap.add_argument("--step", action="store_true", help="also the STEP exports")
+    ap.add_argument("--subdivide", default="",
+                    help="models (comma-separated) whose preset rows add --subdivide 2 (odd "
+                         "facets: the exact refusal names it)")
+    ap.add_argument("--results", default=None,
+                    help="JSON-lines file of earlier rows: read, appended to, rendered with "
+                         "the new ones (a long matrix in parts)")
     ap.add_argument("--out", default="docs/printer-benchmarks.md")
     args = ap.parse_args(argv)
+    split = set(filter(None, args.subdivide.split(",")))
     groups = set(args.groups.split(","))
     recs = []
+    if args.results and Path(args.results).is_file():
+        recs = [json.loads(line) for line in Path(args.results).read_text().splitlines()
+                if line.strip()]
     with tempfile.TemporaryDirectory() as tmp:
         work = Path(tmp)
         cases: list[tuple] = []
@@ -199,6 +210,9 @@ def main(argv: list[str] | None = None) -> int:
             path = work / "ball-822.txt"
             np.savetxt(path, voxel_ball(BALL_RADIUS), fmt="%d")
             cases.append(("ball", str(path), ["--bed", BALL_BED], BALL_TARGET_S))
+            # its facets are odd: exact only after --subdivide 2 (3288 panels)
+            cases.append(("ball-x2", str(path), ["--bed", BALL_BED, "--subdivide", "2"],
+                          BALL_TARGET_S))
             # what the same bed gives when exactness is not asked for (thin-panel trees: the
             # shape check then measures how far the thick panels miss the shape)
             cases.append(("ball-inexact", str(path), ["--bed", BALL_BED, "--inexact"], None))
@@ -210,11 +224,16 @@ def main(argv: list[str] | None = None) -> int:
         if "presets" in groups:
             for model in args.models.split(","):
                 for name in args.printers.split(","):
-                    cases.append((f"{model}@{name}", model, ["--printer", name], None))
+                    extra = ["--subdivide", "2"] if model in split else []
+                    cases.append((f"{model}{'x2' if extra else ''}@{name}", model,
+                                  ["--printer", name, *extra], None))
         for name, source, target, goal in cases:
             rec = run_case(name, source, target, work, args.motion, args.step, goal)
             print(json.dumps({k: v for k, v in rec.items() if k != "error"}), flush=True)
             recs.append(rec)
+            if args.results:
+                with open(args.results, "a") as f:
+                    f.write(json.dumps(rec) + "\n")
             # the table so far after every case: a long run cut short keeps its rows
             Path(args.out).write_text(render(recs, argv, args.motion, args.step))
     Path(args.out).write_text(render(recs, argv, args.motion, args.step))
