@@ -75,3 +75,17 @@ def test_the_refusal_of_an_odd_facet_model_names_subdivide():
 
     with pytest.raises(SolverFailed, match=r"--subdivide 2 \(the model has 30 facets"):
         solve_tree_stacking(model("tower-462"), 2, rounds=1, exact=True, hint=False)
+
+
+def test_vertices_the_voxel_surface_split_stay_split():
+    # two voxels sharing only an edge: the voxel surface duplicates that edge's vertices (its
+    # split rule), so each edge lies on two faces; merged by position, the split panels'
+    # edges there would lie on four (validate refuses that) and verify would fail
+    from fabkit.surface import surface_from_voxels
+
+    s = surface_from_voxels(np.array([(0, 0, 0), (1, 1, 0)]), "two")
+    validate(s)
+    s2 = subdivide(s, 2)
+    validate(s2)
+    assert s2.n_faces == 48 and len(s2.vertices) == 52
+    assert np.array_equal(np.repeat(s.normals(), 4, axis=0), s2.normals())

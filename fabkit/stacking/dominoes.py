@@ -404,6 +404,13 @@ CYCLE_SEEDS = 8
 """Seeds of :func:`alternating_cycles` a snake run tries until one gives a single cycle (each
 costs about 1 s on 2000 panels)."""
 
+CYCLE_SEED_CUT = 12
+"""A seed that leaves more cycles than this ends the seed loop: the join
+(fabkit.stacking.windows) is needed anyway. Measured, seed by seed: table-1964 leaves 1-6
+(a later seed gives one), subdivided models 1-10 up to tower-462 x2 (1848 panels; seed 2
+gives one), and 11-72 on poly250 x2, fish-852 x2 and poly500 x2, where no seed of 16 gave
+one."""
+
 SLACK = 2
 """How far below ceil(n / k) + 1 a pair of piles may be cut (in steps of 2 levels)."""
 
@@ -772,10 +779,11 @@ def domino_snakes(graph: nx.Graph, k: int, grid: tuple[int, int],
                   seed: int = 0) -> list[tuple[list[Pose], Tree, int]]:
     """The exact stackings of the domino accordion for the solver's exact variant list:
     :func:`snake_poses` of the first single cycle :func:`alternating_cycles` gives with seeds
-    ``seed``, ``seed`` + 1, ... (at most CYCLE_SEEDS), or [] at once when a facet is odd or
-    n is odd (no dominoes: fabkit.stacking.sidestep.odd_facets). When every seed leaves
-    several cycles (narrow parts: merlons, a model split by fabkit.surface.subdivide), the
-    fewest are joined by exact window re-solves (fabkit.stacking.windows.join_cycles).
+    ``seed``, ``seed`` + 1, ... (at most CYCLE_SEEDS, and none after a seed that leaves more
+    than CYCLE_SEED_CUT cycles), or [] at once when a facet is odd or n is odd (no dominoes:
+    fabkit.stacking.sidestep.odd_facets). When no seed tried gives one cycle (narrow parts:
+    merlons, a model split by fabkit.surface.subdivide), the fewest are joined by exact
+    window re-solves (fabkit.stacking.windows.join_cycles).
     Cost: up to CYCLE_SEEDS cycle searches of O(passes * squares), then the bounded join."""
     from fabkit.stacking.sidestep import odd_facets
 
@@ -791,6 +799,8 @@ def domino_snakes(graph: nx.Graph, k: int, grid: tuple[int, int],
             return snake_poses(graph, tf.tour(), k, grid, seed=seed)
         if fewest is None or tf.count() < fewest.count():
             fewest = tf
+        if tf.count() > CYCLE_SEED_CUT:
+            break
     tables = dual_tables(graph)
     joined = join_cycles(tables.adj, tables.flat, fewest.mate, fewest.other, seed)
     if joined is None:

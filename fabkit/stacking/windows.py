@@ -27,16 +27,25 @@ from collections.abc import Iterable, Sequence
 import numpy as np
 
 WINDOW_RADIUS = 3
-"""Breadth-first radius of a window (panels); rounds cycle through this radius + 0, 1, 2."""
+"""Breadth-first radius of a start's first window (panels); a window that joins nothing is
+grown by one panel of radius, up to WINDOW_RADIUS_MAX, before the next start."""
 
-WINDOW_WORK = 2.0
-"""CP-SAT's deterministic time per window (its own work unit, about seconds of one core)."""
+WINDOW_RADIUS_MAX = 12
+"""Largest window radius (a narrow part of a subdivided polycube can need 10: poly500 x2)."""
+
+WINDOW_PANELS = 400
+"""A window is not grown past this many panels (its CP-SAT model grows with it)."""
+
+WINDOW_WORK = 0.5
+"""CP-SAT's deterministic time per window (its own work unit, about seconds of one core).
+Every join measured took at most 0.07 (poly500 x2, tower-462 x2); a window CP-SAT neither
+solves nor proves infeasible within this is left, not grown."""
 
 WINDOW_ROUNDS = 400
-"""Windows tried at most before giving up on joining the cycles."""
+"""Windows (CP-SAT solves) tried at most before giving up on joining the cycles."""
 
-WINDOW_STALL = 40
-"""Windows in a row that join nothing before giving up."""
+WINDOW_STALL = 8
+"""Starts in a row whose windows, grown to the largest, join nothing before giving up."""
 
 
 def cycles_of(mate: Sequence[int], other: Sequence[int]) -> tuple[list[int], list[list[int]]]:
@@ -70,6 +79,12 @@ def resolve_window(adj: Sequence[Iterable[int]], flat: Sequence[set[int]],
     ``work`` (or proves there is none). ``adj[v]``: v's dual neighbours; ``flat[v]``: those
     across flat edges. Cost: O(|W| deg) to build the model plus the bounded CP-SAT search.
     """
+    return _window(adj, flat, mate, other, window, work, seed)[1]
+
+
+def _window(adj, flat, mate, other, window, work, seed) -> tuple[bool, tuple | None]:
+    """(proved: CP-SAT answered within ``work``, the new matchings or None) of
+    :func:`resolve_window`."""
     from ortools.sat.python import cp_model
 
     free = set(window)
@@ -117,8 +132,9 @@ def resolve_window(adj: Sequence[Iterable[int]], flat: Sequence[set[int]],
     solver.parameters.random_seed = seed
     solver.parameters.max_deterministic_time = work
     solver.parameters.catch_sigint_signal = False  # Ctrl-C stops the run, not just this solve
-    if solver.Solve(model) not in (cp_model.OPTIMAL, cp_model.FEASIBLE):
-        return None
+    status = solver.Solve(model)
+    if status not in (cp_model.OPTIMAL, cp_model.FEASIBLE):
+        return status == cp_model.INFEASIBLE, None
     panel = {i: key for key, i in index.items()}
     pinned = set(forced) | {(b, a) for a, b in forced}
     new_mate, new_other = list(mate), list(other)
@@ -128,48 +144,78 @@ def resolve_window(adj: Sequence[Iterable[int]], flat: Sequence[set[int]],
         (v, t), (u, _) = panel[i], panel[j]
         target = new_mate if t == 0 else new_other
         target[v], target[u] = u, v
-    return new_mate, new_other
+    return True, (new_mate, new_other)
+
+
+def _ball(adj: Sequence[Sequence[int]], start: int, radius: int) -> list[int]:
+    """The panels within ``radius`` breadth-first steps of ``start``, sorted."""
+    dist = {start: 0}
+    todo = deque([start])
+    while todo:
+        x = todo.popleft()
+        if dist[x] < radius:
+            for u in adj[x]:
+                if u not in dist:
+                    dist[u] = dist[x] + 1
+                    todo.append(u)
+    return sorted(dist)
 
 
 def join_cycles(adj: Sequence[Sequence[int]], flat: Sequence[Iterable[int]],
                 mate: Sequence[int], other: Sequence[int], seed: int = 0,
                 rounds: int = WINDOW_ROUNDS) -> tuple[list[int], list[int]] | None:
     """One alternating Hamiltonian cycle (as its two matchings) from the disjoint alternating
-    cycles of ``mate`` and ``other``, or None after ``rounds`` windows: each round takes a
-    panel of the smallest cycle that borders another cycle (by ``seed``'s generator), frees a
-    ball of radius WINDOW_RADIUS + round % 3 around it and keeps :func:`resolve_window`'s
-    answer when it leaves fewer cycles (giving up after WINDOW_STALL rounds in a row without
-    a join). Cost: ``rounds`` bounded CP-SAT solves of O(radius^2)
-    panels each, plus O(n) per round; deterministic for the seed.
+    cycles of ``mate`` and ``other``, or None after ``rounds`` windows (CP-SAT solves).
+
+    Each start takes a panel (by ``seed``'s generator) of a cycle that borders another one:
+    the smallest cycle, cycles holding the panel of a failed start last (a cycle that cannot
+    be joined near there mostly stays stuck while its neighbours join). It frees a ball of
+    radius WINDOW_RADIUS around the panel and keeps :func:`resolve_window`'s answer when it
+    leaves fewer cycles; a window proved infeasible (mostly in milliseconds: the cycle cannot
+    be rerouted that close) grows by one panel of radius, up to WINDOW_RADIUS_MAX and
+    WINDOW_PANELS, and a window CP-SAT leaves open within WINDOW_WORK ends the start. Gives
+    up after WINDOW_STALL starts in a row without a join. Cost: at most ``rounds`` bounded
+    CP-SAT solves of at most WINDOW_PANELS panels, plus O(n) per start; deterministic for
+    the seed.
     """
     flat_sets = [set(f) for f in flat]
     mate, other = list(mate), list(other)
     rng = np.random.default_rng(seed)
     stall = 0
-    for r in range(rounds):
+    solves = 0
+    failed: set[int] = set()  # start panels whose windows joined nothing
+    while True:
         cyc, members = cycles_of(mate, other)
         if len(members) == 1:
             return mate, other
-        small = min(range(len(members)), key=lambda c: (len(members[c]), c))
+        if solves >= rounds:
+            break
+        tried = {cyc[v] for v in failed}
+        small = min(range(len(members)), key=lambda c: (c in tried, len(members[c]), c))
         border = [v for v in members[small] if any(cyc[u] != small for u in adj[v])]
         if not border:  # a cycle with no neighbour in another: the graph is disconnected
             return None
         start = border[int(rng.integers(len(border)))]
-        radius = WINDOW_RADIUS + r % 3
-        dist = {start: 0}
-        todo = deque([start])
-        while todo:
-            x = todo.popleft()
-            if dist[x] < radius:
-                for u in adj[x]:
-                    if u not in dist:
-                        dist[u] = dist[x] + 1
-                        todo.append(u)
-        got = resolve_window(adj, flat_sets, mate, other, sorted(dist), seed=seed + r)
-        if got is not None and len(cycles_of(*got)[1]) < len(members):
-            mate, other = got
+        joined = False
+        size = 0
+        for radius in range(WINDOW_RADIUS, WINDOW_RADIUS_MAX + 1):
+            window = _ball(adj, start, radius)
+            if len(window) == size or len(window) > WINDOW_PANELS or solves >= rounds:
+                break  # the ball stopped growing (the whole component) or is too big
+            size = len(window)
+            proved, got = _window(adj, flat_sets, mate, other, window, WINDOW_WORK,
+                                  seed + solves)
+            solves += 1
+            if got is not None and len(cycles_of(*got)[1]) < len(members):
+                mate, other = got
+                joined = True
+                break
+            if not proved:
+                break  # CP-SAT left it open: a larger window would cost more and rarely joins
+        if joined:
             stall = 0
         else:
+            failed.add(start)
             stall += 1
             if stall >= WINDOW_STALL:
                 break

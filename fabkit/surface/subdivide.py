@@ -40,14 +40,37 @@ def subdivide(surface: QuadSurface, m: int) -> QuadSurface:
     c = surface.corners() * m  # (F, 4, 3)
     u = (c[:, 1] - c[:, 0]) // m  # unit step along the first side
     v = (c[:, 3] - c[:, 0]) // m  # unit step along the last side
-    i, j = np.meshgrid(np.arange(m), np.arange(m), indexing="ij")  # j along u, i along v
-    base = (c[:, None, None, 0] + j[None, :, :, None] * u[:, None, None]
-            + i[None, :, :, None] * v[:, None, None])  # (F, m, m, 3) first corner of each
-    quads = np.stack([base, base + u[:, None, None], base + u[:, None, None] + v[:, None, None],
-                      base + v[:, None, None]], axis=3)  # (F, m, m, 4, 3)
-    pts = quads.reshape(-1, 3)
-    verts, inverse = np.unique(pts, axis=0, return_inverse=True)
-    faces = inverse.reshape(-1, 4)
+    g = np.arange(m + 1)
+    p, q = np.meshgrid(g, g, indexing="ij")  # q along u, p along v
+    pts = (c[:, None, None, 0] + q[None, :, :, None] * u[:, None, None]
+           + p[None, :, :, None] * v[:, None, None])  # (F, m+1, m+1, 3) grid points
+    # which vertex, edge or face of the input each grid point lies on: points are shared
+    # only along the input's own topology, so vertices the voxel surface duplicated at one
+    # position (its edge/corner split rule) stay apart (by position alone they merged, and
+    # an edge then lay on 4 panels)
+    fv = surface.faces
+    nf = len(fv)
+    kind = np.full((nf, m + 1, m + 1), 2)
+    id1 = np.broadcast_to(np.arange(nf)[:, None, None], kind.shape).copy()
+    id2 = np.full(kind.shape, -1)
+    every = slice(None)
+    sides = [((0, every), (0, 1)), ((every, m), (1, 2)), ((m, every), (3, 2)),
+             ((every, 0), (0, 3))]  # grid row/column of each side: its two corners
+    for (a, b), (s0, s1) in sides:
+        kind[:, a, b] = 1
+        id1[:, a, b] = np.minimum(fv[:, s0], fv[:, s1])[:, None]
+        id2[:, a, b] = np.maximum(fv[:, s0], fv[:, s1])[:, None]
+    for (a, b), corner in (((0, 0), 0), ((0, m), 1), ((m, m), 2), ((m, 0), 3)):
+        kind[:, a, b], id1[:, a, b], id2[:, a, b] = 0, fv[:, corner], -1
+    # position first: without duplicated vertices the numbering is by position, as before
+    keys = np.concatenate([pts.reshape(-1, 3), kind.reshape(-1, 1), id1.reshape(-1, 1),
+                           id2.reshape(-1, 1)], axis=1)
+    uniq, inverse = np.unique(keys, axis=0, return_inverse=True)
+    idx = inverse.reshape(nf, m + 1, m + 1)
+    quads = np.stack([idx[:, :-1, :-1], idx[:, :-1, 1:], idx[:, 1:, 1:], idx[:, 1:, :-1]],
+                     axis=3)  # (F, m, m, 4): panel (i, j), corners CCW as the input's
+    faces = quads.reshape(-1, 4)
+    verts = uniq[:, :3]
     note = f"every panel split into {m} x {m} (--subdivide {m}): {len(faces)} panels"
     return replace(surface, vertices=verts.astype(np.int64), faces=faces.astype(np.int64),
                    notes=(*surface.notes, note))
