@@ -13,6 +13,10 @@ check, STEP, 3MF, STL, report, unfolding plan) under 15 s wall; ~2000 panels (ta
 6 piles; it has no exact stacking, so --inexact) build + all checks + STL and 3MF under 60 s,
 with STEP under 120 s, peak memory under 4 GiB.
 
+A case is MODEL:K[:FLAG...], FLAG one of inexact, no-step, no-motion, no-report, subM
+(``--subdivide M``); the subdivided cases are the ~3300-panel full builds of issue 11.7
+(120 s target), e.g. fish-852:6:sub2 (3408 panels).
+
 Usage: python bench/step_bench.py [--cases mountain-34:2,table-1964:6:inexact:no-step,...]
        [--label after] [--rows /tmp/speed-rows.json] [--out docs]
 (``--cases ""`` only writes the table of the accumulated rows.)
@@ -40,8 +44,12 @@ def command(model: str, k: int, flags: list[str], out: str) -> list[str]:
     argv = ["fabkit", "build", model, "--piles", str(k)]
     if "inexact" in flags:
         argv.append("--inexact")
-    if "no-step" in flags:
-        argv.append("--no-step")
+    for flag in flags:
+        if flag.startswith("sub"):  # sub2: --subdivide 2
+            argv += ["--subdivide", flag[3:]]
+    for flag in ("no-step", "no-motion", "no-report"):
+        if flag in flags:
+            argv.append("--" + flag)
     return [*argv, "--out", out]
 
 
@@ -51,6 +59,8 @@ def target(model: str, flags: list[str]) -> float | None:
         return 15.0
     if model == "table-1964":
         return 60.0 if "no-step" in flags else 120.0
+    if any(f.startswith("sub") for f in flags):  # ~3300 panels (issue 11.7): full build
+        return 120.0
     return None
 
 

@@ -373,16 +373,31 @@ def _supports(ki: _Key, kj: _Key, rel: np.ndarray, off: int, regions, own: bool)
     layers below them. ``rel`` maps j's local xy into i's; ``off`` = first layer of j minus
     first layer of i. For i itself (``own``) only layers 2.. below count (1 is the overhang)."""
     out = []
+    placed: dict[int, tuple] = {}  # body j's layer lj in i's frame: (box, area) as one part
     for j, c in regions:
         comp = ki.comps[j][c]
+        area, box = comp.area(), tuple(comp.bounds())
         for d in range(2 if own else 1, EMPTY_LAYERS + 2):
             lj = j - d - off  # index into body j's layers
             if not 0 <= lj < len(kj.layers) or kj.layers[lj].is_empty():
                 continue
-            if (comp ^ kj.layers[lj].transform(rel)).area() > AREA_TOL:
+            if lj not in placed:
+                placed[lj] = (None, _placed_box(kj.layers[lj].bounds(), rel),
+                              kj.layers[lj].area() * abs(np.linalg.det(rel[:, :2])))
+            if (_surely_overlaps(area, box, [placed[lj]])
+                    or (comp ^ kj.layers[lj].transform(rel)).area() > AREA_TOL):
                 out.append((j, c))
                 break
     return frozenset(out)
+
+
+def _placed_box(bounds, rel: np.ndarray) -> tuple:
+    """The bounds (x0, y0, x1, y1) of the box ``bounds`` mapped by the 2x3 affine ``rel``
+    (they hold what the box held)."""
+    x0, y0, x1, y1 = bounds
+    corners = np.array([[x0, y0], [x1, y0], [x0, y1], [x1, y1]]) @ rel[:, :2].T + rel[:, 2]
+    lo, hi = corners.min(axis=0), corners.max(axis=0)
+    return (float(lo[0]), float(lo[1]), float(hi[0]), float(hi[1]))
 
 
 def _air(sl: _Slicer, i: int, j: int, c: int, cache: dict) -> tuple[float | None, float]:
