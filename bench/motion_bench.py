@@ -7,7 +7,7 @@ next-best stackings when the first is blocked), and, when a plan is found, the r
 The table goes into its own section of docs/fabrication-benchmarks.md (between the
 ``motion-bench`` markers; the rest of the file is the fabrication benchmark's).
 
-Usage: python bench/motion_bench.py [--out docs] [--cases NAME:K[:inexact] ...] [--poly]
+Usage: python bench/motion_bench.py [--out docs] [--cases NAME:K[:inexact][:xM] ...] [--poly]
        [--no-replay] [--quick]
 """
 
@@ -24,29 +24,38 @@ HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))
 
 TARGETS = (("mountain-34", 2), ("donut-32", 2), ("donut-32", 4), ("panel-81", 4),
-           ("table-154", 4), ("table-154", 4, True), ("table-154", 5), ("tower-462", 3, True))
-"""Issue 10.6's models: (name, k) or (name, k, inexact): tower-462 has no exact stacking yet
-(stacking/exactness), so its row is the ``--inexact`` stacking, and so is each polycube's."""
+           ("table-154", 4), ("table-154", 4, True), ("table-154", 5), ("tower-462", 3, True),
+           *(("poly100-s0", k, False, 2) for k in range(2, 7)))
+"""Issue 10.6's models: (name, k[, inexact[, subdivide]]). Models with odd facets stack
+exactly after ``--subdivide 2`` (poly100 x2: 408 panels, under the planner's 500); tower-462
+x2 (1848 panels) is above it, so its row is the ``--inexact`` stacking of session 6."""
 POLY = tuple((size, k) for size in (100, 200, 300, 500) for k in (2, 3, 4, 5, 6))
 """Eden polycubes (bench/run_bench.random_polycube, seed 0): target faces and k, inexact."""
 QUICK = (("donut-32", 2),)
 START, END = "<!-- motion-bench start -->", "<!-- motion-bench end -->"
 
 
-def _surface(name: str):
+def _surface(name: str, subdivide: int = 1):
     if name.startswith("poly"):
         from run_bench import random_polycube
 
         size, seed = name[4:].split("-s")
-        return random_polycube(int(size), int(seed))
-    from fabkit.surface.models import model
+        surface = random_polycube(int(size), int(seed))
+    else:
+        from fabkit.surface.models import model
 
-    return model(name)
+        surface = model(name)
+    if subdivide > 1:
+        from fabkit.surface.subdivide import subdivide as split
+
+        surface = split(surface, subdivide)
+    return surface
 
 
-def case(name: str, k: int, replay: bool, inexact: bool = False) -> dict:
-    """One model as ``fabkit build`` makes it (pipeline.stack, exact unless ``inexact``;
-    pipeline.build: the best stacking that folds cleanly), then the build's planning step
+def case(name: str, k: int, replay: bool, inexact: bool = False, subdivide: int = 1) -> dict:
+    """One model as ``fabkit build`` makes it (``--subdivide`` when > 1; pipeline.stack,
+    exact unless ``inexact``; pipeline.build: the best stacking that folds cleanly; the
+    planner's panel limit as in a build), then the build's planning step
     (fabkit.unfolding.plan_with_alternatives: the stacking's plan, or the next-best
     stackings' when it is blocked) and the replay check on the plan in memory; wall and CPU
     seconds of each."""
@@ -55,9 +64,10 @@ def case(name: str, k: int, replay: bool, inexact: bool = False) -> dict:
     from fabkit.checks.replay import replay as replay_plan
     from fabkit.unfolding import plan_with_alternatives
 
-    row: dict = {"case": f"{name} k={k}" + (" inexact" if inexact else "")}
+    row: dict = {"case": f"{name}" + (f" x{subdivide}" if subdivide > 1 else "") + f" k={k}"
+                 + (" inexact" if inexact else "")}
     try:
-        res = pipeline.stack(_surface(name), k, exact=not inexact)
+        res = pipeline.stack(_surface(name, subdivide), k, exact=not inexact)
         b = pipeline.build(res)
     except Exception as exc:  # noqa: BLE001 - a refused stacking is a row of the table
         row["status"] = f"no stacking ({type(exc).__name__}: {str(exc)[:80]})"
@@ -70,6 +80,9 @@ def case(name: str, k: int, replay: bool, inexact: bool = False) -> dict:
     fc = record.get("forecast") or {}
     row.update(load=fc.get("load"), stuck=fc.get("stuck"),
                spent=record.get("spent_all", record.get("spent")))
+    if plan is None and not record.get("blocked"):  # skipped (above the panel limit)
+        row.update(status="skipped", first=record.get("note", ""))
+        return row
     if plan is None:
         total = res_u.measured.get("hinges")
         blocked = res_u.measured.get("blocked")
@@ -131,22 +144,28 @@ def table(rows: list[dict], commit: str, load: str) -> str:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--out", default=str(HERE.parent / "docs"))
-    ap.add_argument("--cases", nargs="*", help="NAME:K entries (default: the targets)")
+    ap.add_argument("--cases", nargs="*",
+                    help="NAME:K[:inexact][:xM] entries (default: the targets)")
     ap.add_argument("--poly", action="store_true", help="also the Eden polycubes 100-500, k 2-6")
     ap.add_argument("--no-replay", action="store_true")
     ap.add_argument("--quick", action="store_true")
     args = ap.parse_args()
-    if args.cases:  # NAME:K or NAME:K:inexact
-        cases = [(c.split(":")[0], int(c.split(":")[1]), c.endswith(":inexact"))
-                 for c in args.cases]
+    if args.cases:  # NAME:K[:inexact][:xM]
+        cases = []
+        for c in args.cases:
+            parts = c.split(":")
+            sub = [int(x[1:]) for x in parts[2:] if x.startswith("x")]
+            cases.append((parts[0], int(parts[1]), "inexact" in parts[2:],
+                          sub[0] if sub else 1))
     else:
         cases = list(QUICK if args.quick else TARGETS)
         if args.poly:
             cases += [(f"poly{size}-s0", k, True) for size, k in POLY]
     load = ", ".join(f"{x:.1f}" for x in os.getloadavg())
     rows = []
-    for name, k, *inexact in cases:
-        r = case(name, k, not args.no_replay, bool(inexact and inexact[0]))
+    for name, k, *more in cases:
+        r = case(name, k, not args.no_replay, bool(more and more[0]),
+                 more[1] if len(more) > 1 else 1)
         print(r, flush=True)
         rows.append(r)
     import subprocess
