@@ -89,3 +89,17 @@ def test_vertices_the_voxel_surface_split_stay_split():
     validate(s2)
     assert s2.n_faces == 48 and len(s2.vertices) == 52
     assert np.array_equal(np.repeat(s.normals(), 4, axis=0), s2.normals())
+
+
+def test_one_pile_of_a_model_without_odd_facets_is_the_domino_cycle_cut():
+    # table-154 split 2 x 2 (616 panels): the one-pile walk found no path within its moves;
+    # the domino accordion's alternating cycle cut after a corner edge is one exact pile
+    from fabkit.stacking.solver import solve_tree_stacking
+
+    s = subdivide(model("table-154"), 2)
+    st = solve_tree_stacking(s, 1, seed=0, exact=True)
+    assert verify_stacking(st) == [] and exactness(st).exact
+    from fabkit.stacking.metrics import compute_metrics
+
+    m = compute_metrics(st)
+    assert m["piles"] == 1 and m["max_height"] == s.n_faces

@@ -788,7 +788,7 @@ def domino_snakes(graph: nx.Graph, k: int, grid: tuple[int, int],
     from fabkit.stacking.sidestep import odd_facets
 
     n = graph.number_of_nodes()
-    if n % 2 or n < 4 or k < 2 or odd_facets(graph):
+    if n % 2 or n < 4 or k < 1 or odd_facets(graph):
         return []
     fewest = None
     for j in range(CYCLE_SEEDS):

@@ -306,6 +306,12 @@ def solve_tree_stacking(
     limit = as_limit(time_limit)
     if piles == 1:
         if exact:
+            # a model without odd facets: the domino accordion's cycle cut into one pile
+            # (a path whose every other step is flat); else the exact one-pile walk
+            for poses, witness, _ in domino_snakes(g, 1, (1, 1), seed)[:1]:
+                found = _tree_of(g, poses, True, witness)
+                if found is not None:
+                    return stacking_from_poses(surface, *found)
             return exact_one_pile(surface, g, seed=seed)
         return hamiltonian_stacking(surface, g, seed=seed, time_limit=limit,
                                     progress=progress)
