@@ -65,23 +65,10 @@ def test_odd_facets_have_no_dominoes():
 @pytest.mark.parametrize("k,grid", [(2, (2, 1)), (3, (3, 1)), (4, (2, 2))])
 def test_snake_is_exact_and_valid(box40, k, grid):
     s, g = box40
-    n = s.n_faces
     snakes = domino_snakes(g, k, grid, seed=0)
     assert snakes
     for poses, tree, r in snakes:
-        st = Stacking(surface=s, root=tree.root, hinges=tuple(
-            Hinge(p, c, f) for (p, c), f in zip(tree.edges(), _folds(poses, tree), strict=True)),
-            stacked=np.stack([p.corners() for p in poses]), metrics={})
-        assert verify(st) == []
-        ex = exactness(st, g)
-        assert ex.exact and not ex.hanging
-        # piles stand on level 0 without holes, at most ceil(n/k) + 1 high, inside the grid
-        cells = Counter((p.x, p.y) for p in poses)
-        assert len(cells) == k
-        assert max(cells.values()) <= -(-n // k) + 1
-        for c, h in cells.items():
-            assert sorted(p.z for p in poses if (p.x, p.y) == c) == list(range(h))
-        assert max(p.x for p in poses) < grid[0] and max(p.y for p in poses) < grid[1]
+        _assert_exact_piles(s, g, poses, tree, k, grid)
         assert r in (0, 1)
 
 
@@ -157,6 +144,21 @@ def _snake_stacking(s, poses, tree):
         stacked=np.stack([p.corners() for p in poses]), metrics={})
 
 
+def _assert_exact_piles(s, g, poses, tree, k, grid):
+    """The snake is a valid, exact stacking whose k piles stand on level 0 without holes, at
+    most ceil(n/k) + 1 high, inside the grid."""
+    st = _snake_stacking(s, poses, tree)
+    assert verify(st) == []
+    ex = exactness(st, g)
+    assert ex.exact and not ex.hanging
+    cells = Counter((p.x, p.y) for p in poses)
+    assert len(cells) == k
+    assert max(cells.values()) <= -(-s.n_faces // k) + 1
+    for c, h in cells.items():
+        assert sorted(p.z for p in poses if (p.x, p.y) == c) == list(range(h))
+    assert max(p.x for p in poses) < grid[0] and max(p.y for p in poses) < grid[1]
+
+
 @pytest.mark.parametrize("dims,k,grid", [((2, 4, 6), 12, (5, 5)), ((4, 4, 6), 16, (6, 6)),
                                          ((2, 6, 8), 9, (4, 4))])
 def test_grid_walk_folds_many_piles_exactly(dims, k, grid):
@@ -164,20 +166,10 @@ def test_grid_walk_folds_many_piles_exactly(dims, k, grid):
     grid, standing on level 0 without holes, at most ceil(n/k) + 1 high; valid and exact."""
     s = box(*dims)
     g = dual_graph(s)
-    n = s.n_faces
     snakes = domino_snakes(g, k, grid, seed=0)
     assert snakes
     for poses, tree, _ in snakes:
-        st = _snake_stacking(s, poses, tree)
-        assert verify(st) == []
-        ex = exactness(st, g)
-        assert ex.exact and not ex.hanging
-        cells = Counter((p.x, p.y) for p in poses)
-        assert len(cells) == k
-        assert max(cells.values()) <= -(-n // k) + 1
-        for c, h in cells.items():
-            assert sorted(p.z for p in poses if (p.x, p.y) == c) == list(range(h))
-        assert max(p.x for p in poses) < grid[0] and max(p.y for p in poses) < grid[1]
+        _assert_exact_piles(s, g, poses, tree, k, grid)
     again = domino_snakes(g, k, grid, seed=0)  # deterministic
     assert [(p, list(t.parent), r) for p, t, r in again] == \
         [(p, list(t.parent), r) for p, t, r in snakes]
