@@ -6,7 +6,11 @@ One node per panel, one edge per shared mesh edge. Edge attributes:
 - ``sides``: {panel: side} -- the linkage side l of Sec. 2.3 for each end: side ``a`` of a
   panel is its edge from ``faces[a]`` to ``faces[a + 1]`` (l = a * pi / 2);
 - ``dihedral``: the 3D-state fold angle of the hinge in degrees, 0 (coplanar), +90 (convex:
-  back sides approach, the mountain sense of q) or -90 (concave: the valley sense).
+  back sides approach, the mountain sense of q) or -90 (concave: the valley sense);
+- ``ends`` (only on an edge whose segment another edge shares: two voxels meeting only along
+  it, each with its own sheet, surface.voxels): {panel: (start, end)}, the points of its side
+  a from ``faces[a]`` to ``faces[a + 1]``, as tuples. In the 3D state hinges and clips of both
+  edges turn about one line (fabkit.stacking.clearance.folded_slot_function).
 """
 
 from __future__ import annotations
@@ -25,12 +29,25 @@ def dual_graph(surface: QuadSurface) -> nx.Graph:
     normals = surface.normals()
     for fi in range(surface.n_faces):
         g.add_node(fi, center=centers[fi])
+    pts = surface.vertices
+    segments: dict[tuple, list[tuple[int, int]]] = {}
     for key, uses in surface.edge_faces().items():
         if len(uses) != 2:
             continue
         (f0, a0), (f1, a1) = uses
         g.add_edge(f0, f1, edge=key, sides={f0: a0, f1: a1},
                    dihedral=_dihedral(normals[f0], centers[f0], normals[f1], centers[f1]))
+        seg = tuple(sorted((tuple(pts[key[0]].tolist()), tuple(pts[key[1]].tolist()))))
+        segments.setdefault(seg, []).append((f0, f1))
+    faces = surface.faces
+    for pairs in segments.values():
+        if len(pairs) < 2:
+            continue
+        for f0, f1 in pairs:
+            sides = g.edges[f0, f1]["sides"]
+            g.edges[f0, f1]["ends"] = {
+                f: (tuple(pts[faces[f][a]].tolist()), tuple(pts[faces[f][(a + 1) % 4]].tolist()))
+                for f, a in sides.items()}
     return g
 
 

@@ -746,16 +746,19 @@ def clip_footprint(tpl: Template, dihedrals=ALL_DIHEDRALS) -> tuple[float, float
 
     pb = PartBuilder(tpl)
     best = [0.0, 0.0, 0.0]
-    for d in dihedrals:
-        for face in ("front", "back"):
-            boxes = pb.clip_boxes(ClipKind(int(d), face))
-            lo = [min(min(b[0][1], b[1][1]) for b in boxes),
-                  min(min(-b[0][2], -b[1][2]) for b in boxes),
-                  min(min(b[0][0], b[1][0]) for b in boxes)]
-            hi = [max(max(b[0][1], b[1][1]) for b in boxes),
-                  max(max(-b[0][2], -b[1][2]) for b in boxes),
-                  max(max(b[0][0], b[1][0]) for b in boxes)]
-            best = [max(v, float(h - lo_)) for v, h, lo_ in zip(best, hi, lo, strict=True)]
+    kinds = [ClipKind(int(d), face, stepped) for d in dihedrals for face in ("front", "back")
+             for stepped in (False, True)]
+    for kind in kinds:
+        if kind.stepped and not pb.clip_steps(kind):
+            continue
+        boxes = pb.clip_boxes(kind)
+        lo = [min(min(b[0][1], b[1][1]) for b in boxes),
+              min(min(-b[0][2], -b[1][2]) for b in boxes),
+              min(min(b[0][0], b[1][0]) for b in boxes)]
+        hi = [max(max(b[0][1], b[1][1]) for b in boxes),
+              max(max(-b[0][2], -b[1][2]) for b in boxes),
+              max(max(b[0][0], b[1][0]) for b in boxes)]
+        best = [max(v, float(h - lo_)) for v, h, lo_ in zip(best, hi, lo, strict=True)]
     return (best[0], best[1], best[2])
 
 

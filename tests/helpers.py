@@ -9,6 +9,7 @@ of one kind. The stacked state comes from the library's kinematics, never from a
 from __future__ import annotations
 
 import os
+from functools import lru_cache
 from pathlib import Path
 
 import numpy as np
@@ -58,3 +59,20 @@ def assert_one_line_refusal(code: int, err: str, names: str) -> None:
     assert code == 2, (code, err)
     assert len(lines) == 1 and lines[0].startswith("fabkit: error: "), err
     assert names in lines[0], lines[0]
+
+
+EDGE_CONTACT_VOXELS = ((0, 0, 0), (1, 0, 0), (1, 1, 1), (0, 1, 1), (0, 0, 1))
+"""Five voxels in a ring whose ends, (1, 0, 0) and (1, 1, 1), meet only along an edge."""
+
+
+@lru_cache(maxsize=1)
+def edge_contact_stacking() -> Stacking:
+    """The exact stacking (seed 0, 3 piles) of :data:`EDGE_CONTACT_VOXELS` split 2 x 2 (88
+    panels, every facet even): on each half of the shared edge one voxel's edges is a tree
+    hinge and the other's a cut edge (a clip), both turning about one line in the 3D state."""
+    from fabkit.stacking.solver import solve_tree_stacking
+    from fabkit.surface.subdivide import subdivide
+    from fabkit.surface.voxels import surface_from_voxels
+
+    s = subdivide(surface_from_voxels(np.array(EDGE_CONTACT_VOXELS), "edge-contact"), 2)
+    return solve_tree_stacking(s, 3, seed=0, exact=True)

@@ -108,3 +108,56 @@ def test_hinge_slot_rule():
     assert exact_face([Pose(0, 0, 0, 0, 1)], 0) == "front"
     assert exact_face([Pose(0, 0, 0, 0, 1)], 1) == "back"
     assert exact_face([Pose(0, 0, 1, 0, 1)], 0) == "back"
+
+
+def test_two_hinges_on_one_shared_edge_line_fail_the_folded_check():
+    """Two voxels meeting only along an edge: the hinges of both sheets turn about one line
+    in the 3D state. The solver's tree keeps them on different halves (the folded slots of
+    clearance.folded_slot_function); the clear tree of the same poses grown without them puts
+    two on one half, conflicts() names them, and their knuckles overlap in the folded check."""
+    from helpers import edge_contact_stacking
+
+    from fabkit.stacking.clearance import clear_tree, folded_slot_function, slot_function
+    from fabkit.stacking.hinges import usable_hinges
+    from fabkit.tree import tree_centre
+
+    st = edge_contact_stacking()
+    g = dual_graph(st.surface)
+    poses = poses_of(st.stacked)
+    assert conflicts(g, poses, _edges(st)) == []
+    assert check_folded(build_assembly(st, load_template("fdm-pla"))).status == "ok"
+    folded = folded_slot_function(g, poses)
+    usable = usable_hinges(g, poses)
+    bad = None
+    for r in (0, 1):
+        hinges = exact_hinges(g, poses, usable, r)
+        slot = slot_function(g, poses, exact_face(poses, r))
+        start = tree_centre(st.n, hinges) if len(hinges) == st.n - 1 else 0
+        tree = clear_tree(st.n, hinges, start, slot)
+        if tree is not None and conflicts(g, poses, tree.edges()):
+            bad = tree
+            break
+    assert bad is not None
+    pairs = conflicts(g, poses, bad.edges())
+    assert all(folded(*a) is not None and folded(*a) == folded(*b) for a, b in pairs)
+    directed = bad.edges()
+    hinges = tuple(Hinge(p, c, f) for (p, c), f in
+                   zip(directed, folds_from_poses(poses, directed), strict=True))
+    worse = replace(st, hinges=hinges, root=bad.root)
+    assert verify_stacking(worse) == [] and exactness(worse, g).exact
+    result = check_folded(build_assembly(worse, load_template("fdm-pla")))
+    assert result.status == "failed"
+    named = " ".join(result.worst)
+    assert all(f"panel-{q:04d}" in named for a, _ in pairs for q in a)
+
+
+def test_folded_slots_only_on_shared_edge_lines():
+    """Only model edges another edge shares get a folded slot; a model without edge contacts
+    has none (its trees are unchanged)."""
+    from fabkit.stacking.clearance import folded_slot_function
+
+    s = model("mountain-34")
+    g = dual_graph(s)
+    assert not any("ends" in d for *_, d in g.edges(data=True))
+    poses = [Pose(0, 0, 0, 0, 1)] * s.n_faces
+    assert all(folded_slot_function(g, poses)(u, v) is None for u, v in g.edges)

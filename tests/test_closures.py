@@ -207,3 +207,52 @@ def test_the_coupon_carries_the_closure_fit_test():
     assert not load_template("fdm-pla", OFF).closures
     assert "closure-clip" not in {b.name for b in build_coupon(load_template("fdm-pla", OFF),
                                                                  [0.3])}
+
+
+def test_a_clip_beside_another_voxels_hinge_steps_around_its_line():
+    """Two voxels meeting only along an edge: on each half of it one voxel's edge is a tree
+    hinge and the other's a cut edge. The plain L of that clip reaches the virtual axis, where
+    the other voxel's knuckles turn (poly500 --subdivide 2 failed the folded check so: 32
+    clip x panel overlaps); the stepped clip keeps PartBuilder.axis_keepout from the line, and
+    the shape folds with every clip engaged. Tampered: the plain clip back -- overlaps."""
+    from dataclasses import replace
+
+    from helpers import edge_contact_stacking
+
+    asm = build_assembly(edge_contact_stacking(), load_template("fdm-pla"))
+    g = dual_graph(asm.stacking.surface)
+    tree = {(min(h.parent, h.child), max(h.parent, h.child)) for h in asm.stacking.hinges}
+    shared = {(min(u, v), max(u, v)) for u, v, d in g.edges(data=True) if "ends" in d}
+    assert len(shared) == 4 and len(shared & tree) == 2  # a hinge and a clip on each half
+    stepped = [c for c in asm.closures if c.part.stepped]
+    assert {(c.a, c.b) for c in stepped} == shared - tree
+    assert len(asm.closures) == _cut_edges(asm.stacking) and asm.open_cut_edges == 0
+    pb = asm.builder
+    for c in stepped:
+        assert pb.clip_axis_room(c.part) >= pb.axis_keepout() - 1e-9
+        assert pb.clip_axis_room(replace(c.part, stepped=False)) < 1e-9
+    f = check_folded(asm)
+    assert f.ok, f.worst
+    assert f.measured["stepped_closures"] == len(stepped) and f.measured["overlapping"] == 0
+    for c in stepped:
+        c.part = replace(c.part, stepped=False)
+    r = check_folded(asm)
+    assert not r.ok
+    assert {w.split(": ")[0].split(" x ")[1] for w in r.worst} == {c.name for c in stepped}
+
+
+def test_the_stepped_clip_is_one_locked_profile():
+    """The stepped clip still prints as one profile (one region, every layer alike), with
+    both pegs where the plain clip has them (the same socket fit and the same lock)."""
+    pb = PartBuilder(load_template("fdm-pla"))
+    plain, kind = ClipKind(90, "back"), ClipKind(90, "back", stepped=True)
+    assert pb.clip_steps(kind) and not pb.clip_steps(ClipKind(-90, "back", stepped=True))
+    m = pb.part(kind)
+    z0, z1 = m.bounding_box()[2], m.bounding_box()[5]
+    assert len(m.slice((z0 + z1) / 2).decompose()) == 1 and m.genus() == 0
+    areas = [m.slice(z).area() for z in (z0 + 0.1, (z0 + z1) / 2, z1 - 0.1)]
+    assert max(areas) - min(areas) < 1e-6
+    pegs = [b for b in pb.clip_boxes(plain) if b[0][2] > -1 or b[0][1] > 6.6]
+    assert len(pegs) == 2
+    for lo, hi in pegs:  # the pegs (into a's socket, w > 0; into b's, n > e) are unchanged
+        assert any(np.allclose(lo, a) and np.allclose(hi, b) for a, b in pb.clip_boxes(kind))

@@ -364,6 +364,7 @@ def check_folded(asm: Assembly, progress: Progress = SILENT) -> CheckResult:
                 "max_overlap_mm3": float(vols.max()) if len(vols) else 0.0,
                 "touching": int((gaps <= GAP_TOL).sum()) - int(len(over)),
                 "closures": len(asm.closures), "open_cut_edges": asm.open_cut_edges,
+                "stepped_closures": sum(c.part.stepped for c in asm.closures),
                 "closure_offset_max_mm": max(engaged, default=0.0),
                 "lattice_mismatch": lattice_mismatch(asm, frames)}
     return CheckResult("folded", not worst, measured, worst, seconds=time.perf_counter() - t0)

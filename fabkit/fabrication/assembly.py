@@ -208,8 +208,12 @@ def _closures(st: Stacking, graph, axes: list[HingeAxis], frames: np.ndarray,
     axis face, on every cut edge that closes in the 3D state (:func:`closure_offset` within
     the closure clearance: every cut edge of an exact stacking, EXACTNESS.md; a stacking
     whose folds mix leaves some open, and its shape check fails). Edges of another dihedral
-    than 0 / +-90 stay open. Returns (closures, open cut edges), in edge order. Cost: O(E)
-    plus one straight unfolding."""
+    than 0 / +-90 stay open. A cut edge on a model edge the surface duplicates (two voxels
+    meeting only along it: graph ``ends``) whose plain clip would come within
+    PartBuilder.axis_keepout of the line, where the other voxel's hinge may turn, gets a
+    stepped clip (parts.ClipKind ``stepped``), or stays open when none fits the template.
+    Returns (closures, open cut edges), in edge order. Cost: O(E) plus one straight
+    unfolding."""
     tree = {(min(ax.parent, ax.child), max(ax.parent, ax.child)) for ax in axes}
     cut = sorted((min(u, v), max(u, v)) for u, v in graph.edges
                  if (min(u, v), max(u, v)) not in tree)
@@ -225,14 +229,19 @@ def _closures(st: Stacking, graph, axes: list[HingeAxis], frames: np.ndarray,
         su, sv = data["sides"][u], data["sides"][v]
         dihedral = int(round(float(data["dihedral"])))
         face = face90 if dihedral else "front"
-        if (dihedral not in (0, 90, -90) or kinds[u][su] is not None
+        kind = ClipKind(dihedral, face)
+        if ("ends" in data and dihedral in (0, 90, -90)
+                and pb.clip_axis_room(kind) < pb.axis_keepout() - 1e-9):
+            kind = ClipKind(dihedral, face, stepped=True)
+            if not pb.clip_steps(kind):
+                kind = None
+        if (kind is None or dihedral not in (0, 90, -90) or kinds[u][su] is not None
                 or kinds[v][sv] is not None or closure_offset(
                     pb, folded, u, v, su, sv, dihedral, face) > pb.tpl.closure_clearance):
             left_open += 1
             continue
         kinds[u][su], kinds[v][sv] = Socket(), Socket()
-        out.append(Closure(u, v, su, sv, face, dihedral, ClipKind(dihedral, face),
-                           pb.clip_local(su)))
+        out.append(Closure(u, v, su, sv, face, dihedral, kind, pb.clip_local(su)))
     return out, left_open
 
 

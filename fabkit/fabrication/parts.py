@@ -100,10 +100,14 @@ class Socket:
 class ClipKind:
     """The part key of a cut-edge closure clip: the edge's model ``dihedral`` (0, +90 convex,
     -90 concave) and the stacking's axis ``face`` (where the cut edge's virtual axis lies;
-    "front" for flat edges, where it makes no difference)."""
+    "front" for flat edges, where it makes no difference). ``stepped``: the L steps around
+    the edge line, :meth:`PartBuilder.axis_keepout` away from it, for a cut edge on a model
+    edge the surface duplicates (two voxels meeting only along it), where the other voxel's
+    hinge turns about the same line (:meth:`PartBuilder.clip_boxes`)."""
 
     dihedral: int
     face: str
+    stepped: bool = False
 
 
 @dataclass(frozen=True)
@@ -429,22 +433,58 @@ class PartBuilder:
         lo = lo - [0.0, 0.0, 1.0]  # through the back face (no coplanar faces)
         return csg.moved(csg.box(tuple(lo), tuple(hi)), side_frame(side, self.s))
 
+    def axis_keepout(self) -> float:
+        """mm around a hinge axis that its knuckles take (r_k) plus the gap kept between
+        two hinges of one line (Template.mid_gap): the room a stepped clip leaves about a
+        duplicated edge line (:meth:`clip_boxes`)."""
+        return self.tpl.knuckle_radius + self.tpl.mid_gap
+
+    def clip_axis_room(self, kind: ClipKind) -> float:
+        """The least distance (mm) across the edge, in (n, w), from the cut edge's virtual
+        axis (n = e, w = axis_height(face); where a hinge of another voxel meeting this one
+        only along the edge turns) to the clip of ``kind`` engaged. Cost: O(1)."""
+        axis = np.array([self.e, self.axis_height(kind.face)])
+        return min(float(np.linalg.norm(np.maximum(np.maximum(lo[1:] - axis, axis - hi[1:]),
+                                                   0.0)))
+                   for lo, hi in self.clip_boxes(kind))
+
+    def clip_steps(self, kind: ClipKind) -> bool:
+        """Whether a stepped clip of ``kind`` can be built (:meth:`clip_boxes`): a convex
+        edge (an edge two voxels share only: each voxel's sheet turns convex there), with
+        room for the step's bar between the peg and the keep-out. Cost: O(1)."""
+        _l0, _l1, ins, peg, _depth, _c = self.closure_sizes()
+        return kind.dihedral == 90 and self.e - self.axis_keepout() - peg >= -(ins + peg / 2)
+
     def clip_boxes(self, kind: ClipKind) -> list[tuple[np.ndarray, np.ndarray]]:
         """The clip of ``kind`` as boxes (lo, hi) in panel a's edge coordinates (lambda, n,
         w), engaged: on each panel a peg in its socket (:meth:`socket_box` less the
         clearance) and a plate under the back face (``clearance`` below it, one peg
         thickness), the two plates joined across the cut edge -- straight for a flat edge, an
         L around the inside of the corner for +-90 degrees (panel b's half is a's mapped by
-        :meth:`closure_map`, which keeps boxes axis-aligned). Cost: O(1)."""
+        :meth:`closure_map`, which keeps boxes axis-aligned). ``kind.stepped`` (a convex edge,
+        :meth:`clip_steps`): each plate stops :meth:`axis_keepout` short of the virtual axis
+        and a bar, one peg thick, turns it towards the other plate's, so the corner of the L
+        steps around a disc of that radius about the axis (a hinge of the voxel beyond the
+        duplicated edge turns there). Cost: O(1)."""
         l0, l1, ins, peg, _depth, c = self.closure_sizes()
         g = self.closure_map(kind.dihedral, kind.face)
+        bar = None
         if kind.dihedral == 0:
             reach = self.e + SEAM  # the two plates meet mid-gap
+        elif kind.stepped:
+            if not self.clip_steps(kind):
+                raise ValueError(f"no stepped clip for {kind}")
+            reach = self.e - self.axis_keepout()
+            # the bar down to the far side of its own image (g maps n to constant w)
+            low = min(float((g @ [l0, n, -c, 1.0])[2]) for n in (reach - peg, reach))
+            bar = (np.array([l0, reach - peg, low]), np.array([l1, reach, -c]))
         else:  # to the far side of the other plate's band (which g maps to constant n)
             reach = max(float((g @ [l0, 0.0, w, 1.0])[1]) for w in (-c, -c - peg))
         peg_lo, peg_hi = self.socket_box(clearance=False)
         own = [(peg_lo - [0, 0, SEAM], peg_hi),
                (np.array([l0, -(ins + peg / 2), -c - peg]), np.array([l1, reach, -c]))]
+        if bar is not None:
+            own.append(bar)
         out = list(own)
         for lo, hi in own:
             a = (g @ [*lo, 1.0])[:3]

@@ -18,6 +18,14 @@ Only tree hinges are built, and a side fold's slot depends on which panel is the
 the rule is a constraint on the tree: :func:`clear_tree` grows T_s breadth-first over the
 usable hinges and skips any hinge whose slot is taken; the exact ladder keeps its own
 construction tree clear too (fabkit.stacking.ladder), a witness that a clear tree exists.
+
+The 3D state has slots too: where two voxels meet only along a model edge the surface keeps
+one edge per voxel sheet (the graph's ``ends``), and the hinges of both edges turn about one
+line. A hinge there takes the half of the line at the end its edge-half rule gives (the
+parent's side from ``faces[a]`` to ``faces[a + 1]``: the end ``faces[a + 1]`` when the parent
+faces up in the stack, else ``faces[a]``), its :func:`folded_slot_function`; two tree hinges
+in one folded slot interpenetrate when the shape is unfolded (the folded check finds their
+knuckles overlapping), so :func:`clear_tree` and :func:`conflicts` keep both kinds of slot.
 """
 
 from __future__ import annotations
@@ -67,36 +75,56 @@ def slot_function(graph: nx.Graph, poses: Sequence[Pose],
     return slot
 
 
+def folded_slot_function(graph: nx.Graph,
+                         poses: Sequence[Pose]) -> Callable[[int, int], tuple | None]:
+    """folded(parent, child): the 3D-state slot (segment, end) of a hinge on a model edge
+    that another edge shares (graph ``ends``; see the module text), or None for any other
+    hinge. Cost: O(1) per call."""
+
+    def folded(p: int, c: int) -> tuple | None:
+        ends = graph.edges[p, c].get("ends")
+        if ends is None:
+            return None
+        start, end = ends[p]
+        return (min(start, end), max(start, end), end if poses[p].f > 0 else start)
+
+    return folded
+
+
 def conflicts(graph: nx.Graph, poses: Sequence[Pose],
               edges: Sequence[tuple[int, int]]) -> list[tuple[tuple[int, int], tuple[int, int]]]:
     """Pairs of tree hinges ((parent, child), (parent, child)) that share a slot, for the
-    axis face the tree's own folds give (kinematics.axis_face). Empty: the hinges all have
-    room. Cost: O(len(edges))."""
+    axis face the tree's own folds give (kinematics.axis_face), or a folded slot
+    (:func:`folded_slot_function`). Empty: the hinges all have room. Cost: O(len(edges))."""
     folds = folds_from_poses(poses, edges)
     face = axis_face(graph, [(p, c, f) for (p, c), f in zip(edges, folds, strict=True)])
     slot = slot_function(graph, poses, face)
-    seen: dict[Slot, tuple[int, int]] = {}
+    folded = folded_slot_function(graph, poses)
+    seen: dict = {}
     out = []
     for p, c in edges:
-        s = slot(p, c)
-        if s in seen:
-            out.append((seen[s], (p, c)))
-        else:
-            seen[s] = (p, c)
+        for s in (slot(p, c), folded(p, c)):
+            if s is None:
+                continue
+            if s in seen:
+                out.append((seen[s], (p, c)))
+            else:
+                seen[s] = (p, c)
     return out
 
 
 def clear_bfs_tree(n: int, hinges: Sequence[tuple[int, int]], root: int,
-                   slot: Callable[[int, int], Slot]) -> Tree | None:
+                   slot: Callable[[int, int], Slot],
+                   folded: Callable[[int, int], tuple | None] | None = None) -> Tree | None:
     """Breadth-first spanning tree of ``hinges`` from ``root`` in which no two hinges share a
-    slot (a hinge whose slot is taken is skipped; its child may still be reached by another),
-    or None when such a search does not reach every panel. Neighbours in id order.
-    Cost: O(n + hinges)."""
+    slot, nor a ``folded`` slot (a hinge whose slot is taken is skipped; its child may still
+    be reached by another), or None when such a search does not reach every panel.
+    Neighbours in id order. Cost: O(n + hinges)."""
     adj = adjacency(n, hinges, sort=True)
     parent = [-1] * n
     seen = [False] * n
     seen[root] = True
-    taken: set[Slot] = set()
+    taken: set = set()
     order = [root]
     i = 0
     while i < len(order):
@@ -106,9 +134,12 @@ def clear_bfs_tree(n: int, hinges: Sequence[tuple[int, int]], root: int,
             if seen[v]:
                 continue
             s = slot(u, v)
-            if s in taken:
+            f = None if folded is None else folded(u, v)
+            if s in taken or (f is not None and f in taken):
                 continue
             taken.add(s)
+            if f is not None:
+                taken.add(f)
             seen[v] = True
             parent[v] = u
             order.append(v)
@@ -116,15 +147,16 @@ def clear_bfs_tree(n: int, hinges: Sequence[tuple[int, int]], root: int,
 
 
 def clear_tree(n: int, hinges: Sequence[tuple[int, int]], start: int,
-               slot: Callable[[int, int], Slot]) -> Tree | None:
-    """T_s with room for every hinge: the clear breadth-first tree (:func:`clear_bfs_tree`)
-    re-rooted at its centre (hinges.recentred, as hinges.best_tree does), or None when none
-    from ``start`` spans. Cost: O(n) per round."""
-    tree = clear_bfs_tree(n, hinges, start, slot)
+               slot: Callable[[int, int], Slot],
+               folded: Callable[[int, int], tuple | None] | None = None) -> Tree | None:
+    """T_s with room for every hinge: the clear breadth-first tree (:func:`clear_bfs_tree`,
+    with the ``folded`` slots too) re-rooted at its centre (hinges.recentred, as
+    hinges.best_tree does), or None when none from ``start`` spans. Cost: O(n) per round."""
+    tree = clear_bfs_tree(n, hinges, start, slot, folded)
     if tree is None:
         return None
-    return recentred(tree, lambda root: clear_bfs_tree(n, hinges, root, slot))
+    return recentred(tree, lambda root: clear_bfs_tree(n, hinges, root, slot, folded))
 
 
-__all__ = ["Slot", "clear_bfs_tree", "clear_tree", "conflicts", "exact_face", "hinge_slot",
-           "slot_function"]
+__all__ = ["Slot", "clear_bfs_tree", "clear_tree", "conflicts", "exact_face",
+           "folded_slot_function", "hinge_slot", "slot_function"]

@@ -28,7 +28,13 @@ from fabkit.stacking.accordion import accordion_poses
 from fabkit.stacking.budget import NEVER, TimeLimit, as_limit
 from fabkit.stacking.build import stacking_from_poses
 from fabkit.stacking.chaintree import chain_tree
-from fabkit.stacking.clearance import clear_tree, conflicts, exact_face, slot_function
+from fabkit.stacking.clearance import (
+    clear_tree,
+    conflicts,
+    exact_face,
+    folded_slot_function,
+    slot_function,
+)
 from fabkit.stacking.dominoes import domino_snakes
 from fabkit.stacking.exactness import exact_hinges, hanging_side_folds
 from fabkit.stacking.guarantee import Parts, cycle_stacking
@@ -512,7 +518,8 @@ def _tree_of(g: nx.Graph, poses, exact: bool = False, witness: Tree | None = Non
         if r is None:
             tree = _thin_tree(g, poses, hinges, best_tree(n, hinges, start), score)
         else:
-            tree = clear_tree(n, hinges, start, slot_function(g, poses, exact_face(poses, r)))
+            tree = clear_tree(n, hinges, start, slot_function(g, poses, exact_face(poses, r)),
+                              folded_slot_function(g, poses))
             if tree is None and witness is not None:
                 edges = {(min(e), max(e)) for e in hinges}
                 if all((min(e), max(e)) in edges for e in witness.edges()):
