@@ -49,12 +49,14 @@ CHECK_ORDER = ("solids", "stacked", "hinge clearance", "folded", "shape", "print
 
 
 def run(model: str, k: int, template: str, step: bool, folder: Path, sets=(),
-        motion: bool = False) -> dict:
-    """One `fabkit build` process: exit code, wall seconds, peak MiB, run.json, checks.json."""
+        motion: bool = False, extra=()) -> dict:
+    """One `fabkit build` process (``extra``: more of its options): exit code, wall and CPU
+    seconds (its own and its workers', from wait4), peak MiB, run.json, checks.json."""
     argv = [sys.executable, "-m", "fabkit", "build", model, "--piles", str(k), "--template",
             template, "--out", str(folder), "--quiet", "--no-report"] + ([] if step else
                                                                           ["--no-step"])
     argv += [] if motion else ["--no-motion"]
+    argv += list(extra)
     for s in sets:
         argv += ["--set", s]
     t0 = time.perf_counter()
@@ -71,6 +73,7 @@ def run(model: str, k: int, template: str, step: bool, folder: Path, sets=(),
     checks = _json(folder / "checks.json")
     last = (out.strip().splitlines() or err.strip().splitlines() or [""])[-1]
     return {"exit": proc.returncode, "wall": wall, "peak_mib": peak / 1024,
+            "cpu": usage.ru_utime + usage.ru_stime,
             "timings": info.get("timings", {}), "checks": checks, "ok_line": last}
 
 
@@ -258,69 +261,161 @@ def matrix_cases(tmp: Path) -> list[tuple[str, str, int]]:
     return out
 
 
-def matrix(results: Path, only: set[str] | None) -> None:
+MATRIX_OPTIONS = ("--workers", "1")
+"""Every matrix build on one worker (the stackings are the same for any number)."""
+
+SUBDIVIDE = "--subdivide 2"
+"""The advice of a refusal whose model has odd facets; the matrix runs it (:func:`matrix`)."""
+
+
+def _matrix_row(label: str, k: int, r: dict, panels: int | None, advice_of: str | None) -> dict:
+    c = _by_name(r["checks"])
+    return {"label": label, "k": k, "exit": r["exit"], "wall": round(r["wall"], 1),
+            "cpu": round(r["cpu"], 1), "peak_mib": round(r["peak_mib"]), "line": r["ok_line"],
+            "timings": r["timings"], "load": os.getloadavg()[0],
+            "checks": {n: {"status": v.get("status"), "seconds": v.get("seconds"),
+                           "measured": {x: y for x, y in v.get("measured", {}).items()
+                                        if not isinstance(y, dict)}}
+                       for n, v in c.items()},
+            "panels": panels, "advice_of": advice_of}
+
+
+def matrix(results: Path, only: set[str] | None, advice_max_panels: int | None = None,
+           advice: bool = True) -> None:
     """Run every matrix case not yet in ``results`` (JSON lines, one per case: resumable),
-    one `fabkit build --no-motion --no-step --no-report` process at a time."""
-    done = set()
-    if results.is_file():
-        done = {(r["label"], r["k"]) for r in map(json.loads, results.read_text().splitlines())}
+    one `fabkit build --no-motion --no-step --no-report --workers 1` process at a time; then,
+    with ``advice``, for every refusal that advises ``--subdivide 2``, the advised build
+    (label "<input> --subdivide 2"): every input's lowest k first, cheapest input first, then
+    the next k of each, up to ``advice_max_panels`` panels after the split (the ones above
+    are left out and listed as not run)."""
+    from fabkit.pipeline import load
+
+    def done() -> dict:
+        if not results.is_file():
+            return {}
+        rows = map(json.loads, results.read_text().splitlines())
+        return {(r["label"], r["k"]): r for r in rows}
+
+    def write(row: dict) -> None:
+        with results.open("a") as fh:
+            fh.write(json.dumps(row) + "\n")
+        print(row["label"], row["k"], row["exit"], f"{row['wall']:.1f} s",
+              f"{row['cpu']:.1f} s CPU", f"{row['peak_mib']} MiB", row["line"][:160],
+              flush=True)
+
     with tempfile.TemporaryDirectory() as tmp:
-        for label, arg, k in matrix_cases(Path(tmp)):
-            if (label, k) in done or (only and label not in only):
+        cases = [c for c in matrix_cases(Path(tmp)) if not only or c[0] in only]
+        panels = {arg: load(arg).n_faces for _, arg in {(c[0], c[1]) for c in cases}}
+        have = done()
+        for label, arg, k in cases:
+            if (label, k) in have:
                 continue
-            r = run(arg, k, "fdm-pla", False, Path(tmp) / f"{label}-{k}")
-            c = _by_name(r["checks"])
-            row = {"label": label, "k": k, "exit": r["exit"], "wall": round(r["wall"], 1),
-                   "peak_mib": round(r["peak_mib"]), "line": r["ok_line"],
-                   "timings": r["timings"], "load": os.getloadavg()[0],
-                   "checks": {n: {"status": v.get("status"), "seconds": v.get("seconds"),
-                                  "measured": {x: y for x, y in v.get("measured", {}).items()
-                                               if not isinstance(y, dict)}}
-                              for n, v in c.items()},
-                   "panels": c.get("shape", {}).get("measured", {}).get("panels")}
-            with results.open("a") as fh:
-                fh.write(json.dumps(row) + "\n")
-            print(label, k, r["exit"], f"{r['wall']:.1f} s", r["ok_line"][:160], flush=True)
+            r = run(arg, k, "fdm-pla", False, Path(tmp) / f"{label}-{k}", extra=MATRIX_OPTIONS)
+            write(_matrix_row(label, k, r, panels[arg], None))
+        if not advice:
+            return
+        have = done()
+        todo = [(4 * panels[arg], label, arg, k) for label, arg, k in cases
+                if (label, k) in have and have[label, k]["exit"] == 1
+                and SUBDIVIDE in have[label, k]["line"]
+                and (f"{label} {SUBDIVIDE}", k) not in have]
+        # every input's first advised k before any input's second (cheapest input first):
+        # a partial run covers every kind of model
+        rank = {t: sum(1 for u in todo if u[1] == t[1] and u[3] < t[3]) for t in todo}
+        for n, label, arg, k in sorted(todo, key=lambda t: (rank[t], t[0], t[1], t[3])):
+            if advice_max_panels is not None and n > advice_max_panels:
+                continue
+            r = run(arg, k, "fdm-pla", False, Path(tmp) / f"{label}-{k}-x2",
+                    extra=(*MATRIX_OPTIONS, *SUBDIVIDE.split()))
+            write(_matrix_row(f"{label} {SUBDIVIDE}", k, r, n, label))
+
+
+def _clean(r: dict) -> bool:
+    return r["exit"] == 0 and bool(r["checks"]) and all(v["status"] == "ok"
+                                                        for v in r["checks"].values())
+
+
+def advice_verdict(r: dict, rows: dict) -> str:
+    """Whether refusal ``r``'s advice works, from the matrix ``rows`` ((label, k) -> row):
+    ``--subdivide 2``: its advised run built clean; ``--piles N (an exact stacking was found
+    there)``: that case built; ``--piles 2 or more`` / ``another --piles``: some other k of
+    the input built. "works", "FAILS" or "not run"."""
+    import re
+
+    line = r["line"]
+    if SUBDIVIDE in line:
+        got = rows.get((f"{r['label']} {SUBDIVIDE}", r["k"]))
+        return "not run" if got is None else ("works" if _clean(got) else "FAILS")
+    m = re.search(r"--piles (\d+) \(an exact stacking was found there\)", line)
+    ks = ([int(m.group(1))] if m else
+          [k for (lab, k) in rows if lab == r["label"] and k != r["k"]
+           and ("or more" not in line or k >= 2)])
+    got = [rows[r["label"], k] for k in ks if (r["label"], k) in rows]
+    if not got:
+        return "not run"
+    return "works" if any(_clean(g) for g in got) else "FAILS"
 
 
 def matrix_section(results: Path) -> list[str]:
-    """The matrix's section of docs/fabrication-benchmarks.md from ``results``."""
+    """The matrix's section of docs/fabrication-benchmarks.md from ``results``: a row per
+    case, the advised runs after the refusal they answer."""
     rows = [json.loads(x) for x in results.read_text().splitlines()]
+    by_key = {(r["label"], r["k"]): r for r in rows}
+    base = [r for r in rows if not r.get("advice_of")]
+    ordered = []
+    for r in base:
+        ordered.append(r)
+        adv = by_key.get((f"{r['label']} {SUBDIVIDE}", r["k"]))
+        if adv is not None:
+            ordered.append(adv)
+    loads = [r["load"] for r in rows]
     lines = [MATRIX_TITLE, "",
-             f"`python bench/fab_bench.py --matrix` ({len(rows)} cases; fdm-pla, closures on, "
-             "exact stackings, `fabkit build --no-motion --no-step --no-report` per case, one "
-             "process at a time; load = the machine's 1-minute load average after the case, "
-             "shared by six developers: seconds are upper bounds). built = exit 0 with every "
-             "check ok; refused = exit 1 with the one line shown; anything else is a bug. "
-             "Fit / cut edge: the shape check (mm); islands: printable; overlaps: folded; "
-             "closures: engaged clips / cut edges.", "",
-             "| input | k | result | fit mm | worst cut edge mm | islands | folded overlaps | "
-             "closures | stack s | build s | " + " | ".join(f"{n} s" for n in MATRIX_CHECKS)
-             + " | wall s | peak MiB | load | refusal or verdict |",
-             "|---|---:|---|---:|---:|---:|---:|---:|---:|---:|"
-             + "---:|" * len(MATRIX_CHECKS) + "---:|---:|---:|---|"]
+             f"`python bench/fab_bench.py --matrix` ({len(base)} cases and "
+             f"{len(ordered) - len(base)} advised runs; fdm-pla, closures on, exact "
+             "stackings, `fabkit build --no-motion "
+             "--no-step --no-report --workers 1` per case, one process at a time per stream; "
+             f"load = the machine's 1-minute load average after the case ({min(loads):.1f}-"
+             f"{max(loads):.1f}), shared by six developers: wall seconds are upper bounds, CPU "
+             "seconds (user + sys of the build process) the figure to read). built = exit 0 "
+             "with every check ok; refused = exit 1 with the one line shown, and whether its "
+             "advice works: `--subdivide 2` run as advised (the row after it), `--piles N` / "
+             "`another --piles` looked up in the other rows of that input; anything else is a "
+             "bug. Fit / cut edge: the shape check (mm); islands: printable; overlaps: folded; "
+             "closures: engaged clips / cut edges (stepped: clips stepped around an edge two "
+             "voxels share).", "",
+             "| input | k | panels | result | advice | fit mm | worst cut edge mm | islands | "
+             "folded overlaps | closures (stepped) | stack s | build s | "
+             + " | ".join(f"{n} s" for n in MATRIX_CHECKS)
+             + " | wall s | CPU s | peak MiB | load | refusal or verdict |",
+             "|---|---:|---:|---|---|---:|---:|---:|---:|---:|---:|---:|"
+             + "---:|" * len(MATRIX_CHECKS) + "---:|---:|---:|---:|---|"]
     counts: dict[str, int] = {}
-    for r in rows:
+    for r in ordered:
         c, t = r["checks"], r["timings"]
-        clean = r["exit"] == 0 and c and all(v["status"] == "ok" for v in c.values())
+        clean = _clean(r)
         what = "built" if clean else ("refused" if r["exit"] == 1 and not c else
                                       f"BUG (exit {r['exit']})")
-        counts[what.split(" ")[0]] = counts.get(what.split(" ")[0], 0) + 1
+        verdict = advice_verdict(r, by_key) if what == "refused" else ""
+        key = ("advised: " if r.get("advice_of") else "") + what.split(" ")[0] + (
+            f" (advice {verdict})" if verdict else "")
+        counts[key] = counts.get(key, 0) + 1
 
         def m(name, key, fmt="{:.2f}", _c=c):
             v = _c.get(name, {}).get("measured", {}).get(key)
             return fmt.format(v) if isinstance(v, (int, float)) else "-"
 
         fo = c.get("folded", {}).get("measured", {})
-        clos = (f"{fo['closures']} / {fo['closures'] + fo['open_cut_edges']}"
-                if "closures" in fo else "-")
+        clos = (f"{fo['closures']} / {fo['closures'] + fo['open_cut_edges']} "
+                f"({fo.get('stepped_closures', 0)})" if "closures" in fo else "-")
         secs = " | ".join(f"{c[n]['seconds']:.2f}" if n in c else "-" for n in MATRIX_CHECKS)
         line = r["line"].replace("|", "/")
-        lines.append(f"| {r['label']} | {r['k']} | {what} | {m('shape', 'residual_max_mm')} | "
+        cpu = f"{r['cpu']:.1f}" if "cpu" in r else "-"
+        lines.append(f"| {r['label']} | {r['k']} | {r.get('panels') or '-'} | {what} | "
+                     f"{verdict or '-'} | {m('shape', 'residual_max_mm')} | "
                      f"{m('shape', 'cut_edge_max_mm')} | {m('printable', 'islands', '{:d}')} | "
                      f"{m('folded', 'overlapping', '{:d}')} | {clos} | "
                      f"{t.get('stack', float('nan')):.1f} | {t.get('build', float('nan')):.1f}"
-                     f" | {secs} | {r['wall']:.1f} | {r['peak_mib']} | {r['load']:.1f} | "
+                     f" | {secs} | {r['wall']:.1f} | {cpu} | {r['peak_mib']} | {r['load']:.1f} | "
                      f"{line if not clean else 'ok'} |")
     lines += ["", "Totals: " + ", ".join(f"{v} {k}" for k, v in sorted(counts.items())) + ".",
               ""]
@@ -429,6 +524,13 @@ def main() -> int:
     ap.add_argument("--results", default="fab-matrix.jsonl",
                     help="the matrix's results, one JSON line per case (resumed)")
     ap.add_argument("--only", default="", help="matrix inputs to run, comma-separated")
+    ap.add_argument("--advice-max-panels", type=int, default=None,
+                    help="matrix: run the advised --subdivide 2 builds up to this many panels")
+    ap.add_argument("--no-advice", action="store_true",
+                    help="matrix: do not run the advised --subdivide 2 builds")
+    ap.add_argument("--write-only", action="store_true",
+                    help="matrix: only write the section from --results (comma-separated "
+                         "files are joined)")
     ap.add_argument("--targets", action="store_true",
                     help="only the issue 9.6 build-speed commands (their own section)")
     args = ap.parse_args()
@@ -437,8 +539,14 @@ def main() -> int:
         print("wrote", Path(args.out) / "fabrication-benchmarks.md")
         return 0
     if args.matrix:
-        results = Path(args.results)
-        matrix(results, set(filter(None, args.only.split(","))) or None)
+        files = [Path(f) for f in args.results.split(",")]
+        results = files[0]
+        if args.write_only and len(files) > 1:
+            results = Path(tempfile.mkstemp(suffix=".jsonl")[1])
+            results.write_text("".join(f.read_text() for f in files))
+        if not args.write_only:
+            matrix(results, set(filter(None, args.only.split(","))) or None,
+                   args.advice_max_panels, not args.no_advice)
         write_matrix(Path(args.out) / "fabrication-benchmarks.md", results)
         print("wrote", Path(args.out) / "fabrication-benchmarks.md")
         return 0
