@@ -170,7 +170,7 @@ def test_cli_every_built_in_model_one_pile(tmp_path, capsys):
 
 
 def test_thin_graph_is_the_dual_graph_with_every_edge_flat():
-    from fabkit.stacking.solver import _thin_graph
+    from fabkit.stacking.ladder import thin_graph as _thin_graph
 
     g = dual_graph(model("mountain-34"))
     before = sorted(d["dihedral"] for _, _, d in g.edges(data=True))

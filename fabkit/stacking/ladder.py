@@ -34,7 +34,7 @@ run's own tree is clear -- a witness the final tree choice can fall back on.
 from __future__ import annotations
 
 from collections import Counter
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 
 import networkx as nx
 import numpy as np
@@ -59,6 +59,20 @@ def ladder_starts(graph: nx.Graph, k: int, r: int) -> list[int]:
     return [v for v in range(n) if size[facet[v]] >= k]
 
 
+
+def thin_graph(g: nx.Graph) -> nx.Graph:
+    """The dual graph with every edge flat (dihedral 0): :func:`ladder_poses` on it is a
+    *thin-panel ladder*. Thin panels have no level-parity rule and no side-fold rule (both
+    exist for the thickness, fabkit.stacking.exactness), so every rail step and every rung
+    may cross any mesh edge; poses follow from the panels' sides alone
+    (kinematics.child_pose), so the run is a valid stacked state of the real model, and its
+    tree is chosen from the real graph's usable hinges (the solver's variants; the doubled
+    piles of fabkit.stacking.doubling). Cost: O(|E|) (a copy)."""
+    thin = g.copy()
+    for u, w in thin.edges:
+        thin.edges[u, w]["dihedral"] = 0
+    return thin
+
 def ladder_poses(
     graph: nx.Graph,
     cells: Sequence[tuple[int, int]],
@@ -69,6 +83,7 @@ def ladder_poses(
     orientation: int = 0,
     max_nodes: int | None = None,
     beam: int = 3,
+    allowed: Callable[[int, Pose, int, Pose, int], bool] | None = None,
 ) -> tuple[list[Pose], Tree] | None:
     """(poses, the run's own tree) of an exact k-pile stacking grown level by level in which
     no two tree hinges share a slot (fabkit.stacking.clearance), or None when none was found.
@@ -77,6 +92,9 @@ def ladder_poses(
     at which corners may be folded by 180 degrees. A depth-first search with backtracking over
     the choice of each pile's panel (or its end) at each level, within ``max_nodes`` panels
     placed (default min(20 n + 2000, 10000)): deterministic for the arguments, never timed.
+    ``allowed`` (parent, its pose, child, its pose, the parent side's grid direction) -> bool,
+    when given, is a further test every rail step and rung must pass (the doubled piles of
+    fabkit.stacking.doubling: only hinges whose block halves meet).
     Cost: O(max_nodes * deg * k).
     """
     n = graph.number_of_nodes()
@@ -150,6 +168,8 @@ def ladder_poses(
                 if not claimed[w]:
                     sq, sw = sides[(t, w)]
                     p = child_pose(pt, sq, sw, "valley" if pt.f > 0 else "mountain")
+                    if allowed is not None and not allowed(t, pt, w, p, pt.side_direction(sq)):
+                        continue
                     s = hinge_slot(pt, p, sq, dihedral[(t, w)], face)
                     if s not in taken:
                         out.append((w, p, (t, s)))
@@ -168,6 +188,8 @@ def ladder_poses(
                 dx, dy = DIRECTIONS[pq.side_direction(sq)]
                 if where.get((pq.x + dx, pq.y + dy)) == i:
                     p = child_pose(pq, sq, sw, "side")
+                    if allowed is not None and not allowed(q, pq, w, p, pq.side_direction(sq)):
+                        continue
                     s = hinge_slot(pq, p, sq, dihedral[(q, w)], face)
                     if s not in taken:
                         out.append((w, p, (q, s)))

@@ -36,11 +36,12 @@ from fabkit.stacking.clearance import (
     slot_function,
 )
 from fabkit.stacking.dominoes import domino_snakes
+from fabkit.stacking.doubling import coarse_model, doubled_stackings
 from fabkit.stacking.exactness import exact_hinges, hanging_side_folds
 from fabkit.stacking.guarantee import Parts, cycle_stacking
 from fabkit.stacking.hamiltonian import hamiltonian_path, hamiltonian_stacking
 from fabkit.stacking.hinges import best_tree, bfs_tree, usable_hinges
-from fabkit.stacking.ladder import ladder_poses, ladder_starts
+from fabkit.stacking.ladder import ladder_poses, ladder_starts, thin_graph
 from fabkit.stacking.lockstep import lockstep_paths
 from fabkit.stacking.matching import Layout, grow_tree
 from fabkit.stacking.metrics import chain_components, position_error, root_spread
@@ -107,10 +108,10 @@ MIN_ROUNDS = 4
 
 
 THIN_LADDER_WORK = 6800
-"""Most thin ladder runs per round (:func:`_thin_graph`): THIN_LADDER_WORK / n, at most
-2 * LADDER_STARTS, none above THIN_LADDER_PANELS panels or 6 piles; a round stops earlier once
-THIN_LADDER_JOINS runs joined every panel. Each run is the exact ladder's search within its
-fixed node budget (0.1-0.45 s on the ~850-panel models, up to 8 runs a round there; a run
+"""Most thin ladder runs per round (fabkit.stacking.ladder.thin_graph): THIN_LADDER_WORK / n,
+at most 2 * LADDER_STARTS, none above THIN_LADDER_PANELS panels or 6 piles; a round stops
+earlier once THIN_LADDER_JOINS runs joined every panel. Each run is the exact ladder's search
+within its fixed node budget (0.1-0.45 s on the ~850-panel models, up to 8 runs a round there; a run
 that fails costs its whole budget); above 1500 panels that budget rarely joins every panel
 (ball-2526 k=6: 0 of 4 runs, table-1964 k=6: 1 of 4), so the big models and the many-pile
 grids keep their budget for the other variants."""
@@ -128,7 +129,7 @@ and 5 (5 up to 1200 panels, 2 at 2500)."""
 
 def _candidates(g: nx.Graph, centers, piles: int, grid: tuple[int, int], seed: int,
                 limit: TimeLimit = NEVER, path_attempts: int = PATH_ATTEMPTS[0],
-                exact: bool = False):
+                exact: bool = False, coarse: QuadSurface | None = None):
     """The pipeline's variants; each yields (method, poses|None, paths, cells, witness).
 
     With ``exact``, the exact ladder (fabkit.stacking.ladder) comes first: LADDER_STARTS runs
@@ -140,12 +141,21 @@ def _candidates(g: nx.Graph, centers, piles: int, grid: tuple[int, int], seed: i
     it are tried unless the limit cut the run short. ``path_attempts`` bounds the search for
     the global Hamiltonian path. The last variant (up to THIN_LADDER_PANELS panels and 6
     piles) is the thin ladder: the exact ladder's level-by-level search on the dual graph with
-    every edge flat (:func:`_thin_graph`), whose rungs put side folds on almost every level of
-    every pile pair (the short chains of issue 12.2); its runs stop once THIN_LADDER_JOINS
-    joined. Deterministic for a seed unless the limit is hit.
+    every edge flat (fabkit.stacking.ladder.thin_graph), whose rungs put side folds on almost
+    every level of every pile pair (the short chains of issue 12.2); its runs stop once
+    THIN_LADDER_JOINS joined. Deterministic for a seed unless the limit is hit.
     """
     n = g.number_of_nodes()
     if exact:
+        # a model split 2 x 2 (``coarse``: the model it was split from) in an even number of
+        # piles: the doubled piles of a thin ladder of the original, pile pairs joined on
+        # every level (a low swing load, issue 12.3); the domino accordion only in a round
+        # where they gave nothing
+        doubled = [] if coarse is None else doubled_stackings(g, coarse, piles, seed)
+        for poses in doubled:
+            yield "doubled", poses, None, None, None
+        if doubled:
+            return
         # the domino accordion first: models whose facets are all even (table-1964); the
         # ladder only where it gave nothing (it never joined such a model)
         snakes = domino_snakes(g, piles, grid, seed)
@@ -223,7 +233,7 @@ def _candidates(g: nx.Graph, centers, piles: int, grid: tuple[int, int], seed: i
     if runs and not limit.expired():
         # the ladder's rungs are side folds on (almost) every level of every pile pair: the
         # short chains of issue 12.2 (docs/benchmarks.md, "Shorter chains")
-        thin = _thin_graph(g)
+        thin = thin_graph(g)
         rng = np.random.default_rng(seed)
         joined = 0
         for a in range(runs):
@@ -235,20 +245,6 @@ def _candidates(g: nx.Graph, centers, piles: int, grid: tuple[int, int], seed: i
             if run is not None:
                 joined += 1
                 yield "thin-ladder", run[0], None, None, None
-
-
-def _thin_graph(g: nx.Graph) -> nx.Graph:
-    """The dual graph with every edge flat (dihedral 0): the exact ladder's search
-    (fabkit.stacking.ladder) on it is a *thin-panel ladder*. Thin panels have no level-parity
-    rule and no side-fold rule (both exist for the thickness, fabkit.stacking.exactness), so
-    every rail step and every rung may cross any mesh edge; poses follow from the panels'
-    sides alone (kinematics.child_pose), so the run is a valid stacked state of the real
-    model, and its tree is chosen from the real graph's usable hinges (:func:`_tree_of`).
-    Cost: O(|E|) (a copy)."""
-    thin = g.copy()
-    for u, w in thin.edges:
-        thin.edges[u, w]["dihedral"] = 0
-    return thin
 
 
 def solve_tree_stacking(
@@ -471,8 +467,10 @@ def _round(shared, task) -> tuple[list[tuple[Attempt, tuple | None]], bool]:
     out: list[tuple[Attempt, tuple | None]] = []
     if limit.expired():
         return out, True
+    coarse = coarse_model(surface) if exact else None
     for method, poses, paths, cells, witness in _candidates(
-            g, centers, piles, grid, s, limit=limit, path_attempts=attempts, exact=exact):
+            g, centers, piles, grid, s, limit=limit, path_attempts=attempts, exact=exact,
+            coarse=coarse):
         if poses is None and paths is None:
             found = None  # an exact ladder run that left panels
         elif poses is None:
