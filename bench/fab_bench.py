@@ -395,7 +395,8 @@ def matrix_section(results: Path) -> list[str]:
         clean = _clean(r)
         what = "built" if clean else ("refused" if r["exit"] == 1 and not c else
                                       f"BUG (exit {r['exit']})")
-        verdict = advice_verdict(r, by_key) if what == "refused" else ""
+        verdict = (advice_verdict(r, by_key) if what == "refused" and not r.get("advice_of")
+                   else "")
         key = ("advised: " if r.get("advice_of") else "") + what.split(" ")[0] + (
             f" (advice {verdict})" if verdict else "")
         counts[key] = counts.get(key, 0) + 1
