@@ -109,7 +109,8 @@ def run_case(name: str, source: str, target: list[str], work: Path, motion: bool
                grid=fit.get("grid"), edge=sc.get("panel_edge_mm"),
                thickness=sc.get("panel_thickness_mm"), stack=sc.get("stack_size_mm"),
                fits=sc.get("fits"), plates=sc.get("plates"), clips=sc.get("clips"),
-               beside=sc.get("clips_fit_beside"),
+               beside=sc.get("clips_fit_beside"), stack_plates=sc.get("stack_plates"),
+               block=sc.get("plate_piles"), joints=sc.get("plate_joints"),
                status={c["name"]: c["status"] for c in checks})
     return rec
 
@@ -124,7 +125,11 @@ def _plates(r: dict) -> str:
         return "-"
     clips = r.get("clips") or 0
     where = {True: "beside", False: "not all beside"}.get(r.get("beside"), "")
-    return f"{r.get('plates')}" + (f" ({clips} {where})" if clips else "")
+    split = ""
+    if (r.get("stack_plates") or 1) > 1:  # plates of whole piles (printers.choose_split)
+        w, d = r.get("block") or ("?", "?")
+        split = (f"{r['stack_plates']} of piles (at most {w}x{d}), {r.get('joints')} joints; ")
+    return f"{r.get('plates')}" + (f" ({split}{clips} {where})" if clips else "")
 
 
 def _checks(status: dict) -> str:

@@ -425,6 +425,7 @@ class Build:
     scale: dict = field(default_factory=dict)  # printers.scale_figures
     plates: list = field(default_factory=list)  # printers.lay_out_plates, for a bed
     material: dict = field(default_factory=dict)  # material.material_figures
+    block: tuple[int, int] | None = None  # piles per plate of a split build (choose_split)
 
     @property
     def surface(self) -> QuadSurface:
@@ -467,14 +468,13 @@ class Build:
         """(rank, make) of the solver's stackings after this one: ``make()`` builds the
         rank's assembly, or None when its folded state is not clean (issue 10.4)."""
         from fabkit.checks.solids import check_folded
-        from fabkit.fabrication.assembly import build_assembly
 
         for rank, alt in enumerate(self.result.alternatives, start=2):
             if rank <= self.stacking_rank:
                 continue
 
             def make(alt=alt):
-                a = build_assembly(alt, self.template)
+                a = assemble(alt, self.template, self.block)
                 return a if check_folded(a).ok else None
             yield rank, make
 
@@ -491,7 +491,8 @@ class Build:
         self.stacking = replace(st, metrics=self.metrics)
         self.assembly = replace(asm, stacking=self.stacking)
         self.stacking_rank = rank
-        self.plates, self.scale, self.material = _print_figures(self.assembly, self.bed)
+        self.plates, self.scale, self.material = _print_figures(self.assembly, self.bed,
+                                                                self.block)
 
     def argv(self, out: str | Path | None = None, step: bool = True,
              report: bool = True) -> list[str]:
@@ -551,7 +552,7 @@ class Build:
 
 def build(result: StackResult, template: str = DEFAULT_TEMPLATE,
           overrides: list[str] | None = None, progress: Progress = SILENT,
-          bed: Bed | None = None) -> Build:
+          bed: Bed | None = None, block: tuple[int, int] | None = None) -> Build:
     """The template's solids of ``result``'s best stacking that folds cleanly.
 
     Builds the best stacking (with centred small-panel hinges, the first one with one hinge
@@ -562,11 +563,12 @@ def build(result: StackResult, template: str = DEFAULT_TEMPLATE,
     that folds cleanly (``stacking_rank``); when none does, keeps the best (its checks then
     fail and name the pairs). ``overrides``: ``section.field=value`` strings. ``bed``: the
     build volume the scale figures judge the fit against (:func:`build_for_bed` chooses the
-    piles and panel edge for it). Raises InputError for an unknown template or a template
-    that cannot be built.
+    piles and panel edge for it); ``block``: with ``bed``, the most piles (w, d) of one plate
+    of a build split into plates of whole piles (printers.choose_split: the tree hinges
+    between plates print as closure clips, printers.plate_joints). Raises InputError for an
+    unknown template or a template that cannot be built.
     Cost: one boolean per distinct panel kind, plus a folded check per stacking tried.
     """
-    from fabkit.fabrication.assembly import build_assembly
     from fabkit.fabrication.template import load_template
     from fabkit.stacking.exactness import exactness
     from fabkit.stacking.metrics import compute_metrics
@@ -585,10 +587,10 @@ def build(result: StackResult, template: str = DEFAULT_TEMPLATE,
                 return [r.stacking, *r.alternatives]
 
             rank, st = centred_choice(result, tpl, overrides, stackings)
-        asm = build_assembly(st, tpl, progress)
+        asm = assemble(st, tpl, block, progress)
         if not _clean(asm):
             for r, alt in enumerate(result.alternatives, start=2):
-                alt_asm = build_assembly(alt, tpl, progress)
+                alt_asm = assemble(alt, tpl, block, progress)
                 if _clean(alt_asm):
                     st, asm, rank = alt, alt_asm, r
                     break
@@ -602,20 +604,35 @@ def build(result: StackResult, template: str = DEFAULT_TEMPLATE,
             st = replace(st, metrics=metrics)
             asm = replace(asm, stacking=st)
     timings = {"stack": result.seconds, "build": time.perf_counter() - t}
-    plates, scale, material = _print_figures(asm, bed)
+    block = block if bed is not None else None
+    plates, scale, material = _print_figures(asm, bed, block)
     return Build(result, st, metrics, asm, tpl, template, overrides, rank, exact, timings,
-                 bed=bed, scale=scale, plates=plates, material=material)
+                 bed=bed, scale=scale, plates=plates, material=material, block=block)
 
 
-def _print_figures(asm, bed: Bed | None) -> tuple[list, dict, dict]:
+def assemble(st: Stacking, tpl: Template, block: tuple[int, int] | None = None,
+             progress: Progress = SILENT) -> Assembly:
+    """The assembly of ``st`` with ``tpl``; with ``block`` (a build on plates of whole
+    piles), the tree hinges between two plates printed as closure clips
+    (printers.plate_joints). The one place a build makes its assembly. Cost: that of
+    fabrication.assembly.build_assembly."""
+    from fabkit.fabrication.assembly import build_assembly
+    from fabkit.printers import plate_joints
+
+    return build_assembly(st, tpl, progress, joints=plate_joints(st, block))
+
+
+def _print_figures(asm, bed: Bed | None,
+                   block: tuple[int, int] | None = None) -> tuple[list, dict, dict]:
     """(plates, scale, material) of the assembly ``asm`` for ``bed``: the plates with the
-    clips placed (printers.lay_out_plates; [] without a bed), the scale figures and the
-    material figures -- the one place :func:`build` and Build._take compute them."""
+    clips placed (printers.lay_out_plates, ``block``: plates of whole piles; [] without a
+    bed), the scale figures and the material figures -- the one place :func:`build` and
+    Build._take compute them."""
     from fabkit.material import material_figures
     from fabkit.printers import lay_out_plates, scale_figures
 
-    plates = lay_out_plates(asm, bed) if bed is not None else []  # places the clips
-    scale = scale_figures(asm, bed, plates)
+    plates = lay_out_plates(asm, bed, block=block) if bed is not None else []
+    scale = scale_figures(asm, bed, plates, block)
     return plates, scale, material_figures(asm, scale["stack_size_mm"][2])
 
 
@@ -654,6 +671,7 @@ def build_for_bed(surface: QuadSurface, bed: Bed, template: str = DEFAULT_TEMPLA
     """
     from fabkit.printers import (
         choose_fit,
+        choose_split,
         cut_edges,
         edge_overrides,
         predicted_levels,
@@ -675,10 +693,14 @@ def build_for_bed(surface: QuadSurface, bed: Bed, template: str = DEFAULT_TEMPLA
                              exclude=set(tried) | unsolved, extra_levels=extra,
                              clips=clips, dihedrals=dihedrals, room=room)
         except InputError as exc:
-            if not tried:
+            # no single plate holds it: plates of whole piles (issue 11.1), joined by clips
+            fit = choose_split(n, template, base, bed, piles=piles, edge=panel,
+                               exclude=set(tried) | unsolved, extra_levels=extra, room=room)
+            if fit is None and not tried:
                 raise
-            got = ", ".join(f"{k} piles solved to {lv} levels" for k, lv in tried.items())
-            raise InputError(f"{exc} (tried: {got}, too tall)") from None
+            if fit is None:
+                got = ", ".join(f"{k} piles solved to {lv} levels" for k, lv in tried.items())
+                raise InputError(f"{exc} (tried: {got}, too tall)") from None
         over = edge_overrides(template, base, fit.edge)  # scaled as choose_fit's template
         try:
             result = stack(surface, fit.piles, seed=seed,
@@ -694,9 +716,11 @@ def build_for_bed(surface: QuadSurface, bed: Bed, template: str = DEFAULT_TEMPLA
 
                 raise type(exc)(unsolved_line(str(exc), sorted(unsolved), bed, exact)) from None
             continue
-        b = build(result, template, over, progress=progress, bed=bed)
+        b = build(result, template, over, progress=progress, bed=bed, block=fit.block)
         b.fit = {"piles": fit.piles, "grid": f"{fit.grid[0]}x{fit.grid[1]}",
                  "panel_edge_mm": fit.edge, "reason": fit.reason}
+        if fit.block is not None:
+            b.fit["plate_piles"] = f"{fit.block[0]}x{fit.block[1]}"
         if b.scale["fits"]:
             return b
         tried[fit.piles] = int(b.metrics["levels"])
@@ -747,7 +771,6 @@ def load_build(folder: str | Path, progress: Progress = SILENT) -> Build:
             raise InputError(f"{d / name}: not found; give a folder written by 'fabkit build'")
     from fabkit.exchange.run_json import read_run, read_template_fields
     from fabkit.exchange.stacking_json import read_verified_stacking
-    from fabkit.fabrication.assembly import build_assembly
     from fabkit.fabrication.template import template_from_fields
     from fabkit.stacking.metrics import compute_metrics
 
@@ -758,25 +781,28 @@ def load_build(folder: str | Path, progress: Progress = SILENT) -> Build:
     st = read_verified_stacking(d / "stacking.json", "rebuild the folder with 'fabkit build'")
     tpl = template_from_fields(read_template_fields(d / "template.json"),
                                where=str(d / "template.json"))
+    from fabkit.printers import bed_of_record, block_of_record
+
+    bed = bed_of_record(run.get("scale"), d / "run.json")  # a build for a bed: its plates
+    block = block_of_record(run.get("scale"), d / "run.json") if bed is not None else None
     try:
-        asm = build_assembly(st, tpl, progress)
+        asm = assemble(st, tpl, block, progress)
     except ValueError as exc:
         raise InputError(f"{d / 'stacking.json'}: {exc}; run 'fabkit verify' on it") from None
     metrics = st.metrics or compute_metrics(st)
     result = StackResult(st, metrics, None, [], 0.0, int(metrics["piles"]))
-    from fabkit.printers import bed_of_record
-
-    bed = bed_of_record(run.get("scale"), d / "run.json")  # a build for a bed: its plates
-    plates, scale, material = _print_figures(asm, bed)
+    plates, scale, material = _print_figures(asm, bed, block)
     return Build(result, st, metrics, asm, tpl, tpl.name, [], 1, bed=bed, scale=scale,
-                 plates=plates, material=material)
+                 plates=plates, material=material, block=block)
 
 
 def build_summary_lines(b: Build) -> list[str]:
     """The human summary of a build: bodies, template, figures of merit."""
     tpl, asm = b.template, b.assembly
-    lines = [f"{b.surface.name}: {b.stacking.n} panels, {len(b.stacking.hinges)} hinges, "
-             f"{len(set(asm.piles.tolist()))} piles; template {tpl.name} "
+    joints = (f" ({len(asm.joints)} of them plate joints, printed as clips)" if asm.joints
+              else "")
+    lines = [f"{b.surface.name}: {b.stacking.n} panels, {len(b.stacking.hinges)} hinges"
+             f"{joints}, {len(set(asm.piles.tolist()))} piles; template {tpl.name} "
              f"(panel {tpl.edge:g} x {tpl.edge:g} x {tpl.thickness:g} mm, gap {tpl.gap:g}, "
              f"pile gap {tpl.pile_gap:.3g}, pin {2 * tpl.pin_radius:g}, knuckle "
              f"{2 * tpl.knuckle_radius:.3g} mm); {asm.builder.kinds_built} panel kinds"]

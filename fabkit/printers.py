@@ -32,6 +32,16 @@ ALL_DIHEDRALS = (0, 90, -90)
 MAX_AUTO_PILES = 64
 """Largest pile count the automatic choice tries (the solver's range, issue 12.1)."""
 
+SPLIT_ROOM = 2.5
+"""Cells per pile of the whole grid a domino snake split into plates walks on
+(:func:`choose_split`): a failed walk costs minutes, and room makes it far likelier --
+table-1964 in 43-45 piles on 7 x 10 (1.6 cells per pile) found no snake in 3 pile counts
+(1119 s wall at load 9), on 14 x 8 (2.6) at the first (docs/printer-benchmarks.md)."""
+
+MAX_PLATES = 12
+"""Most plates of whole piles the automatic split makes (more: refused, naming the bed)."""
+
+
 ONE_PLATE_SHRINK = 0.8
 """How much smaller than the largest panel edge that fits the bed the automatic choice makes
 the panels (the printed shape) so that the stack and its clips print as one plate, one print
@@ -111,6 +121,22 @@ def bed_of_record(scale, where) -> Bed | None:
                          "and scale.printer a name or null; give the run.json fabkit wrote "
                          "(or remove it)")
     return Bed(float(v[0]), float(v[1]), float(v[2]), name)
+
+
+def block_of_record(scale, where) -> tuple[int, int] | None:
+    """The piles per plate (w, d) of a run.json "scale" of a build split into plates of
+    whole piles ("plate_piles"), None when it has none; InputError naming ``where`` when it
+    is not two whole numbers from 1. Cost: O(1)."""
+    if not isinstance(scale, dict) or scale.get("plate_piles") is None:
+        return None
+    v = scale.get("plate_piles")
+    if not (isinstance(v, list) and len(v) == 2 and all(
+            isinstance(x, int) and not isinstance(x, bool) and 0 < x <= MAX_AUTO_PILES
+            for x in v)):
+        raise InputError(f"{where}: scale.plate_piles must be two whole numbers of piles "
+                         f"(1 to {MAX_AUTO_PILES}); give the run.json fabkit wrote (or remove "
+                         "it)")
+    return (v[0], v[1])
 
 
 def resolve_bed(bed: str | None, printer: str | None) -> Bed | None:
@@ -431,6 +457,8 @@ class FitChoice:
     size: tuple[float, float, float]
     reason: str
     clips_beside: bool | None = None
+    block: tuple[int, int] | None = None  # a split build: at most w x d piles per plate
+    plates: int = 1  # plates of piles (:func:`choose_split`)
 
 
 def cut_edges(surface) -> tuple[int, tuple[int, ...]]:
@@ -602,8 +630,9 @@ def _cannot_fit(n: int, tpl_name: str, overrides: list[str], bed: Bed, counts: l
     else:
         plates = (f"or {split.plates} plates of this bed ({split.piles} piles on a "
                   f"{split.grid[0]}x{split.grid[1]} grid, at most {split.per_plate[0]}x"
-                  f"{split.per_plate[1]} whole piles per plate; splitting into plates is not "
-                  "built yet)")
+                  f"{split.per_plate[1]} whole piles per plate; the build splits into at "
+                  f"most {MAX_PLATES} plates, joined by closure clips, so it needs "
+                  "hinge.closures on)")
     roomy = "" if room <= 1 or k <= 6 else (
         f", with {room:g} grid cells per pile: the exact stacking of this model, the domino "
         "snake, needs the room above 6 piles")
@@ -655,6 +684,122 @@ def plate_split(n: int, tpl: Template, bed: Bed, counts: list[int],
                     if best is None or key < best[0]:
                         best = (key, PlateSplit(count, k, (gw, gd), (w, d), levels))
     return None if best is None else best[1]
+
+
+def _largest_blocks(tpl: Template, bed: Bed, levels: int) -> list[tuple[int, int]]:
+    """The largest blocks (w, d) of grid cells whose stack of ``levels`` fits ``bed`` (as it
+    is, then turned): the most cells along x for the bed's width and along y for its depth,
+    and the other way round. Cost: O(1)."""
+    cell, out = tpl.edge + 2 * tpl.offset, 2 * tpl.knuckle_radius
+    got = []
+    for w_mm, d_mm in ((bed.width, bed.depth), (bed.depth, bed.width)):
+        w = int((w_mm - 2 * MARGIN_MM - out) // cell + 1)
+        d = int((d_mm - 2 * MARGIN_MM - out) // cell + 1)
+        while w > 0 and not fits(stack_size(tpl, (w, 1), levels), bed):
+            w -= 1
+        while d > 0 and w > 0 and not fits(stack_size(tpl, (w, d), levels), bed):
+            d -= 1
+        if w > 0 and d > 0 and (w, d) not in got:
+            got.append((w, d))
+    return got
+
+
+def _split_at(n: int, tpl: Template, bed: Bed, counts: list[int], extra_levels: int,
+              room: float, max_plates: int):
+    """(plates, piles, grid, block, levels) of the fewest plates of whole piles (then the
+    fewest piles, then the most grid cells, the squarest grid) for n panels at ``tpl``'s
+    panel, or None. A domino snake (``room`` > 1, more than dominoes.WALK_PILES piles)
+    walks on the whole px x py blocks of cells (room for its walk: at least
+    :data:`SPLIT_ROOM` cells per pile); other
+    stackings get :func:`grids_for`'s compact grids, cut into blocks. Cost: O(counts *
+    blocks * max_plates)."""
+    from fabkit.stacking.dominoes import WALK_PILES
+
+    best = None
+    for k in counts:
+        levels = predicted_levels(n, k) + extra_levels
+        if stack_size(tpl, (1, 1), levels)[2] > bed.height + 1e-9:
+            continue
+        for w, d in _largest_blocks(tpl, bed, levels):
+            if room > 1 and k > WALK_PILES:
+                need = math.ceil(max(room, SPLIT_ROOM) * k)
+                for px in range(1, max_plates + 1):
+                    for py in range(1, max_plates // px + 1):
+                        cells = px * w * py * d
+                        if px * py < 2 or cells < need:
+                            continue
+                        key = (px * py, k, -cells, abs(px * w - py * d), px, py)
+                        if best is None or key < best[0]:
+                            best = (key, (px * py, k, (px * w, py * d), (w, d), levels))
+                continue
+            for g in grids_for(k, room)[:3]:
+                for gw, gd in (g, g[::-1]):
+                    count = math.ceil(gw / w) * math.ceil(gd / d)
+                    if count < 2 or count > max_plates:
+                        continue
+                    key = (count, k, -w * d, gw, gd)
+                    if best is None or key < best[0]:
+                        best = (key, (count, k, (gw, gd), (w, d), levels))
+    return None if best is None else best[1]
+
+
+def choose_split(n: int, tpl_name: str, overrides: list[str], bed: Bed,
+                 piles: int | None = None, edge: float | None = None,
+                 max_piles: int = MAX_AUTO_PILES, exclude: set[int] | None = None,
+                 extra_levels: int = 0, room: float = 1.0,
+                 max_plates: int = MAX_PLATES) -> FitChoice | None:
+    """Plates of whole piles for n panels whose stack fits no single plate of ``bed`` (what
+    :func:`choose_fit` refuses; issue 11.1's split): the fewest plates (at most
+    ``max_plates``), at the largest panel edge (0.5 mm steps, from the template's down to
+    its smallest with every hinge on its half edge, or the fixed ``edge``) that still gives
+    that many, then the fewest piles (:func:`_split_at`). The FitChoice's ``grid`` is the
+    whole stack's, ``block`` the most piles (w, d) of one plate, ``size`` one block's stack;
+    the tree hinges between plates print as closure clips (:func:`plate_joints`). None when
+    nothing splits (the template has no closures, or no pile count is low enough for the
+    bed). Deterministic; cost: about 8 evaluations of _split_at plus their scalings."""
+    base = load_template(tpl_name, overrides)
+    if not base.closures:
+        return None
+    exclude = exclude or set()
+    counts = [piles] if piles else [k for k in range(2, min(max_piles, n) + 1)
+                                     if k not in exclude]
+    if not counts:
+        return None
+    dg = label_digits(n)
+
+    def at(e: float):
+        tpl = with_edge(tpl_name, overrides, e, dg)
+        return tpl, _split_at(n, tpl, bed, counts, extra_levels, room, max_plates)
+
+    if edge is not None:
+        tpl, got = at(edge)
+        s = edge
+    else:
+        s_min = smallest_edge(tpl_name, overrides, dg, half=True)
+        tpl, got = at(s_min)
+        s = s_min
+        if got is not None:  # the largest edge with as few plates (binary search: a
+            steps = int((math.floor(base.edge * 2) / 2 - s_min) * 2)  # larger panel never
+            lo, hi = 0, max(steps, 0)                                  # takes fewer)
+            while lo < hi:
+                mid = (lo + hi + 1) // 2
+                t2, g2 = at(s_min + mid / 2)
+                if g2 is not None and g2[0] <= got[0]:
+                    lo, tpl, got, s = mid, t2, g2, s_min + mid / 2
+                else:
+                    hi = mid - 1
+    if got is None:
+        return None
+    plates, k, grid, block, levels = got
+    size = stack_size(tpl, block, levels)
+    why = ("at the panel edge you gave" if edge is not None else
+           "even at the template's smallest panel")
+    return FitChoice(k, grid, s, levels, size,
+                     f"{k} piles on a {grid[0]}x{grid[1]} grid with {s:g} mm panels, on "
+                     f"{plates} plates of at most {block[0]}x{block[1]} whole piles each: the "
+                     f"stack does not fit one plate of {bed.text()} {why}; the hinges "
+                     "between two plates print as closure clips (plate joints), pressed in "
+                     "after printing", None, block, plates)
 
 
 def unsolved_line(error: str, tried: list[int], bed: Bed, exact: bool) -> str:
@@ -855,13 +1000,18 @@ def clips_beside(size: tuple[float, float, float], bed: Bed, clips: int,
 class Plate:
     """One print job: ``bodies`` (names, as in the 3MF and the BOM) on a bed of ``size``
     (x, y, z mm, turned when that is how the stack fits) whose corner lies at ``origin``
-    (x, y) in the files' coordinates (stacked.3mf and closures.3mf); ``what`` it holds."""
+    (x, y) in the files' coordinates (stacked.3mf and closures.3mf; on a build split into
+    plates of piles, the plates' own places beside each other); ``what`` it holds;
+    ``piles``: its piles (numbered from 1 as everywhere) and ``stack``: their box (x, y, z
+    mm, hinges included), when it holds piles."""
 
     number: int
     what: str
     bodies: tuple[str, ...]
     origin: tuple[float, float]
     size: tuple[float, float, float]
+    piles: tuple[int, ...] = ()
+    stack: tuple[float, float, float] | None = None
 
     def files(self) -> tuple[str, str]:
         """Its own print files (export.run.write_plates), written when a build has more than
@@ -873,6 +1023,10 @@ class Plate:
         out = {"plate": self.number, "what": self.what, "bodies": len(self.bodies),
                "bed_origin_mm": [round(v, 3) for v in self.origin],
                "bed_mm": [round(v, 3) for v in self.size]}
+        if self.piles:
+            out["piles"] = list(self.piles)
+        if self.stack is not None:
+            out["stack_mm"] = [round(v, 2) for v in self.stack]
         if files:
             out["files"] = list(self.files())
         return out
@@ -920,91 +1074,176 @@ def clip_towers(asm, height: float) -> list[list[int]]:
     return out
 
 
-def lay_out_plates(asm, bed: Bed, margin: float = MARGIN_MM) -> list[Plate]:
+# --- plates of whole piles (a stack larger than the bed) --------------------------------------
+def plate_groups(stacking, block: tuple[int, int]) -> np.ndarray:
+    """(F,) plate index (from 0) of every panel of ``stacking`` cut into plates of whole
+    piles, each plate a block of at most ``block`` (w, d) grid cells: the blocks tile the
+    piles' cells from an offset (ox, oy) in [0, w) x [0, d) chosen for the fewest non-empty
+    blocks, then the fewest tree hinges between two of them, then the smallest offset;
+    plates numbered by their first pile (piles.pile_index order, so plate 1 holds pile 1).
+    Deterministic; cost: O(w d (F + H))."""
+    import numpy as np
+
+    from fabkit.piles import pile_index
+
+    pile, cells = pile_index(stacking)
+    if len(cells) == 0:
+        return np.zeros(0, dtype=np.int64)
+    rel = cells - cells.min(axis=0)
+    w, d = block
+    pairs = np.array([(h.parent, h.child) for h in stacking.hinges], dtype=np.int64)
+    best = None
+    for ox in range(w):
+        for oy in range(d):
+            keys = (rel + (ox, oy)) // (w, d)
+            _, inv = np.unique(keys, axis=0, return_inverse=True)
+            inv = inv.reshape(-1)
+            at = inv[pile]
+            cross = int((at[pairs[:, 0]] != at[pairs[:, 1]]).sum()) if len(pairs) else 0
+            key = (int(inv.max()) + 1, cross, ox, oy)
+            if best is None or key < best[0]:
+                best = (key, at)
+    at = best[1]
+    first: dict[int, int] = {}
+    for p, g in zip(pile.tolist(), at.tolist(), strict=True):
+        first[g] = min(first.get(g, p), p)
+    order = {g: i for i, g in enumerate(sorted(first, key=first.get))}
+    return np.array([order[g] for g in at.tolist()], dtype=np.int64)
+
+
+def plate_joints(stacking, block: tuple[int, int] | None) -> frozenset:
+    """The tree hinges (lo, hi) panel pairs between two plates of :func:`plate_groups`: they
+    print as closure clips (fabrication.assembly, ``joints``). Empty without a block or on
+    one plate. Cost: that of plate_groups."""
+    if block is None:
+        return frozenset()
+    at = plate_groups(stacking, block)
+    return frozenset((min(h.parent, h.child), max(h.parent, h.child))
+                     for h in stacking.hinges if at[h.parent] != at[h.child])
+
+
+def lay_out_plates(asm, bed: Bed, margin: float = MARGIN_MM,
+                   block: tuple[int, int] | None = None) -> list[Plate]:
     """Lay everything that prints onto plates of ``bed`` and place the closure clips there
-    (sets each ``Closure.bed``): plate 1 holds the stack in the corner of the bed less its
-    ``margin`` (the bed turned when only that way round the stack fits, or more clips lie
-    beside it) and as many towers of clips (:func:`clip_towers`: clips of one kind standing
-    on each other the template's gap apart) as :func:`pack_columns` lays beside it
-    (:func:`free_regions`, :data:`BED_SPACING_MM` apart, widest first). The towers are as tall
-    as the stack (the clips then add no layer to the print; never taller than the bed) when
-    that puts every clip on plate 1, else as tall as the bed; the towers left over fill
-    plates of their own, laid in the files' coordinates one bed beyond the other along +x
-    (:data:`PLATE_GAP_MM` apart). A stack too large for the bed still gets plate 1 (the
-    plates check then fails on it). Returns the plates; deterministic. Cost: O(bodies +
-    clips)."""
+    (sets each ``Closure.bed``). Without ``block`` (or when its blocks hold every pile)
+    plate 1 holds the stack in the corner of the bed less its ``margin``; with ``block``
+    (w, d) the piles are cut into plates of whole piles (:func:`plate_groups`), plate i
+    holding its block's piles, moved (``asm.plate_moves``, a translation per panel) into the
+    corner of its own bed, the beds one beyond the other along +x in the files' coordinates
+    (:data:`PLATE_GAP_MM` apart; plate 1's stack stays where stacked.3mf has it). Each
+    stack's bed is turned when only that way round the stack fits, or more clips lie beside
+    it. Towers of clips (:func:`clip_towers`: clips of one kind standing on each other the
+    template's gap apart) fill the room beside the stacks, plate by plate, as
+    :func:`pack_columns` lays them (:func:`free_regions`, :data:`BED_SPACING_MM` apart,
+    widest first). The towers are as tall as the tallest stack (the clips then add no layer
+    to the print; never taller than the bed) when that puts every clip beside a stack, else
+    as tall as the bed; the towers left over fill plates of their own, beyond the stacks'
+    plates along +x. A stack too large for the bed still gets its plate (the plates check
+    then fails on it). Returns the plates; deterministic. Cost: O(bodies + clips)."""
     import numpy as np
 
     sp = BED_SPACING_MM
-    boxes = body_boxes(asm, asm.bodies, asm.transforms())
-    lo, hi = boxes[:, 0].min(axis=0), boxes[:, 1].max(axis=0)
-    sx, sy, sz = (float(v) for v in hi - lo)
+    tr = asm.transforms()
+    boxes = body_boxes(asm, asm.bodies, tr)
+    groups = (plate_groups(asm.stacking, block) if block is not None
+              else np.zeros(len(asm.bodies), dtype=np.int64))
+    own = np.array([b.panel for b in asm.bodies], dtype=np.int64)
+    at = groups[own] if len(own) else own
+    n_stack = int(at.max()) + 1 if len(at) else 1
+    members = [np.flatnonzero(at == g) for g in range(n_stack)]
+    los = [boxes[m, 0].min(axis=0) for m in members]
+    his = [boxes[m, 1].max(axis=0) for m in members]
     clips = list(asm.closures)
     local = [np.asarray(asm.builder.bounds(c.part), dtype=float) for c in clips]
     box = [(float(b[3] - b[0]), float(b[4] - b[1])) for b in local]
     gap = asm.template.gap
+    rooms = _rooms(bed, margin)
+    full = (bed.width - 2 * margin, bed.depth - 2 * margin)
 
     def plan(height: float):
         towers = clip_towers(asm, height)
         sizes = [box[t[0]] for t in towers]
-        best = None
-        for w, d in _rooms(bed, margin):
-            if sx > w + 1e-9 or sy > d + 1e-9:
-                continue
-            placed = pack_columns(sizes, free_regions((sx, sy), (w, d), sp), sp)
-            if best is None or len(placed) > len(best[2]):
-                best = (w, d, placed)
-        return towers, best
+        beds, start = [], 0
+        for lo, hi in zip(los, his, strict=True):
+            sx, sy = float(hi[0] - lo[0]), float(hi[1] - lo[1])
+            best = None
+            for w, d in rooms:
+                if sx > w + 1e-9 or sy > d + 1e-9:
+                    continue
+                placed = pack_columns(sizes[start:], free_regions((sx, sy), (w, d), sp), sp)
+                if best is None or len(placed) > len(best[2]):
+                    best = (w, d, placed)
+            if best is None:  # the stack does not fit: it still is a plate, as the bed has it
+                best = (*full, [])
+            beds.append((best[0], best[1], towers[start:start + len(best[2])], best[2]))
+            start += len(best[2])
+        return towers, beds, towers[start:]
 
-    towers, best = plan(min(sz, bed.height))
-    if clips and best is not None and len(best[2]) < len(towers):
-        towers, best = plan(bed.height)  # taller towers: fewer plates
-    if best is None:  # the stack does not fit: it still is plate 1, as the bed has it
-        best = (bed.width - 2 * margin, bed.depth - 2 * margin, [])
-    w, d, placed = best
+    tallest = max(float(hi[2]) for hi in his)
+    towers, beds, rest = plan(min(tallest, bed.height))
+    if clips and rest:
+        towers, beds, rest = plan(bed.height)  # taller towers: fewer plates
 
-    def put(tower: list[int], x: float, y: float) -> None:
+    def put(tower: list[int], x: float, y: float, z: float) -> None:
         for j, i in enumerate(tower):
             m = np.eye(4)
             m[:3, 3] = (x - local[i][0], y - local[i][1],
-                        lo[2] + j * (local[i][5] - local[i][2] + gap) - local[i][2])
+                        z + j * (local[i][5] - local[i][2] + gap) - local[i][2])
             clips[i].bed = m
 
-    for t, (x, y) in zip(towers, placed, strict=False):
-        put(t, float(lo[0]) + x, float(lo[1]) + y)
-    origin = (float(lo[0]) - margin, float(lo[1]) - margin)
-    size = (w + 2 * margin, d + 2 * margin, bed.height)
-    names = tuple(b.name for b in asm.bodies) + tuple(
-        clips[i].name for i in sorted(i for t in towers[:len(placed)] for i in t))
-    what = "stack" + (" and clips" if placed else "")
-    plates = [Plate(1, what, names, origin, size)]
-    rest = towers[len(placed):]
-    room = (bed.width - 2 * margin, bed.depth - 2 * margin)
-    x_at = origin[0] + size[0] + PLATE_GAP_MM
+    split = n_stack > 1
+    moves = np.repeat(np.eye(4)[None], len(asm.bodies), axis=0) if split else None
+    pile_of = np.asarray(asm.piles)
+    plates: list[Plate] = []
+    x_at = y_at = 0.0
+    for g, ((w, d, on, placed), lo, hi) in enumerate(zip(beds, los, his, strict=True)):
+        if g == 0:
+            origin = (float(lo[0]) - margin, float(lo[1]) - margin)
+            x_at, y_at = origin
+        else:
+            origin = (x_at, y_at)
+        shift = np.array([origin[0] + margin - lo[0], origin[1] + margin - lo[1], 0.0])
+        if moves is not None:
+            moves[members[g], :3, 3] = shift
+        for t, (x, y) in zip(on, placed, strict=True):
+            put(t, float(lo[0] + shift[0]) + x, float(lo[1] + shift[1]) + y, float(lo[2]))
+        size = (w + 2 * margin, d + 2 * margin, bed.height)
+        names = tuple(asm.bodies[i].name for i in members[g]) + tuple(
+            clips[i].name for i in sorted(i for t in on for i in t))
+        what = "stack" + (" and clips" if placed else "")
+        piles = tuple(sorted({int(pile_of[asm.bodies[i].panel]) + 1 for i in members[g]}))
+        plates.append(Plate(len(plates) + 1, what, names, origin, size,
+                            piles if split else (), tuple(float(v) for v in hi - lo)))
+        x_at = origin[0] + size[0] + PLATE_GAP_MM
+    asm.plate_moves = moves
+    z0 = float(los[0][2])
     while rest:
-        got = pack_columns([box[t[0]] for t in rest], [(0.0, 0.0, *room)], sp)
+        got = pack_columns([box[t[0]] for t in rest], [(0.0, 0.0, *full)], sp)
         if not got:  # a clip larger than the bed: alone on a plate (the check fails on it)
             got = [(0.0, 0.0)]
         for t, (x, y) in zip(rest, got, strict=False):
-            put(t, x_at + margin + x, origin[1] + margin + y)
+            put(t, x_at + margin + x, y_at + margin + y, z0)
         on = sorted(i for t in rest[:len(got)] for i in t)
         plates.append(Plate(len(plates) + 1, "clips", tuple(clips[i].name for i in on),
-                            (x_at, origin[1]), (bed.width, bed.depth, bed.height)))
+                            (x_at, y_at), (bed.width, bed.depth, bed.height)))
         rest = rest[len(got):]
         x_at += bed.width + PLATE_GAP_MM
     return plates
 
 
 # --- what a build reports ------------------------------------------------------------------------
-def scale_figures(asm, bed: Bed | None, plates: list[Plate] | None = None) -> dict:
+def scale_figures(asm, bed: Bed | None, plates: list[Plate] | None = None,
+                  block: tuple[int, int] | None = None) -> dict:
     """Panel edge and thickness, the shape's size (folded, in the input's orientation), the
     stack's size (mm, hinges included), the bed and whether the stack fits it with the
     margin, the closure clips (closures.3mf: their block's size, whether they all lie beside
     the stack on its plate, and the size of the stack and the clips there together) and the
     plates. ``plates``: the build's (:func:`lay_out_plates`, "plate_list" lists them);
     without them, with a bed, the clips as :func:`fabkit.fabrication.assembly.build_assembly`
-    laid them out count a second plate when stack and clips do not fit together. For
-    run.json, the report and the summary. Cost: O(bodies)."""
+    laid them out count a second plate when stack and clips do not fit together. ``block``:
+    a build split into plates of whole piles (:func:`choose_split`; "plate_piles", and
+    "stack_plates", the plates that hold piles): the stack then fits when every plate's
+    piles do. For run.json, the report and the summary. Cost: O(bodies)."""
     import numpy as np
 
     from fabkit.export.orient import input_placement, placed_bounds
@@ -1015,7 +1254,8 @@ def scale_figures(asm, bed: Bed | None, plates: list[Plate] | None = None) -> di
     shape = [round(float(v), 2) for v in fhi - flo]
     tpl = asm.template
     closures = list(getattr(asm, "closures", None) or [])
-    on_first = set(plates[0].bodies) if plates else {c.name for c in closures}
+    on_first = ({n for p in plates if p.what.startswith("stack") for n in p.bodies}
+                if plates else {c.name for c in closures})  # beside a stack, on its plate
     clip_size = both = None
     if closures:
         boxes = body_boxes(asm, asm.closure_bodies(), [c.bed for c in closures])
@@ -1031,8 +1271,15 @@ def scale_figures(asm, bed: Bed | None, plates: list[Plate] | None = None) -> di
            "clips": len(closures), "clips_size_mm": clip_size, "stack_and_clips_size_mm": both,
            "bed_mm": None, "printer": None, "fits": None, "clips_fit_beside": None,
            "margin_mm": MARGIN_MM}
+    stacks = [p for p in plates or [] if p.piles]
+    if block is not None:
+        out["plate_piles"] = list(block)
+        out["stack_plates"] = max(len(stacks), 1)
+        out["plate_joints"] = len(getattr(asm, "joints", ()))
     if bed is not None:
         ok = fits(tuple(stack), bed)
+        if stacks:  # plates of whole piles: each its own print job
+            ok = all(p.stack is not None and fits(p.stack, bed) for p in stacks)
         if plates:
             beside = (None if not closures else
                       all(c.name in on_first for c in closures))
@@ -1072,6 +1319,11 @@ def scale_line(fig: dict) -> str:
         elif fig.get("clips_fit_beside") is False:
             line += (f" do not fit beside it (together {mm(fig['stack_and_clips_size_mm'])}):"
                      " print them as their own plate")
+    if fig.get("plate_piles") and fig.get("stack_plates", 1) > 1:
+        w, d = fig["plate_piles"]
+        line += (f"; the stack on {fig['stack_plates']} plates of whole piles (at most {w}x{d} "
+                 f"each: plate-N.3mf), {fig.get('plate_joints', 0)} hinges between plates "
+                 "printed as clips (plate joints)")
     return line + f"; {fig['plates']} plate{'s' * (fig['plates'] != 1)}"
 
 

@@ -150,7 +150,8 @@ def test_build_without_bed_says_so(tmp_path, capsys):
 
 def test_build_refuses_a_bed_too_small_and_writes_nothing(tmp_path, capsys):
     out = tmp_path / "run"
-    assert main(["build", "mountain-34", "--bed", "50x50x50", "--out", str(out)]) == 2
+    # narrower than one pile even at the smallest panel: no plates of whole piles help
+    assert main(["build", "mountain-34", "--bed", "20x20x50", "--out", str(out)]) == 2
     err = capsys.readouterr().err
     assert "needs a bed of at least" in err and "Traceback" not in err
     assert not out.exists()

@@ -8,7 +8,10 @@ the placed bodies as the files have them (the stacked bodies, and the clips wher
 closures.3mf puts them) and measures, for every body, how far its box leaves its plate's bed
 less the margin (x, y) or the bed's height (z, from the bed at z = 0). It fails when a body
 leaves its plate, when a body is on no plate or on two, or when a plate names a body that is
-not printed: the stated fit ("fits", "plates") is then not true.
+not printed: the stated fit ("fits", "plates") is then not true. A build split into plates of
+whole piles (:func:`fabkit.printers.choose_split`) has each plate's piles moved onto its own
+bed (``Assembly.plate_moves``); the check also fails when a printed hinge joins two bodies on
+different plates (only the plate joints, printed as closure clips, may join two plates).
 """
 
 from __future__ import annotations
@@ -54,9 +57,19 @@ def check_plates(asm, plates: list[Plate], margin: float = MARGIN_MM) -> CheckRe
     for b in bodies:
         if seen.get(b.name, 0) != 1:
             worst.append((float("inf"), f"{b.name} is on {seen.get(b.name, 0)} plates"))
+    plate_of = {name: p.number for p in plates for name in p.bodies}
+    across = 0
+    for i, j in sorted(asm.joined):  # a printed hinge holds its panels on one plate
+        a, b = bodies[i].name, bodies[j].name
+        if a in plate_of and b in plate_of and plate_of[a] != plate_of[b]:
+            across += 1
+            worst.append((float("inf"), f"{a} (plate {plate_of[a]}) and {b} (plate "
+                          f"{plate_of[b]}) are joined by a printed hinge"))
     worst.sort(key=lambda w: (-w[0], w[1]))
     measured = {"plates": len(plates), "bodies": len(bodies),
                 "max_excess_mm": round(excess, 6) if plates else None,
-                "margin_mm": margin, "leaving": len(worst)}
+                "margin_mm": margin, "leaving": len(worst) - across,
+                "hinges_across_plates": across,
+                "plate_joints": len(getattr(asm, "joints", ()))}
     return CheckResult("plates", not worst, measured, [w for _, w in worst],
                        seconds=time.perf_counter() - t0)

@@ -165,7 +165,8 @@ def check_shape(asm: Assembly, frames: np.ndarray | None = None) -> CheckResult:
     sb = np.array([e[2]["sides"][e[1]] for e in edges], np.int64)
     kind = [KINDS[int(e[2]["dihedral"])] for e in edges]
     err = edge_errors(fr, ideal_frames(asm, delta), pa, pb, sa, sb, s, t)
-    hinged = {(min(h.parent, h.child), max(h.parent, h.child)) for h in st.hinges}
+    hinged = {(min(h.parent, h.child), max(h.parent, h.child)) for h in st.hinges} \
+        - asm.joints  # a plate joint closes with a clip: measured as a cut edge
     is_cut = np.array([(int(a), int(b)) not in hinged for a, b in zip(pa, pb, strict=True)],
                       bool)
     cut = err[is_cut] if len(err) else np.zeros(0)

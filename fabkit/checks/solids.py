@@ -241,9 +241,10 @@ def check_hinges(asm: Assembly, progress: Progress = SILENT) -> CheckResult:
         lo = np.floor(pts.min(axis=1) * 1e6) / 1e6
         hi = np.ceil(pts.max(axis=1) * 1e6) / 1e6
         return asm.builder.near(body.part, lo, hi)
-    with progress.step("hinge clearance", total=len(asm.axes)) as advance:
-        for h, ax in enumerate(asm.axes):
-            thinge = frames[h]
+    printed = asm.printed_hinges()  # not the plate joints: they print as clips
+    with progress.step("hinge clearance", total=len(printed)) as advance:
+        for h in printed:
+            ax, thinge = asm.axes[h], frames[h]
             sides = [(ax.parent, ax.parent_side), (ax.child, ax.child_side)]
             roles = [asm.panel_kinds[q][sd].role for q, sd in sides]
             outer, inner = (ax.parent, ax.child) if roles[0] == "outer" else (ax.child, ax.parent)
@@ -276,7 +277,7 @@ def check_hinges(asm: Assembly, progress: Progress = SILENT) -> CheckResult:
 
     worst.sort()
     return CheckResult("hinge clearance", not worst, {
-        "hinges": len(asm.axes), "distinct_configurations": len(cache),
+        "hinges": len(printed), "distinct_configurations": len(cache),
         "radial_min_median_max_mm": stats(radial_a), "radial_template_mm": tp.radial_clearance,
         "axial_min_median_max_mm": stats(axial_a), "axial_template_mm": tp.axial_clearance,
         "process_min_clearance_mm": floor,

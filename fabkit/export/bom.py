@@ -29,7 +29,8 @@ def bom_rows(asm: Assembly) -> list[dict]:
     cells = st.cells()
     folds = {(h.parent, h.child): h.fold for h in st.hinges}
     carried: dict[int, list[str]] = {i: [] for i in range(st.n)}
-    for h, ax in enumerate(asm.axes):
+    for h in asm.printed_hinges():  # a plate joint prints as a clip (its own row)
+        ax = asm.axes[h]
         what = (f"{asm.hinge_name(h)}", f"{folds[(ax.parent, ax.child)]}, "
                 f"{round(math.degrees(ax.folded_angle))} deg")
         carried[ax.parent].append(f"{what[0]} (parent, {what[1]})")
@@ -44,7 +45,8 @@ def bom_rows(asm: Assembly) -> list[dict]:
                          "pile": pile_number(asm.piles[c.a]),
                          "level": "", "facing": "", "cell_x": "", "cell_y": "", "fold": "",
                          "angle_3d_deg": c.dihedral,
-                         "hinges": f"closes panel-{c.a:04d} / panel-{c.b:04d} (cut edge)",
+                         "hinges": f"closes panel-{c.a:04d} / panel-{c.b:04d} "
+                                   + ("(plate joint)" if c.joint else "(cut edge)"),
                          "length_mm": fig.size_mm[0], "width_mm": fig.size_mm[1],
                          "height_mm": fig.size_mm[2], "volume_mm3": fig.volume_mm3,
                          "mass_g": fig.mass_g})

@@ -18,6 +18,13 @@ Cut-edge closures (issue 9.4, ``hinge.closures``): every cut edge that closes in
 gets a socket in both panels and a loose clip (:class:`Closure`), which is not one of
 :attr:`Assembly.bodies` (the unfolding never carries it): :meth:`Assembly.printed` adds the
 clips standing beside the stack, :meth:`Assembly.closed` adds them engaged in the shape.
+
+Plate joints (issue 11.1): a build on several plates of whole piles prints each tree hinge
+between two plates (``joints``) as a cut edge with a closure clip instead: it stays in
+:attr:`Assembly.axes` (the kinematics: the folded state, the unfolding and its plan are
+those of the whole tree), but no panel carries its knuckles or pin, it is not
+:attr:`Assembly.joined`, and :meth:`Assembly.printed_hinges` leaves it out. Each plate's
+bodies are printed moved by :attr:`Assembly.plate_moves` (fabkit.printers.lay_out_plates).
 """
 
 from __future__ import annotations
@@ -68,6 +75,7 @@ class Closure:
     part: ClipKind
     engaged: np.ndarray
     bed: np.ndarray = field(default_factory=lambda: np.eye(4))
+    joint: bool = False  # a tree hinge between two plates, printed as this clip
 
     @property
     def name(self) -> str:
@@ -91,6 +99,16 @@ class Assembly:
     hinge_local: list = field(default_factory=list)  # (4, 4) per hinge, in its parent's frame
     closures: list = field(default_factory=list)  # Closure per closed cut edge
     open_cut_edges: int = 0  # cut edges left without a closure (hinge.closures off)
+    joints: frozenset = frozenset()  # (lo, hi) panel pairs: tree hinges printed as clips
+    plate_moves: np.ndarray | None = None  # (F, 4, 4) per panel, its plate's move as printed
+
+    def printed_hinges(self) -> list[int]:
+        """Indices into :attr:`axes` of the hinges printed as hinges (all but the plate
+        ``joints``, which print as closure clips). Cost: O(H)."""
+        if not self.joints:
+            return list(range(len(self.axes)))
+        return [h for h, ax in enumerate(self.axes)
+                if (min(ax.parent, ax.child), max(ax.parent, ax.child)) not in self.joints]
 
     def part(self, b: Body) -> Manifold:
         return self.builder.part(b.part)
@@ -124,8 +142,12 @@ class Assembly:
 
     def printed(self) -> tuple[list[Body], np.ndarray]:
         """(bodies, (B, 4, 4) placements) of everything on the bed as printed: the stacked
-        bodies and the closure clips beside them."""
+        bodies (each moved onto its plate by :attr:`plate_moves` when the build has several
+        plates of piles) and the closure clips beside them."""
         tr = self.transforms()
+        if self.plate_moves is not None:
+            own = np.array([b.panel for b in self.bodies])
+            tr = self.plate_moves[own] @ tr
         if not self.closures:
             return list(self.bodies), tr
         return (self.bodies + self.closure_bodies(),
@@ -157,7 +179,8 @@ class Assembly:
         return tr[own] @ np.stack(self.hinge_local)
 
 
-def _side_specs(st: Stacking, poses: list[Pose], axes: list[HingeAxis]):
+def _side_specs(st: Stacking, poses: list[Pose], axes: list[HingeAxis],
+                joints: frozenset = frozenset()):
     n = st.n
     kinds: list[list[SideSpec | None]] = [[None] * 4 for _ in range(n)]
     parent_spec = []
@@ -170,11 +193,13 @@ def _side_specs(st: Stacking, poses: list[Pose], axes: list[HingeAxis]):
         parent_outer = up[0] or not up[1]
         ps = SideSpec("outer" if parent_outer else "inner", ax.side, half)
         cs = SideSpec("inner" if parent_outer else "outer", ax.side, 1 - half)
+        parent_spec.append(ps)
+        if (min(ax.parent, ax.child), max(ax.parent, ax.child)) in joints:
+            continue  # a plate joint: its sides take a closure's sockets (_closures)
         for panel, side, spec in ((ax.parent, ax.parent_side, ps), (ax.child, ax.child_side, cs)):
             if kinds[panel][side] is not None:
                 raise ValueError(f"panel {panel} carries two hinges on side {side}")
             kinds[panel][side] = spec
-        parent_spec.append(ps)
     return [tuple(k) for k in kinds], parent_spec
 
 
@@ -201,7 +226,8 @@ def closure_offset(pb: PartBuilder, frames: np.ndarray, a: int, b: int, a_side: 
 
 
 def _closures(st: Stacking, graph, axes: list[HingeAxis], frames: np.ndarray,
-              kinds: list[list], pb: PartBuilder) -> tuple[list[Closure], int]:
+              kinds: list[list], pb: PartBuilder,
+              joints: frozenset = frozenset()) -> tuple[list[Closure], int]:
     """Closures of the cut edges (model edges that are not tree hinges) when the template's
     ``hinge.closures`` is on: a socket on each panel's side (``kinds`` filled with
     parts.Socket) and a clip (:class:`Closure`) of the edge's dihedral and the stacking's
@@ -212,9 +238,10 @@ def _closures(st: Stacking, graph, axes: list[HingeAxis], frames: np.ndarray,
     meeting only along it: graph ``ends``) whose plain clip would come within
     PartBuilder.axis_keepout of the line, where the other voxel's hinge may turn, gets a
     stepped clip (parts.ClipKind ``stepped``), or stays open when none fits the template.
+    The plate ``joints`` (tree hinges between two plates) close so too (``Closure.joint``).
     Returns (closures, open cut edges), in edge order. Cost: O(E) plus one straight
     unfolding."""
-    tree = {(min(ax.parent, ax.child), max(ax.parent, ax.child)) for ax in axes}
+    tree = {(min(ax.parent, ax.child), max(ax.parent, ax.child)) for ax in axes} - joints
     cut = sorted((min(u, v), max(u, v)) for u, v in graph.edges
                  if (min(u, v), max(u, v)) not in tree)
     if not pb.tpl.closures or not cut:
@@ -241,7 +268,8 @@ def _closures(st: Stacking, graph, axes: list[HingeAxis], frames: np.ndarray,
             left_open += 1
             continue
         kinds[u][su], kinds[v][sv] = Socket(), Socket()
-        out.append(Closure(u, v, su, sv, face, dihedral, kind, pb.clip_local(su)))
+        out.append(Closure(u, v, su, sv, face, dihedral, kind, pb.clip_local(su),
+                           joint=(u, v) in joints))
     return out, left_open
 
 
@@ -269,19 +297,26 @@ def _lay_out_clips(closures: list[Closure], pb: PartBuilder, lo: np.ndarray,
 
 
 def build_assembly(st: Stacking, tpl: Template, progress: Progress = SILENT,
-                   builder: PartBuilder | None = None) -> Assembly:
-    """Build the bodies of ``st`` in the stacked state. Cost: one boolean per distinct panel
-    kind (cached, at most a few dozen) plus O(F) transforms."""
+                   builder: PartBuilder | None = None,
+                   joints: frozenset = frozenset()) -> Assembly:
+    """Build the bodies of ``st`` in the stacked state. ``joints``: (lo, hi) panel pairs of
+    tree hinges printed as closure clips (plate joints, fabkit.printers.plate_joints);
+    ValueError when one is no tree hinge or the template has no closures. Cost: one boolean
+    per distinct panel kind (cached, at most a few dozen) plus O(F) transforms."""
     graph = dual_graph(st.surface)
     poses = poses_of(st.stacked)
     dims = tpl.dimensions()
     hinges = [(h.parent, h.child, h.fold) for h in st.hinges]
     axes = hinge_axes(graph, poses, hinges, dims)
     frames = np.stack([stacked_frame(p, dims) for p in poses])
-    kinds, pspecs = _side_specs(st, poses, axes)
+    joints = frozenset(joints)
+    tree = {(min(ax.parent, ax.child), max(ax.parent, ax.child)) for ax in axes}
+    if joints and (not tpl.closures or not joints <= tree):
+        raise ValueError("plate joints need closures (hinge.closures) and tree hinges")
+    kinds, pspecs = _side_specs(st, poses, axes, joints)
     pb = builder or PartBuilder(tpl)
     lists = [list(k) for k in kinds]
-    closures, left_open = _closures(st, graph, axes, frames, lists, pb)
+    closures, left_open = _closures(st, graph, axes, frames, lists, pb, joints)
     kinds = [tuple(k) for k in lists]
     bodies: list[Body] = []
     # the part of panel i: its kind, and its number N (of panel-N) when labels are on (every
@@ -296,7 +331,7 @@ def build_assembly(st: Stacking, tpl: Template, progress: Progress = SILENT,
             advance(1)
     for i in range(st.n):
         bodies.append(Body(f"panel-{i:04d}", "panel", i, i, np.eye(4), keys[i]))
-    joined = {(min(ax.parent, ax.child), max(ax.parent, ax.child)) for ax in axes}
+    joined = tree - joints
     hinge_local = [pb.pin_local(ax.parent_side, spec) for ax, spec in zip(axes, pspecs,
                                                                           strict=True)]
     cells = st.cells()
@@ -304,7 +339,7 @@ def build_assembly(st: Stacking, tpl: Template, progress: Progress = SILENT,
     pile_of = {c: i for i, c in enumerate(uniq)}
     piles = np.array([pile_of[(int(x), int(y))] for x, y in cells.tolist()], dtype=np.int64)
     asm = Assembly(st, tpl, pb, poses, frames, axes, bodies, kinds, piles, joined, hinge_local,
-                   closures, left_open)
+                   closures, left_open, joints)
     if closures:
         local = {repr(k): pb.bounds(k) for k in keys}  # numbered panels: their kind's box
         tr = asm.transforms()
