@@ -382,8 +382,9 @@ def test_narrow_proofs_agree_with_the_boolean(built):
     assert checked > 50 and over > over_joined > 0  # both paths met real overlaps
     # the hinge-pair cylinder bound certifies pairs whose near body is a small part around the
     # joint; since each pin is one body with its inner panel (fab, issue 9.5) hinged pairs are
-    # panel pairs, which it rarely certifies: only FCL's proofs must have been used
-    assert narrow.fcl_tests > 0
+    # panel pairs, which it rarely certifies: only FCL's proofs must have been used; the
+    # turns of a joined pair near one proved apart (FCL distance / reach) answered unasked
+    assert narrow.fcl_tests > 0 and narrow.interval_hits > 0
 
 
 def test_narrow_finds_a_body_wholly_inside_another(built):
@@ -475,4 +476,5 @@ def test_swept_pairs_keep_every_pair_that_meets_at_some_angle():
     cut = candidate_triples(bodies, wm, mov, w[sta][None], sta, pairs=(qa, qb))
     assert len(full[0]) > 0
     assert all(np.array_equal(x, y) for x, y in zip(full, cut, strict=True))
+
 

@@ -129,6 +129,7 @@ class Narrow:
         self.booleans = 0
         self.fcl_tests = 0
         self.certified = 0
+        self.interval_hits = 0  # joined pairs answered by a turn interval proved apart
         self._parts: dict = {}
         self._fcl: dict = {}
         self._fcl_obj: dict = {}
@@ -165,8 +166,7 @@ class Narrow:
             if a > b:
                 a, b, ta, tb = b, a, tb, ta
             split = self._split(a, b, ta, tb, j) if self._use_fcl else None
-            if (split is not None and split.bound <= limit
-                    and not self._touch_far(split, b, ta, tb)):
+            if split is not None and split.bound <= limit and self._far_apart(split, b, ta, tb):
                 self.certified += 1
                 return split.bound
             return self.volume(a, b, ta, tb)
@@ -221,7 +221,8 @@ class Narrow:
                 continue
             far = a_far.transform(np.ascontiguousarray(frame[:3, :4]))
             got = _Split(bound, far, _fcl_model(far) if self._use_fcl else None,
-                         _component_probes(far), np.array(far.bounding_box(), float))
+                         _component_probes(far), np.array(far.bounding_box(), float),
+                         frame, rel, float(np.hypot(vb[:, 0], vb[:, 1]).max()), [])
             self._splits[key] = got
             return got
         return None
@@ -255,13 +256,38 @@ class Narrow:
                     return None
         return total
 
+    def _far_apart(self, split: _Split, b: int, ta: np.ndarray, tb: np.ndarray) -> bool:
+        """True when ``split.far`` (placed by ta) and body b (placed by tb) are proved apart:
+        by an interval of the pair's turn proved before, or by :meth:`_touch_far`, and then
+        FCL's distance d between the two proves the interval of turns within d / reach
+        about this one (b's points move at most reach x turn; surfaces that do not meet keep
+        the solids apart and neither inside the other, as at the tested turn). Cost: no test
+        inside a known interval, else one FCL collision and one distance query."""
+        phi = split.turn(relative(ta, tb))
+        if split.known_free(phi):
+            self.interval_hits += 1
+            return True
+        if self._touch_far(split, b, ta, tb):
+            return False
+        if split.model is None or split.reach <= 0:
+            return True
+        self.fcl_tests += 1
+        oa = split.placed(ta)
+        ob = self._fcl_object(b)
+        ob.setTransform(_fcl.Transform(tb[:3, :3], tb[:3, 3]))
+        d = float(_fcl.distance(oa, ob, _fcl.DistanceRequest(), _fcl.DistanceResult()))
+        if d > 1e-6:
+            w = 0.999 * d / split.reach
+            split.free.append((phi - w, phi + w))
+        return True
+
     def _touch_far(self, split: _Split, b: int, ta: np.ndarray, tb: np.ndarray) -> bool:
         """False when ``split.far`` (a's part outside the hinge prism, placed by ta) and body
         b (placed by tb) are proved disjoint (FCL and the nesting probes, as :meth:`_touch`)."""
         if split.model is None:
             return False  # a has nothing outside the prism: the bound is the whole answer
         self.fcl_tests += 1
-        oa = _fcl.CollisionObject(split.model, _fcl.Transform(ta[:3, :3], ta[:3, 3]))
+        oa = split.placed(ta)
         ob = self._fcl_object(b)
         ob.setTransform(_fcl.Transform(tb[:3, :3], tb[:3, 3]))
         if _fcl.collide(oa, ob, _FCL_REQUEST, _fcl.CollisionResult()):
@@ -343,6 +369,33 @@ class _Split:
     model: object
     probes: np.ndarray
     box: np.ndarray
+    frame: np.ndarray  # axis coordinates (the axis is z) -> a's part frame
+    rel0: np.ndarray  # b's part frame -> a's part frame when the split was made
+    reach: float  # b's farthest point from the axis
+    free: list  # (lo, hi) turns of b about the axis from rel0 proved apart from ``far``
+    obj: object = None  # the FCL object of ``far``, made on first use
+
+    def placed(self, ta: np.ndarray):
+        """The FCL object of ``far`` (made once, its OBB-RSS tree built once) placed by ta."""
+        if self.obj is None:
+            self.obj = _fcl.CollisionObject(self.model, _fcl.Transform())
+        self.obj.setTransform(_fcl.Transform(ta[:3, :3], ta[:3, 3]))
+        return self.obj
+
+    def turn(self, rel: np.ndarray) -> float:
+        """The angle (radians, -pi..pi) b has turned about the axis from ``rel0`` to ``rel``
+        (the pair's relative motion is a rotation about the axis)."""
+        d = np.linalg.inv(self.frame[:3, :3]) @ rel[:3, :3] @ self.rel0[:3, :3].T \
+            @ self.frame[:3, :3]
+        return float(math.atan2(d[1, 0], d[0, 0]))
+
+    def known_free(self, phi: float) -> bool:
+        """Whether ``phi`` lies in a turn interval proved apart (either way round)."""
+        for x in (phi, phi - 2 * math.pi, phi + 2 * math.pi):
+            for lo, hi in self.free:
+                if lo < x < hi:
+                    return True
+        return False
 
 
 def _axis_frame(point: np.ndarray, direction: np.ndarray) -> np.ndarray:
