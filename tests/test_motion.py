@@ -478,3 +478,31 @@ def test_swept_pairs_keep_every_pair_that_meets_at_some_angle():
     assert all(np.array_equal(x, y) for x, y in zip(full, cut, strict=True))
 
 
+
+def test_two_hinges_turned_together_open_the_accordion_in_small_free_steps(built):
+    """Scene.sweep_together: the accordion's two hinges opening at once (the way an
+    accordion opens) is free, every frame within the 2 mm step in the output's tree, and a
+    plan made of that one step replays clean; the same move with one hinge turned the wrong
+    way (through its pile neighbour) collides."""
+    from fabkit.checks.replay import folder_from_assembly
+    from fabkit.motion.planner import STEP_MM, _commit_rows, _Search, _to_plan
+
+    asm, _, _ = built
+    scene = Scene(asm)
+    s = _Search(np.zeros(len(scene.final)))
+    s.rows.append(s.q.copy())
+    rows, hit = scene.sweep_together(s.q, scene.final.copy(), s)
+    assert hit is None and np.array_equal(rows[-1], scene.final)
+    frames = np.vstack([s.q[None], rows])
+    w = scene.out_tree.motions_many(frames)[:, scene.carrier] @ scene.t0
+    c = np.einsum("nbij,bkj->nbki", w[..., :3, :3], scene.corners) + w[:, :, None, :3, 3]
+    assert np.linalg.norm(np.diff(c, axis=0), axis=-1).max() <= STEP_MM
+    _commit_rows(s, rows)
+    plan = _to_plan(scene, s)
+    assert len(plan.steps) == 1 and plan.steps[0].text.count("hinge-") == 2
+    r = replay(folder_from_assembly(asm, plan))
+    assert r.ok, r.line()
+    wrong = scene.final.copy()
+    wrong[0] = -wrong[0]
+    _, hit = scene.sweep_together(np.zeros(len(scene.final)), wrong, _Search(s.q * 0))
+    assert hit is not None and hit.volume > 1.0

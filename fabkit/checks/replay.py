@@ -230,21 +230,6 @@ def _complete(f: Folder) -> tuple[list[str], HingeTree | None, dict]:
     return bad, tree, carrier_index
 
 
-def _pieces(tree: HingeTree, cut: np.ndarray) -> np.ndarray:
-    """Per panel, the number of its piece when the tree is cut at the hinges ``cut`` (bool
-    per hinge): panels of one piece keep their relative placements while those hinges turn.
-    Pieces are numbered in breadth-first order from the root's (0)."""
-    piece = np.zeros(tree.n_panels, np.int64)
-    k = 0
-    for h in tree.order:
-        if cut[h]:
-            k += 1
-            piece[tree.child[h]] = k
-        else:
-            piece[tree.child[h]] = piece[tree.parent[h]]
-    return piece
-
-
 def _manifold(b: MeshBody) -> Manifold:
     return Manifold(Mesh(vert_properties=np.ascontiguousarray(b.vertices, dtype=np.float32),
                          tri_verts=np.ascontiguousarray(b.triangles, dtype=np.uint32)))
@@ -323,7 +308,7 @@ def replay(f: Folder) -> CheckResult:
             m = n + 1
             while m < len(moved) and (moved[m] == moved[n]).all():
                 m += 1
-            piece = _pieces(tree, moved[n])[carrier]
+            piece = tree.pieces(moved[n])[carrier]
             for g in range(int(piece.max()) + 1 if moved[n].any() else 0):
                 ia = np.flatnonzero(piece == g)
                 ib = np.flatnonzero(piece > g)

@@ -40,6 +40,19 @@ idea, searched greedily in the order of the tree:
   and measured: on table-154 k=4 such groups exist (20 lines with 2-3 hinges) but, tried
   after the single moves, none was ever free; tried first, 7 fired and the search then
   opened 105 instead of 132, so they are not part of the planner.
+- **Two hinges at once** (:func:`_together`, when no single move, parking or repair is
+  free): the blocked hinge turns all the way while one hinge near its collision turns at
+  the same time, both at a steady rate (a valley opening as its neighbour closes, the way
+  an accordion opens; two pieces passing each other), the other hinge ending at its 3D
+  angle, folded back to the stack, or 45 or 90 degrees from where it was
+  (:meth:`Scene.sweep_together`: the tree cut at the turning hinges falls into pieces, pairs
+  across pieces are tested, as the replay does). Measured (session 8): they fire at real
+  stalls only -- donut-32 k=2's first root-first search opens 29 of 31 instead of 28 (one
+  more hinge), so its restart and plan differ (5568 frames, 38 steps, replayed clean; 93 810
+  units in all against 110 024); on table-154 k=4 top first, tried before the repairs, one
+  fired (hinge-0116-0113 opening while hinge-0120-0115 folds back from 180 degrees, 121
+  frames) within 118 000 units; the plateau of 133 of 153 opened was not measured with them
+  to its end.
 - **Memo of blocked moves**: a move found blocked is blocked still while its frames and the
   colliding pair's placements relative to the hinge's parent are unchanged (the collision at
   that frame is the same), so it is not tested again (about half the retries on table-154).
@@ -121,6 +134,13 @@ MAX_REPAIRS = 2
 """Repairs (fold-backs and nudges) per hinge and search (bounds the non-monotone moves)."""
 NUDGES = (math.radians(5.0), math.radians(15.0), math.radians(30.0))
 """Small turns of a neighbouring hinge tried to clear a scrape (radians)."""
+MAX_TOGETHER = 2
+"""Moves of two hinges at once per hinge and search (when no single move or repair is
+free; bounds the non-monotone ones)."""
+TOGETHER_CANDIDATES = 4
+"""Hinges near a blocking collision tried to turn together with the blocked one."""
+TOGETHER_TURNS = (math.pi / 4, math.pi / 2)
+"""Turns of the other hinge of a move of two at once, besides its 3D and stacked angles."""
 
 
 class MotionBlocked(Exception):
@@ -147,7 +167,9 @@ class _Hit:
 class _Search:
     q: np.ndarray
     rows: list[np.ndarray] = field(default_factory=list)
-    steps: list[tuple[int, float, float, int, int]] = field(default_factory=list)
+    # per step: ((hinge, angle before, angle after), ...) turning together, first and last row
+    steps: list[tuple[tuple[tuple[int, float, float], ...], int, int]] = field(
+        default_factory=list)
     work: int = 0
 
 
@@ -353,6 +375,74 @@ class Scene:
         return None
 
 
+    def sweep_together(self, q: np.ndarray, q_end: np.ndarray,
+                       search: _Search) -> tuple[np.ndarray, _Hit | None]:
+        """Turn every hinge where ``q_end`` differs from ``q`` at once, each at a constant
+        rate (the angles interpolated linearly): the frame rows (N, H) after q, as few as keep
+        every point within STEP_MM of its place in the frame before (in the output's tree),
+        and the first collision found, coarse to fine (None if every frame is free).
+
+        The tree cut at the turning hinges falls into pieces whose bodies keep their relative
+        placements; only pairs across pieces are tested (as the replay does). Cost per frame:
+        the broad phase of the pairs across pieces plus the narrow tests of the near ones."""
+        rows = self._rows_together(q, q_end)
+        n = len(rows)
+        cut = np.abs(q_end - q) > 1e-12
+        piece = self.tree.pieces(cut)[self.carrier]
+        groups = [np.flatnonzero(piece == g) for g in range(int(piece.max()) + 1)]
+        w = self.tree.motions_many(rows)[:, self.carrier] @ self.t0  # (N, B, 4, 4)
+        ks = sorted(range(1, n + 1), key=lambda k: (-(k & -k).bit_length(), k))
+        for b0, b1 in _batches(n):
+            kb = np.array(ks[b0:b1])
+            wk = w[kb - 1]
+            found: list[tuple[int, int, int]] = []
+            for g, ia in enumerate(groups):
+                ib = np.concatenate(groups[g + 1:]) if g + 1 < len(groups) else ia[:0]
+                if not len(ia) or not len(ib):
+                    continue
+                ff, pa, pb = candidate_triples(self.bodies, wk[:, ia], ia, wk[:, ib], ib)
+                found += zip(ff.tolist(), ia[pa].tolist(), ib[pb].tolist(), strict=True)
+            found.sort()
+            i = 0
+            for f in range(len(kb)):
+                before = self.narrow.booleans + self.narrow.fcl_tests
+                search.work += 1
+                hit = None
+                while i < len(found) and found[i][0] == f:
+                    _, a, b = found[i]
+                    i += 1
+                    if hit is not None:
+                        continue
+                    a, b = min(a, b), max(a, b)
+                    k = int(kb[f])
+                    v = self.narrow.overlap(a, b, w[k - 1, a], w[k - 1, b], PLAN_VOLUME)
+                    if v > PLAN_VOLUME:
+                        hit = _Hit(k, float(rows[k - 1][int(np.argmax(cut))]), a, b, v)
+                search.work += self.narrow.booleans + self.narrow.fcl_tests - before
+                if hit is not None:
+                    return rows, hit
+        return rows, None
+
+    def _rows_together(self, q: np.ndarray, q_end: np.ndarray) -> np.ndarray:
+        """The frames (N, H) of the linear turn from q to q_end (q itself not included), N
+        the fewest for which no box corner of a body moves more than STEP_MM between two
+        frames in the output's tree (corners bound every point: a rigid motion moves the
+        points of a box by convex combinations of its corners' moves). Cost: O(N B)."""
+        dq = q_end - q
+        m = 1
+        while True:
+            t = np.arange(m + 1)[:, None] / m
+            rows = q[None] + t * dq[None]
+            w = self.out_tree.motions_many(rows)[:, self.carrier] @ self.t0
+            c = np.einsum("nbij,bkj->nbki", w[..., :3, :3], self.corners) + w[:, :, None, :3, 3]
+            step = float(np.linalg.norm(np.diff(c, axis=0), axis=-1).max())
+            if step <= STEP_MM:
+                break
+            m = math.ceil(m * step / STEP_MM * 1.02) + (1 if m == 1 else 0)
+        rows[-1] = q_end
+        return rows[1:]
+
+
 def rooted_tree(asm: Assembly, root: int) -> HingeTree:
     """The stacking's hinges as a tree rooted on panel ``root`` (the unfolding's fixed panel,
     :func:`fabkit.motion.upright.unfold_root`): the hinges on the path from ``root`` to the
@@ -389,7 +479,7 @@ def _search(scene: Scene, order: list[int], budget: int, progress_cb) -> tuple[_
     rank = {h: i for i, h in enumerate(order)}
     pending = {h for h in order if abs(scene.final[h]) > 1e-12}
     blocked: dict[int, _Hit] = {}
-    repairs = 0
+    repairs = together = 0
     while pending and s.work < budget:
         moved = False
         for h in sorted(pending, key=rank.__getitem__):
@@ -423,7 +513,7 @@ def _search(scene: Scene, order: list[int], budget: int, progress_cb) -> tuple[_
                 break
         if moved:
             continue
-        if repairs < MAX_REPAIRS * len(scene.final):
+        if not moved and repairs < MAX_REPAIRS * len(scene.final):
             for h in sorted(pending, key=rank.__getitem__):
                 if s.work >= budget:
                     break
@@ -436,10 +526,33 @@ def _search(scene: Scene, order: list[int], budget: int, progress_cb) -> tuple[_
                     pending.add(d)
                     moved = True
                     break
+        if not moved and together < MAX_TOGETHER * len(scene.final):
+            moved, together = _together_round(scene, s, pending, blocked, rank, budget,
+                                              together)
         if not moved:
             break
     return s, {"pending": sorted(pending, key=rank.__getitem__), "blocked": blocked,
-               "repairs": repairs}
+               "repairs": repairs, "together": together}
+
+
+def _together_round(scene: Scene, s: _Search, pending: set[int], blocked: dict,
+                    rank: dict, budget: int, together: int) -> tuple[bool, int]:
+    """One round of :func:`_together` over the pending hinges in order: (a move was
+    committed, the count of such moves)."""
+    for h in sorted(pending, key=rank.__getitem__):
+        if s.work >= budget:
+            break
+        d = _together(scene, s, h, blocked[h])
+        if d is not None:
+            pending.discard(h)
+            blocked.pop(h, None)
+            if abs(s.q[d] - scene.final[d]) < 1e-12:
+                pending.discard(d)
+                blocked.pop(d, None)
+            else:
+                pending.add(d)
+            return True, together + 1
+    return False, together
 
 
 def _path(scene: Scene, panel: int) -> list[int]:
@@ -465,15 +578,7 @@ def _repair(scene: Scene, s: _Search, h: int, hit: _Hit) -> int | None:
     neighbour turning a few degrees first. Returns the hinge moved (to be finished later)
     after committing both moves (h all the way, or at least to a waypoint past where it was
     stuck), or None with the search state unchanged."""
-    mov_path = _path(scene, int(scene.carrier[hit.a]))
-    mov_path = mov_path[:mov_path.index(h)] if h in mov_path else []
-    sta_full = _path(scene, int(scene.carrier[hit.b]))
-    common = set(_path(scene, int(scene.tree.child[h]))) | {h}
-    sta_path = [d for d in sta_full if d not in common]
-    # and the hinges above h up to where the two bodies' paths meet: they turn h's whole
-    # subtree against the static body
-    above = [d for d in _path(scene, int(scene.tree.parent[h])) if d not in set(sta_full)]
-    cands = mov_path + sta_path + above
+    cands = _candidates(scene, h, hit)
     for d in cands:
         a = float(s.q[d])
         if abs(a) < 1e-12:
@@ -495,6 +600,48 @@ def _repair(scene: Scene, s: _Search, h: int, hit: _Hit) -> int | None:
                            a - math.copysign(nudge, a) if abs(a) > nudge else None):
                 if target is not None and _try(scene, s, h, hit, d, target):
                     return d
+    return None
+
+
+def _candidates(scene: Scene, h: int, hit: _Hit) -> list[int]:
+    """The hinges near the collision ``hit`` that blocks h, nearest first: those between
+    the colliding moving body and h, those between the static body and the part of the
+    tree the two share, and those above h up to that part."""
+    mov_path = _path(scene, int(scene.carrier[hit.a]))
+    mov_path = mov_path[:mov_path.index(h)] if h in mov_path else []
+    sta_full = _path(scene, int(scene.carrier[hit.b]))
+    common = set(_path(scene, int(scene.tree.child[h]))) | {h}
+    sta_path = [d for d in sta_full if d not in common]
+    # and the hinges above h up to where the two bodies' paths meet: they turn h's whole
+    # subtree against the static body
+    above = [d for d in _path(scene, int(scene.tree.parent[h])) if d not in set(sta_full)]
+    return mov_path + sta_path + above
+
+
+def _together(scene: Scene, s: _Search, h: int, hit: _Hit) -> int | None:
+    """Turn h all the way to its 3D angle while one hinge d near the collision that blocks
+    it turns at the same time (both at a steady rate: the way an accordion opens, a valley
+    opening as its neighbour closes, or two panels passing each other). d is one of the
+    first TOGETHER_CANDIDATES of :func:`_candidates`; its end angle is its 3D angle, the
+    stacked angle, or TOGETHER_TURNS from where it is, within the range between the two.
+    Returns d (committed, to be finished later when not at its 3D angle) or None with the
+    search state unchanged. Cost: at most TOGETHER_CANDIDATES x 6 tested moves."""
+    for d in _candidates(scene, h, hit)[:TOGETHER_CANDIDATES]:
+        a, final = float(s.q[d]), float(scene.final[d])
+        lo, hi = min(0.0, final), max(0.0, final)
+        targets = [final, 0.0] + [a + sg * t for t in TOGETHER_TURNS for sg in (1.0, -1.0)]
+        seen: list[float] = []
+        for t in targets:
+            if not lo - 1e-12 <= t <= hi + 1e-12 or abs(t - a) < 1e-9 or any(
+                    abs(t - x) < 1e-9 for x in seen):
+                continue
+            seen.append(t)
+            q_end = s.q.copy()
+            q_end[h], q_end[d] = scene.final[h], t
+            rows, bad = scene.sweep_together(s.q, q_end, s)
+            if bad is None:
+                _commit_rows(s, rows)
+                return d
     return None
 
 
@@ -534,7 +681,19 @@ def _commit(s: _Search, h: int, angles: list[float]) -> None:
     for ang in angles:
         s.q[h] = ang
         s.rows.append(s.q.copy())
-    s.steps.append((h, a0, float(s.q[h]), start, len(s.rows) - 1))
+    s.steps.append((((h, a0, float(s.q[h])),), start, len(s.rows) - 1))
+
+
+def _commit_rows(s: _Search, rows: np.ndarray) -> None:
+    """Commit frames in which several hinges turn together (one step)."""
+    start = len(s.rows)
+    q0 = s.q.copy()
+    for r in rows:
+        s.rows.append(np.array(r, float))
+    s.q = s.rows[-1].copy()
+    moves = tuple((int(h), float(q0[h]), float(s.q[h]))
+                  for h in np.flatnonzero(np.abs(s.q - q0) > 1e-12).tolist())
+    s.steps.append((moves, start, len(s.rows) - 1))
 
 
 def plan_unfolding(asm: Assembly, budget: int = DEFAULT_BUDGET,
@@ -623,8 +782,9 @@ def _to_plan(scene: Scene, s: _Search) -> Plan:
         p1 = [round(float(x), 6) for x in tree.point[h] + tree.direction[h]]
         hinges.append(PlanHinge(hinge_name(asm, h), names[int(tree.parent[h])],
                                 names[int(tree.child[h])], (tuple(p0), tuple(p1))))
-    steps = [PlanStep(_describe(scene, h, a0, a1), start, end)
-             for h, a0, a1, start, end in s.steps]
+    steps = [PlanStep(_describe(scene, *moves[0]) if len(moves) == 1 else
+                      _describe_together(scene, moves), start, end)
+             for moves, start, end in s.steps]
     frames = np.degrees(np.array(s.rows))
     bodies = [(b.name, names[b.panel]) for b in asm.bodies]
     return Plan(names[tree.root], bodies, hinges, steps, frames,
@@ -664,3 +824,14 @@ def _describe(scene: Scene, h: int, a0: float, a1: float) -> str:
         return f"{head} by {turned:.0f} degrees, {end}"
     return (f"{head} by {turned:.0f} degrees, part way, out of the way "
             f"({abs(math.degrees(scene.final[h] - a1)):.0f} degrees remain for later)")
+
+
+def _describe_together(scene: Scene, moves: tuple[tuple[int, float, float], ...]) -> str:
+    """The instruction of a move of several hinges turning at once, in words."""
+    parts = []
+    for h, a0, a1 in moves:
+        turned = abs(math.degrees(a1 - a0))
+        way = "back" if abs(a1) < abs(a0) - 1e-9 else "open"
+        parts.append(f"{hinge_name(scene.asm, h)} {way} by {turned:.0f} degrees")
+    return ("Turn these hinges together, at a steady rate, so that the panels pass each "
+            "other: " + ", ".join(parts))

@@ -89,6 +89,21 @@ class HingeTree:
             out[:, self.child[h]] = out[:, self.parent[h]] @ rots[:, h]
         return out
 
+    def pieces(self, cut: np.ndarray) -> np.ndarray:
+        """Per panel, the number of its piece when the tree is cut at the hinges ``cut`` (bool
+        per hinge): panels of one piece keep their relative placements while those hinges
+        turn, panels of two pieces do not. Pieces are numbered in breadth-first order from
+        the root's (0). Cost: O(F)."""
+        piece = np.zeros(self.n_panels, np.int64)
+        k = 0
+        for h in self.order:
+            if cut[h]:
+                k += 1
+                piece[self.child[h]] = k
+            else:
+                piece[self.child[h]] = piece[self.parent[h]]
+        return piece
+
     def subtree_panels(self) -> list[np.ndarray]:
         """Per hinge, the panels that turn with it (its child and the child's descendants)."""
         kids: list[list[int]] = [[] for _ in range(self.n_panels)]
