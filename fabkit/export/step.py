@@ -24,7 +24,7 @@ from pathlib import Path
 import numpy as np
 
 from fabkit.fabrication.assembly import Assembly
-from fabkit.fabrication.brep import Brep, brep_from_mesh
+from fabkit.fabrication.brep import Brep, Loops, brep_from_mesh
 from fabkit.piles import pile_number, pile_rgb
 
 TIMESTAMP = "2020-01-01T00:00:00"  # fixed: files repeat byte for byte
@@ -130,41 +130,103 @@ def _distinct_rows(a: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 @dataclass(frozen=True)
 class BrepText:
     """What a B-rep's entities need before they are numbered: the coordinates of its points
-    and of its distinct directions as text, the direction of every edge and the normal and
-    reference direction of every face (indices into ``directions``), each face's first
-    corner, its loops (signed edges, fabkit.fabrication.brep.Brep), and ``count``, the
+    and of its distinct directions as text, the direction of every edge, and per face its
+    normal, reference direction (indices into ``directions``) and first corner (``faces``),
+    its loops (``loops``: fabkit.fabrication.brep.Loops, signed edges), and ``count``, the
     number of entities :func:`brep_entities` writes."""
 
     points: list[str]
     directions: list[str]
     edges: np.ndarray  # (E, 3) int: start, end, direction
-    faces: list[tuple[int, int, int, list[list[int]]]]  # (normal, ref, corner, loops)
+    faces: np.ndarray  # (F, 3) int: normal, reference direction, corner
+    loops: Loops
     count: int
 
 
 def brep_text(b: Brep) -> BrepText:
     """The B-rep ``b`` made ready to number (:class:`BrepText`); equal directions are written
-    once. Cost: O(points + edges + faces)."""
-    pts, edges = b.points, b.edges
-    normals = np.array([f[0] for f in b.faces])
-    firsts = [loops[0][0] for _, loops in b.faces]
-    corner = [int(edges[s - 1, 0] if s > 0 else edges[-s - 1, 1]) for s in firsts]
+    once. Cost: O(points + edges + faces) in numpy."""
+    pts, edges, lp = b.points, b.edges, b.loops
+    normals = lp.normals
+    firsts = lp.edges[lp.loop_edges[lp.face_loops[:-1]]]  # each face's first loop's first edge
+    corner = np.where(firsts > 0, edges[np.abs(firsts) - 1, 0], edges[np.abs(firsts) - 1, 1])
     along = pts[edges[np.abs(firsts) - 1, 1]] - pts[edges[np.abs(firsts) - 1, 0]]
-    along *= np.sign(np.array(firsts))[:, None]
+    along *= np.sign(firsts)[:, None]
     ref = along - np.einsum("ij,ij->i", along, normals)[:, None] * normals
     # every direction (edges, then face normals, then reference directions) once, in the
     # order first met; formatted after the dedup (few distinct: mostly the axes)
     units = [_unit(pts[edges[:, 1]] - pts[edges[:, 0]]), _unit(normals), _unit(ref)]
     rows, index = _distinct_rows(np.concatenate(units))
-    index = index.tolist()
     ne, nf = len(units[0]), len(units[1])
-    ed, fn, fr = index[:ne], index[ne:ne + nf], index[ne + nf:]
-    faces = [(a, r, c, loops) for a, r, c, (_, loops)
-             in zip(fn, fr, corner, b.faces, strict=True)]
-    edge_rows = np.column_stack([edges.reshape(-1, 2), np.asarray(ed, dtype=np.int64)])
+    faces = np.column_stack([index[ne:ne + nf], index[ne + nf:], corner]).astype(np.int64)
+    edge_rows = np.column_stack([edges.reshape(-1, 2), index[:ne]]).astype(np.int64)
     count = (2 * len(pts) + 2 * len(rows) + 4 * len(edges)
-             + sum(3 + 2 * len(f[3]) for f in faces) + 2)
-    return BrepText(_triples(pts), _rounded_triples(rows), edge_rows, faces, count)
+             + 3 * nf + 2 * (len(lp.loop_edges) - 1) + 2)
+    return BrepText(_triples(pts), _rounded_triples(rows), edge_rows, faces, lp, count)
+
+
+_BOUND = ("FACE_OUTER_BOUND", "FACE_BOUND")
+
+
+def _face_pattern(lengths: tuple[int, ...]) -> str:
+    """The %-format of one face's lines (a face of loops ``lengths`` edges long): its
+    AXIS2_PLACEMENT_3D and PLANE, an EDGE_LOOP and FACE_(OUTER_)BOUND per loop, its
+    ADVANCED_FACE; every line ends with a newline."""
+    out = ["#%d = AXIS2_PLACEMENT_3D('',#%d,#%d,#%d);\n#%d = PLANE('',#%d);\n"]
+    for j, n in enumerate(lengths):
+        out.append("#%d = EDGE_LOOP('',(" + ",".join(["#%d"] * n) + "));\n"
+                   f"#%d = {_BOUND[j > 0]}('',#%d,.T.);\n")
+    out.append("#%d = ADVANCED_FACE('',(" + ",".join(["#%d"] * len(lengths))
+               + "),#%d,.T.);\n")
+    return "".join(out)
+
+
+_FACE_PATTERNS: dict[tuple[int, ...], str] = {}
+
+
+def _faces_text(b: BrepText, n: int, base: int, db: int, eb: int) -> tuple[str, list[int]]:
+    """(the lines of ``b``'s faces numbered from ``n``, each ending with a newline, the
+    number of every ADVANCED_FACE): one %-format over every face at once, its values placed
+    by numpy (the same text as a line at a time, several times faster)."""
+    lp = b.loops
+    nf = len(b.faces)
+    fl, le = lp.face_loops, lp.loop_edges
+    nl = np.diff(fl)  # loops per face
+    ln = np.diff(le)  # edges per loop
+    face_of_loop = np.repeat(np.arange(nf), nl)
+    j = np.arange(len(ln)) - fl[face_of_loop]  # the loop's place in its face
+    # entity numbers: a face is axis, plane, (loop, bound) per loop, advanced face
+    a = n + np.r_[0, np.cumsum(3 + 2 * nl)[:-1]].astype(np.int64)
+    m = a[face_of_loop] + 2 + 2 * j  # each loop's EDGE_LOOP
+    adv = a + 2 + 2 * nl
+    # values: face header 6, per loop len + 3, face trailer loops + 2
+    size = 6 + np.add.reduceat(ln + 3, fl[:-1]) * (nl > 0) + nl + 2
+    fo = np.r_[0, np.cumsum(size)[:-1]].astype(np.int64)
+    vals = np.empty(int(size.sum()), dtype=np.int64)
+    for k, col in enumerate((a, base + b.faces[:, 2], db + b.faces[:, 0], db + b.faces[:, 1],
+                             a + 1, a)):
+        vals[fo + k] = col
+    before = np.r_[0, np.cumsum(ln + 3)[:-1]].astype(np.int64)  # loops' values before, all
+    lo = fo[face_of_loop] + 6 + before - before[fl[:-1]][face_of_loop]
+    vals[lo] = m
+    s = lp.edges
+    refs = np.where(s > 0, eb + 4 * s - 2, eb - 4 * s - 1)
+    vals[np.repeat(lo + 1 - le[:-1], ln) + np.arange(len(s))] = refs
+    vals[lo + ln + 1] = m + 1
+    vals[lo + ln + 2] = m
+    to = fo + size - nl - 2  # the trailer
+    vals[to] = adv
+    vals[np.repeat(to + 1 - fl[:-1], nl) + np.arange(len(ln))] = m + 1
+    vals[to + nl + 1] = a + 1
+    lens, bounds = ln.tolist(), fl.tolist()
+    pats = []
+    for f in range(nf):
+        key = tuple(lens[bounds[f]:bounds[f + 1]])
+        pat = _FACE_PATTERNS.get(key)
+        if pat is None:
+            pat = _FACE_PATTERNS[key] = _face_pattern(key)
+        pats.append(pat)
+    return "".join(pats) % tuple(vals.tolist()), adv.tolist()
 
 
 def brep_entities(b: BrepText, base: int) -> tuple[str, int]:
@@ -192,24 +254,12 @@ def brep_entities(b: BrepText, base: int) -> tuple[str, int]:
         out.append(("#%d = LINE('',#%d,#%d);\n#%d = EDGE_CURVE('',#%d,#%d,#%d,.T.);\n"
                     "#%d = ORIENTED_EDGE('',*,*,#%d,.T.);\n#%d = ORIENTED_EDGE('',*,*,#%d,.F.);\n"
                     * len(e))[:-1] % tuple(cols.ravel().tolist()))
-    face_ids = []
-    for normal, ref, corner, loops in b.faces:
-        out += [f"#{n} = AXIS2_PLACEMENT_3D('',#{base + corner},#{db + normal},#{db + ref});",
-                f"#{n + 1} = PLANE('',#{n});"]
-        plane = n + 1
-        n += 2
-        bounds = []
-        for j, loop in enumerate(loops):
-            refs = ",".join([f"#{eb + 4 * s - 2}" if s > 0 else f"#{eb - 4 * s - 1}"
-                             for s in loop])
-            kind = "FACE_OUTER_BOUND" if j == 0 else "FACE_BOUND"
-            out += [f"#{n} = EDGE_LOOP('',({refs}));", f"#{n + 1} = {kind}('',#{n},.T.);"]
-            bounds.append(f"#{n + 1}")
-            n += 2
-        out.append(f"#{n} = ADVANCED_FACE('',({','.join(bounds)}),#{plane},.T.);")
-        face_ids.append(f"#{n}")
-        n += 1
-    out += [f"#{n} = CLOSED_SHELL('',({','.join(face_ids)}));",
+    face_ids: list[int] = []
+    if len(b.faces):
+        text, face_ids = _faces_text(b, n, base, db, eb)
+        out.append(text[:-1])
+        n += 3 * len(b.faces) + 2 * (len(b.loops.loop_edges) - 1)
+    out += [f"#{n} = CLOSED_SHELL('',({','.join(f'#{i}' for i in face_ids)}));",
             f"#{n + 1} = MANIFOLD_SOLID_BREP('',#{n});"]
     if n + 2 != base + b.count:
         raise AssertionError("STEP entity count mismatch")  # a bug in BrepText.count

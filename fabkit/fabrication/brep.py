@@ -28,16 +28,57 @@ SLIVER = 1e-7  # mm: a triangle lower than this over its longest edge has no own
 
 
 @dataclass(frozen=True)
+class Loops:
+    """The faces of a :class:`Brep` as flat arrays: ``normals`` (F, 3) the unit outward
+    normal of every face; face f's loops are ``face_loops[f]:face_loops[f + 1]`` (outer loop
+    first), loop l's signed edge references ``edges[loop_edges[l]:loop_edges[l + 1]]``."""
+
+    normals: np.ndarray
+    face_loops: np.ndarray
+    loop_edges: np.ndarray
+    edges: np.ndarray
+
+    @classmethod
+    def of(cls, faces: list) -> Loops:
+        """The arrays of a face list as :attr:`Brep.faces` has it."""
+        loops = [lp for _, ls in faces for lp in ls]
+        return cls(np.array([f[0] for f in faces], dtype=np.float64).reshape(-1, 3),
+                   np.cumsum([0] + [len(ls) for _, ls in faces]).astype(np.int64),
+                   np.cumsum([0] + [len(lp) for lp in loops]).astype(np.int64),
+                   np.array([e for lp in loops for e in lp], dtype=np.int64))
+
+
 class Brep:
     """A closed polyhedral B-rep. ``points`` (P, 3): its vertices; ``edges`` (E, 2): vertex
     indices (start, end) of straight edges; ``faces``: per face (unit outward normal (3,),
     loops), each loop a list of signed edge references (e + 1: edge e from start to end,
     -(e + 1): reversed), counter-clockwise about the normal for the outer loop (the first)
-    and clockwise for holes."""
+    and clockwise for holes. ``loops``: the same faces as flat arrays (:class:`Loops`, what
+    the STEP writer reads); either one is given, the other made from it when asked."""
 
-    points: np.ndarray
-    edges: np.ndarray
-    faces: list[tuple[np.ndarray, list[list[int]]]]
+    __slots__ = ("points", "edges", "_faces", "_loops")
+
+    def __init__(self, points: np.ndarray, edges: np.ndarray, faces: list | None = None,
+                 loops: Loops | None = None) -> None:
+        if (faces is None) == (loops is None):
+            raise ValueError("Brep: give faces or loops")
+        self.points, self.edges, self._faces, self._loops = points, edges, faces, loops
+
+    @property
+    def faces(self) -> list[tuple[np.ndarray, list[list[int]]]]:
+        if self._faces is None:
+            lp = self._loops
+            seq, le, fl = lp.edges.tolist(), lp.loop_edges.tolist(), lp.face_loops.tolist()
+            self._faces = [(lp.normals[f], [seq[le[k]:le[k + 1]]
+                                            for k in range(fl[f], fl[f + 1])])
+                           for f in range(len(lp.normals))]
+        return self._faces
+
+    @property
+    def loops(self) -> Loops:
+        if self._loops is None:
+            self._loops = Loops.of(self._faces)
+        return self._loops
 
 
 def _regions(v: np.ndarray, t: np.ndarray, twin_tri: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -160,7 +201,7 @@ def brep_from_mesh(v: np.ndarray, t: np.ndarray) -> Brep:
     # a segment makes a new edge unless its twin (met first) made it: the twins pair up
     new = np.arange(ns) < back
     edge_no = np.cumsum(new) - 1
-    signed = np.where(new, edge_no + 1, -(edge_no[back] + 1)).tolist()
+    signed = np.where(new, edge_no + 1, -(edge_no[back] + 1))
     edges = np.column_stack([np.searchsorted(points_idx, tail[first_h[new]]),
                              np.searchsorted(points_idx, head[last_h[new]])])
     # loops: segments chained by nxt, each from its least segment, in the order of that one;
@@ -174,20 +215,27 @@ def brep_from_mesh(v: np.ndarray, t: np.ndarray) -> Brep:
     face_of = loop_region[by_face]
     face_start = np.flatnonzero(np.r_[True, face_of[1:] != face_of[:-1]]).tolist()
     ends = np.r_[starts[1:], ns]
-    sums = np.add.reduceat(_cross_rolled(v[tail[first_h[order]]], starts), starts, axis=0)
-    seq = np.asarray(signed)[order].tolist()
-    spans = list(zip(starts.tolist(), ends.tolist(), strict=True))
-    by_face_l, face_of_l = by_face.tolist(), face_of.tolist()
-    faces = []
-    for f, j0 in enumerate(face_start):
-        j1 = face_start[f + 1] if f + 1 < len(face_start) else len(by_face_l)
-        loops = by_face_l[j0:j1]
-        normal = region_normal[first[face_of_l[j0]]]
-        if len(loops) > 1:
+    seq = signed.astype(np.int64)[order]
+    # the outer loop (largest area) first in a face of several loops, ties in by_face order
+    rank = np.arange(len(by_face))
+    multi = np.flatnonzero(np.diff(np.r_[face_start, len(by_face)]) > 1).tolist()
+    if multi:
+        sums = np.add.reduceat(_cross_rolled(v[tail[first_h[order]]], starts), starts, axis=0)
+        bounds = face_start + [len(by_face)]
+        for f in multi:
+            loops = by_face[bounds[f]:bounds[f + 1]]
+            normal = region_normal[first[face_of[bounds[f]]]]
             areas = [0.5 * float(np.dot(sums[k], normal)) for k in loops]
-            loops = [loops[i] for i in sorted(range(len(loops)), key=lambda i: -areas[i])]
-        faces.append((normal, [seq[spans[k][0]:spans[k][1]] for k in loops]))
-    return Brep(v[points_idx], edges.astype(np.int64).reshape(-1, 2), faces)
+            rank[bounds[f]:bounds[f + 1]] = [bounds[f] + i for i in
+                                              sorted(range(len(loops)), key=lambda i: -areas[i])]
+    loop_ids = by_face[rank]  # every loop in its face's order
+    lengths = (ends - starts)[loop_ids]
+    loop_edges = np.r_[0, np.cumsum(lengths)].astype(np.int64)
+    take = np.repeat(starts[loop_ids] - loop_edges[:-1], lengths) + np.arange(int(loop_edges[-1]))
+    normals = region_normal[first[face_of[face_start]]].reshape(-1, 3)
+    loops = Loops(normals, np.r_[face_start, len(by_face)].astype(np.int64), loop_edges,
+                  seq[take])
+    return Brep(v[points_idx], edges.astype(np.int64).reshape(-1, 2), loops=loops)
 
 
 def _cycles(follow: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -276,4 +324,4 @@ def _off_line(v: np.ndarray, seg: tuple[np.ndarray, np.ndarray, np.ndarray],
     return inner[dist > LINE_TOL]
 
 
-__all__ = ["Brep", "brep_from_mesh"]
+__all__ = ["Brep", "Loops", "brep_from_mesh"]
