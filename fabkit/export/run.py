@@ -220,10 +220,12 @@ class _Placed:
     def __init__(self, vertices: np.ndarray, faces: np.ndarray, face_normals: np.ndarray):
         self.vertices, self.faces, self.face_normals = vertices, faces, face_normals
 
+    _CORNER = (np.arange(8)[:, None] >> np.arange(3)[None, :] & 1).astype(bool)  # k >> a & 1
+
     @property
     def bounding_box(self) -> _Placed:
         lo, hi = self.vertices.min(axis=0), self.vertices.max(axis=0)
-        corners = np.array([[(hi if k >> a & 1 else lo)[a] for a in range(3)] for k in range(8)])
+        corners = np.where(self._CORNER, hi, lo)
         tri = corners[self._BOX]
         n = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
         out = np.sign(np.einsum("ij,ij->i", n, tri.mean(axis=1) - (lo + hi) / 2))
@@ -232,7 +234,11 @@ class _Placed:
 
 
 def _unit_normals(v: np.ndarray, t: np.ndarray) -> np.ndarray:
-    n = np.cross(v[t[:, 1]] - v[t[:, 0]], v[t[:, 2]] - v[t[:, 0]])
+    a, b = v[t[:, 1]] - v[t[:, 0]], v[t[:, 2]] - v[t[:, 0]]
+    n = np.empty_like(a)  # numpy.cross component by component (the same floats, 3x faster)
+    n[:, 0] = a[:, 1] * b[:, 2] - a[:, 2] * b[:, 1]
+    n[:, 1] = a[:, 2] * b[:, 0] - a[:, 0] * b[:, 2]
+    n[:, 2] = a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0]
     ln = np.linalg.norm(n, axis=1, keepdims=True)
     return np.divide(n, ln, out=np.zeros_like(n), where=ln > 0)
 

@@ -101,6 +101,7 @@ class Assembly:
     open_cut_edges: int = 0  # cut edges left without a closure (hinge.closures off)
     joints: frozenset = frozenset()  # (lo, hi) panel pairs: tree hinges printed as clips
     plate_moves: np.ndarray | None = None  # (F, 4, 4) per panel, its plate's move as printed
+    _unfolded: dict = field(default_factory=dict, init=False, repr=False, compare=False)
 
     def printed_hinges(self) -> list[int]:
         """Indices into :attr:`axes` of the hinges printed as hinges (all but the plate
@@ -117,7 +118,12 @@ class Assembly:
         """(F, 4, 4) panel placements at fraction t of the straight unfolding (0 stacked)."""
         if t == 0.0:
             return self.frames
-        return unfold_frames(self.frames, self.axes, self.stacking.root, t)
+        got = self._unfolded.get(float(t))
+        if got is None:  # made once per t (the checks, files and pictures all ask for t = 1)
+            got = self._unfolded[float(t)] = unfold_frames(self.frames, self.axes,
+                                                           self.stacking.root, t)
+            got.flags.writeable = False
+        return got
 
     def transforms(self, t: float = 0.0, frames: np.ndarray | None = None) -> np.ndarray:
         """(B, 4, 4) placement of every body at fraction t (or for the given panel frames)."""

@@ -195,6 +195,7 @@ class PartBuilder:
         self.s, self.t, self.g, self.e = tpl.edge, tpl.thickness, tpl.gap, tpl.offset
         self.nseg = tpl.segments
         self._nodes: dict = {}
+        self._layouts: dict[int, LabelLayout] = {}  # digits -> label_layout
         self._meshes: dict = {}
         self._evaluated: dict = {}  # sub-descriptions' solids (a kind's panel without its number)
         self._bodies: dict = {}  # (sides, pad) -> the panel's description without its number
@@ -219,7 +220,14 @@ class PartBuilder:
         """The build's label sizes for numbers of up to ``digits`` digits. The glyph height is
         label.height, or derived as 0.15 s but at least 5 strokes (each half of an 8 keeps a
         counter one stroke tall), at most what fits the panel inside its tabs with a stroke of
-        margin; InputError when not even 5 strokes fit (what to do instead). Cost: O(1)."""
+        margin; InputError when not even 5 strokes fit (what to do instead). Cost: O(1),
+        cached per digit count."""
+        got = self._layouts.get(digits)
+        if got is None:
+            got = self._layouts[digits] = self._label_layout(digits)
+        return got
+
+    def _label_layout(self, digits: int) -> LabelLayout:
         tp = self.tpl
         k, s = tp.label_stroke, self.s
         room = s - 2 * (self.tab_reach() + k)
