@@ -44,6 +44,7 @@ from fabkit.progress import SILENT, Progress
 
 if TYPE_CHECKING:
     from fabkit.checks.run import ChecksReport
+    from fabkit.checks.solids import CheckResult
     from fabkit.fabrication.assembly import Assembly
     from fabkit.fabrication.template import Template
     from fabkit.motion.plan import Plan
@@ -426,6 +427,7 @@ class Build:
     plates: list = field(default_factory=list)  # printers.lay_out_plates, for a bed
     material: dict = field(default_factory=dict)  # material.material_figures
     block: tuple[int, int] | None = None  # piles per plate of a split build (choose_split)
+    folded_check: CheckResult | None = None  # build()'s folded check, when check() may reuse it
 
     @property
     def surface(self) -> QuadSurface:
@@ -457,6 +459,8 @@ class Build:
         else:
             self.plan = None
             self.motion_record = {"planned": False, "note": "--no-motion: no unfolding plan"}
+        if self.folded_check is not None and replay is None:  # measured on this assembly
+            extra["folded"] = self.folded_check
         t = time.perf_counter()
         self.checks = run_report(self.assembly, CheckOptions(progress=progress, motion=motion,
                                                              extra=extra, plates=self.plates))
@@ -491,6 +495,7 @@ class Build:
         self.stacking = replace(st, metrics=self.metrics)
         self.assembly = replace(asm, stacking=self.stacking)
         self.stacking_rank = rank
+        self.folded_check = None  # the build's folded check was of the stacking before
         self.plates, self.scale, self.material = _print_figures(self.assembly, self.bed,
                                                                 self.block)
 
@@ -588,11 +593,13 @@ def build(result: StackResult, template: str = DEFAULT_TEMPLATE,
 
             rank, st = centred_choice(result, tpl, overrides, stackings)
         asm = assemble(st, tpl, block, progress)
-        if not _clean(asm):
+        clean, folded = _clean(asm)
+        if not clean:
             for r, alt in enumerate(result.alternatives, start=2):
                 alt_asm = assemble(alt, tpl, block, progress)
-                if _clean(alt_asm):
-                    st, asm, rank = alt, alt_asm, r
+                alt_clean, alt_folded = _clean(alt_asm)
+                if alt_clean:
+                    st, asm, rank, folded = alt, alt_asm, r, alt_folded
                     break
         # the chosen stacking's numbered panels, on every core (the rejected ones never are)
         from fabkit.parallel import default_workers
@@ -606,8 +613,12 @@ def build(result: StackResult, template: str = DEFAULT_TEMPLATE,
     timings = {"stack": result.seconds, "build": time.perf_counter() - t}
     block = block if bed is not None else None
     plates, scale, material = _print_figures(asm, bed, block)
+    from fabkit.checks.solids import measured_on_bounds
+
+    reuse = block is None and measured_on_bounds(folded, tpl.labels)  # not with plates
     return Build(result, st, metrics, asm, tpl, template, overrides, rank, exact, timings,
-                 bed=bed, scale=scale, plates=plates, material=material, block=block)
+                 bed=bed, scale=scale, plates=plates, material=material, block=block,
+                 folded_check=folded if reuse else None)
 
 
 def assemble(st: Stacking, tpl: Template, block: tuple[int, int] | None = None,
@@ -636,16 +647,18 @@ def _print_figures(asm, bed: Bed | None,
     return plates, scale, material_figures(asm, scale["stack_size_mm"][2])
 
 
-def _clean(asm) -> bool:
-    """True when ``asm`` folds cleanly and, for a template with centred hinges (small panels,
+def _clean(asm) -> tuple[bool, CheckResult]:
+    """(True when ``asm`` folds cleanly and, for a template with centred hinges (small panels,
     Template.centred), is clean stacked too: centred hinges of opposite piles on one gap line
     at one height meet (panel-81 in 4 piles at 15 mm sls-nylon: the solver's first two
-    stackings, its third is clean). Cost: a folded check, plus a stacked check when centred."""
+    stackings, its third is clean), its folded check). Cost: a folded check, plus a stacked
+    check when centred."""
     from fabkit.checks.solids import check_folded, check_stacked
 
-    if not check_folded(asm).ok:
-        return False
-    return not asm.template.centred or check_stacked(asm).ok
+    folded = check_folded(asm)
+    if not folded.ok:
+        return False, folded
+    return not asm.template.centred or check_stacked(asm).ok, folded
 
 
 MAX_UNSOLVED = 3

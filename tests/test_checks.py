@@ -162,3 +162,53 @@ def test_solids_fail_on_a_placement_that_is_no_rigid_motion(l14, scale):
 def test_solids_pass_on_the_good_product(l14):
     r = check_solids(l14)
     assert r.ok and r.worst == [] and r.measured["min_volume_mm3"] > 0
+
+
+def _without_seconds(report) -> dict:
+    d = report.to_dict()
+    for c in d["checks"]:
+        c.pop("seconds")
+    return d
+
+
+def test_checks_in_two_processes_report_the_same(l14_exact, monkeypatch):
+    """Above PARALLEL_BODIES bodies the checks run in two forked processes (printable apart):
+    the report is the one the checks give in one process, in CHECKS order; and a failure
+    found in the second process fails the report just the same."""
+    import fabkit.checks.run as run
+
+    one = run.run_report(l14_exact, workers=1)
+    monkeypatch.setattr(run, "PARALLEL_BODIES", 1)
+    two = run.run_report(l14_exact, workers=2)
+    assert _without_seconds(two) == _without_seconds(one)
+    assert [r.name for r in two.results] == [r.name for r in one.results]
+    monkeypatch.setattr(run, "CHECKS", [_island_check if c is run._printable else c
+                                        for c in run.CHECKS])
+    monkeypatch.setattr(run, "APART", (_island_check,))
+    got = run.run_report(l14_exact, workers=2)
+    assert got.status == "failed" and [r.name for r in got.failed] == ["printable"]
+    assert [r.name for r in got.results] == [r.name for r in one.results]
+
+
+def _island_check(_asm, _o):
+    """A printable check that finds an island (run in the second process)."""
+    from fabkit.checks.solids import CheckResult
+
+    return CheckResult("printable", False, {"islands": 1}, ["panel-0000: an island"])
+
+
+def test_a_folded_check_measured_on_numbered_panels_is_not_reused():
+    """measured_on_bounds: only a pair check that settled every pair with a numbered panel on
+    its bracket bounds (or a build without numbers) holds after the numbered panels are
+    rebuilt; one that measured a numbered panel itself (unbracketed, or no bracketing at
+    all) runs again."""
+    from fabkit.checks.solids import CheckResult, measured_on_bounds
+
+    def r(**m):
+        return CheckResult("folded", True, m)
+
+    assert measured_on_bounds(r(bracketed=5, unbracketed=0), labels=True)
+    assert not measured_on_bounds(r(bracketed=5, unbracketed=1), labels=True)
+    assert not measured_on_bounds(r(bracketed=0, unbracketed=0), labels=True)
+    assert measured_on_bounds(r(bracketed=0, unbracketed=0), labels=False)
+    assert not measured_on_bounds(r(pairs=3), labels=False)

@@ -10,7 +10,7 @@ Status vocabulary, the same in the command output, checks.json and the report: `
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 from fabkit.checks.printable import check_printable
 from fabkit.checks.shape import check_shape
@@ -66,7 +66,12 @@ def _hinges(asm: Assembly, o: CheckOptions) -> CheckResult:
 
 
 def _folded(asm: Assembly, o: CheckOptions) -> CheckResult | None:
-    return check_folded(asm, o.progress) if o.folded else None
+    """The folded check, or its result given as ``extra["folded"]`` (the build's own, made
+    while it chose the stacking: pipeline.build, checks.solids.measured_on_bounds)."""
+    if not o.folded:
+        return None
+    got = o.extra.get("folded")
+    return got if got is not None else check_folded(asm, o.progress)
 
 
 def _shape(asm: Assembly, _o: CheckOptions) -> CheckResult:
@@ -150,11 +155,44 @@ class ChecksReport:
                 "notes": [MOTION_NOTE]}
 
 
-def run_report(asm: Assembly, options: CheckOptions = CheckOptions()) -> ChecksReport:
-    """Run every check of :data:`CHECKS`; returns their report. Cost: the checks' (seconds)."""
-    results = [r for r in (check(asm, options) for check in CHECKS) if r is not None]
+PARALLEL_BODIES = 256
+"""Bodies from which :func:`run_report` runs the checks in two forked processes."""
+
+APART = (_printable,)
+"""The checks the second process runs (printable takes about as long as all the others)."""
+
+
+def run_report(asm: Assembly, options: CheckOptions = CheckOptions(),
+               workers: int | None = None) -> ChecksReport:
+    """Run every check of :data:`CHECKS`; returns their report. From
+    :data:`PARALLEL_BODIES` bodies on and with ``workers`` > 1 (None: every core), the
+    checks of :data:`APART` run in one forked process and the others in a second one (each
+    check's figures are its own work on the same assembly, so the report is the same
+    whatever the worker count; the forked checks' own progress is not shown, one step
+    "checks" is). Cost: the checks' (seconds), in wall time the larger of the two shares."""
+    from fabkit.parallel import default_workers, ordered_map
+
+    checks = list(CHECKS)
+    workers = default_workers() if workers is None else workers
+    rest, apart = ([c for c in checks if c not in APART], [c for c in checks if c in APART])
+    if workers < 2 or len(asm.bodies) < PARALLEL_BODIES or not apart or not rest:
+        got = [check(asm, options) for check in checks]
+    else:
+        with options.progress.step("checks", total=2) as advance:
+            shares = ordered_map(_run_checks, [rest, apart], workers=2,
+                                 shared=(asm, replace(options, progress=SILENT)), fork=True,
+                                 on_result=lambda _r: advance(1))
+        by = dict(zip(rest + apart, shares[0] + shares[1], strict=True))
+        got = [by[c] for c in checks]
+    results = [r for r in got if r is not None]
     return ChecksReport(results, asm.stacking.surface.name, asm.template.name,
                         asm.template.summary())
+
+
+def _run_checks(shared, checks: list) -> list:
+    """The results of ``checks`` on the assembly of ``shared`` (asm, options), in order."""
+    asm, options = shared
+    return [check(asm, options) for check in checks]
 
 
 def run_checks(asm: Assembly, progress: Progress = SILENT, motion: bool = True,

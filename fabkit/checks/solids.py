@@ -338,6 +338,17 @@ def closure_engagement(asm: Assembly, frames: np.ndarray) -> list[float]:
                            c.face) for c in asm.closures]
 
 
+def measured_on_bounds(result: CheckResult, labels: bool) -> bool:
+    """Whether the pair check ``result`` (stacked or folded) measured no numbered panel
+    itself: every pair with one was settled on its PartBuilder.bracket bounds (none
+    ``unbracketed``), or the build has no numbers (``labels`` off). Its figures then hold
+    for the numbered panels however they are evaluated (PartBuilder.evaluate rebuilds them
+    from their meshes after the build's first folded check), so that check is not run twice.
+    Cost: O(1)."""
+    m = result.measured
+    return m.get("unbracketed", 1) == 0 and (m.get("bracketed", 0) > 0 or not labels)
+
+
 def check_folded(asm: Assembly, progress: Progress = SILENT) -> CheckResult:
     """The 3D state (every hinge at its dihedral, kinematics.unfold_frames t = 1) with every
     closure clip engaged on its panel a: no two bodies overlap (boolean volume >
