@@ -132,6 +132,7 @@ def test_agreement_fails_when_the_brep_differs_from_the_mesh(monkeypatch, tmp_pa
     for fake in (moved, open_shell):
         with monkeypatch.context() as m:
             m.setattr(step_mod, "brep_from_mesh", fake)
+            m.setattr(step_mod, "breps_from_meshes", lambda ms, f=fake: [f(v, t) for v, t in ms])
             dv, db, _ = _worst(_read_back(parts, tmp_path))
             assert dv > VOLUME_TOL or db > BBOX_TOL, fake.__name__
     with monkeypatch.context() as m:  # coplanarity so loose that bores' facets merge

@@ -24,7 +24,7 @@ from pathlib import Path
 import numpy as np
 
 from fabkit.fabrication.assembly import Assembly
-from fabkit.fabrication.brep import Brep, Loops, brep_from_mesh
+from fabkit.fabrication.brep import Brep, Loops, brep_from_mesh, breps_from_meshes
 from fabkit.piles import pile_number, pile_rgb
 
 TIMESTAMP = "2020-01-01T00:00:00"  # fixed: files repeat byte for byte
@@ -310,18 +310,22 @@ class StepParts:
 
     def prepare(self, keys: Sequence, workers: int = 1,
                 on_part: Callable[[int], None] | None = None) -> None:
-        """:meth:`get` of every key not yet made, up to ``workers`` at once in forked
-        processes (fabkit.parallel); ``on_part(1)`` as each is done."""
+        """:meth:`get` of every key not yet made, BATCH parts at a time
+        (fabrication.brep.breps_from_meshes: the same B-reps as one by one), up to
+        ``workers`` batches at once in forked processes (fabkit.parallel); ``on_part(n)`` as
+        each batch of n is done."""
         from fabkit.parallel import ordered_map
 
         todo = list({repr(k): k for k in keys if repr(k) not in self._texts}.values())
-        got = ordered_map(_prepare_one, todo, workers=workers, shared=self, fork=True,
-                          on_result=(lambda _r: on_part(1)) if on_part else None)
-        self._texts.update(zip((repr(k) for k in todo), got, strict=True))
+        batches = [todo[i:i + BATCH] for i in range(0, len(todo), BATCH)]
+        got = ordered_map(_prepare_batch, batches, workers=workers, shared=self, fork=True,
+                          on_result=(lambda r: on_part(len(r))) if on_part else None)
+        self._texts.update(zip((repr(k) for k in todo), (t for g in got for t in g),
+                               strict=True))
 
 
-def _prepare_one(parts: StepParts, key) -> BrepText:
-    return parts.get(key)
+def _prepare_batch(parts: StepParts, keys: list) -> list[BrepText]:
+    return [brep_text(b) for b in breps_from_meshes([parts.mesh(k) for k in keys])]
 
 
 def products(asm: Assembly) -> tuple[list[StepPart], list[int]]:

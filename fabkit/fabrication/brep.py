@@ -156,8 +156,47 @@ def brep_from_mesh(v: np.ndarray, t: np.ndarray) -> Brep:
     (T, 3), counter-clockwise seen from outside, every edge shared by exactly two triangles;
     manifold3d's meshes are). Faces are in the order of their first triangle, loops and edges
     in the order met: deterministic for a given mesh. Cost: O(T log T)."""
-    v = np.asarray(v, dtype=np.float64)
-    t = np.asarray(t, dtype=np.int64)
+    return breps_from_meshes([(v, t)])[0]
+
+
+def breps_from_meshes(meshes: list[tuple[np.ndarray, np.ndarray]]) -> list[Brep]:
+    """:func:`brep_from_mesh` of every mesh (vertices, triangles) of ``meshes``, worked out
+    on all of them at once as one mesh of disjoint pieces and cut apart: every step is per
+    triangle, per region or per loop, and every order is by the first triangle or half-edge
+    met, so each B-rep is the one its mesh gives alone (the same arrays) at a fraction of the
+    numpy calls per part. Cost: O(T log T) for the T triangles of all meshes together."""
+    vs = [np.asarray(v, dtype=np.float64).reshape(-1, 3) for v, _ in meshes]
+    ts = [np.asarray(t, dtype=np.int64).reshape(-1, 3) for _, t in meshes]
+    voff = np.r_[0, np.cumsum([len(v) for v in vs])].astype(np.int64)
+    toff = np.r_[0, np.cumsum([len(t) for t in ts])].astype(np.int64)
+    v = np.concatenate(vs) if vs else np.zeros((0, 3))
+    t = (np.concatenate([t + o for t, o in zip(ts, voff[:-1].tolist(), strict=True)])
+         if ts else np.zeros((0, 3), dtype=np.int64))
+    points_idx, edges, loops, face_tri = _brep_arrays(v, t)
+    n = len(meshes)
+    ps = np.searchsorted(points_idx, voff)  # each mesh's points, edges, faces: contiguous
+    mesh_of_edge = np.searchsorted(voff, points_idx[edges[:, 0]], side="right") - 1
+    es = np.searchsorted(mesh_of_edge, np.arange(n + 1))
+    fs = np.searchsorted(face_tri, toff)
+    fl, le, seq = loops.face_loops, loops.loop_edges, loops.edges
+    out = []
+    for i in range(n):
+        p0, p1, e0, e1, f0, f1 = (int(x) for x in (ps[i], ps[i + 1], es[i], es[i + 1],
+                                                   fs[i], fs[i + 1]))
+        l0, l1 = int(fl[f0]), int(fl[f1])
+        s0, s1 = int(le[l0]), int(le[l1])
+        part = seq[s0:s1]
+        out.append(Brep(v[points_idx[p0:p1]], edges[e0:e1] - p0, loops=Loops(
+            loops.normals[f0:f1], fl[f0:f1 + 1] - l0, le[l0:l1 + 1] - s0,
+            np.where(part > 0, part - e0, part + e0))))
+    return out
+
+
+def _brep_arrays(v: np.ndarray, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, Loops,
+                                                         np.ndarray]:
+    """(the vertices kept, as indices into ``v``, sorted; the edges (E, 2) as positions in
+    that list; the faces' :class:`Loops`; each face's first triangle) of the closed mesh
+    ``v``, ``t`` (:func:`brep_from_mesh`, before the points are taken out)."""
     nv, nt = len(v), len(t)
     tail = t.reshape(-1)  # half-edge h = 3 i + k runs t[i, k] -> t[i, (k + 1) % 3]
     head = t[:, [1, 2, 0]].reshape(-1)
@@ -235,7 +274,8 @@ def brep_from_mesh(v: np.ndarray, t: np.ndarray) -> Brep:
     normals = region_normal[first[face_of[face_start]]].reshape(-1, 3)
     loops = Loops(normals, np.r_[face_start, len(by_face)].astype(np.int64), loop_edges,
                   seq[take])
-    return Brep(v[points_idx], edges.astype(np.int64).reshape(-1, 2), loops=loops)
+    return (points_idx, edges.astype(np.int64).reshape(-1, 2), loops,
+            first[face_of[face_start]].reshape(-1))
 
 
 def _cycles(follow: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -324,4 +364,4 @@ def _off_line(v: np.ndarray, seg: tuple[np.ndarray, np.ndarray, np.ndarray],
     return inner[dist > LINE_TOL]
 
 
-__all__ = ["Brep", "Loops", "brep_from_mesh"]
+__all__ = ["Brep", "Loops", "brep_from_mesh", "breps_from_meshes"]
