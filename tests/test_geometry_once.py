@@ -242,3 +242,25 @@ def test_step_files_do_not_depend_on_the_worker_count(tmp_path):
         got[workers] = [p.read_bytes() for p in files]
     assert got[1] == got[2] and got[1][0] != got[1][1]
     assert len(bd.import_step(str(tmp_path / "w2" / "stacked.step")).solids()) == len(asm.bodies)
+
+
+def test_breps_of_many_meshes_at_once_are_each_the_brep_alone():
+    """brep.breps_from_meshes (the STEP writer's batches) gives every part the arrays
+    brep_from_mesh gives it alone: points, edges, face normals, loops and signed edges; and
+    a mesh that is not closed is refused in a batch as alone."""
+    from fabkit.fabrication.brep import brep_from_mesh, breps_from_meshes
+
+    tpl = load_template("fdm-pla")
+    pb = PartBuilder(tpl)
+    kinds = _panel_kinds(tpl)[:4] + _labelled(tpl)[:2] + [PIN]
+    meshes = [part_mesh(pb.part(k)) for k in kinds]
+    for one, many in zip((brep_from_mesh(v, t) for v, t in meshes), breps_from_meshes(meshes),
+                         strict=True):
+        assert np.array_equal(one.points, many.points)
+        assert np.array_equal(one.edges, many.edges)
+        for name in ("normals", "face_loops", "loop_edges", "edges"):
+            assert np.array_equal(getattr(one.loops, name), getattr(many.loops, name)), name
+        assert [len(ls) for _, ls in one.faces] == [len(ls) for _, ls in many.faces]
+    v, t = meshes[1]
+    with pytest.raises(ValueError, match="not closed"):
+        breps_from_meshes([meshes[0], (v, t[:-1])])
