@@ -52,10 +52,19 @@ def run_dir(earlier, tmp_path) -> Path:
     return out
 
 
+def _default_signals() -> None:
+    # a suite started in the background by a shell without job control ('pytest &' in a
+    # script) ignores SIGINT, and under nohup SIGHUP; the child would inherit that and run on
+    # to exit 0: give it the dispositions an interactive user's command has
+    for s in (signal.SIGINT, signal.SIGHUP, signal.SIGTERM):
+        signal.signal(s, signal.SIG_DFL)
+
+
 def _start(args, cwd: Path) -> subprocess.Popen:
     env = dict(os.environ, PYTHONUNBUFFERED="1")
     return subprocess.Popen([sys.executable, "-m", "fabkit", *args], cwd=cwd, env=env,
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            preexec_fn=_default_signals)
 
 
 def _wait_for(p: subprocess.Popen, needle: str, timeout: float = 60) -> list[str]:
