@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 from helpers import strip_stacking
+from manifold3d import Manifold
 
 from fabkit.fabrication import csg
 from fabkit.fabrication.assembly import build_assembly
@@ -59,3 +60,29 @@ def test_a_flat_union_of_boxes_is_the_same_solid_as_the_3d_union():
     assert (flat - boxes).volume() < 1e-9 and (boxes - flat).volume() < 1e-9
     mixed = csg.union(csg.box((0, 0, 0), (1, 1, 1)), csg.box((0.5, 0, 0), (2, 1, 2)))
     assert csg.to_manifold(mixed).volume() == pytest.approx(1 + 3 - 0.5, rel=1e-12)
+
+
+def test_quarter_turns_of_a_label_are_exact_and_the_same_solid_turned():
+    """csg.quarter_turn turns a rectangle about a point exactly (four turns: itself), and a
+    turned number is the unturned one rotated by 90 degrees about that point; a wrong centre
+    gives another solid."""
+    assert csg.quarter_turn((1.0, 2.0), (4.0, 3.0), 1, (0.0, 0.0)) == ((-3.0, 1.0), (-2.0, 4.0))
+    assert csg.quarter_turn((1.0, 2.0), (4.0, 3.0), 4, (5.0, 5.0)) == ((1.0, 2.0), (4.0, 3.0))
+    about = (8.5, 8.5)
+    flat = csg.to_manifold(csg.seven_segment("4096", 4.0, 0.8, (2.2, 4.5), 0.0, 0.6, True))
+
+    def turned_by(turn: int, centre) -> Manifold:
+        c, s = np.cos(np.pi / 2 * turn), np.sin(np.pi / 2 * turn)
+        return flat.transform(np.array([[c, -s, 0, centre[0] - c * centre[0] + s * centre[1]],
+                                        [s, c, 0, centre[1] - s * centre[0] - c * centre[1]],
+                                        [0, 0, 1, 0]]))
+
+    for turn in range(1, 4):
+        turned = csg.to_manifold(csg.seven_segment("4096", 4.0, 0.8, (2.2, 4.5), 0.0, 0.6, True,
+                                                   turn=turn, about=about))
+        rotated = turned_by(turn, about)
+        assert (turned ^ rotated).volume() == pytest.approx(turned.volume(), rel=1e-9)
+        assert turned.volume() == pytest.approx(flat.volume(), rel=1e-9)
+    off = csg.to_manifold(csg.seven_segment("4096", 4.0, 0.8, (2.2, 4.5), 0.0, 0.6, True,
+                                            turn=1, about=(8.5, 9.0)))
+    assert (off ^ turned_by(1, about)).volume() < 0.99 * off.volume()

@@ -164,6 +164,102 @@ def test_deboss_facing_down_prints_without_islands():
     assert {bad.bodies[s.body].name for s in islands if s.feature == "panel"} == {"panel-0002"}
 
 
+def _loose(n: int):
+    """A surface of ``n`` unit quads that share no edge (no hinges, no cut edges)."""
+    from fabkit.surface.quad import QuadSurface
+
+    verts = [(3 * i + x, y, 0) for i in range(n) for x, y in ((0, 0), (1, 0), (1, 1), (0, 1))]
+    return QuadSurface(f"loose-{n}", np.array(verts),
+                       np.arange(4 * n).reshape(n, 4))
+
+
+def _back_to_back(pairs, o_low: int, o_high: int, n: int = 10):
+    """A stacking of ``n`` loose panels where each (low, high) of ``pairs`` shares one cell
+    back to back, as a mountain fold stacks them: ``low`` at level 0 with its back face
+    (its number) up, orientation ``o_low``, ``high`` at level 1 with its back face down,
+    ``o_high``; every other panel alone in its own cell, back down on the bed."""
+    from fabkit.kinematics import Pose, stacked_corners
+    from fabkit.stacking.model import Stacking
+
+    poses: list = [None] * n
+    for cell, (low, high) in enumerate(pairs):
+        poses[low] = Pose(2 * cell, 0, 0, o_low, -1)
+        poses[high] = Pose(2 * cell, 0, 1, o_high, 1)
+    cell = len(pairs)
+    for i in range(n):
+        if poses[i] is None:
+            poses[i], cell = Pose(2 * cell, 0, 0, 0, 1), cell + 1
+    return Stacking(_loose(n), 0, (), stacked_corners(poses))
+
+
+# each number with a counter (0, 6, 8, 9) face down over one that faces up, and the reverse
+PAIRS = ((1, 8), (3, 0), (5, 6), (7, 9), (2, 4))
+
+
+@pytest.mark.parametrize("edge", [17.0, 20.0])
+def test_numbers_back_to_back_leave_no_floating_counter(edge):
+    """Issue 9.5 (table-1964 on prusa-mk4: the counter of panel-0286's number over
+    panel-0285's groove): two panels back to back, at every pair of orientations, each
+    pair's numbers lie in opposite halves of the cell, so no glyph counter of the number that
+    faces down floats over the groove of the one below. With both numbers centred over each
+    other (the placement before the fix) the same stacks print 0.6-1.9 mm^2 islands, one
+    stroke wide (glyphs of 5 strokes, the least: larger panels have wider counters), and
+    the check finds them."""
+    from fabkit.printers import with_edge
+
+    tpl = with_edge("fdm-pla", [], edge, 1)
+
+    class Centred(PartBuilder):  # both numbers in the panel's middle, as before the fix
+        def label_nodes(self, label):
+            lay = self.label_layout(label.digits)
+            pad, glyphs = super().label_nodes(Label(label.text, label.digits, 0))
+            up = np.eye(4)
+            up[1, 3] = (tpl.edge - lay.height) / 2 - lay.origin[1]
+            return pad, csg.moved(glyphs, up)
+
+    caught = set()
+    for o_low in range(4):
+        for o_high in range(4):
+            st = _back_to_back(PAIRS, o_low, o_high)
+            islands, _ = find_islands(build_assembly(st, tpl))
+            assert islands == [], (o_low, o_high)
+            if (o_low, o_high) not in ((0, 0), (0, 2)):
+                continue
+            bad = build_assembly(st, tpl, builder=Centred(tpl))
+            caught |= {bad.bodies[s.body].name for s in find_islands(bad)[0]}
+    assert caught == {"panel-0000", "panel-0006", "panel-0008", "panel-0009"}
+
+
+def test_label_turn_puts_a_face_down_number_in_the_other_half():
+    """At every stacked pose (4 orientations, 2 facings) the number lies in the cell's -y
+    half when its face looks down and in the +y half when it looks up, inside the label pad
+    and the label region; a frame that is no stacked panel's is refused."""
+    from fabkit.fabrication.parts import label_turn
+    from fabkit.kinematics import Pose, stacked_frame
+
+    tpl = load_template("fdm-pla")
+    pb, dims = PartBuilder(tpl), tpl.dimensions()
+    lay = pb.label_layout(3)
+    region = csg.node_bounds(pb.label_region(3))
+    for f in (1, -1):
+        for o in range(4):
+            frame = stacked_frame(Pose(0, 0, 0, o, f), dims)
+            label = Label("808", 3, label_turn(frame))
+            pad, glyphs = pb.label_nodes(label)
+            lo, hi = csg.node_bounds(glyphs)
+            assert (region[0] <= lo).all() and (hi <= region[1]).all()
+            assert (csg.node_bounds(pad)[0][:2] <= lo[:2]).all()
+            corners = np.array([[x, y, 0.0, 1.0] for x in (lo[0], hi[0]) for y in (lo[1], hi[1])])
+            y = (corners @ frame.T)[:, 1] - dims.offset  # in the cell
+            mid = tpl.edge / 2
+            if f > 0:  # back face (the number) down
+                assert y.max() <= mid + 1e-9 and y.min() < mid - lay.height + 1e-6, (o, f)
+            else:
+                assert y.min() >= mid - 1e-9 and y.max() > mid + lay.height - 1e-6, (o, f)
+    with pytest.raises(ValueError, match="stacked panel frame"):
+        label_turn(np.eye(4) * 0.5)
+
+
 def test_bom_lists_the_number_on_every_panel(build_run):
     rows = list(csv.DictReader(open(build_run / "bom.csv")))
     panels = [r for r in rows if r["kind"] == "panel"]

@@ -34,7 +34,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from manifold3d import Manifold
 
-from fabkit.fabrication.parts import ClipKind, Label, PartBuilder, SideSpec, Socket
+from fabkit.fabrication.parts import ClipKind, Label, PartBuilder, SideSpec, Socket, label_turn
 from fabkit.fabrication.template import Template
 from fabkit.graph import dual_graph
 from fabkit.kinematics import HingeAxis, Pose, hinge_axes, poses_of, stacked_frame, unfold_frames
@@ -326,9 +326,11 @@ def build_assembly(st: Stacking, tpl: Template, progress: Progress = SILENT,
     kinds = [tuple(k) for k in lists]
     bodies: list[Body] = []
     # the part of panel i: its kind, and its number N (of panel-N) when labels are on (every
-    # labelled panel is its own part; the label layout is sized for the longest number)
+    # labelled panel is its own part; the label layout is sized for the longest number, the
+    # number turned into the half of the cell its facing gives: parts.label_turn)
     digits = len(str(max(st.n - 1, 0)))
-    keys = [(*kinds[i], Label(str(i), digits)) if tpl.labels else kinds[i] for i in range(st.n)]
+    keys = [(*kinds[i], Label(str(i), digits, label_turn(frames[i]))) if tpl.labels
+            else kinds[i] for i in range(st.n)]
     if tpl.labels:
         pb.label_layout(digits)  # refuses labels that do not fit before any boolean
     with progress.step("panel parts", total=len(set(keys))) as advance:

@@ -185,14 +185,28 @@ def text_width(digits: int, height: float, stroke: float) -> float:
     return digits * w + (digits - 1) * sp
 
 
+def quarter_turn(lo: tuple[float, float], hi: tuple[float, float], turn: int,
+                 about: tuple[float, float]) -> tuple[tuple[float, float], tuple[float, float]]:
+    """The rectangle [lo, hi] (x, y) turned by ``turn`` quarter turns counter-clockwise about
+    ``about``: (lo, hi) of the turned rectangle, exact (coordinates swapped and mirrored, no
+    sines). Cost: O(1)."""
+    cx, cy = about
+    (x0, y0), (x1, y1) = lo, hi
+    for _ in range(turn % 4):  # (x, y) -> (cx - (y - cy), cy + (x - cx))
+        x0, y0, x1, y1 = cx - (y1 - cy), cy + (x0 - cx), cx - (y0 - cy), cy + (x1 - cx)
+    return (x0, y0), (x1, y1)
+
+
 def seven_segment(text: str, height: float, stroke: float, origin: tuple[float, float],
-                  z0: float, z1: float, mirrored: bool = False) -> Node:
+                  z0: float, z1: float, mirrored: bool = False, turn: int = 0,
+                  about: tuple[float, float] = (0.0, 0.0)) -> Node:
     """The digits ``text`` as the union of their segments (boxes over z0..z1), the text's box
     starting at ``origin`` (its lower-left corner in (x, y)), glyphs ``height`` tall with
     strokes ``stroke`` wide. ``mirrored``: mirror image in x about the text box's middle (it
-    then reads correctly from -z, e.g. debossed into a face that looks down). Deterministic
-    geometry (no font file): the same boxes on every machine, for meshes and STEP alike.
-    Cost: O(len(text))."""
+    then reads correctly from -z, e.g. debossed into a face that looks down). ``turn``: the
+    whole text then turned by that many quarter turns counter-clockwise about ``about``
+    (:func:`quarter_turn`; still boxes). Deterministic geometry (no font file): the same boxes
+    on every machine, for meshes and STEP alike. Cost: O(len(text))."""
     w, sp = glyph_metrics(height, stroke)
     h, k = height, stroke
     total = text_width(len(text), h, k)
@@ -211,8 +225,9 @@ def seven_segment(text: str, height: float, stroke: float, origin: tuple[float, 
             x0, x1 = gx + x0, gx + x1
             if mirrored:
                 x0, x1 = total - x1, total - x0
-            boxes.append(box((origin[0] + x0, origin[1] + y0, z0),
-                             (origin[0] + x1, origin[1] + y1, z1)))
+            lo, hi = quarter_turn((origin[0] + x0, origin[1] + y0),
+                                  (origin[0] + x1, origin[1] + y1), turn, about)
+            boxes.append(box((*lo, z0), (*hi, z1)))
     return union(*boxes)
 
 
@@ -324,6 +339,6 @@ def _evaluate(node: Node, cache: dict | None) -> Manifold:
 
 __all__ = ["SEGMENTS", "Box", "Difference", "Moved", "Node", "Prism", "Union", "box",
            "clip_halfplane", "clip_outline", "cylinder_x", "difference", "glyph_metrics", "moved",
-           "node_bounds", "pruned",
+           "node_bounds", "pruned", "quarter_turn",
            "prism_x", "regular_polygon", "rotation_z", "seven_segment", "text_width",
            "to_manifold", "union"]

@@ -42,10 +42,22 @@ that face. The back face is the hidden one: every surface is oriented with its f
 (closed) or up (open; fabkit.surface.orient), and the folded state offsets every panel to one
 side of the surface with its front along the model's front normal (kinematics, EXACTNESS.md 1),
 so the back faces look into the shape (closed) or down (open). The digits are a seven-segment
-font of boxes (csg.seven_segment), centred on the panel inside the hinge tabs; a lightened
-panel gets a solid square label pad of one size for the whole build under them, so in the
-stacked state the pads of a pile sit on one another and every glyph counter in a deboss that
-faces down prints over the pad below (printable check), the groove itself as a short bridge.
+font of boxes (csg.seven_segment) inside the hinge tabs, in one half of the panel: the text box
+is centred across and has its top on the panel's middle line, then the whole text is turned
+by quarter turns about the panel centre (:attr:`Label.turn`, :func:`label_turn`) so that in the
+stacked state a number whose face looks down lies in the cell's -y half and one whose face
+looks up in its +y half. Two panels back to back (a mountain fold: the lower one's back looks
+up, the upper one's down) therefore never have their numbers over each other: every glyph
+counter of the downward number (the inside of a 0, 6, 8, 9, each one stroke wide at small
+panels) prints over the solid face of the panel below, 0.3 mm (the stacking gap) down, never
+over that panel's own groove, where it would start as a floating island 0.9 mm over air
+(issue 9.5; table-1964 on prusa-mk4, session 8). Moving the numbers apart keeps the glyphs
+whole, which stencil breaks in the counters could not: at 20 mm panels a counter is one stroke
+wide, so a printable break removes the segment and turns an 8 into an H or a 9. A lightened
+panel gets a solid square label pad of one size for the whole build, centred, that holds the
+text box at every turn, so in the stacked state the pads of a pile sit on one another and a
+deboss that faces down prints over the pad below (printable check), its grooves as short
+bridges.
 """
 
 from __future__ import annotations
@@ -112,18 +124,38 @@ class ClipKind:
 
 @dataclass(frozen=True)
 class Label:
-    """The number debossed on one panel: ``text`` (its digits) and ``digits``, the digit count
-    the build's label layout is sized for (the longest number of the build)."""
+    """The number debossed on one panel: ``text`` (its digits), ``digits``, the digit count
+    the build's label layout is sized for (the longest number of the build), and ``turn``,
+    the quarter turns (counter-clockwise in the panel's local frame, about its centre) of the
+    text box from the panel's lower half (:func:`label_turn`: the half of the stacked cell
+    that the panel's facing gives)."""
 
     text: str
     digits: int
+    turn: int = 0
+
+
+def label_turn(frame: np.ndarray) -> int:
+    """The :attr:`Label.turn` of a panel whose local frame goes to the stacked state by the
+    4x4 ``frame`` (kinematics.stacked_frame): the one that puts its number in the cell's -y
+    half when its back face (local w = 0, the number's face) looks down (frame[2, 2] > 0),
+    in the +y half when it looks up. Panels back to back are always one of each, so their
+    numbers lie in disjoint halves (module doc). Cost: O(1)."""
+    want = -1.0 if frame[2, 2] > 0 else 1.0
+    m = np.asarray(frame, dtype=float)[:2, :2]
+    for turn, down in enumerate(((0.0, -1.0), (1.0, 0.0), (0.0, 1.0), (-1.0, 0.0))):
+        d = m @ np.array(down)  # the text box's side of the panel, in the stacked cell
+        if abs(d[0]) < 1e-9 and abs(d[1] - want) < 1e-9:
+            return turn
+    raise ValueError("not a stacked panel frame (its local x, y must be the cell's axes)")
 
 
 @dataclass(frozen=True)
 class LabelLayout:
     """Sizes of the build's panel numbers (mm): glyph height, stroke width, deboss depth, the
-    text box's lower-left corner for a number of ``digits`` digits, and the side of the solid
-    square pad under it (0 for solid panels)."""
+    text box's lower-left corner for a number of ``digits`` digits at turn 0 (centred across,
+    its top on the panel's middle line), its width, and the side of the solid square pad
+    centred under every turn of it (0 for solid panels)."""
 
     digits: int
     height: float
@@ -220,8 +252,9 @@ class PartBuilder:
         """The build's label sizes for numbers of up to ``digits`` digits. The glyph height is
         label.height, or derived as 0.15 s but at least 5 strokes (each half of an 8 keeps a
         counter one stroke tall), at most what fits the panel inside its tabs with a stroke of
-        margin; InputError when not even 5 strokes fit (what to do instead). Cost: O(1),
-        cached per digit count."""
+        margin, the text across and two text heights (both halves, module doc) along;
+        InputError when not even 5 strokes fit (what to do instead). Cost: O(1), cached per
+        digit count."""
         got = self._layouts.get(digits)
         if got is None:
             got = self._layouts[digits] = self._label_layout(digits)
@@ -235,7 +268,7 @@ class PartBuilder:
         for _ in range(60):
             mid = (lo + hi) / 2
             lo, hi = (mid, hi) if csg.text_width(digits, mid, k) <= room else (lo, mid)
-        fit = math.floor(lo * 100) / 100
+        fit = math.floor(min(lo, room / 2) * 100) / 100
         least = 5 * k
         given = float(tp.fields.get("label", {}).get("height", 0.0))
         want = given if given > 0 else max(least, 0.15 * s)
@@ -249,24 +282,26 @@ class PartBuilder:
                 "not under two nozzle widths), or --set label.enabled=false")
         height = min(want, fit)
         width = csg.text_width(digits, height, k)
-        pad = (max(width, height) + 2 * k) if tp.lightened else 0.0
-        origin = (csg._f((s - width) / 2), csg._f((s - height) / 2))
+        pad = (max(width, 2 * height) + 2 * k) if tp.lightened else 0.0
+        origin = (csg._f((s - width) / 2), csg._f(s / 2 - height))
         return LabelLayout(digits, csg._f(height), k, tp.label_depth, origin,
                            csg._f(width), csg._f(pad))
 
     def label_region(self, digits: int) -> Node:
         """The box (local frame) that holds the glyphs of every number of up to ``digits``
-        digits (:meth:`label_nodes`: the text box, from w = -1 to the deboss depth), 1e-6 mm
-        larger on every side than the glyphs' reach."""
+        digits at every turn (:meth:`label_nodes`: the text box, from w = -1 to the deboss
+        depth): the centred square its turns span, 1e-6 mm larger on every side."""
         lay, m = self.label_layout(digits), 1e-6
-        x0, y0 = lay.origin
-        return csg.box((x0 - m, y0 - m, -1.0 - m),
-                       (x0 + lay.width + m, y0 + lay.height + m, lay.depth + m))
+        half = max(lay.width / 2, lay.height) + m
+        c = self.s / 2
+        return csg.box((c - half, c - half, -1.0 - m), (c + half, c + half, lay.depth + m))
 
     def label_nodes(self, label: Label) -> tuple[Node | None, Node]:
         """(pad to keep out of the pocket or None, glyphs to cut) of ``label`` in the panel's
         local frame: the digits centred in the build's text box (``label.digits`` wide),
-        debossed from the back face w = 0 to w = depth and mirrored to read from -w."""
+        debossed from the back face w = 0 to w = depth, mirrored to read from -w and turned
+        by ``label.turn`` quarter turns about the panel centre (the pad is the same at every
+        turn)."""
         lay = self.label_layout(label.digits)
         s, t = self.s, self.t
         pad: Node | None = None
@@ -277,7 +312,8 @@ class PartBuilder:
         w = csg.text_width(len(label.text), lay.height, lay.stroke)
         x0 = lay.origin[0] + (lay.width - w) / 2
         glyphs = csg.seven_segment(label.text, lay.height, lay.stroke, (x0, lay.origin[1]),
-                                   -1.0, lay.depth, mirrored=True)
+                                   -1.0, lay.depth, mirrored=True, turn=label.turn,
+                                   about=(s / 2, s / 2))
         return pad, glyphs
 
     # --- layout along an edge --------------------------------------------------------------
