@@ -21,17 +21,18 @@ from fabkit.surface.quad import QuadSurface
 from fabkit.tree import Tree
 
 
-def strip_stacking(length: int = 2, fold: str = "side") -> Stacking:
+def strip_stacking(length: int = 2, fold: str = "side", root_facing: int = 1) -> Stacking:
     """An open flat strip of ``length`` panels (front up) in one chain of ``fold`` hinges:
     "side" puts every panel in its own pile (bridges only), else one pile (valley and
-    mountain alternating)."""
+    mountain alternating). ``root_facing`` -1 prints the root panel 0 upside down (so the
+    unfolding keeps panel 1 fixed instead, fabkit.motion.upright)."""
     verts = [(x, y, 0) for y in (0, 1) for x in range(length + 1)]
     faces = [(x, x + 1, length + 2 + x, length + 1 + x) for x in range(length)]
     surface = QuadSurface(f"strip-{length}", np.array(verts), np.array(faces))
     hinges = [(a, a + 1, fold if fold == "side" else ("valley" if a % 2 == 0 else "mountain"))
               for a in range(length - 1)]
     tree = Tree.from_hinges(length, 0, hinges)
-    poses = stack_tree(dual_graph(surface), tree, Pose(0, 0, 0, 0, 1))
+    poses = stack_tree(dual_graph(surface), tree, Pose(0, 0, 0, 0, root_facing))
     return Stacking(surface, 0, tuple(Hinge(p, c, f) for p, c, f in hinges),
                     stacked_corners(poses))
 
@@ -76,3 +77,34 @@ def edge_contact_stacking() -> Stacking:
 
     s = subdivide(surface_from_voxels(np.array(EDGE_CONTACT_VOXELS), "edge-contact"), 2)
     return solve_tree_stacking(s, 3, seed=0, exact=True)
+
+
+def plan_view_errors(stacking: Stacking, plan, samples: int = 12) -> dict[str, float]:
+    """How far the report's viewer plays ``plan`` (fabkit.report.viewer.plan_motions) from
+    what unfold-format.md says it means: ``first`` / ``last``, the largest distance of a
+    display panel centre at frame 0 / the last frame from the stacked / folded state of the
+    viewer's straight unfolding (t = 0 / 1); ``turn``, the largest difference of a panel's
+    rotation, over ``samples`` frames evenly spread, from the spec's kinematics read from the
+    file's own tree (its root fixed, its parents and children, its axes in mm; a rigid motion
+    apart: the viewer keeps the stacking's root fixed)."""
+    from fabkit.motion.tree import HingeTree
+    from fabkit.report.viewer import panel_centres, plan_centres, plan_motions
+
+    n = plan.n_frames
+    out = {"first": float(np.abs(plan_centres(stacking, plan, 0)
+                                 - panel_centres(stacking, 0.0)).max()),
+           "last": float(np.abs(plan_centres(stacking, plan, n - 1)
+                                - panel_centres(stacking, 1.0)).max())}
+    num = {f"panel-{i:04d}": i for i in range(stacking.n)}
+    spec = HingeTree.build(stacking.n, num[plan.root], [num[h.parent] for h in plan.hinges],
+                           [num[h.child] for h in plan.hinges],
+                           np.array([h.axis[0] for h in plan.hinges]),
+                           np.array([np.subtract(h.axis[1], h.axis[0]) for h in plan.hinges]))
+    r = num[plan.root]
+    worst = 0.0
+    for f in sorted({int(x) for x in np.linspace(0, n - 1, samples).round()}):
+        view = plan_motions(stacking, plan, f)[0][:, :3, :3]
+        mine = spec.motions(np.radians(plan.frames[f]))[:, :3, :3]
+        worst = max(worst, float(np.abs(view - view[r] @ mine).max()))
+    out["turn"] = worst
+    return out

@@ -11,7 +11,7 @@ import zipfile
 import numpy as np
 import pytest
 import trimesh
-from helpers import strip_stacking
+from helpers import plan_view_errors, strip_stacking
 
 from fabkit.cli import main
 from fabkit.export.meshes import read_3mf_bodies
@@ -99,6 +99,18 @@ def test_cli_build_then_check(tmp_path, capsys):
     data = json.loads((out / "checks.json").read_text())
     assert data["ok"] and len(data["checks"]) == 7
     assert data["checks"][-1]["name"] == "unfold" and data["checks"][-1]["status"] == "ok"
+    # the report plays the plan the build wrote (rooted on the upright panel, not on the
+    # stacking's root: some hinges run child -> parent), and plays it right
+    from fabkit.exchange.stacking_json import read_stacking
+    from fabkit.exchange.unfold_json import read_unfold
+
+    st, plan = read_stacking(out / "stacking.json"), read_unfold(out / "unfold.json")
+    assert plan.root != f"panel-{st.root:04d}"
+    page = (out / "report.html").read_text().split("</style>")[1]
+    assert len(re.findall(r'<img class="guide-pic" data-step="\d+"', page)) == len(plan.steps) > 1
+    assert "no unfold.json" not in page and 'id="plan-error"' not in page
+    err = plan_view_errors(st, plan)
+    assert err["first"] < 1e-9 and err["last"] < 1e-6 and err["turn"] < 1e-6, err
     assert main(["check", str(out), "--quiet", "--no-motion"]) == 0
     text = capsys.readouterr().out
     assert "hinge clearance" in text and text.splitlines()[-1].startswith("ok")

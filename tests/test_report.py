@@ -278,3 +278,136 @@ def test_file_list_sizes_do_not_depend_on_the_seconds(tmp_path):
     assert _files(tmp_path, ["report.html"]) == before
     (tmp_path / "stacking.json").write_text("{" + " " * 2000 + "}")
     assert _files(tmp_path, ["report.html"]) != before
+
+
+@pytest.fixture(scope="module")
+def rerooted(tmp_path_factory):
+    """(stacking, plan, folder) of a 3-panel accordion printed with its root (panel 0) upside
+    down: the unfolding keeps panel 1 fixed (fabkit.motion.upright), so its hinge to panel 0
+    runs child -> parent against the stacking's tree (the README build's case, cheaply).
+    The folder is written with the real writers."""
+    from helpers import strip_stacking
+
+    from fabkit.exchange.stacking_json import write_stacking
+    from fabkit.exchange.unfold_json import write_unfold
+    from fabkit.fabrication.assembly import build_assembly
+    from fabkit.fabrication.template import load_template
+    from fabkit.motion import plan_unfolding
+
+    st = strip_stacking(3, "valley", root_facing=-1)
+    plan = plan_unfolding(build_assembly(st, load_template("fdm-pla")))
+    folder = tmp_path_factory.mktemp("rerooted")
+    write_stacking(st, folder / "stacking.json")
+    write_unfold(plan, folder / "unfold.json")
+    return st, plan, folder
+
+
+def _guide_steps(text: str) -> int:
+    return len(re.findall(r'<img class="guide-pic" data-step="\d+"', text))
+
+
+def test_report_plays_a_plan_rooted_elsewhere(rerooted, tmp_path):
+    from helpers import plan_view_errors
+
+    st, plan, folder = rerooted
+    reversed_ = {(h.parent, h.child) for h in plan.hinges} - {
+        (f"panel-{h.parent:04d}", f"panel-{h.child:04d}") for h in st.hinges}
+    assert plan.root != f"panel-{st.root:04d}" and reversed_  # what this test is about
+    d = shutil.copytree(folder, tmp_path / "run")
+    text = write_report(d, pictures=False, own_plan=True).read_text()
+    assert _guide_steps(text) == len(plan.steps) >= 2
+    assert "no unfold.json" not in text and "plan-error" not in text.split("</style>")[1]
+    data = json.loads(re.search(r'id="fabkit-data"[^>]*>(.*?)</script>', text, re.S).group(1))
+    assert len(data["plan"]["columns"]) == len(st.hinges)
+    err = plan_view_errors(st, plan)
+    assert err["first"] < 1e-9 and err["last"] < 1e-6 and err["turn"] < 1e-6, err
+
+
+def _flip_axis(plan, k: int):
+    """The same motion with hinge k's axis written the other way: its two points swapped
+    and its angles negated (R(-d, -q) = R(d, q), unfold-format.md)."""
+    from dataclasses import replace
+
+    hinges = list(plan.hinges)
+    hinges[k] = replace(hinges[k], axis=(hinges[k].axis[1], hinges[k].axis[0]))
+    frames = np.array(plan.frames, dtype=float)
+    frames[:, k] *= -1
+    return replace(plan, hinges=hinges, frames=frames)
+
+
+def test_plan_with_axes_written_the_other_way_plays_the_same(rerooted):
+    from helpers import plan_view_errors
+
+    from fabkit.report.viewer import plan_centres
+
+    st, plan, _ = rerooted
+    flipped = plan
+    for k in range(len(plan.hinges)):
+        flipped = _flip_axis(flipped, k)
+    err = plan_view_errors(st, flipped)
+    assert err["first"] < 1e-9 and err["last"] < 1e-6 and err["turn"] < 1e-6, err
+    mid = int(np.argmin(np.abs(np.abs(plan.frames[:, 0]) - 90)))  # hinge 0 half open
+    assert 45 < abs(plan.frames[mid, 0]) < 135
+    assert np.allclose(plan_centres(st, flipped, mid), plan_centres(st, plan, mid), atol=1e-9)
+    # negative: angles negated without the axis flipped is another motion; the measure sees it
+    wrong = _flip_axis(plan, 0)
+    wrong = type(plan)(wrong.root, wrong.bodies, list(plan.hinges), wrong.steps, wrong.frames)
+    bad = plan_view_errors(st, wrong)
+    assert not np.allclose(plan_centres(st, wrong, mid), plan_centres(st, plan, mid), atol=1e-3)
+    # a plan that ends off the shape is caught by "last" (the first frame still stacked)
+    short = type(plan)(plan.root, plan.bodies, list(plan.hinges), plan.steps,
+                       np.array(plan.frames) * 0.5)
+    assert plan_view_errors(st, short)["last"] > 0.1 and bad["first"] < 1e-9
+
+
+def _tamper_hinge_parent(d):
+    d["hinges"][0]["parent"], d["hinges"][0]["child"] = "panel-0002", "panel-0000"
+    return "hinges[0] hinge-0000-0001: no hinge of stacking.json joins panel-0002 and panel-0000"
+
+
+def _tamper_not_a_panel(d):
+    d["hinges"][1]["child"] = "panel-0099"
+    return "'panel-0099' is no panel of stacking.json"
+
+
+def _tamper_twice(d):
+    d["hinges"][1] = dict(d["hinges"][0], name="hinge-copy")
+    return "hinge-copy: the hinge of"
+
+
+def _tamper_axis(d):
+    (x0, y0, z0), _ = d["hinges"][0]["axis"]
+    d["hinges"][0]["axis"][1] = [x0, y0, z0 + 10.0]
+    return "its axis does not run along the edge"
+
+
+def _tamper_missing(d):
+    del d["hinges"][1]
+    d["frames"] = [row[:1] for row in d["frames"]]
+    return "1 hinges, stacking.json's tree has 2"
+
+
+def _tamper_unreadable(d):
+    d["frames"][3] = d["frames"][3][:1]
+    return "frames[3]: must hold one angle per hinge"
+
+
+@pytest.mark.parametrize("tamper", [_tamper_hinge_parent, _tamper_not_a_panel, _tamper_twice,
+                                    _tamper_axis, _tamper_missing, _tamper_unreadable])
+def test_a_plan_that_does_not_fit_is_named_in_the_page(rerooted, tmp_path, tamper):
+    import html
+
+    st, plan, folder = rerooted
+    d = shutil.copytree(folder, tmp_path / "run")
+    data = json.loads((d / "unfold.json").read_text())
+    why = tamper(data)
+    (d / "unfold.json").write_text(json.dumps(data))
+    text = write_report(d, pictures=False).read_text()
+    body = text.split("</style>")[1]
+    assert 'id="plan-error"' in body and "unfold.json is here but cannot be played" in body
+    assert html.escape(why) in body, why
+    assert "no unfold.json" not in body and _guide_steps(text) == 0
+    assert '"plan":' not in body  # the viewer plays the straight unfolding
+    # the build's own report of a plan it wrote: a bug, never a quiet page
+    with pytest.raises(RuntimeError, match="cannot be played"):
+        write_report(d, pictures=False, own_plan=True)

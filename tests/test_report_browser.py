@@ -128,7 +128,9 @@ def test_broken_page_is_reported(report, tmp_path):
 
 @pytest.fixture(scope="module")
 def planned(tmp_path_factory):
-    """A run folder with an unfolding plan (unfold.json) of a 3-panel accordion."""
+    """A run folder with an unfolding plan (unfold.json) of a 3-panel accordion, its root
+    printed upside down: the plan keeps panel 1 fixed and runs hinge 0 child -> parent
+    against the stacking's tree (as the README build's plan does)."""
     from dataclasses import replace
 
     from helpers import strip_stacking
@@ -140,9 +142,10 @@ def planned(tmp_path_factory):
     from fabkit.motion import plan_unfolding
     from fabkit.stacking.metrics import compute_metrics
 
-    st = strip_stacking(3, "valley")
+    st = strip_stacking(3, "valley", root_facing=-1)
     st = replace(st, metrics=compute_metrics(st))
     plan = plan_unfolding(build_assembly(st, load_template("fdm-pla")))
+    assert plan.root != f"panel-{st.root:04d}"
     # a strip is no built-in model, so its folder is written with the real writers
     folder = tmp_path_factory.mktemp("planned")
     write_stacking(st, folder / "stacking.json")

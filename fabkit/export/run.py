@@ -324,7 +324,7 @@ def write_report_html(job, out: Path, opts: ExportOptions) -> dict:
         return {}
     from fabkit.report import write_report
 
-    write_report(out, stacking=job.stacking, pictures=False)
+    write_report(out, stacking=job.stacking, pictures=False, own_plan=True)
     return {"report.html": None}
 
 

@@ -70,6 +70,7 @@ class RunFolder:
     checks: list[dict] | str | None = None  # read_checks(); None: no checks.json
     template: str | None = None  # template_text() of template.json
     plan: object | None = None  # fabkit.motion.plan.Plan from unfold.json, when there is one
+    plan_error: str | None = None  # why unfold.json is there but cannot be played (one line)
 
 
 def read_stacking(path: Path) -> Stacking:
@@ -141,28 +142,38 @@ def load_run(run_dir: Path | str, stacking: Stacking | None = None) -> RunFolder
     data = read_checks_file(folder / "checks.json")  # validated: one line, exit 2
     if data is not None:
         checks = read_checks(data)
+    plan, plan_error = _read_plan(folder / "unfold.json", stacking)
     return RunFolder(path=folder, stacking=stacking, run=run if isinstance(run, dict) else {},
-                     checks=checks, template=template_text(template),
-                     plan=_read_plan(folder / "unfold.json"))
+                     checks=checks, template=template_text(template), plan=plan,
+                     plan_error=plan_error)
 
 
-def _read_plan(path: Path):
-    """The plan of ``unfold.json``, or None when there is none or it cannot be read (the
-    replay check reports a bad file; the page then shows the straight unfolding)."""
+def _read_plan(path: Path, stacking: Stacking):
+    """(the plan of ``unfold.json``, None) when it is there and fits ``stacking``
+    (:func:`fabkit.report.viewer.plan_columns`); (None, None) when there is no such file;
+    (None, the one-line reason) when the file cannot be read or is not of this stacking (the
+    page says so in the guide and shows the straight unfolding; the replay check of
+    ``fabkit check`` fails on such a file too). Cost: reading the file, O(hinges)."""
     if not path.is_file():
-        return None
+        return None, None
     from fabkit.exchange.unfold_json import read_unfold
+    from fabkit.report.viewer import PlanMismatch, plan_columns
 
     try:
-        return read_unfold(path)
-    except InputError:
-        return None
+        plan = read_unfold(path)
+        plan_columns(plan, stacking)
+    except (InputError, PlanMismatch) as exc:
+        return None, str(exc)
+    return plan, None
 
 
 def _guide(folder: RunFolder) -> str:
     """The unfolding guide: the plan's numbered steps, each with a picture of the state after
     it (drawn by the viewer), or why there is none."""
     plan = folder.plan
+    if folder.plan_error is not None:
+        return (f'<p class="hint plan-error" id="plan-error">unfold.json is here but cannot be '
+                f"played: {html.escape(folder.plan_error)}</p>")
     if plan is None:
         motion = folder.run.get("motion") if isinstance(folder.run, dict) else None
         why = (motion.get("note") if isinstance(motion, dict) and motion.get("note") else
@@ -380,10 +391,7 @@ def build_html(folder: RunFolder, pictures_html: str, files_html: str) -> str:
     if folder.plan is not None:
         from fabkit.report.viewer import plan_view
 
-        try:
-            vdata["plan"] = plan_view(folder.plan, st)
-        except (KeyError, ValueError, IndexError):
-            folder.plan = None  # a plan of another stacking: show the straight unfolding
+        vdata["plan"] = plan_view(folder.plan, st)  # load_run checked that it fits
     three = base64.b64encode(THREE.read_bytes()).decode("ascii")
     importmap = _script_json({"imports": {"three": f"data:text/javascript;base64,{three}"}})
     cmd = str(run.get("command") or "")  # run.json's rerunnable command line (add --out DIR)
@@ -426,15 +434,20 @@ def build_html(folder: RunFolder, pictures_html: str, files_html: str) -> str:
 
 
 def write_report(run_dir: Path | str, stacking: Stacking | None = None,
-                 pictures: bool = True) -> Path:
+                 pictures: bool = True, own_plan: bool = False) -> Path:
     """Write ``report.html`` (and, with ``pictures``, the PNGs it shows) into ``run_dir``.
 
     ``stacking`` defaults to the folder's ``stacking.json``; ``run.json``, ``checks.json``,
     ``template.json`` and the solids (``stacked.stl``/``folded.stl``) are used when present.
+    An ``unfold.json`` that cannot be played is named in the page's guide; with ``own_plan``
+    (the build that just wrote it) that is fabkit's bug and raises RuntimeError instead.
     Returns the page's path. Cost: the pictures (about 1 s at 2000 panels) plus O(F).
     Raises InputError if the folder has no stacking file.
     """
     folder = load_run(run_dir, stacking)
+    if own_plan and folder.plan_error is not None:
+        raise RuntimeError(f"report.html: the unfold.json this build wrote cannot be played "
+                           f"({folder.plan_error}); this is a bug of fabkit")
     if pictures:
         render_pictures(folder.stacking, folder.path)
         _solids_from_files(folder.path)
@@ -508,6 +521,7 @@ h2 { font-size:18px; margin:0 0 8px; border-bottom:1px solid var(--line); paddin
 #fold-value { font-variant-numeric:tabular-nums; width:3em; text-align:right; }
 .hint { color:var(--mute); font-size:12.5px; }
 #fold-message { color:#a33; }
+.plan-error { color:#b42318; font-size:13.5px; font-weight:600; }
 table { border-collapse:collapse; }
 th, td { padding:4px 10px; border-bottom:1px solid var(--line); text-align:left;
          vertical-align:top; }

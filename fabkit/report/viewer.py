@@ -26,6 +26,16 @@ def _r(x: float, digits: int = 6) -> float:
     return 0.0 if v == 0 else v
 
 
+def _display_axes(stacking: Stacking, dims: Dimensions = DISPLAY):
+    """(stacked display frames (F, 4, 4), hinge axes of the stacking's tree in its hinge
+    order): what viewer_data, panel_centres and plan_centres share. Cost: O(F)."""
+    graph = dual_graph(stacking.surface)
+    poses = poses_of(stacking.stacked)
+    frames = np.stack([stacked_frame(p, dims) for p in poses])
+    axes = hinge_axes(graph, poses, [(h.parent, h.child, h.fold) for h in stacking.hinges], dims)
+    return frames, axes
+
+
 def viewer_data(stacking: Stacking, dims: Dimensions = DISPLAY,
                 pile_of: Sequence[int] | np.ndarray | None = None) -> dict:
     """JSON-ready viewer data: ``frames`` (F x 16, row-major 4x4 stacked placements),
@@ -36,11 +46,7 @@ def viewer_data(stacking: Stacking, dims: Dimensions = DISPLAY,
     the viewer turns the camera's world by a growing part of it, never the panels).
     Cost: O(F) (six passes of unfold_frames; about 0.3 s at 2000 panels).
     """
-    graph = dual_graph(stacking.surface)
-    poses = poses_of(stacking.stacked)
-    frames = np.stack([stacked_frame(p, dims) for p in poses])
-    hinges = [(h.parent, h.child, h.fold) for h in stacking.hinges]
-    axes = hinge_axes(graph, poses, hinges, dims)
+    frames, axes = _display_axes(stacking, dims)
     piles = pile_index(stacking)[0] if pile_of is None else np.asarray(pile_of, dtype=np.int64)
     pal = palette(int(piles.max()) + 1 if len(piles) else 0)
     s, t = dims.edge, dims.thickness
@@ -74,10 +80,7 @@ def viewer_data(stacking: Stacking, dims: Dimensions = DISPLAY,
 
 def panel_centres(stacking: Stacking, t: float, dims: Dimensions = DISPLAY) -> np.ndarray:
     """(F, 3) centres of the display panels at fraction ``t`` of the unfolding (for tests)."""
-    graph = dual_graph(stacking.surface)
-    poses = poses_of(stacking.stacked)
-    frames = np.stack([stacked_frame(p, dims) for p in poses])
-    axes = hinge_axes(graph, poses, [(h.parent, h.child, h.fold) for h in stacking.hinges], dims)
+    frames, axes = _display_axes(stacking, dims)
     fr = unfold_frames(frames, axes, stacking.root, t)
     c = np.array([dims.edge / 2, dims.edge / 2, dims.thickness / 2, 1.0])
     return (fr @ c)[:, :3]
@@ -88,17 +91,77 @@ MAX_VIEW_FRAMES = 600
 unfold.json beside it holds every frame)."""
 
 
-def _panel_index(name: str) -> int:
-    return int(name.split("-", 1)[1])
+class PlanMismatch(ValueError):
+    """``unfold.json`` does not fit the folder's stacking (a hinge joins no two panels of its
+    tree, a hinge is missing or twice, an axis does not run along its hinge): the message is
+    one line naming the hinge and what to do."""
+
+
+def _panel_index(name: str, n: int, where: str) -> int:
+    kind, _, num = name.partition("-")
+    if kind != "panel" or not num.isdigit() or int(num) >= n:
+        raise PlanMismatch(f"{where}: {name!r} is no panel of stacking.json (panel-0000 .. "
+                           f"panel-{n - 1:04d}); rebuild the folder with 'fabkit build'")
+    return int(num)
+
+
+def plan_columns(plan, stacking: Stacking, dims: Dimensions = DISPLAY) -> tuple[list[int],
+                                                                                np.ndarray]:
+    """(the viewer's hinge index of each plan column, the sign that turns the column's angle
+    into the viewer's): the viewer keeps the stacking's tree (rooted at ``stacking.root``,
+    each hinge turning its child about the axis of :func:`fabkit.kinematics.hinge_axes`),
+    the plan its own (rooted at its root, fabkit.motion.upright, so the hinges on the path
+    between the two roots run child -> parent, unfold-format.md). A plan hinge (p, c) with
+    axis direction d turns c by q relative to p, R(d, q); the viewer's hinge joining them with
+    direction e = s d (s = +1 or -1, both in stacked coordinates) gives R(e, s q) for the same
+    hinge and R(e, -s q) = R(e, s q)^-1 when it runs (c, p). Every hinge of the stacking is a
+    column exactly once; raises :class:`PlanMismatch` naming the first hinge that is not.
+    Cost: O(hinges)."""
+    _, axes = _display_axes(stacking, dims)
+    n = stacking.n
+    index = {(a.parent, a.child): i for i, a in enumerate(axes)}
+    if len(plan.hinges) != len(axes):
+        raise PlanMismatch(f"unfold.json: {len(plan.hinges)} hinges, stacking.json's tree has "
+                           f"{len(axes)}; rebuild the folder with 'fabkit build'")
+    columns: list[int] = []
+    signs = np.ones(len(plan.hinges))
+    seen: dict[int, str] = {}
+    for k, h in enumerate(plan.hinges):
+        where = f"unfold.json: hinges[{k}] {h.name}"
+        p, c = (_panel_index(h.parent, n, where), _panel_index(h.child, n, where))
+        if (p, c) in index:
+            i, turn = index[(p, c)], 1.0
+        elif (c, p) in index:
+            i, turn = index[(c, p)], -1.0
+        else:
+            raise PlanMismatch(f"{where}: no hinge of stacking.json joins {h.parent} and "
+                               f"{h.child}; the plan is not of this stacking (rebuild the "
+                               "folder with 'fabkit build')")
+        if i in seen:
+            raise PlanMismatch(f"{where}: the hinge of {h.parent} and {h.child} is also "
+                               f"{seen[i]}; rebuild the folder with 'fabkit build'")
+        seen[i] = h.name
+        d = np.subtract(h.axis[1], h.axis[0])
+        e = np.asarray(axes[i].direction, float)
+        cos = float(d @ e / (np.linalg.norm(d) * np.linalg.norm(e)))
+        if abs(cos) < 1 - 1e-6:
+            raise PlanMismatch(f"{where}: its axis does not run along the edge {h.parent} "
+                               f"and {h.child} share (angle "
+                               f"{np.degrees(np.arccos(min(1.0, abs(cos)))):.3g} degrees); "
+                               "rebuild the folder with 'fabkit build'")
+        columns.append(i)
+        signs[k] = turn * np.sign(cos)
+    return columns, signs
 
 
 def plan_view(plan, stacking: Stacking) -> dict:
     """The unfolding plan as the viewer plays it: ``columns`` (the viewer's hinge index of
-    each plan column), ``frames`` (radians, at most MAX_VIEW_FRAMES rows: every step's first
-    and last frame kept, others evenly thinned), ``steps`` (text, first and last row in these
-    frames). ``plan`` is a :class:`fabkit.motion.plan.Plan`. Cost: O(frames x hinges)."""
-    order = {(int(h.parent), int(h.child)): i for i, h in enumerate(stacking.hinges)}
-    columns = [order[(_panel_index(h.parent), _panel_index(h.child))] for h in plan.hinges]
+    each plan column), ``frames`` (radians in the viewer's hinge conventions,
+    :func:`plan_columns`; at most MAX_VIEW_FRAMES rows: every step's first and last frame
+    kept, others evenly thinned), ``steps`` (text, first and last row in these frames).
+    ``plan`` is a :class:`fabkit.motion.plan.Plan`; raises :class:`PlanMismatch` when it is
+    not of ``stacking``. Cost: O(frames x hinges)."""
+    columns, signs = plan_columns(plan, stacking)
     n = plan.n_frames
     keep = {0, n - 1}
     for s in plan.steps:
@@ -108,7 +171,7 @@ def plan_view(plan, stacking: Stacking) -> dict:
         keep.update(np.linspace(0, n - 1, min(n, rest + 2)).round().astype(int).tolist())
     rows = sorted(keep)
     where = {f: i for i, f in enumerate(rows)}
-    frames = np.radians(np.asarray(plan.frames)[rows])
+    frames = np.radians(np.asarray(plan.frames)[rows]) * signs
     # a step is shown from the state before it (the row before its first frame) to its end
     steps = [{"text": s.text, "start": max(0, where[s.start] - 1), "end": where[s.end]}
              for s in plan.steps]
@@ -116,21 +179,28 @@ def plan_view(plan, stacking: Stacking) -> dict:
             "steps": steps}
 
 
-def plan_centres(stacking: Stacking, plan, frame: int, dims: Dimensions = DISPLAY) -> np.ndarray:
-    """(F, 3) centres of the display panels at frame ``frame`` of ``plan`` (for tests): the
-    viewer's kinematics with the plan's angles."""
+def plan_motions(stacking: Stacking, plan, frame: int,
+                 dims: Dimensions = DISPLAY) -> tuple[np.ndarray, np.ndarray]:
+    """(motions (F, 4, 4) from the stacked state, stacked display placements (F, 4, 4)) of
+    the panels at frame ``frame`` of ``plan`` as the viewer plays it: the stacking's tree
+    with its root fixed, the plan's angles turned into its conventions by
+    :func:`plan_columns`. Raises :class:`PlanMismatch` when the plan is not of ``stacking``.
+    Cost: O(F)."""
     from fabkit.motion.tree import HingeTree
 
-    graph = dual_graph(stacking.surface)
-    poses = poses_of(stacking.stacked)
-    frames = np.stack([stacked_frame(p, dims) for p in poses])
-    axes = hinge_axes(graph, poses, [(h.parent, h.child, h.fold) for h in stacking.hinges], dims)
-    view = plan_view(plan, stacking)
+    frames, axes = _display_axes(stacking, dims)
+    columns, signs = plan_columns(plan, stacking, dims)
     angles = np.zeros(len(axes))
-    angles[view["columns"]] = np.radians(np.asarray(plan.frames)[frame])
+    angles[columns] = np.radians(np.asarray(plan.frames)[frame]) * signs
     tree = HingeTree.build(stacking.n, stacking.root, [a.parent for a in axes],
                            [a.child for a in axes], np.stack([a.point for a in axes]),
                            np.stack([a.direction for a in axes]))
-    fr = tree.motions(angles) @ frames
+    return tree.motions(angles), frames
+
+
+def plan_centres(stacking: Stacking, plan, frame: int, dims: Dimensions = DISPLAY) -> np.ndarray:
+    """(F, 3) centres of the display panels at frame ``frame`` of ``plan`` (for tests; the
+    page's probe gives the same): :func:`plan_motions` applied to the stacked placements."""
+    motions, frames = plan_motions(stacking, plan, frame, dims)
     c = np.array([dims.edge / 2, dims.edge / 2, dims.thickness / 2, 1.0])
-    return (fr @ c)[:, :3]
+    return (motions @ frames @ c)[:, :3]
