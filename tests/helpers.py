@@ -15,7 +15,15 @@ from pathlib import Path
 import numpy as np
 
 from fabkit.graph import dual_graph
-from fabkit.kinematics import Pose, stack_tree, stacked_corners
+from fabkit.kinematics import (
+    Pose,
+    hinge_axes,
+    poses_of,
+    stack_tree,
+    stacked_corners,
+    stacked_frame,
+    unfold_frames,
+)
 from fabkit.stacking.model import Hinge, Stacking
 from fabkit.surface.quad import QuadSurface
 from fabkit.tree import Tree
@@ -81,30 +89,54 @@ def edge_contact_stacking() -> Stacking:
 
 def plan_view_errors(stacking: Stacking, plan, samples: int = 12) -> dict[str, float]:
     """How far the report's viewer plays ``plan`` (fabkit.report.viewer.plan_motions) from
-    what unfold-format.md says it means: ``first`` / ``last``, the largest distance of a
-    display panel centre at frame 0 / the last frame from the stacked / folded state of the
-    viewer's straight unfolding (t = 0 / 1); ``turn``, the largest difference of a panel's
-    rotation, over ``samples`` frames evenly spread, from the spec's kinematics read from the
-    file's own tree (its root fixed, its parents and children, its axes in mm; a rigid motion
-    apart: the viewer keeps the stacking's root fixed)."""
+    what unfold-format.md says it means: ``first``, the largest distance of a display panel
+    centre at frame 0 from the stacked state; ``last``, at the last frame from the 3D state
+    of the straight unfolding (kinematics.unfold_frames, t = 1) with the plan's root put back
+    where it was printed (as folded.3mf has it, motion.upright); ``turn``, the largest
+    difference of a panel's motion's rotation, over ``samples`` frames evenly spread, from the
+    spec's kinematics read from the file's own tree (its root fixed, its parents and
+    children, its axes in mm); ``root``, how far the plan's root moves."""
     from fabkit.motion.tree import HingeTree
-    from fabkit.report.viewer import panel_centres, plan_centres, plan_motions
+    from fabkit.report.viewer import DISPLAY, plan_motions
 
     n = plan.n_frames
-    out = {"first": float(np.abs(plan_centres(stacking, plan, 0)
-                                 - panel_centres(stacking, 0.0)).max()),
-           "last": float(np.abs(plan_centres(stacking, plan, n - 1)
-                                - panel_centres(stacking, 1.0)).max())}
     num = {f"panel-{i:04d}": i for i in range(stacking.n)}
-    spec = HingeTree.build(stacking.n, num[plan.root], [num[h.parent] for h in plan.hinges],
+    r = num[plan.root]
+    graph, poses = dual_graph(stacking.surface), poses_of(stacking.stacked)
+    frames = np.stack([stacked_frame(p, DISPLAY) for p in poses])
+    axes = hinge_axes(graph, poses, [(h.parent, h.child, h.fold) for h in stacking.hinges],
+                      DISPLAY)
+    shape = unfold_frames(frames, axes, stacking.root, 1.0)
+    shape = frames[r] @ np.linalg.inv(shape[r]) @ shape
+    c = np.array([DISPLAY.edge / 2, DISPLAY.edge / 2, DISPLAY.thickness / 2, 1.0])
+
+    def centres(motions_and_frames):
+        m, f = motions_and_frames
+        return (m @ f @ c)[:, :3]
+
+    out = {"first": float(np.abs(centres(plan_motions(stacking, plan, 0))
+                                 - (frames @ c)[:, :3]).max()),
+           "last": float(np.abs(centres(plan_motions(stacking, plan, n - 1))
+                                - (shape @ c)[:, :3]).max())}
+    spec = HingeTree.build(stacking.n, r, [num[h.parent] for h in plan.hinges],
                            [num[h.child] for h in plan.hinges],
                            np.array([h.axis[0] for h in plan.hinges]),
                            np.array([np.subtract(h.axis[1], h.axis[0]) for h in plan.hinges]))
-    r = num[plan.root]
-    worst = 0.0
+    turn = moved = 0.0
     for f in sorted({int(x) for x in np.linspace(0, n - 1, samples).round()}):
-        view = plan_motions(stacking, plan, f)[0][:, :3, :3]
-        mine = spec.motions(np.radians(plan.frames[f]))[:, :3, :3]
-        worst = max(worst, float(np.abs(view - view[r] @ mine).max()))
-    out["turn"] = worst
+        view = plan_motions(stacking, plan, f)[0]
+        mine = spec.motions(np.radians(plan.frames[f]))
+        turn = max(turn, float(np.abs(view[:, :3, :3] - mine[:, :3, :3]).max()))
+        moved = max(moved, float(np.abs(view[r] - np.eye(4)).max()))
+    # upright: the view rotation of the page turns the shape the plan ends in to the input's
+    # orientation, panel by panel (each panel's axes: its face's vertex 0 -> 1, 0 -> 3, normal)
+    from fabkit.report.viewer import plan_view
+
+    up = np.array(plan_view(plan, stacking)["upright"]).reshape(3, 3)
+    m, f = plan_motions(stacking, plan, n - 1)
+    v = stacking.surface.vertices[stacking.surface.faces].astype(float)
+    x, y = v[:, 1] - v[:, 0], v[:, 3] - v[:, 0]
+    model = np.stack([x, y, np.cross(x, y)], axis=2)
+    out.update(turn=turn, root=moved,
+               upright=float(np.abs(up @ (m @ f)[:, :3, :3] - model).max()))
     return out

@@ -110,7 +110,7 @@ def test_cli_build_then_check(tmp_path, capsys):
     assert len(re.findall(r'<img class="guide-pic" data-step="\d+"', page)) == len(plan.steps) > 1
     assert "no unfold.json" not in page and 'id="plan-error"' not in page
     err = plan_view_errors(st, plan)
-    assert err["first"] < 1e-9 and err["last"] < 1e-6 and err["turn"] < 1e-6, err
+    assert max(err.values()) < 1e-6, err  # every figure of plan_view_errors
     assert main(["check", str(out), "--quiet", "--no-motion"]) == 0
     text = capsys.readouterr().out
     assert "hinge clearance" in text and text.splitlines()[-1].startswith("ok")

@@ -319,8 +319,12 @@ def test_report_plays_a_plan_rooted_elsewhere(rerooted, tmp_path):
     assert "no unfold.json" not in text and "plan-error" not in text.split("</style>")[1]
     data = json.loads(re.search(r'id="fabkit-data"[^>]*>(.*?)</script>', text, re.S).group(1))
     assert len(data["plan"]["columns"]) == len(st.hinges)
+    assert data["plan"]["root"] == 1 != data["root"]
+    # the plan's shape is turned upright otherwise than the straight unfolding's (its root
+    # was printed upside down): the page must use the plan's ("upright" below measures it)
+    assert not np.allclose(data["plan"]["upright"], data["upright"], atol=0.1)
     err = plan_view_errors(st, plan)
-    assert err["first"] < 1e-9 and err["last"] < 1e-6 and err["turn"] < 1e-6, err
+    assert max(err.values()) < 1e-6, err  # every figure of plan_view_errors
 
 
 def _flip_axis(plan, k: int):
@@ -345,7 +349,7 @@ def test_plan_with_axes_written_the_other_way_plays_the_same(rerooted):
     for k in range(len(plan.hinges)):
         flipped = _flip_axis(flipped, k)
     err = plan_view_errors(st, flipped)
-    assert err["first"] < 1e-9 and err["last"] < 1e-6 and err["turn"] < 1e-6, err
+    assert max(err.values()) < 1e-6, err  # every figure of plan_view_errors
     mid = int(np.argmin(np.abs(np.abs(plan.frames[:, 0]) - 90)))  # hinge 0 half open
     assert 45 < abs(plan.frames[mid, 0]) < 135
     assert np.allclose(plan_centres(st, flipped, mid), plan_centres(st, plan, mid), atol=1e-9)

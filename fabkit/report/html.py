@@ -391,7 +391,7 @@ def build_html(folder: RunFolder, pictures_html: str, files_html: str) -> str:
     if folder.plan is not None:
         from fabkit.report.viewer import plan_view
 
-        vdata["plan"] = plan_view(folder.plan, st)  # load_run checked that it fits
+        vdata["plan"] = plan_view(folder.plan, st, vdata["upright"])  # load_run: it fits
     three = base64.b64encode(THREE.read_bytes()).decode("ascii")
     importmap = _script_json({"imports": {"three": f"data:text/javascript;base64,{three}"}})
     cmd = str(run.get("command") or "")  # run.json's rerunnable command line (add --out DIR)

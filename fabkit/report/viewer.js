@@ -2,7 +2,8 @@
 // (t = 1). With an unfolding plan (unfold.json, data.plan) t runs through the plan's frames and
 // each hinge turns by the plan's angle q_h (the tree kinematics of fabkit.unfold/1); without
 // one, the straight unfolding of fabkit.kinematics.unfold_frames (q_h = t * (folded - stacked)):
-//   T_c(t) = T_p(t) T_p(0)^-1 R(axis, q_h) T_c(0), breadth-first from the root.
+//   T_c(t) = T_p(t) T_p(0)^-1 R(axis, q_h) T_c(0), breadth-first from the root (a plan's
+//   root, when it is another panel, is then moved back to where it was printed).
 // Data (computed in Python, embedded as JSON in #fabkit-data): row-major 4x4 stacked frames of
 // every panel, each hinge's axis point, direction and angles, the panel box and colours.
 // URL hash: #t=0.5 sets the slider; #input=0.5 sets it as a user would (an "input" event);
@@ -76,6 +77,8 @@ function rotationAbout(point, axis, angle, out) {
 }
 
 const rot = new THREE.Matrix4();
+const anchor = new THREE.Matrix4();
+const tmpA = new THREE.Matrix4();
 export function framesAt(t) {
   const ang = anglesAt(t);
   current[data.root].copy(frames0[data.root]);
@@ -88,6 +91,12 @@ export function framesAt(t) {
       current[h.child].copy(current[p]).multiply(inverse0[p]).multiply(rot).multiply(frames0[h.child]);
       order.push(h.child);
     }
+  }
+  // a plan keeps its own root where it was printed: move the whole so that it is there
+  // (T_i' = T_r(0) T_r(t)^-1 T_i(t); fabkit.unfold/1 fixes the plan's root)
+  if (plan && plan.root !== data.root) {
+    anchor.copy(frames0[plan.root]).multiply(tmpA.copy(current[plan.root]).invert());
+    for (const m of current) m.premultiply(anchor);
   }
   return current;
 }
@@ -129,7 +138,8 @@ mesh.instanceMatrix.setUsage(THREE.DynamicDrawUsage);
 const world = new THREE.Group();
 world.add(mesh);
 scene.add(world);
-const u = data.upright;
+// with a plan, the shape the plan ends in (its root kept where it was printed)
+const u = (data.plan && data.plan.upright) || data.upright;
 const uprightQ = new THREE.Quaternion().setFromRotationMatrix(
   new THREE.Matrix4().set(u[0], u[1], u[2], 0, u[3], u[4], u[5], 0, u[6], u[7], u[8], 0, 0, 0, 0, 1));
 const identityQ = new THREE.Quaternion();

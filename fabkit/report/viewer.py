@@ -154,14 +154,18 @@ def plan_columns(plan, stacking: Stacking, dims: Dimensions = DISPLAY) -> tuple[
     return columns, signs
 
 
-def plan_view(plan, stacking: Stacking) -> dict:
+def plan_view(plan, stacking: Stacking, upright=None) -> dict:
     """The unfolding plan as the viewer plays it: ``columns`` (the viewer's hinge index of
     each plan column), ``frames`` (radians in the viewer's hinge conventions,
     :func:`plan_columns`; at most MAX_VIEW_FRAMES rows: every step's first and last frame
     kept, others evenly thinned), ``steps`` (text, first and last row in these frames).
-    ``plan`` is a :class:`fabkit.motion.plan.Plan`; raises :class:`PlanMismatch` when it is
-    not of ``stacking``. Cost: O(frames x hinges)."""
+    ``root`` (the plan's root panel: the viewer keeps it where it was printed, as the plan
+    does, by moving the whole rigidly) and ``upright`` (the view rotation of viewer_data
+    for the shape the plan ends in; ``upright`` is viewer_data's, computed when None).
+    ``plan`` is a :class:`fabkit.motion.plan.Plan`; raises
+    :class:`PlanMismatch` when it is not of ``stacking``. Cost: O(frames x hinges)."""
     columns, signs = plan_columns(plan, stacking)
+    r = _panel_index(plan.root, stacking.n, "unfold.json: root")
     n = plan.n_frames
     keep = {0, n - 1}
     for s in plan.steps:
@@ -175,27 +179,42 @@ def plan_view(plan, stacking: Stacking) -> dict:
     # a step is shown from the state before it (the row before its first frame) to its end
     steps = [{"text": s.text, "start": max(0, where[s.start] - 1), "end": where[s.end]}
              for s in plan.steps]
+    # viewer_data's upright turns the shape with the stacking's root fixed; the plan's ends
+    # moved by the rotation that brings its root back: upright @ M_r (M_r: the root's motion)
+    if upright is None:
+        upright = viewer_data(stacking)["upright"]
+    m_r = _tree_motions(stacking, columns, signs, plan.frames[-1])[r][:3, :3]
+    upright = np.asarray(upright, float).reshape(3, 3) @ m_r
     return {"columns": columns, "frames": [[_r(x, 6) for x in row] for row in frames.tolist()],
-            "steps": steps}
+            "steps": steps, "root": r, "upright": [_r(x) for x in upright.reshape(-1)]}
+
+
+def _tree_motions(stacking: Stacking, columns: list[int], signs: np.ndarray, row,
+                  dims: Dimensions = DISPLAY) -> np.ndarray:
+    """(F, 4, 4) motions of the stacking's tree, its root fixed, for one plan row (degrees)."""
+    from fabkit.motion.tree import HingeTree
+
+    _, axes = _display_axes(stacking, dims)
+    angles = np.zeros(len(axes))
+    angles[columns] = np.radians(np.asarray(row, float)) * signs
+    tree = HingeTree.build(stacking.n, stacking.root, [a.parent for a in axes],
+                           [a.child for a in axes], np.stack([a.point for a in axes]),
+                           np.stack([a.direction for a in axes]))
+    return tree.motions(angles)
 
 
 def plan_motions(stacking: Stacking, plan, frame: int,
                  dims: Dimensions = DISPLAY) -> tuple[np.ndarray, np.ndarray]:
     """(motions (F, 4, 4) from the stacked state, stacked display placements (F, 4, 4)) of
-    the panels at frame ``frame`` of ``plan`` as the viewer plays it: the stacking's tree
-    with its root fixed, the plan's angles turned into its conventions by
-    :func:`plan_columns`. Raises :class:`PlanMismatch` when the plan is not of ``stacking``.
-    Cost: O(F)."""
-    from fabkit.motion.tree import HingeTree
-
-    frames, axes = _display_axes(stacking, dims)
+    the panels at frame ``frame`` of ``plan`` as the viewer plays it: the stacking's tree,
+    the plan's angles turned into its conventions by :func:`plan_columns`, the whole moved so
+    that the plan's root stays where it was printed (M_i' = M_r^-1 M_i; unfold-format.md).
+    Raises :class:`PlanMismatch` when the plan is not of ``stacking``. Cost: O(F)."""
+    frames, _ = _display_axes(stacking, dims)
     columns, signs = plan_columns(plan, stacking, dims)
-    angles = np.zeros(len(axes))
-    angles[columns] = np.radians(np.asarray(plan.frames)[frame]) * signs
-    tree = HingeTree.build(stacking.n, stacking.root, [a.parent for a in axes],
-                           [a.child for a in axes], np.stack([a.point for a in axes]),
-                           np.stack([a.direction for a in axes]))
-    return tree.motions(angles), frames
+    r = _panel_index(plan.root, stacking.n, "unfold.json: root")
+    m = _tree_motions(stacking, columns, signs, plan.frames[frame], dims)
+    return np.linalg.inv(m[r]) @ m, frames
 
 
 def plan_centres(stacking: Stacking, plan, frame: int, dims: Dimensions = DISPLAY) -> np.ndarray:
