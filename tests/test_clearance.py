@@ -161,3 +161,34 @@ def test_folded_slots_only_on_shared_edge_lines():
     assert not any("ends" in d for *_, d in g.edges(data=True))
     poses = [Pose(0, 0, 0, 0, 1)] * s.n_faces
     assert all(folded_slot_function(g, poses)(u, v) is None for u, v in g.edges)
+
+
+def test_solver_and_doubled_piles_grow_one_clear_exact_tree():
+    """The solver's exact tree and doubling.has_exact_tree both come from
+    clearance.clear_exact_tree, folded slots included. The edge-contact ring's state, lifted
+    one level (every z + 1, so its exact gap parity becomes the doubled piles' r = 1): the
+    clear tree of H_exact(1) grown with the stacked slots alone puts two hinges in one folded
+    slot, so a check without the folded rule refuses the state; with it, both the solver and
+    has_exact_tree find the same clear tree."""
+    from helpers import edge_contact_stacking
+
+    from fabkit.stacking.clearance import clear_exact_tree, clear_tree, slot_function
+    from fabkit.stacking.doubling import has_exact_tree
+    from fabkit.stacking.hinges import usable_hinges
+    from fabkit.stacking.solver import _tree_of
+    from fabkit.tree import tree_centre
+
+    st = edge_contact_stacking()
+    g = dual_graph(st.surface)
+    up = [replace(p, z=p.z + 1) for p in poses_of(st.stacked)]
+    hinges = exact_hinges(g, up, usable_hinges(g, up), 1)
+    assert len(hinges) >= st.n - 1
+    # the case: the stacked slots alone give a tree with a folded conflict
+    plain = clear_tree(st.n, hinges, tree_centre(st.n, hinges) if len(hinges) == st.n - 1
+                       else 0, slot_function(g, up, exact_face(up, 1)))
+    assert plain is not None and conflicts(g, up, plain.edges())
+    tree = clear_exact_tree(g, up, hinges, 1)
+    assert tree is not None and conflicts(g, up, tree.edges()) == []
+    assert has_exact_tree(g, up)
+    found = _tree_of(g, up, exact=True)
+    assert found is not None and found[1].edges() == tree.edges()

@@ -36,7 +36,7 @@ import networkx as nx
 
 from fabkit.kinematics import Pose, axis_face, folds_from_poses, hinge_side
 from fabkit.stacking.hinges import recentred
-from fabkit.tree import Tree, adjacency
+from fabkit.tree import Tree, adjacency, tree_centre
 
 Slot = tuple[int, int, int, int]
 
@@ -158,5 +158,20 @@ def clear_tree(n: int, hinges: Sequence[tuple[int, int]], start: int,
     return recentred(tree, lambda root: clear_bfs_tree(n, hinges, root, slot, folded))
 
 
-__all__ = ["Slot", "clear_bfs_tree", "clear_tree", "conflicts", "exact_face",
-           "folded_slot_function", "hinge_slot", "slot_function"]
+def clear_exact_tree(graph: nx.Graph, poses: Sequence[Pose],
+                     hinges: Sequence[tuple[int, int]], r: int) -> Tree | None:
+    """The clear tree of H_exact(r) ``hinges`` (fabkit.stacking.exactness.exact_hinges) of
+    the stacked state ``poses``: :func:`clear_tree` from the hinges' centre (from panel 0 when
+    they are more than a tree) with both kinds of slot, the stacked one for the axis face of r
+    (:func:`exact_face`) and the 3D state's :func:`folded_slot_function`. The one way the
+    solver and the doubled piles (fabkit.stacking.doubling) grow an exact tree, so they never
+    disagree about a state. Returns None when no such tree spans. Cost: O(n + hinges) per
+    root tried (clear_tree)."""
+    n = graph.number_of_nodes()
+    start = tree_centre(n, hinges) if len(hinges) == n - 1 else 0
+    return clear_tree(n, hinges, start, slot_function(graph, poses, exact_face(poses, r)),
+                      folded_slot_function(graph, poses))
+
+
+__all__ = ["Slot", "clear_bfs_tree", "clear_exact_tree", "clear_tree", "conflicts",
+           "exact_face", "folded_slot_function", "hinge_slot", "slot_function"]

@@ -49,12 +49,11 @@ import numpy as np
 
 from fabkit.graph import dual_graph
 from fabkit.kinematics import CORNERS, Pose
-from fabkit.stacking.clearance import clear_tree, conflicts, exact_face, slot_function
+from fabkit.stacking.clearance import clear_exact_tree, conflicts
 from fabkit.stacking.exactness import exact_hinges, hanging_side_folds
 from fabkit.stacking.hinges import usable_hinges
 from fabkit.stacking.ladder import ladder_poses, thin_graph
 from fabkit.surface.quad import QuadSurface
-from fabkit.tree import tree_centre
 
 Layout = tuple[int, tuple[int, ...], int]
 """(axis, footprint half per original pile, psi) of a doubling: ``axis`` 0 folds every block
@@ -234,14 +233,13 @@ def doubled_stackings(graph: nx.Graph, coarse: QuadSurface, k: int, seed: int = 
 
 def has_exact_tree(graph: nx.Graph, poses: Sequence[Pose]) -> bool:
     """Does the doubled state ``poses`` have an exact tree at r = 1 with room for every hinge
-    and no hanging side fold: the clear breadth-first tree of H_exact(1)
-    (fabkit.stacking.clearance.clear_tree, as the solver grows it)? Cost: O(n + |E|)."""
+    (stacked and folded slots) and no hanging side fold: the clear tree of H_exact(1)
+    (fabkit.stacking.clearance.clear_exact_tree, the solver's own)? Cost: O(n + |E|)."""
     n = graph.number_of_nodes()
     hinges = exact_hinges(graph, poses, usable_hinges(graph, poses), 1)
     if len(hinges) < n - 1:
         return False
-    tree = clear_tree(n, hinges, tree_centre(n, hinges) if len(hinges) == n - 1 else 0,
-                      slot_function(graph, poses, exact_face(poses, 1)))
+    tree = clear_exact_tree(graph, poses, hinges, 1)
     return tree is not None and not conflicts(graph, poses, tree.edges()) \
         and not hanging_side_folds(graph, poses, tree.edges())
 

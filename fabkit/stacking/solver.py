@@ -28,13 +28,7 @@ from fabkit.stacking.accordion import accordion_poses
 from fabkit.stacking.budget import NEVER, TimeLimit, as_limit
 from fabkit.stacking.build import stacking_from_poses
 from fabkit.stacking.chaintree import chain_tree
-from fabkit.stacking.clearance import (
-    clear_tree,
-    conflicts,
-    exact_face,
-    folded_slot_function,
-    slot_function,
-)
+from fabkit.stacking.clearance import clear_exact_tree, conflicts
 from fabkit.stacking.dominoes import domino_snakes
 from fabkit.stacking.doubling import coarse_model, doubled_stackings
 from fabkit.stacking.exactness import exact_hinges, hanging_side_folds
@@ -497,7 +491,7 @@ def _tree_of(g: nx.Graph, poses, exact: bool = False, witness: Tree | None = Non
     """T_s of a complete stacked state: breadth-first tree of its usable hinges, or None.
 
     With ``exact``, of H_exact(0) and H_exact(1) the one whose tree is shallowest, grown so
-    that every hinge has room (fabkit.stacking.clearance.clear_tree); when that search does
+    that every hinge has room (fabkit.stacking.clearance.clear_exact_tree); when that search does
     not span, the construction's own clear tree ``witness`` (if it lies in H_exact(r)).
     A tree whose hinges still share a slot, or with a 90-degree side fold hanging under its
     panels, for its actual axis face (a tree with no 90-degree 180-degree fold has the face
@@ -516,8 +510,7 @@ def _tree_of(g: nx.Graph, poses, exact: bool = False, witness: Tree | None = Non
         if r is None:
             tree = _thin_tree(g, poses, hinges, best_tree(n, hinges, start), score)
         else:
-            tree = clear_tree(n, hinges, start, slot_function(g, poses, exact_face(poses, r)),
-                              folded_slot_function(g, poses))
+            tree = clear_exact_tree(g, poses, hinges, r)
             if tree is None and witness is not None:
                 edges = {(min(e), max(e)) for e in hinges}
                 if all((min(e), max(e)) in edges for e in witness.edges()):
