@@ -304,7 +304,9 @@ def stack(surface: QuadSurface, piles: int | str = 2, seed: int = 0, grid: str |
     row); ``tree`` stacks a given unfolding (JSON file, branch and bound of Sec. 3.1) instead;
     ``workers`` processes run the solver's independent rounds (default: every core; the result
     does not depend on it, so the rerunnable command line leaves it out); ``piles="auto"``
-    with ``max_height`` takes the fewest piles that fit (:func:`pile_count`); ``plannable``
+    with ``max_height`` takes the fewest piles that fit (:func:`pile_count`), and a given
+    ``max_height`` is also the height the domino snake's grid walk may use (the solver's
+    ``max_levels``: room for its pair heights, fabkit.printers.SNAKE_SLACK); ``plannable``
     makes the unfolding plan a constraint of the search (solver, issue 12.3), ranked by the
     motion planner's forecast (:func:`plan_forecast_key`).
     Returns a :class:`StackResult` with the figures of merit, the Hamiltonian baseline (k > 1)
@@ -347,7 +349,7 @@ def stack(surface: QuadSurface, piles: int | str = 2, seed: int = 0, grid: str |
                                  time_limit=limit, progress=progress,
                                  alternatives=alternatives, keep=STACKINGS_TRIED,
                                  workers=workers, exact=exact, plannable=plannable,
-                                 plan_score=plan_forecast_key)
+                                 plan_score=plan_forecast_key, max_levels=max_height)
     seconds = time.perf_counter() - t0
     with progress.step("figures of merit"):
         metrics = compute_metrics(st)
@@ -684,6 +686,7 @@ def build_for_bed(surface: QuadSurface, bed: Bed, template: str = DEFAULT_TEMPLA
     """
     from fabkit.printers import (
         choose_fit,
+        choose_snake_fit,
         choose_split,
         cut_edges,
         edge_overrides,
@@ -706,9 +709,19 @@ def build_for_bed(surface: QuadSurface, bed: Bed, template: str = DEFAULT_TEMPLA
                              exclude=set(tried) | unsolved, extra_levels=extra,
                              clips=clips, dihedrals=dihedrals, room=room)
         except InputError as exc:
+            fit = None
+            if room > 1:  # a domino snake: one plate with height room for its walk
+                try:
+                    fit = choose_snake_fit(n, template, base, bed, piles=piles, edge=panel,
+                                           exclude=set(tried) | unsolved, extra_levels=extra,
+                                           clips=clips, dihedrals=dihedrals)
+                except InputError:
+                    fit = None
             # no single plate holds it: plates of whole piles (issue 11.1), joined by clips
-            fit = choose_split(n, template, base, bed, piles=piles, edge=panel,
-                               exclude=set(tried) | unsolved, extra_levels=extra, room=room)
+            if fit is None:
+                fit = choose_split(n, template, base, bed, piles=piles, edge=panel,
+                                   exclude=set(tried) | unsolved, extra_levels=extra,
+                                   room=room)
             if fit is None and not tried:
                 raise
             if fit is None:
@@ -719,7 +732,7 @@ def build_for_bed(surface: QuadSurface, bed: Bed, template: str = DEFAULT_TEMPLA
             result = stack(surface, fit.piles, seed=seed,
                            grid=grid or f"{fit.grid[0]}x{fit.grid[1]}",
                            time_limit=time_limit, progress=progress, workers=workers,
-                           exact=exact, plannable=plannable)
+                           exact=exact, plannable=plannable, max_height=fit.max_levels)
         except FabkitError as exc:
             if piles is not None:
                 raise

@@ -14,7 +14,7 @@ from __future__ import annotations
 import math
 import re
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import TYPE_CHECKING
 
 from fabkit.errors import FabkitError, InputError
@@ -193,6 +193,24 @@ def snake_room(surface, exact: bool = True) -> float:
     from fabkit.stacking.sidestep import odd_facets
 
     return 1.0 if odd_facets(dual_graph(surface)) else SNAKE_ROOM
+
+
+SNAKE_SLACK = 5
+"""Levels above ceil(n / k) a many-pile domino snake of a compact grid may build
+(:func:`choose_snake_fit`): with piles at most ceil(n / k) + 1 high the pair heights of its
+grid walk have about one level of play, so each junction's direction is all but forced and the
+walk needs 1.5 cells per pile or more; with this much headroom (pair heights 4 levels either
+side of the mean, dominoes._walk) it walks on a compact grid -- the 822-panel ball split 2 x 2
+(3288 panels) on a 9 x 9 grid, piles of at most 55 levels: 16 of 100 walk starts reach all 67
+piles, 0 of 100 at 61 piles (one level of play; docs/printer-benchmarks.md, session 9)."""
+
+SNAKE_TALL_ROOM = 1.2
+"""Cells per pile of the grid a snake with :data:`SNAKE_SLACK` headroom gets."""
+
+SNAKE_MAX_PILES = 96
+"""Largest pile count :func:`choose_snake_fit` tries: the headroom costs piles (the ball split
+2 x 2 on a 256 mm bed: 67 instead of 61), and the snake needs no pile placement search (the
+reason for :data:`MAX_AUTO_PILES`), only a grid walk of O(k) steps."""
 
 
 def grids_for(piles: int, room: float = 1.0) -> list[tuple[int, int]]:
@@ -459,6 +477,7 @@ class FitChoice:
     clips_beside: bool | None = None
     block: tuple[int, int] | None = None  # a split build: at most w x d piles per plate
     plates: int = 1  # plates of piles (:func:`choose_split`)
+    max_levels: int | None = None  # the snake's height cap (:func:`choose_snake_fit`)
 
 
 def cut_edges(surface) -> tuple[int, tuple[int, ...]]:
@@ -606,6 +625,37 @@ def choose_fit(n: int, tpl_name: str, overrides: list[str], bed: Bed,
                              f"{max(counts)} piles)" + note(ok), ok)
     raise InputError(_cannot_fit(n, tpl_name, overrides, bed, counts,
                                  edge if fixed else s_min, fixed, extra_levels, room))
+
+
+def choose_snake_fit(n: int, tpl_name: str, overrides: list[str], bed: Bed,
+                     piles: int | None = None, edge: float | None = None,
+                     max_piles: int = SNAKE_MAX_PILES, exclude: set[int] | None = None,
+                     extra_levels: int = 0, clips: int = 0,
+                     dihedrals: tuple[int, ...] = ALL_DIHEDRALS) -> FitChoice:
+    """One plate for a domino snake of many piles on a compact grid, with height room: what
+    :func:`choose_fit` picks when its piles may reach ceil(n / k) + :data:`SNAKE_SLACK`
+    levels (the stack is predicted that tall, and the solver's walk is capped there:
+    ``max_levels`` of the FitChoice) on grids of :data:`SNAKE_TALL_ROOM` cells per pile, over
+    odd pile counts above dominoes.WALK_PILES only (with an even count the last pair's
+    heights are forced by the sum n, and its walk rarely ends: 0 of 100 starts at 62, 66 and
+    68 piles of the ball below, 4-16 at 64-67). For a model whose exact stacking is the
+    domino snake, after :func:`choose_fit` with :func:`snake_room` found no single plate.
+    Raises InputError as :func:`choose_fit` does (no such count fits). Cost: that of
+    :func:`choose_fit`."""
+    from fabkit.stacking.dominoes import WALK_PILES
+
+    skip = set(exclude or set()) | {k for k in range(1, max_piles + 1)
+                                    if k <= WALK_PILES or k % 2 == 0}
+    if piles is not None and piles in skip:
+        raise InputError(f"{bed.text()}: a domino snake of --piles {piles} gets no height "
+                         "room (only odd pile counts above 6 do); give an odd --piles above 6")
+    fit = choose_fit(n, tpl_name, overrides, bed, piles=piles, edge=edge, max_piles=max_piles,
+                     exclude=skip, extra_levels=extra_levels + SNAKE_SLACK - 1, clips=clips,
+                     dihedrals=dihedrals, room=SNAKE_TALL_ROOM)
+    return replace(fit, max_levels=fit.levels,
+                   reason=f"{fit.reason}; its piles may reach {fit.levels} levels "
+                   f"({SNAKE_SLACK} above ceil(n / k)): room for the domino snake's walk on a "
+                   "compact grid")
 
 
 def _cannot_fit(n: int, tpl_name: str, overrides: list[str], bed: Bed, counts: list[int],

@@ -144,16 +144,16 @@ def _snake_stacking(s, poses, tree):
         stacked=np.stack([p.corners() for p in poses]), metrics={})
 
 
-def _assert_exact_piles(s, g, poses, tree, k, grid):
+def _assert_exact_piles(s, g, poses, tree, k, grid, high=None):
     """The snake is a valid, exact stacking whose k piles stand on level 0 without holes, at
-    most ceil(n/k) + 1 high, inside the grid."""
+    most ``high`` (default ceil(n/k) + 1) high, inside the grid."""
     st = _snake_stacking(s, poses, tree)
     assert verify(st) == []
     ex = exactness(st, g)
     assert ex.exact and not ex.hanging
     cells = Counter((p.x, p.y) for p in poses)
     assert len(cells) == k
-    assert max(cells.values()) <= -(-s.n_faces // k) + 1
+    assert max(cells.values()) <= (high or -(-s.n_faces // k) + 1)
     for c, h in cells.items():
         assert sorted(p.z for p in poses if (p.x, p.y) == c) == list(range(h))
     assert max(p.x for p in poses) < grid[0] and max(p.y for p in poses) < grid[1]
@@ -201,3 +201,25 @@ def test_grid_walk_keeps_to_its_budget_and_the_grid():
                     tails = [0] if last == 0 else range(1, last + 1)
                     want = any(left == x + t for x in sums for t in tails)
                     assert D._sums_reach(left, rest, lo, hi, last) == want, (left, rest, lo, hi)
+
+
+def test_height_room_lets_the_walk_fill_a_compact_grid():
+    """With piles of at most ceil(n/k) + 1 levels the pair heights have one level of play and
+    the grid walk of l-14 split 2 x 2 (56 panels) in 7 piles finds no snake on a 3 x 3 grid;
+    given max_levels = ceil(n/k) + 5 (a printer's height, printers.SNAKE_SLACK) it does: every
+    pile on its own cell, within the cap, valid and exact. A cap no higher than the default
+    changes nothing (still none)."""
+    from fabkit.surface.subdivide import subdivide
+
+    s = subdivide(model("l-14"), 2)
+    g = dual_graph(s)
+    k, grid, n = 7, (3, 3), s.n_faces
+    assert domino_snakes(g, k, grid, seed=0) == []
+    assert domino_snakes(g, k, grid, seed=0, max_levels=-(-n // k) + 1) == []
+    cap = -(-n // k) + 5
+    snakes = domino_snakes(g, k, grid, seed=0, max_levels=cap)
+    assert snakes
+    for poses, tree, _ in snakes:
+        _assert_exact_piles(s, g, poses, tree, k, grid, high=cap)
+    heights = Counter((p.x, p.y) for p in snakes[0][0])
+    assert max(heights.values()) > -(-n // k) + 1  # it did use the room

@@ -16,8 +16,11 @@ from fabkit.printers import (
     MARGIN_MM,
     PRINTERS,
     SNAKE_ROOM,
+    SNAKE_SLACK,
+    SNAKE_TALL_ROOM,
     Bed,
     choose_fit,
+    choose_snake_fit,
     cut_edges,
     fits,
     grids_for,
@@ -90,6 +93,28 @@ def test_a_many_pile_domino_snake_gets_a_roomier_grid():
                    dihedrals=dihedrals, room=SNAKE_ROOM)
     assert choose_fit(1964, "fdm-pla", [], resolve_bed(None, "prusa-mk4"), clips=clips,
                       dihedrals=dihedrals).grid == (8, 6)  # compact: the walk never found one
+
+
+def test_a_snake_without_a_plate_gets_height_room_on_a_compact_grid():
+    """The 822-panel ball split 2 x 2 (3288 panels, no odd facet: the domino snake) on a 256 mm
+    bed: no one-plate fit with 1.5 cells per pile (choose_fit), but with SNAKE_SLACK levels of
+    headroom an odd pile count on a compact 9 x 9 grid at the smallest panel (17 mm) fits, the
+    walk capped at the bed's 55 levels. An even --piles gets no room; without 67 no count
+    fits 9 x 9; a bed too low for any count up to SNAKE_MAX_PILES is refused."""
+    bed = parse_bed("256x256x256")
+    with pytest.raises(InputError, match="domino snake, needs the room above 6 piles"):
+        choose_fit(3288, "fdm-pla", [], bed, room=SNAKE_ROOM)
+    fit = choose_snake_fit(3288, "fdm-pla", [], bed)
+    assert (fit.piles, fit.grid, fit.edge, fit.max_levels) == (67, (9, 9), 17.0, 55)
+    assert fit.levels == -(-3288 // 67) + SNAKE_SLACK and fits(fit.size, bed)
+    assert fit.grid[0] * fit.grid[1] >= SNAKE_TALL_ROOM * fit.piles
+    assert "may reach 55 levels" in fit.reason
+    with pytest.raises(InputError, match="1.2 grid cells per pile"):  # 69 need 83 cells
+        choose_snake_fit(3288, "fdm-pla", [], bed, exclude={67})
+    with pytest.raises(InputError, match="odd --piles above 6"):
+        choose_snake_fit(3288, "fdm-pla", [], bed, piles=68)
+    with pytest.raises(InputError, match="does not fit"):
+        choose_snake_fit(3288, "fdm-pla", [], parse_bed("180x180x180"))
 
 
 def test_choose_fit_fewest_piles_then_smaller_panels_then_refuses():

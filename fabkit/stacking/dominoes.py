@@ -483,7 +483,8 @@ def is_alternating_cycle(graph: nx.Graph, cycle: Sequence[int]) -> bool:
 
 
 def snake_poses(graph: nx.Graph, cycle: Sequence[int], k: int, grid: tuple[int, int],
-                seed: int = 0, want: int = 2) -> list[tuple[list[Pose], Tree, int]]:
+                seed: int = 0, want: int = 2,
+                max_levels: int | None = None) -> list[tuple[list[Pose], Tree, int]]:
     """Up to ``want`` (poses, the path's tree, gap parity r) of ``cycle`` (an alternating
     Hamiltonian cycle, :func:`alternating_cycles`) folded into k piles on the W x D ``grid``
     (module doc): every cut (offset, either way round), pair heights and symmetry of pile 1
@@ -492,7 +493,10 @@ def snake_poses(graph: nx.Graph, cycle: Sequence[int], k: int, grid: tuple[int, 
     (the side fold and the piles' hinges over gap 0 on different cell sides). Offsets are
     tried from a ``seed``-chosen one on. Up to WALK_PILES piles the height lists of
     :func:`_heights` are tried at every cut; above it, or where those find nothing, the grid
-    walk (:func:`_walk`) from each cut within WALK_NODES pair choices. Cost: O(n) to fold the
+    walk (:func:`_walk`) from each cut within WALK_NODES pair choices; ``max_levels`` (the
+    levels the printer's bed holds, fabkit.printers.SNAKE_SLACK) lets the walk's piles reach
+    that many levels instead of ceil(n / k) + 1: the pair heights then have room around the
+    mean n / k, which is what lets a forced walk fill a compact grid. Cost: O(n) to fold the
     cycle, O(k) per candidate, O(W D) per walk step.
     """
     from fabkit.kinematics import child_pose
@@ -541,6 +545,7 @@ def snake_poses(graph: nx.Graph, cycle: Sequence[int], k: int, grid: tuple[int, 
         if out:
             return out
     budget = [WALK_NODES]
+    h_walk = max(h_max, max_levels or 0)
     for step in range(n):
         off = (first + step) % n
         r = 1 if off % 2 == 0 else 0
@@ -548,7 +553,7 @@ def snake_poses(graph: nx.Graph, cycle: Sequence[int], k: int, grid: tuple[int, 
             for s1 in syms:
                 if budget[0] <= 0:
                     return out
-                got = _walk(tables, seq2, ps, off, s1, r, (w_grid, d_grid), k, h_max, budget,
+                got = _walk(tables, seq2, ps, off, s1, r, (w_grid, d_grid), k, h_walk, budget,
                             child_pose)
                 if got is not None:
                     if keep(_place(seq2, ps, off, *got)):
@@ -671,7 +676,8 @@ def _walk(tables, seq2, ps, off, s1, r, grid, k, h_max, budget, child_pose):
     the W x D ``grid``: (heights, cells, symmetries) or None.
 
     Depth-first over the pairs of piles (2j, 2j + 1): each pair's height h (parity 1 - r,
-    between h_max - 2 WALK_SLACK and h_max, the rest still able to sum to n) puts the
+    between h_max - 2 WALK_SLACK -- or floor(n / k) - WALK_SLACK when that is lower, an
+    ``h_max`` well above the mean -- and h_max, the rest still able to sum to n) puts the
     pair's two side folds at cycle positions a + h - 1 (top) and a + 2 h - 1 (level 0), and
     the pose there forces their direction (Eq. 1-2, :func:`_junction`); a choice is kept only
     when both cells are free and inside the grid and the free cells reachable from the last
@@ -686,7 +692,7 @@ def _walk(tables, seq2, ps, off, s1, r, grid, k, h_max, budget, child_pose):
     pairs = k // 2
     last = h_max if k % 2 else 0
     parity = 0 if r == 1 else 1
-    lo = max(2, h_max - 2 * WALK_SLACK)
+    lo = max(2, min(h_max - 2 * WALK_SLACK, n // k - WALK_SLACK))
     lo += (lo - parity) % 2
     hi = h_max - (h_max - parity) % 2
     if lo > hi or not _sums_reach(n, pairs, lo, hi, last):
@@ -776,14 +782,16 @@ def _walk(tables, seq2, ps, off, s1, r, grid, k, h_max, budget, child_pose):
 
 
 def domino_snakes(graph: nx.Graph, k: int, grid: tuple[int, int],
-                  seed: int = 0) -> list[tuple[list[Pose], Tree, int]]:
+                  seed: int = 0,
+                  max_levels: int | None = None) -> list[tuple[list[Pose], Tree, int]]:
     """The exact stackings of the domino accordion for the solver's exact variant list:
     :func:`snake_poses` of the first single cycle :func:`alternating_cycles` gives with seeds
     ``seed``, ``seed`` + 1, ... (at most CYCLE_SEEDS, and none after a seed that leaves more
     than CYCLE_SEED_CUT cycles), or [] at once when a facet is odd or n is odd (no dominoes:
     fabkit.stacking.sidestep.odd_facets). When no seed tried gives one cycle (narrow parts:
     merlons, a model split by fabkit.surface.subdivide), the fewest are joined by exact
-    window re-solves (fabkit.stacking.windows.join_cycles).
+    window re-solves (fabkit.stacking.windows.join_cycles). ``max_levels``: the grid walk's
+    height cap (:func:`snake_poses`).
     Cost: up to CYCLE_SEEDS cycle searches of O(passes * squares), then the bounded join."""
     from fabkit.stacking.sidestep import odd_facets
 
@@ -796,7 +804,7 @@ def domino_snakes(graph: nx.Graph, k: int, grid: tuple[int, int],
         if tf is None:
             return []
         if tf.count() == 1:
-            return snake_poses(graph, tf.tour(), k, grid, seed=seed)
+            return snake_poses(graph, tf.tour(), k, grid, seed=seed, max_levels=max_levels)
         if fewest is None or tf.count() < fewest.count():
             fewest = tf
         if tf.count() > CYCLE_SEED_CUT:
@@ -805,7 +813,8 @@ def domino_snakes(graph: nx.Graph, k: int, grid: tuple[int, int],
     joined = join_cycles(tables.adj, tables.flat, fewest.mate, fewest.other, seed)
     if joined is None:
         return []
-    return snake_poses(graph, TwoFactor(*joined).tour(), k, grid, seed=seed)
+    return snake_poses(graph, TwoFactor(*joined).tour(), k, grid, seed=seed,
+                       max_levels=max_levels)
 
 
 __all__ = ["TwoFactor", "alternating_cycles", "domino_snakes", "is_alternating_cycle",

@@ -123,7 +123,8 @@ and 5 (5 up to 1200 panels, 2 at 2500)."""
 
 def _candidates(g: nx.Graph, centers, piles: int, grid: tuple[int, int], seed: int,
                 limit: TimeLimit = NEVER, path_attempts: int = PATH_ATTEMPTS[0],
-                exact: bool = False, coarse: QuadSurface | None = None):
+                exact: bool = False, coarse: QuadSurface | None = None,
+                max_levels: int | None = None):
     """The pipeline's variants; each yields (method, poses|None, paths, cells, witness).
 
     With ``exact``, the exact ladder (fabkit.stacking.ladder) comes first: LADDER_STARTS runs
@@ -152,7 +153,7 @@ def _candidates(g: nx.Graph, centers, piles: int, grid: tuple[int, int], seed: i
             return
         # the domino accordion first: models whose facets are all even (table-1964); the
         # ladder only where it gave nothing (it never joined such a model)
-        snakes = domino_snakes(g, piles, grid, seed)
+        snakes = domino_snakes(g, piles, grid, seed, max_levels)
         for poses, witness, _ in snakes:
             yield "domino", poses, None, None, witness
         if snakes:
@@ -258,6 +259,7 @@ def solve_tree_stacking(
     hint: bool = True,
     plannable: bool = False,
     plan_score: PlanScore = turning_score,
+    max_levels: int | None = None,
 ) -> Stacking:
     """A k-pile tree stacking T_s, Q_s of ``surface`` (Sec. 4); k = 1 is Hamiltonian stacking.
 
@@ -294,6 +296,8 @@ def solve_tree_stacking(
     that score of the chain tree and the chain tree that avoids turning side folds wherever
     another hinge closes the cycle (fabkit.stacking.chaintree ``cost``). Without it, the
     stackings are as before.
+    ``max_levels`` (a printer's height in levels) lets the domino snake's grid walk build piles
+    up to that tall (fabkit.stacking.dominoes.snake_poses); None: ceil(n / k) + 1.
     """
     g = dual_graph(surface) if graph is None else graph
     n = surface.n_faces
@@ -321,7 +325,7 @@ def solve_tree_stacking(
     centers = surface.centers()
     best = None
     ranked: list[tuple] = []  # (quality, order, poses, tree) of every connected attempt
-    shared = (surface, g, centers, piles, exact, plan_score if plannable else None)
+    shared = (surface, g, centers, piles, exact, plan_score if plannable else None, max_levels)
     with progress.step("tree stacking", total=rounds * len(grids)) as advance:
         for gr in grids:
             # the rounds are independent (own seed, fixed budgets): run them on every core
@@ -454,7 +458,7 @@ def _round(shared, task) -> tuple[list[tuple[Attempt, tuple | None]], bool]:
 
     Returns ([(attempt, (quality, poses, tree) or None)] in the variants' order, whether
     the time limit cut it short)."""
-    surface, g, centers, piles, exact, plan_score = shared
+    surface, g, centers, piles, exact, plan_score, max_levels = shared
     score = None if plan_score is None else partial(plan_score, surface)
     grid, s, attempts, limit = task
     n = surface.n_faces
@@ -464,7 +468,7 @@ def _round(shared, task) -> tuple[list[tuple[Attempt, tuple | None]], bool]:
     coarse = coarse_model(surface) if exact else None
     for method, poses, paths, cells, witness in _candidates(
             g, centers, piles, grid, s, limit=limit, path_attempts=attempts, exact=exact,
-            coarse=coarse):
+            coarse=coarse, max_levels=max_levels):
         if poses is None and paths is None:
             found = None  # an exact ladder run that left panels
         elif poses is None:
