@@ -54,7 +54,9 @@ if TYPE_CHECKING:
 
 DEFAULT_MODEL = "mountain-34"
 DEFAULT_TEMPLATE = "fdm-pla"
-DEFAULT_TIME_LIMIT = 60.0
+DEFAULT_TIME_LIMIT: float | None = None
+"""No wall-clock limit by default: every search stops on its own work budget, so the answer
+is the same on any machine (issue 12.5); ``--time-limit S`` cuts a run short and says so."""
 STACKINGS_TRIED = 4
 """How many of the solver's best stackings :func:`build` tries for a clean folded state."""
 
@@ -100,7 +102,8 @@ def _input_arg(source: str | Path) -> str:
 
 # --- stack -----------------------------------------------------------------------------------
 def check_stack_options(piles: int | str, seed: int = 0, grid: str | None = None,
-                        time_limit: float = DEFAULT_TIME_LIMIT, pitch: float | None = None,
+                        time_limit: float | None = DEFAULT_TIME_LIMIT,
+                        pitch: float | None = None,
                         resolution: int | None = None, workers: int | None = None,
                         max_height: int | None = None,
                         subdivide: int = 1) -> tuple[int, int] | None:
@@ -127,15 +130,16 @@ def check_stack_options(piles: int | str, seed: int = 0, grid: str | None = None
     return w, d
 
 
-def _check_numbers(piles: int, seed: int, time_limit: float, pitch: float | None,
+def _check_numbers(piles: int, seed: int, time_limit: float | None, pitch: float | None,
                    resolution: int | None, workers: int | None) -> None:
     """InputError for the first number option out of its range."""
     if piles < 1:
         raise InputError(f"--piles {piles}: must be at least 1")
     if workers is not None and workers < 1:
         raise InputError(f"--workers {workers}: must be at least 1")
-    if not (time_limit > 0 and math.isfinite(time_limit)):  # inf: no limit at all
-        raise InputError(f"--time-limit {time_limit}: must be a positive number of seconds")
+    if time_limit is not None and not (time_limit > 0 and math.isfinite(time_limit)):
+        raise InputError(f"--time-limit {time_limit}: must be a positive number of seconds "
+                         "(leave it out for no limit)")
     if pitch is not None and not pitch > 0:
         raise InputError(f"--pitch {pitch}: must be a positive length in mm")
     if resolution is not None and resolution < 1:
@@ -195,7 +199,7 @@ class StackResult:
     piles: int
     seed: int = 0
     grid: str | None = None
-    time_limit: float = DEFAULT_TIME_LIMIT
+    time_limit: float | None = DEFAULT_TIME_LIMIT  # None: no limit (work budgets only)
     tree: str | None = None
     max_height: int | None = None
     time_limit_hit: bool = False  # the time limit cut the solver or baseline short
@@ -212,7 +216,9 @@ class StackResult:
         """The input and stack options of a command line that reruns this stacking."""
         origin = getattr(self.surface, "origin", None) or {}
         argv = [str(origin.get("source") or self.surface.name), "--piles", str(self.piles),
-                "--seed", str(self.seed), "--time-limit", f"{self.time_limit:g}"]
+                "--seed", str(self.seed)]
+        if self.time_limit is not None:
+            argv += ["--time-limit", f"{self.time_limit:g}"]
         if self.grid:
             argv += ["--grid", self.grid]
         if origin.get("pitch") is not None:
@@ -294,7 +300,7 @@ def plan_forecast_key(surface: QuadSurface, graph, poses, tree) -> tuple:
 
 
 def stack(surface: QuadSurface, piles: int | str = 2, seed: int = 0, grid: str | None = None,
-          time_limit: float = DEFAULT_TIME_LIMIT, progress: Progress = SILENT,
+          time_limit: float | None = DEFAULT_TIME_LIMIT, progress: Progress = SILENT,
           tree: str | Path | None = None, workers: int | None = None,
           exact: bool = True, max_height: int | None = None,
           plannable: bool = False) -> StackResult:
@@ -312,11 +318,12 @@ def stack(surface: QuadSurface, piles: int | str = 2, seed: int = 0, grid: str |
     Returns a :class:`StackResult` with the figures of merit, the Hamiltonian baseline (k > 1)
     and the next-best stackings. Raises InputError for impossible options, SolverFailed when
     no variant joins the piles. Cost: the solver's (seconds for thousands of panels) plus a
-    Hamiltonian path search for the baseline. Deterministic for a seed unless ``time_limit``
-    cuts the search short.
+    Hamiltonian path search for the baseline. Deterministic for a seed (work budgets only) unless
+    ``time_limit`` (seconds; default None, no limit) cuts the search short, which the result's
+    ``time_limit_hit`` then says.
     """
     from fabkit.graph import dual_graph
-    from fabkit.stacking.budget import TimeLimit
+    from fabkit.stacking.budget import as_limit
     from fabkit.stacking.exactness import exactness
     from fabkit.stacking.hamiltonian import hamiltonian_stacking
     from fabkit.stacking.metrics import compute_metrics
@@ -335,7 +342,7 @@ def stack(surface: QuadSurface, piles: int | str = 2, seed: int = 0, grid: str |
     alternatives: list = []
     t0 = time.perf_counter()
     # the solver counts work; the time limit only cuts it short, and the record says so
-    limit = TimeLimit(time_limit)
+    limit = as_limit(time_limit)
     if tree:
         from fabkit.exchange.tree_json import load_tree
         from fabkit.stacking.tree_bb import stack_given_tree
@@ -357,7 +364,7 @@ def stack(surface: QuadSurface, piles: int | str = 2, seed: int = 0, grid: str |
     baseline = None
     hit = limit.hit
     if piles > 1 or tree:
-        base_limit = TimeLimit(time_limit)
+        base_limit = as_limit(time_limit)
         try:
             with progress.step("baseline"):
                 baseline = compute_metrics(hamiltonian_stacking(surface, g, seed=seed,
@@ -384,8 +391,8 @@ def summary_lines(name: str, m: dict, baseline: dict | None, seconds: float,
     ]
     if limit_hit is not None:
         lines.append(f"time limit of {limit_hit:g} s hit: the solver was cut short, so this "
-                     "stacking may differ from an uncut run (give a longer --time-limit for "
-                     "the full, machine-independent answer)")
+                     "stacking may differ from an uncut run (leave out --time-limit, or give a "
+                     "longer one, for the full, machine-independent answer)")
     if baseline:
         b = baseline
         lines.append(
@@ -670,7 +677,7 @@ MAX_UNSOLVED = 3
 def build_for_bed(surface: QuadSurface, bed: Bed, template: str = DEFAULT_TEMPLATE,
                   overrides: list[str] | None = None, piles: int | None = None,
                   panel: float | None = None, grid: str | None = None, seed: int = 0,
-                  time_limit: float = DEFAULT_TIME_LIMIT, progress: Progress = SILENT,
+                  time_limit: float | None = DEFAULT_TIME_LIMIT, progress: Progress = SILENT,
                   workers: int | None = None, max_tries: int = 8,
                   exact: bool = True, plannable: bool = False) -> Build:
     """Stack and build ``surface`` so that the printed stack fits ``bed``.
@@ -759,7 +766,7 @@ def build_for_bed(surface: QuadSurface, bed: Bed, template: str = DEFAULT_TEMPLA
 def build_model(surface: QuadSurface, piles: int | str | None = None,
                 template: str = DEFAULT_TEMPLATE, overrides: list[str] | None = None,
                 bed: Bed | None = None, panel: float | None = None, grid: str | None = None,
-                seed: int = 0, time_limit: float = DEFAULT_TIME_LIMIT,
+                seed: int = 0, time_limit: float | None = DEFAULT_TIME_LIMIT,
                 progress: Progress = SILENT, workers: int | None = None, exact: bool = True,
                 max_height: int | None = None, plannable: bool = False) -> Build:
     """Stack and build ``surface``: what ``fabkit build`` runs. With ``bed`` the printer fit

@@ -91,3 +91,29 @@ def test_cli_reports_the_cut_in_run_json_and_on_the_terminal(tmp_path, monkeypat
     text = capsys.readouterr().out
     assert json.loads((out2 / "run.json").read_text())["time_limit_hit"] is False
     assert "time limit" not in text
+
+
+def test_default_run_has_no_wall_clock_limit(tmp_path, monkeypatch, capsys):
+    """Without --time-limit a run is cut by nothing but its work budgets: on a clock that
+    passes 0.5 s per reading (a machine so slow or loaded that the old default limit of 60 s
+    cuts the same run short, the last case) `fabkit stack` writes the same stacking.json
+    bytes as on the real clock, reports no cut, and its record has no limit to rerun with."""
+    # one worker: every reading of the clock is this process's
+    args = ["stack", "table-154", "--piles", "4", "--inexact", "--workers", "1", "--no-report",
+            "--out"]
+    assert main([*args, str(tmp_path / "real")]) == 0
+    capsys.readouterr()
+    monkeypatch.setattr(time, "perf_counter", SlowClock(0.5))
+    assert main([*args, str(tmp_path / "slow")]) == 0
+    text = capsys.readouterr().out
+    real, slow = ((tmp_path / d / "stacking.json").read_bytes() for d in ("real", "slow"))
+    assert slow == real
+    run = json.loads((tmp_path / "slow" / "run.json").read_text())
+    assert run["time_limit_hit"] is False and run["options"]["time_limit"] is None
+    assert "--time-limit" not in run["argv"]
+    assert "time limit" not in text
+    # the same slow clock under a fixed 60 s limit: cut, and the run says so
+    assert main([*args, str(tmp_path / "cut"), "--time-limit", "60"]) == 0
+    text = capsys.readouterr().out
+    assert json.loads((tmp_path / "cut" / "run.json").read_text())["time_limit_hit"] is True
+    assert "time limit of 60 s hit" in text

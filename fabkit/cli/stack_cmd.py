@@ -36,9 +36,10 @@ def add_stack_options(p: argparse.ArgumentParser, default_piles: int = 2) -> Non
                    "position error and chain length (issue 12.3; docs/benchmarks.md has what "
                    "it costs)")
     p.add_argument("--time-limit", type=float, default=DEFAULT_TIME_LIMIT, metavar="S",
-                   help=f"cut the solver short after S seconds (default {DEFAULT_TIME_LIMIT:g}); "
-                   "the result then says so, since budgets otherwise count work and give the "
-                   "same answer on any machine")
+                   help="cut the solver short after S seconds of wall time (default: no "
+                   "limit; every search stops on a budget of counted work, so the answer is "
+                   "the same on any machine); a cut run says so on the terminal and in "
+                   "run.json, and may differ from an uncut one")
     p.add_argument("--workers", type=int_option, default=None, metavar="N",
                    help="processes for the solver's independent rounds (default: every core; "
                    "the result is the same for any N)")

@@ -349,7 +349,7 @@ def stack_given_tree(
     surface: QuadSurface,
     tree: Tree,
     graph: nx.Graph | None = None,
-    time_limit: TimeLimit | float | None = 60.0,
+    time_limit: TimeLimit | float | None = None,
     progress: Progress = SILENT,
     stats: dict | None = None,
     node_limit: int | None = NODE_BUDGET,
@@ -370,7 +370,7 @@ def stack_given_tree(
     complete stacked state, -1 if none), ``eq9_bound``,
     ``lower_bound``, ``eq9_held``, ``piles``, ``levels``, ``timed_out``, ``optimal`` (proven)
     and ``seconds``. ``metrics`` of the result is left empty (spec figures only, computed by
-    the caller). Cost: exponential worst case, bounded by ``time_limit``.
+    the caller). Cost: exponential worst case, bounded by ``node_limit`` (and ``time_limit``).
     """
     t0 = time.perf_counter()
     g = dual_graph(surface) if graph is None else graph
