@@ -17,7 +17,9 @@ from fabkit.stacking.solver import solve_tree_stacking
 from fabkit.surface.quad import QuadSurface
 from fabkit.surface.readers import load_surface
 
-pytestmark = pytest.mark.skipif(not SCRIPT.is_file(), reason="bench/ is in the checkout only")
+# the quick benchmark runs every case once: about 20 s on 2 cores
+pytestmark = [pytest.mark.skipif(not SCRIPT.is_file(), reason="bench/ is in the checkout only"),
+              pytest.mark.slow]
 
 PNGS = ("bench-vr.png", "bench-cr.png", "bench-chain.png", "bench-position-error.png",
         "bench-seconds.png")

@@ -86,6 +86,7 @@ def test_exports_are_deterministic(tmp_path):
         assert (a / f).read_bytes() == (b / f).read_bytes(), f
 
 
+@pytest.mark.slow  # a full build with STEP, checks and report, then check: about 30 s on 2 cores
 def test_cli_build_then_check(tmp_path, capsys):
     out = tmp_path / "run"
     # the README build: exact (l-14 has no exact pile) and with an unfolding plan (l-14 in 2

@@ -3,6 +3,8 @@ stacking does not depend on the number of workers."""
 
 from __future__ import annotations
 
+import pytest
+
 from fabkit.exchange.stacking_json import dumps_stacking
 from fabkit.parallel import default_workers, ordered_map
 from fabkit.stacking.solver import solve_tree_stacking
@@ -23,6 +25,7 @@ def test_ordered_map_keeps_the_items_order_for_any_worker_count():
     assert default_workers() >= 1
 
 
+@pytest.mark.slow  # each case solved with 1 and 2 workers: about 20 s
 def test_one_and_two_workers_give_identical_stacking_bytes():
     """table-154 in 4 piles (12 rounds) and mountain-34 in 3: byte-identical stacking.json
     with 1 and 2 workers; another seed (the negative control) gives other bytes."""

@@ -127,6 +127,7 @@ def test_random_polycubes_stack_and_verify(text, k, seed):
     event(_stack_and_verify(text, ".txt", k, seed))
 
 
+@pytest.mark.slow  # hypothesis examples, each a solve: about 12 s
 @SOLVE
 @given(terrain_obj(), hs.integers(1, 4), hs.integers(0, 3))
 def test_random_terrains_stack_and_verify(text, k, seed):

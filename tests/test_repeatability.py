@@ -63,6 +63,7 @@ def _assert_same_folders(a: Path, b: Path, required: set[str]) -> None:
     assert (a / "stacking.json").read_bytes() == (b / "stacking.json").read_bytes()
 
 
+@pytest.mark.slow  # two stack processes: about 10 s
 def test_stack_is_byte_identical_across_processes(tmp_path):
     a, b = _run_twice(["stack", "table-154", "--piles", "4", "--seed", "3", "--inexact"], tmp_path)
     _assert_same_folders(a, b, {"stacking.json", "run.json", "report.html", "model.png"})
@@ -74,6 +75,7 @@ def test_stack_is_byte_identical_across_processes(tmp_path):
     assert main(["verify", str(a / "stacking.json"), "--quiet"]) == 0
 
 
+@pytest.mark.slow  # several stacks of table-154 in one process: about 20 s
 def test_stack_repeats_in_one_process(tmp_path, capsys):
     """Twice in the same process (caches, module state) and once more with another seed."""
     from fabkit.cli import main

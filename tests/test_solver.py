@@ -38,6 +38,7 @@ def test_every_small_model_stacks_into_one_verified_tree(name, k):
         assert m["position_error"] < base["position_error"]
 
 
+@pytest.mark.slow  # three solves of table-1964: about 18 s
 def test_same_seed_same_bytes_other_seed_still_valid():
     s = model("table-154")
     a = dumps_stacking(solve_tree_stacking(s, 3, seed=4))
@@ -146,7 +147,8 @@ def inputs(tmp_path):
     return {"ring": ring, "terrain": terrain, "torus": torus}
 
 
-@pytest.mark.parametrize("which", ["ring", "terrain", "torus"])
+@pytest.mark.parametrize("which", ["ring", "terrain",
+                                   pytest.param("torus", marks=pytest.mark.slow)])
 def test_cli_stack_then_verify_on_inputs_made_here(inputs, which, tmp_path, capsys):
     out = tmp_path / f"out-{which}"
     assert main(["stack", str(inputs[which]), "--piles", "2", "--inexact", "--out", str(out),
