@@ -709,21 +709,28 @@ def _walk(tables, seq2, ps, off, s1, r, grid, k, h_max, budget, child_pose):
     def exits(c) -> int:
         return sum(free((c[0] + dx, c[1] + dy)) for dx, dy in DIRECTIONS)
 
+    stride = d_grid + 1  # cell (x, y) is bit x * stride + y; bit y = d_grid is a guard
+    inside = sum(1 << (x * stride + y) for x in range(w_grid) for y in range(d_grid))
+
     def room(c) -> int:
         """How many more piles a walk from head ``c`` can still take: the free cells it
-        reaches, less the dead ends (one way in) beyond the one it may end in."""
-        seen, todo, dead = {c}, [c], 0
-        while todo:
-            x, y = todo.pop()
-            for dx, dy in DIRECTIONS:
-                e = (x + dx, y + dy)
-                if e not in seen and free(e):
-                    seen.add(e)
-                    todo.append(e)
-                    ways = sum(free((e[0] + ex, e[1] + ey)) or (e[0] + ex, e[1] + ey) == c
-                               for ex, ey in DIRECTIONS)
-                    dead += ways <= 1
-        return len(seen) - 1 - max(0, dead - 1)
+        reaches, less the dead ends (one way in, counting the head) beyond the one it may
+        end in. Bit masks of the grid (a flood fill of shifts): O(W D) word operations."""
+        head = 1 << (c[0] * stride + c[1])
+        free_m = inside & ~sum(1 << (x * stride + y) for x, y in used)
+        seen = head
+        while True:
+            grown = seen | (((seen << 1) | (seen >> 1) | (seen << stride)
+                             | (seen >> stride)) & free_m)
+            if grown == seen:
+                break
+            seen = grown
+        reached = seen & ~head
+        a = free_m | head  # a reached cell's ways: its neighbours free or the head
+        n1, n2, n3, n4 = a >> 1, a << 1, a >> stride, a << stride
+        two = (n1 & n2) | (n1 & n3) | (n1 & n4) | (n2 & n3) | (n2 & n4) | (n3 & n4)
+        dead = (reached & ~two).bit_count()
+        return reached.bit_count() - max(0, dead - 1)
 
     def rec(a: int, left: int) -> bool:
         m = len(hs)  # the pair's first pile
