@@ -31,85 +31,90 @@ def _extend_rotate(
     limit: TimeLimit = NEVER,
 ) -> list[int] | None:
     """One attempt of the search from ``start`` (module docstring): extend the end by
-    Warnsdorff's rule while it has free neighbours, else rotate. Returns the Hamiltonian path,
-    or None after ``max_rotations`` rotations, when the end cannot rotate, or when ``limit``
-    expired (looked at every 64 rotations). Cost: O(n) extensions plus O(n) per rotation."""
-    walk = _Walk(adj, start)
+    Warnsdorff's rule while it has free neighbours, else rotate (a Posa rotation: the end is
+    adjacent to path[i], so reversing the tail after i makes path[i + 1] the new end;
+    rotations whose new end has free neighbours are preferred, and sometimes the whole path is
+    reversed instead). Returns the Hamiltonian path, or None after ``max_rotations``
+    rotations, when the end cannot rotate, or when ``limit`` expired (looked at every 64
+    rotations). Cost: O(n) extensions plus O(n) per rotation, O(1) per whole reversal.
+
+    The path lies in ``buf[lo..hi]`` read forwards, or backwards when ``flip``: a reversal
+    of the whole path flips the reading instead of moving n panels, a step extends the end
+    that is read last, and ``pos`` holds each path panel's index in ``buf``.
+    """
+    n = len(adj)
+    buf = [0] * (2 * n + 1)
+    lo = hi = n
+    buf[lo] = start
+    pos = {start: lo}
+    flip = False
+    free_deg = {v: len(adj[v]) for v in adj}
+    for u in adj[start]:
+        free_deg[u] -= 1
     rotations = 0
-    while len(walk.path) < len(adj):
-        free = walk.free_neighbours()
+    length = 1
+    while length < n:
+        end = buf[lo] if flip else buf[hi]
+        nbrs = adj[end]
+        free = [u for u in nbrs if u not in pos]
         if free:
-            walk.take(walk.warnsdorff(free, rng))
+            # Warnsdorff's rule: the free neighbour with the fewest free neighbours (ties at
+            # random)
+            if len(free) == 1:
+                v = free[0]
+            else:
+                best = min(free_deg[u] for u in free)
+                cands = [u for u in free if free_deg[u] == best]
+                v = cands[int(rng.integers(len(cands)))] if len(cands) > 1 else cands[0]
+            if flip:
+                lo -= 1
+                buf[lo] = v
+                pos[v] = lo
+            else:
+                hi += 1
+                buf[hi] = v
+                pos[v] = hi
+            length += 1
+            for u in adj[v]:
+                free_deg[u] -= 1
             continue
         if rotations >= max_rotations:
             return None
         rotations += 1
         if rotations % 64 == 0 and limit.expired():
             return None
-        if not walk.rotate(rng):
-            return None
-    return walk.path
-
-
-class _Walk:
-    """The path of one attempt: ``pos`` of each panel on it, ``free_deg`` of every panel (its
-    neighbours not on the path)."""
-
-    def __init__(self, adj: dict[int, list[int]], start: int) -> None:
-        self.adj = adj
-        self.path = [start]
-        self.pos = {start: 0}
-        self.free_deg = {v: len(adj[v]) for v in adj}
-        for u in adj[start]:
-            self.free_deg[u] -= 1
-
-    def free_neighbours(self) -> list[int]:
-        """Neighbours of the path's end that are not on the path."""
-        return [u for u in self.adj[self.path[-1]] if u not in self.pos]
-
-    def take(self, v: int) -> None:
-        """Extend the path by v."""
-        self.pos[v] = len(self.path)
-        self.path.append(v)
-        for u in self.adj[v]:
-            self.free_deg[u] -= 1
-
-    def warnsdorff(self, free: list[int], rng: np.random.Generator) -> int:
-        """Warnsdorff's rule: the free neighbour with the fewest free neighbours (ties at
-        random)."""
-        best = min(self.free_deg[u] for u in free)
-        cands = [u for u in free if self.free_deg[u] == best]
-        return cands[int(rng.integers(len(cands)))] if len(cands) > 1 else cands[0]
-
-    def rotate(self, rng: np.random.Generator) -> bool:
-        """One Posa rotation of the stuck end: the end is adjacent to path[i], so reversing the
-        tail after i makes path[i + 1] the new end; rotations whose new end has free
-        neighbours are preferred, and sometimes the whole path is reversed instead. False
-        when the end has no neighbour to rotate about (and the path is not reversed)."""
-        end = self.path[-1]
-        options = [self.pos[u] for u in self.adj[end] if self.pos[u] < len(self.path) - 2]
+        # the index along the path of each neighbour of the end (all on the path here)
+        last = length - 2
+        if flip:
+            options = [i for i in (hi - pos[u] for u in nbrs) if i < last]
+        else:
+            options = [i for i in (pos[u] - lo for u in nbrs) if i < last]
         if not options:
-            if len(self.path) > 1 and rng.random() < 0.5:
-                self._reverse()
-                return True
-            return False
+            if length > 1 and rng.random() < 0.5:
+                flip = not flip
+                continue
+            return None
         # path[i + 1] has a neighbour off the path: free_deg counts exactly those
-        good = [i for i in options if self.free_deg[self.path[i + 1]] > 0]
+        if flip:
+            good = [i for i in options if free_deg[buf[hi - i - 1]] > 0]
+        else:
+            good = [i for i in options if free_deg[buf[lo + i + 1]] > 0]
         pick = good if good else options
         i = pick[int(rng.integers(len(pick)))]
         if not good and rng.random() < 0.2:
-            self._reverse()
-            return True
-        tail = self.path[i + 1:]
+            flip = not flip
+            continue
+        # reverse the tail path[i + 1:], which is buf[lo + i + 1 .. hi] (or buf[lo .. hi -
+        # i - 1] when flipped); dict.update over zip runs in C
+        a, b = (lo, hi - i) if flip else (lo + i + 1, hi + 1)
+        tail = buf[a:b]
         tail.reverse()
-        self.path[i + 1:] = tail
-        # dict.update over zip runs in C: the tail of a 2500-panel path costs microseconds
-        self.pos.update(zip(tail, range(i + 1, len(self.path)), strict=True))
-        return True
-
-    def _reverse(self) -> None:
-        self.path.reverse()
-        self.pos = dict(zip(self.path, range(len(self.path)), strict=True))
+        buf[a:b] = tail
+        pos.update(zip(tail, range(a, b), strict=True))
+    path = buf[lo:hi + 1]
+    if flip:
+        path.reverse()
+    return path
 
 
 def hamiltonian_path(

@@ -73,6 +73,9 @@ def zipper_paths(
         for v in arc:
             part_of[v] = i
     nb = grid_neighbours(cells)
+    # mesh adjacency as plain sets: the matches and potentials below test it some 10^5 times
+    # on the 2526-panel ball at k = 6, and graph.has_edge is a Python call each time
+    mesh = {v: set(graph[v]) for v in part_of}
     adj_in = {v: sorted(u for u in graph[v] if part_of[u] == part_of[v]) for v in part_of}
     near = {v: sum(1 for u in graph[v] if part_of[u] in nb[part_of[v]]) for v in part_of}
     heights = [len(a) for a in arcs]
@@ -91,7 +94,7 @@ def zipper_paths(
     # Piles in breadth-first order over the grid from the pile with the most neighbours.
     order = grid_order(nb, max(range(k), key=lambda i: (len(nb[i]), -i)))
     def matches(i: int, v: int, x: int) -> int:
-        return sum(1 for j in nb[i] if len(paths[j]) > x and graph.has_edge(v, paths[j][x]))
+        return sum(1 for j in nb[i] if len(paths[j]) > x and paths[j][x] in mesh[v])
 
     def potential(i: int, v: int, x: int) -> int:
         """Neighbouring walks still to move at level x that could then step next to v."""
@@ -99,7 +102,7 @@ def zipper_paths(
         for j in nb[i]:
             if len(paths[j]) == x and x < heights[j]:
                 end = paths[j][-1]
-                if any(u not in pos[j] and graph.has_edge(u, v) for u in adj_in[end]):
+                if any(u not in pos[j] and u in mesh[v] for u in adj_in[end]):
                     total += 1
         return total
 
@@ -143,8 +146,7 @@ def zipper_paths(
                 good = [j for j in opts if any(w not in pos[i] for w in adj_in[path[j + 1]])]
                 j = max(good) if good else opts[int(rng.integers(len(opts)))]
                 path[j + 1:] = path[j + 1:][::-1]
-                for t in range(j + 1, len(path)):
-                    pos[i][path[t]] = t
+                pos[i].update(zip(path[j + 1:], range(j + 1, len(path)), strict=True))
     for i in range(k):
         if failed[i] or len(paths[i]) != heights[i]:
             paths[i] = list(arcs[i])
