@@ -506,3 +506,26 @@ def test_two_hinges_turned_together_open_the_accordion_in_small_free_steps(built
     wrong[0] = -wrong[0]
     _, hit = scene.sweep_together(np.zeros(len(scene.final)), wrong, _Search(s.q * 0))
     assert hit is not None and hit.volume > 1.0
+
+
+@pytest.mark.parametrize("stall, calls", [(3, 3), (10**6, 40)])
+def test_repairs_stop_when_they_open_nothing(monkeypatch, stall, calls):
+    """planner.STALL_REPAIRS: repairs that open no hinge beyond the most ever open (here a
+    stand-in that commits nothing and reports a repair each time, on the accordion blocked
+    by a bolted panel) stop after STALL_REPAIRS of them, so the moves of two hinges at once
+    get the budget; without the rule they go on to MAX_REPAIRS per hinge (20 x 2 here)."""
+    import fabkit.motion.planner as pl
+
+    scene = Scene(_blocked_accordion())
+    seen = []
+
+    def no_progress(scene, s, h, hit):
+        seen.append(h)
+        return h
+
+    monkeypatch.setattr(pl, "_repair", no_progress)
+    monkeypatch.setattr(pl, "MAX_REPAIRS", 20)
+    monkeypatch.setattr(pl, "STALL_REPAIRS", stall)
+    s, info = pl._search(scene, list(scene.tree.order), 50_000, lambda k: None)
+    assert len(seen) == calls and info["repairs"] == calls and info["pending"]
+    assert info["stale_max"] == calls

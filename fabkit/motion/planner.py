@@ -52,7 +52,11 @@ idea, searched greedily in the order of the tree:
   units in all against 110 024); on table-154 k=4 top first, tried before the repairs, one
   fired (hinge-0116-0113 opening while hinge-0120-0115 folds back from 180 degrees, 121
   frames) within 118 000 units; the plateau of 133 of 153 opened was not measured with them
-  to its end.
+  to its end. They were rarely reached there: the repairs went on (306 committed at 134
+  open, 155 000 units) without a hinge opened beyond the most ever open, so after
+  STALL_REPAIRS such repairs in a row the search skips them until one opens (session 9:
+  top first with 300 000 units opens 139 of 153, was 134; the planned models plan the same,
+  donut-32 k=2 with 78 427 units instead of 93 810).
 - **Memo of blocked moves**: a move found blocked is blocked still while its frames and the
   colliding pair's placements relative to the hinge's parent are unchanged (the collision at
   that frame is the same), so it is not tested again (about half the retries on table-154).
@@ -134,6 +138,11 @@ MAX_REPAIRS = 2
 """Repairs (fold-backs and nudges) per hinge and search (bounds the non-monotone moves)."""
 NUDGES = (math.radians(5.0), math.radians(15.0), math.radians(30.0))
 """Small turns of a neighbouring hinge tried to clear a scrape (radians)."""
+STALL_REPAIRS = 24
+"""Repairs committed since the most hinges ever open in this search grew, after which
+repairs stop until it grows again, so that the moves of two hinges at once are reached (a
+repair that a later move undoes opens nothing: table-154 k=4 top first spent 155 000 units
+on 306 of them at 134 of 153 open, to the end of a 300 000-unit budget; session 9)."""
 MAX_TOGETHER = 2
 """Moves of two hinges at once per hinge and search (when no single move or repair is
 free; bounds the non-monotone ones)."""
@@ -479,9 +488,12 @@ def _search(scene: Scene, order: list[int], budget: int, progress_cb) -> tuple[_
     rank = {h: i for i, h in enumerate(order)}
     pending = {h for h in order if abs(scene.final[h]) > 1e-12}
     blocked: dict[int, _Hit] = {}
-    repairs = together = 0
+    repairs = together = stale = stale_max = 0
+    most = 0  # the most hinges ever open in this search
     while pending and s.work < budget:
         moved = False
+        if len(scene.final) - len(pending) > most:
+            most, stale = len(scene.final) - len(pending), 0
         for h in sorted(pending, key=rank.__getitem__):
             angles, hit = scene.sweep(s.q, h, float(scene.final[h]), False, s)
             if hit is None:
@@ -513,13 +525,15 @@ def _search(scene: Scene, order: list[int], budget: int, progress_cb) -> tuple[_
                 break
         if moved:
             continue
-        if not moved and repairs < MAX_REPAIRS * len(scene.final):
+        if not moved and repairs < MAX_REPAIRS * len(scene.final) and stale < STALL_REPAIRS:
             for h in sorted(pending, key=rank.__getitem__):
                 if s.work >= budget:
                     break
                 d = _repair(scene, s, h, blocked[h])
                 if d is not None:
                     repairs += 1
+                    stale += 1
+                    stale_max = max(stale_max, stale)
                     if abs(s.q[h] - scene.final[h]) < 1e-12:
                         pending.discard(h)
                         blocked.pop(h, None)
@@ -532,7 +546,8 @@ def _search(scene: Scene, order: list[int], budget: int, progress_cb) -> tuple[_
         if not moved:
             break
     return s, {"pending": sorted(pending, key=rank.__getitem__), "blocked": blocked,
-               "repairs": repairs, "together": together}
+               "repairs": repairs, "together": together,
+               "stale_max": stale_max}
 
 
 def _together_round(scene: Scene, s: _Search, pending: set[int], blocked: dict,
