@@ -256,3 +256,50 @@ def test_the_stepped_clip_is_one_locked_profile():
     assert len(pegs) == 2
     for lo, hi in pegs:  # the pegs (into a's socket, w > 0; into b's, n > e) are unchanged
         assert any(np.allclose(lo, a) and np.allclose(hi, b) for a, b in pb.clip_boxes(kind))
+
+
+def _overhang(m: Manifold, dz: float = 0.1) -> float:
+    """The largest area (mm^2) of a layer of ``m`` standing as it is that lies more than 45
+    degrees out from the layer dz below it (0: every layer rests on the one below)."""
+    z0, z1 = m.bounding_box()[2], m.bounding_box()[5]
+    worst, below, z = 0.0, None, z0 + dz / 2
+    while z < z1:
+        layer = m.slice(z)
+        if below is not None:
+            worst = max(worst, (layer - below.offset(dz + 1e-4)).area())
+        below, z = layer, z + dz
+    return worst
+
+
+@pytest.mark.parametrize("dihedral", [0, 90, -90])
+def test_half_socket_clips_engage_and_print_on_their_plates(dihedral):
+    """A clip whose sockets take half their side (beside a panel number, PartBuilder.
+    socket_half) at 17 mm: each peg lies in its own panel's half socket, the clearance from
+    its sides, and the clip standing on its end is one body whose every layer rests on the
+    one below within 45 degrees -- a peg that starts above the end has a chamfered underside.
+    Drawn as plain boxes (no chamfer), a peg that starts above the end is a ledge over air."""
+    from fabkit.fabrication import csg
+    from fabkit.printers import with_edge
+
+    pb = PartBuilder(with_edge("fdm-pla", [], 17.0, 4))
+    c = pb.tpl.closure_clearance
+    for face in ("front", "back"):
+        g = pb.closure_map(dihedral, face)
+        for halves in ((1, 0), (0, 1), (1, 1), (0, 0)):
+            kind = ClipKind(dihedral, face, False, *halves)
+            boxes = pb.clip_boxes(kind)
+            for (lo, hi), m, half in ((boxes[0], np.eye(4), halves[0]),
+                                      (boxes[len(boxes) // 2], g, halves[1])):
+                a, b = (m @ [*lo, 1.0])[:3], (m @ [*hi, 1.0])[:3]  # in its own panel's frame
+                slo, shi = pb.socket_box(half=half)
+                plo, phi = np.minimum(a, b), np.maximum(a, b)
+                assert (plo[:2] >= slo[:2] + c - 1e-9).all()
+                assert (phi[:2] <= shi[:2] - c + 1e-9).all()
+                assert phi[2] == pytest.approx(shi[2] - c)
+            clip = pb.part(kind)
+            assert len(clip.decompose()) == 1 and _overhang(clip) < 1e-6, (face, halves)
+            flat = csg.to_manifold(csg.union(*(csg.box((lo[1], -hi[2], lo[0]),
+                                                       (hi[1], -lo[2], hi[0]))
+                                               for lo, hi in boxes)))
+            ledge = halves[0] == 1 or halves[1] == 0  # a peg starts above the lower end
+            assert (_overhang(flat) > 1.0) == ledge, (face, halves)

@@ -339,3 +339,55 @@ def test_unfolding_guide_names_the_panels_by_their_numbers():
     named = [m for s in plan.steps for m in re.findall(r"panel-(\d+)", s.text)]
     assert named
     assert all(label[f"panel-{m}"] == str(int(m)) for m in named)
+
+
+def _slots(pb: PartBuilder, halves, grow: float):
+    """The sockets of the four sides (``halves``: Socket.half each) as one solid, every slot
+    ``grow`` mm larger on every side (its L-infinity neighbourhood)."""
+    from fabkit.fabrication.parts import side_frame
+
+    boxes = []
+    for side, half in enumerate(halves):
+        lo, hi = pb.socket_box(half=half)
+        box = csg.box(tuple(lo - [grow, grow, 1.0]), tuple(hi + grow))
+        boxes.append(csg.moved(box, side_frame(side, pb.s)))
+    return csg.to_manifold(csg.union(*boxes))
+
+
+@pytest.mark.parametrize("edge", [17.0, 18.0, 20.0])
+@pytest.mark.parametrize("name", ["fdm-pla", "sls-nylon"])
+def test_no_socket_cuts_a_number_or_comes_within_a_wall_of_it(name, edge):
+    """At the smallest panels (17-20 mm) a four-digit text box ends 2.2-3.7 mm from the edges
+    its ends face, and a closure socket reaches 3.5 mm in: the socket beside a number takes
+    the half of its side away from it (PartBuilder.socket_half). With a socket on every side,
+    at every turn, the grooves of 8888 (every segment) meet neither the sockets nor the
+    sockets grown by Template.min_wall (two perimeters; grown as boxes, so the Euclidean wall
+    is at least that), and the numbered panel's deboss removes the whole groove (no socket
+    took any of it). The whole slots (the geometry before) cut the end digits at 17-18 mm
+    (10-23 % of the groove) and leave 0.2 mm at 20 mm."""
+    from fabkit.fabrication.parts import Socket
+    from fabkit.printers import with_edge
+
+    tpl = with_edge(name, [], edge, 4)
+    pb, wall = PartBuilder(tpl), tpl.min_wall
+    inside = csg.to_manifold(csg.box((0, 0, 0), (edge, edge, tpl.thickness)))
+    for turn in range(4):
+        label = Label("8888", 4, turn)
+        grooves = csg.to_manifold(pb.label_nodes(label)[1]) ^ inside
+        halves = [pb.socket_half(side, label) for side in range(4)]
+        assert sum(h is not None for h in halves) == 2  # the two sides the text's ends face
+        for grow in (0.0, wall - 1e-6):
+            assert (grooves ^ _slots(pb, halves, grow)).volume() < 1e-9, (turn, grow)
+        pad = pb.label_nodes(label)[0]  # the body the number is cut from keeps the pad
+
+        def removed(sockets, label=label, pad=pad):
+            return (csg.to_manifold(pb.panel_body(sockets, pad)).volume()
+                    - pb.part((*sockets, label)).volume())
+
+        assert removed(tuple(Socket(h) for h in halves)) == pytest.approx(grooves.volume(),
+                                                                          abs=1e-6)
+        # the geometry before: whole slots
+        assert (grooves ^ _slots(pb, [None] * 4, wall - 1e-6)).volume() > 0.01
+        cut = (grooves ^ _slots(pb, [None] * 4, 0.0)).volume() / grooves.volume()
+        assert cut > 0.05 if edge < 20 else cut == 0.0
+        assert removed((Socket(),) * 4) < grooves.volume() * (0.95 if edge < 20 else 1.001)

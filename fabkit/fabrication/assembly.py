@@ -29,7 +29,7 @@ bodies are printed moved by :attr:`Assembly.plate_moves` (fabkit.printers.lay_ou
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 from manifold3d import Manifold
@@ -232,8 +232,8 @@ def closure_offset(pb: PartBuilder, frames: np.ndarray, a: int, b: int, a_side: 
 
 
 def _closures(st: Stacking, graph, axes: list[HingeAxis], frames: np.ndarray,
-              kinds: list[list], pb: PartBuilder,
-              joints: frozenset = frozenset()) -> tuple[list[Closure], int]:
+              kinds: list[list], pb: PartBuilder, joints: frozenset = frozenset(),
+              labels: list[Label] | None = None) -> tuple[list[Closure], int]:
     """Closures of the cut edges (model edges that are not tree hinges) when the template's
     ``hinge.closures`` is on: a socket on each panel's side (``kinds`` filled with
     parts.Socket) and a clip (:class:`Closure`) of the edge's dihedral and the stacking's
@@ -245,8 +245,10 @@ def _closures(st: Stacking, graph, axes: list[HingeAxis], frames: np.ndarray,
     PartBuilder.axis_keepout of the line, where the other voxel's hinge may turn, gets a
     stepped clip (parts.ClipKind ``stepped``), or stays open when none fits the template.
     The plate ``joints`` (tree hinges between two plates) close so too (``Closure.joint``).
-    Returns (closures, open cut edges), in edge order. Cost: O(E) plus one straight
-    unfolding."""
+    With the panels' ``labels``, a socket that would come within a minimum wall of its
+    panel's number takes only the half of its side away from it, and the clip's pegs are
+    as short (parts.PartBuilder.socket_half / closure_halves). Returns (closures, open cut
+    edges), in edge order. Cost: O(E) plus one straight unfolding."""
     tree = {(min(ax.parent, ax.child), max(ax.parent, ax.child)) for ax in axes} - joints
     cut = sorted((min(u, v), max(u, v)) for u, v in graph.edges
                  if (min(u, v), max(u, v)) not in tree)
@@ -273,7 +275,10 @@ def _closures(st: Stacking, graph, axes: list[HingeAxis], frames: np.ndarray,
                     pb, folded, u, v, su, sv, dihedral, face) > pb.tpl.closure_clearance):
             left_open += 1
             continue
-        kinds[u][su], kinds[v][sv] = Socket(), Socket()
+        halves = (None, None) if labels is None else pb.closure_halves(
+            pb.socket_half(su, labels[u]), pb.socket_half(sv, labels[v]))
+        kinds[u][su], kinds[v][sv] = Socket(halves[0]), Socket(halves[1])
+        kind = replace(kind, a_half=halves[0], b_half=halves[1])
         out.append(Closure(u, v, su, sv, face, dihedral, kind, pb.clip_local(su),
                            joint=(u, v) in joints))
     return out, left_open
@@ -321,18 +326,19 @@ def build_assembly(st: Stacking, tpl: Template, progress: Progress = SILENT,
         raise ValueError("plate joints need closures (hinge.closures) and tree hinges")
     kinds, pspecs = _side_specs(st, poses, axes, joints)
     pb = builder or PartBuilder(tpl)
-    lists = [list(k) for k in kinds]
-    closures, left_open = _closures(st, graph, axes, frames, lists, pb, joints)
-    kinds = [tuple(k) for k in lists]
-    bodies: list[Body] = []
-    # the part of panel i: its kind, and its number N (of panel-N) when labels are on (every
-    # labelled panel is its own part; the label layout is sized for the longest number, the
-    # number turned into the half of the cell its facing gives: parts.label_turn)
+    # the number N (of panel-N) of panel i when labels are on (every labelled panel is its
+    # own part; the label layout is sized for the longest number, the number turned into the
+    # half of the cell its facing gives: parts.label_turn)
     digits = len(str(max(st.n - 1, 0)))
-    keys = [(*kinds[i], Label(str(i), digits, label_turn(frames[i]))) if tpl.labels
-            else kinds[i] for i in range(st.n)]
+    labels = [Label(str(i), digits, label_turn(frames[i])) for i in range(st.n)] \
+        if tpl.labels else None
     if tpl.labels:
         pb.label_layout(digits)  # refuses labels that do not fit before any boolean
+    lists = [list(k) for k in kinds]
+    closures, left_open = _closures(st, graph, axes, frames, lists, pb, joints, labels)
+    kinds = [tuple(k) for k in lists]
+    bodies: list[Body] = []
+    keys = [(*kinds[i], labels[i]) if labels else kinds[i] for i in range(st.n)]
     with progress.step("panel parts", total=len(set(keys))) as advance:
         for k in sorted(set(keys), key=repr):
             pb.panel(k)

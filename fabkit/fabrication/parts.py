@@ -58,6 +58,19 @@ panel gets a solid square label pad of one size for the whole build, centred, th
 text box at every turn, so in the stacked state the pads of a pile sit on one another and a
 deboss that faces down prints over the pad below (printable check), its grooves as short
 bridges.
+
+Closure sockets beside numbers: at the smallest panels (17-20 mm) a four-digit text box ends
+2.2-3.7 mm from the two sides its ends face, and a closure socket (issue 9.4) reaches 3.5 mm in,
+open at the same back face, so a whole socket would cut the end digit's outer stroke (17-18
+mm) or leave a wall under two perimeters (20 mm). The text box ends on the side's middle line,
+so such a socket takes only the half of its side away from the number, starting
+Template.min_wall past the middle (:attr:`Socket.half`, :meth:`PartBuilder.socket_half`), and
+the clip's peg is as short; the panel across the cut edge takes the same stretch of the edge
+when its own number leaves it free (:meth:`PartBuilder.closure_halves`), else the half its
+number needs, and a peg that then starts above the end the clip stands on is chamfered at 45
+degrees underneath (:meth:`PartBuilder.clip_node`). Not chosen: a label that fits between
+whole sockets (four digits only from about 22 mm), a narrower peg (two walls still reach 2.7
+mm in), moving numbers (they must stay in their halves, above).
 """
 
 from __future__ import annotations
@@ -105,7 +118,12 @@ class SideSpec:
 class Socket:
     """What a side on a cut edge carries when closures are on (issue 9.4): the socket of a
     closure clip, a blind slot in the panel's back face at the middle of the side
-    (:meth:`PartBuilder.socket_node`)."""
+    (:meth:`PartBuilder.socket_node`). ``half``: None, the slot spans the clip's length; 0 or
+    1, only its end in the half of the side towards vertex a (0) or a + 1 (1), which keeps a
+    minimum wall from the panel's number where the text's end faces the side
+    (:meth:`PartBuilder.socket_half`)."""
+
+    half: int | None = None
 
 
 @dataclass(frozen=True)
@@ -115,11 +133,15 @@ class ClipKind:
     "front" for flat edges, where it makes no difference). ``stepped``: the L steps around
     the edge line, :meth:`PartBuilder.axis_keepout` away from it, for a cut edge on a model
     edge the surface duplicates (two voxels meeting only along it), where the other voxel's
-    hinge turns about the same line (:meth:`PartBuilder.clip_boxes`)."""
+    hinge turns about the same line (:meth:`PartBuilder.clip_boxes`). ``a_half`` / ``b_half``:
+    the :attr:`Socket.half` of panel a's and panel b's sockets (each in its own panel's edge
+    coordinates), whose pegs are as short (:meth:`PartBuilder.closure_halves`)."""
 
     dihedral: int
     face: str
     stepped: bool = False
+    a_half: int | None = None
+    b_half: int | None = None
 
 
 @dataclass(frozen=True)
@@ -448,32 +470,94 @@ class PartBuilder:
         return (self.s / 2 - half, self.s / 2 + half, tp.closure_inset, tp.closure_peg,
                 tp.closure_depth, tp.closure_clearance)
 
-    def socket_box(self, clearance: bool = True) -> tuple[np.ndarray, np.ndarray]:
+    def socket_box(self, clearance: bool = True,
+                   half: int | None = None) -> tuple[np.ndarray, np.ndarray]:
         """(lo, hi) of a socket in edge coordinates (lambda, n, w): the slot in the back face
         w = 0 that a clip's peg enters, ``clearance`` around the peg (False: the peg's own
-        box, less its tip clearance)."""
+        box, less its tip clearance). ``half`` (:attr:`Socket.half`): only the slot's end in
+        that half of the side, starting a minimum wall (Template.min_wall) past the side's
+        middle, the line a panel number's text box ends on (:meth:`label_layout`)."""
         l0, l1, ins, peg, depth, c = self.closure_sizes()
         k = c if clearance else 0.0
         lo = np.array([l0 - k, -(ins + peg / 2 + k), 0.0 if clearance else -c])
         hi = np.array([l1 + k, -(ins - peg / 2 - k), depth if clearance else depth - c])
+        if half is not None:
+            m = self.s / 2 + self.tpl.min_wall + c - k  # the slot's end: a wall past the middle
+            if half == 1:
+                lo[0] = m
+            else:
+                hi[0] = self.s - m
         return lo, hi
 
-    def socket_boss(self, side: int) -> Node | None:
-        """The solid kept around ``side``'s socket in a lightened panel whose frame is too
-        narrow to hold it with a minimum wall (local frame; past both faces like the ribs, cut
-        out of the pocket), or None when the frame holds it."""
+    def socket_half(self, side: int, label: Label) -> int | None:
+        """The :attr:`Socket.half` of a socket on ``side`` of a panel numbered ``label``: None
+        when the whole slot (:meth:`socket_box`) keeps Template.min_wall (two perimeters) from
+        the number's text box at its turn (:meth:`label_layout`, :func:`label_turn`), else the
+        half of the side away from the box (the box ends on the side's middle, so that half
+        keeps the wall; at 17-20 mm a four-digit text box reaches within 2.2-3.7 mm of the
+        edges its ends face, and a whole slot 3.5 mm in would cut the end digit's stroke).
+        InputError when that half is shorter than a peg is thick. Cost: O(1)."""
+        lay, s, wall = self.label_layout(label.digits), self.s, self.tpl.min_wall
+        x0, y0 = lay.origin
+        box = csg.quarter_turn((x0, y0), (x0 + lay.width, y0 + lay.height), label.turn,
+                               (s / 2, s / 2))
+        if self.socket_gap(side, None, box) >= wall - 1e-9:
+            return None
+        f = side_frame(side, s)
+        mid = (np.array(box[0]) + box[1]) / 2 - f[:2, 3]
+        half = 0 if float(f[:2, 0] @ mid) > s / 2 else 1
+        lo, hi = self.socket_box(clearance=False, half=half)
+        # a peg as long as it is thick, and its tip a wall long under the chamfer (clip_node)
+        need = max(self.tpl.closure_peg, hi[2] - lo[2] + SEAM + wall)
+        if hi[0] - lo[0] < need - 1e-9:
+            raise InputError(
+                f"template {self.tpl.name}: hinge.closures: a closure socket beside a panel "
+                f"number needs {need:g} mm of edge past the number but a "
+                f"{s:g} mm panel leaves {max(hi[0] - lo[0], 0):.3g} mm; use larger panels, "
+                "a wider clip (hinge.closure_width) or --set label.enabled=false")
+        return half
+
+    def socket_gap(self, side: int, half: int | None, box) -> float:
+        """The distance (mm, in the back face's plane) from the socket of ``side`` (``half``:
+        :meth:`socket_box`) to the rectangle ``box`` ((x0, y0), (x1, y1), local frame); the
+        two are both open at the back face, so this is the wall between them. Cost: O(1)."""
+        lo, hi = self.socket_box(half=half)
+        f = side_frame(side, self.s)
+        pts = np.array([(f @ [a, b, 0.0, 1.0])[:2] for a in (lo[0], hi[0])
+                        for b in (lo[1], hi[1])])
+        d = np.maximum(np.maximum(np.array(box[0]) - pts.max(axis=0),
+                                  pts.min(axis=0) - np.array(box[1])), 0.0)
+        return float(np.hypot(*d))
+
+    @staticmethod
+    def closure_halves(a_half: int | None, b_half: int | None) -> tuple[int | None, int | None]:
+        """(a_half, b_half) of a clip (:class:`ClipKind`) whose panels' sockets need the halves
+        given (:meth:`socket_half`; None: either): when one needs a half, the other takes the
+        same stretch of the edge (b's edge coordinates run the other way: lambda -> s -
+        lambda), so both pegs span one range and the clip keeps one profile. Cost: O(1)."""
+        if a_half is None and b_half is not None:
+            a_half = 1 - b_half
+        elif b_half is None and a_half is not None:
+            b_half = 1 - a_half
+        return a_half, b_half
+
+    def socket_boss(self, side: int, half: int | None = None) -> Node | None:
+        """The solid kept around ``side``'s socket (``half``: :meth:`socket_box`) in a
+        lightened panel whose frame is too narrow to hold it with a minimum wall (local frame;
+        past both faces like the ribs, cut out of the pocket), or None when the frame holds
+        it."""
         tp = self.tpl
-        lo, hi = self.socket_box()
+        lo, hi = self.socket_box(half=half)
         wall = tp.closure_peg / 3
         if not tp.lightened or -(lo[1] - wall) <= float(tp.get("panel.frame_width")) + 1e-9:
             return None
         box = csg.box((lo[0] - wall, lo[1] - wall, -2.0), (hi[0] + wall, 1.0, self.t + 2.0))
         return csg.moved(box, side_frame(side, self.s))
 
-    def socket_node(self, side: int) -> Node:
+    def socket_node(self, side: int, half: int | None = None) -> Node:
         """The socket of ``side`` to subtract from the panel (local frame): the slot of
-        :meth:`socket_box`, open through the back face."""
-        lo, hi = self.socket_box()
+        :meth:`socket_box` (``half``), open through the back face."""
+        lo, hi = self.socket_box(half=half)
         lo = lo - [0.0, 0.0, 1.0]  # through the back face (no coplanar faces)
         return csg.moved(csg.box(tuple(lo), tuple(hi)), side_frame(side, self.s))
 
@@ -501,10 +585,11 @@ class PartBuilder:
 
     def clip_boxes(self, kind: ClipKind) -> list[tuple[np.ndarray, np.ndarray]]:
         """The clip of ``kind`` as boxes (lo, hi) in panel a's edge coordinates (lambda, n,
-        w), engaged: on each panel a peg in its socket (:meth:`socket_box` less the
-        clearance) and a plate under the back face (``clearance`` below it, one peg
-        thickness), the two plates joined across the cut edge -- straight for a flat edge, an
-        L around the inside of the corner for +-90 degrees (panel b's half is a's mapped by
+        w), engaged: on each panel a peg in its socket (:meth:`socket_box` of the kind's
+        ``a_half`` / ``b_half``, less the clearance; the first box of each panel's half) and
+        a plate under the back face (``clearance`` below it, one peg thickness), the two
+        plates joined across the cut edge -- straight for a flat edge, an L around the inside of
+        the corner for +-90 degrees (panel b's half is a's mapped by
         :meth:`closure_map`, which keeps boxes axis-aligned). ``kind.stepped`` (a convex edge,
         :meth:`clip_steps`): each plate stops :meth:`axis_keepout` short of the virtual axis
         and a bar, one peg thick, turns it towards the other plate's, so the corner of the L
@@ -524,13 +609,12 @@ class PartBuilder:
             bar = (np.array([l0, reach - peg, low]), np.array([l1, reach, -c]))
         else:  # to the far side of the other plate's band (which g maps to constant n)
             reach = max(float((g @ [l0, 0.0, w, 1.0])[1]) for w in (-c, -c - peg))
-        peg_lo, peg_hi = self.socket_box(clearance=False)
-        own = [(peg_lo - [0, 0, SEAM], peg_hi),
-               (np.array([l0, -(ins + peg / 2), -c - peg]), np.array([l1, reach, -c]))]
+        pegs = [self.socket_box(clearance=False, half=h) for h in (kind.a_half, kind.b_half)]
+        own = [(np.array([l0, -(ins + peg / 2), -c - peg]), np.array([l1, reach, -c]))]
         if bar is not None:
             own.append(bar)
-        out = list(own)
-        for lo, hi in own:
+        out = [(pegs[0][0] - [0, 0, SEAM], pegs[0][1]), *own]
+        for lo, hi in [(pegs[1][0] - [0, 0, SEAM], pegs[1][1]), *own]:
             a = (g @ [*lo, 1.0])[:3]
             b = (g @ [*hi, 1.0])[:3]
             out.append((np.minimum(a, b), np.maximum(a, b)))
@@ -539,11 +623,41 @@ class PartBuilder:
     def clip_node(self, kind: ClipKind) -> Node:
         """The one description of a clip of ``kind`` in its own frame (:data:`CLIP_FRAME`:
         x = n, y = -w, z = lambda of a's edge coordinates): the union of :meth:`clip_boxes`,
-        a prism along z -- printed standing on its end face, every layer the same profile
-        (no overhang)."""
-        boxes = [csg.box((lo[1], -hi[2], lo[0]), (hi[1], -lo[2], hi[0]))
-                 for lo, hi in self.clip_boxes(kind)]
-        return csg.union(*boxes)
+        printed standing on its end face lambda = lambda0. With whole pegs (no
+        :attr:`Socket.half`) a prism along z, every layer the same profile (no overhang); a
+        peg that starts above that end (a half socket's) has its underside chamfered at 45
+        degrees, rising from its plate to its tip, so it prints on the plate below it as a
+        45-degree overhang rather than a ledge over air (:meth:`_chamfered_peg`)."""
+        boxes = self.clip_boxes(kind)
+        g = self.closure_map(kind.dihedral, kind.face)
+        # the first box of each panel's half is its peg, which meets its plate towards -w
+        towards = {0: np.array([0.0, 0.0, -1.0]), len(boxes) // 2: g[:3, :3] @ [0.0, 0.0, -1.0]}
+        l0 = self.closure_sizes()[0]
+        parts = []
+        for i, (lo, hi) in enumerate(boxes):
+            clo, chi = (lo[1], -hi[2], lo[0]), (hi[1], -lo[2], hi[0])
+            if i in towards and lo[0] > l0 + 1e-9:
+                t = towards[i]
+                parts.append(self._chamfered_peg(clo, chi, (float(t[1]), float(-t[2]))))
+            else:
+                parts.append(csg.box(clo, chi))
+        return csg.union(*parts)
+
+    @staticmethod
+    def _chamfered_peg(lo, hi, towards: tuple[float, float]) -> Node:
+        """The peg box [lo, hi] of a clip's frame (z up as printed) with its underside cut at
+        45 degrees: at its plate (the (x, y) direction ``towards``, one axis) it starts at
+        lo z, at its tip as many mm higher as the peg stands off the plate. Cost: O(1)."""
+        ax = 0 if abs(towards[0]) > 0.5 else 1
+        ua, ut = (hi[ax], lo[ax]) if towards[ax] > 0 else (lo[ax], hi[ax])
+        z0, z1 = lo[2], hi[2]
+        pts = [(ua, z0), (ut, z0 + abs(ut - ua)), (ut, z1), (ua, z1)]
+        if sum(a[0] * b[1] - b[0] * a[1] for a, b in zip(pts, pts[1:] + pts[:1], strict=True)) < 0:
+            pts.reverse()  # counter-clockwise in (u, v)
+        if ax == 1:  # outline in (y, z), along x
+            return csg.prism_x(pts, lo[0], hi[0], 0.0, 0.0)
+        m = np.array([[1.0, 0, 0, 0], [0, 0, -1, hi[1]], [0, 1, 0, 0]])  # (x, z), along y
+        return csg.moved(csg.Prism(tuple(pts), 0.0, csg._f(hi[1] - lo[1])), m)
 
     def clip_local(self, side: int) -> np.ndarray:
         """4x4 placing a clip's frame on ``side`` of its panel a (local frame), engaged: the
@@ -568,13 +682,13 @@ class PartBuilder:
         body = self._bodies.get((sides, pad))
         if body is None:  # described once per kind (and pad), shared by its numbered panels
             bosses = tuple(b for a, spec in enumerate(sides) if isinstance(spec, Socket)
-                           for b in (self.socket_boss(a),) if b is not None)
+                           for b in (self.socket_boss(a, spec.half),) if b is not None)
             adds, bores = [self.slab(pad, bosses)], []
             for side, spec in enumerate(sides):
                 if spec is None:
                     continue
                 if isinstance(spec, Socket):
-                    bores.append(self.socket_node(side))
+                    bores.append(self.socket_node(side, spec.half))
                     continue
                 a, b = self.side_parts(side, spec)
                 adds += a

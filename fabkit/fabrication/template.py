@@ -245,11 +245,16 @@ class Template:
         return self._hinge("closure_clearance", 0.15)
 
     @property
-    def closure_peg(self) -> float:
-        """Thickness of a clip's pegs and plates: three minimum walls (process.min_wall, two
-        nozzle widths at least)."""
+    def min_wall(self) -> float:
+        """The thinnest wall the process prints (mm): process.min_wall, at least two nozzle
+        widths (two perimeters)."""
         proc = self.fields["process"]
-        return 3 * max(float(proc["min_wall"]), 2 * float(proc.get("nozzle", 0.0)))
+        return max(float(proc["min_wall"]), 2 * float(proc.get("nozzle", 0.0)))
+
+    @property
+    def closure_peg(self) -> float:
+        """Thickness of a clip's pegs and plates: three minimum walls (:attr:`min_wall`)."""
+        return 3 * self.min_wall
 
     @property
     def closure_inset(self) -> float:
