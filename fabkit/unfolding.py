@@ -37,8 +37,11 @@ stackings' share it, so a blocked build spends at most this much (30-57 s of CPU
 3.5-7 thousand units per CPU second measured; issue 10's 60 s)."""
 UNLIKELY_BUDGET = 60_000
 """Work budget of a stacking whose plannability forecast is far from any planned one (swing
-load at least UNLIKELY_LOAD): half root first, half top first; the planner has planned no
-such stacking (motion.plannability), so it is given enough to name the blocking hinges."""
+load at least UNLIKELY_LOAD), all of it top first (the piles peeled from the top; root first
+turns the big lower subtrees first on such tall interleaved piles and parks them in the way:
+session 9, with half root first and half top first, table-154 k=4 exact opened 73 of 153
+and tower-462 k=3 inexact 154 of 461, top first alone 94 and 169); the planner has planned
+no such stacking (motion.plannability), so it is given enough to name the blocking hinges."""
 UNLIKELY_LOAD = 2 * LOAD_PLANNED
 """Swing load from which a stacking is planned with UNLIKELY_BUDGET (22.5: the planned
 stackings measured 9.3-11.2, the stalled tall ones 24.6-118)."""
@@ -79,7 +82,7 @@ def plan_for_build(asm: Assembly, progress: Progress = SILENT,
         budget = min(budget, UNLIKELY_BUDGET)
     try:
         plan = plan_unfolding(asm, budget=budget, progress=progress,
-                              root_first=budget // 2 if unlikely else ROOT_FIRST_BUDGET)
+                              root_first=0 if unlikely else ROOT_FIRST_BUDGET)
     except MotionBlocked as exc:
         lines = [b.line() for b in exc.blockers]
         note = (f"no unfolding plan: {exc.total - exc.done} of {exc.total} hinges could not "
@@ -96,6 +99,7 @@ def plan_for_build(asm: Assembly, progress: Progress = SILENT,
             seconds=time.perf_counter() - t0)
         return None, res, {"planned": False, "note": note, "blocked": lines,
                            "spent": exc.partial.stats.get("spent"), "forecast": forecast,
+                           "orders": [t["order"] for t in exc.partial.stats.get("tried", [])],
                            "seconds": {"plan": round(time.perf_counter() - t0, 3)}}
     t1 = time.perf_counter()
     with progress.step("unfold replay"):

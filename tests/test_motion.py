@@ -298,9 +298,11 @@ def test_a_stacking_forecast_unlikely_gets_the_reduced_budget(monkeypatch):
     plan, res, record = uf.plan_for_build(_blocked_accordion(), budget=20_000)
     assert plan is None and res.measured["budget"] == 5_000 and record["spent"] <= 5_000
     assert "reduced budget" in res.worst[-1]
+    assert record["orders"] and all(o.startswith("top first") for o in record["orders"])
     monkeypatch.setattr(uf, "UNLIKELY_LOAD", 1e9)
     plan, res, record = uf.plan_for_build(_blocked_accordion(), budget=20_000)
     assert res.measured["budget"] == 20_000 and "reduced" not in res.worst[-1]
+    assert record["orders"][0] == "root first"  # the likely ones: root first, then top first
 
 
 def test_large_models_skip_the_planner_with_a_note(built, monkeypatch):
