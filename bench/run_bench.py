@@ -57,7 +57,9 @@ POLY_SIZES = (250, 500, 1000, 2000)
 """Approximate face counts of the random polycubes."""
 POLY_SEEDS = (0, 1, 2, 3, 4)
 SOLVER_SEED = 0
-TIME_LIMIT = 60.0
+TIME_LIMIT: float | None = None
+"""No wall-clock limit per run by default (the solver's budgets count work, so the tables do
+not depend on the machine's load, issue 12.5); ``--time-limit S`` cuts runs short."""
 KEPT_BLOCK = re.compile(r"<!-- ([\w-]+):begin -->.*?<!-- \1:end -->", re.S)
 """A block of docs/benchmarks.md written by hand or by another script (the chain experiments
 of issue 12.2, bench/plannable_bench.py, bench/exact_bench.py, bench/subdivide_bench.py),
@@ -146,7 +148,7 @@ def random_polycube(target_faces: int, seed: int):
 # One run
 
 
-def run_one(surface, k: int, time_limit: float = TIME_LIMIT, seed: int = SOLVER_SEED,
+def run_one(surface, k: int, time_limit: float | None = TIME_LIMIT, seed: int = SOLVER_SEED,
             solve: Callable | None = None) -> dict:
     """Solve ``surface`` with ``k`` piles, measure and verify; never raises (except Ctrl-C).
 
@@ -235,7 +237,7 @@ def _surface(task: tuple):
     return _SURFACES[key]
 
 
-def execute(task: tuple, time_limit: float = TIME_LIMIT) -> dict:
+def execute(task: tuple, time_limit: float | None = TIME_LIMIT) -> dict:
     """Run one task of :func:`plan`; an error building the input is recorded as a crash, an
     input surface that breaks the spec's model rules (``validate``) as ``bad input`` (not
     solved: ``verify`` would reject any stacking of it)."""
@@ -260,7 +262,7 @@ def execute(task: tuple, time_limit: float = TIME_LIMIT) -> dict:
     return {**extra, **run_one(surface, task[-1], time_limit)}
 
 
-def run_all(tasks: Sequence[tuple], jobs: int = 1, time_limit: float = TIME_LIMIT,
+def run_all(tasks: Sequence[tuple], jobs: int = 1, time_limit: float | None = TIME_LIMIT,
             log: Callable[[str], None] | None = None) -> list[dict]:
     """Execute ``tasks`` (in this process, or in ``jobs`` worker processes); results in order."""
     log = log or (lambda s: None)
@@ -490,7 +492,7 @@ def _find(runs: list[dict], name: str, k: int) -> dict | None:
 
 
 def render_markdown(results: list[dict], info: dict, quick: bool, wall: float,
-                    memory: tuple[float, float], time_limit: float, jobs: int,
+                    memory: tuple[float, float], time_limit: float | None, jobs: int,
                     plots: Sequence[str]) -> str:
     """The whole of docs/benchmarks.md as a string."""
     models = [r for r in results if r["group"] == "model"]
@@ -518,7 +520,8 @@ def render_markdown(results: list[dict], info: dict, quick: bool, wall: float,
         ["platform", info["platform"]],
         ["Python / numpy", f"{info['python']} / {info['numpy']}"],
         ["worker processes", str(jobs)],
-        ["solver time limit per run", f"{time_limit:g} s"],
+        ["solver time limit per run", "none (work budgets only)" if time_limit is None
+         else f"{time_limit:g} s"],
         ["runs", str(len(results))],
         ["wall time of the benchmark", f"{wall:.1f} s ({wall / 60:.1f} min)"],
         ["load average (1 min) at start / end",
@@ -693,7 +696,8 @@ def build_parser(parser: argparse.ArgumentParser | None = None) -> argparse.Argu
                    help="worker processes (default 1; more runs in parallel but makes the "
                    "seconds less comparable)")
     p.add_argument("--time-limit", type=float, default=TIME_LIMIT,
-                   help=f"solver budget per run in seconds (default {TIME_LIMIT:g})")
+                   help="cut each solve short after S seconds (default: no limit, the "
+                   "solver's work budgets only, so the tables do not depend on the load)")
     p.add_argument("--no-plots", action="store_true", help="write the markdown only")
     p.add_argument("--save-results", type=Path, default=None, metavar="FILE",
                    help="also write the raw per-run records as JSON to FILE")
