@@ -391,3 +391,20 @@ def test_no_socket_cuts_a_number_or_comes_within_a_wall_of_it(name, edge):
         cut = (grooves ^ _slots(pb, [None] * 4, 0.0)).volume() / grooves.volume()
         assert cut > 0.05 if edge < 20 else cut == 0.0
         assert removed((Socket(),) * 4) < grooves.volume() * (0.95 if edge < 20 else 1.001)
+
+
+def test_the_coupon_numbers_its_flaps_in_the_panel_numbers_font():
+    """The clearance coupon's digits are the panel numbers' drawing (csg.seven_segment, the
+    template's label stroke), embossed 0.6 mm: what a flap has above its top face is that
+    text, 6 mm tall where it fits."""
+    from fabkit.fabrication.coupon import build_coupon
+
+    tpl = load_template("fdm-pla")
+    flap = {b.name: b for b in build_coupon(tpl, [0.3])}["flap-c30"].solid
+    t = tpl.thickness
+    y0 = tpl.offset + 16.0 - 8.0  # the text box's lower edge (the knuckles are far below)
+    top = flap ^ csg.to_manifold(csg.box((-1e3, y0 - 0.5, t), (1e3, 1e3, t + 1)))
+    want = csg.to_manifold(csg.seven_segment("30", 6.0, tpl.label_stroke, (0, 0), 0.0, 0.6))
+    assert top.volume() == pytest.approx(want.volume(), abs=1e-6)
+    size = [np.subtract(*np.array(m.bounding_box()).reshape(2, 3)[::-1]) for m in (top, want)]
+    assert np.allclose(size[0], size[1])

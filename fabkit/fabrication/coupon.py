@@ -4,9 +4,10 @@ One base strip carries n samples along its front edge; each sample is the produc
 its side-fold (bridge) position -- tabs from the leaves' top faces to an axis g/2 above them and
 e beyond each leaf, knuckles cut flat at the tab, the pin one body with the flap's (inner)
 knuckles, turning in the strip's bore that the end knuckles close (fabrication.parts) -- with
-radial and axial clearance both set to that sample's value. Each flap
-carries its clearance in hundredths of a millimetre as embossed seven-segment digits; the
-sample at the template's own value has a notch in the strip in front of it.
+radial and axial clearance both set to that sample's value. Each flap carries its clearance in
+hundredths of a millimetre as embossed digits in the panel numbers' seven-segment font
+(csg.seven_segment, :func:`embossed`); the sample at the template's own value has a notch in
+the strip in front of it.
 
 With ``hinge.closures`` on, the coupon also carries the closure fit test: a plate with the
 product's socket at a range of closure clearances and the product's clip (closure_gauge).
@@ -25,17 +26,15 @@ from fabkit.fabrication.csg import (
     clip_outline,
     cylinder_x,
     difference,
+    glyph_metrics,
     prism_x,
     regular_polygon,
+    seven_segment,
     to_manifold,
     union,
 )
 from fabkit.fabrication.parts import SEAM, inner_knuckle_outline
 from fabkit.fabrication.template import Template
-
-#  seven segments: a (top), b (top right), c (bottom right), d (bottom), e, f, g (middle)
-_DIGITS = {"0": "abcdef", "1": "bc", "2": "abdeg", "3": "abcdg", "4": "bcfg", "5": "acdfg",
-           "6": "acdefg", "7": "abc", "8": "abcdefg", "9": "abcdfg"}
 
 
 @dataclass
@@ -50,21 +49,17 @@ class CouponBody:
         self.solid = to_manifold(self.node)
 
 
-def seven_segment(text: str, x0: float, y0: float, z0: float, height: float = 6.0,
-                  width: float = 3.6, stroke: float = 0.8, relief: float = 0.6) -> list[Node]:
-    """Boxes spelling ``text`` (digits) with the lower-left corner at (x0, y0), on z0."""
-    out = []
-    h2 = height / 2
-    seg = {"a": (0, height - stroke, width, stroke), "d": (0, 0, width, stroke),
-           "g": (0, h2 - stroke / 2, width, stroke), "f": (0, h2, stroke, h2),
-           "e": (0, 0, stroke, h2), "b": (width - stroke, h2, stroke, h2),
-           "c": (width - stroke, 0, stroke, h2)}
-    for i, ch in enumerate(text):
-        dx = x0 + i * (width + 1.2)
-        for s in _DIGITS[ch]:
-            x, y, w, h = seg[s]
-            out.append(box((dx + x, y0 + y, z0), (dx + x + w, y0 + y + h, z0 + relief)))
-    return out
+def embossed(text: str, x0: float, y0: float, z0: float, room: float, stroke: float,
+             height: float = 6.0, relief: float = 0.6) -> Node:
+    """The digits ``text`` standing ``relief`` mm on the face z = z0, the text box's lower-left
+    corner at (x0, y0): the panel numbers' font (csg.seven_segment, strokes ``stroke`` wide),
+    glyphs ``height`` tall, or as tall as fit ``room`` mm of width (the font's width grows
+    with the height: csg.glyph_metrics), but at least 5 strokes. Cost: O(len(text))."""
+    n = len(text)
+    w, sp = glyph_metrics(height, stroke)
+    if n * w + (n - 1) * sp > room:  # the widths are linear in the height down to 3 strokes
+        height = max(height * room / (n * w + (n - 1) * sp), 5 * stroke)
+    return seven_segment(text, height, stroke, (x0, y0), z0, z0 + relief)
 
 
 def clearances(tpl: Template, count: int = 7, step: float = 0.05) -> list[float]:
@@ -116,9 +111,8 @@ def build_coupon(tpl: Template, values: list[float], depth: float = 16.0) -> lis
         pin = cylinder_x(x + cap + c, x + length - cap - c, rp, 0.0, h, nseg)
         label = f"{round(c * 100):02d}"
         flap = box((x, e, 0.0), (x + length, e + depth, t))
-        digits = seven_segment(label, x + 1.0, e + depth - 8.0, t,
-                               width=min(3.6, (length - 2 - 1.2 * (len(label) - 1)) / len(label)))
-        bodies.append(CouponBody(f"flap-c{label}", union(flap, *flap_adds, pin, *digits)))
+        digits = embossed(label, x + 1.0, e + depth - 8.0, t, length - 2.0, tpl.label_stroke)
+        bodies.append(CouponBody(f"flap-c{label}", union(flap, *flap_adds, pin, digits)))
         if abs(c - tpl.radial_clearance) < 1e-9:
             notch_x = x + length / 2
         x += length + margin
@@ -163,7 +157,7 @@ def closure_gauge(tpl: Template, values: list[float], y1: float) -> list[CouponB
         sx = x + (w - (pt + 2 * c)) / 2
         slots.append(box((sx, y1 - 3.0 - width - 2 * c, t - depth),
                          (sx + pt + 2 * c, y1 - 3.0, t + 1.0)))
-        digits += seven_segment(label, x, y0 + 2.0, t, height=6.0, width=3.0)
+        digits.append(embossed(label, x, y0 + 2.0, t, w, tpl.label_stroke))
         x += w + 3.0
     plate = difference(union(box((0.0, y0, 0.0), (x, y1, t)), *digits), *slots)
     pb = PartBuilder(tpl)
