@@ -343,6 +343,7 @@ def stack(surface: QuadSurface, piles: int | str = 2, seed: int = 0, grid: str |
     t0 = time.perf_counter()
     # the solver counts work; the time limit only cuts it short, and the record says so
     limit = as_limit(time_limit)
+    known: list[list[int]] = []  # the baseline's Hamiltonian path, when the solver found it
     if tree:
         from fabkit.exchange.tree_json import load_tree
         from fabkit.stacking.tree_bb import stack_given_tree
@@ -356,7 +357,8 @@ def stack(surface: QuadSurface, piles: int | str = 2, seed: int = 0, grid: str |
                                  time_limit=limit, progress=progress,
                                  alternatives=alternatives, keep=STACKINGS_TRIED,
                                  workers=workers, exact=exact, plannable=plannable,
-                                 plan_score=plan_forecast_key, max_levels=max_height)
+                                 plan_score=plan_forecast_key, max_levels=max_height,
+                                 hamiltonian=known)
     seconds = time.perf_counter() - t0
     with progress.step("figures of merit"):
         metrics = compute_metrics(st)
@@ -367,8 +369,9 @@ def stack(surface: QuadSurface, piles: int | str = 2, seed: int = 0, grid: str |
         base_limit = as_limit(time_limit)
         try:
             with progress.step("baseline"):
-                baseline = compute_metrics(hamiltonian_stacking(surface, g, seed=seed,
-                                                                time_limit=base_limit))
+                baseline = compute_metrics(hamiltonian_stacking(
+                    surface, g, seed=seed, time_limit=base_limit,
+                    path=known[0] if known else None))
         except FabkitError:  # no Hamiltonian path: the baseline does not exist
             baseline = None
         hit = hit or base_limit.hit

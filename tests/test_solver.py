@@ -238,3 +238,27 @@ def test_rerooting_adds_the_tree_hung_from_a_better_root():
     assert sorted(map(sorted, tree.edges())) == sorted(map(sorted, chain.edges()))
     again = _rerooted(s, g, [(q, 0, None, tree)])
     assert len(again) == 1
+
+
+def test_the_baseline_reuses_the_solvers_first_path():
+    """The solver's first round searches the global Hamiltonian path with the run's seed: it
+    hands that path on (``hamiltonian``), and it is the one the baseline would search for, so
+    ``fabkit stack``'s baseline is the same with or without a second search. An exact run
+    searches no global path and hands on none (its baseline searches)."""
+    from fabkit import pipeline
+
+    s = model("table-154")
+    g = dual_graph(s)
+    known: list = []
+    solve_tree_stacking(s, 4, graph=g, seed=3, hamiltonian=known)
+    assert len(known) == 1 and known[0] == hamiltonian_path(g, seed=3)
+    searched = compute_metrics(hamiltonian_stacking(s, g, seed=3))
+    assert compute_metrics(hamiltonian_stacking(s, g, seed=3, path=known[0])) == searched
+    assert pipeline.stack(s, 4, seed=3, exact=False, workers=1).baseline == searched
+    exact: list = []
+    solve_tree_stacking(s, 4, graph=g, seed=3, exact=True, hamiltonian=exact)
+    assert exact == []
+    # a different path gives another baseline: the reuse is not a no-op
+    other = hamiltonian_path(g, seed=4)
+    assert other != known[0]
+    assert compute_metrics(hamiltonian_stacking(s, g, seed=3, path=other)) != searched

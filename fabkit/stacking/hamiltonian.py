@@ -203,17 +203,24 @@ def hamiltonian_stacking(
     time_limit: TimeLimit | float | None = None,
     progress: Progress = SILENT,
     max_attempts: int = 200,
+    path: Sequence[int] | None = None,
 ) -> Stacking:
     """The baseline: one pile from a Hamiltonian path of G (Sec. 2.5.1), root at the tree centre.
 
     ``time_limit`` (seconds or a :class:`TimeLimit`) only cuts the search short. Raises
     :class:`SolverFailed` naming the model and the work done when no path is found within
-    ``max_attempts`` restarts. Cost: one path search plus O(n).
+    ``max_attempts`` restarts. ``path``: the path :func:`hamiltonian_path` returns for this
+    graph and seed, when the caller already has it (the solver's first round searches for the
+    same one, fabkit.stacking.solver ``hamiltonian``): no search then. Cost: one path search
+    (none with ``path``) plus O(n).
     """
     g = dual_graph(surface) if graph is None else graph
     limit = as_limit(time_limit)
-    with progress.step("path search", total=None):
-        path = hamiltonian_path(g, seed=seed, max_attempts=max_attempts, limit=limit)
+    if path is not None:
+        path = list(path)
+    else:
+        with progress.step("path search", total=None):
+            path = hamiltonian_path(g, seed=seed, max_attempts=max_attempts, limit=limit)
     if path is None:
         why = (f"the time limit of {limit.seconds:g} s cut the search short; give a longer "
                "--time-limit or another --seed") if limit.hit else (

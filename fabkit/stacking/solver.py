@@ -124,8 +124,10 @@ and 5 (5 up to 1200 panels, 2 at 2500)."""
 def _candidates(g: nx.Graph, centers, piles: int, grid: tuple[int, int], seed: int,
                 limit: TimeLimit = NEVER, path_attempts: int = PATH_ATTEMPTS[0],
                 exact: bool = False, coarse: QuadSurface | None = None,
-                max_levels: int | None = None):
+                max_levels: int | None = None, found_path: list | None = None):
     """The pipeline's variants; each yields (method, poses|None, paths, cells, witness).
+    ``found_path`` (a list) receives the global Hamiltonian path the thin variants search
+    for, when found.
 
     With ``exact``, the exact ladder (fabkit.stacking.ladder) comes first: LADDER_STARTS runs
     over start panels, gap parities r and root turns, each within a fixed work budget; its
@@ -177,6 +179,8 @@ def _candidates(g: nx.Graph, centers, piles: int, grid: tuple[int, int], seed: i
         # (docs/benchmarks.md), and a flat model's ladder always did: the ladder alone
         return
     path = hamiltonian_path(g, seed=seed, max_attempts=path_attempts, limit=limit)
+    if path is not None and found_path is not None:
+        found_path.append(path)
     if path is not None:
         poses = accordion_poses(g, path, piles, grid)
         if poses is not None:
@@ -260,6 +264,7 @@ def solve_tree_stacking(
     plannable: bool = False,
     plan_score: PlanScore = turning_score,
     max_levels: int | None = None,
+    hamiltonian: list[list[int]] | None = None,
 ) -> Stacking:
     """A k-pile tree stacking T_s, Q_s of ``surface`` (Sec. 4); k = 1 is Hamiltonian stacking.
 
@@ -298,6 +303,10 @@ def solve_tree_stacking(
     stackings are as before.
     ``max_levels`` (a printer's height in levels) lets the domino snake's grid walk build piles
     up to that tall (fabkit.stacking.dominoes.snake_poses); None: ceil(n / k) + 1.
+    ``hamiltonian``, when given, receives the Hamiltonian path of the dual graph that
+    ``hamiltonian_path(graph, seed=seed)`` returns, when the first round's search (the same
+    seed, the first PATH_ATTEMPTS[0] of its restarts) found it: the one-pile baseline's path,
+    which the caller then need not search for again.
     """
     g = dual_graph(surface) if graph is None else graph
     n = surface.n_faces
@@ -332,9 +341,11 @@ def solve_tree_stacking(
             # and merge them in round order, so the result does not depend on ``workers``
             tasks = [(gr, seed + 7919 * r, PATH_ATTEMPTS[0 if r == 0 else 1], limit)
                      for r in range(rounds)]
-            for entries, hit in ordered_map(_round, tasks, workers, shared,
-                                            on_result=lambda _: advance(1)):
+            for r, (entries, hit, path) in enumerate(ordered_map(
+                    _round, tasks, workers, shared, on_result=lambda _: advance(1))):
                 limit.hit = limit.hit or hit
+                if r == 0 and path is not None and hamiltonian is not None and not hamiltonian:
+                    hamiltonian.append(path)
                 for attempt, res in entries:
                     tried.append(attempt)
                     if res is None:
@@ -453,22 +464,23 @@ def _exact_hint(surface: QuadSurface, g: nx.Graph, piles: int, seed: int) -> int
     return None
 
 
-def _round(shared, task) -> tuple[list[tuple[Attempt, tuple | None]], bool]:
+def _round(shared, task) -> tuple[list[tuple[Attempt, tuple | None]], bool, list[int] | None]:
     """One round of every variant with one seed (run in a worker process).
 
     Returns ([(attempt, (quality, poses, tree) or None)] in the variants' order, whether
-    the time limit cut it short)."""
+    the time limit cut it short, the global Hamiltonian path it found or None)."""
     surface, g, centers, piles, exact, plan_score, max_levels = shared
     score = None if plan_score is None else partial(plan_score, surface)
     grid, s, attempts, limit = task
     n = surface.n_faces
     out: list[tuple[Attempt, tuple | None]] = []
     if limit.expired():
-        return out, True
+        return out, True, None
     coarse = coarse_model(surface) if exact else None
+    found_path: list[list[int]] = []
     for method, poses, paths, cells, witness in _candidates(
             g, centers, piles, grid, s, limit=limit, path_attempts=attempts, exact=exact,
-            coarse=coarse, max_levels=max_levels):
+            coarse=coarse, max_levels=max_levels, found_path=found_path):
         if poses is None and paths is None:
             found = None  # an exact ladder run that left panels
         elif poses is None:
@@ -487,7 +499,7 @@ def _round(shared, task) -> tuple[list[tuple[Attempt, tuple | None]], bool]:
         out.append((Attempt(s, matches, True, depth, method), (q, poses, tree)))
         if limit.expired():
             break
-    return out, limit.hit
+    return out, limit.hit, found_path[0] if found_path else None
 
 
 def _tree_of(g: nx.Graph, poses, exact: bool = False, witness: Tree | None = None,
