@@ -262,3 +262,17 @@ def test_the_baseline_reuses_the_solvers_first_path():
     other = hamiltonian_path(g, seed=4)
     assert other != known[0]
     assert compute_metrics(hamiltonian_stacking(s, g, seed=3, path=other)) != searched
+
+
+def test_a_round_in_two_halves_keeps_the_variants_order():
+    """A thin round runs as two tasks (its slab variants, the rest) and is merged back in the
+    order of one whole round: accordion, slab, arc, lockstep, thin ladder; so the ranking's
+    ties, and the stacking, do not change with the split."""
+    log: list = []
+    solve_tree_stacking(model("mountain-34"), 2, seed=0, attempts_log=log)
+    order = ["accordion", "slab", "arc", "lockstep", "thin-ladder"]
+    seeds = list(dict.fromkeys(a.seed for a in log))
+    assert len(seeds) >= 2
+    for s in seeds:
+        kinds = [order.index(a.method.split("+")[0]) for a in log if a.seed == s]
+        assert kinds == sorted(kinds) and {1, 4} <= set(kinds), [a.method for a in log]

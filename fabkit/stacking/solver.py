@@ -124,10 +124,13 @@ and 5 (5 up to 1200 panels, 2 at 2500)."""
 def _candidates(g: nx.Graph, centers, piles: int, grid: tuple[int, int], seed: int,
                 limit: TimeLimit = NEVER, path_attempts: int = PATH_ATTEMPTS[0],
                 exact: bool = False, coarse: QuadSurface | None = None,
-                max_levels: int | None = None, found_path: list | None = None):
+                max_levels: int | None = None, found_path: list | None = None,
+                half: str | None = None):
     """The pipeline's variants; each yields (method, poses|None, paths, cells, witness).
     ``found_path`` (a list) receives the global Hamiltonian path the thin variants search
-    for, when found.
+    for, when found. ``half`` (thin runs): "slab", the slab partition's variants only, or
+    "rest", every variant but those (two tasks of about equal work that share nothing, for
+    two cores; :func:`_merged` puts them back in the order of ``half=None``).
 
     With ``exact``, the exact ladder (fabkit.stacking.ladder) comes first: LADDER_STARTS runs
     over start panels, gap parities r and root turns, each within a fixed work budget; its
@@ -178,17 +181,20 @@ def _candidates(g: nx.Graph, centers, piles: int, grid: tuple[int, int], seed: i
         # the variants below never joined a model with corners exactly in the benchmark
         # (docs/benchmarks.md), and a flat model's ladder always did: the ladder alone
         return
-    path = hamiltonian_path(g, seed=seed, max_attempts=path_attempts, limit=limit)
-    if path is not None and found_path is not None:
-        found_path.append(path)
-    if path is not None:
-        poses = accordion_poses(g, path, piles, grid)
-        if poses is not None:
-            yield "accordion", poses, None, None, None
-    if limit.expired():
-        return
-    arc = balanced_partition(g, piles, seed=seed, path=path) if path is not None else None
-    for name, part in (("slab", slab_partition(g, centers, piles, seed=seed)), ("arc", arc)):
+    arc = None
+    if half != "slab":
+        path = hamiltonian_path(g, seed=seed, max_attempts=path_attempts, limit=limit)
+        if path is not None and found_path is not None:
+            found_path.append(path)
+        if path is not None:
+            poses = accordion_poses(g, path, piles, grid)
+            if poses is not None:
+                yield "accordion", poses, None, None, None
+        if limit.expired():
+            return
+        arc = balanced_partition(g, piles, seed=seed, path=path) if path is not None else None
+    slab = slab_partition(g, centers, piles, seed=seed) if half != "rest" else None
+    for name, part in (("slab", slab), ("arc", arc)):
         if part is None or limit.expired():
             continue
         cells = place_piles(hyper_weights(g, part.part_of(n), piles), grid, seed=seed)
@@ -221,7 +227,7 @@ def _candidates(g: nx.Graph, centers, piles: int, grid: tuple[int, int], seed: i
                                cells_p, None)
             if hits:
                 break
-    if limit.expired():
+    if limit.expired() or half == "slab":
         return
     cells = [(x, y) for y in range(grid[1]) for x in range(grid[0])][:piles]
     paths = lockstep_paths(g, cells, seed=seed)
@@ -335,14 +341,17 @@ def solve_tree_stacking(
     best = None
     ranked: list[tuple] = []  # (quality, order, poses, tree) of every connected attempt
     shared = (surface, g, centers, piles, exact, plan_score if plannable else None, max_levels)
-    with progress.step("tree stacking", total=rounds * len(grids)) as advance:
+    # a thin round is two tasks (its slab variants, the rest): four rounds then balance
+    # better over two cores
+    halves: tuple[str | None, ...] = (None,) if exact else ("rest", "slab")
+    with progress.step("tree stacking", total=rounds * len(grids) * len(halves)) as advance:
         for gr in grids:
             # the rounds are independent (own seed, fixed budgets): run them on every core
             # and merge them in round order, so the result does not depend on ``workers``
-            tasks = [(gr, seed + 7919 * r, PATH_ATTEMPTS[0 if r == 0 else 1], limit)
-                     for r in range(rounds)]
-            for r, (entries, hit, path) in enumerate(ordered_map(
-                    _round, tasks, workers, shared, on_result=lambda _: advance(1))):
+            tasks = [(gr, seed + 7919 * r, PATH_ATTEMPTS[0 if r == 0 else 1], limit, half)
+                     for r in range(rounds) for half in halves]
+            done = ordered_map(_round, tasks, workers, shared, on_result=lambda _: advance(1))
+            for r, (entries, hit, path) in enumerate(_merged(done, len(halves))):
                 limit.hit = limit.hit or hit
                 if r == 0 and path is not None and hamiltonian is not None and not hamiltonian:
                     hamiltonian.append(path)
@@ -464,6 +473,19 @@ def _exact_hint(surface: QuadSurface, g: nx.Graph, piles: int, seed: int) -> int
     return None
 
 
+def _merged(done: list, halves: int) -> list:
+    """The rounds' results (entries, hit, path) from ``done``, one per round: with two
+    halves per round (rest, slab) the rest's accordion entry, then the slab's entries, then
+    the rest's others -- the order of one whole round (:func:`_candidates`)."""
+    if halves == 1:
+        return done
+    out = []
+    for (rest, hit_r, path), (slab, hit_s, _) in zip(done[::2], done[1::2], strict=True):
+        head = 1 if rest and rest[0][0].method == "accordion" else 0
+        out.append((rest[:head] + slab + rest[head:], hit_r or hit_s, path))
+    return out
+
+
 def _round(shared, task) -> tuple[list[tuple[Attempt, tuple | None]], bool, list[int] | None]:
     """One round of every variant with one seed (run in a worker process).
 
@@ -471,7 +493,7 @@ def _round(shared, task) -> tuple[list[tuple[Attempt, tuple | None]], bool, list
     the time limit cut it short, the global Hamiltonian path it found or None)."""
     surface, g, centers, piles, exact, plan_score, max_levels = shared
     score = None if plan_score is None else partial(plan_score, surface)
-    grid, s, attempts, limit = task
+    grid, s, attempts, limit, half = task
     n = surface.n_faces
     out: list[tuple[Attempt, tuple | None]] = []
     if limit.expired():
@@ -480,7 +502,7 @@ def _round(shared, task) -> tuple[list[tuple[Attempt, tuple | None]], bool, list
     found_path: list[list[int]] = []
     for method, poses, paths, cells, witness in _candidates(
             g, centers, piles, grid, s, limit=limit, path_attempts=attempts, exact=exact,
-            coarse=coarse, max_levels=max_levels, found_path=found_path):
+            coarse=coarse, max_levels=max_levels, found_path=found_path, half=half):
         if poses is None and paths is None:
             found = None  # an exact ladder run that left panels
         elif poses is None:
