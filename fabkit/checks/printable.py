@@ -102,8 +102,7 @@ def layer_height(asm: Assembly) -> float:
 
 
 def _powder_bed(asm: Assembly) -> bool:
-    return str(asm.template.fields.get("template", {}).get("process", "FDM")).strip().lower() \
-        == "powder-bed"
+    return asm.template.powder_bed
 
 
 def _affine2(m: np.ndarray) -> np.ndarray:

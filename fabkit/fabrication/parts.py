@@ -507,8 +507,11 @@ class PartBuilder:
         mid = (np.array(box[0]) + box[1]) / 2 - f[:2, 3]
         half = 0 if float(f[:2, 0] @ mid) > s / 2 else 1
         lo, hi = self.socket_box(clearance=False, half=half)
-        # a peg as long as it is thick, and its tip a wall long under the chamfer (clip_node)
-        need = max(self.tpl.closure_peg, hi[2] - lo[2] + SEAM + wall)
+        # a peg as long as it is thick, and (FDM) its tip a wall long under the chamfer
+        # (clip_node); in a powder bed the peg prints as a plain box
+        need = self.tpl.closure_peg
+        if not self.tpl.powder_bed:
+            need = max(need, hi[2] - lo[2] + SEAM + wall)
         if hi[0] - lo[0] < need - 1e-9:
             raise InputError(
                 f"template {self.tpl.name}: hinge.closures: a closure socket beside a panel "
@@ -627,7 +630,9 @@ class PartBuilder:
         :attr:`Socket.half`) a prism along z, every layer the same profile (no overhang); a
         peg that starts above that end (a half socket's) has its underside chamfered at 45
         degrees, rising from its plate to its tip, so it prints on the plate below it as a
-        45-degree overhang rather than a ledge over air (:meth:`_chamfered_peg`)."""
+        45-degree overhang rather than a ledge over air (:meth:`_chamfered_peg`); not in a
+        powder bed (Template.powder_bed), where the powder holds it and the chamfer would
+        only lengthen the half peg past what a 15 mm panel leaves beside its number."""
         boxes = self.clip_boxes(kind)
         g = self.closure_map(kind.dihedral, kind.face)
         # the first box of each panel's half is its peg, which meets its plate towards -w
@@ -636,7 +641,7 @@ class PartBuilder:
         parts = []
         for i, (lo, hi) in enumerate(boxes):
             clo, chi = (lo[1], -hi[2], lo[0]), (hi[1], -lo[2], hi[0])
-            if i in towards and lo[0] > l0 + 1e-9:
+            if i in towards and lo[0] > l0 + 1e-9 and not self.tpl.powder_bed:
                 t = towards[i]
                 parts.append(self._chamfered_peg(clo, chi, (float(t[1]), float(-t[2]))))
             else:

@@ -252,6 +252,14 @@ class Template:
         return max(float(proc["min_wall"]), 2 * float(proc.get("nozzle", 0.0)))
 
     @property
+    def powder_bed(self) -> bool:
+        """template.process is "powder-bed" (SLS/MJF): the powder holds every layer, so
+        overhangs and islands print (a finding of the printable check, not a failure) and a
+        clip's half peg needs no chamfer under it (PartBuilder.clip_node)."""
+        return str(self.fields.get("template", {}).get("process", "FDM")).strip().lower() \
+            == "powder-bed"
+
+    @property
     def closure_peg(self) -> float:
         """Thickness of a clip's pegs and plates: three minimum walls (:attr:`min_wall`)."""
         return 3 * self.min_wall
