@@ -93,16 +93,12 @@ def layer_height(asm: Assembly) -> float:
     has no such field; InputError if it is not a positive number below 10 mm."""
     proc = asm.template.fields.get("process", {})
     if "layer_height" not in proc:
-        return DEFAULT_LAYER_MM["powder-bed" if _powder_bed(asm) else "fdm"]
+        return DEFAULT_LAYER_MM["powder-bed" if asm.template.powder_bed else "fdm"]
     h = proc["layer_height"]
     if not isinstance(h, (int, float)) or isinstance(h, bool) or not 0 < h < 10:
         raise InputError(f"template {asm.template.name}: process.layer_height = {h}: must be "
                          "a layer height in mm (0 < h < 10)")
     return float(h)
-
-
-def _powder_bed(asm: Assembly) -> bool:
-    return asm.template.powder_bed
 
 
 def _affine2(m: np.ndarray) -> np.ndarray:
@@ -461,7 +457,7 @@ def check_printable(asm: Assembly, progress: Progress = SILENT) -> CheckResult:
     islands, work = find_islands(asm, progress)
     names = [b.name for b in asm.printed()[0]]
     process = str(asm.template.fields.get("template", {}).get("process", "FDM"))
-    fdm = not _powder_bed(asm)
+    fdm = not asm.template.powder_bed
     by_feature: dict[str, int] = {}
     for s in islands:
         by_feature[s.feature] = by_feature.get(s.feature, 0) + 1
