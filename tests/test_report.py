@@ -415,3 +415,25 @@ def test_a_plan_that_does_not_fit_is_named_in_the_page(rerooted, tmp_path, tampe
     # the build's own report of a plan it wrote: a bug, never a quiet page
     with pytest.raises(RuntimeError, match="cannot be played"):
         write_report(d, pictures=False, own_plan=True)
+
+
+def test_cli_report_names_an_unplayable_plan_on_the_terminal(rerooted, tmp_path, capsys):
+    """`fabkit report` on a folder whose unfold.json is not of its stacking: the page is
+    written (exit 0) and one warning line on stderr names the file and why; a playable plan
+    gives no warning (the negative case)."""
+    _st, _plan, folder = rerooted
+    good = shutil.copytree(folder, tmp_path / "good")
+    assert main(["report", str(good), "--no-pictures", "--json"]) == 0
+    cap = capsys.readouterr()
+    assert "warning" not in cap.err and json.loads(cap.out)["plan_error"] is None
+    bad = shutil.copytree(folder, tmp_path / "bad")
+    data = json.loads((bad / "unfold.json").read_text())
+    why = _tamper_missing(data)
+    (bad / "unfold.json").write_text(json.dumps(data))
+    assert main(["report", str(bad), "--no-pictures"]) == 0
+    cap = capsys.readouterr()
+    lines = cap.err.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("fabkit: warning: ")
+    assert str(bad / "unfold.json") in lines[0] and why in lines[0]
+    assert "cannot be played" in (bad / "report.html").read_text()
+    assert "wrote" in cap.out

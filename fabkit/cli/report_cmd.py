@@ -3,12 +3,14 @@
 The page opens offline from ``file://`` (three.js is inlined); it shows the figures of merit
 against Hamiltonian one-pile stacking, the pile heights, the pictures, the template, each
 check's result, links to every file and a fold viewer. Exit status 2 when DIR holds no
-stacking file.
+stacking file. An ``unfold.json`` that cannot be played (not of this stacking, unreadable) is
+named in the page and in one warning line on stderr; the page is still written (exit 0).
 """
 
 from __future__ import annotations
 
 import argparse
+import sys
 from pathlib import Path
 
 from fabkit.cli import add_common
@@ -39,7 +41,7 @@ def register(subparsers) -> None:
 
 
 def run(args) -> int:
-    from fabkit.report import write_report
+    from fabkit.report import load_run, write_report
 
     folder = Path(args.dir)
     if not folder.is_dir():
@@ -48,8 +50,15 @@ def run(args) -> int:
     if not (folder / "stacking.json").is_file():
         raise InputError(f"{folder}: no stacking.json here; give the --out folder of "
                          "'fabkit stack' or 'fabkit build'")
-    page = write_report(folder, pictures=not args.no_pictures)
+    run_folder = load_run(folder)
+    page = write_report(run_folder, pictures=not args.no_pictures)
     pictures = sorted(p.name for p in folder.glob("*.png"))
+    why = run_folder.plan_error
+    if why is not None:
+        # the page says so in its guide; say it here too, where the user is looking
+        print(f"fabkit: warning: {folder / 'unfold.json'} cannot be played ({why}); the page "
+              "shows the straight unfolding instead; run 'fabkit build' again to write a "
+              "plan of this stacking", file=sys.stderr)
     emit(args, f"wrote {page}\nopen it in a browser: {page.resolve().as_uri()}",
-         {"report": str(page), "pictures": pictures})
+         {"report": str(page), "pictures": pictures, "plan_error": why})
     return 0

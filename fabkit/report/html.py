@@ -433,18 +433,21 @@ def build_html(folder: RunFolder, pictures_html: str, files_html: str) -> str:
     )
 
 
-def write_report(run_dir: Path | str, stacking: Stacking | None = None,
+def write_report(run_dir: Path | str | RunFolder, stacking: Stacking | None = None,
                  pictures: bool = True, own_plan: bool = False) -> Path:
     """Write ``report.html`` (and, with ``pictures``, the PNGs it shows) into ``run_dir``.
 
-    ``stacking`` defaults to the folder's ``stacking.json``; ``run.json``, ``checks.json``,
-    ``template.json`` and the solids (``stacked.stl``/``folded.stl``) are used when present.
-    An ``unfold.json`` that cannot be played is named in the page's guide; with ``own_plan``
-    (the build that just wrote it) that is fabkit's bug and raises RuntimeError instead.
-    Returns the page's path. Cost: the pictures (about 1 s at 2000 panels) plus O(F).
-    Raises InputError if the folder has no stacking file.
+    ``run_dir``: a folder, or the :class:`RunFolder` that :func:`load_run` read from it (so a
+    caller that looks at it too, such as ``fabkit report`` naming an unplayable plan on the
+    terminal, reads the run once). ``stacking`` defaults to the folder's ``stacking.json``;
+    ``run.json``, ``checks.json``, ``template.json`` and the solids (``stacked.stl`` /
+    ``folded.stl``) are used when present. An ``unfold.json`` that cannot be played is named
+    in the page's guide (:attr:`RunFolder.plan_error`); with ``own_plan`` (the build that just
+    wrote it) that is fabkit's bug and raises RuntimeError instead. Returns the page's path.
+    Cost: the pictures (about 1 s at 2000 panels) plus O(F). Raises InputError if the folder
+    has no stacking file.
     """
-    folder = load_run(run_dir, stacking)
+    folder = run_dir if isinstance(run_dir, RunFolder) else load_run(run_dir, stacking)
     if own_plan and folder.plan_error is not None:
         raise RuntimeError(f"report.html: the unfold.json this build wrote cannot be played "
                            f"({folder.plan_error}); this is a bug of fabkit")
