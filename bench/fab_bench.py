@@ -48,10 +48,51 @@ QUICK = (("mountain-34", 2, "fdm-pla", False, ()),)
 CHECK_ORDER = ("solids", "stacked", "hinge clearance", "folded", "shape", "printable", "unfold")
 
 
+def _tree_rss_mib(pid: int) -> float:
+    """Resident MiB of process ``pid`` and all its descendants (from /proc; 0 if gone)."""
+    kids: dict[int, list[int]] = {}
+    rss: dict[int, int] = {}
+    for d in Path("/proc").iterdir():
+        if not d.name.isdigit():
+            continue
+        try:
+            stat = (d / "stat").read_text()
+            fields = stat[stat.rindex(")") + 2:].split()
+            kids.setdefault(int(fields[1]), []).append(int(d.name))
+            rss[int(d.name)] = int(fields[21])  # resident pages
+        except (OSError, ValueError, IndexError):
+            continue
+    total, todo = 0, [pid]
+    while todo:
+        q = todo.pop()
+        total += rss.get(q, 0)
+        todo += kids.get(q, [])
+    return total * os.sysconf("SC_PAGE_SIZE") / 2**20
+
+
+def _watch_memory(proc: subprocess.Popen, max_mib: float, stopped: list) -> None:
+    """Poll the build's process tree every second; past ``max_mib`` resident MiB kill its
+    process group and note the figure in ``stopped``."""
+    import signal
+
+    while proc.poll() is None:
+        mib = _tree_rss_mib(proc.pid)
+        if mib > max_mib:
+            stopped.append(mib)
+            try:
+                os.killpg(proc.pid, signal.SIGKILL)
+            except ProcessLookupError:
+                pass
+            return
+        time.sleep(1.0)
+
+
 def run(model: str, k: int, template: str, step: bool, folder: Path, sets=(),
-        motion: bool = False, extra=()) -> dict:
+        motion: bool = False, extra=(), max_mib: float | None = None) -> dict:
     """One `fabkit build` process (``extra``: more of its options): exit code, wall and CPU
-    seconds (its own and its workers', from wait4), peak MiB, run.json, checks.json."""
+    seconds (its own and its workers', from wait4), peak MiB, run.json, checks.json. With
+    ``max_mib``, a build whose process tree holds more resident memory is stopped
+    (``"stopped_mib"``: what it held)."""
     argv = [sys.executable, "-m", "fabkit", "build", model, "--piles", str(k), "--template",
             template, "--out", str(folder), "--quiet", "--no-report"] + ([] if step else
                                                                           ["--no-step"])
@@ -61,7 +102,14 @@ def run(model: str, k: int, template: str, step: bool, folder: Path, sets=(),
         argv += ["--set", s]
     t0 = time.perf_counter()
     with tempfile.TemporaryFile("w+") as out_f, tempfile.TemporaryFile("w+") as err_f:
-        proc = subprocess.Popen(argv, stdout=out_f, stderr=err_f, text=True)
+        proc = subprocess.Popen(argv, stdout=out_f, stderr=err_f, text=True,
+                                start_new_session=max_mib is not None)
+        stopped: list[float] = []
+        if max_mib is not None:
+            import threading
+
+            threading.Thread(target=_watch_memory, args=(proc, max_mib, stopped),
+                             daemon=True).start()
         _, status, usage = os.wait4(proc.pid, 0)  # this child's own peak resident set
         proc.returncode = os.waitstatus_to_exitcode(status)
         wall = time.perf_counter() - t0
@@ -72,9 +120,13 @@ def run(model: str, k: int, template: str, step: bool, folder: Path, sets=(),
     info = _json(folder / "run.json")
     checks = _json(folder / "checks.json")
     last = (out.strip().splitlines() or err.strip().splitlines() or [""])[-1]
+    if stopped:
+        last = (f"stopped by the bench: the build's processes held {stopped[0]:.0f} MiB "
+                f"(limit {max_mib:.0f})")
     return {"exit": proc.returncode, "wall": wall, "peak_mib": peak / 1024,
             "cpu": usage.ru_utime + usage.ru_stime,
-            "timings": info.get("timings", {}), "checks": checks, "ok_line": last}
+            "timings": info.get("timings", {}), "checks": checks, "ok_line": last,
+            **({"stopped_mib": round(stopped[0])} if stopped else {})}
 
 
 def _json(path: Path) -> dict:
@@ -230,35 +282,44 @@ MATRIX_TITLE = "## The issue 9.3 matrix: every model and k builds clean or refus
 MATRIX_CHECKS = ("stacked", "hinge clearance", "folded", "shape", "printable")
 
 
+def matrix_order() -> list[tuple[str, int]]:
+    """(label, k) of every matrix case, cheapest first: the built-in models at k = 1..6, Eden
+    polycubes (labels ``poly<n>-s0``) and the torus (``torus.stl``) at k = 2..6."""
+    ks = range(2, 7)
+    out = [(m, k) for m in MATRIX_MODELS[:5] for k in range(1, 7)]
+    out += [("torus.stl", k) for k in ks]
+    for n, model in ((100, None), (250, "tower-462"), (500, "fish-852"), (1000, "table-1964"),
+                     (2000, None)):  # cheapest first: partial runs keep the small cases
+        out += [(f"poly{n}-s0", k) for k in ks]
+        if model:
+            out += [(model, k) for k in range(1, 7)]
+    return out
+
+
 def matrix_cases(tmp: Path) -> list[tuple[str, str, int]]:
-    """(label, input argument, k) of the matrix, cheapest first: the built-in models at
-    k = 1..6, Eden polycubes (bench/run_bench.py's generator, seed 0; written as a voxel .npy)
-    and a voxelized torus STL (trimesh, major radius 10, minor 4; fabkit's default resolution)
-    at k = 2..6."""
+    """(label, input argument, k) of the matrix in :func:`matrix_order`: the built-in models
+    by name, Eden polycubes (bench/run_bench.py's generator, seed 0) written to ``tmp`` as a
+    voxel .npy and a voxelized torus STL (trimesh, major radius 10, minor 4; fabkit's default
+    resolution)."""
     import numpy as np
     import trimesh
 
     sys.path.insert(0, str(Path(__file__).resolve().parent))
     from run_bench import random_polycube_voxels
 
-    polys, torus = {}, tmp / "torus.stl"
+    args = {m: m for m in MATRIX_MODELS}
     for n in MATRIX_POLYS:
-        polys[n] = tmp / f"poly{n}-s0.npy"
+        path = tmp / f"poly{n}-s0.npy"
         vox = random_polycube_voxels(n, 0)
         vox = vox - vox.min(axis=0)
         grid = np.zeros(vox.max(axis=0) + 1, bool)  # the .npy voxel input: a 3D boolean array
         grid[tuple(vox.T)] = True
-        np.save(polys[n], grid)
+        np.save(path, grid)
+        args[path.stem] = str(path)
+    torus = tmp / "torus.stl"
     trimesh.creation.torus(major_radius=10, minor_radius=4).export(torus)
-    ks = range(2, 7)
-    small = [(m, m, k) for m in MATRIX_MODELS[:5] for k in range(1, 7)]
-    out = small + [("torus.stl", str(torus), k) for k in ks]
-    for n, model in ((100, None), (250, "tower-462"), (500, "fish-852"), (1000, "table-1964"),
-                     (2000, None)):  # cheapest first: partial runs keep the small cases
-        out += [(polys[n].stem, str(polys[n]), k) for k in ks]
-        if model:
-            out += [(model, model, k) for k in range(1, 7)]
-    return out
+    args["torus.stl"] = str(torus)
+    return [(label, args[label], k) for label, k in matrix_order()]
 
 
 MATRIX_OPTIONS = ("--workers", "1")
@@ -268,16 +329,77 @@ SUBDIVIDE = "--subdivide 2"
 """The advice of a refusal whose model has odd facets; the matrix runs it (:func:`matrix`)."""
 
 
-def _matrix_row(label: str, k: int, r: dict, panels: int | None, advice_of: str | None) -> dict:
+MATRIX_MAX_MIB = 8192.0
+"""A matrix build whose processes hold more resident memory is stopped (and recorded so)."""
+
+
+def code_commit() -> str:
+    """The short commit of the fabkit the builds run (the checkout ``fabkit`` is imported
+    from), with "+" when its tracked files differ from that commit."""
+    import fabkit
+
+    root = Path(fabkit.__file__).resolve().parent.parent
+    git = ["git", "-C", str(root)]
+    head = subprocess.run([*git, "rev-parse", "--short", "HEAD"], capture_output=True,
+                          text=True).stdout.strip() or "?"
+    dirty = subprocess.run([*git, "diff", "--quiet", "HEAD", "--", "fabkit"]).returncode
+    return head + ("+" if dirty else "")
+
+
+def _matrix_row(label: str, k: int, r: dict, panels: int | None, advice_of: str | None,
+                load_before: float | None = None, commit: str | None = None) -> dict:
     c = _by_name(r["checks"])
     return {"label": label, "k": k, "exit": r["exit"], "wall": round(r["wall"], 1),
             "cpu": round(r["cpu"], 1), "peak_mib": round(r["peak_mib"]), "line": r["ok_line"],
-            "timings": r["timings"], "load": os.getloadavg()[0],
+            "timings": r["timings"], "load": os.getloadavg()[0], "commit": commit or code_commit(),
+            **({"load_before": load_before} if load_before is not None else {}),
+            **({"stopped_mib": r["stopped_mib"]} if "stopped_mib" in r else {}),
             "checks": {n: {"status": v.get("status"), "seconds": v.get("seconds"),
                            "measured": {x: y for x, y in v.get("measured", {}).items()
                                         if not isinstance(y, dict)}}
                        for n, v in c.items()},
             "panels": panels, "advice_of": advice_of}
+
+
+def parse_case(text: str) -> tuple[str, int]:
+    """``"LABEL:K"`` (LABEL as in the matrix: ``table-154``, ``torus.stl``, ``poly500-s0``,
+    any of them followed by `` --subdivide 2`` for the advised run) -> (label, k)."""
+    label, _, k = text.rpartition(":")
+    if not label or not k.isdigit():
+        raise SystemExit(f"--case {text!r}: give LABEL:K, e.g. 'tower-462 --subdivide 2:3'")
+    return label.strip(), int(k)
+
+
+def run_cases(results: Path, wanted: list[tuple[str, int]],
+              max_mib: float = MATRIX_MAX_MIB) -> None:
+    """Run the matrix cases ``wanted`` ((label, k), advised ones labelled "<input>
+    --subdivide 2") in the given order, one process at a time, each appended to ``results``
+    as it ends (re-run rows replace the older ones of the same case when the section is
+    written); a build holding more than ``max_mib`` resident MiB is stopped."""
+    from fabkit.pipeline import load
+
+    with tempfile.TemporaryDirectory() as tmp:
+        args = {c[0]: c[1] for c in matrix_cases(Path(tmp))}
+        for label, k in wanted:
+            base = label.removesuffix(f" {SUBDIVIDE}")
+            if base not in args:
+                raise SystemExit(f"--case {label}:{k}: no matrix input {base!r}; one of "
+                                 + ", ".join(sorted(args)))
+        for label, k in wanted:
+            base = label.removesuffix(f" {SUBDIVIDE}")
+            advised = base != label
+            n = load(args[base]).n_faces * (4 if advised else 1)
+            extra = (*MATRIX_OPTIONS, *(SUBDIVIDE.split() if advised else ()))
+            load0, commit = os.getloadavg()[0], code_commit()
+            r = run(args[base], k, "fdm-pla", False,
+                    Path(tmp) / f"{base}-{k}{'-x2' if advised else ''}", extra=extra,
+                    max_mib=max_mib)
+            row = _matrix_row(label, k, r, n, base if advised else None, load0, commit)
+            with results.open("a") as fh:
+                fh.write(json.dumps(row) + "\n")
+            print(label, k, row["exit"], f"{row['wall']:.1f} s", f"{row['cpu']:.1f} s CPU",
+                  f"{row['peak_mib']} MiB", f"load {load0:.1f}-{row['load']:.1f}",
+                  row["line"][:200], flush=True)
 
 
 def matrix(results: Path, only: set[str] | None, advice_max_panels: int | None = None,
@@ -356,45 +478,127 @@ def advice_verdict(r: dict, rows: dict) -> str:
     return "works" if any(_clean(g) for g in got) else "FAILS"
 
 
-def matrix_section(results: Path) -> list[str]:
-    """The matrix's section of docs/fabrication-benchmarks.md from ``results``: a row per
-    case, the advised runs after the refusal they answer."""
-    rows = [json.loads(x) for x in results.read_text().splitlines()]
+MATRIX_COLUMNS = ("input", "k", "panels", "result", "advice", "fit mm", "worst cut edge mm",
+                  "islands", "folded overlaps", "closures (stepped)", "stack s", "build s",
+                  *(f"{n} s" for n in MATRIX_CHECKS), "wall s", "CPU s", "peak MiB", "load",
+                  "commit", "refusal or verdict")
+"""The matrix table's columns (:func:`matrix_section` writes them, :func:`doc_rows` reads
+them back)."""
+
+
+def doc_rows(path: Path, commit: str) -> list[dict]:
+    """The matrix rows of the section already in ``path`` (docs/fabrication-benchmarks.md),
+    read back from its table as result rows (what the table shows of them; a table without
+    a commit column ran on ``commit``): so a run of a few cases replaces their rows and keeps
+    the others."""
+    if not path.is_file():
+        return []
+    lines = path.read_text().splitlines()
+    if MATRIX_TITLE not in lines:
+        return []
+    i = lines.index(MATRIX_TITLE) + 1
+    while i < len(lines) and not lines[i].startswith("| input |"):
+        i += 1
+    if i == len(lines):
+        return []
+    head = [c.strip() for c in lines[i].strip("|").split(" | ")]
+    rows = []
+    for line in lines[i + 2:]:
+        if not line.startswith("| "):
+            break
+        cells = dict(zip(head, (c.strip() for c in line[2:-2].split(" | ")), strict=True))
+
+        def num(key, kind=float, _c=cells):
+            v = _c.get(key, "-")
+            return None if v in ("-", "nan") else kind(v)
+
+        what = cells["result"]
+        exit_ = (0 if what == "built" else 1 if what == "refused" else None if
+                 what.startswith("stopped") else int(what.split("exit ")[1].rstrip(")")))
+        checks = {}
+        if what == "built":
+            clos = cells["closures (stepped)"]
+            measured = {"residual_max_mm": num("fit mm"),
+                        "cut_edge_max_mm": num("worst cut edge mm"),
+                        "islands": num("islands", int),
+                        "overlapping": num("folded overlaps", int)}
+            if clos != "-":
+                got, rest = clos.split(" / ")
+                total, stepped = rest.split(" (")
+                measured |= {"closures": int(got), "open_cut_edges": int(total) - int(got),
+                             "stepped_closures": int(stepped.rstrip(")"))}
+            keys = {"shape": ("residual_max_mm", "cut_edge_max_mm"), "printable": ("islands",),
+                    "folded": ("overlapping", "closures", "open_cut_edges",
+                               "stepped_closures")}
+            checks = {n: {"status": "ok", "seconds": num(f"{n} s"),
+                          "measured": {x: measured[x] for x in keys.get(n, ())
+                                       if measured.get(x) is not None}}
+                      for n in MATRIX_CHECKS}
+        label = cells["input"]
+        rows.append({"label": label, "k": int(cells["k"]), "exit": exit_,
+                     "wall": num("wall s"), "cpu": num("CPU s"), "peak_mib": num("peak MiB", int),
+                     "line": "ok" if what == "built" else cells["refusal or verdict"],
+                     "timings": {t: num(f"{t} s") for t in ("stack", "build")
+                                 if num(f"{t} s") is not None},
+                     "load": num("load"), "commit": cells.get("commit", commit),
+                     "checks": checks, "panels": num("panels", int),
+                     "advice_of": (label.removesuffix(f" {SUBDIVIDE}")
+                                   if label.endswith(f" {SUBDIVIDE}") else None)})
+    return rows
+
+
+def _result(r: dict) -> str:
+    """built / refused / stopped (memory) / BUG (exit N) of a matrix row."""
+    if "stopped_mib" in r or (r["exit"] is None and "stopped" in r["line"]):
+        return "stopped (memory)"
+    if _clean(r):
+        return "built"
+    return "refused" if r["exit"] == 1 and not r["checks"] else f"BUG (exit {r['exit']})"
+
+
+def matrix_section(results: Path, kept: list[dict] = ()) -> list[str]:
+    """The matrix's section of docs/fabrication-benchmarks.md from ``results`` (JSON lines;
+    the last row of a case counts) over the rows ``kept`` (:func:`doc_rows`): a row per case
+    in :func:`matrix_order`, the advised runs after the refusal they answer."""
+    rows = list(kept) + ([json.loads(x) for x in results.read_text().splitlines()]
+                         if results.is_file() else [])
     by_key = {(r["label"], r["k"]): r for r in rows}
-    base = [r for r in rows if not r.get("advice_of")]
+    place = {key: n for n, key in enumerate(matrix_order())}
+    base = sorted((r for r in by_key.values() if not r.get("advice_of")),
+                  key=lambda r: place.get((r["label"], r["k"]), len(place)))
     ordered = []
     for r in base:
         ordered.append(r)
         adv = by_key.get((f"{r['label']} {SUBDIVIDE}", r["k"]))
         if adv is not None:
             ordered.append(adv)
-    loads = [r["load"] for r in rows]
+    loads = [r["load"] for r in ordered if r.get("load") is not None]
+    commits = sorted({r.get("commit", "?") for r in ordered})
     lines = [MATRIX_TITLE, "",
              f"`python bench/fab_bench.py --matrix` ({len(base)} cases and "
              f"{len(ordered) - len(base)} advised runs; fdm-pla, closures on, exact "
              "stackings, `fabkit build --no-motion "
              "--no-step --no-report --workers 1` per case, one process at a time per stream; "
+             "`--case LABEL:K` re-runs single cases, whose rows replace the older ones; "
+             f"commit = the main commit a row ran on ({', '.join(commits)}); "
              f"load = the machine's 1-minute load average after the case ({min(loads):.1f}-"
              f"{max(loads):.1f}), shared by six developers: wall seconds are upper bounds, CPU "
              "seconds (user + sys of the build process) the figure to read). built = exit 0 "
              "with every check ok; refused = exit 1 with the one line shown, and whether its "
              "advice works: `--subdivide 2` run as advised (the row after it), `--piles N` / "
-             "`another --piles` looked up in the other rows of that input; anything else is a "
-             "bug. Fit / cut edge: the shape check (mm); islands: printable; overlaps: folded; "
-             "closures: engaged clips / cut edges (stepped: clips stepped around an edge two "
-             "voxels share).", "",
-             "| input | k | panels | result | advice | fit mm | worst cut edge mm | islands | "
-             "folded overlaps | closures (stepped) | stack s | build s | "
-             + " | ".join(f"{n} s" for n in MATRIX_CHECKS)
-             + " | wall s | CPU s | peak MiB | load | refusal or verdict |",
+             "`another --piles` looked up in the other rows of that input; stopped (memory) = "
+             f"the bench stopped a build past {MATRIX_MAX_MIB / 1024:g} GiB resident; anything "
+             "else is a bug. Fit / cut edge: the shape check (mm); islands: printable; "
+             "overlaps: folded; closures: engaged clips / cut edges (stepped: clips stepped "
+             "around an edge two voxels share).", "",
+             "| " + " | ".join(MATRIX_COLUMNS) + " |",
              "|---|---:|---:|---|---|---:|---:|---:|---:|---:|---:|---:|"
-             + "---:|" * len(MATRIX_CHECKS) + "---:|---:|---:|---:|---|"]
+             + "---:|" * len(MATRIX_CHECKS) + "---:|---:|---:|---:|---|---|"]
     counts: dict[str, int] = {}
     for r in ordered:
         c, t = r["checks"], r["timings"]
-        clean = _clean(r)
-        what = "built" if clean else ("refused" if r["exit"] == 1 and not c else
-                                      f"BUG (exit {r['exit']})")
+        what = _result(r)
+        clean = what == "built"
         verdict = (advice_verdict(r, by_key) if what == "refused" and not r.get("advice_of")
                    else "")
         key = ("advised: " if r.get("advice_of") else "") + what.split(" ")[0] + (
@@ -405,34 +609,62 @@ def matrix_section(results: Path) -> list[str]:
             v = _c.get(name, {}).get("measured", {}).get(key)
             return fmt.format(v) if isinstance(v, (int, float)) else "-"
 
+        def sec(v, fmt="{:.1f}"):
+            return "-" if v is None else fmt.format(v)
+
         fo = c.get("folded", {}).get("measured", {})
         clos = (f"{fo['closures']} / {fo['closures'] + fo['open_cut_edges']} "
                 f"({fo.get('stepped_closures', 0)})" if "closures" in fo else "-")
-        secs = " | ".join(f"{c[n]['seconds']:.2f}" if n in c else "-" for n in MATRIX_CHECKS)
+        secs = " | ".join(sec(c[n]["seconds"], "{:.2f}") if n in c else "-"
+                          for n in MATRIX_CHECKS)
         line = r["line"].replace("|", "/")
-        cpu = f"{r['cpu']:.1f}" if "cpu" in r else "-"
         lines.append(f"| {r['label']} | {r['k']} | {r.get('panels') or '-'} | {what} | "
                      f"{verdict or '-'} | {m('shape', 'residual_max_mm')} | "
                      f"{m('shape', 'cut_edge_max_mm')} | {m('printable', 'islands', '{:d}')} | "
                      f"{m('folded', 'overlapping', '{:d}')} | {clos} | "
                      f"{t.get('stack', float('nan')):.1f} | {t.get('build', float('nan')):.1f}"
-                     f" | {secs} | {r['wall']:.1f} | {cpu} | {r['peak_mib']} | {r['load']:.1f} | "
+                     f" | {secs} | {sec(r['wall'])} | {sec(r.get('cpu'))} | "
+                     f"{r['peak_mib']} | {sec(r.get('load'))} | {r.get('commit', '?')} | "
                      f"{line if not clean else 'ok'} |")
     lines += ["", "Totals: " + ", ".join(f"{v} {k}" for k, v in sorted(counts.items())) + ".",
               ""]
     return lines
 
 
-def write_matrix(out: Path, results: Path) -> None:
-    """Replace (or append) the matrix section of ``out``, keeping every other section."""
+MATRIX_OLD_COMMIT = "9262a82"
+"""The commit of the matrix rows written before the table had a commit column."""
+
+
+def write_matrix(out: Path, results: Path, keep_rows: bool = False) -> None:
+    """Replace (or append) the matrix section of ``out``, keeping every other section and
+    the notes after the section's totals line; with ``keep_rows``, also the rows of its
+    table that ``results`` does not re-run (:func:`doc_rows`)."""
     text = out.read_text().splitlines() if out.is_file() else ["# Fabrication benchmark", ""]
-    kept, skip = [], False
+    kept_rows = doc_rows(out, MATRIX_OLD_COMMIT) if keep_rows else []
+    kept, notes, skip, at = [], [], False, None
     for line in text:
-        if line.startswith("## "):
-            skip = line == MATRIX_TITLE
-        if not skip:
+        if line.startswith("## ") or line.startswith("<!-- "):
+            if skip and line.startswith("<!-- "):
+                skip = False
+            if line.startswith("## "):
+                skip = line == MATRIX_TITLE
+                if skip:
+                    at, notes_on = len(kept), False
+        if skip:
+            if notes_on:
+                notes.append(line)
+            notes_on = notes_on or line.startswith("Totals: ")
+        else:
             kept.append(line)
-    out.write_text("\n".join(kept + [""] + matrix_section(results)))
+    section = matrix_section(results, kept_rows)
+    while notes and not notes[0].strip():
+        notes.pop(0)
+    section += notes + ([""] if notes and notes[-1].strip() else [])
+    if at is None:
+        kept += [""] + section
+    else:
+        kept[at:at] = section
+    out.write_text("\n".join(kept) + ("\n" if text and out.read_text().endswith("\n") else ""))
 
 
 TARGETS_TITLE = "## Build-speed targets (issue 9.6)"
@@ -532,6 +764,12 @@ def main() -> int:
     ap.add_argument("--write-only", action="store_true",
                     help="matrix: only write the section from --results (comma-separated "
                          "files are joined)")
+    ap.add_argument("--case", action="append", default=[], metavar="LABEL:K",
+                    help="matrix: run only these cases, in this order (e.g. 'table-154:3', "
+                         "'tower-462 --subdivide 2:4'), and replace their rows of the "
+                         "table, keeping the others")
+    ap.add_argument("--keep-rows", action="store_true",
+                    help="matrix: keep the table's rows that --results does not hold")
     ap.add_argument("--targets", action="store_true",
                     help="only the issue 9.6 build-speed commands (their own section)")
     args = ap.parse_args()
@@ -545,10 +783,13 @@ def main() -> int:
         if args.write_only and len(files) > 1:
             results = Path(tempfile.mkstemp(suffix=".jsonl")[1])
             results.write_text("".join(f.read_text() for f in files))
-        if not args.write_only:
+        if args.case:
+            run_cases(results, [parse_case(c) for c in args.case])
+        elif not args.write_only:
             matrix(results, set(filter(None, args.only.split(","))) or None,
                    args.advice_max_panels, not args.no_advice)
-        write_matrix(Path(args.out) / "fabrication-benchmarks.md", results)
+        write_matrix(Path(args.out) / "fabrication-benchmarks.md", results,
+                     keep_rows=bool(args.case) or args.keep_rows)
         print("wrote", Path(args.out) / "fabrication-benchmarks.md")
         return 0
     cases = QUICK if args.quick else CASES

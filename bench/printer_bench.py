@@ -21,7 +21,8 @@ on it). Writes ``docs/printer-benchmarks.md``.
 
     PYTHONPATH=. python bench/printer_bench.py [--groups presets,chair,ball,small]
         [--models l-14,...] [--printers prusa-mini,...] [--subdivide tower-462,...]
-        [--motion] [--step] [--results rows.jsonl] [--out docs/printer-benchmarks.md]
+        [--motion] [--step] [--extra '--workers 1'] [--results rows.jsonl]
+        [--out docs/printer-benchmarks.md]
 """
 
 from __future__ import annotations
@@ -196,6 +197,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--results", default=None,
                     help="JSON-lines file of earlier rows: read, appended to, rendered with "
                          "the new ones (a long matrix in parts)")
+    ap.add_argument("--extra", default="",
+                    help="more `fabkit build` options for every case, e.g. '--workers 1' "
+                         "(a shared machine)")
     ap.add_argument("--out", default="docs/printer-benchmarks.md")
     args = ap.parse_args(argv)
     split = set(filter(None, args.subdivide.split(",")))
@@ -233,7 +237,8 @@ def main(argv: list[str] | None = None) -> int:
                     cases.append((f"{model}{'x2' if extra else ''}@{name}", model,
                                   ["--printer", name, *extra], None))
         for name, source, target, goal in cases:
-            rec = run_case(name, source, target, work, args.motion, args.step, goal)
+            rec = run_case(name, source, [*target, *args.extra.split()], work, args.motion,
+                           args.step, goal)
             print(json.dumps({k: v for k, v in rec.items() if k != "error"}), flush=True)
             recs.append(rec)
             if args.results:
