@@ -393,6 +393,73 @@ def test_no_socket_cuts_a_number_or_comes_within_a_wall_of_it(name, edge):
         assert removed((Socket(),) * 4) < grooves.volume() * (0.95 if edge < 20 else 1.001)
 
 
+def _old_rule_halves(pb: PartBuilder, side: int, label: Label) -> bool:
+    """68733ae's rule: a socket halved when the build's whole text box (``label.digits``
+    wide, at the label's turn) came within Template.min_wall of the whole slot."""
+    lay, s = pb.label_layout(label.digits), pb.s
+    x0, y0 = lay.origin
+    box = csg.quarter_turn((x0, y0), (x0 + lay.width, y0 + lay.height), label.turn,
+                           (s / 2, s / 2))
+    return pb.socket_gap(side, None, box) < pb.tpl.min_wall - 1e-9
+
+
+@pytest.mark.parametrize("name", ["fdm-pla", "sls-nylon"])
+def test_a_socket_halves_only_where_the_panels_own_glyphs_need_it(name):
+    """Issue 11.7: a socket halves only where a glyph the panel prints (its own digits at its
+    turn, PartBuilder.glyph_rects) comes within Template.min_wall of the whole slot. The old
+    rule measured the build's whole text box, so numbers shorter than the longest (7, 42 in a
+    build of three-digit numbers) and a 1 at the text's end (mirrored, 100's 1 lies at the
+    +x end, its two strokes on the inner side) halved sockets they leave a wall from: on
+    table-154 k=4 at 17 mm, 102 of 155 clips where 22 need it. 888 still halves at both
+    ends, 100 at its 0's end. With the sockets socket_half gives, the grooves meet neither
+    the slots nor the slots grown by the wall; whole sockets beside 888 come within it, and
+    beside 8888 (four digits, 17 mm) they cut the groove: the deboss removes less of the
+    panel than the groove is."""
+    from fabkit.fabrication.parts import Socket
+    from fabkit.printers import with_edge
+
+    edge, digits = 17.0, 3
+    tpl = with_edge(name, [], edge, digits)
+    pb, wall = PartBuilder(tpl), tpl.min_wall
+    inside = csg.to_manifold(csg.box((0, 0, 0), (edge, edge, tpl.thickness)))
+    texts = ("7", "42", "100", "888")
+    saved = 0
+    for text in texts:
+        for turn in range(4):
+            label = Label(text, digits, turn)
+            grooves = csg.to_manifold(pb.label_nodes(label)[1]) ^ inside
+            halves = [pb.socket_half(side, label) for side in range(4)]
+            old = [_old_rule_halves(pb, side, label) for side in range(4)]
+            assert sum(old) == 2  # the old rule: both sides the text box's ends face
+            assert all(o or h is None for o, h in zip(old, halves, strict=True))
+            saved += sum(o and h is None for o, h in zip(old, halves, strict=True))
+            need = sum(h is not None for h in halves)
+            if text in ("7", "42"):
+                assert need == 0, (text, turn)  # shorter than the build's longest number
+            elif text == "100":
+                assert need == 1, (text, turn)  # the 0's end only
+            else:
+                assert need == 2, (text, turn)  # every 8 reaches both ends
+            for grow in (0.0, wall - 1e-6):
+                assert (grooves ^ _slots(pb, halves, grow)).volume() < 1e-9, (text, turn)
+            if need:  # the tampered panel: whole sockets beside this number
+                assert (grooves ^ _slots(pb, [None] * 4, wall - 1e-6)).volume() > 1e-3
+    assert saved >= 4 * (len(texts) - 1)
+    if name == "fdm-pla":  # a number cut by whole sockets: the deboss misses part of it
+        label = Label("8888", 4, 0)
+        pb4 = PartBuilder(with_edge(name, [], edge, 4))
+        grooves = csg.to_manifold(pb4.label_nodes(label)[1]) ^ inside
+        pad = pb4.label_nodes(label)[0]
+        whole = (Socket(),) * 4
+        removed = (csg.to_manifold(pb4.panel_body(whole, pad)).volume()
+                   - pb4.part((*whole, label)).volume())
+        assert removed < 0.95 * grooves.volume()
+        halves = tuple(Socket(pb4.socket_half(side, label)) for side in range(4))
+        removed = (csg.to_manifold(pb4.panel_body(halves, pad)).volume()
+                   - pb4.part((*halves, label)).volume())
+        assert removed == pytest.approx(grooves.volume(), abs=1e-6)
+
+
 def test_the_coupon_numbers_its_flaps_in_the_panel_numbers_font():
     """The clearance coupon's digits are the panel numbers' drawing (csg.seven_segment, the
     template's label stroke), embossed 0.6 mm: what a flap has above its top face is that

@@ -197,16 +197,16 @@ def quarter_turn(lo: tuple[float, float], hi: tuple[float, float], turn: int,
     return (x0, y0), (x1, y1)
 
 
-def seven_segment(text: str, height: float, stroke: float, origin: tuple[float, float],
-                  z0: float, z1: float, mirrored: bool = False, turn: int = 0,
-                  about: tuple[float, float] = (0.0, 0.0)) -> Node:
-    """The digits ``text`` as the union of their segments (boxes over z0..z1), the text's box
-    starting at ``origin`` (its lower-left corner in (x, y)), glyphs ``height`` tall with
-    strokes ``stroke`` wide. ``mirrored``: mirror image in x about the text box's middle (it
-    then reads correctly from -z, e.g. debossed into a face that looks down). ``turn``: the
-    whole text then turned by that many quarter turns counter-clockwise about ``about``
-    (:func:`quarter_turn`; still boxes). Deterministic geometry (no font file): the same boxes
-    on every machine, for meshes and STEP alike. Cost: O(len(text))."""
+def segment_rects(text: str, height: float, stroke: float, origin: tuple[float, float],
+                  mirrored: bool = False, turn: int = 0,
+                  about: tuple[float, float] = (0.0, 0.0)
+                  ) -> list[tuple[tuple[float, float], tuple[float, float]]]:
+    """The footprints ((x0, y0), (x1, y1)) of the lit segments of the digits ``text`` in the
+    font (:data:`SEGMENTS`, :func:`glyph_metrics`), one per segment in text order, the text's
+    box starting at ``origin`` (its lower-left corner), glyphs ``height`` tall with strokes
+    ``stroke`` wide; ``mirrored`` and ``turn`` (about ``about``) as in :func:`seven_segment`,
+    whose boxes stand on exactly these rectangles. Their union is the whole drawing, so a
+    distance to it is the least distance to one of them. Cost: O(len(text))."""
     w, sp = glyph_metrics(height, stroke)
     h, k = height, stroke
     total = text_width(len(text), h, k)
@@ -215,7 +215,7 @@ def seven_segment(text: str, height: float, stroke: float, origin: tuple[float, 
     rects = {"a": (0, h - k, w, h), "d": (0, 0, w, k), "g": (0, (h - k) / 2, w, (h + k) / 2),
              "f": (0, (h - k) / 2, k, h), "e": (0, 0, k, (h + k) / 2),
              "b": (w - k, (h - k) / 2, w, h), "c": (w - k, 0, w, (h + k) / 2)}
-    boxes = []
+    out = []
     for i, ch in enumerate(text):
         if ch not in SEGMENTS:
             raise ValueError(f"label {text!r}: only digits have glyphs")
@@ -225,10 +225,24 @@ def seven_segment(text: str, height: float, stroke: float, origin: tuple[float, 
             x0, x1 = gx + x0, gx + x1
             if mirrored:
                 x0, x1 = total - x1, total - x0
-            lo, hi = quarter_turn((origin[0] + x0, origin[1] + y0),
-                                  (origin[0] + x1, origin[1] + y1), turn, about)
-            boxes.append(box((*lo, z0), (*hi, z1)))
-    return union(*boxes)
+            out.append(quarter_turn((origin[0] + x0, origin[1] + y0),
+                                    (origin[0] + x1, origin[1] + y1), turn, about))
+    return out
+
+
+def seven_segment(text: str, height: float, stroke: float, origin: tuple[float, float],
+                  z0: float, z1: float, mirrored: bool = False, turn: int = 0,
+                  about: tuple[float, float] = (0.0, 0.0)) -> Node:
+    """The digits ``text`` as the union of their segments (boxes over z0..z1 on
+    :func:`segment_rects`), the text's box starting at ``origin`` (its lower-left corner in
+    (x, y)), glyphs ``height`` tall with strokes ``stroke`` wide. ``mirrored``: mirror image
+    in x about the text box's middle (it then reads correctly from -z, e.g. debossed into a
+    face that looks down). ``turn``: the whole text then turned by that many quarter turns
+    counter-clockwise about ``about`` (:func:`quarter_turn`; still boxes). Deterministic
+    geometry (no font file): the same boxes on every machine, for meshes and STEP alike.
+    Cost: O(len(text))."""
+    return union(*(box((*lo, z0), (*hi, z1)) for lo, hi in
+                   segment_rects(text, height, stroke, origin, mirrored, turn, about)))
 
 
 def node_bounds(node: Node) -> tuple[np.ndarray, np.ndarray]:
@@ -339,6 +353,5 @@ def _evaluate(node: Node, cache: dict | None) -> Manifold:
 
 __all__ = ["SEGMENTS", "Box", "Difference", "Moved", "Node", "Prism", "Union", "box",
            "clip_halfplane", "clip_outline", "cylinder_x", "difference", "glyph_metrics", "moved",
-           "node_bounds", "pruned", "quarter_turn",
-           "prism_x", "regular_polygon", "rotation_z", "seven_segment", "text_width",
-           "to_manifold", "union"]
+           "node_bounds", "pruned", "quarter_turn", "prism_x", "regular_polygon", "rotation_z",
+           "segment_rects", "seven_segment", "text_width", "to_manifold", "union"]

@@ -61,16 +61,19 @@ bridges.
 
 Closure sockets beside numbers: at the smallest panels (17-20 mm) a four-digit text box ends
 2.2-3.7 mm from the two sides its ends face, and a closure socket (issue 9.4) reaches 3.5 mm in,
-open at the same back face, so a whole socket would cut the end digit's outer stroke (17-18
-mm) or leave a wall under two perimeters (20 mm). The text box ends on the side's middle line,
-so such a socket takes only the half of its side away from the number, starting
-Template.min_wall past the middle (:attr:`Socket.half`, :meth:`PartBuilder.socket_half`), and
-the clip's peg is as short; the panel across the cut edge takes the same stretch of the edge
-when its own number leaves it free (:meth:`PartBuilder.closure_halves`), else the half its
-number needs, and a peg that then starts above the end the clip stands on is chamfered at 45
-degrees underneath (:meth:`PartBuilder.clip_node`). Not chosen: a label that fits between
-whole sockets (four digits only from about 22 mm), a narrower peg (two walls still reach 2.7
-mm in), moving numbers (they must stay in their halves, above).
+open at the same back face, so a whole socket would cut the end digit's outer stroke (17-18 mm)
+or leave a wall under two perimeters (20 mm). The text box ends on the side's middle line, so a
+socket that the panel's own glyphs (its digits at its turn, segment by segment; not the build's
+whole text box: a shorter number or an end digit like 1 or 7 often leaves the slot's reach
+empty) come within Template.min_wall of takes only the half of its side away from the number,
+starting Template.min_wall past the middle (:attr:`Socket.half`,
+:meth:`PartBuilder.socket_half`), and the clip's peg is as short; the panel across the cut edge
+takes the same stretch of the edge when its own number leaves it free
+(:meth:`PartBuilder.closure_halves`), else the half its number needs, and a peg that then starts
+above the end the clip stands on is chamfered at 45 degrees underneath
+(:meth:`PartBuilder.clip_node`). Not chosen: a label that fits between whole sockets (four
+digits only from about 22 mm), a narrower peg (two walls still reach 2.7 mm in), moving numbers
+(they must stay in their halves, above).
 """
 
 from __future__ import annotations
@@ -263,6 +266,7 @@ class PartBuilder:
         self._near_ids: dict = {}  # pruned description -> its id
         self._near_solids: dict = {}  # id -> solid
         self._arrays: dict = {}  # numbered panel -> its mesh as evaluated (evaluate)
+        self._slots: dict = {}  # (side, half) -> a socket's rectangle in the back face
 
     # --- labels ---------------------------------------------------------------------------
     def tab_reach(self) -> float:
@@ -331,12 +335,26 @@ class PartBuilder:
             a = (s - lay.pad) / 2
             # past both faces, as the ribs: it is cut out of the pocket (no coplanar faces)
             pad = csg.box((a, a, -2), (a + lay.pad, a + lay.pad, t + 2))
-        w = csg.text_width(len(label.text), lay.height, lay.stroke)
-        x0 = lay.origin[0] + (lay.width - w) / 2
-        glyphs = csg.seven_segment(label.text, lay.height, lay.stroke, (x0, lay.origin[1]),
+        glyphs = csg.seven_segment(label.text, lay.height, lay.stroke, self._text_origin(label),
                                    -1.0, lay.depth, mirrored=True, turn=label.turn,
                                    about=(s / 2, s / 2))
         return pad, glyphs
+
+    def _text_origin(self, label: Label) -> tuple[float, float]:
+        """The lower-left corner (turn 0) of ``label``'s own digits, centred in the build's
+        text box."""
+        lay = self.label_layout(label.digits)
+        w = csg.text_width(len(label.text), lay.height, lay.stroke)
+        return lay.origin[0] + (lay.width - w) / 2, lay.origin[1]
+
+    def glyph_rects(self, label: Label) -> list[tuple[tuple[float, float], tuple[float, float]]]:
+        """The footprints ((x0, y0), (x1, y1), local frame) of the segments of ``label`` as
+        :meth:`label_nodes` cuts them (mirrored, at its turn): the glyphs actually printed on
+        the panel, whose grooves stand on exactly these rectangles (csg.segment_rects).
+        Cost: O(len(label.text))."""
+        lay, s = self.label_layout(label.digits), self.s
+        return csg.segment_rects(label.text, lay.height, lay.stroke, self._text_origin(label),
+                                 mirrored=True, turn=label.turn, about=(s / 2, s / 2))
 
     # --- layout along an edge --------------------------------------------------------------
     def axis_height(self, face: str) -> float:
@@ -492,17 +510,21 @@ class PartBuilder:
     def socket_half(self, side: int, label: Label) -> int | None:
         """The :attr:`Socket.half` of a socket on ``side`` of a panel numbered ``label``: None
         when the whole slot (:meth:`socket_box`) keeps Template.min_wall (two perimeters) from
-        the number's text box at its turn (:meth:`label_layout`, :func:`label_turn`), else the
-        half of the side away from the box (the box ends on the side's middle, so that half
-        keeps the wall; at 17-20 mm a four-digit text box reaches within 2.2-3.7 mm of the
-        edges its ends face, and a whole slot 3.5 mm in would cut the end digit's stroke).
-        InputError when that half is shorter than a peg is thick. Cost: O(1)."""
+        every glyph the panel prints (its own digits at its turn, segment by segment:
+        :meth:`glyph_rects`, :func:`label_turn`), else the half of the side away from the
+        build's text box (:meth:`label_layout`; the box holds the glyphs and ends on the
+        side's middle, so that half keeps the wall; at 17-20 mm a four-digit text box reaches
+        within 2.2-3.7 mm of the edges its ends face, and a whole slot 3.5 mm in would cut the
+        end digit's stroke). A number shorter than the build's longest, or whose end digit
+        leaves the slot's reach empty (a 1, the open corners of a 4 or a 7), keeps its whole
+        socket: halves only where a glyph needs one, so fewer distinct bodies and clips.
+        InputError when that half is shorter than a peg is thick. Cost: O(len(label.text))."""
         lay, s, wall = self.label_layout(label.digits), self.s, self.tpl.min_wall
+        if self.socket_gaps(side, None, self.glyph_rects(label)) >= wall - 1e-9:
+            return None
         x0, y0 = lay.origin
         box = csg.quarter_turn((x0, y0), (x0 + lay.width, y0 + lay.height), label.turn,
                                (s / 2, s / 2))
-        if self.socket_gap(side, None, box) >= wall - 1e-9:
-            return None
         f = side_frame(side, s)
         mid = (np.array(box[0]) + box[1]) / 2 - f[:2, 3]
         half = 0 if float(f[:2, 0] @ mid) > s / 2 else 1
@@ -524,13 +546,24 @@ class PartBuilder:
         """The distance (mm, in the back face's plane) from the socket of ``side`` (``half``:
         :meth:`socket_box`) to the rectangle ``box`` ((x0, y0), (x1, y1), local frame); the
         two are both open at the back face, so this is the wall between them. Cost: O(1)."""
-        lo, hi = self.socket_box(half=half)
-        f = side_frame(side, self.s)
-        pts = np.array([(f @ [a, b, 0.0, 1.0])[:2] for a in (lo[0], hi[0])
-                        for b in (lo[1], hi[1])])
-        d = np.maximum(np.maximum(np.array(box[0]) - pts.max(axis=0),
-                                  pts.min(axis=0) - np.array(box[1])), 0.0)
-        return float(np.hypot(*d))
+        return self.socket_gaps(side, half, [box])
+
+    def socket_gaps(self, side: int, half: int | None, boxes) -> float:
+        """The least :meth:`socket_gap` from the socket of ``side`` to the rectangles
+        ``boxes`` (inf for none). Cost: O(len(boxes)), the slot's rectangle cached."""
+        key = (side, half)
+        slot = self._slots.get(key)
+        if slot is None:
+            lo, hi = self.socket_box(half=half)
+            f = side_frame(side, self.s)
+            pts = np.array([(f @ [a, b, 0.0, 1.0])[:2] for a in (lo[0], hi[0])
+                            for b in (lo[1], hi[1])])
+            slot = self._slots[key] = (pts.min(axis=0), pts.max(axis=0))
+        if not len(boxes):
+            return math.inf
+        r = np.asarray(boxes, dtype=float)  # (n, 2, 2): lo, hi of each rectangle
+        d = np.maximum(np.maximum(r[:, 0] - slot[1], slot[0] - r[:, 1]), 0.0)
+        return float(np.hypot(d[:, 0], d[:, 1]).min())
 
     @staticmethod
     def closure_halves(a_half: int | None, b_half: int | None) -> tuple[int | None, int | None]:
