@@ -475,3 +475,44 @@ def test_the_coupon_numbers_its_flaps_in_the_panel_numbers_font():
     assert top.volume() == pytest.approx(want.volume(), abs=1e-6)
     size = [np.subtract(*np.array(m.bounding_box()).reshape(2, 3)[::-1]) for m in (top, want)]
     assert np.allclose(size[0], size[1])
+
+
+@pytest.mark.parametrize("name", ["fdm-pla", "sls-nylon"])
+def test_every_coupon_flap_holds_its_digits_at_every_panel_edge_the_template_accepts(name):
+    """Issue 9.5: at small-panel hinge scale (printers.with_edge: knuckles scaled with the
+    panel) a coupon hinge is 4.6-7 mm long, shorter than two digits at 5 strokes (5.8 mm),
+    and the flap was as long as its hinge, so its digits stood past its ends. At every edge
+    the template accepts from 15 to 60 mm, what stands on each flap's top face (its digits)
+    lies inside the flap's slab with Template.min_wall to spare on every side, at least 5
+    strokes tall; the flaps stay apart. On the old geometry (a flap as long as its hinge) the
+    digits overhang: at 15 mm they start 2.6 mm in and end 0.8 mm from a 7.6 mm flap's end
+    (fdm-pla), past a 7 mm one (sls-nylon), and at 17 mm a 4.6 mm flap holds 5.8 mm."""
+    from fabkit.fabrication.coupon import build_coupon, clearances
+    from fabkit.printers import with_edge
+
+    seen = set()
+    for edge in (15.0, 16.0, 17.0, 18.0, 20.0, 22.0, 25.0, 30.0, 40.0, 60.0):
+        try:
+            tpl = with_edge(name, [], edge, 2)
+        except InputError:
+            continue
+        seen.add(edge)
+        values = clearances(tpl)
+        bodies = {b.name: b.solid for b in build_coupon(tpl, values)}
+        t, e, wall, k = tpl.thickness, tpl.offset, tpl.min_wall, tpl.label_stroke
+        y0 = e + 16.0 - 8.0 - 0.5  # below the digits, far above the knuckles
+        spans = []
+        for c in values:
+            flap = bodies[f"flap-c{round(c * 100):02d}"]
+            slab = np.array((flap ^ csg.to_manifold(csg.box((-1e3, y0, 0.0), (1e3, 1e3, t))))
+                            .bounding_box())
+            top = np.array((flap ^ csg.to_manifold(csg.box((-1e3, y0, t + 1e-6),
+                                                           (1e3, 1e3, t + 5))))
+                           .bounding_box())
+            assert top[3] - top[0] > 0 and top[4] - top[1] >= 5 * k - 1e-9, (edge, c)
+            assert top[0] >= slab[0] + wall - 1e-9 and top[3] <= slab[3] - wall + 1e-9, \
+                (edge, c, top, slab)
+            assert top[4] <= slab[4] - wall + 1e-9, (edge, c)
+            spans.append((slab[0], slab[3]))
+        assert all(b[0] - a[1] >= 1.0 for a, b in zip(spans, spans[1:], strict=False)), edge
+    assert {17.0, 20.0, 60.0} <= seen and (name == "fdm-pla" or 15.0 in seen)

@@ -6,8 +6,11 @@ e beyond each leaf, knuckles cut flat at the tab, the pin one body with the flap
 knuckles, turning in the strip's bore that the end knuckles close (fabrication.parts) -- with
 radial and axial clearance both set to that sample's value. Each flap carries its clearance in
 hundredths of a millimetre as embossed digits in the panel numbers' seven-segment font
-(csg.seven_segment, :func:`embossed`); the sample at the template's own value has a notch in
-the strip in front of it.
+(csg.seven_segment, :func:`embossed`), at least 5 strokes tall, a millimetre (or
+Template.min_wall) from the flap's sides: at small-panel hinge scale (issue 11.3, knuckles
+scaled to 17-30 mm panels) a hinge is 4.6-7 mm long, shorter than two such digits with their
+walls (7.8 mm), and the flap is then that wide, its hinge centred under it. The sample at the
+template's own value has a notch in the strip in front of it.
 
 With ``hinge.closures`` on, the coupon also carries the closure fit test: a plate with the
 product's socket at a range of closure clearances and the product's clip (closure_gauge).
@@ -26,10 +29,10 @@ from fabkit.fabrication.csg import (
     clip_outline,
     cylinder_x,
     difference,
-    glyph_metrics,
     prism_x,
     regular_polygon,
     seven_segment,
+    text_width,
     to_manifold,
     union,
 )
@@ -53,13 +56,23 @@ def embossed(text: str, x0: float, y0: float, z0: float, room: float, stroke: fl
              height: float = 6.0, relief: float = 0.6) -> Node:
     """The digits ``text`` standing ``relief`` mm on the face z = z0, the text box's lower-left
     corner at (x0, y0): the panel numbers' font (csg.seven_segment, strokes ``stroke`` wide),
-    glyphs ``height`` tall, or as tall as fit ``room`` mm of width (the font's width grows
-    with the height: csg.glyph_metrics), but at least 5 strokes. Cost: O(len(text))."""
+    glyphs ``height`` tall, or the tallest that fit ``room`` mm of width (the font's width
+    grows with the height, not in proportion below 5.5 strokes: csg.glyph_metrics), but at
+    least 5 strokes (:func:`digits_width`: the room a caller must give). Cost: O(len(text))."""
     n = len(text)
-    w, sp = glyph_metrics(height, stroke)
-    if n * w + (n - 1) * sp > room:  # the widths are linear in the height down to 3 strokes
-        height = max(height * room / (n * w + (n - 1) * sp), 5 * stroke)
+    if text_width(n, height, stroke) > room:
+        lo, hi = 5 * stroke, height  # the tallest height whose text fits (bisection)
+        for _ in range(50):
+            mid = (lo + hi) / 2
+            lo, hi = (mid, hi) if text_width(n, mid, stroke) <= room else (lo, mid)
+        height = lo
     return seven_segment(text, height, stroke, (x0, y0), z0, z0 + relief)
+
+
+def digits_width(digits: int, stroke: float) -> float:
+    """The least width (mm) of ``digits`` embossed digits (:func:`embossed`: 5 strokes tall,
+    the least glyph that keeps an 8's counters). Cost: O(1)."""
+    return text_width(digits, 5 * stroke, stroke)
 
 
 def clearances(tpl: Template, count: int = 7, step: float = 0.05) -> list[float]:
@@ -88,34 +101,42 @@ def build_coupon(tpl: Template, values: list[float], depth: float = 16.0) -> lis
     inner = inner_knuckle_outline(rk, rp, cut - h, "front", nseg)
     ov = 2.0
     margin = 3.0
+    edge_wall = max(1.0, tpl.min_wall)  # digits to the flap's sides
     x = margin
     strip_adds, strip_bores = [], []
     bodies: list[CouponBody] = []
     notch_x = None
     for c in values:
         length = 2 * (cap + c) + n * kl + (n - 1) * c
+        label = f"{round(c * 100):02d}"
+        # the flap holds its digits: at small-panel hinge scale (issue 11.3) a hinge is
+        # 4.6-7 mm long, shorter than two digits (5.8 mm at 5 strokes) and their walls, so the
+        # flap is then wider than its hinge, the hinge centred under it (beyond the hinge the
+        # flap starts e from the axis, as over it, and sweeps clear of the strip)
+        span = max(length, digits_width(len(label), tpl.label_stroke) + 2 * edge_wall)
+        xh = x + (span - length) / 2  # the hinge's start
         flap_adds = []
-        k0 = x + cap + c
+        k0 = xh + cap + c
         for k in range(n):
             l0, l1 = k0 + k * (kl + c), k0 + k * (kl + c) + kl
             # the end knuckles close the bore (as on the product's hinge: parts.PartBuilder)
-            l0, l1 = (x if k == 0 else l0), (x + length if k == n - 1 else l1)
+            l0, l1 = (xh if k == 0 else l0), (xh + length if k == n - 1 else l1)
             if k % 2 == 0:
                 strip_adds += [prism_x(outline, l0, l1, 0.0, h),
                                box((l0, -e - ov, cut - SEAM), (l1, 0.0, t))]
             else:
                 flap_adds += [prism_x(inner, l0, l1, 0.0, h),
                               box((l0, 0.0, cut - SEAM), (l1, e + ov, t))]
-        strip_bores.append(cylinder_x(x + cap, x + length - cap, rp + c, 0.0, h, nseg,
+        strip_bores.append(cylinder_x(xh + cap, xh + length - cap, rp + c, 0.0, h, nseg,
                                       circumscribed=True))
-        pin = cylinder_x(x + cap + c, x + length - cap - c, rp, 0.0, h, nseg)
-        label = f"{round(c * 100):02d}"
-        flap = box((x, e, 0.0), (x + length, e + depth, t))
-        digits = embossed(label, x + 1.0, e + depth - 8.0, t, length - 2.0, tpl.label_stroke)
+        pin = cylinder_x(xh + cap + c, xh + length - cap - c, rp, 0.0, h, nseg)
+        flap = box((x, e, 0.0), (x + span, e + depth, t))
+        digits = embossed(label, x + edge_wall, e + depth - 8.0, t, span - 2 * edge_wall,
+                          tpl.label_stroke)
         bodies.append(CouponBody(f"flap-c{label}", union(flap, *flap_adds, pin, digits)))
         if abs(c - tpl.radial_clearance) < 1e-9:
-            notch_x = x + length / 2
-        x += length + margin
+            notch_x = xh + length / 2
+        x += span + margin
     strip = box((0.0, -e - depth, 0.0), (x, -e, t))
     cuts = list(strip_bores)
     if notch_x is not None:
