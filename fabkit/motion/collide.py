@@ -19,9 +19,10 @@ a boolean (0.3-1 ms for 900-triangle panels) only where the surfaces do meet.
 
 from __future__ import annotations
 
+import bisect
 import math
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 from manifold3d import Manifold
@@ -222,7 +223,7 @@ class Narrow:
             far = a_far.transform(np.ascontiguousarray(frame[:3, :4]))
             got = _Split(bound, far, _fcl_model(far) if self._use_fcl else None,
                          _component_probes(far), np.array(far.bounding_box(), float),
-                         frame, rel, float(np.hypot(vb[:, 0], vb[:, 1]).max()), [])
+                         frame, rel, [], shells=self._shells(mb, to_axis @ rel, r1, lo, hi))
             self._splits[key] = got
             return got
         return None
@@ -259,27 +260,64 @@ class Narrow:
     def _far_apart(self, split: _Split, b: int, ta: np.ndarray, tb: np.ndarray) -> bool:
         """True when ``split.far`` (placed by ta) and body b (placed by tb) are proved apart:
         by an interval of the pair's turn proved before, or by :meth:`_touch_far`, and then
-        FCL's distance d between the two proves the interval of turns within d / reach
-        about this one (b's points move at most reach x turn; surfaces that do not meet keep
-        the solids apart and neither inside the other, as at the tested turn). Cost: no test
-        inside a known interval, else one FCL collision and one distance query."""
+        FCL's distances d_i between ``far`` and the pieces of b cut at a radius about the
+        axis (:meth:`_shells`, each piece's points within r_i of the axis) prove the
+        interval of turns within min d_i / r_i about this one (a point at radius r moves at
+        most r x turn; surfaces that do not meet keep the solids apart and neither inside
+        the other, as at the tested turn). The piece near the axis moves slowly and the
+        far one is far: the interval is wider than d / (b's reach) of b whole (mountain-34
+        k=2: 2788 distance queries for the plan and its replay instead of 4628). Cost: no
+        test inside a known interval, else one FCL collision and a distance query per
+        piece (two)."""
         phi = split.turn(relative(ta, tb))
         if split.known_free(phi):
             self.interval_hits += 1
             return True
         if self._touch_far(split, b, ta, tb):
             return False
-        if split.model is None or split.reach <= 0:
+        if split.model is None or not split.shells:
             return True
-        self.fcl_tests += 1
         oa = split.placed(ta)
-        ob = self._fcl_object(b)
-        ob.setTransform(_fcl.Transform(tb[:3, :3], tb[:3, 3]))
-        d = float(_fcl.distance(oa, ob, _fcl.DistanceRequest(), _fcl.DistanceResult()))
-        if d > 1e-6:
-            w = 0.999 * d / split.reach
-            split.free.append((phi - w, phi + w))
+        tf = _fcl.Transform(tb[:3, :3], tb[:3, 3])
+        w = math.inf
+        for obj, reach in split.shells:
+            self.fcl_tests += 1
+            obj.setTransform(tf)
+            d = float(_fcl.distance(oa, obj, _fcl.DistanceRequest(), _fcl.DistanceResult()))
+            if d <= 1e-6:
+                return True  # apart (tested above), but no interval proved
+            w = min(w, d / reach)
+        w *= 0.999
+        split.add_free(phi - w, phi + w)
         return True
+
+    def _shells(self, mb: Manifold, to_b: np.ndarray, r1: float, lo: float,
+                hi: float) -> list:
+        """The pieces of body b of a joined pair for :meth:`_far_apart`: b cut by the prism
+        about the axis at SHELL_FACTOR x r1 (r1: the radius of the first body's pieces near
+        the axis), or b whole when it reaches no farther. ``mb``: b in axis coordinates,
+        ``to_b``: b's part frame -> axis coordinates. Returns (FCL object in b's part frame,
+        the piece's farthest radius: at a vertex, as the radius is convex) per non-empty
+        piece. Cost: two booleans and an OBB-RSS tree per piece, once per pair."""
+        if not self._use_fcl:
+            return []
+        back = np.ascontiguousarray(np.linalg.inv(to_b)[:3, :4])
+        rb = float(_radii(mb).max())
+        cut = SHELL_FACTOR * r1
+        if cut >= rb:
+            pieces = [(mb, rb)]
+        else:
+            self.booleans += 2
+            prism = _prism(cut, lo, hi)
+            pieces = [(m, float(_radii(m).max())) for m in (mb ^ prism, mb - prism)
+                      if not m.is_empty()]
+        out = []
+        for m, reach in pieces:
+            model = _fcl_model(m.transform(back))
+            if model is None or reach <= 0:
+                return []  # every piece of b must be bounded, or no interval is
+            out.append((_fcl.CollisionObject(model, _fcl.Transform()), reach))
+        return out
 
     def _touch_far(self, split: _Split, b: int, ta: np.ndarray, tb: np.ndarray) -> bool:
         """False when ``split.far`` (a's part outside the hinge prism, placed by ta) and body
@@ -354,6 +392,10 @@ _SEGMENTS = 64
 """Sides of the prisms about a hinge axis (circumscribed about their circle)."""
 _BIG = 1.0e4
 """mm: half-width of the slabs across an axis (beyond any body)."""
+SHELL_FACTOR = 3.0
+"""A joined pair's second body is cut for its turn intervals at this many times the radius
+of the first body's pieces near the axis (:meth:`Narrow._shells`; measured on mountain-34
+k=2: 1.5 -> 3480, 3 -> 2788, 6 -> 4766 distance queries, 4628 uncut)."""
 _NEAR_LIMIT = 0.05
 """mm^3: largest bound of the hinge pieces' intersection a split certificate accepts."""
 
@@ -371,9 +413,10 @@ class _Split:
     box: np.ndarray
     frame: np.ndarray  # axis coordinates (the axis is z) -> a's part frame
     rel0: np.ndarray  # b's part frame -> a's part frame when the split was made
-    reach: float  # b's farthest point from the axis
     free: list  # (lo, hi) turns of b about the axis from rel0 proved apart from ``far``
     obj: object = None  # the FCL object of ``far``, made on first use
+    shells: list = field(default_factory=list)  # (FCL object, farthest radius) per piece of b
+    _x0: np.ndarray | None = None  # rel0's rotation turned back onto the frame's x (turn)
 
     def placed(self, ta: np.ndarray):
         """The FCL object of ``far`` (made once, its OBB-RSS tree built once) placed by ta."""
@@ -384,17 +427,38 @@ class _Split:
 
     def turn(self, rel: np.ndarray) -> float:
         """The angle (radians, -pi..pi) b has turned about the axis from ``rel0`` to ``rel``
-        (the pair's relative motion is a rotation about the axis)."""
-        d = np.linalg.inv(self.frame[:3, :3]) @ rel[:3, :3] @ self.rel0[:3, :3].T \
-            @ self.frame[:3, :3]
-        return float(math.atan2(d[1, 0], d[0, 0]))
+        (the pair's relative motion is a rotation about the axis): the image of the axis
+        frame's x under the turn, in that frame (the frame is orthonormal: its inverse is
+        its transpose). Cost: one 3 x 3 product with a vector."""
+        if self._x0 is None:
+            self._x0 = self.rel0[:3, :3].T @ self.frame[:3, 0]
+        v = rel[:3, :3] @ self._x0
+        f = self.frame
+        return float(math.atan2(f[0, 1] * v[0] + f[1, 1] * v[1] + f[2, 1] * v[2],
+                                f[0, 0] * v[0] + f[1, 0] * v[1] + f[2, 0] * v[2]))
+
+    def add_free(self, lo: float, hi: float) -> None:
+        """Record the open turn interval (lo, hi) as proved apart: ``free`` stays sorted
+        and disjoint (intervals that overlap are merged; ones that only touch are not, their
+        common end is not proved). Cost: O(log n) search plus the merge."""
+        i = bisect.bisect_left(self.free, (lo, hi))
+        j = i
+        if i > 0 and self.free[i - 1][1] > lo:  # the one before overlaps
+            i -= 1
+        while j < len(self.free) and self.free[j][0] < hi:
+            j += 1
+        if i < j:
+            lo, hi = min(lo, self.free[i][0]), max(hi, self.free[j - 1][1])
+        self.free[i:j] = [(lo, hi)]
 
     def known_free(self, phi: float) -> bool:
-        """Whether ``phi`` lies in a turn interval proved apart (either way round)."""
+        """Whether ``phi`` lies in a turn interval proved apart (either way round). Cost:
+        O(log n) for n intervals."""
+        free = self.free
         for x in (phi, phi - 2 * math.pi, phi + 2 * math.pi):
-            for lo, hi in self.free:
-                if lo < x < hi:
-                    return True
+            i = bisect.bisect_left(free, (x,)) - 1
+            if i >= 0 and x < free[i][1]:
+                return True
         return False
 
 
