@@ -91,20 +91,47 @@ def test_plan_with_a_jump_fails(built, tmp_path):
     assert any("moves" in w for w in r.worst)
 
 
+def _wrong_way(data):
+    """First turn hinge 0 the wrong way, into its parent, and back (20 colliding frames)."""
+    n = len(data["hinges"])
+    out = [[-1.0 * k if j == 0 else 0.0 for j in range(n)] for k in range(1, 21)]
+    back = out[::-1][1:] + [[0.0] * n]
+    data["frames"] = data["frames"][:1] + out + back + data["frames"][1:]
+    for s in data["steps"]:
+        s["frames"] = [s["frames"][0] + 40, s["frames"][1] + 40]
+
+
 def test_plan_through_a_panel_fails(built, tmp_path):
     _, _, d = built
-
-    def wrong_way(data):  # first turn hinge 0 the wrong way, into its parent, and back
-        n = len(data["hinges"])
-        out = [[-1.0 * k if j == 0 else 0.0 for j in range(n)] for k in range(1, 21)]
-        back = out[::-1][1:] + [[0.0] * n]
-        data["frames"] = data["frames"][:1] + out + back + data["frames"][1:]
-        for s in data["steps"]:
-            s["frames"] = [s["frames"][0] + 40, s["frames"][1] + 40]
-    r = replay_folder(_edit(d, tmp_path, wrong_way))
+    r = replay_folder(_edit(d, tmp_path, _wrong_way))
     assert not r.ok and r.measured["colliding_frames"] >= 1, r.line()
     assert r.measured["frames_over_step"] == 0 and r.measured["end_max_mm"] <= 0.05
     assert any("overlap" in w for w in r.worst)
+
+
+def test_replay_in_parts_finds_what_one_part_finds(built, tmp_path, monkeypatch):
+    """A long plan's frames are replayed in parts (forked processes): the same verdict, the
+    same colliding frames and pairs as in one part, and the same figures whether the parts
+    run in forked processes or in this one."""
+    import fabkit.checks.replay as rp
+
+    _, _, d = built
+    bad = _edit(d, tmp_path, _wrong_way)
+    f = read_folder(bad)
+    monkeypatch.setattr(rp, "PART_FRAMES", 10**9)
+    one = replay(f)
+    monkeypatch.setattr(rp, "PART_FRAMES", 1)
+    monkeypatch.setattr(rp, "REPLAY_PARTS", 3)
+    assert len(rp._parts(f.plan.n_frames)) == 3
+    forked = replay(f)
+    monkeypatch.setattr(rp, "_workers", lambda _parts: 1)
+    here = replay(f)
+    assert not one.ok and one.measured["colliding_frames"] >= 1
+    assert forked.measured == here.measured and forked.worst == here.worst
+    for k in ("colliding_frames", "max_overlap_mm3", "pairs_tested", "max_step_mm",
+              "frames_over_step", "end_max_mm"):
+        assert forked.measured[k] == one.measured[k], k
+    assert forked.ok == one.ok and forked.worst == one.worst
 
 
 def test_plan_that_ends_off_the_shape_fails(built, tmp_path):
@@ -387,6 +414,44 @@ def test_narrow_proofs_agree_with_the_boolean(built):
     # panel pairs, which it rarely certifies: only FCL's proofs must have been used; the
     # turns of a joined pair near one proved apart (FCL distance / reach) answered unasked
     assert narrow.fcl_tests > 0 and narrow.interval_hits > 0
+
+
+def _sweep_joined(scene, narrow, exact) -> tuple[int, int, int]:
+    """Turn each hinge of ``scene`` alone through every degree from -180 to 180, in order,
+    and compare the narrow phase's answer on the hinge's two bodies with the boolean's:
+    (disagreements, angles over the limit, angles answered by a turn interval)."""
+    bad = over = 0
+    for h in range(len(scene.final)):
+        pair = [i for i in range(len(scene.carrier))
+                if scene.carrier[i] in (scene.tree.parent[h], scene.tree.child[h])]
+        a, b = pair[0], pair[1]
+        for deg in range(-180, 181):
+            q = np.zeros(len(scene.final))
+            q[h] = math.radians(deg)
+            _, w = scene.world(q)
+            want = exact.volume(a, b, w[a], w[b]) > 1.0
+            over += want
+            bad += (narrow.overlap(a, b, w[a], w[b], 1.0) > 1.0) != want
+    return bad, over, narrow.interval_hits
+
+
+def test_turn_intervals_of_a_hinge_pair_agree_with_the_boolean(built, monkeypatch):
+    """The turn intervals a hinge pair is proved apart on (FCL distances to the pieces of
+    the second body near and far from the axis, each over its own radius) answer every
+    degree of a full turn as the boolean does; with the pieces' radii understated 100
+    times (intervals too wide) they do not (negative)."""
+    from fabkit.motion import collide
+    from fabkit.motion.collide import Narrow
+
+    scene, _ = _narrow_scene(built)
+    exact = Narrow(scene.bodies, scene.t0, use_fcl=False)
+    bad, over, hits = _sweep_joined(scene, Scene(built[0]).narrow, exact)
+    assert bad == 0 and over > 0 and hits > 100
+    shells = collide.Narrow._shells
+    monkeypatch.setattr(collide.Narrow, "_shells", lambda self, *a: [
+        (obj, r / 100) for obj, r in shells(self, *a)])
+    bad, over, _ = _sweep_joined(scene, Scene(built[0]).narrow, exact)
+    assert bad > 0
 
 
 def test_narrow_finds_a_body_wholly_inside_another(built):

@@ -30,6 +30,7 @@ from __future__ import annotations
 import time
 import xml.etree.ElementTree as ET
 import zipfile
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -43,6 +44,7 @@ from fabkit.errors import InputError
 from fabkit.motion.collide import BodySet, Joint, Narrow, candidate_triples
 from fabkit.motion.plan import Plan
 from fabkit.motion.tree import HingeTree
+from fabkit.parallel import default_workers, ordered_map
 
 MAX_STEP_MM = 2.0
 MAX_OVERLAP_MM3 = 1.0
@@ -269,22 +271,125 @@ def replay(f: Folder) -> CheckResult:
     def joint(a: int, b: int) -> Joint | None:
         return joints.get((int(carrier[a]), int(carrier[b])))
 
-    narrow = Narrow(bodies, joint=joint)
+    # 2. and 3., in parts of the frames (forked processes when the plan is long)
+    ctx = _Replay(tree, carrier, rad, corners, [b.vertices for b in mesh], bodies, joint)
+    parts = _parts(plan.n_frames)
+    done = ordered_map(_replay_frames, parts, _workers(len(parts)), ctx, fork=True)
+    pairs_tested = sum(g.pairs for g in done)
+    overlaps = [o for g in done for o in g.overlaps]
+    jumps = [j for g in done for j in g.jumps]
+    max_step = max([0.0] + [g.max_step for g in done])
+    counts = {k: sum(g.counts[k] for g in done) for k in done[0].counts}
+    # 4. the end against folded.3mf, as it is (the spec: no rigid fit in between)
+    end = (tree.motions_many(rad[-1:])[0][carrier] if len(rad)
+           else np.tile(np.eye(4), (len(names), 1, 1)))
+    dev = np.zeros(len(names))
+    for i, n in enumerate(names):
+        m = end[i]
+        got = mesh[i].vertices @ m[:3, :3].T + m[:3, 3]
+        want = f.folded[n].vertices
+        if len(got) == len(want):
+            dev[i] = float(np.linalg.norm(got - want, axis=1).max())
+        else:
+            from scipy.spatial import cKDTree
+
+            dev[i] = max(float(cKDTree(want).query(got)[0].max()),
+                         float(cKDTree(got).query(want)[0].max()))
+    worst = []
+    for step, k, b in sorted(jumps, key=lambda x: (-x[0], x[1]))[:WORST // 2]:
+        worst.append(f"frame {k - 1} -> {k}: {names[b]} moves {step:.3g} mm "
+                     f"(more than {MAX_STEP_MM:g})")
+    for v, k, a, b in sorted(overlaps, key=lambda x: (-x[0], x[1]))[:WORST // 2]:
+        worst.append(f"frame {k}: {names[a]} x {names[b]} overlap {v:.4g} mm^3")
+    off = np.flatnonzero(dev > END_TOL_MM)
+    for i in off[np.argsort(-dev[off], kind="stable")][:WORST // 2].tolist():
+        worst.append(f"last frame: {names[i]} is {dev[i]:.3g} mm from folded.3mf")
+    measured.update({
+        "max_step_mm": round(max_step, 4), "step_limit_mm": MAX_STEP_MM,
+        "frames_over_step": len(jumps),
+        "colliding_frames": len({k for _, k, _, _ in overlaps}),
+        "max_overlap_mm3": round(max((v for v, *_ in overlaps), default=0.0), 4),
+        "overlap_limit_mm3": MAX_OVERLAP_MM3,
+        "end_max_mm": round(float(dev.max(initial=0.0)), 4), "end_limit_mm": END_TOL_MM,
+        "pairs_tested": pairs_tested, **counts,
+    })
+    ok = not jumps and not overlaps and not len(off)
+    return CheckResult("unfold", ok, measured, worst, seconds=time.perf_counter() - t0)
+
+
+REPLAY_PARTS = 2
+"""Parts of a long plan's frames, replayed in forked processes (each with its own narrow
+phase and caches; the figures are the parts' sums, the same whatever the number of cores)."""
+PART_FRAMES = 1000
+"""Plans with fewer frames are replayed as one part (a process start costs more)."""
+
+
+@dataclass
+class _Replay:
+    """What every part of the replay reads (inherited by the forked processes)."""
+
+    tree: HingeTree
+    carrier: np.ndarray  # body -> panel index
+    rad: np.ndarray  # (frames, hinges) radians
+    corners: np.ndarray  # (B, 8, 3) the bodies' box corners in the stacked state
+    vertices: list  # per body (V, 3), stacked state
+    bodies: BodySet
+    joint: Callable[[int, int], Joint | None]
+
+
+@dataclass
+class _Part:
+    """Steps 2 and 3 of one part of the frames: pairs tested, overlaps (volume, frame, a,
+    b), jumps (step, frame, body), the largest step, the narrow phase's counts."""
+
+    pairs: int
+    overlaps: list
+    jumps: list
+    max_step: float
+    counts: dict
+
+
+def _parts(n_f: int) -> list[tuple[int, int]]:
+    """The frame ranges [f0, f1) of the replay's parts (frame 0 in the first): one part
+    below PART_FRAMES frames, else REPLAY_PARTS of equal length; fixed by the plan alone."""
+    k = 1 if n_f < PART_FRAMES else REPLAY_PARTS
+    cuts = [round(i * n_f / k) for i in range(k + 1)]
+    return list(zip(cuts, cuts[1:], strict=False))
+
+
+def _workers(parts: int) -> int:
+    """Processes for the parts: up to one a part on the cores there are; one inside a
+    daemonic worker (which may not start processes)."""
+    import multiprocessing
+
+    if parts < 2 or multiprocessing.current_process().daemon:
+        return 1
+    return min(parts, default_workers())
+
+
+def _replay_frames(ctx: _Replay, span: tuple[int, int]) -> _Part:
+    """Steps 2 and 3 of :func:`replay` for the frames ``span`` = [f0, f1) (with f0 = 0,
+    frame 0's every pair; the step into f0 from the frame before it). Cost: as
+    :func:`replay`'s, for those frames."""
+    f0, f1 = span
+    tree, carrier, rad, corners, bodies = (ctx.tree, ctx.carrier, ctx.rad, ctx.corners,
+                                           ctx.bodies)
+    narrow = Narrow(bodies, joint=ctx.joint)
     pairs_tested = 0
     overlaps: list[tuple[float, int, int, int]] = []
-    # 3. collisions: frame 0 all pairs
-    eye = np.tile(np.eye(4), (len(names), 1, 1))
-    for a, b in sweep_pairs(world_aabbs(box, eye), 0.0).tolist():
-        pairs_tested += 1
-        v = narrow.overlap(a, b, eye[a], eye[b], MAX_OVERLAP_MM3)
-        if v > MAX_OVERLAP_MM3:
-            overlaps.append((v, 0, a, b))
+    if f0 == 0:  # 3. collisions: frame 0 all pairs
+        eye = np.tile(np.eye(4), (len(carrier), 1, 1))
+        for a, b in sweep_pairs(world_aabbs(bodies.box, eye), 0.0).tolist():
+            pairs_tested += 1
+            v = narrow.overlap(a, b, eye[a], eye[b], MAX_OVERLAP_MM3)
+            if v > MAX_OVERLAP_MM3:
+                overlaps.append((v, 0, a, b))
+        f0 = 1
     max_step = 0.0
     jumps: list[tuple[float, int, int]] = []
-    n_f = plan.n_frames
-    prev = tree.motions(rad[0])[carrier]
-    for c0 in range(1, n_f, _CHUNK):
-        c1 = min(n_f, c0 + _CHUNK)
+    prev = tree.motions(rad[f0 - 1])[carrier] if f0 < f1 else None
+    for c0 in range(f0, f1, _CHUNK):
+        c1 = min(f1, c0 + _CHUNK)
         cur = tree.motions_many(rad[c0:c1])[:, carrier]  # (N, B, 4, 4) body motions
         before = np.concatenate([prev[None], cur[:-1]])
         # 2. step size: bound from box corners, exact vertices where the bound is over 2 mm
@@ -292,7 +397,7 @@ def replay(f: Folder) -> CheckResult:
         disp = np.linalg.norm(np.einsum("nbij,bkj->nbki", d[..., :3, :3], corners)
                               + d[:, :, None, :3, 3], axis=-1).max(axis=2)
         for n, b in zip(*np.nonzero(disp > MAX_STEP_MM), strict=True):
-            v = mesh[b].vertices
+            v = ctx.vertices[b]
             disp[n, b] = float(np.linalg.norm(v @ d[n, b, :3, :3].T + d[n, b, :3, 3],
                                               axis=1).max())
         step = disp.max(axis=1)
@@ -325,41 +430,9 @@ def replay(f: Folder) -> CheckResult:
                         overlaps.append((v, c0 + n + fr, a, b))
             n = m
         prev = cur[-1]
-    # 4. the end against folded.3mf, as it is (the spec: no rigid fit in between)
-    end = prev
-    dev = np.zeros(len(names))
-    for i, n in enumerate(names):
-        m = end[i]
-        got = mesh[i].vertices @ m[:3, :3].T + m[:3, 3]
-        want = f.folded[n].vertices
-        if len(got) == len(want):
-            dev[i] = float(np.linalg.norm(got - want, axis=1).max())
-        else:
-            from scipy.spatial import cKDTree
-
-            dev[i] = max(float(cKDTree(want).query(got)[0].max()),
-                         float(cKDTree(got).query(want)[0].max()))
-    worst = []
-    for step, k, b in sorted(jumps, key=lambda x: (-x[0], x[1]))[:WORST // 2]:
-        worst.append(f"frame {k - 1} -> {k}: {names[b]} moves {step:.3g} mm "
-                     f"(more than {MAX_STEP_MM:g})")
-    for v, k, a, b in sorted(overlaps, key=lambda x: (-x[0], x[1]))[:WORST // 2]:
-        worst.append(f"frame {k}: {names[a]} x {names[b]} overlap {v:.4g} mm^3")
-    off = np.flatnonzero(dev > END_TOL_MM)
-    for i in off[np.argsort(-dev[off], kind="stable")][:WORST // 2].tolist():
-        worst.append(f"last frame: {names[i]} is {dev[i]:.3g} mm from folded.3mf")
-    measured.update({
-        "max_step_mm": round(max_step, 4), "step_limit_mm": MAX_STEP_MM,
-        "frames_over_step": len(jumps),
-        "colliding_frames": len({k for _, k, _, _ in overlaps}),
-        "max_overlap_mm3": round(max((v for v, *_ in overlaps), default=0.0), 4),
-        "overlap_limit_mm3": MAX_OVERLAP_MM3,
-        "end_max_mm": round(float(dev.max(initial=0.0)), 4), "end_limit_mm": END_TOL_MM,
-        "pairs_tested": pairs_tested, "booleans": narrow.booleans,
-        "fcl_tests": narrow.fcl_tests, "hinge_pairs_bounded": narrow.certified,
-    })
-    ok = not jumps and not overlaps and not len(off)
-    return CheckResult("unfold", ok, measured, worst, seconds=time.perf_counter() - t0)
+    counts = {"booleans": narrow.booleans, "fcl_tests": narrow.fcl_tests,
+              "hinge_pairs_bounded": narrow.certified}
+    return _Part(pairs_tested, overlaps, jumps, max_step, counts)
 
 
 def replay_folder(d: str | Path) -> CheckResult:
