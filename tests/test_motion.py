@@ -472,6 +472,36 @@ def test_narrow_finds_a_body_wholly_inside_another(built):
     assert narrow.overlap(0, 1, eye, far, 1.0) == 0.0 and narrow.booleans == 1
 
 
+def test_narrow_remembers_a_placement_it_tested():
+    """A placement of a pair tested before is answered from memory (touch_hits, counted in
+    the planner's work as the FCL test it stands for), the same answer: apart stays apart,
+    nested stays nested; a placement moved by 1e-6 mm is tested again."""
+    from manifold3d import Manifold
+
+    from fabkit.motion.collide import BodySet, Narrow, local_boxes
+
+    parts = {"big": Manifold.cube([40, 40, 40], True), "small": Manifold.cube([4, 4, 4], True)}
+    keys = ["big", "small"]
+    bodies = BodySet(keys, parts.__getitem__, local_boxes(keys, parts.__getitem__))
+    narrow = Narrow(bodies)
+    eye, far = np.eye(4), np.eye(4)
+    far[:3, 3] = [30.0, 0.0, 0.0]
+    assert narrow.overlap(0, 1, eye, far, 1.0) == 0.0
+    tests, work = narrow.fcl_tests, narrow.work
+    moved = np.eye(4)
+    moved[:3, 3] = 5.0  # the same placement of the pair, both bodies moved
+    far2 = moved @ far
+    assert narrow.overlap(0, 1, moved, far2, 1.0) == 0.0
+    assert narrow.touch_hits == 1 and narrow.fcl_tests == tests and narrow.work == work + 1
+    assert narrow.overlap(0, 1, eye, eye, 1.0) == pytest.approx(64.0)
+    assert narrow.overlap(0, 1, moved, moved, 1.0) == pytest.approx(64.0)
+    assert narrow.touch_hits == 2
+    near = far.copy()
+    near[0, 3] += 1e-6
+    narrow.overlap(0, 1, eye, near, 1.0)
+    assert narrow.touch_hits == 2 and narrow.fcl_tests == tests + 2
+
+
 def test_a_blocked_move_is_not_tested_again_until_its_pair_moves():
     """The planner's memo of blocked moves (Scene.sweep): the same move with the colliding
     pair where it was is answered without a test, with the same collision; once the hinge's

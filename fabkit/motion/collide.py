@@ -131,6 +131,8 @@ class Narrow:
         self.fcl_tests = 0
         self.certified = 0
         self.interval_hits = 0  # joined pairs answered by a turn interval proved apart
+        self.touch_hits = 0  # other pairs answered by a placement tested before
+        self._touched: dict = {}
         self._parts: dict = {}
         self._fcl: dict = {}
         self._fcl_obj: dict = {}
@@ -138,6 +140,14 @@ class Narrow:
         self._splits: dict = {}
         self._use_fcl = use_fcl and _fcl is not None
         self._rk = [repr(k) for k in bodies.keys]
+
+    @property
+    def work(self) -> int:
+        """The work units of the tests asked so far (the planner's budget counts them):
+        booleans and FCL tests, and each test answered from :meth:`_touching`'s memory as the
+        FCL test it stands for, so that a search reaches the same point within a budget as
+        without the memory."""
+        return self.booleans + self.fcl_tests + self.touch_hits
 
     def _part(self, key) -> Manifold:
         rk = repr(key)
@@ -171,9 +181,25 @@ class Narrow:
                 self.certified += 1
                 return split.bound
             return self.volume(a, b, ta, tb)
-        if self._use_fcl and not self._touch(a, b, ta, tb):
+        if self._use_fcl and not self._touching(a, b, ta, tb):
             return 0.0
         return self.volume(a, b, ta, tb)
+
+    def _touching(self, a: int, b: int, ta: np.ndarray, tb: np.ndarray) -> bool:
+        """:meth:`_touch`, remembered per (part a, part b, relative placement rounded to
+        1e-9 mm: the same placement recomputed by another chain of motions): the planner
+        tests the same placements again and again (donut-32 k=2: 52 486 tests of 5 481
+        placements; mountain-34 k=2: 10 264 of 8 424). A hit counts in ``touch_hits`` (and
+        :attr:`work`), not in ``fcl_tests``. Cost: one relative placement, and the test on a
+        placement not seen before."""
+        rel = relative(ta, tb)
+        key = (self._rk[a], self._rk[b], tuple(np.round(rel[:3], 9).ravel().tolist()))
+        got = self._touched.get(key)
+        if got is None:
+            got = self._touched[key] = self._touch(a, b, ta, tb, rel)
+        else:
+            self.touch_hits += 1
+        return got
 
     def _split(self, a: int, b: int, ta: np.ndarray, tb: np.ndarray, j: Joint) -> _Split | None:
         """The joined pair's split certificate (computed once per pair, valid at every angle
@@ -339,18 +365,21 @@ class Narrow:
         q = self._probes(b) @ rel[:3, :3].T + rel[:3, 3]
         return bool(((q >= split.box[:3]) & (q <= split.box[3:])).all(axis=1).any())
 
-    def _touch(self, a: int, b: int, ta: np.ndarray, tb: np.ndarray) -> bool:
+    def _touch(self, a: int, b: int, ta: np.ndarray, tb: np.ndarray,
+               rel_ab: np.ndarray | None = None) -> bool:
         """False when the two placed parts are proved disjoint: FCL finds no triangle pair
         meeting and neither part has a vertex of a component inside the other's box (so
-        neither can sit wholly inside the other)."""
+        neither can sit wholly inside the other). ``rel_ab``: ``relative(ta, tb)`` when
+        known."""
+        if rel_ab is None:
+            rel_ab = relative(ta, tb)
         self.fcl_tests += 1
         oa, ob = self._fcl_object(a), self._fcl_object(b)
         oa.setTransform(_fcl.Transform(ta[:3, :3], ta[:3, 3]))
         ob.setTransform(_fcl.Transform(tb[:3, :3], tb[:3, 3]))
         if _fcl.collide(oa, ob, _FCL_REQUEST, _fcl.CollisionResult()):
             return True
-        for x, y, tx, ty in ((a, b, ta, tb), (b, a, tb, ta)):
-            rel = relative(ty, tx)
+        for x, y, rel in ((a, b, relative(tb, ta)), (b, a, rel_ab)):
             q = self._probes(x) @ rel[:3, :3].T + rel[:3, 3]
             box = self.bodies.box[y]
             if ((q >= box[:3]) & (q <= box[3:])).all(axis=1).any():

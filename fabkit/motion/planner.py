@@ -368,7 +368,7 @@ class Scene:
                                             pairs=pairs)
             cut = np.searchsorted(ff, np.arange(len(kb) + 1))  # triples in frame order
             for i, k in enumerate(kb.tolist()):
-                before = self.narrow.booleans + self.narrow.fcl_tests
+                before = self.narrow.work
                 search.work += 1
                 hit = None
                 for t in range(cut[i], cut[i + 1]):
@@ -378,7 +378,7 @@ class Scene:
                     if v > PLAN_VOLUME:  # the first collision of the frame decides
                         hit = _Hit(k, turns[k - 1], int(mov[x]), int(sta[y]), v)
                         break
-                search.work += self.narrow.booleans + self.narrow.fcl_tests - before
+                search.work += self.narrow.work - before
                 if hit is not None:
                     return hit
         return None
@@ -414,7 +414,7 @@ class Scene:
             found.sort()
             i = 0
             for f in range(len(kb)):
-                before = self.narrow.booleans + self.narrow.fcl_tests
+                before = self.narrow.work
                 search.work += 1
                 hit = None
                 while i < len(found) and found[i][0] == f:
@@ -427,7 +427,7 @@ class Scene:
                     v = self.narrow.overlap(a, b, w[k - 1, a], w[k - 1, b], PLAN_VOLUME)
                     if v > PLAN_VOLUME:
                         hit = _Hit(k, float(rows[k - 1][int(np.argmax(cut))]), a, b, v)
-                search.work += self.narrow.booleans + self.narrow.fcl_tests - before
+                search.work += self.narrow.work - before
                 if hit is not None:
                     return rows, hit
         return rows, None
