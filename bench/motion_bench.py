@@ -7,7 +7,8 @@ next-best stackings when the first is blocked), and, when a plan is found, the r
 The table goes into its own section of docs/fabrication-benchmarks.md (between the
 ``motion-bench`` markers; the rest of the file is the fabrication benchmark's).
 
-Usage: python bench/motion_bench.py [--out docs] [--cases NAME:K[:inexact][:xM] ...] [--poly]
+Usage: python bench/motion_bench.py [--out docs] [--cases NAME:K[:inexact][:xM][:plannable] ...]
+       [--poly]
        [--no-replay] [--quick]
 """
 
@@ -52,22 +53,24 @@ def _surface(name: str, subdivide: int = 1):
     return surface
 
 
-def case(name: str, k: int, replay: bool, inexact: bool = False, subdivide: int = 1) -> dict:
+def case(name: str, k: int, replay: bool, inexact: bool = False, subdivide: int = 1,
+         plannable: bool = False) -> dict:
     """One model as ``fabkit build`` makes it (``--subdivide`` when > 1; pipeline.stack,
-    exact unless ``inexact``; pipeline.build: the best stacking that folds cleanly; the
-    planner's panel limit as in a build), then the build's planning step
-    (fabkit.unfolding.plan_with_alternatives: the stacking's plan, or the next-best
-    stackings' when it is blocked) and the replay check on the plan in memory; wall and CPU
-    seconds of each."""
+    exact unless ``inexact``, ``--plannable`` when ``plannable``; pipeline.build: the best
+    stacking that folds cleanly; the planner's panel limit as in a build), then the build's
+    planning step (fabkit.unfolding.plan_with_alternatives: the stacking's plan, or the
+    next-best stackings' when it is blocked) and the replay check on the plan in memory; wall
+    and CPU seconds of each."""
     from fabkit import pipeline
     from fabkit.checks.replay import folder_from_assembly
     from fabkit.checks.replay import replay as replay_plan
     from fabkit.unfolding import plan_with_alternatives
 
     row: dict = {"case": f"{name}" + (f" x{subdivide}" if subdivide > 1 else "") + f" k={k}"
-                 + (" inexact" if inexact else "")}
+                 + (" inexact" if inexact else "") + (" plannable" if plannable else "")}
     try:
-        res = pipeline.stack(_surface(name, subdivide), k, exact=not inexact)
+        res = pipeline.stack(_surface(name, subdivide), k, exact=not inexact,
+                             plannable=plannable)
         b = pipeline.build(res)
     except Exception as exc:  # noqa: BLE001 - a refused stacking is a row of the table
         row["status"] = f"no stacking ({type(exc).__name__}: {str(exc)[:80]})"
@@ -129,7 +132,7 @@ def table(rows: list[dict], commit: str, load: str) -> str:
         def f(k, fmt="{}", r=r):
             v = r.get(k)
             return "" if v is None else fmt.format(v)
-        kind = "inexact" if r["case"].endswith("inexact") else "exact"
+        kind = "inexact" if " inexact" in r["case"] else "exact"
         fc = "" if r.get("load") is None else f"{r['load']:.2f} ({r.get('stuck')})"
         lines.append(f"| {r['case']} | {kind} | {f('panels')} | {f('bodies')} | {fc} | "
                      f"{r.get('status')} | {f('opened')} | "
@@ -145,18 +148,18 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--out", default=str(HERE.parent / "docs"))
     ap.add_argument("--cases", nargs="*",
-                    help="NAME:K[:inexact][:xM] entries (default: the targets)")
+                    help="NAME:K[:inexact][:xM][:plannable] entries (default: the targets)")
     ap.add_argument("--poly", action="store_true", help="also the Eden polycubes 100-500, k 2-6")
     ap.add_argument("--no-replay", action="store_true")
     ap.add_argument("--quick", action="store_true")
     args = ap.parse_args()
-    if args.cases:  # NAME:K[:inexact][:xM]
+    if args.cases:  # NAME:K[:inexact][:xM][:plannable]
         cases = []
         for c in args.cases:
             parts = c.split(":")
             sub = [int(x[1:]) for x in parts[2:] if x.startswith("x")]
             cases.append((parts[0], int(parts[1]), "inexact" in parts[2:],
-                          sub[0] if sub else 1))
+                          sub[0] if sub else 1, "plannable" in parts[2:]))
     else:
         cases = list(QUICK if args.quick else TARGETS)
         if args.poly:
@@ -165,7 +168,7 @@ def main() -> None:
     rows = []
     for name, k, *more in cases:
         r = case(name, k, not args.no_replay, bool(more and more[0]),
-                 more[1] if len(more) > 1 else 1)
+                 more[1] if len(more) > 1 else 1, bool(len(more) > 2 and more[2]))
         print(r, flush=True)
         rows.append(r)
     import subprocess

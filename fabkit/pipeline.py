@@ -299,6 +299,57 @@ def plan_forecast_key(surface: QuadSurface, graph, poses, tree) -> tuple:
     return plannability(stacking_from_poses(surface, poses, tree), graph).key
 
 
+PLANNABLE_SEEDS = 4
+"""Solver runs with the seeds after the given one that ``--plannable`` adds when the given
+seed's stacking is forecast unlikely to plan (:func:`most_plannable`)."""
+
+
+def most_plannable(best: Stacking, alternatives: list[Stacking], solve, seed: int, graph,
+                   progress: Progress = SILENT) -> tuple[Stacking, list[Stacking]]:
+    """The solver's choice of stacking by plan-ability (``--plannable``, issues 10.4 / 12.3):
+    when the forecast of ``best`` (fabkit.motion.plannability) is unlikely to plan (swing
+    load at least fabkit.unfolding.UNLIKELY_LOAD), ``solve(s, alts)`` (the solver with seed
+    s, its next-best stackings into ``alts``) runs for the PLANNABLE_SEEDS seeds after
+    ``seed``, and of every distinct stacking found (``best``, ``alternatives`` and those
+    runs' stackings) the one of the lowest forecast key (stuck hinges, swing load; ties: the
+    given seed's first, then the solver's rank) is returned, with the next STACKINGS_TRIED -
+    1 by that key as its alternatives (what the build falls back to). Otherwise ``best`` and
+    ``alternatives`` unchanged.
+
+    Why: among the exact stackings of one model the planner opens more hinges the lower the
+    swing load (session 10, table-154 k=4, 60 000 units top first: L 26.7 -> 85 of 153
+    hinges, 24.6 -> 94, 24.4 -> 108, 22.0 -> 133), and the seeds' stackings spread the load
+    by 20-30 %. Deterministic (the seeds are fixed); cost: up to PLANNABLE_SEEDS more solver
+    runs (12-22 s of CPU each for table-154 k=4) and one forecast per stacking (O(H n))."""
+    from fabkit.errors import SolverFailed
+    from fabkit.motion.plannability import plannability
+    from fabkit.unfolding import UNLIKELY_LOAD
+
+    first = plannability(best, graph)
+    if first.load < UNLIKELY_LOAD:
+        return best, alternatives
+    pool = [best, *alternatives]
+    with progress.step("plannable stackings", total=PLANNABLE_SEEDS) as advance:
+        for s in range(seed + 1, seed + 1 + PLANNABLE_SEEDS):
+            alts: list[Stacking] = []
+            try:
+                pool += [solve(s, alts), *alts]
+            except SolverFailed:  # that seed found no stacking: the others still count
+                pass
+            advance(1)
+    seen: set = set()
+    ranked = []
+    for i, st in enumerate(pool):
+        sig = (st.root, st.stacked.tobytes(),
+               tuple((h.parent, h.child, h.fold) for h in st.hinges))
+        if sig in seen:
+            continue
+        seen.add(sig)
+        ranked.append((first.key if i == 0 else plannability(st, graph).key, i, st))
+    ranked.sort(key=lambda r: (r[0], r[1]))
+    return ranked[0][2], [r[2] for r in ranked[1:STACKINGS_TRIED]]
+
+
 def stack(surface: QuadSurface, piles: int | str = 2, seed: int = 0, grid: str | None = None,
           time_limit: float | None = DEFAULT_TIME_LIMIT, progress: Progress = SILENT,
           tree: str | Path | None = None, workers: int | None = None,
@@ -314,7 +365,8 @@ def stack(surface: QuadSurface, piles: int | str = 2, seed: int = 0, grid: str |
     ``max_height`` is also the height the domino snake's grid walk may use (the solver's
     ``max_levels``: room for its pair heights, fabkit.printers.SNAKE_SLACK); ``plannable``
     makes the unfolding plan a constraint of the search (solver, issue 12.3), ranked by the
-    motion planner's forecast (:func:`plan_forecast_key`).
+    motion planner's forecast (:func:`plan_forecast_key`), and, when the stacking found is
+    forecast unlikely to plan, the choice among more seeds' stackings (:func:`most_plannable`).
     Returns a :class:`StackResult` with the figures of merit, the Hamiltonian baseline (k > 1)
     and the next-best stackings. Raises InputError for impossible options, SolverFailed when
     no variant joins the piles. Cost: the solver's (seconds for thousands of panels) plus a
@@ -359,6 +411,13 @@ def stack(surface: QuadSurface, piles: int | str = 2, seed: int = 0, grid: str |
                                  workers=workers, exact=exact, plannable=plannable,
                                  plan_score=plan_forecast_key, max_levels=max_height,
                                  hamiltonian=known)
+        if plannable:
+            st, alternatives = most_plannable(
+                st, alternatives, lambda s, alts: solve_tree_stacking(
+                    surface, piles, graph=g, grid=grid_wd, seed=s, time_limit=limit,
+                    alternatives=alts, keep=STACKINGS_TRIED, workers=workers, exact=exact,
+                    plannable=True, plan_score=plan_forecast_key, max_levels=max_height),
+                seed, g, progress)
     seconds = time.perf_counter() - t0
     with progress.step("figures of merit"):
         metrics = compute_metrics(st)

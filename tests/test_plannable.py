@@ -83,3 +83,48 @@ def test_the_build_ranks_by_the_motion_forecast():
         plannability(st, g).key
     assert planned.plannable and "--plannable" in planned.stack_argv()
     assert "--plannable" not in plain.stack_argv()
+
+
+def _thin_stackings(s, k, seeds):
+    out = []
+    for seed in seeds:
+        alts: list = []
+        out += [solve_tree_stacking(s, k, seed=seed, exact=False, alternatives=alts), *alts]
+    return out
+
+
+def test_more_seeds_are_solved_only_when_the_forecast_is_unlikely(monkeypatch):
+    """most_plannable: a stacking forecast likely to plan (load under UNLIKELY_LOAD) comes
+    back unchanged and no other seed is solved; with the threshold at 0 every stacking is
+    unlikely, so the seeds after the given one are solved and the lowest forecast key of all
+    distinct stackings wins, the next ones by key as its alternatives (a duplicate counted
+    once)."""
+    from fabkit import pipeline, unfolding
+    from fabkit.motion.plannability import plannability
+
+    s = model("donut-32")
+    g = dual_graph(s)
+    runs = {seed: _thin_stackings(s, 4, [seed]) for seed in range(1 + pipeline.PLANNABLE_SEEDS)}
+    pool = [x for seed in sorted(runs) for x in runs[seed]]
+    best, rest = runs[0][0], runs[0][1:]
+    calls: list[int] = []
+
+    def solve(seed, alts):
+        calls.append(seed)
+        alts += runs[seed][1:] + [best]  # the given seed's stacking again: counted once
+        return runs[seed][0]
+
+    assert plannability(best, g).load < unfolding.UNLIKELY_LOAD
+    assert pipeline.most_plannable(best, rest, solve, 0, g) == (best, rest) and not calls
+    monkeypatch.setattr(unfolding, "UNLIKELY_LOAD", 0.0)
+    got, alts = pipeline.most_plannable(best, rest, solve, 0, g)
+    assert calls == list(range(1, 1 + pipeline.PLANNABLE_SEEDS))
+    keys = sorted({plannability(x, g).key for x in pool})
+    assert plannability(got, g).key == keys[0]
+    assert [plannability(a, g).key for a in alts] == sorted(
+        plannability(a, g).key for a in alts)
+    assert len(alts) == pipeline.STACKINGS_TRIED - 1
+    sig = [dumps_stacking(x) for x in [got, *alts]]
+    assert len(set(sig)) == len(sig)
+    # the lowest key is another seed's here: the given seed's stackings alone would fail
+    assert min(plannability(x, g).key for x in runs[0]) > keys[0]

@@ -33,8 +33,9 @@ def add_stack_options(p: argparse.ArgumentParser, default_piles: int = 2) -> Non
     p.add_argument("--plannable", action="store_true",
                    help="make the unfolding plan a constraint of the search: the stacking with "
                    "the fewest pile pieces entered by a turning side fold wins, before "
-                   "position error and chain length (issue 12.3; docs/benchmarks.md has what "
-                   "it costs)")
+                   "position error and chain length, and when that stacking is forecast "
+                   "unlikely to unfold, the lowest swing load of 4 more seeds' stackings "
+                   "(issues 12.3, 10.4; docs/benchmarks.md has what it costs)")
     p.add_argument("--time-limit", type=float, default=DEFAULT_TIME_LIMIT, metavar="S",
                    help="cut the solver short after S seconds of wall time (default: no "
                    "limit; every search stops on a budget of counted work, so the answer is "
