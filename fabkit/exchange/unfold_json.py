@@ -30,8 +30,11 @@ is read: a frame is about 10 bytes per hinge, so this holds 50000 frames of a 50
 ANGLE_DIGITS = 6
 
 
+_ENCODER = json.JSONEncoder(separators=(", ", ": "), allow_nan=False)
+
+
 def _j(x) -> str:
-    return json.dumps(x, separators=(", ", ": "), allow_nan=False)
+    return _ENCODER.encode(x)
 
 
 def _angle(x: float) -> float:
@@ -51,7 +54,9 @@ def dumps_unfold(plan: Plan) -> str:
     hinges = [_j({"name": h.name, "parent": h.parent, "child": h.child,
                   "axis": [[_angle(x) for x in p] for p in h.axis]}) for h in plan.hinges]
     steps = [_j({"text": s.text, "frames": [int(s.start), int(s.end)]}) for s in plan.steps]
-    frames = [_j([_angle(x) for x in row]) for row in np.asarray(plan.frames).tolist()]
+    digits = ANGLE_DIGITS  # _angle inlined: 200 000 angles for mountain-34 k=2
+    frames = [_j([0.0 if (v := round(x, digits)) == 0 else v for x in row])
+              for row in np.asarray(plan.frames, dtype=float).tolist()]
     return ("{\n"
             f' "format": {_j(FORMAT)},\n'
             ' "units": "mm",\n'
@@ -124,7 +129,11 @@ def plan_from_dict(d, where: str = "unfold.json") -> Plan:
         w = f"{where}: frames[{i}]"
         _need(isinstance(row, list) and len(row) == len(hinges), w,
               f"must hold one angle per hinge ({len(hinges)})")
-        rows.append([_number(x, w) for x in row])
+        if all(type(x) is float or type(x) is int for x in row) and all(  # noqa: E721
+                map(math.isfinite, row)):
+            rows.append([float(x) for x in row])  # what _number gives, per row at once
+        else:
+            rows.append([_number(x, w) for x in row])
     steps = []
     for w, s in _objects(d, "steps", where, "text and frames"):
         fr = s.get("frames")
