@@ -388,14 +388,15 @@ def _replay_frames(ctx: _Replay, span: tuple[int, int]) -> _Part:
     max_step = 0.0
     jumps: list[tuple[float, int, int]] = []
     prev = tree.motions(rad[f0 - 1])[carrier] if f0 < f1 else None
+    corners_t = np.ascontiguousarray(corners.transpose(0, 2, 1))  # (B, 3, 8): matmul, not einsum
     for c0 in range(f0, f1, _CHUNK):
         c1 = min(f1, c0 + _CHUNK)
         cur = tree.motions_many(rad[c0:c1])[:, carrier]  # (N, B, 4, 4) body motions
         before = np.concatenate([prev[None], cur[:-1]])
         # 2. step size: bound from box corners, exact vertices where the bound is over 2 mm
         d = cur - before
-        disp = np.linalg.norm(np.einsum("nbij,bkj->nbki", d[..., :3, :3], corners)
-                              + d[:, :, None, :3, 3], axis=-1).max(axis=2)
+        moves = np.matmul(d[..., :3, :3], corners_t) + d[..., :3, 3, None]  # (N, B, 3, 8)
+        disp = np.sqrt((moves * moves).sum(axis=2)).max(axis=2)
         for n, b in zip(*np.nonzero(disp > MAX_STEP_MM), strict=True):
             v = ctx.vertices[b]
             disp[n, b] = float(np.linalg.norm(v @ d[n, b, :3, :3].T + d[n, b, :3, 3],
