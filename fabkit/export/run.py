@@ -58,7 +58,7 @@ def write_meshes(build, out: Path, opts: ExportOptions) -> dict:
     """stacked.stl/.3mf and folded.stl/.3mf; {file: triangles or parts}. The folded files
     stand where unfold.json's last frame has them, upright (export.orient.folded_placement).
     Raises RuntimeError if a part mesh is not closed (a bug)."""
-    from fabkit.export.meshes import is_closed
+    from fabkit.export.meshes import all_closed, prepare_3mf
     from fabkit.export.orient import folded_placement
     from fabkit.parallel import default_workers, ordered_map
 
@@ -69,11 +69,12 @@ def write_meshes(build, out: Path, opts: ExportOptions) -> dict:
     cache = _cache(asm)
     for k in keys:  # every part once (both states place the same meshes)
         cache.get(k)
-    bad = [k for k, (_, t) in cache.meshes.items() if not is_closed(t)]
-    if bad:
-        raise RuntimeError(f"part mesh not closed: {bad[0]}")
+    bad = all_closed(cache.meshes)
+    if bad is not None:
+        raise RuntimeError(f"part mesh not closed: {bad}")
     written: dict = {}
     states = [("stacked", asm.transforms())]
+    prepare_3mf(keys, states[0][1], cache, colours)  # the states' (and plate files') own
     if opts.folded:
         states.append(("folded", folded_placement(asm)))  # the unfolding's end, upright
     # the states' files are independent: one process each (forked: the meshes are shared);
@@ -94,12 +95,14 @@ PARALLEL_BODIES = 256
 
 def _write_state(shared, item) -> dict:
     """stacked.stl/.3mf or folded.stl/.3mf (``item``: state name, transforms) into ``out``."""
-    from fabkit.export.meshes import write_3mf, write_stl
+    from fabkit.export.meshes import place, write_3mf, write_stl
 
     out, keys, names, colours, cache = shared
     state, tr = item
-    return {f"{state}.stl": write_stl(out / f"{state}.stl", keys, tr, cache),
-            f"{state}.3mf": write_3mf(out / f"{state}.3mf", names, keys, tr, cache, colours)}
+    pl = place(keys, tr, cache)
+    return {f"{state}.stl": write_stl(out / f"{state}.stl", keys, tr, cache, placed=pl),
+            f"{state}.3mf": write_3mf(out / f"{state}.3mf", names, keys, tr, cache, colours,
+                                      placed=pl)}
 
 
 def write_closures(build, out: Path, _opts: ExportOptions) -> dict:
@@ -109,7 +112,7 @@ def write_closures(build, out: Path, _opts: ExportOptions) -> dict:
     they are not bodies of stacked.3mf / unfold.json (unfold-format.md)."""
     import numpy as np
 
-    from fabkit.export.meshes import write_3mf, write_stl
+    from fabkit.export.meshes import place, write_3mf, write_stl
 
     asm = build.assembly
     if not asm.closures:
@@ -119,9 +122,10 @@ def write_closures(build, out: Path, _opts: ExportOptions) -> dict:
     tr = np.stack([c.bed for c in asm.closures])
     colours = [pile_hex(int(asm.piles[c.a])) for c in asm.closures]
     cache = _cache(asm)
-    return {"closures.stl": write_stl(out / "closures.stl", keys, tr, cache),
+    pl = place(keys, tr, cache)
+    return {"closures.stl": write_stl(out / "closures.stl", keys, tr, cache, placed=pl),
             "closures.3mf": write_3mf(out / "closures.3mf", names, keys, tr, cache, colours,
-                                      object_name="closures")}
+                                      object_name="closures", placed=pl)}
 
 
 def write_plates(build, out: Path, _opts: ExportOptions) -> dict:
@@ -134,7 +138,7 @@ def write_plates(build, out: Path, _opts: ExportOptions) -> dict:
     plates = getattr(build, "plates", None) or []
     if len(plates) < 2:
         return {}
-    from fabkit.export.meshes import write_3mf, write_stl
+    from fabkit.export.meshes import place, write_3mf, write_stl
 
     asm = build.assembly
     bodies, tr = asm.printed()
@@ -150,9 +154,11 @@ def write_plates(build, out: Path, _opts: ExportOptions) -> dict:
         keys = [bodies[i].part for i in ix]
         names = [bodies[i].name for i in ix]
         f3, fs = p.files()
-        written[fs] = write_stl(out / fs, keys, at, cache)
+        pl = place(keys, at, cache)
+        written[fs] = write_stl(out / fs, keys, at, cache, placed=pl)
         written[f3] = write_3mf(out / f3, names, keys, at, cache,
-                                [pile_hex(pile[i]) for i in ix], object_name=f"plate-{p.number}")
+                                [pile_hex(pile[i]) for i in ix], object_name=f"plate-{p.number}",
+                                placed=pl)
     return written
 
 

@@ -79,7 +79,8 @@ def unfold_root(asm: Assembly) -> int:
     input pose turned about the vertical, the least turn first, then the shape standing
     nearest the bed (lowest panel corner at z >= -1e-6 first, then the lowest), then the
     lowest level, then the panel number. Without any such panel (up cannot stay up), the
-    panel with the least tilt. Deterministic; cost O(F^2) small float operations (F panels)."""
+    panel with the least tilt. Deterministic; cost O(F C) float operations (F panels, C of
+    them with the least turn or tilt) in matrix products of 256 panels at a time."""
     st = asm.stacking
     stacked = asm.panel_frames(0.0)
     folded = asm.panel_frames(1.0)
@@ -89,15 +90,18 @@ def unfold_root(asm: Assembly) -> int:
     # corners of every panel's slab in its own frame (the bodies' bulk)
     s, t = asm.builder.s, asm.builder.t
     corners = np.array([[x, y, w, 1.0] for x in (0.0, s) for y in (0.0, s) for w in (0.0, t)])
-    world = folded @ corners.T  # (F, 4, 8)
+    world = (folded @ corners.T)[:, :3, :].transpose(1, 0, 2).reshape(3, -1)  # (3, 8F)
+    turns = [_turn_class(z) for z in zs]
+    tilts = [0.0 if c < 4 else round(float(np.arccos(np.clip(z[2, 2], -1.0, 1.0))), 6)
+             for c, z in zip(turns, zs, strict=True)]
+    first = min(zip(turns, tilts, strict=True))  # the key's first two terms: only these
+    cand = np.array([i for i in range(st.n) if (turns[i], tilts[i]) == first])
+    height = (stacked[cand] @ np.linalg.inv(folded[cand]))[:, 2, :]  # their anchors' z rows
+    lows = np.concatenate([(h[:, :3] @ world + h[:, 3:]).min(axis=1)  # 256 anchors at once
+                           for h in np.array_split(height, max(1, -(-len(cand) // 256)))])
     best = None
-    for i in range(st.n):
-        cls = _turn_class(zs[i])
-        tilt = 0.0 if cls < 4 else float(np.arccos(np.clip(zs[i][2, 2], -1.0, 1.0)))
-        anchor = stacked[i] @ np.linalg.inv(folded[i])
-        low = float((anchor[2, :3] @ world[:, :3, :] + anchor[2, 3]).min())
-        key = (cls, round(tilt, 6), low < -1e-6, round(abs(low), 6),
-               asm.poses[i].z, i)
+    for i, low in zip(cand.tolist(), lows.tolist(), strict=True):
+        key = (first[0], first[1], low < -1e-6, round(abs(low), 6), asm.poses[i].z, i)
         if best is None or key < best[0]:
             best = (key, i)
     return int(best[1])
