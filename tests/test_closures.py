@@ -310,17 +310,18 @@ def test_powder_bed_half_pegs_are_plain_boxes_that_fit_15_mm_panels():
     so its half peg is a plain box and needs only its own thickness of edge: 15 mm panels
     (the template's smallest, issue 11.3) take half sockets beside their numbers. The FDM
     rule (a chamfer, the peg a wall longer than it stands off) would refuse them: the same
-    template with process FDM is refused."""
+    template with process FDM is refused (since the label layout keeps a wall from the
+    sockets, already by its numbers' layout: FDM keeps its stroke)."""
     from fabkit.errors import InputError
     from fabkit.fabrication import csg
     from fabkit.fabrication.parts import Label
     from fabkit.printers import with_edge
 
-    sls = PartBuilder(with_edge("sls-nylon", [], 15.0, 2))
+    sls = PartBuilder(with_edge("sls-nylon", [], 15.0, 3))
     assert sls.tpl.powder_bed and not PartBuilder(with_edge("fdm-pla", [], 17.0, 4)).tpl.powder_bed
-    halves = {sls.socket_half(side, Label("88", 2, turn))
+    halves = {sls.socket_half(side, Label("888", 3, turn))
               for side in range(4) for turn in range(4)}
-    assert halves & {0, 1}, "a two-digit number at 15 mm leaves no whole socket"
+    assert halves & {0, 1}, "a three-digit number at 15 mm leaves no whole socket"
     kind = ClipKind(0, "front", False, 1, 0)  # both pegs start above the end it stands on
     boxes = sls.clip_boxes(kind)
     flat = csg.to_manifold(csg.union(*(csg.box((lo[1], -hi[2], lo[0]), (hi[1], -lo[2], hi[0]))
@@ -329,8 +330,8 @@ def test_powder_bed_half_pegs_are_plain_boxes_that_fit_15_mm_panels():
     fdm_rule = sls.tpl.closure_depth - sls.tpl.closure_clearance + sls.tpl.min_wall
     lo, hi = sls.socket_box(clearance=False, half=1)
     assert sls.tpl.closure_peg <= hi[0] - lo[0] < fdm_rule  # fits as a box, not chamfered
-    with pytest.raises(InputError, match="closure socket beside a panel number"):
-        fdm = PartBuilder(with_edge("sls-nylon", ["template.process=FDM"], 15.0, 2))
+    with pytest.raises(InputError, match="closure socket"):  # beside a number, or its layout
+        fdm = PartBuilder(with_edge("sls-nylon", ["template.process=FDM"], 15.0, 3))
         for side in range(4):
             for turn in range(4):
-                fdm.socket_half(side, Label("88", 2, turn))
+                fdm.socket_half(side, Label("888", 3, turn))

@@ -4,6 +4,7 @@ in a seven-segment font of boxes, legible at 20 mm panels with a 0.4 mm nozzle."
 from __future__ import annotations
 
 import csv
+import dataclasses
 
 import numpy as np
 import pytest
@@ -516,3 +517,83 @@ def test_every_coupon_flap_holds_its_digits_at_every_panel_edge_the_template_acc
             spans.append((slab[0], slab[3]))
         assert all(b[0] - a[1] >= 1.0 for a, b in zip(spans, spans[1:], strict=False)), edge
     assert {17.0, 20.0, 60.0} <= seen and (name == "fdm-pla" or 15.0 in seen)
+
+
+def _socket_wall(pb: PartBuilder, label: Label) -> float:
+    """The least wall (mm, in the back face) between ``label``'s glyphs and the sockets of a
+    panel with a closure on every side, each socket halved as :meth:`socket_half` says."""
+    rects = pb.glyph_rects(label)
+    return min(pb.socket_gaps(side, pb.socket_half(side, label), rects) for side in range(4))
+
+
+@pytest.mark.parametrize("name, edge", [("sls-nylon", e) for e in
+                                        (15.0, 16.0, 17.0, 18.0, 19.0, 20.0)]
+                         + [("fdm-pla", 20.0)])
+def test_every_number_keeps_a_wall_from_every_socket(name, edge):
+    """Issue 11.3: at 15-16 mm sls-nylon panels a number's far side (5 strokes of 0.8 mm, 4.0
+    mm under the middle line) lay 3.5 mm from the edge it faces, exactly where a closure
+    socket reaches: groove and slot touched with no wall (19 of 34 numbers of mountain-34
+    at 15 mm). In a powder bed the derived stroke now thins to fit (PartBuilder.label_layout,
+    parts.POWDER_LEAST_STROKE). At every edge and digit count the template accepts, every
+    number (all of up to 2 digits, samples of 3 and 4) at every turn keeps Template.min_wall from
+    every socket (a closure on every side, halved as socket_half says), and the label stays
+    legible by the template's rule (5 strokes, the stroke at least two perimeters in FDM,
+    POWDER_LEAST_STROKE in a powder bed, inside the hooks). Fails on 555971e at 15 mm (wall
+    0) and 16 mm (0.5 mm)."""
+    from fabkit.fabrication.parts import POWDER_LEAST_STROKE
+    from fabkit.printers import with_edge
+
+    seen = 0
+    for digits in (1, 2, 3, 4):
+        try:
+            tpl = with_edge(name, [], edge, digits)
+        except InputError:
+            assert digits == 4 and edge < 17, (name, edge, digits)
+            continue
+        pb, wall = PartBuilder(tpl), tpl.min_wall
+        lay = pb.label_layout(digits)
+        least = POWDER_LEAST_STROKE if tpl.powder_bed else wall
+        assert lay.stroke >= least - 1e-9 and lay.height >= 5 * lay.stroke - 1e-9
+        assert lay.stroke == (tpl.label_stroke if edge >= 17 else pytest.approx(lay.stroke))
+        assert lay.origin[0] >= pb.tab_reach() + lay.stroke - 1e-9
+        texts = ([str(n) for n in range(10 ** digits)] if digits < 3
+                 else [str(n) for n in range(0, 10 ** digits, 7 if digits == 3 else 53)]
+                 + ["8" * digits, "1" + "0" * (digits - 1)])
+        for text in texts:
+            for turn in range(4):
+                label = Label(text, digits, turn)
+                got = _socket_wall(pb, label)
+                assert got >= wall - 1e-9, (name, edge, text, turn, got)
+                seen += 1
+        if edge < 17:  # the old layout (5 strokes of 0.8 mm under the middle line) fails
+            w0 = csg.text_width(digits, 4.0, 0.8)
+            old = PartBuilder(tpl)
+            old._layouts[digits] = dataclasses.replace(
+                lay, height=4.0, stroke=0.8, width=w0, origin=((edge - w0) / 2, edge / 2 - 4.0))
+            assert _socket_wall(old, Label("8" * digits, digits, 0)) < wall - 0.2
+        if edge < 17:  # the geometry too: the grooves meet no socket grown by the wall
+            label = Label("8" * digits, digits, 0)
+            halves = [pb.socket_half(side, label) for side in range(4)]
+            inside = csg.to_manifold(csg.box((0, 0, 0), (edge, edge, tpl.thickness)))
+            grooves = csg.to_manifold(pb.label_nodes(label)[1]) ^ inside
+            assert (grooves ^ _slots(pb, halves, wall - 1e-6)).volume() < 1e-9
+    assert seen
+
+
+def test_sls_numbers_that_cannot_thin_to_fit_are_refused():
+    """A stroke the user gives (label.stroke) is kept, and FDM keeps its two perimeters: where
+    5 such strokes do not fit between the middle line and a wall from the closure sockets
+    (15-16 mm panels) the layout is refused in one line naming what to change; with_edge
+    names the smallest panel that builds (17 mm)."""
+    from fabkit.printers import edge_overrides, with_edge
+
+    tpl = with_edge("sls-nylon", [], 15.0, 2)
+    given = load_template("sls-nylon", [*edge_overrides("sls-nylon", [], 15.0, 2),
+                                        "label.stroke=0.8"])
+    assert tpl.label_stroke == given.label_stroke == 0.8
+    assert PartBuilder(tpl).label_layout(2).stroke == 0.64
+    with pytest.raises(InputError, match="closure sockets.*label.enabled=false"):
+        PartBuilder(given).label_layout(2)
+    for edge in (15.0, 16.0):
+        with pytest.raises(InputError, match="--panel 17"):
+            with_edge("fdm-pla", [], edge, 2)

@@ -256,7 +256,10 @@ def test_the_automatic_fit_keeps_hinges_on_their_half_edges():
     from fabkit.printers import label_digits, with_edge
 
     half = smallest_edge("fdm-pla", [], label_digits(34), half=True)
-    assert half > smallest_edge("fdm-pla", [], label_digits(34))
+    # below it the hinge fits only centred (without labels; with them the numbers' wall from
+    # the closure sockets needs 17 mm too: PartBuilder.label_layout)
+    assert half > smallest_edge("fdm-pla", [])
+    assert half >= smallest_edge("fdm-pla", [], label_digits(34))
     assert not with_edge("fdm-pla", [], half).centred
     assert with_edge("fdm-pla", [], half - 0.5).centred
     with pytest.raises(InputError, match=f"smallest panel \\({half:g} mm\\)"):

@@ -95,7 +95,7 @@ def test_fields_the_user_sets_are_kept():
 
 
 @pytest.mark.parametrize("name, edge, digits", [("fdm-pla", 11, None), ("sls-nylon", 12, None),
-                                                 ("sls-nylon", 15, 4)])
+                                                 ("fdm-pla", 15, 2), ("fdm-pla", 16, 4)])
 def test_refusal_names_a_panel_that_builds(name, edge, digits):
     with pytest.raises(InputError) as exc:
         edge_overrides(name, [], edge, digits)

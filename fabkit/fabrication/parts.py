@@ -92,6 +92,13 @@ from fabkit.progress import SILENT, Progress
 
 PARALLEL_PANELS = 256
 """Numbered panels from which PartBuilder.evaluate uses worker processes (fewer: one)."""
+POWDER_LEAST_STROKE = 0.6
+"""The thinnest panel-number stroke (mm) in a powder bed, where a derived stroke thins to fit
+between the closure sockets (PartBuilder.label_layout; the templates have no feature-size
+field below process.min_wall): a groove is a slot (PA12 SLS guides: 0.5 mm and up), the
+counters between grooves are walls standing on the groove floor (PA12 supported walls: 0.6
+mm), and 5 strokes (3.0 mm) stay above the 2 mm least text height of those guides. At least
+process.min_gap too (a gap that does not fuse shut)."""
 
 
 def _mesh_batch(builder: PartBuilder, keys: list) -> list[tuple[np.ndarray, np.ndarray]]:
@@ -278,23 +285,40 @@ class PartBuilder:
         """The build's label sizes for numbers of up to ``digits`` digits. The glyph height is
         label.height, or derived as 0.15 s but at least 5 strokes (each half of an 8 keeps a
         counter one stroke tall), at most what fits the panel inside its tabs with a stroke of
-        margin, the text across and two text heights (both halves, module doc) along;
-        InputError when not even 5 strokes fit (what to do instead). Cost: O(1), cached per
-        digit count."""
+        margin, the text across and two text heights (both halves, module doc) along, and
+        (hinge.closures) its far side (the bottom at turn 0) Template.min_wall past a closure
+        socket's reach (:meth:`socket_reach`: the text box's top is on the middle line, so the
+        glyphs keep the wall from every socket of the sides the text faces; the sockets of the
+        sides its ends face halve, :meth:`socket_half`). In a powder bed a derived stroke
+        (label.stroke = 0) thins to what fits that, down to :data:`POWDER_LEAST_STROKE` (15-16
+        mm sls-nylon panels: 0.64-0.74 mm); FDM keeps its stroke (two perimeters). InputError
+        when not even 5 strokes fit (what to do instead). Cost: O(1), cached per digit count."""
         got = self._layouts.get(digits)
         if got is None:
             got = self._layouts[digits] = self._label_layout(digits)
         return got
 
+    def socket_reach(self) -> float:
+        """How far a closure socket's slot reaches into the panel from its edge (mm: inset,
+        half a peg and the clearance; :meth:`socket_box`), 0 without closures."""
+        return float(-self.socket_box()[0][1]) if self.tpl.closures else 0.0
+
     def _label_layout(self, digits: int) -> LabelLayout:
         tp = self.tpl
         k, s = tp.label_stroke, self.s
+        # the glyphs' room between the middle line and the socket's reach, a wall from it
+        side_room = (math.floor((s / 2 - self.socket_reach() - tp.min_wall) * 100 + 1e-6) / 100
+                     if tp.closures else math.inf)
+        if tp.powder_bed and float(tp.fields.get("label", {}).get("stroke", 0.0)) <= 0 \
+                and 5 * k > side_room + 1e-9:
+            least_k = max(POWDER_LEAST_STROKE, float(tp.fields["process"].get("min_gap", 0.0)))
+            k = max(math.floor(side_room / 5 * 100 + 1e-6) / 100, least_k)
         room = s - 2 * (self.tab_reach() + k)
         lo, hi = 0.0, max(room, 0.0)  # largest height whose text fits the room (bisection)
         for _ in range(60):
             mid = (lo + hi) / 2
             lo, hi = (mid, hi) if csg.text_width(digits, mid, k) <= room else (lo, mid)
-        fit = math.floor(min(lo, room / 2) * 100) / 100
+        fit = min(math.floor(min(lo, room / 2) * 100) / 100, side_room)
         least = 5 * k
         given = float(tp.fields.get("label", {}).get("height", 0.0))
         want = given if given > 0 else max(least, 0.15 * s)
@@ -303,7 +327,8 @@ class PartBuilder:
             raise InputError(
                 f"template {tp.name}: label: panel numbers of {digits} digit"
                 f"{'s' * (digits != 1)} need glyphs {given or least:.3g} mm tall (at least 5 "
-                f"strokes of {k:g} mm) but a {s:g} mm panel leaves {have} inside its hooks; "
+                f"strokes of {k:g} mm) but a {s:g} mm panel leaves {have} inside its hooks"
+                f"{' and a wall from its closure sockets' * tp.closures}; "
                 "use larger panels (--panel / panel.edge), a thinner stroke (label.stroke, "
                 "not under two nozzle widths), or --set label.enabled=false")
         height = min(want, fit)
