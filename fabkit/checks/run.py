@@ -158,8 +158,10 @@ class ChecksReport:
 PARALLEL_BODIES = 256
 """Bodies from which :func:`run_report` runs the checks in two forked processes."""
 
-APART = (_printable,)
-"""The checks the second process runs (printable takes about as long as all the others)."""
+APART = (_hinges, _printable)
+"""The checks the second process runs: printable and the hinge clearance, about as long as
+the others together on a large build (the ball x2 in one process each: stacked 22.6 s CPU,
+printable 18.0 s; hinge clearance 23.0 s wall beside stacked's 82.0 s in one build)."""
 
 
 def run_report(asm: Assembly, options: CheckOptions = CheckOptions(),
