@@ -79,4 +79,48 @@ def ordered_map(fn: Callable[[Any, Any], Any], items: Sequence[Any], workers: in
     return out
 
 
-__all__ = ["default_workers", "ordered_map"]
+class Background:
+    """``fn(shared, item)`` started in one forked worker process (:func:`start`); :meth:`get`
+    waits for its result, :meth:`cancel` stops it. Without a second core, or inside a
+    daemonic worker (which may not start processes), it runs in this process at :meth:`get`."""
+
+    def __init__(self, fn: Callable, shared: Any, item: Any) -> None:
+        self._call = (fn, shared, item)
+        self._pool = None
+        self._res = None
+        if default_workers() >= 2 and not multiprocessing.current_process().daemon:
+            ctx = multiprocessing.get_context("fork")
+            self._pool = ctx.Pool(1, initializer=_init, initargs=(shared,))
+            self._res = self._pool.apply_async(partial(_call, fn), (item,))
+
+    def get(self) -> Any:
+        """The result (an error of ``fn`` is raised here)."""
+        if self._pool is None:
+            fn, shared, item = self._call
+            return fn(shared, item)
+        try:
+            out = self._res.get()
+        except BaseException:
+            self._pool.terminate()
+            raise
+        else:
+            self._pool.close()
+        finally:
+            self._pool.join()
+        return out
+
+    def cancel(self) -> None:
+        """Stop the work (its result is not wanted)."""
+        if self._pool is not None:
+            self._pool.terminate()
+            self._pool.join()
+
+
+def start(fn: Callable[[Any, Any], Any], shared: Any, item: Any) -> Background:
+    """:class:`Background` ``fn(shared, item)``, started now in a forked process, so that this
+    process does other work meanwhile (the build's checks while it plans the unfolding). Cost:
+    one process start."""
+    return Background(fn, shared, item)
+
+
+__all__ = ["Background", "default_workers", "ordered_map", "start"]

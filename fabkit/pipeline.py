@@ -511,9 +511,12 @@ class Build:
         unfolding (``self.plan``, written as unfold.json; the "unfold" check replays it), or
         with ``replay`` (a build folder) replay its unfold.json from the files instead. Cost:
         the checks' plus the planner's work budget (seconds to about a minute)."""
-        from fabkit.checks.run import CheckOptions, run_report
+        from fabkit.checks.run import PARALLEL_BODIES, CheckOptions, run_report, start_report
 
         extra: dict = {}
+        if self.folded_check is not None and replay is None:  # measured on this assembly
+            extra["folded"] = self.folded_check
+        done = None
         if motion and replay is not None:  # fabkit check: replay the folder's unfold.json
             from fabkit.unfolding import replay_for_check
 
@@ -521,20 +524,32 @@ class Build:
         elif motion:  # plan the unfolding (fabkit.motion): unfold.json and the "unfold" check
             from fabkit.unfolding import plan_with_alternatives
 
+            # the other checks do not depend on the plan: computed meanwhile in a forked
+            # process (the same results; discarded when the build takes another stacking)
+            early = (start_report(self.assembly, CheckOptions(
+                motion=False, extra=dict(extra), plates=self.plates))
+                if len(self.assembly.bodies) < PARALLEL_BODIES else None)
             t = time.perf_counter()
             self.plan, extra["unfold"], self.motion_record, rank, asm = plan_with_alternatives(
                 self.assembly, self._alternatives(), progress)
             if rank is not None:  # the first stacking did not plan: a next-best one did
                 self._take(rank, asm)
+                extra.pop("folded", None)  # of the stacking before
             self.timings["plan"] = time.perf_counter() - t
+            t = time.perf_counter()
+            if early is not None and rank is None:
+                with progress.step("checks"):
+                    done = early.get()
+            elif early is not None:
+                early.cancel()
         else:
             self.plan = None
             self.motion_record = {"planned": False, "note": "--no-motion: no unfolding plan"}
-        if self.folded_check is not None and replay is None:  # measured on this assembly
-            extra["folded"] = self.folded_check
-        t = time.perf_counter()
+        if done is None:
+            t = time.perf_counter()
         self.checks = run_report(self.assembly, CheckOptions(progress=progress, motion=motion,
-                                                             extra=extra, plates=self.plates))
+                                                             extra=extra, plates=self.plates),
+                                 done=done)
         self.motion = motion
         self.timings["checks"] = time.perf_counter() - t
         return self.checks

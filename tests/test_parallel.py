@@ -56,3 +56,47 @@ def test_cli_workers_option_same_files_and_refuses_zero(tmp_path, capsys):
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "--workers 0" in err
     assert not (tmp_path / "z").exists()
+
+
+def _fails_on_odd(shared, x):
+    if x % 2:
+        raise ValueError(f"odd {x}")
+    return x + shared
+
+
+def test_started_work_gives_its_result_or_its_error():
+    """fabkit.parallel.start: the result of the forked work, its error raised at get(), and
+    work cancelled is not waited for."""
+    from fabkit.parallel import start
+
+    assert start(_fails_on_odd, 5, 2).get() == 7
+    with pytest.raises(ValueError, match="odd 3"):
+        start(_fails_on_odd, 5, 3).get()
+    start(_fails_on_odd, 5, 4).cancel()
+
+
+def test_checks_started_before_the_plan_are_the_checks_run_after_it():
+    """The build's checks computed in a forked process while it plans (start_report) give
+    the report run_report gives on its own (every figure but the seconds); a check left out
+    of them (the unfolding's, given later) is in the report."""
+    from helpers import strip_stacking
+
+    from fabkit.checks.run import CheckOptions, run_report, start_report
+    from fabkit.checks.solids import CheckResult
+    from fabkit.fabrication.assembly import build_assembly
+    from fabkit.fabrication.template import load_template
+
+    asm = build_assembly(strip_stacking(3, "valley"), load_template("fdm-pla"))
+    done = start_report(asm, CheckOptions(motion=False)).get()
+    assert "_unfold" not in done and "_stacked" in done
+    unfold = CheckResult("unfold", True, {"frames": 1}, [])
+    opts = CheckOptions(extra={"unfold": unfold})
+
+    def figures(rep):
+        return [(r.name, r.ok, r.measured, r.worst) for r in rep.results]
+
+    alone = run_report(asm, opts)
+    early = run_report(asm, opts, done=done)
+    assert figures(early) == figures(alone) and "unfold" in [r.name for r in early.results]
+    wrong = dict(done, _stacked=CheckResult("stacked", False, {}, ["tampered"]))
+    assert figures(run_report(asm, opts, done=wrong)) != figures(alone)  # negative

@@ -164,8 +164,24 @@ the others together on a large build (the ball x2 in one process each: stacked 2
 printable 18.0 s; hinge clearance 23.0 s wall beside stacked's 82.0 s in one build)."""
 
 
+def start_report(asm: Assembly, options: CheckOptions):
+    """Every check of :data:`CHECKS` but the unfolding's, started now in a forked process
+    (fabkit.parallel.start): pass ``handle.get()`` as ``done`` to :func:`run_report` once
+    the plan's check is there. For assemblies below :data:`PARALLEL_BODIES` bodies (the
+    checks in one process); the results are those :func:`run_report` computes itself."""
+    from fabkit.parallel import start
+
+    rest = [c for c in CHECKS if c is not _unfold]
+    return start(_run_done, (asm, replace(options, progress=SILENT)), rest)
+
+
+def _run_done(shared, checks: list) -> dict:
+    """{check name: result} of ``checks`` on the assembly of ``shared`` (asm, options)."""
+    return dict(zip([c.__name__ for c in checks], _run_checks(shared, checks), strict=True))
+
+
 def run_report(asm: Assembly, options: CheckOptions = CheckOptions(),
-               workers: int | None = None) -> ChecksReport:
+               workers: int | None = None, done: dict | None = None) -> ChecksReport:
     """Run every check of :data:`CHECKS`; returns their report. From
     :data:`PARALLEL_BODIES` bodies on and with ``workers`` > 1 (None: every core), the
     checks of :data:`APART` run in one forked process and the others in a second one (each
@@ -177,7 +193,9 @@ def run_report(asm: Assembly, options: CheckOptions = CheckOptions(),
     checks = list(CHECKS)
     workers = default_workers() if workers is None else workers
     rest, apart = ([c for c in checks if c not in APART], [c for c in checks if c in APART])
-    if workers < 2 or len(asm.bodies) < PARALLEL_BODIES or not apart or not rest:
+    if done is not None:  # computed by start_report meanwhile
+        got = [done[c.__name__] if c.__name__ in done else c(asm, options) for c in checks]
+    elif workers < 2 or len(asm.bodies) < PARALLEL_BODIES or not apart or not rest:
         got = [check(asm, options) for check in checks]
     else:
         with options.progress.step("checks", total=2) as advance:
