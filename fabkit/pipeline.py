@@ -316,11 +316,14 @@ def most_plannable(best: Stacking, alternatives: list[Stacking], solve, seed: in
     1 by that key as its alternatives (what the build falls back to). Otherwise ``best`` and
     ``alternatives`` unchanged.
 
-    Why: among the exact stackings of one model the planner opens more hinges the lower the
-    swing load (session 10, table-154 k=4, 60 000 units top first: L 26.7 -> 85 of 153
-    hinges, 24.6 -> 94, 24.4 -> 108, 22.0 -> 133), and the seeds' stackings spread the load
-    by 20-30 %. Deterministic (the seeds are fixed); cost: up to PLANNABLE_SEEDS more solver
-    runs (12-22 s of CPU each for table-154 k=4) and one forecast per stacking (O(H n))."""
+    Why: among the exact stackings of one model the planner opened more hinges the lower the
+    swing load (session 10, table-154 k=4, 60 000 units top first: L 27.3 -> 79 of 153
+    hinges, 26.7 -> 85, 24.6 -> 94, 24.4 -> 108, 22.0 -> 133), and the seeds' stackings
+    spread the load by 20-30 %; but the lowest found with this flag, L 20.95, opens 99 (its
+    search stalls), so below L 22 the forecast does not order them (docs/fabrication-
+    benchmarks.md, motion session 10). Deterministic (the seeds are fixed); cost: up to
+    PLANNABLE_SEEDS more solver runs (12-22 s of CPU each for table-154 k=4) and one
+    forecast per stacking (O(H n))."""
     from fabkit.errors import SolverFailed
     from fabkit.motion.plannability import plannability
     from fabkit.unfolding import UNLIKELY_LOAD

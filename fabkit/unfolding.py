@@ -45,10 +45,11 @@ no such stacking (motion.plannability), so it is given enough to name the blocki
 UNLIKELY_LOAD = 20.5
 """Swing load from which a stacking is planned with UNLIKELY_BUDGET (the planned stackings
 measured 9.3-11.2, the stalled tall ones 22.0-118: session 10, table-154 k=4's exact
-stackings of seeds 0-2 at L 22.0-26.7 all stall top first, opening 85-133 of 153 hinges in
-60 000 units, where root first opens fewer; it was 2 x LOAD_PLANNED = 22.5, and table-154
-k=5 exact (L 19.97, 133 of 153 with the default search) stays under it). It is also where
-``--plannable`` starts looking at more seeds' stackings (fabkit.pipeline.most_plannable)."""
+stackings of seeds 0-2 at L 22.0-27.3 all stop short top first, opening 79-133 of 153
+hinges in 60 000 units (root first opened fewer on seed 0's, L 24.6: session 9, 73 against
+94); it was 2 x LOAD_PLANNED = 22.5, and table-154 k=5 exact (L 19.97, 133 of 153 with
+the default search) stays under it). It is also where ``--plannable`` starts looking at more
+seeds' stackings (fabkit.pipeline.most_plannable)."""
 UNLIKELY_WORK = UNLIKELY_BUDGET
 """PLAN_WORK when the first stacking is such a one: its own search only, no next-best
 stacking (they come from the same solver run, with loads as far from planned; session 6:
