@@ -1064,7 +1064,7 @@ class Plate:
     stack: tuple[float, float, float] | None = None
 
     def files(self) -> tuple[str, str]:
-        """Its own print files (export.run.write_plates), written when a build has more than
+        """Its own print files (export.run.mesh_jobs), written when a build has more than
         one plate: ``plate-N.3mf``, ``plate-N.stl``."""
         return f"plate-{self.number}.3mf", f"plate-{self.number}.stl"
 

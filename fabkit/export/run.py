@@ -55,111 +55,111 @@ def _cache(asm: Assembly):
 
 
 def write_meshes(build, out: Path, opts: ExportOptions) -> dict:
-    """stacked.stl/.3mf and folded.stl/.3mf; {file: triangles or parts}. The folded files
-    stand where unfold.json's last frame has them, upright (export.orient.folded_placement).
-    Raises RuntimeError if a part mesh is not closed (a bug)."""
+    """Every mesh file pair (STL and 3MF) of the build (:func:`mesh_jobs`): stacked, folded,
+    closures and plate-N; {file: triangles or parts}. The pairs are independent: from
+    :data:`PARALLEL_BODIES` bodies on they are written by up to ``opts.workers`` forked
+    processes (the meshes and the stack's triangle text made once, before the fork, and
+    shared), the largest first; the bytes do not depend on the worker count. Raises
+    RuntimeError if a part mesh is not closed (a bug)."""
     from fabkit.export.meshes import all_closed, prepare_3mf
-    from fabkit.export.orient import folded_placement
     from fabkit.parallel import default_workers, ordered_map
 
     asm = build.assembly
-    keys = [b.part for b in asm.bodies]
-    names = [b.name for b in asm.bodies]
-    colours = body_colours(asm)
     cache = _cache(asm)
-    for k in keys:  # every part once (both states place the same meshes)
-        cache.get(k)
+    jobs = mesh_jobs(build, opts)
+    for job in jobs:  # every part once (every file places the same meshes)
+        for k in job.keys:
+            cache.get(k)
     bad = all_closed(cache.meshes)
     if bad is not None:
         raise RuntimeError(f"part mesh not closed: {bad}")
-    written: dict = {}
-    states = [("stacked", asm.transforms())]
-    prepare_3mf(keys, states[0][1], cache, colours)  # the states' (and plate files') own
-    if opts.folded:
-        states.append(("folded", folded_placement(asm)))  # the unfolding's end, upright
-    # the states' files are independent: one process each (forked: the meshes are shared);
-    # the bytes do not depend on the worker count
+    prepare_3mf(jobs[0].keys, jobs[0].transforms, cache, jobs[0].colours)  # the stack's
     workers = default_workers() if opts.workers is None else opts.workers
-    with opts.progress.step("mesh exports", total=2 * len(states)) as advance:
-        for got in ordered_map(_write_state, states, workers=workers if
-                               len(keys) >= PARALLEL_BODIES else 1,
-                               shared=(out, keys, names, colours, cache), fork=True,
+    written: dict = {}
+    with opts.progress.step("mesh exports", total=2 * len(jobs)) as advance:
+        for got in ordered_map(_write_pair, list(range(len(jobs))), workers=workers if
+                               len(asm.bodies) >= PARALLEL_BODIES else 1,
+                               shared=(out, cache, jobs), fork=True,
                                on_result=lambda _r: advance(2)):
             written.update(got)
     return written
 
 
 PARALLEL_BODIES = 256
-"""Bodies from which write_meshes writes the stacked and folded files in two processes."""
+"""Bodies from which write_meshes writes its file pairs in several processes."""
 
 
-def _write_state(shared, item) -> dict:
-    """stacked.stl/.3mf or folded.stl/.3mf (``item``: state name, transforms) into ``out``."""
-    from fabkit.export.meshes import place, write_3mf, write_stl
+@dataclass(frozen=True)
+class MeshJob:
+    """One file pair: ``stem``.stl and ``stem``.3mf of the bodies ``names`` (part ``keys``,
+    placed by ``transforms``, "#RRGGBB" ``colours``), the 3MF's one object ``object_name``."""
 
-    out, keys, names, colours, cache = shared
-    state, tr = item
-    pl = place(keys, tr, cache)
-    return {f"{state}.stl": write_stl(out / f"{state}.stl", keys, tr, cache, placed=pl),
-            f"{state}.3mf": write_3mf(out / f"{state}.3mf", names, keys, tr, cache, colours,
-                                      placed=pl)}
+    stem: str
+    names: list
+    keys: list
+    transforms: np.ndarray
+    colours: list
+    object_name: str = "stack"
 
 
-def write_closures(build, out: Path, _opts: ExportOptions) -> dict:
-    """closures.stl/.3mf: the cut-edge closure clips as printed, standing beside the stack on
-    the same bed (in stacked.3mf's coordinates: print them with it), when the template has
-    closures; {file: triangles or parts}. They are loose parts, pressed in once unfolded, so
-    they are not bodies of stacked.3mf / unfold.json (unfold-format.md)."""
-    import numpy as np
+def mesh_jobs(build, opts: ExportOptions) -> list[MeshJob]:
+    """The build's mesh file pairs, the stack's first:
 
-    from fabkit.export.meshes import place, write_3mf, write_stl
+    - stacked, folded (``opts.folded``): every body of the stack; the folded files stand
+      where unfold.json's last frame has them, upright (export.orient.folded_placement);
+    - plate-N, for every plate of a build for a bed that prints on more than one plate
+      (printers.lay_out_plates): each one print job, the plate's bodies (the stack's, the
+      clips') as one object whose parts carry their names, in that plate's own bed
+      coordinates (its corner at x = y = 0, the bed at z = 0), so that a slicer takes each
+      file as it is. One plate: stacked.3mf with closures.3mf is that plate, and no plate
+      file is written;
+    - closures, when the template has closures: the cut-edge closure clips as printed,
+      standing beside the stack on the same bed (in stacked.3mf's coordinates: print them
+      with it). They are loose parts, pressed in once unfolded, so they are not bodies of
+      stacked.3mf / unfold.json (unfold-format.md).
+    Cost: O(bodies)."""
+    from fabkit.export.orient import folded_placement
 
     asm = build.assembly
-    if not asm.closures:
-        return {}
-    clips = asm.closure_bodies()
-    keys, names = [b.part for b in clips], [b.name for b in clips]
-    tr = np.stack([c.bed for c in asm.closures])
-    colours = [pile_hex(int(asm.piles[c.a])) for c in asm.closures]
-    cache = _cache(asm)
-    pl = place(keys, tr, cache)
-    return {"closures.stl": write_stl(out / "closures.stl", keys, tr, cache, placed=pl),
-            "closures.3mf": write_3mf(out / "closures.3mf", names, keys, tr, cache, colours,
-                                      object_name="closures", placed=pl)}
-
-
-def write_plates(build, out: Path, _opts: ExportOptions) -> dict:
-    """plate-N.3mf and plate-N.stl for every plate of a build for a bed that prints on more
-    than one plate (printers.lay_out_plates): each one print job, the plate's bodies (the
-    stack's, the clips') as one object whose parts carry their names, in that plate's own bed
-    coordinates (its corner at x = y = 0, the bed at z = 0), so that a slicer takes each file
-    as it is. One plate: stacked.3mf with closures.3mf is that plate, and no plate file is
-    written. {file: triangles or parts}. Cost: one mesh write per plate body."""
+    keys = [b.part for b in asm.bodies]
+    names = [b.name for b in asm.bodies]
+    colours = body_colours(asm)
+    jobs = [MeshJob("stacked", names, keys, asm.transforms(), colours)]
+    if opts.folded:  # the unfolding's end, upright
+        jobs.append(MeshJob("folded", names, keys, folded_placement(asm), colours))
     plates = getattr(build, "plates", None) or []
-    if len(plates) < 2:
-        return {}
+    if len(plates) >= 2:
+        bodies, tr = asm.printed()
+        index = {b.name: i for i, b in enumerate(bodies)}
+        pile = [int(asm.piles[b.panel]) for b in bodies]  # a clip: its panel a's pile
+        for p in plates:
+            ix = [index[name] for name in p.bodies]
+            move = np.eye(4)
+            move[0, 3], move[1, 3] = -p.origin[0], -p.origin[1]
+            jobs.append(MeshJob(f"plate-{p.number}", [bodies[i].name for i in ix],
+                                [bodies[i].part for i in ix], move @ tr[ix],
+                                [pile_hex(pile[i]) for i in ix], f"plate-{p.number}"))
+    if asm.closures:
+        clips = asm.closure_bodies()
+        jobs.append(MeshJob("closures", [b.name for b in clips], [b.part for b in clips],
+                            np.stack([c.bed for c in asm.closures]),
+                            [pile_hex(int(asm.piles[c.a])) for c in asm.closures],
+                            "closures"))
+    return jobs
+
+
+def _write_pair(shared, n: int) -> dict:
+    """The files of mesh job ``n`` of ``shared`` (out, cache, jobs): {file: triangles or
+    parts}."""
     from fabkit.export.meshes import place, write_3mf, write_stl
 
-    asm = build.assembly
-    bodies, tr = asm.printed()
-    index = {b.name: i for i, b in enumerate(bodies)}
-    pile = [int(asm.piles[b.panel]) for b in bodies]  # a clip: its panel a's pile
-    cache = _cache(asm)
-    written: dict = {}
-    for p in plates:
-        ix = [index[name] for name in p.bodies]
-        move = np.eye(4)
-        move[0, 3], move[1, 3] = -p.origin[0], -p.origin[1]
-        at = move @ tr[ix]
-        keys = [bodies[i].part for i in ix]
-        names = [bodies[i].name for i in ix]
-        f3, fs = p.files()
-        pl = place(keys, at, cache)
-        written[fs] = write_stl(out / fs, keys, at, cache, placed=pl)
-        written[f3] = write_3mf(out / f3, names, keys, at, cache,
-                                [pile_hex(pile[i]) for i in ix], object_name=f"plate-{p.number}",
-                                placed=pl)
-    return written
+    out, cache, jobs = shared
+    j = jobs[n]
+    pl = place(j.keys, j.transforms, cache)
+    return {f"{j.stem}.stl": write_stl(out / f"{j.stem}.stl", j.keys, j.transforms, cache,
+                                       placed=pl),
+            f"{j.stem}.3mf": write_3mf(out / f"{j.stem}.3mf", j.names, j.keys, j.transforms,
+                                       cache, j.colours, object_name=j.object_name, placed=pl)}
 
 
 def write_bom_csv(build, out: Path, _opts: ExportOptions) -> dict:
@@ -334,7 +334,7 @@ def write_report_html(job, out: Path, opts: ExportOptions) -> dict:
     return {"report.html": None}
 
 
-BUILD_WRITERS: list[Writer] = [write_meshes, write_closures, write_plates, write_bom_csv,
+BUILD_WRITERS: list[Writer] = [write_meshes, write_bom_csv,
                                write_template_json, write_step_files, write_unfold_json,
                                write_checks_json, write_solid_pictures, write_stacking_json,
                                write_stack_pictures, write_run_json, write_report_html]
@@ -380,7 +380,7 @@ def export_all(asm: Assembly, out: Path, progress: Progress = SILENT, step: bool
     opts = ExportOptions(step=step, report=False, progress=progress, out=Path(out),
                          folded=folded)
     written: dict = {}
-    for writer in (write_meshes, write_closures, write_bom_csv, write_template_json,
+    for writer in (write_meshes, write_bom_csv, write_template_json,
                    write_step_files):
         written.update(writer(job, Path(out), opts))
     return written
