@@ -118,3 +118,71 @@ def test_numbered_panels_evaluated_by_workers_are_the_same(monkeypatch):
         dv, dt = part_mesh(direct.part(k))
         np.testing.assert_array_equal(v1, dv)
         np.testing.assert_array_equal(t1, dt)
+
+
+@pytest.fixture(scope="module")
+def socketed():
+    """A 17 mm fdm-pla builder (lightened, socket bosses, halves) and numbered panel kinds
+    that differ only by their socket's half (side 0) and number."""
+    from fabkit.fabrication.parts import PartBuilder, Socket
+    from fabkit.printers import with_edge
+
+    pb = PartBuilder(with_edge("fdm-pla", [], 17.0, 3))
+    keys = [(Socket(h), None, None, None, Label(text, 3, 0))
+            for h, text in ((None, "7"), (0, "888"), (1, "100"))]
+    return pb, keys
+
+
+def test_coarse_bounds_hold_every_socket_half(socketed):
+    """PartBuilder.coarse_bracket: inner <= part <= outer as point sets for every half, and
+    the kinds that differ only by halves and numbers share the bounds (issue 11.7)."""
+    pb, keys = socketed
+    bounds = {pb.coarse_bracket(k) for k in keys}
+    assert len(bounds) == 1
+    outer, inner = (pb.part(b) for b in bounds.pop())
+    for k in keys:
+        part = pb.part(k)
+        assert (part - outer).volume() < 1e-9 and (inner - part).volume() < 1e-9, k
+        assert outer.volume() - part.volume() > 1.0 and part.volume() - inner.volume() > 1.0
+    assert pb.coarse_bracket(keys[0][:4]) is None  # no number: no bounds
+    assert len({pb.bracket(k)[0] for k in keys}) == 3  # the bracket differs by half
+
+
+def test_a_socket_half_adds_no_configuration_but_an_overlap_near_a_socket_is_found(socketed):
+    """Stacked under one numbered panel, the three kinds are measured on the coarse bounds once
+    (two configurations for all three pairs; the bracket alone: two per half). A probe
+    straddling the socket's wall overlaps the outer bound more than the bored inner one: the
+    bounds disagree, the pair falls back to the bracket (the real socket) and its overlap is
+    the panel's own."""
+    pb, keys = socketed
+    above = (None, None, None, None, Label("5", 3, 0))
+    up = np.eye(4)
+    up[2, 3] = pb.t + pb.g
+    eye = np.eye(4)
+    own = PairMeter(pb.part, search=0.6, touch=1e-4)
+    for coarse, configurations in ((pb.coarse_bracket, 2), (None, 6)):
+        meter = PairMeter(pb.part, search=0.6, touch=1e-4, bracket=pb.bracket, coarse=coarse)
+        for k in keys:
+            got = meter.measure(k, above, eye, up)
+            mine = own.measure(k, above, eye, up)
+            assert (got.gap, got.overlap) == pytest.approx((mine.gap, mine.overlap), abs=1e-9)
+            assert got.gap == pytest.approx(pb.g, abs=1e-6)
+        assert meter.evaluated == configurations and meter.unbracketed == 0
+        assert meter.coarse == (3 if coarse else 0)
+    _, _, ins, peg, _, c = pb.closure_sizes()
+    y1 = ins - peg / 2 - c  # the slot's near side (local y of side 0)
+    for k in keys:
+        lo, hi = pb.socket_box(half=k[0].half)
+        x = (lo[0] + hi[0]) / 2  # side 0: lambda is local x
+        probe = csg.to_manifold(csg.box((x - 0.5, y1 - 0.3, 0.2), (x + 0.5, y1 + 0.3, 0.4)))
+
+        def part(k, probe=probe):
+            return probe if k == "probe" else pb.part(k)
+
+        meter = PairMeter(part, search=0.6, touch=1e-4, bracket=pb.bracket,
+                          coarse=pb.coarse_bracket)
+        got = meter.measure(k, "probe", eye, eye)
+        mine = PairMeter(part, search=0.6, touch=1e-4).measure(k, "probe", eye, eye)
+        assert got.overlap == pytest.approx(mine.overlap, abs=1e-9) and got.overlap > VOLUME_TOL
+        assert got.overlap < probe.volume() - 0.01  # the real socket took part of it
+        assert meter.coarse == 0 and meter.bracketed == 1

@@ -20,6 +20,8 @@ label region cut out) is measured on both bounds, which are shared by the kind: 
 material only widens a gap and shrinks an overlap, so the pair's gap lies between the outer
 and the inner pair's and its overlap between the inner and the outer pair's. When the two
 agree (within BRACKET_TOL) that is the pair's measure; otherwise the pair itself is measured.
+A ``coarse`` bracket (PartBuilder.coarse_bracket: bounds that do not depend on the closure
+sockets' halves either) is tried first, then the bracket, then the pair itself (issue 11.7).
 """
 
 from __future__ import annotations
@@ -85,36 +87,50 @@ class PairMeter:
     """Measures pairs of placed parts, with the congruence cache. ``part(key)`` -> Manifold;
     ``bracket(key)`` -> (outer, inner) part keys or None (module doc: bracketing). Counters:
     ``evaluated`` distinct configurations measured, ``booleans`` intersection volumes,
-    ``bracketed`` pairs settled by their bounds, ``unbracketed`` pairs whose bounds
-    disagreed (measured themselves)."""
+    ``bracketed`` pairs settled by their bounds (``coarse`` of them on the coarse bounds),
+    ``unbracketed`` pairs whose bounds disagreed (measured themselves). ``coarse(key)`` ->
+    (outer, inner), None (no such bounds) or False (skip the coarse bounds for a pair with
+    this part)."""
 
     def __init__(self, part: Callable[[object], Manifold], search: float, touch: float,
-                 bracket: Callable[[object], tuple | None] | None = None) -> None:
+                 bracket: Callable[[object], tuple | None] | None = None,
+                 coarse: Callable[[object], tuple | None | bool] | None = None) -> None:
         self.part = part
         self.search = search
         self.touch = touch
         self.bracket = bracket
+        self.coarse_bracket = coarse
         self.cache: dict = {}
         self.evaluated = 0
         self.booleans = 0
         self.bracketed = 0
+        self.coarse = 0
         self.unbracketed = 0
 
     def measure(self, key_a, key_b, ta: np.ndarray, tb: np.ndarray) -> PairMeasure:
         rel = np.linalg.solve(ta, tb)
         rk = tuple(np.round(rel[:3], 6).ravel().tolist())
-        if self.bracket is not None:
-            ba, bb = self.bracket(key_a), self.bracket(key_b)
-            if ba is not None or bb is not None:
-                oa, ia = ba or (key_a, key_a)
-                ob, ib = bb or (key_b, key_b)
-                outer = self._measure(oa, ob, rel, rk)
-                inner = self._measure(ia, ib, rel, rk)
-                if (abs(outer.gap - inner.gap) <= BRACKET_TOL
-                        and abs(outer.overlap - inner.overlap) <= BRACKET_TOL):
-                    self.bracketed += 1
-                    return outer
-                self.unbracketed += 1
+        tried = False
+        for level in (self.coarse_bracket, self.bracket):
+            if level is None:
+                continue
+            ba, bb = level(key_a), level(key_b)
+            if ba is False or bb is False or (ba is None and bb is None):
+                continue
+            if level is self.coarse_bracket and self.bracket is not None:
+                # a part without coarse bounds: its bracket (shared by its kind), if any
+                ba, bb = ba or self.bracket(key_a), bb or self.bracket(key_b)
+            tried = True
+            oa, ia = ba or (key_a, key_a)
+            ob, ib = bb or (key_b, key_b)
+            outer = self._measure(oa, ob, rel, rk)
+            inner = self._measure(ia, ib, rel, rk)
+            if (abs(outer.gap - inner.gap) <= BRACKET_TOL
+                    and abs(outer.overlap - inner.overlap) <= BRACKET_TOL):
+                self.bracketed += 1
+                self.coarse += level is self.coarse_bracket
+                return outer
+        self.unbracketed += tried
         return self._measure(key_a, key_b, rel, rk)
 
     def _measure(self, key_a, key_b, rel: np.ndarray, rk: tuple) -> PairMeasure:

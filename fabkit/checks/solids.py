@@ -111,6 +111,11 @@ def _bracket(asm: Assembly, bodies: list):
         else None
 
 
+def _coarse(asm: Assembly, bodies: list):
+    """PartBuilder.coarse_bracket where :func:`_bracket` measures on bounds, else None."""
+    return asm.builder.coarse_bracket if _bracket(asm, bodies) is not None else None
+
+
 def _part_of(asm: Assembly):
     def part(key):
         return asm.builder.pin() if key == "pin" else asm.builder.panel(key)
@@ -153,7 +158,7 @@ def pair_check(asm: Assembly, bodies: list, transforms: np.ndarray, need_gap: fl
     boxes = world_aabbs(local_boxes(asm, bodies), transforms)
     pairs = candidate_pairs(boxes, need_gap)
     meter = PairMeter(_part_of(asm), search=max(need_gap * 2, 0.5), touch=GAP_TOL,
-                      bracket=_bracket(asm, bodies))
+                      bracket=_bracket(asm, bodies), coarse=_coarse(asm, bodies))
     with progress.step(step, total=len(pairs)) as advance:
         gaps, vols = measure_pairs(meter, _keys(bodies), transforms, pairs, advance)
     return pairs, gaps, vols, meter
@@ -185,6 +190,7 @@ def check_stacked(asm: Assembly, progress: Progress = SILENT) -> CheckResult:
     measured = {
         "bodies": len(bodies), "closures": len(asm.closures), "pairs": int(len(pairs)),
         "distinct_configurations": meter.evaluated, "bracketed": meter.bracketed,
+        "coarse": meter.coarse,
         "unbracketed": meter.unbracketed,
         "booleans": meter.booleans, "overlapping": int(over.sum()),
         "max_overlap_mm3": float(vols.max()) if len(vols) else 0.0,
@@ -324,7 +330,8 @@ def overlap_check(asm: Assembly, bodies: list, tr: np.ndarray, progress: Progres
     """Broad + narrow phase over ``bodies`` at placements ``tr``, for overlaps only."""
     boxes = world_aabbs(local_boxes(asm, bodies), tr)
     pairs = candidate_pairs(boxes, 0.0)
-    meter = PairMeter(_part_of(asm), search=0.05, touch=GAP_TOL, bracket=_bracket(asm, bodies))
+    meter = PairMeter(_part_of(asm), search=0.05, touch=GAP_TOL, bracket=_bracket(asm, bodies),
+                      coarse=_coarse(asm, bodies))
     with progress.step(step, total=len(pairs)) as advance:
         gaps, vols = measure_pairs(meter, _keys(bodies), tr, pairs, advance)
     return pairs, gaps, vols, meter
@@ -371,7 +378,8 @@ def check_folded(asm: Assembly, progress: Progress = SILENT) -> CheckResult:
             worst.append(f"{c.name}: not engaged, panel {c.b}'s socket is {off:.3g} mm from "
                          f"the clip's peg (at most {tol:g}, the closure clearance)")
     measured = {"pairs": int(len(pairs)), "distinct_configurations": meter.evaluated,
-                "bracketed": meter.bracketed, "unbracketed": meter.unbracketed,
+                "bracketed": meter.bracketed, "coarse": meter.coarse,
+                "unbracketed": meter.unbracketed,
                 "overlapping": int(len(over)),
                 "max_overlap_mm3": float(vols.max()) if len(vols) else 0.0,
                 "touching": int((gaps <= GAP_TOL).sum()) - int(len(over)),

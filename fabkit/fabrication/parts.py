@@ -205,10 +205,13 @@ class Bracket:
     ``carved`` the same body less the whole region the numbers are cut in. As point sets,
     carved <= every numbered panel cut from that body <= the body: what is measured alike on
     both bounds is measured so on each of those panels, with booleans per body instead of per
-    number."""
+    number. ``coarse`` (:meth:`PartBuilder.coarse_bracket`): the ``body``-th bound that
+    does not depend on the sockets' halves either (outer: no socket bores, every socket's boss
+    whole; carved: no bosses, every socket bored whole, the number's region cut)."""
 
     body: int
     carved: bool = False
+    coarse: bool = False
 
 
 PanelKind = tuple  # (SideSpec | Socket | None,) * 4, optionally followed by a Label
@@ -265,6 +268,8 @@ class PartBuilder:
         self._bodies: dict = {}  # (sides, pad) -> the panel's description without its number
         self._boxes: dict = {}  # part key -> bounding box (bounds)
         self._bracket: dict = {}  # part key -> (outer, inner) Bracket keys or None
+        self._coarse: dict = {}  # part key -> coarse_bracket
+        self._coarse_ids: dict = {}  # (sides without halves, pad, region) -> coarse body id
         self._bodies_cut: dict = {}  # (body, region) -> its number in Bracket keys
         self._bracket_nodes: dict = {}  # Bracket -> its description
         self._regions: dict = {}  # outer Bracket -> the region its numbers are cut in
@@ -744,20 +749,30 @@ class PartBuilder:
         kind."""
         body = self._bodies.get((sides, pad))
         if body is None:  # described once per kind (and pad), shared by its numbered panels
-            bosses = tuple(b for a, spec in enumerate(sides) if isinstance(spec, Socket)
-                           for b in (self.socket_boss(a, spec.half),) if b is not None)
-            adds, bores = [self.slab(pad, bosses)], []
-            for side, spec in enumerate(sides):
-                if spec is None:
-                    continue
-                if isinstance(spec, Socket):
-                    bores.append(self.socket_node(side, spec.half))
-                    continue
-                a, b = self.side_parts(side, spec)
-                adds += a
-                bores += b
-            body = self._bodies[sides, pad] = csg.difference(csg.union(*adds), *bores)
+            body = self._bodies[sides, pad] = self._body(sides, pad, "given")
         return body
+
+    def _body(self, sides: tuple, pad: Node | None, sockets: str) -> Node:
+        """:meth:`panel_body`'s description with the sockets ``sockets``: "given" (each
+        Socket's half), "solid" (no bores, every boss whole: contains every choice of halves)
+        or "bored" (no bosses, every slot whole: contained in every choice)."""
+        bosses = tuple(b for a, spec in enumerate(sides) if isinstance(spec, Socket)
+                       and sockets != "bored"
+                       for b in (self.socket_boss(a, spec.half if sockets == "given" else None),)
+                       if b is not None)
+        adds, bores = [self.slab(pad, bosses)], []
+        for side, spec in enumerate(sides):
+            if spec is None:
+                continue
+            if isinstance(spec, Socket):
+                if sockets != "solid":
+                    bores.append(self.socket_node(side, spec.half if sockets == "given"
+                                                  else None))
+                continue
+            a, b = self.side_parts(side, spec)
+            adds += a
+            bores += b
+        return csg.difference(csg.union(*adds), *bores)
 
     @staticmethod
     def numbered(key) -> bool:
@@ -788,6 +803,32 @@ class PartBuilder:
             self._regions[outer] = region
             got = (outer, inner)
         self._bracket[key] = got
+        return got
+
+    def coarse_bracket(self, key) -> tuple[Bracket, Bracket] | None | bool:
+        """Bounds of a numbered panel with closure sockets that hold whatever its sockets'
+        halves (:meth:`socket_half`) and its number: (outer, inner) part keys, outer the
+        panel without socket bores (every socket's boss whole), inner with every slot bored
+        whole, no bosses and the number's region (:meth:`bracket`) cut, so inner <= part(key)
+        <= outer as point sets and the panels of one kind share them across halves (issue
+        11.7: halves split a kind into many bodies). False for a closure clip (its pegs
+        engage sockets: socket-free bounds never agree there), None for any other part.
+        Cost: O(description) once per key, bounds described once per (kind, pad, region)."""
+        if isinstance(key, ClipKind):
+            return False
+        got = self._coarse.get(key)
+        if got is None and key not in self._coarse:
+            br = self.bracket(key)
+            if br is not None and any(isinstance(sp, Socket) for sp in key[:4]):
+                sides = tuple(Socket() if isinstance(sp, Socket) else sp for sp in key[:4])
+                pad, region = self.label_nodes(key[4])[0], self._regions[br[0]]
+                n = self._coarse_ids.setdefault((sides, pad, region), len(self._coarse_ids))
+                got = (Bracket(n, coarse=True), Bracket(n, carved=True, coarse=True))
+                if got[0] not in self._bracket_nodes:
+                    self._bracket_nodes[got[0]] = self._body(sides, pad, "solid")
+                    self._bracket_nodes[got[1]] = csg.difference(
+                        self._body(sides, pad, "bored"), region)
+            self._coarse[key] = got
         return got
 
     def brackets_pay(self, keys) -> bool:
