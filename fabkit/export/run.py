@@ -56,11 +56,11 @@ def _cache(asm: Assembly):
 
 def write_meshes(build, out: Path, opts: ExportOptions) -> dict:
     """Every mesh file pair (STL and 3MF) of the build (:func:`mesh_jobs`): stacked, folded,
-    closures and plate-N; {file: triangles or parts}. The pairs are independent: from
+    closures and plate-N; {file: triangles or parts}. The files are independent: from
     :data:`PARALLEL_BODIES` bodies on they are written by up to ``opts.workers`` forked
     processes (the meshes and the stack's triangle text made once, before the fork, and
-    shared), the largest first; the bytes do not depend on the worker count. Raises
-    RuntimeError if a part mesh is not closed (a bug)."""
+    shared), the 3MF files first (the longer ones); the bytes do not depend on the worker
+    count. Raises RuntimeError if a part mesh is not closed (a bug)."""
     from fabkit.export.meshes import all_closed, prepare_3mf
     from fabkit.parallel import default_workers, ordered_map
 
@@ -75,14 +75,15 @@ def write_meshes(build, out: Path, opts: ExportOptions) -> dict:
         raise RuntimeError(f"part mesh not closed: {bad}")
     prepare_3mf(jobs[0].keys, jobs[0].transforms, cache, jobs[0].colours)  # the stack's
     workers = default_workers() if opts.workers is None else opts.workers
+    files = [(n, f) for f in ("3mf", "stl") for n in range(len(jobs))]  # longest first
     written: dict = {}
-    with opts.progress.step("mesh exports", total=2 * len(jobs)) as advance:
-        for got in ordered_map(_write_pair, list(range(len(jobs))), workers=workers if
+    with opts.progress.step("mesh exports", total=len(files)) as advance:
+        for got in ordered_map(_write_file, files, workers=workers if
                                len(asm.bodies) >= PARALLEL_BODIES else 1,
                                shared=(out, cache, jobs), fork=True,
-                               on_result=lambda _r: advance(2)):
+                               on_result=lambda _r: advance(1)):
             written.update(got)
-    return written
+    return {k: written[k] for k in sorted(written)}
 
 
 PARALLEL_BODIES = 256
@@ -148,18 +149,21 @@ def mesh_jobs(build, opts: ExportOptions) -> list[MeshJob]:
     return jobs
 
 
-def _write_pair(shared, n: int) -> dict:
-    """The files of mesh job ``n`` of ``shared`` (out, cache, jobs): {file: triangles or
-    parts}."""
+def _write_file(shared, item: tuple[int, str]) -> dict:
+    """The file of ``item`` (mesh job number, "3mf" or "stl") of ``shared`` (out, cache,
+    jobs): {file: parts or triangles}. Each file places its bodies itself (a few matrix
+    products), so that the STL and 3MF of one job can be written by two processes."""
     from fabkit.export.meshes import place, write_3mf, write_stl
 
     out, cache, jobs = shared
+    n, kind = item
     j = jobs[n]
     pl = place(j.keys, j.transforms, cache)
-    return {f"{j.stem}.stl": write_stl(out / f"{j.stem}.stl", j.keys, j.transforms, cache,
-                                       placed=pl),
-            f"{j.stem}.3mf": write_3mf(out / f"{j.stem}.3mf", j.names, j.keys, j.transforms,
-                                       cache, j.colours, object_name=j.object_name, placed=pl)}
+    path = out / f"{j.stem}.{kind}"
+    if kind == "stl":
+        return {path.name: write_stl(path, j.keys, j.transforms, cache, placed=pl)}
+    return {path.name: write_3mf(path, j.names, j.keys, j.transforms, cache, j.colours,
+                                 object_name=j.object_name, placed=pl)}
 
 
 def write_bom_csv(build, out: Path, _opts: ExportOptions) -> dict:
