@@ -8,7 +8,9 @@ of one kind. The stacked state comes from the library's kinematics, never from a
 
 from __future__ import annotations
 
+import importlib.util
 import os
+import sys
 from functools import lru_cache
 from pathlib import Path
 
@@ -140,3 +142,16 @@ def plan_view_errors(stacking: Stacking, plan, samples: int = 12) -> dict[str, f
     out.update(turn=turn, root=moved,
                upright=float(np.abs(up @ (m @ f)[:, :3, :3] - model).max()))
     return out
+
+
+BENCH_DIR = Path(__file__).resolve().parents[1] / "bench"
+
+
+def load_bench(name: str):
+    """The module of ``bench/NAME.py`` (the bench scripts are not a package), registered in
+    sys.modules under NAME while it runs (dataclasses look their module up then)."""
+    spec = importlib.util.spec_from_file_location(name, BENCH_DIR / f"{name}.py")
+    mod = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = mod
+    spec.loader.exec_module(mod)
+    return mod

@@ -8,26 +8,15 @@ docs/robustness.md.
 
 from __future__ import annotations
 
-import importlib.util
-import sys
-from pathlib import Path
-
 import pytest
+from helpers import BENCH_DIR, load_bench
 
-SCRIPT = Path(__file__).resolve().parents[1] / "bench" / "attack_bench.py"
+SCRIPT = BENCH_DIR / "attack_bench.py"
 pytestmark = [pytest.mark.slow,
               pytest.mark.skipif(not SCRIPT.is_file(), reason="bench/ is in the checkout only")]
 
 
-def _bench():
-    spec = importlib.util.spec_from_file_location("attack_bench", SCRIPT)
-    mod = importlib.util.module_from_spec(spec)
-    sys.modules[spec.name] = mod  # dataclasses look their module up while it is executed
-    spec.loader.exec_module(mod)
-    return mod
-
-
-BENCH = _bench() if SCRIPT.is_file() else None
+BENCH = load_bench("attack_bench") if SCRIPT.is_file() else None
 
 
 @pytest.mark.parametrize("case", BENCH.HEAVY if BENCH else [],

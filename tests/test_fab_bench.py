@@ -3,15 +3,14 @@
 
 from __future__ import annotations
 
-import importlib.util
 import json
 import subprocess
 import sys
-from pathlib import Path
 
 import pytest
+from helpers import BENCH_DIR, load_bench
 
-SCRIPT = Path(__file__).resolve().parents[1] / "bench" / "fab_bench.py"
+SCRIPT = BENCH_DIR / "fab_bench.py"
 pytestmark = pytest.mark.skipif(not SCRIPT.is_file(), reason="bench/ is in the checkout only")
 
 TABLE = """# Fabrication benchmark
@@ -40,10 +39,7 @@ kept too
 
 @pytest.fixture(scope="module")
 def bench():
-    spec = importlib.util.spec_from_file_location("fab_bench", SCRIPT)
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
+    return load_bench("fab_bench")
 
 
 def _rows(text: str) -> list[str]:

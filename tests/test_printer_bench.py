@@ -2,23 +2,18 @@
 
 from __future__ import annotations
 
-import importlib.util
-from pathlib import Path
-
 import pytest
+from helpers import BENCH_DIR, load_bench
 
 from fabkit.surface.voxels import surface_from_voxels
 
-SCRIPT = Path(__file__).resolve().parents[1] / "bench" / "printer_bench.py"
+SCRIPT = BENCH_DIR / "printer_bench.py"
 pytestmark = pytest.mark.skipif(not SCRIPT.is_file(), reason="bench/ is in the checkout only")
 
 
 @pytest.fixture(scope="module")
 def bench():
-    spec = importlib.util.spec_from_file_location("printer_bench", SCRIPT)
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
+    return load_bench("printer_bench")
 
 
 def test_the_issue_sizes(bench):
